@@ -1,0 +1,31 @@
+"""The one exception family of handmap: every error says what was wrong and what would have worked."""
+
+
+class HandmapError(Exception):
+    """Base of every error handmap raises on purpose."""
+
+
+class ModelError(HandmapError):
+    """A hand model file is missing, malformed or inconsistent (names the file and the key)."""
+
+
+class ConfigError(HandmapError):
+    """A mapper setting is out of its valid range (names the field and the valid range)."""
+
+
+class InputError(HandmapError):
+    """Joint angles given to the mapper are not usable (wrong shape, NaN or infinite)."""
+
+
+class TrajectoryFileError(HandmapError):
+    """A trajectory CSV file cannot be read (names the row and the column)."""
+
+
+class UnknownJoint(HandmapError):
+    """A joint name that is not one of the 20 canonical names."""
+
+    def __init__(self, name: str) -> None:
+        from app.joints import JOINT_NAMES
+
+        super().__init__(f"unknown joint {name!r}; valid: {', '.join(JOINT_NAMES)}")
+        self.name = name

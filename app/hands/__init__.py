@@ -1,0 +1,1 @@
+"""Hand models (hand.toml), their kinematics and the assets generated from them."""

@@ -1,0 +1,1 @@
+"""The Feature Points Set mapping: normalization, Generalized Distance, optimizers and the Mapper."""

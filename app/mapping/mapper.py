@@ -1,0 +1,197 @@
+"""The Mapper: configuration, state between cycles, and the online and batch mapping paths (SPEC 6)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from app.errors import ConfigError, InputError
+from app.hands.model import HandModel
+from app.joints import JOINT_NAMES, N_JOINTS
+from app.mapping import kernels
+from app.mapping.normalization import GROUPINGS, Normalization, normalization
+
+OPTIMIZERS = tuple(kernels.METHODS)
+REALTIME_OPTIMIZERS = ("golden", "refined", "nelder_mead", "fixed")
+
+
+def _per_joint(value: float | tuple[float, ...], name: str) -> tuple[float, ...]:
+    if isinstance(value, int | float):
+        return (float(value),) * N_JOINTS
+    values = tuple(float(v) for v in value)
+    if len(values) != N_JOINTS:
+        raise ConfigError(f"{name}: expected one number or {N_JOINTS} (one per joint), got {len(values)}")
+    return values
+
+
+@dataclass(frozen=True)
+class MapperConfig:
+    """Settings of the mapping; validated on construction, replaceable between cycles."""
+
+    lo: tuple[float, ...] = (0.5,) * N_JOINTS  # lower bound of each k (canonical joint order)
+    hi: tuple[float, ...] = (1.5,) * N_JOINTS  # upper bound of each k
+    eps: float = 0.01  # golden section stops when the bracket is narrower than this
+    sweeps: int = 1  # coordinate-wise passes over abd, mcp, pip, dip per cycle
+    optimizer: str = "golden"  # golden (the seed's), refined, nelder_mead, exhaustive, fixed
+    grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
+    offsets: tuple[float, ...] = (0.0,) * N_JOINTS  # b of theta_r = k theta_h + b [rad]
+    warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)
+
+    def __post_init__(self) -> None:
+        for name in ("lo", "hi", "offsets"):
+            object.__setattr__(self, name, _per_joint(getattr(self, name), name))
+        for name in ("lo", "hi", "offsets"):
+            bad = [JOINT_NAMES[i] for i, v in enumerate(getattr(self, name)) if not math.isfinite(v)]
+            if bad:
+                raise ConfigError(f"{name}: values must be finite (not for {', '.join(bad)})")
+        wrong = [f"{JOINT_NAMES[i]} [{lo}, {hi}]" for i, (lo, hi) in enumerate(zip(self.lo, self.hi, strict=True)) if not lo < hi]
+        if wrong:
+            raise ConfigError(f"bounds: lo must be below hi; not for {', '.join(wrong)}")
+        if not (isinstance(self.eps, int | float) and math.isfinite(self.eps) and self.eps > 0):
+            raise ConfigError(f"eps: must be a positive number, got {self.eps!r}")
+        if isinstance(self.sweeps, bool) or not isinstance(self.sweeps, int) or not 1 <= self.sweeps <= 100:
+            raise ConfigError(f"sweeps: must be an integer in 1..100, got {self.sweeps!r}")
+        if self.optimizer not in OPTIMIZERS:
+            raise ConfigError(f"optimizer: {self.optimizer!r} is not one of {', '.join(OPTIMIZERS)}")
+        if self.grouping not in GROUPINGS:
+            raise ConfigError(f"grouping: {self.grouping!r} is not one of {', '.join(GROUPINGS)}")
+        if not isinstance(self.warm_start, bool):
+            raise ConfigError(f"warm_start: must be true or false, got {self.warm_start!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready form (lists for the per-joint tuples)."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], base: MapperConfig | None = None) -> MapperConfig:
+        """A config from a (partial) dict over `base` (default: the defaults); unknown keys are refused."""
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - fields)
+        if unknown:
+            raise ConfigError(f"unknown setting {', '.join(unknown)}; valid: {', '.join(sorted(fields))}")
+        try:
+            return dataclasses.replace(base or cls(), **dict(data))
+        except (TypeError, ValueError) as e:
+            raise ConfigError(str(e)) from None
+
+
+@dataclass(frozen=True)
+class MapResult:
+    """One cycle's result; angles in canonical order [rad], D and D_k1 dimensionless."""
+
+    theta_r: np.ndarray  # (20,) robot joint set-points, inside the robot limits
+    k: np.ndarray  # (20,) the coefficients used
+    D: float  # Generalized Distance with k
+    D_k1: float  # Generalized Distance with k = 1 (the fixed mapping), clipping included
+    iterations: int  # optimizer iterations (golden: bracket reductions) over the whole hand
+    evaluations: int  # objective evaluations of one finger's points inside the optimizer
+    elapsed_s: float  # wall time of the cycle [s]
+    clipped: int  # human angles that were outside the range of motion and were clipped
+
+
+@dataclass(frozen=True)
+class TrajectoryResult:
+    """Batch mapping of T frames."""
+
+    theta_r: np.ndarray  # (T, 20) [rad]
+    k: np.ndarray  # (T, 20)
+    D: np.ndarray  # (T,)
+    D_k1: np.ndarray  # (T,)
+    iterations: np.ndarray  # (T,)
+    evaluations: np.ndarray  # (T,)
+    elapsed_s: float  # wall time of the whole batch [s]
+    clipped: int  # human angles clipped in all frames
+
+
+def check_angles(theta: np.ndarray) -> np.ndarray:
+    """theta (..., 20) [rad] as float64, all finite; raises InputError naming the bad joints."""
+    theta = np.asarray(theta, dtype=np.float64)
+    if theta.shape[-1:] != (N_JOINTS,):
+        raise InputError(f"joint angles must have shape (..., {N_JOINTS}) in canonical order, got {theta.shape}")
+    finite = np.isfinite(theta)
+    if not finite.all():
+        bad = sorted({JOINT_NAMES[i] for i in np.argwhere(~finite)[:, -1]})
+        raise InputError(f"joint angles must be finite; NaN or infinite at {', '.join(bad)}")
+    return theta
+
+
+@dataclass
+class Mapper:
+    """Maps human joint angles to robot joint angles; holds k* between cycles (the warm start)."""
+
+    human: HandModel
+    robot: HandModel
+    config: MapperConfig = field(default_factory=MapperConfig)
+
+    def __post_init__(self) -> None:
+        self._k = np.ones(N_JOINTS)
+        self._th_h = np.empty(N_JOINTS)
+        self._stats = np.empty(4)
+        self._rom = np.ascontiguousarray(self.human.limits)
+        self._lim = np.ascontiguousarray(self.robot.limits)
+        self._hp, self._rp = self.human.params(), self.robot.params()
+        self.set_config(self.config)
+
+    def set_config(self, config: MapperConfig) -> None:
+        """Replace the configuration; takes effect on the next cycle. k* is kept, clipped into the new bounds."""
+        self.config = config
+        self.norm: Normalization = normalization(self.human, self.robot, config.grouping)
+        n = self.norm
+        self._palm = float(np.sum((n.offset_h[0] - n.offset_r[0]) ** 2))  # palm origin is (0, 0, 0)
+        self._kb = np.ascontiguousarray(np.column_stack([config.lo, config.hi]))
+        self._P = kernels.pack_problem(self._rp, n.scale_r, n.offset_r, np.array(config.offsets), self._lim)
+        self._method = kernels.METHODS[config.optimizer]
+        np.clip(self._k, self._kb[:, 0], self._kb[:, 1], out=self._k)
+
+    def reset(self) -> None:
+        """Forget the warm start: the next cycle starts from k = 1."""
+        self._k[:] = 1.0
+
+    @property
+    def k(self) -> np.ndarray:
+        """(20,) the coefficients of the last cycle (a copy)."""
+        return self._k.copy()
+
+    def step(self, theta_h: np.ndarray) -> MapResult:
+        """One online cycle: theta_h (20,) human angles [rad] -> MapResult. Bad input leaves the state as it was."""
+        t0 = time.perf_counter()
+        theta_h = check_angles(theta_h)
+        if theta_h.shape != (N_JOINTS,):
+            raise InputError(f"step() takes one posture of shape ({N_JOINTS},), got {theta_h.shape}")
+        self._th_h[:] = theta_h
+        if not self.config.warm_start:
+            self._k[:] = 1.0
+        th_r = np.empty(N_JOINTS)
+        n, c = self.norm, self.config
+        clipped = kernels.map_frame(
+            self._th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm, self._kb,
+            c.eps, c.sweeps, self._method, self._k, th_r, self._stats,
+        )  # fmt: skip
+        s = self._stats
+        return MapResult(th_r, self._k.copy(), s[0], s[1], int(s[2]), int(s[3]), time.perf_counter() - t0, clipped)
+
+    def map_trajectory(self, theta_h: np.ndarray) -> TrajectoryResult:
+        """Batch path: theta_h (T, 20) [rad] mapped in order, warm-started like step(); updates k*."""
+        t0 = time.perf_counter()
+        theta_h = check_angles(theta_h)
+        if theta_h.ndim != 2:
+            raise InputError(f"map_trajectory() takes shape (T, {N_JOINTS}), got {theta_h.shape}")
+        th_h = np.array(theta_h, dtype=np.float64, order="C")
+        T = len(th_h)
+        k, th_r, stats = np.empty((T, N_JOINTS)), np.empty((T, N_JOINTS)), np.empty((T, 4))
+        n, c = self.norm, self.config
+        k0 = self._k.copy() if c.warm_start else np.ones(N_JOINTS)
+        clipped = kernels.map_frames(
+            th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm, self._kb,
+            c.eps, c.sweeps, self._method, c.warm_start, k0, k, th_r, stats,
+        )  # fmt: skip
+        if T:
+            self._k[:] = k[-1]
+        elapsed = time.perf_counter() - t0
+        return TrajectoryResult(th_r, k, stats[:, 0].copy(), stats[:, 1].copy(), stats[:, 2].astype(int), stats[:, 3].astype(int), elapsed, clipped)

@@ -1,0 +1,155 @@
+"""Min-max normalization of feature points over the human range of motion (SPEC section 4).
+
+Bounds are the true extremes of every coordinate of every feature point over the box of the human
+model's range of motion, for the human and for the robot kinematics alike: a 4-D grid per finger,
+then bounded L-BFGS-B refinement from the best distinct grid points of each extreme.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from app.errors import ConfigError
+from app.hands.kinematics import feature_points, finger_points_into
+from app.hands.model import HandModel
+from app.joints import N_POINTS
+
+GROUPINGS = ("per_point", "per_finger", "per_hand")
+DEGENERATE_RANGE = 1e-9  # [m]: a coordinate that moves less than this carries no shape information
+GRID_PER_JOINT = 17
+STARTS_PER_EXTREME = 6
+
+
+@dataclass(frozen=True, eq=False)
+class Bounds:
+    """True extremes of a hand's feature points over a range of motion.
+
+    lo, hi: (26, 3) [m]; argmin, argmax: (26, 3, 4) the finger's joint angles attaining them [rad]
+    (zeros for the palm origin).
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    argmin: np.ndarray
+    argmax: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Normalization:
+    """Affine maps s_hat = s * scale + offset for both hands; degenerate coordinates have 0 and 0.
+
+    scale_h, offset_h, scale_r, offset_r: (26, 3).
+    """
+
+    grouping: str
+    scale_h: np.ndarray
+    offset_h: np.ndarray
+    scale_r: np.ndarray
+    offset_r: np.ndarray
+
+    def human(self, p: np.ndarray) -> np.ndarray:
+        """(..., 26, 3) human feature points [m] -> normalized, dimensionless."""
+        return p * self.scale_h + self.offset_h
+
+    def robot(self, p: np.ndarray) -> np.ndarray:
+        """(..., 26, 3) robot feature points [m] -> normalized, dimensionless."""
+        return p * self.scale_r + self.offset_r
+
+
+def extreme_bounds(hand: HandModel, rom: np.ndarray) -> Bounds:
+    """Bounds of `hand`'s feature points over the joint box `rom` (20, 2) [rad] (usually the human's)."""
+    return _cached_bounds(hand.params().tobytes(), np.ascontiguousarray(rom, dtype=float).tobytes())
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_bounds(params_bytes: bytes, rom_bytes: bytes) -> Bounds:
+    params = np.frombuffer(params_bytes).reshape(5, 16)
+    rom = np.frombuffer(rom_bytes).reshape(20, 2)
+    lo, hi = np.zeros((N_POINTS, 3)), np.zeros((N_POINTS, 3))
+    argmin, argmax = np.zeros((N_POINTS, 3, 4)), np.zeros((N_POINTS, 3, 4))
+    for f in range(5):
+        box = rom[4 * f : 4 * f + 4]
+        axes = [np.linspace(a, b, GRID_PER_JOINT) for a, b in box]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
+        theta = np.zeros((len(grid), 20))
+        theta[:, 4 * f : 4 * f + 4] = grid
+        pts = feature_points(params, theta)[:, 1 + 5 * f : 6 + 5 * f]  # (G, 5, 3)
+        for i in range(5):
+            j = 1 + 5 * f + i
+            for c in range(3):
+                values = pts[:, i, c]
+                for sign in (1.0, -1.0):
+                    value, arg = _refine(params[f], box, grid, sign * values, i, c, sign)
+                    if sign > 0:
+                        lo[j, c], argmin[j, c] = value, arg
+                    else:
+                        hi[j, c], argmax[j, c] = value, arg
+    return Bounds(lo, hi, argmin, argmax)
+
+
+def _refine(
+    pf: np.ndarray, box: np.ndarray, grid: np.ndarray, signed: np.ndarray, i: int, c: int, sign: float
+) -> tuple[float, np.ndarray]:
+    """Minimize sign * coordinate c of point i from the best distinct grid points; (value, angles)."""
+    out = np.zeros((5, 3))
+
+    def objective(th: np.ndarray) -> float:
+        finger_points_into(pf, th, out)
+        return sign * out[i, c]
+
+    order = np.argsort(signed, kind="stable")
+    starts: list[np.ndarray] = []
+    spacing = (box[:, 1] - box[:, 0]) / (GRID_PER_JOINT - 1)
+    for idx in order:
+        if all(np.any(np.abs(grid[idx] - s) > 1.5 * spacing) for s in starts):
+            starts.append(grid[idx])
+            if len(starts) == STARTS_PER_EXTREME:
+                break
+    best_value, best_arg = float(signed[order[0]]), grid[order[0]].copy()
+    for start in starts:
+        res = minimize(objective, start, method="L-BFGS-B", bounds=box, options={"ftol": 1e-15, "gtol": 1e-12})
+        if res.fun < best_value:
+            best_value, best_arg = float(res.fun), np.clip(res.x, box[:, 0], box[:, 1])
+    return sign * objective(best_arg), best_arg
+
+
+def normalization(human: HandModel, robot: HandModel, grouping: str = "per_point") -> Normalization:
+    """Normalization of both hands over the human range of motion, grouped as `grouping`."""
+    if grouping not in GROUPINGS:
+        raise ConfigError(f"grouping {grouping!r} is not one of {', '.join(GROUPINGS)}")
+    bh = extreme_bounds(human, human.limits)
+    br = extreme_bounds(robot, human.limits)
+    lo_h, hi_h = _grouped(bh, grouping)
+    lo_r, hi_r = _grouped(br, grouping)
+    degenerate = (hi_h - lo_h < DEGENERATE_RANGE) | (hi_r - lo_r < DEGENERATE_RANGE)
+    scale_h, offset_h = _affine(lo_h, hi_h, degenerate)
+    scale_r, offset_r = _affine(lo_r, hi_r, degenerate)
+    return Normalization(grouping, scale_h, offset_h, scale_r, offset_r)
+
+
+def _grouped(b: Bounds, grouping: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per-point bounds -> the bounds of each point's group, (26, 3) each.
+
+    per_finger: one min/max per finger and axis over its 5 points, the palm origin its own group;
+    per_hand: one min/max per axis over all 26 points.
+    """
+    if grouping == "per_point":
+        return b.lo, b.hi
+    if grouping == "per_hand":
+        return np.broadcast_to(b.lo.min(0), b.lo.shape).copy(), np.broadcast_to(b.hi.max(0), b.hi.shape).copy()
+    lo, hi = b.lo.copy(), b.hi.copy()
+    for f in range(5):
+        s = slice(1 + 5 * f, 6 + 5 * f)
+        lo[s], hi[s] = b.lo[s].min(0), b.hi[s].max(0)
+    return lo, hi
+
+
+def _affine(lo: np.ndarray, hi: np.ndarray, degenerate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    span = np.where(degenerate, 1.0, hi - lo)
+    scale = np.where(degenerate, 0.0, 2.0 / span)
+    offset = np.where(degenerate, 0.0, -1.0 - lo * scale)
+    return scale, offset
