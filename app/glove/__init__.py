@@ -1,0 +1,1 @@
+"""Sources of human joint angles: hand-tracking keypoints, synthetic motion, recorded trajectories."""
