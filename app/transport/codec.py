@@ -1,0 +1,306 @@
+"""The JSON message of SPEC section 9: JointState-shaped angles, encoded fast, decoded strictly.
+
+Wire shape (UTF-8 JSON object, Zenoh encoding `application/json`):
+
+    {"stamp": <float s>, "seq": <int >= 0>, "name": [<20 names>]?, "position": [<20 rad>],
+     "velocity": [<20 rad/s>]?, <extra>...}
+
+- `name` may be omitted when `position` is in canonical order (SPEC section 1); when present it
+  must name each of the 20 canonical joints once, in any order, and `position` / `velocity`
+  follow it. Decoding always returns canonical order.
+- Any other top-level field is kept in `JointMessage.extra` (e.g. stage timestamps for the
+  latency split, `"t_mapped": 1.7e9`). Extra values must be a string, a finite number, a bool,
+  null, or a flat list of finite numbers.
+
+`decode` never raises anything but `DecodeError`, whose `reason` is one `Reject` member: that is
+what the mailbox counts and the rate-limited log names. Nothing the network sends gets past it
+as anything else (fuzzed in tests/test_codec.py).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+from app.errors import HandmapError
+from app.joints import JOINT_NAMES, N_JOINTS, reorder
+
+MAX_PAYLOAD_BYTES = (
+    64 * 1024
+)  # a 20-joint message is ~0.5 KiB; anything above 64 KiB is rejected unread
+MAX_EXTRA_FIELDS = 64  # extra top-level fields beyond stamp, seq, name, position, velocity
+MAX_EXTRA_LIST = 1024  # longest list allowed as an extra value
+MAX_STRING = 1024  # longest string allowed as an extra value
+_RESERVED = ("stamp", "seq", "name", "position", "velocity")
+_CANONICAL = list(JOINT_NAMES)
+_KNOWN = frozenset(JOINT_NAMES)
+_SEQ_MAX = 2**63 - 1
+
+
+class Reject(StrEnum):
+    """Why a payload was rejected; the value is what counters and logs show."""
+
+    TOO_LARGE = "too_large"  # more than MAX_PAYLOAD_BYTES
+    NOT_UTF8 = "not_utf8"  # bytes that are not UTF-8 text
+    MALFORMED_JSON = "malformed_json"  # not JSON (also: empty, NaN/Infinity literals, too deep)
+    NOT_OBJECT = "not_object"  # JSON, but not an object
+    MISSING_FIELD = "missing_field"  # no stamp, seq or position
+    BAD_TYPE = "bad_type"  # a field of the wrong type (a string where a number goes, ...)
+    WRONG_LENGTH = "wrong_length"  # position, name or velocity not 20 long
+    UNKNOWN_NAME = "unknown_name"  # a name that is not one of the 20 canonical joints
+    DUPLICATE_NAME = "duplicate_name"  # a joint named twice
+    NOT_FINITE = "not_finite"  # a number that overflows to infinity (1e999)
+
+
+class CodecError(HandmapError):
+    """Base of the codec's errors."""
+
+
+class DecodeError(CodecError):
+    """A payload that is not a valid joint message; `reason` says which rule it broke."""
+
+    def __init__(self, reason: Reject, detail: str) -> None:
+        super().__init__(f"{reason.value}: {detail}")
+        self.reason = reason
+        self.detail = detail
+
+
+class EncodeError(CodecError):
+    """Joint values that must not go on the wire (wrong shape, NaN/inf, a reserved extra field)."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class JointMessage:
+    """A decoded joint message.
+
+    stamp: sender's time.time() when it sent [s]; seq: sender's counter, increasing by 1.
+    position: (20,) [rad] and velocity: (20,) [rad/s] or None, both in canonical order.
+    extra: every other top-level field, as sent (e.g. stage timestamps [s]).
+    """
+
+    stamp: float
+    seq: int
+    position: np.ndarray
+    velocity: np.ndarray | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------------------------- encode
+
+_ENCODER = json.JSONEncoder(allow_nan=False, separators=(",", ":"))
+
+
+def _vector(values: Any, what: str) -> list[float]:
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.shape != (N_JOINTS,):
+        raise EncodeError(
+            f"{what}: expected shape ({N_JOINTS},) in canonical joint order, got {arr.shape}"
+        )
+    out: list[float] = arr.tolist()
+    if not all(map(math.isfinite, out)):
+        bad = [JOINT_NAMES[i] for i, v in enumerate(out) if not math.isfinite(v)]
+        raise EncodeError(f"{what}: values must be finite; not for {', '.join(bad)}")
+    return out
+
+
+def encode_joints(
+    position: Any,
+    *,
+    stamp: float,
+    seq: int,
+    velocity: Any | None = None,
+    extra: dict[str, Any] | None = None,
+    with_names: bool = False,
+) -> bytes:
+    """(20,) angles [rad] in canonical order -> UTF-8 JSON bytes of SPEC section 9.
+
+    stamp [s] (usually time.time()), seq >= 0. velocity: (20,) [rad/s] or None. extra: more
+    top-level fields (names other than stamp, seq, name, position, velocity). with_names adds the
+    `name` list (~300 bytes; receivers do not need it for canonical order). Raises EncodeError.
+    ~15 us for 20 joints on the 2-core dev machine; floats round-trip exactly.
+    """
+    if not math.isfinite(stamp):
+        raise EncodeError(f"stamp must be a finite number of seconds, got {stamp!r}")
+    if isinstance(seq, bool) or not isinstance(seq, int | np.integer) or not 0 <= seq <= _SEQ_MAX:
+        raise EncodeError(f"seq must be an integer in 0..2**63-1, got {seq!r}")
+    message: dict[str, Any] = {"stamp": float(stamp), "seq": int(seq)}
+    if with_names:
+        message["name"] = _CANONICAL
+    message["position"] = _vector(position, "position")
+    if velocity is not None:
+        message["velocity"] = _vector(velocity, "velocity")
+    if extra:
+        clash = [k for k in extra if k in _RESERVED]
+        if clash:
+            raise EncodeError(
+                f"extra fields {clash} clash with the message fields {', '.join(_RESERVED)}"
+            )
+        message.update(extra)
+    try:
+        return _ENCODER.encode(message).encode()
+    except (TypeError, ValueError) as e:
+        raise EncodeError(
+            f"extra fields must be JSON numbers (finite), strings, bools or lists: {e}"
+        ) from None
+
+
+# ---------------------------------------------------------------------------------------- decode
+
+
+def _no_constants(name: str) -> Any:
+    raise ValueError(f"{name} is not valid JSON")
+
+
+def _fail(reason: Reject, detail: str) -> DecodeError:
+    return DecodeError(reason, detail)
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def decode_json_object(payload: bytes | bytearray | memoryview) -> dict[str, Any]:
+    """Bytes -> a JSON object (dict), with the size cap, strict UTF-8 and no NaN/Infinity literals.
+
+    The first half of `decode_joints`, for other JSON messages (metrics, configuration).
+    Raises DecodeError (TOO_LARGE, NOT_UTF8, MALFORMED_JSON, NOT_OBJECT).
+    """
+    size = len(payload)
+    if size > MAX_PAYLOAD_BYTES:
+        raise _fail(Reject.TOO_LARGE, f"{size} bytes; at most {MAX_PAYLOAD_BYTES} are read")
+    try:
+        text = bytes(payload).decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise _fail(Reject.NOT_UTF8, f"byte {e.start} is not UTF-8") from None
+    if not text:
+        raise _fail(Reject.MALFORMED_JSON, "empty payload (a delete, or nothing sent)")
+    try:
+        obj = json.loads(text, parse_constant=_no_constants)
+    except RecursionError:
+        raise _fail(Reject.MALFORMED_JSON, "nested too deeply") from None
+    except ValueError as e:  # JSONDecodeError, NaN/Infinity literals, integers with >4300 digits
+        raise _fail(Reject.MALFORMED_JSON, str(e)[:120]) from None
+    if not isinstance(obj, dict):
+        raise _fail(Reject.NOT_OBJECT, f"expected a JSON object {{...}}, got {type(obj).__name__}")
+    return obj
+
+
+def _numbers(values: Any, field_name: str) -> list[float]:
+    if not isinstance(values, list):
+        raise _fail(
+            Reject.BAD_TYPE, f"{field_name} must be a list of numbers, got {type(values).__name__}"
+        )
+    for v in values:
+        tv = type(v)
+        if tv is not float and tv is not int:
+            raise _fail(Reject.BAD_TYPE, f"{field_name} holds {_short(v)}; expected numbers [rad]")
+    return values
+
+
+def _extra_value(key: str, value: Any) -> None:
+    tv = type(value)
+    if value is None or tv is bool or tv is int:
+        return
+    if tv is float:
+        if not math.isfinite(value):
+            raise _fail(Reject.NOT_FINITE, f"{key} = {value}")
+        return
+    if tv is str:
+        if len(value) > MAX_STRING:
+            raise _fail(
+                Reject.BAD_TYPE, f"{key}: string of {len(value)} chars; at most {MAX_STRING}"
+            )
+        return
+    if tv is list:
+        if len(value) > MAX_EXTRA_LIST:
+            raise _fail(Reject.BAD_TYPE, f"{key}: list of {len(value)}; at most {MAX_EXTRA_LIST}")
+        for v in _numbers(value, key):
+            if not math.isfinite(v):
+                raise _fail(Reject.NOT_FINITE, f"{key} holds {v}")
+        return
+    raise _fail(
+        Reject.BAD_TYPE,
+        f"{key}: extra fields must be numbers, strings, bools, null or number lists",
+    )
+
+
+def decode_joints(payload: bytes | bytearray | memoryview) -> JointMessage:
+    """UTF-8 JSON bytes -> JointMessage, (20,) arrays in canonical order; raises DecodeError."""
+    obj = decode_json_object(payload)
+    try:
+        return _joints(obj)
+    except OverflowError:  # an integer literal too large for a float, e.g. 1 followed by 400 zeros
+        raise _fail(Reject.NOT_FINITE, "a number too large for a float") from None
+
+
+def _joints(obj: dict[str, Any]) -> JointMessage:
+    try:
+        stamp, seq, position = obj["stamp"], obj["seq"], obj["position"]
+    except KeyError as e:
+        raise _fail(
+            Reject.MISSING_FIELD, f"no {e.args[0]!r}; a message needs stamp, seq and position"
+        ) from None
+    ts = type(stamp)
+    if ts is not float and ts is not int:
+        raise _fail(Reject.BAD_TYPE, f"stamp must be a number of seconds, got {_short(stamp)}")
+    if not math.isfinite(stamp):
+        raise _fail(Reject.NOT_FINITE, f"stamp = {stamp}")
+    if type(seq) is not int or not 0 <= seq <= _SEQ_MAX:
+        raise _fail(Reject.BAD_TYPE, f"seq must be an integer in 0..2**63-1, got {_short(seq)}")
+    _numbers(position, "position")
+    if len(position) != N_JOINTS:
+        raise _fail(
+            Reject.WRONG_LENGTH, f"position has {len(position)} values; expected {N_JOINTS}"
+        )
+    velocity = obj.get("velocity")
+    if velocity is not None:
+        _numbers(velocity, "velocity")
+        if len(velocity) != N_JOINTS:
+            raise _fail(
+                Reject.WRONG_LENGTH, f"velocity has {len(velocity)} values; expected {N_JOINTS}"
+            )
+    names = obj.get("name")
+    if names is not None and names != _CANONICAL:
+        names = _check_names(names)
+    extra = {}
+    if len(obj) > 3:
+        extra = {k: v for k, v in obj.items() if k not in _RESERVED}
+        if len(extra) > MAX_EXTRA_FIELDS:
+            raise _fail(Reject.BAD_TYPE, f"{len(extra)} extra fields; at most {MAX_EXTRA_FIELDS}")
+        for k, v in extra.items():
+            _extra_value(k, v)
+    pos = np.array(position, dtype=np.float64)
+    vel = None if velocity is None else np.array(velocity, dtype=np.float64)
+    if not np.isfinite(pos).all():
+        raise _fail(Reject.NOT_FINITE, "position holds a number that overflows (e.g. 1e999)")
+    if vel is not None and not np.isfinite(vel).all():
+        raise _fail(Reject.NOT_FINITE, "velocity holds a number that overflows (e.g. 1e999)")
+    if names is not None and names != _CANONICAL:
+        pos = reorder(names, pos.tolist())
+        if vel is not None:
+            vel = reorder(names, vel.tolist())
+    return JointMessage(float(stamp), seq, pos, vel, extra)
+
+
+def _check_names(names: Any) -> list[str]:
+    if not isinstance(names, list) or not all(type(n) is str for n in names):
+        raise _fail(Reject.BAD_TYPE, "name must be a list of joint name strings")
+    if len(names) != N_JOINTS:
+        raise _fail(Reject.WRONG_LENGTH, f"name has {len(names)} entries; expected {N_JOINTS}")
+    unknown = [n for n in names if n not in _KNOWN]
+    if unknown:
+        raise _fail(
+            Reject.UNKNOWN_NAME,
+            f"unknown joint {_short(unknown[0])}; valid: <finger>_<abd|mcp|pip|dip> for "
+            "thumb, index, middle, ring, little (SPEC 1)",
+        )
+    if len(set(names)) != N_JOINTS:
+        twice = next(n for n in names if names.count(n) > 1)
+        raise _fail(Reject.DUPLICATE_NAME, f"joint {twice!r} named twice")
+    return names

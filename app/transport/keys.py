@@ -1,0 +1,84 @@
+"""Key expressions of the wire protocol (SPEC section 9) under a prefix and a hand id.
+
+Every node builds its keys from one `Keys(prefix, hand)`, so a prefix or hand change reaches all
+streams at once. Defaults: prefix `handmap`, hand `right` -> `handmap/right/glove/joints`, ...
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from app.errors import HandmapError
+
+# Characters with a meaning in Zenoh key expressions (wildcards, DSL, selector separators).
+_RESERVED = set("*$?#")
+
+
+class KeyExprError(HandmapError):
+    """A prefix or hand id that cannot form the key expressions of SPEC section 9."""
+
+
+def _check_chunks(value: str, what: str, *, allow_slash: bool) -> None:
+    if not isinstance(value, str) or not value:
+        raise KeyExprError(f"{what}: must be a non-empty string, got {value!r}")
+    bad = sorted(_RESERVED & set(value)) + [c for c in " \t\r\n" if c in value]
+    if bad:
+        raise KeyExprError(
+            f"{what} {value!r}: must not contain {' '.join(repr(c) for c in bad)}; "
+            "use letters, digits, '-', '_' and '.' (e.g. 'handmap', 'right')"
+        )
+    if not allow_slash and "/" in value:
+        raise KeyExprError(
+            f"{what} {value!r}: must be one key chunk, without '/' (e.g. 'right', 'left')"
+        )
+    if value.startswith("/") or value.endswith("/") or "//" in value:
+        raise KeyExprError(
+            f"{what} {value!r}: no leading, trailing or doubled '/' (e.g. 'lab/handmap')"
+        )
+
+
+@dataclass(frozen=True)
+class Keys:
+    """The key expressions of one hand. Properties return plain strings for Zenoh."""
+
+    prefix: str = "handmap"  # first chunk(s) of every key; may hold '/' (e.g. "lab1/handmap")
+    hand: str = "right"  # hand id: one chunk (e.g. "right", "left", "hand2")
+
+    def __post_init__(self) -> None:
+        _check_chunks(self.prefix, "prefix", allow_slash=True)
+        _check_chunks(self.hand, "hand", allow_slash=False)
+
+    @property
+    def base(self) -> str:
+        """`<prefix>/<hand>`: the common root of this hand's streams."""
+        return f"{self.prefix}/{self.hand}"
+
+    @property
+    def glove_joints(self) -> str:
+        """Human joint angles (glove, demo motion, replay) -> mapper."""
+        return f"{self.base}/glove/joints"
+
+    @property
+    def robot_command(self) -> str:
+        """Robot joint set-points, mapper -> robot."""
+        return f"{self.base}/robot/command"
+
+    @property
+    def robot_state(self) -> str:
+        """Measured robot joints, robot -> anyone."""
+        return f"{self.base}/robot/state"
+
+    @property
+    def mapper_metrics(self) -> str:
+        """D, D_k1, k, timings, counters, mapper -> anyone."""
+        return f"{self.base}/mapper/metrics"
+
+    @property
+    def mapper_config(self) -> str:
+        """Queryable on the mapper: a get returns its configuration, a put replaces it."""
+        return f"{self.base}/mapper/config"
+
+    @property
+    def everything(self) -> str:
+        """`<prefix>/<hand>/**`: every stream of this hand (for monitors and recorders)."""
+        return f"{self.base}/**"

@@ -1,0 +1,239 @@
+"""Zenoh session configuration in one place, and the publishers of each stream with its QoS.
+
+Defaults (no Zenoh config file given), chosen so that nothing is reachable from outside the
+machine unless the user asks:
+
+- mode `peer`, multicast scouting off (peers find each other through the endpoints they are
+  given, then through gossip on those links);
+- listen: `tcp/127.0.0.1:0` for a peer (loopback, an ephemeral port: enough for the peers of
+  one machine to mesh), `tcp/127.0.0.1:7447` for a router, nothing for a client;
+- connect: nothing (the node commands pass their own defaults, see `app/transport/options.py`);
+- connect retries every 0.1 s growing to 1 s (Zenoh's default grows to 4 s), so that a node whose
+  peer restarts is talking again within about a second.
+
+With a Zenoh JSON5 config file (`zenoh_config`), the file is the base and is passed to Zenoh
+untouched (TLS, access control, ... work as Zenoh documents them); only the fields of
+`SessionConfig` that are set (not None) are applied over it.
+
+Congestion control per stream (`StreamQoS`): robot commands BLOCK (a command must never be
+dropped silently under load; on loopback BLOCK sustained ~500k msg/s here), glove samples and
+robot state DROP (newest wins: a late sample is worth less than the next one, and a blocked
+glove would only add latency), metrics DROP at a low priority.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import zenoh
+
+from app.errors import HandmapError
+
+Session = zenoh.Session  # re-exported: only app/transport imports zenoh
+Publisher = zenoh.Publisher
+
+Mode = Literal["peer", "client", "router"]
+MODES: tuple[str, ...] = ("peer", "client", "router")
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"  # where the listening node of a one-machine setup listens
+_DEFAULT_LISTEN: dict[str, tuple[str, ...]] = {
+    "peer": ("tcp/127.0.0.1:0",),
+    "router": (DEFAULT_ENDPOINT,),
+    "client": (),
+}
+_RETRY = "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}"
+
+
+class TransportError(HandmapError):
+    """A Zenoh session that cannot be configured or opened (names the setting or endpoint)."""
+
+
+def _endpoints(value: Sequence[str] | None, what: str) -> tuple[str, ...] | None:
+    if value is None:
+        return None
+    if isinstance(value, str):
+        raise TransportError(f"{what}: expected a list of endpoints, got the string {value!r}")
+    out = tuple(value)
+    for e in out:
+        proto, sep, address = str(e).partition("/")
+        if not (isinstance(e, str) and sep and proto and address):
+            raise TransportError(
+                f"{what}: {e!r} is not an endpoint; expected <proto>/<address>, "
+                f"e.g. {DEFAULT_ENDPOINT}"
+            )
+    return out
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """How a node joins the Zenoh network. None means "the default" (or the config file's value)."""
+
+    mode: Mode | None = None  # peer (default), client (needs connect) or router
+    listen: tuple[str, ...] | None = None  # endpoints to listen on; None: see the module docstring
+    connect: tuple[str, ...] | None = None  # endpoints to connect to (routers or peers)
+    multicast_scouting: bool | None = None  # UDP multicast discovery; None: off
+    zenoh_config: Path | None = None  # a Zenoh JSON5 config file, used as the base, never rewritten
+
+    def __post_init__(self) -> None:
+        if self.mode is not None and self.mode not in MODES:
+            raise TransportError(f"mode {self.mode!r}: expected one of {', '.join(MODES)}")
+        object.__setattr__(self, "listen", _endpoints(self.listen, "listen"))
+        object.__setattr__(self, "connect", _endpoints(self.connect, "connect"))
+        if self.zenoh_config is not None:
+            object.__setattr__(self, "zenoh_config", Path(self.zenoh_config))
+            return
+        if self.mode == "client" and self.listen:
+            raise TransportError(
+                "a client cannot listen; drop --listen, or use --mode peer or router"
+            )
+        if self.mode == "client" and not self.connect and not self.multicast_scouting:
+            raise TransportError(
+                "a client needs a router or peer to connect to: "
+                f"pass --connect (e.g. {DEFAULT_ENDPOINT})"
+            )
+
+    def to_zenoh(self) -> zenoh.Config:
+        """The zenoh.Config this describes; raises TransportError naming the bad setting."""
+        if self.zenoh_config is not None:
+            if not self.zenoh_config.is_file():
+                raise TransportError(f"zenoh config {self.zenoh_config}: no such file")
+            try:
+                cfg = zenoh.Config.from_file(str(self.zenoh_config))
+            except zenoh.ZError as e:
+                raise TransportError(f"zenoh config {self.zenoh_config}: {e}") from None
+            overrides: dict[str, str] = {}
+        else:
+            cfg = zenoh.Config()
+            mode = self.mode or "peer"
+            overrides = {
+                "mode": json.dumps(mode),
+                "scouting/multicast/enabled": "false",
+                "listen/endpoints": json.dumps(list(_DEFAULT_LISTEN[mode])),
+                "connect/retry": _RETRY,
+            }
+        if self.mode is not None:
+            overrides["mode"] = json.dumps(self.mode)
+        if self.multicast_scouting is not None:
+            overrides["scouting/multicast/enabled"] = json.dumps(self.multicast_scouting)
+        if self.listen is not None:
+            overrides["listen/endpoints"] = json.dumps(list(self.listen))
+        if self.connect is not None:
+            overrides["connect/endpoints"] = json.dumps(list(self.connect))
+        for key, value in overrides.items():
+            try:
+                cfg.insert_json5(key, value)
+            except zenoh.ZError as e:
+                raise TransportError(f"zenoh config {key} = {value}: {e}") from None
+        return cfg
+
+    def describe(self) -> str:
+        """One line for logs: mode, listen and connect endpoints as they will be used."""
+        if self.zenoh_config is not None:
+            base = f"config file {self.zenoh_config}"
+            parts = [
+                f"{k}={v}"
+                for k, v in (
+                    ("mode", self.mode),
+                    ("listen", self.listen),
+                    ("connect", self.connect),
+                )
+                if v is not None
+            ]
+            return base + (" with " + " ".join(parts) if parts else "")
+        mode = self.mode or "peer"
+        listen = self.listen if self.listen is not None else _DEFAULT_LISTEN[mode]
+        connect = self.connect or ()
+        return f"mode={mode} listen={','.join(listen) or '-'} connect={','.join(connect) or '-'}"
+
+
+def open_session(cfg: SessionConfig | None = None) -> zenoh.Session:
+    """Open a Zenoh session; close it with `session.close()` (or use it as a context manager).
+
+    A peer whose connect endpoints have no listener yet opens anyway and connects when one
+    appears; a client fails at once. Raises TransportError naming the endpoints.
+    """
+    cfg = cfg or SessionConfig()
+    zcfg = cfg.to_zenoh()
+    try:
+        return zenoh.open(zcfg)
+    except zenoh.ZError as e:
+        raise TransportError(f"cannot open a Zenoh session ({cfg.describe()}): {e}") from None
+
+
+# ------------------------------------------------------------------------------------ streams
+
+Congestion = Literal["block", "drop"]
+PriorityName = Literal[
+    "real_time",
+    "interactive_high",
+    "interactive_low",
+    "data_high",
+    "data",
+    "data_low",
+    "background",
+]
+
+
+@dataclass(frozen=True)
+class StreamQoS:
+    """Quality of service of one stream's publisher."""
+
+    congestion: (
+        Congestion  # block: wait for queue space (never drop); drop: drop when the queue is full
+    )
+    priority: PriorityName  # Zenoh priority; higher ones overtake lower ones on a congested link
+    express: bool  # send at once instead of batching with other messages (lower latency)
+
+
+GLOVE = StreamQoS(
+    "drop", "interactive_high", express=True
+)  # newest wins; the next sample is 1-10 ms away
+COMMAND = StreamQoS("block", "real_time", express=True)  # never silently dropped
+STATE = StreamQoS("drop", "data_high", express=True)  # measured robot joints, newest wins
+METRICS = StreamQoS("drop", "data", express=False)  # for dashboards and the bench; batching is fine
+CONFIG = StreamQoS("block", "interactive_low", express=True)  # rare puts that must arrive
+
+_CONGESTION = {"block": zenoh.CongestionControl.BLOCK, "drop": zenoh.CongestionControl.DROP}
+_PRIORITY = {
+    "real_time": zenoh.Priority.REAL_TIME,
+    "interactive_high": zenoh.Priority.INTERACTIVE_HIGH,
+    "interactive_low": zenoh.Priority.INTERACTIVE_LOW,
+    "data_high": zenoh.Priority.DATA_HIGH,
+    "data": zenoh.Priority.DATA,
+    "data_low": zenoh.Priority.DATA_LOW,
+    "background": zenoh.Priority.BACKGROUND,
+}
+
+
+def declare_publisher(session: zenoh.Session, key_expr: str, qos: StreamQoS) -> zenoh.Publisher:
+    """A publisher of JSON payloads (`application/json`) on key_expr with the stream's QoS.
+
+    Use `publisher.put(payload_bytes)`; undeclared when the session closes.
+    """
+    try:
+        return session.declare_publisher(
+            key_expr,
+            encoding=zenoh.Encoding.APPLICATION_JSON,
+            congestion_control=_CONGESTION[qos.congestion],
+            priority=_PRIORITY[qos.priority],
+            express=qos.express,
+        )
+    except KeyError as e:
+        raise TransportError(f"unknown QoS value {e.args[0]!r} for {key_expr}") from None
+    except zenoh.ZError as e:
+        raise TransportError(f"cannot declare a publisher on {key_expr!r}: {e}") from None
+
+
+def put(session: zenoh.Session, key_expr: str, payload: bytes, qos: StreamQoS) -> None:
+    """One JSON put without a declared publisher (for rare messages, e.g. a config update)."""
+    session.put(
+        key_expr,
+        payload,
+        encoding=zenoh.Encoding.APPLICATION_JSON,
+        congestion_control=_CONGESTION[qos.congestion],
+        priority=_PRIORITY[qos.priority],
+        express=qos.express,
+    )
