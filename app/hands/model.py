@@ -120,9 +120,7 @@ def parse_hand(data: dict[str, Any], path: Path) -> HandModel:
 
 
 def _numbers(value: Any, length: int, key: str, fail: Any) -> list[float]:
-    ok = isinstance(value, list) and all(
-        isinstance(v, int | float) and not isinstance(v, bool) for v in value
-    )
+    ok = isinstance(value, list) and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
     if not ok:
         raise fail(key, f"expected a list of {length} numbers, got {value!r}")
     if len(value) != length:

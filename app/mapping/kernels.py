@@ -23,10 +23,12 @@ FIXED, GOLDEN, REFINED, NELDER_MEAD, EXHAUSTIVE = 0, 1, 2, 3, 4
 METHODS = {"fixed": FIXED, "golden": GOLDEN, "refined": REFINED, "nelder_mead": NELDER_MEAD, "exhaustive": EXHAUSTIVE}
 
 EXHAUSTIVE_GRID = 11  # points per coefficient of the exhaustive 4-D grid
-EXHAUSTIVE_STARTS = 4  # Nelder-Mead refinements from the best grid points
-REFINED_GRID = 4  # points per coefficient of refined's coarse grid
-NM_XTOL = 1e-4  # Nelder-Mead stops when the simplex spans less than this in every k ...
-NM_MAX_EVALS = 600  # ... or after this many evaluations
+EXHAUSTIVE_STARTS = 8  # Nelder-Mead refinements from the best grid points (and from golden's result)
+REFINED_GRID = 3  # points per coefficient of refined's coarse grid (0.5, 1, 1.5 for the default bounds)
+REFINED_STEP = 0.05  # refined's initial simplex edge, as a fraction of the bound width
+NM_XTOL = 1e-3  # real-time Nelder-Mead stops when the simplex spans less than this in every k ...
+NM_XTOL_EXHAUSTIVE = 1e-6  # ... the reference's refinement when it spans less than this ...
+NM_MAX_EVALS = 2000  # ... or after this many evaluations
 
 
 def pack_problem(robot_params, scale_r, offset_r, offsets, robot_limits) -> np.ndarray:
@@ -102,11 +104,11 @@ def _sort_simplex(simplex, fs) -> None:
 
 
 @njit(cache=True, nogil=True)
-def nelder_mead(k4, kb4, step: float, F, work, th_r4) -> tuple[float, int, int]:
+def nelder_mead(k4, kb4, step: float, xtol: float, F, work, th_r4) -> tuple[float, int, int]:
     """Nelder-Mead over the 4-D box kb4 (vertices projected into it), from k4 (receives the best).
 
-    step: initial simplex edge as a fraction of each coefficient's bound width.
-    Returns (best cost, iterations, evaluations).
+    step: initial simplex edge as a fraction of each coefficient's bound width; stops when every
+    vertex is within xtol of the best in every coefficient. Returns (best cost, iterations, evaluations).
     """
     simplex = np.empty((5, 4))
     fs = np.empty(5)
@@ -126,7 +128,7 @@ def nelder_mead(k4, kb4, step: float, F, work, th_r4) -> tuple[float, int, int]:
         for v in range(1, 5):
             for i in range(4):
                 size = max(size, abs(simplex[v, i] - simplex[0, i]))
-        if size < NM_XTOL:
+        if size < xtol:
             break
         iters += 1
         for i in range(4):
@@ -179,7 +181,7 @@ def grid_search(k4, kb4, per_axis: int, best_k, best_f, F, work, th_r4) -> int:
     for g in range(total):
         r = g
         for i in range(4):
-            k4[i] = kb4[i, 0] + (kb4[i, 1] - kb4[i, 0]) * (r % per_axis) / (per_axis - 1)
+            k4[i] = min(kb4[i, 0] + (kb4[i, 1] - kb4[i, 0]) * (r % per_axis) / (per_axis - 1), kb4[i, 1])
             r //= per_axis
         f = mapped_cost(k4, F, work, th_r4)
         if f < best_f[M - 1]:
@@ -194,7 +196,7 @@ def grid_search(k4, kb4, per_axis: int, best_k, best_f, F, work, th_r4) -> int:
 
 
 @njit(cache=True, nogil=True)
-def polish_best(k4, kb4, starts, start_f, step: float, F, work, th_r4) -> tuple[int, int]:
+def polish_best(k4, kb4, starts, start_f, step: float, xtol: float, F, work, th_r4) -> tuple[int, int]:
     """Nelder-Mead from each row of starts (M, 4) with cost start_f (M,); k4 receives the best point seen."""
     best = np.argmin(start_f)
     best_f = start_f[best]
@@ -203,7 +205,7 @@ def polish_best(k4, kb4, starts, start_f, step: float, F, work, th_r4) -> tuple[
     trial = np.empty(4)
     for m in range(starts.shape[0]):
         trial[:] = starts[m]
-        f, it, ev = nelder_mead(trial, kb4, step, F, work, th_r4)
+        f, it, ev = nelder_mead(trial, kb4, step, xtol, F, work, th_r4)
         iters += it
         evals += ev
         if f < best_f:
@@ -222,20 +224,25 @@ def optimize_finger(method: int, k4, kb4, eps: float, sweeps: int, F, work, th_r
         return golden_sweeps(k4, kb4, eps, sweeps, F, work, th_r4)
     if method == NELDER_MEAD:
         _clip_box(k4, kb4)
-        _, it, ev = nelder_mead(k4, kb4, 0.1, F, work, th_r4)
+        _, it, ev = nelder_mead(k4, kb4, 0.1, NM_XTOL, F, work, th_r4)
         return it, ev
-    if method == REFINED:  # golden from the warm start, one coarse grid point, both polished
-        starts, start_f = np.empty((2, 4)), np.empty(2)
+    if method == REFINED:  # golden from the warm start or the best coarse grid point, then Nelder-Mead
         it0, ev0 = golden_sweeps(k4, kb4, eps, sweeps, F, work, th_r4)
-        starts[0] = k4
-        start_f[0] = mapped_cost(k4, F, work, th_r4)
-        ev0 += 1 + grid_search(k4, kb4, REFINED_GRID, starts[1:], start_f[1:], F, work, th_r4)
-        it, ev = polish_best(k4, kb4, starts, start_f, 0.05, F, work, th_r4)
-        return it0 + it, ev0 + ev
-    starts, start_f = np.empty((EXHAUSTIVE_STARTS, 4)), np.empty(EXHAUSTIVE_STARTS)
-    ev0 = grid_search(k4, kb4, EXHAUSTIVE_GRID, starts, start_f, F, work, th_r4)
-    it, ev = polish_best(k4, kb4, starts, start_f, 1.0 / (EXHAUSTIVE_GRID - 1), F, work, th_r4)
-    return it, ev0 + ev
+        grid_k, grid_f = np.empty((1, 4)), np.empty(1)
+        ev0 += grid_search(np.empty(4), kb4, REFINED_GRID, grid_k, grid_f, F, work, th_r4)
+        if grid_f[0] < mapped_cost(k4, F, work, th_r4):
+            k4[:] = grid_k[0]
+        _, it, ev = nelder_mead(k4, kb4, REFINED_STEP, NM_XTOL, F, work, th_r4)
+        return it0 + it, ev0 + 1 + ev
+    # exhaustive: the best grid points and the seed's own result, each refined by Nelder-Mead
+    starts, start_f = np.empty((EXHAUSTIVE_STARTS + 1, 4)), np.empty(EXHAUSTIVE_STARTS + 1)
+    it0, ev0 = golden_sweeps(k4, kb4, eps, sweeps, F, work, th_r4)
+    starts[-1] = k4
+    start_f[-1] = mapped_cost(k4, F, work, th_r4)
+    ev0 += 1 + grid_search(k4, kb4, EXHAUSTIVE_GRID, starts[:-1], start_f[:-1], F, work, th_r4)
+    step = 1.0 / (EXHAUSTIVE_GRID - 1)
+    it, ev = polish_best(k4, kb4, starts, start_f, step, NM_XTOL_EXHAUSTIVE, F, work, th_r4)
+    return it0 + it, ev0 + ev
 
 
 @njit(cache=True, nogil=True)

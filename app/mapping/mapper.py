@@ -50,7 +50,11 @@ class MapperConfig:
             bad = [JOINT_NAMES[i] for i, v in enumerate(getattr(self, name)) if not math.isfinite(v)]
             if bad:
                 raise ConfigError(f"{name}: values must be finite (not for {', '.join(bad)})")
-        wrong = [f"{JOINT_NAMES[i]} [{lo}, {hi}]" for i, (lo, hi) in enumerate(zip(self.lo, self.hi, strict=True)) if not lo < hi]
+        wrong = [
+            f"{JOINT_NAMES[i]} [{lo}, {hi}]"
+            for i, (lo, hi) in enumerate(zip(self.lo, self.hi, strict=True))
+            if not lo < hi
+        ]
         if wrong:
             raise ConfigError(f"bounds: lo must be below hi; not for {', '.join(wrong)}")
         if not (isinstance(self.eps, int | float) and math.isfinite(self.eps) and self.eps > 0):
@@ -66,7 +70,9 @@ class MapperConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready form (lists for the per-joint tuples)."""
-        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in dataclasses.fields(self)}
+        return {
+            f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in dataclasses.fields(self)
+        }
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], base: MapperConfig | None = None) -> MapperConfig:
@@ -194,4 +200,13 @@ class Mapper:
         if T:
             self._k[:] = k[-1]
         elapsed = time.perf_counter() - t0
-        return TrajectoryResult(th_r, k, stats[:, 0].copy(), stats[:, 1].copy(), stats[:, 2].astype(int), stats[:, 3].astype(int), elapsed, clipped)
+        return TrajectoryResult(
+            th_r,
+            k,
+            stats[:, 0].copy(),
+            stats[:, 1].copy(),
+            stats[:, 2].astype(int),
+            stats[:, 3].astype(int),
+            elapsed,
+            clipped,
+        )

@@ -1,0 +1,1 @@
+"""The subcommands of the `handmap` command line, one module each."""

@@ -1,0 +1,63 @@
+"""`handmap bench`: measure the mapping engine (and the other layers) and print the figures, optionally as JSON."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import os
+import platform
+from pathlib import Path
+
+from app.mapping.bench import DEFAULT_KEYPOINTS, format_mapping, mapping_benchmark
+
+PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="measure cycle time, evaluations, batch rate and quality", description=__doc__)
+    p.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    p.add_argument("--keypoints", type=Path, default=DEFAULT_KEYPOINTS, help="recorded 21-keypoint motion (.npy)")
+    p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")
+    p.set_defaults(func=run)
+
+
+def machine() -> dict:
+    """The machine and the versions the figures were measured with."""
+    versions: dict[str, str | None] = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "processor": _cpu_model(),
+        "cores": os.cpu_count(),
+        "versions": versions,
+    }
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def run(args: argparse.Namespace) -> int:
+    info = machine()
+    print(
+        f"{info['processor']}, {info['cores']} cores, Python {info['python']}, "
+        + ", ".join(f"{k} {v}" for k, v in info["versions"].items() if v)
+    )
+    result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, cycles=args.cycles)}
+    print(format_mapping(result["mapping"]))
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+        print(f"wrote {args.json}")
+    return 0

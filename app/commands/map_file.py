@@ -1,0 +1,62 @@
+"""`handmap map`: map a recorded human trajectory (CSV) to robot joint angles offline."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from app.hands.model import load_hand
+from app.joints import JOINT_NAMES
+from app.mapping.mapper import OPTIMIZERS, Mapper, MapperConfig
+from app.trajectory import joint_columns, read_trajectory, write_trajectory
+
+CHUNK = 2000  # frames per batch call; the progress bar advances per chunk
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("map", help="map a trajectory CSV of human angles to robot angles", description=__doc__)
+    p.add_argument("input", type=Path, help="trajectory CSV: t, then the 20 joints in degrees")
+    p.add_argument("-o", "--output", type=Path, required=True, help="CSV to write: t, robot joints, k_*, D, D_k1")
+    p.add_argument("--human", default="human_default", help="human hand model (default: human_default)")
+    p.add_argument("--robot", default="seed_robot", help="robot hand model (default: seed_robot)")
+    p.add_argument("--optimizer", default="golden", choices=OPTIMIZERS, help="default: golden (the seed's)")
+    p.add_argument("--bounds", nargs=2, type=float, default=(0.5, 1.5), metavar=("LO", "HI"), help="k bounds")
+    p.add_argument("--eps", type=float, default=0.01, help="golden-section tolerance (default 0.01)")
+    p.add_argument("--sweeps", type=int, default=1, help="coordinate-wise passes per frame (default 1)")
+    p.add_argument("--grouping", default="per_point", help="per_point, per_finger or per_hand")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    t, theta_h = read_trajectory(args.input)
+    config = MapperConfig(
+        lo=args.bounds[0], hi=args.bounds[1], eps=args.eps, sweeps=args.sweeps,
+        optimizer=args.optimizer, grouping=args.grouping,
+    )  # fmt: skip
+    mapper = Mapper(load_hand(args.human), load_hand(args.robot), config)
+    parts = []
+    t0 = time.perf_counter()
+    show = len(theta_h) > 4 * CHUNK or args.optimizer == "exhaustive"
+    with tqdm(total=len(theta_h), unit="frame", disable=not show, file=sys.stderr) as bar:
+        for start in range(0, len(theta_h), CHUNK):
+            parts.append(mapper.map_trajectory(theta_h[start : start + CHUNK]))
+            bar.update(len(parts[-1].D))
+    elapsed = time.perf_counter() - t0
+    theta_r = np.concatenate([p.theta_r for p in parts])
+    k = np.concatenate([p.k for p in parts])
+    D, D_k1 = np.concatenate([p.D for p in parts]), np.concatenate([p.D_k1 for p in parts])
+    columns = joint_columns(theta_r) | {f"k_{n}": k[:, i] for i, n in enumerate(JOINT_NAMES)} | {"D": D, "D_k1": D_k1}
+    write_trajectory(args.output, t, columns)
+    clipped = sum(p.clipped for p in parts)
+    reduction = 100.0 * (1.0 - D.mean() / D_k1.mean()) if D_k1.mean() > 0 else 0.0
+    print(
+        f"{len(D)} frames -> {args.output}: mean D {D.mean():.4f}, mean D_k1 {D_k1.mean():.4f} "
+        f"(reduction {reduction:.1f}%), {1e6 * elapsed / len(D):.1f} us/frame with {args.optimizer}, "
+        f"{clipped} human angles clipped to the range of motion"
+    )
+    return 0

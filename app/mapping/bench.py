@@ -1,0 +1,121 @@
+"""Benchmarks of the mapping engine on real recorded motion: cycle time, evaluations, batch rate, quality."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from app.glove.keypoints import KeypointAdapter, most_open_frame
+from app.hands.model import MODELS_DIR, HandModel, load_hand
+from app.mapping.mapper import Mapper, MapperConfig
+
+DEFAULT_KEYPOINTS = MODELS_DIR.parent.parent / "shared" / "data" / "mediapipe_right_hand" / "keypoints.npy"
+VARIANTS: tuple[tuple[str, MapperConfig], ...] = (
+    ("fixed", MapperConfig(optimizer="fixed")),
+    ("golden", MapperConfig(optimizer="golden")),
+    ("golden_3_sweeps", MapperConfig(optimizer="golden", sweeps=3)),
+    ("refined", MapperConfig(optimizer="refined")),
+    ("nelder_mead", MapperConfig(optimizer="nelder_mead")),
+    ("exhaustive", MapperConfig(optimizer="exhaustive")),
+)
+
+
+def recorded_motion(human: HandModel, keypoints_path: Path = DEFAULT_KEYPOINTS) -> np.ndarray:
+    """(T, 20) human angles [rad] from recorded keypoints, calibrated on the most open frame."""
+    keypoints = np.load(keypoints_path)
+    adapter = KeypointAdapter(human, keypoints[most_open_frame(human, keypoints)])
+    return adapter(keypoints)
+
+
+def _percentiles_us(seconds: np.ndarray) -> dict[str, float]:
+    us = 1e6 * np.asarray(seconds)
+    return {
+        "median_us": float(np.median(us)),
+        "p90_us": float(np.percentile(us, 90)),
+        "p99_us": float(np.percentile(us, 99)),
+        "max_us": float(us.max()),
+    }
+
+
+def cycle_times(mapper: Mapper, theta: np.ndarray, cycles: int) -> tuple[np.ndarray, list]:
+    """Time mapper.step (Python call included) over theta (T, 20), repeated to `cycles` calls."""
+    mapper.reset()
+    for row in theta[:20]:  # compile and warm the caches
+        mapper.step(row)
+    mapper.reset()
+    times, results = np.empty(cycles), []
+    for i in range(cycles):
+        t0 = time.perf_counter()
+        result = mapper.step(theta[i % len(theta)])
+        times[i] = time.perf_counter() - t0
+        if i < len(theta):
+            results.append(result)
+    return times, results
+
+
+def mapping_benchmark(
+    keypoints_path: Path = DEFAULT_KEYPOINTS,
+    human: str = "human_default",
+    robot: str = "seed_robot",
+    cycles: int = 20000,
+) -> dict:
+    """All mapping figures as a JSON-ready dict (cycle times per optimizer, evaluations, batch rate, quality)."""
+    h, r = load_hand(human), load_hand(robot)
+    t0 = time.perf_counter()
+    mapper = Mapper(h, r)
+    setup_s = time.perf_counter() - t0
+    theta = recorded_motion(h, keypoints_path)
+    out: dict = {"human": human, "robot": robot, "frames": len(theta), "mapper_setup_s": setup_s, "optimizers": {}}
+    for name, config in VARIANTS:
+        mapper.set_config(config)
+        n = len(theta) if name == "exhaustive" else max(cycles, len(theta))
+        times, results = cycle_times(mapper, theta, n)
+        D = np.array([res.D for res in results])
+        D_k1 = np.array([res.D_k1 for res in results])
+        out["optimizers"][name] = {
+            "cycles": n,
+            "mean_D": float(D.mean()),
+            "mean_D_k1": float(D_k1.mean()),
+            "evaluations_per_cycle": float(np.mean([res.evaluations for res in results])),
+            **_percentiles_us(times),
+        }
+        if name == "golden":
+            evals = np.array([res.evaluations for res in results])
+            out["golden_evaluations_per_joint"] = float(evals.mean() / 20)
+            out["golden_iterations_per_joint"] = float(np.mean([res.iterations for res in results]) / 20)
+    fixed = out["optimizers"]["fixed"]["mean_D"]
+    best = out["optimizers"]["exhaustive"]["mean_D"]
+    for stats in out["optimizers"].values():
+        stats["reduction_vs_fixed_pct"] = 100.0 * (1.0 - stats["mean_D"] / fixed)
+        stats["above_exhaustive_pct"] = 100.0 * (stats["mean_D"] / best - 1.0)
+    mapper.set_config(MapperConfig())
+    tiled = np.tile(theta, (int(np.ceil(50000 / len(theta))), 1))
+    mapper.map_trajectory(tiled[:100])
+    batch = mapper.map_trajectory(tiled)
+    out["batch_golden_frames_per_s"] = len(tiled) / batch.elapsed_s
+    out["human_angles_clipped_per_frame"] = batch.clipped / len(tiled)
+    return out
+
+
+def format_mapping(result: dict) -> str:
+    """Human-readable table of mapping_benchmark's result."""
+    lines = [
+        f"mapping {result['human']} -> {result['robot']} on {result['frames']} recorded frames "
+        f"(mapper setup {result['mapper_setup_s']:.2f} s)",
+        f"{'optimizer':16s} {'mean D':>8s} {'vs fixed':>9s} {'vs exh.':>8s} {'evals':>7s} "
+        f"{'median':>9s} {'p99':>9s} {'max':>9s}",
+    ]
+    for name, s in result["optimizers"].items():
+        lines.append(
+            f"{name:16s} {s['mean_D']:8.4f} {s['reduction_vs_fixed_pct']:8.1f}% {s['above_exhaustive_pct']:7.2f}% "
+            f"{s['evaluations_per_cycle']:7.0f} {s['median_us']:7.1f}us {s['p99_us']:7.1f}us {s['max_us']:7.0f}us"
+        )
+    lines.append(
+        f"golden: {result['golden_evaluations_per_joint']:.2f} evaluations and "
+        f"{result['golden_iterations_per_joint']:.2f} iterations per joint per cycle; "
+        f"batch {result['batch_golden_frames_per_s']:,.0f} frames/s; "
+        f"{result['human_angles_clipped_per_frame']:.2f} human angles clipped per frame"
+    )
+    return "\n".join(lines)

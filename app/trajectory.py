@@ -1,0 +1,82 @@
+"""Trajectory CSV files (SPEC section 8): `t` [s], then the 20 canonical joints [deg], extra columns allowed.
+
+Readers take the 20 canonical joint columns (in any order) and ignore other columns (`k_*`, `D`,
+`robot_*`, ...), so a recorded session or a `handmap map` output reads back as a trajectory.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from app.errors import TrajectoryFileError
+from app.joints import JOINT_NAMES
+
+
+def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a trajectory CSV -> t (T,) [s], theta (T, 20) [rad] in canonical order.
+
+    Raises TrajectoryFileError naming the file, the row (1 = header) and the column.
+    """
+    path = Path(path)
+    try:
+        with path.open(newline="") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as e:
+        raise TrajectoryFileError(f"{path}: cannot read: {e.strerror}") from None
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise TrajectoryFileError(f"{path}: not a CSV text file: {e}") from None
+    if not rows:
+        raise TrajectoryFileError(f"{path}: empty file; expected a header row: t, {', '.join(JOINT_NAMES[:2])}, ...")
+    header = [h.strip() for h in rows[0]]
+    if not header or header[0] != "t":
+        raise TrajectoryFileError(f"{path}: row 1: the first column must be 't' (seconds), got {header[:1]}")
+    duplicates = sorted({h for h in header if header.count(h) > 1})
+    if duplicates:
+        raise TrajectoryFileError(f"{path}: row 1: duplicate columns {', '.join(duplicates)}")
+    missing = [n for n in JOINT_NAMES if n not in header]
+    if missing:
+        raise TrajectoryFileError(f"{path}: row 1: missing joint columns {', '.join(missing)}")
+    columns = [0] + [header.index(n) for n in JOINT_NAMES]
+    names = ["t", *JOINT_NAMES]
+    data = np.empty((len(rows) - 1, 21))
+    for r, row in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise TrajectoryFileError(f"{path}: row {r + 2}: {len(row)} fields, the header has {len(header)}")
+        for c, (col, name) in enumerate(zip(columns, names, strict=True)):
+            text = row[col]
+            try:
+                value = float(text)
+            except ValueError:
+                raise TrajectoryFileError(f"{path}: row {r + 2}, column {name}: {text!r} is not a number") from None
+            if not math.isfinite(value):
+                raise TrajectoryFileError(f"{path}: row {r + 2}, column {name}: {text!r} is not finite")
+            data[r, c] = value
+    if len(data) == 0:
+        raise TrajectoryFileError(f"{path}: no data rows after the header")
+    t = data[:, 0]
+    backwards = np.flatnonzero(np.diff(t) <= 0)
+    if len(backwards):
+        r = int(backwards[0]) + 3
+        raise TrajectoryFileError(f"{path}: row {r}, column t: time must increase ({t[r - 3]} then {t[r - 2]})")
+    return t, np.radians(data[:, 1:])
+
+
+def write_trajectory(path: str | Path, t: np.ndarray, columns: Mapping[str, np.ndarray]) -> None:
+    """Write t (T,) [s] and named columns, each (T,), as CSV; angle columns are expected in degrees."""
+    names = ["t", *columns]
+    table = np.column_stack([t, *columns.values()]) if columns else np.asarray(t)[:, None]
+    with Path(path).open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(names)
+        writer.writerows([f"{v:.9g}" for v in row] for row in table)
+
+
+def joint_columns(theta: np.ndarray, prefix: str = "") -> dict[str, np.ndarray]:
+    """theta (T, 20) [rad] -> {prefix + joint name: (T,) [deg]} in canonical order."""
+    degrees = np.degrees(theta)
+    return {f"{prefix}{name}": degrees[:, i] for i, name in enumerate(JOINT_NAMES)}
