@@ -22,8 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "glove",
         help="publish human joint angles: synthetic motion, CSV replay or hand-tracking keypoints",
-        description=__doc__
-        + f" Connects to {DEFAULT_ENDPOINT} by default (where the mapper listens).",
+        description=__doc__ + f" Connects to {DEFAULT_ENDPOINT} by default (where the mapper listens).",
     )
     p.add_argument(
         "--motion",
@@ -33,33 +32,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--rate", type=float, default=100.0, help="publication rate [Hz] (default: 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic motion (default: 0)")
-    p.add_argument(
-        "--replay", type=Path, metavar="FILE.csv", help="replay a trajectory CSV (SPEC section 8)"
-    )
-    p.add_argument(
-        "--keypoints", type=Path, metavar="FILE.npy", help="(T, 21, 3) MediaPipe keypoints [m]"
-    )
-    p.add_argument(
-        "--keypoints-fps", type=float, default=30.0, help="frame rate of --keypoints (default: 30)"
-    )
-    p.add_argument(
-        "--loop", action="store_true", help="repeat the replay or keypoints instead of stopping"
-    )
-    p.add_argument(
-        "--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)"
-    )
+    p.add_argument("--replay", type=Path, metavar="FILE.csv", help="replay a trajectory CSV (SPEC section 8)")
+    p.add_argument("--keypoints", type=Path, metavar="FILE.npy", help="(T, 21, 3) MediaPipe keypoints [m]")
+    p.add_argument("--keypoints-fps", type=float, default=30.0, help="frame rate of --keypoints (default: 30)")
+    p.add_argument("--loop", action="store_true", help="repeat the replay or keypoints instead of stopping")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")
     p.add_argument(
         "--duration",
         type=float,
         metavar="S",
         help="stop after S seconds (default: run until Ctrl-C)",
     )
-    p.add_argument(
-        "--human", default="human_default", help="human hand model (default: human_default)"
-    )
-    p.add_argument(
-        "--with-names", action="store_true", help="send the joint names in every message"
-    )
+    p.add_argument("--human", default="human_default", help="human hand model (default: human_default)")
+    p.add_argument("--with-names", action="store_true", help="send the joint names in every message")
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
     p.set_defaults(func=run)
 

@@ -33,7 +33,7 @@ from app.joints import N_JOINTS
 MOTIONS: tuple[str, ...] = ("pinch_power", "open_close", "wave", "rom_sweep", "random")
 
 
-class UnknownMotion(HandmapError):  # noqa: N818 (named like app.errors.UnknownJoint)
+class UnknownMotion(HandmapError):
     """A motion name that is not one of MOTIONS."""
 
     def __init__(self, name: str) -> None:
@@ -101,9 +101,7 @@ def minimum_jerk(s: np.ndarray) -> np.ndarray:
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
-def _wobbled(
-    base: np.ndarray, w: np.ndarray, scale: np.ndarray, lo: np.ndarray, hi: np.ndarray
-) -> np.ndarray:
+def _wobbled(base: np.ndarray, w: np.ndarray, scale: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """base + scale * w, the wobble faded out near a limit so that it never crosses it.
 
     |w| <= sqrt(2 * components) < 3.5 for `_band_limited` signals and the fade is
@@ -178,9 +176,7 @@ def make_motion(name: str, *, seed: int = 0, limits: np.ndarray | None = None) -
         raise UnknownMotion(name)
     lim = human_limits() if limits is None else np.asarray(limits, dtype=np.float64)
     if lim.shape != (N_JOINTS, 2) or not np.all(lim[:, 0] < lim[:, 1]):
-        raise HandmapError(
-            f"limits must be (20, 2) [lo, hi] with lo < hi [rad], got shape {lim.shape}"
-        )
+        raise HandmapError(f"limits must be (20, 2) [lo, hi] with lo < hi [rad], got shape {lim.shape}")
     lo, hi = lim[:, 0], lim[:, 1]
     rng = np.random.default_rng(seed)
 
@@ -277,8 +273,6 @@ def _random(rng: np.random.Generator, lim: np.ndarray) -> Motion:
     return Motion("random", raw, lim, None)
 
 
-def motion(
-    name: str, t: float | np.ndarray, *, seed: int = 0, limits: np.ndarray | None = None
-) -> np.ndarray:
+def motion(name: str, t: float | np.ndarray, *, seed: int = 0, limits: np.ndarray | None = None) -> np.ndarray:
     """Joint angles [rad] of motion `name` at times t [s]: (20,) for a scalar t, else (..., 20)."""
     return make_motion(name, seed=seed, limits=limits)(t)

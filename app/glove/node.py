@@ -86,16 +86,11 @@ class TrajectorySource:
     one mean sample interval, so the last and the first sample do not coincide.
     """
 
-    def __init__(
-        self, t: np.ndarray, theta: np.ndarray, *, loop: bool = False, name: str = "replay"
-    ) -> None:
+    def __init__(self, t: np.ndarray, theta: np.ndarray, *, loop: bool = False, name: str = "replay") -> None:
         t = np.asarray(t, dtype=np.float64)
         theta = np.asarray(theta, dtype=np.float64)
         if t.ndim != 1 or theta.shape != (len(t), N_JOINTS) or len(t) == 0:
-            raise GloveError(
-                f"trajectory: expected t (T,) and theta (T, {N_JOINTS}), "
-                f"got {t.shape} and {theta.shape}"
-            )
+            raise GloveError(f"trajectory: expected t (T,) and theta (T, {N_JOINTS}), got {t.shape} and {theta.shape}")
         if len(t) > 1 and not np.all(np.diff(t) > 0):
             raise GloveError("trajectory: t must increase")
         if not np.isfinite(theta).all():
@@ -143,9 +138,7 @@ def keypoint_source(
     except (OSError, ValueError) as e:
         raise GloveError(f"{path}: cannot read a .npy array of shape (T, 21, 3): {e}") from None
     if keypoints.ndim != 3 or keypoints.shape[1:] != (21, 3) or len(keypoints) == 0:
-        raise GloveError(
-            f"{path}: expected keypoints of shape (T, 21, 3) [m], got {keypoints.shape}"
-        )
+        raise GloveError(f"{path}: expected keypoints of shape (T, 21, 3) [m], got {keypoints.shape}")
     if not fps > 0:
         raise GloveError(f"keypoints fps must be positive, got {fps}")
     model = load_hand(human)
@@ -181,9 +174,7 @@ class GloveConfig:
         if not 0 < self.rate_hz <= MAX_RATE_HZ:
             raise GloveError(f"rate {self.rate_hz} Hz: expected 0 < rate <= {MAX_RATE_HZ:g}")
         if not 0 < self.speed <= 100:
-            raise GloveError(
-                f"speed {self.speed}: expected 0 < speed <= 100 (use pause to stop time)"
-            )
+            raise GloveError(f"speed {self.speed}: expected 0 < speed <= 100 (use pause to stop time)")
         if self.replay is not None and self.keypoints is not None:
             raise GloveError("give either --replay or --keypoints, not both")
         if self.duration_s is not None and not self.duration_s > 0:
@@ -194,12 +185,8 @@ class GloveConfig:
         if self.replay is not None:
             return replay_source(self.replay, loop=self.loop)
         if self.keypoints is not None:
-            return keypoint_source(
-                self.keypoints, fps=self.keypoints_fps, loop=self.loop, human=self.human
-            )
-        return MotionSource(
-            make_motion(self.motion, seed=self.seed, limits=load_hand(self.human).limits)
-        )
+            return keypoint_source(self.keypoints, fps=self.keypoints_fps, loop=self.loop, human=self.human)
+        return MotionSource(make_motion(self.motion, seed=self.seed, limits=load_hand(self.human).limits))
 
 
 @dataclass(frozen=True)

@@ -30,9 +30,7 @@ import numpy as np
 from app.errors import HandmapError
 from app.joints import JOINT_NAMES, N_JOINTS, reorder
 
-MAX_PAYLOAD_BYTES = (
-    64 * 1024
-)  # a 20-joint message is ~0.5 KiB; anything above 64 KiB is rejected unread
+MAX_PAYLOAD_BYTES = 64 * 1024  # a 20-joint message is ~0.5 KiB; anything above 64 KiB is rejected unread
 MAX_EXTRA_FIELDS = 64  # extra top-level fields beyond stamp, seq, name, position, velocity
 MAX_EXTRA_LIST = 1024  # longest list allowed as an extra value
 MAX_STRING = 1024  # longest string allowed as an extra value
@@ -98,9 +96,7 @@ _ENCODER = json.JSONEncoder(allow_nan=False, separators=(",", ":"))
 def _vector(values: Any, what: str) -> list[float]:
     arr = np.asarray(values, dtype=np.float64)
     if arr.shape != (N_JOINTS,):
-        raise EncodeError(
-            f"{what}: expected shape ({N_JOINTS},) in canonical joint order, got {arr.shape}"
-        )
+        raise EncodeError(f"{what}: expected shape ({N_JOINTS},) in canonical joint order, got {arr.shape}")
     out: list[float] = arr.tolist()
     if not all(map(math.isfinite, out)):
         bad = [JOINT_NAMES[i] for i, v in enumerate(out) if not math.isfinite(v)]
@@ -137,16 +133,12 @@ def encode_joints(
     if extra:
         clash = [k for k in extra if k in _RESERVED]
         if clash:
-            raise EncodeError(
-                f"extra fields {clash} clash with the message fields {', '.join(_RESERVED)}"
-            )
+            raise EncodeError(f"extra fields {clash} clash with the message fields {', '.join(_RESERVED)}")
         message.update(extra)
     try:
         return _ENCODER.encode(message).encode()
     except (TypeError, ValueError) as e:
-        raise EncodeError(
-            f"extra fields must be JSON numbers (finite), strings, bools or lists: {e}"
-        ) from None
+        raise EncodeError(f"extra fields must be JSON numbers (finite), strings, bools or lists: {e}") from None
 
 
 # ---------------------------------------------------------------------------------------- decode
@@ -193,9 +185,7 @@ def decode_json_object(payload: bytes | bytearray | memoryview) -> dict[str, Any
 
 def _numbers(values: Any, field_name: str) -> list[float]:
     if not isinstance(values, list):
-        raise _fail(
-            Reject.BAD_TYPE, f"{field_name} must be a list of numbers, got {type(values).__name__}"
-        )
+        raise _fail(Reject.BAD_TYPE, f"{field_name} must be a list of numbers, got {type(values).__name__}")
     for v in values:
         tv = type(v)
         if tv is not float and tv is not int:
@@ -213,9 +203,7 @@ def _extra_value(key: str, value: Any) -> None:
         return
     if tv is str:
         if len(value) > MAX_STRING:
-            raise _fail(
-                Reject.BAD_TYPE, f"{key}: string of {len(value)} chars; at most {MAX_STRING}"
-            )
+            raise _fail(Reject.BAD_TYPE, f"{key}: string of {len(value)} chars; at most {MAX_STRING}")
         return
     if tv is list:
         if len(value) > MAX_EXTRA_LIST:
@@ -243,9 +231,7 @@ def _joints(obj: dict[str, Any]) -> JointMessage:
     try:
         stamp, seq, position = obj["stamp"], obj["seq"], obj["position"]
     except KeyError as e:
-        raise _fail(
-            Reject.MISSING_FIELD, f"no {e.args[0]!r}; a message needs stamp, seq and position"
-        ) from None
+        raise _fail(Reject.MISSING_FIELD, f"no {e.args[0]!r}; a message needs stamp, seq and position") from None
     ts = type(stamp)
     if ts is not float and ts is not int:
         raise _fail(Reject.BAD_TYPE, f"stamp must be a number of seconds, got {_short(stamp)}")
@@ -255,16 +241,12 @@ def _joints(obj: dict[str, Any]) -> JointMessage:
         raise _fail(Reject.BAD_TYPE, f"seq must be an integer in 0..2**63-1, got {_short(seq)}")
     _numbers(position, "position")
     if len(position) != N_JOINTS:
-        raise _fail(
-            Reject.WRONG_LENGTH, f"position has {len(position)} values; expected {N_JOINTS}"
-        )
+        raise _fail(Reject.WRONG_LENGTH, f"position has {len(position)} values; expected {N_JOINTS}")
     velocity = obj.get("velocity")
     if velocity is not None:
         _numbers(velocity, "velocity")
         if len(velocity) != N_JOINTS:
-            raise _fail(
-                Reject.WRONG_LENGTH, f"velocity has {len(velocity)} values; expected {N_JOINTS}"
-            )
+            raise _fail(Reject.WRONG_LENGTH, f"velocity has {len(velocity)} values; expected {N_JOINTS}")
     names = obj.get("name")
     if names is not None and names != _CANONICAL:
         names = _check_names(names)

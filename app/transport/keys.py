@@ -28,13 +28,9 @@ def _check_chunks(value: str, what: str, *, allow_slash: bool) -> None:
             "use letters, digits, '-', '_' and '.' (e.g. 'handmap', 'right')"
         )
     if not allow_slash and "/" in value:
-        raise KeyExprError(
-            f"{what} {value!r}: must be one key chunk, without '/' (e.g. 'right', 'left')"
-        )
+        raise KeyExprError(f"{what} {value!r}: must be one key chunk, without '/' (e.g. 'right', 'left')")
     if value.startswith("/") or value.endswith("/") or "//" in value:
-        raise KeyExprError(
-            f"{what} {value!r}: no leading, trailing or doubled '/' (e.g. 'lab/handmap')"
-        )
+        raise KeyExprError(f"{what} {value!r}: no leading, trailing or doubled '/' (e.g. 'lab/handmap')")
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ seen; a message overwritten before it was taken is counted as dropped. A rejecte
 the slot alone, so the last good message stays in force whatever garbage follows it.
 
     box = Mailbox(decode_joints, name=keys.glove_joints)
-    sub = box.subscribe(session, keys.glove_joints)   # keep `sub` alive
+    box.subscribe(session, keys.glove_joints)         # the mailbox keeps the subscriber alive
     letter = box.take(timeout=0.01)                   # Letter(value, t_received) or None
 
 This module does not import zenoh: it only uses `session.declare_subscriber` and
@@ -86,6 +86,7 @@ class Mailbox(Generic[T]):
         self._received = self._taken = self._dropped = 0
         self._rejected: dict[str, int] = {}
         self._closed = False
+        self._subscribers: list[Any] = []  # kept alive: Zenoh undeclares dropped subscribers
 
     # ----------------------------------------------------------------- producer side (any thread)
 
@@ -96,9 +97,7 @@ class Mailbox(Generic[T]):
             payload = sample.payload
             size = len(payload)
             if size > self.max_payload_bytes:  # refuse before copying the bytes out of Zenoh
-                self.reject(
-                    Reject.TOO_LARGE, f"{size} bytes; at most {self.max_payload_bytes} are read"
-                )
+                self.reject(Reject.TOO_LARGE, f"{size} bytes; at most {self.max_payload_bytes} are read")
                 return
             value = self.decode(payload.to_bytes())
         except DecodeError as e:
@@ -153,9 +152,7 @@ class Mailbox(Generic[T]):
         """A consistent snapshot of the counters."""
         with self._cond:
             rejected = dict(self._rejected)
-            return MailboxStats(
-                self._received, self._taken, self._dropped, sum(rejected.values()), rejected
-            )
+            return MailboxStats(self._received, self._taken, self._dropped, sum(rejected.values()), rejected)
 
     def close(self) -> None:
         """Wake every waiting `take` (None unless a message is pending); flush the reject log."""
@@ -167,6 +164,11 @@ class Mailbox(Generic[T]):
     # ----------------------------------------------------------------- wiring
 
     def subscribe(self, session: Any, key_expr: str) -> Any:
-        """Declare a subscriber on `key_expr` that feeds this mailbox; returns it (keep it alive,
-        `undeclare()` it or close the session to stop)."""
-        return session.declare_subscriber(key_expr, self.on_sample)
+        """Declare a subscriber on `key_expr` that feeds this mailbox and return it.
+
+        Zenoh undeclares a subscriber when its Python object is dropped, so the mailbox keeps a
+        reference; `undeclare()` it or close the session to stop the feed.
+        """
+        subscriber = session.declare_subscriber(key_expr, self.on_sample)
+        self._subscribers.append(subscriber)
+        return subscriber

@@ -57,8 +57,7 @@ def add_session_arguments(
         "--connect",
         action="append",
         metavar="ENDPOINT",
-        help="endpoint to connect to, repeatable or comma-separated "
-        f"(default: {', '.join(connect) or 'none'})",
+        help=f"endpoint to connect to, repeatable or comma-separated (default: {', '.join(connect) or 'none'})",
     )
     group.add_argument(
         "--multicast-scouting",
@@ -77,9 +76,7 @@ def add_session_arguments(
         default="handmap",
         help="first chunk(s) of every key expression (default: handmap)",
     )
-    group.add_argument(
-        "--hand", default="right", help="hand id in the key expressions (default: right)"
-    )
+    group.add_argument("--hand", default="right", help="hand id in the key expressions (default: right)")
     parser.set_defaults(**{_DEFAULTS: (tuple(listen), tuple(connect))})
 
 

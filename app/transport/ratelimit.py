@@ -59,11 +59,7 @@ class RejectLog:
         """Log every reason that has unlogged rejections, whatever its period."""
         now = self._clock()
         with self._lock:
-            lines = [
-                self._take(r, now, self._last_line.get(r, -math.inf))
-                for r, n in self._pending.items()
-                if n
-            ]
+            lines = [self._take(r, now, self._last_line.get(r, -math.inf)) for r, n in self._pending.items() if n]
         for line in lines:
             self._emit(line)
 
@@ -76,9 +72,7 @@ class RejectLog:
     def _emit(self, line: tuple[str, int, float, str]) -> None:
         reason, count, elapsed, detail = line
         detail = detail if len(detail) <= _DETAIL_CHARS else detail[: _DETAIL_CHARS - 3] + "..."
-        detail = detail.encode("unicode_escape", "backslashreplace").decode(
-            "ascii"
-        )  # no control chars
+        detail = detail.encode("unicode_escape", "backslashreplace").decode("ascii")  # no control chars
         plural = "sample" if count == 1 else "samples"
         if math.isfinite(elapsed):
             self.logger.warning(
@@ -86,6 +80,4 @@ class RejectLog:
                 self.what, count, plural, reason, elapsed, detail,
             )  # fmt: skip
         else:
-            self.logger.warning(
-                "%s: rejected %d %s (%s): %s", self.what, count, plural, reason, detail
-            )
+            self.logger.warning("%s: rejected %d %s (%s): %s", self.what, count, plural, reason, detail)

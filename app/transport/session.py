@@ -24,10 +24,11 @@ glove would only add latency), metrics DROP at a low priority.
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import zenoh
 
@@ -61,8 +62,7 @@ def _endpoints(value: Sequence[str] | None, what: str) -> tuple[str, ...] | None
         proto, sep, address = str(e).partition("/")
         if not (isinstance(e, str) and sep and proto and address):
             raise TransportError(
-                f"{what}: {e!r} is not an endpoint; expected <proto>/<address>, "
-                f"e.g. {DEFAULT_ENDPOINT}"
+                f"{what}: {e!r} is not an endpoint; expected <proto>/<address>, e.g. {DEFAULT_ENDPOINT}"
             )
     return out
 
@@ -86,13 +86,10 @@ class SessionConfig:
             object.__setattr__(self, "zenoh_config", Path(self.zenoh_config))
             return
         if self.mode == "client" and self.listen:
-            raise TransportError(
-                "a client cannot listen; drop --listen, or use --mode peer or router"
-            )
+            raise TransportError("a client cannot listen; drop --listen, or use --mode peer or router")
         if self.mode == "client" and not self.connect and not self.multicast_scouting:
             raise TransportError(
-                "a client needs a router or peer to connect to: "
-                f"pass --connect (e.g. {DEFAULT_ENDPOINT})"
+                f"a client needs a router or peer to connect to: pass --connect (e.g. {DEFAULT_ENDPOINT})"
             )
 
     def to_zenoh(self) -> zenoh.Config:
@@ -181,16 +178,12 @@ PriorityName = Literal[
 class StreamQoS:
     """Quality of service of one stream's publisher."""
 
-    congestion: (
-        Congestion  # block: wait for queue space (never drop); drop: drop when the queue is full
-    )
+    congestion: Congestion  # block: wait for queue space (never drop); drop: drop when the queue is full
     priority: PriorityName  # Zenoh priority; higher ones overtake lower ones on a congested link
     express: bool  # send at once instead of batching with other messages (lower latency)
 
 
-GLOVE = StreamQoS(
-    "drop", "interactive_high", express=True
-)  # newest wins; the next sample is 1-10 ms away
+GLOVE = StreamQoS("drop", "interactive_high", express=True)  # newest wins; the next sample is 1-10 ms away
 COMMAND = StreamQoS("block", "real_time", express=True)  # never silently dropped
 STATE = StreamQoS("drop", "data_high", express=True)  # measured robot joints, newest wins
 METRICS = StreamQoS("drop", "data", express=False)  # for dashboards and the bench; batching is fine
@@ -237,3 +230,23 @@ def put(session: zenoh.Session, key_expr: str, payload: bytes, qos: StreamQoS) -
         priority=_PRIORITY[qos.priority],
         express=qos.express,
     )
+
+
+def has_subscribers(publisher: zenoh.Publisher) -> bool:
+    """Whether some subscriber matches the publisher's key expression (declarations arrived).
+
+    Note: zenoh-python 1.10's stub types `Publisher.matching_status` as bool, but it returns a
+    MatchingStatus object that is always truthy; its `.matching` is the answer.
+    """
+    status: Any = publisher.matching_status
+    return bool(status.matching)
+
+
+def wait_for_subscribers(publisher: zenoh.Publisher, timeout: float = 5.0) -> bool:
+    """Poll `has_subscribers` every 5 ms for up to timeout [s]; True once one matches."""
+    deadline = time.monotonic() + timeout
+    while not has_subscribers(publisher):
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.005)
+    return True

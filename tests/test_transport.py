@@ -1,0 +1,387 @@
+"""The transport over real Zenoh sessions on loopback (multicast scouting off, free ports).
+
+Keys, session configuration and CLI options; messages arriving intact and in order between two
+sessions of one process and across two processes; the newest-wins mailbox and its counters;
+a garbage flood that does not displace the last good sample; a restarted peer reconnecting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+from zenoh_util import child, endpoint, free_port, session, session_pair, wait_matched, wait_until
+
+from app.transport.codec import Reject, decode_joints, encode_joints
+from app.transport.keys import KeyExprError, Keys
+from app.transport.mailbox import INTERNAL, Mailbox
+from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.session import (
+    COMMAND,
+    DEFAULT_ENDPOINT,
+    GLOVE,
+    SessionConfig,
+    TransportError,
+    declare_publisher,
+    open_session,
+    put,
+)
+
+
+def positions(seq: int) -> np.ndarray:
+    """The angles the test publishers send with message seq (checkable on arrival)."""
+    return np.sin(np.arange(20) + 0.001 * seq) * (1.0 + seq % 7)
+
+
+# ------------------------------------------------------------------------------ keys
+
+
+def test_keys_follow_spec_9() -> None:
+    k = Keys()
+    assert k.glove_joints == "handmap/right/glove/joints"
+    assert k.robot_command == "handmap/right/robot/command"
+    assert k.robot_state == "handmap/right/robot/state"
+    assert k.mapper_metrics == "handmap/right/mapper/metrics"
+    assert k.mapper_config == "handmap/right/mapper/config"
+    assert k.everything == "handmap/right/**"
+    assert Keys("lab1/handmap", "left").robot_command == "lab1/handmap/left/robot/command"
+
+
+@pytest.mark.parametrize(
+    ("prefix", "hand"),
+    [("", "right"), ("handmap", ""), ("hand*", "right"), ("handmap", "le/ft"),
+     ("/handmap", "right"), ("a//b", "right"), ("handmap", "r$"), ("handmap", "right hand"),
+     ("handmap/", "right")],
+)  # fmt: skip
+def test_keys_refuse_what_zenoh_would_misread(prefix: str, hand: str) -> None:
+    with pytest.raises(KeyExprError, match=r"(e\.g\.|non-empty)"):
+        Keys(prefix, hand)
+
+
+# ------------------------------------------------------------------------------ session config
+
+
+def test_session_defaults_stay_on_loopback() -> None:
+    cfg = SessionConfig().to_zenoh()
+    assert cfg.get_json("mode") == '"peer"'
+    assert cfg.get_json("scouting/multicast/enabled") == "false"
+    assert cfg.get_json("listen/endpoints") == '["tcp/127.0.0.1:0"]'
+    assert SessionConfig(mode="router").to_zenoh().get_json("listen/endpoints") == f'["{DEFAULT_ENDPOINT}"]'
+    assert SessionConfig(mode="client", connect=(DEFAULT_ENDPOINT,)).to_zenoh().get_json("listen/endpoints") == "[]"
+
+
+def test_session_config_errors_say_what_would_work() -> None:
+    with pytest.raises(TransportError, match="--connect"):
+        SessionConfig(mode="client")
+    with pytest.raises(TransportError, match="cannot listen"):
+        SessionConfig(mode="client", listen=("tcp/127.0.0.1:1",), connect=(DEFAULT_ENDPOINT,))
+    with pytest.raises(TransportError, match="<proto>/<address>"):
+        SessionConfig(connect=("127.0.0.1:7447",))
+    with pytest.raises(TransportError, match="list of endpoints"):
+        SessionConfig(listen="tcp/127.0.0.1:7447")  # type: ignore[arg-type]
+    with pytest.raises(TransportError, match="peer, client, router"):
+        SessionConfig(mode="broker")  # type: ignore[arg-type]
+    with pytest.raises(TransportError, match="no such file"):
+        SessionConfig(zenoh_config="/nonexistent.json5").to_zenoh()  # type: ignore[arg-type]
+
+
+def test_a_client_without_a_router_fails_at_once() -> None:
+    t0 = time.monotonic()
+    with pytest.raises(TransportError, match="cannot open"):
+        open_session(SessionConfig(mode="client", connect=(endpoint(free_port()),)))
+    assert time.monotonic() - t0 < 15
+
+
+def test_zenoh_config_file_is_used_untouched(tmp_path) -> None:
+    path = tmp_path / "zenoh.json5"
+    path.write_text(
+        "{\n  // a comment, as JSON5 allows\n  mode: 'peer',\n"
+        "  metadata: {name: 'glove-lab', location: 'bench'},\n"
+        "  scouting: {multicast: {enabled: false}},\n  listen: {endpoints: ['tcp/127.0.0.1:0']},\n"
+        "  connect: {retry: {period_init_ms: 2500}},\n}\n"
+    )
+    cfg = SessionConfig(zenoh_config=path).to_zenoh()
+    assert json.loads(cfg.get_json("metadata"))["name"] == "glove-lab"
+    assert '"period_init_ms":2500' in cfg.get_json("connect/retry")  # not replaced by our retry
+    over = SessionConfig(zenoh_config=path, connect=(DEFAULT_ENDPOINT,)).to_zenoh()
+    assert over.get_json("connect/endpoints") == f'["{DEFAULT_ENDPOINT}"]'  # explicit options apply
+    assert json.loads(over.get_json("metadata"))["name"] == "glove-lab"
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{mode: 'peer', no_such_key: 1}")
+    with pytest.raises(TransportError, match="no_such_key"):
+        SessionConfig(zenoh_config=bad).to_zenoh()
+
+
+def parse(argv: list[str], **defaults: tuple[str, ...]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_session_arguments(parser, **defaults)
+    return parser.parse_args(argv)
+
+
+def test_cli_options_resolve_as_documented(tmp_path) -> None:
+    node = {"connect": (DEFAULT_ENDPOINT,)}
+    cfg = session_config_from_args(parse([], **node))
+    assert (cfg.mode, cfg.listen, cfg.connect, cfg.multicast_scouting) == (
+        None,
+        None,
+        (DEFAULT_ENDPOINT,),
+        None,
+    )
+    cfg = session_config_from_args(parse(["--listen", "tcp/127.0.0.1:7000"], **node))
+    assert (cfg.listen, cfg.connect) == (("tcp/127.0.0.1:7000",), None)  # no hidden default connect
+    cfg = session_config_from_args(
+        parse(
+            ["--connect", "tcp/10.0.0.2:7447,tcp/10.0.0.3:7447", "--connect", "tcp/10.0.0.4:7447"],
+            **node,
+        )
+    )
+    assert cfg.connect == ("tcp/10.0.0.2:7447", "tcp/10.0.0.3:7447", "tcp/10.0.0.4:7447")
+    cfg = session_config_from_args(parse(["--mode", "router", "--multicast-scouting"], listen=(DEFAULT_ENDPOINT,)))
+    assert (cfg.mode, cfg.listen, cfg.multicast_scouting) == ("router", (DEFAULT_ENDPOINT,), True)
+    f = tmp_path / "z.json5"
+    cfg = session_config_from_args(parse(["--zenoh-config", str(f)], **node))
+    assert (cfg.zenoh_config, cfg.listen, cfg.connect) == (f, None, None)  # the file decides
+    assert keys_from_args(parse(["--prefix", "lab", "--hand", "left"])) == Keys("lab", "left")
+
+
+# ------------------------------------------------------------------------------ one process
+
+
+def test_every_message_arrives_intact_and_in_order_between_two_sessions() -> None:
+    n = 3000
+    got: list[bytes] = []
+    done = threading.Event()
+
+    def on_sample(sample) -> None:
+        got.append(sample.payload.to_bytes())
+        if len(got) == n:
+            done.set()
+
+    with session_pair() as (a, b, _):
+        sub = b.declare_subscriber("test/intact", on_sample)
+        pub = declare_publisher(a, "test/intact", COMMAND)
+        wait_matched(pub)
+        assert str(pub.congestion_control) == "CongestionControl.BLOCK" and str(pub.encoding) == "application/json"
+        sent = [encode_joints(positions(i), stamp=time.time(), seq=i) for i in range(n)]
+        for payload in sent:
+            pub.put(payload)
+        assert done.wait(10), f"{len(got)} of {n} arrived"
+        sub.undeclare()
+    assert got == sent
+    assert [decode_joints(p).seq for p in got] == list(range(n))
+
+
+def test_glove_publisher_drops_rather_than_blocks() -> None:
+    with session_pair() as (a, _, _):
+        assert str(declare_publisher(a, "test/glove", GLOVE).congestion_control) == "CongestionControl.DROP"
+
+
+def test_session_put_uses_json_encoding() -> None:
+    got = []
+    with session_pair() as (a, b, _):
+        sub = b.declare_subscriber("test/put", lambda s: got.append((str(s.encoding), s.payload.to_bytes())))
+        probe = declare_publisher(a, "test/put", COMMAND)
+        wait_matched(probe)
+        put(a, "test/put", b'{"eps": 0.01}', COMMAND)
+        assert wait_until(lambda: len(got) == 1)
+        sub.undeclare()
+    assert got == [("application/json", b'{"eps": 0.01}')]
+
+
+# ------------------------------------------------------------------------------ two processes
+
+PUBLISHER = """
+import sys, time
+import numpy as np
+from app.transport.codec import encode_joints
+from app.transport.session import COMMAND, SessionConfig, declare_publisher, open_session
+from app.transport.session import wait_for_subscribers
+port, n = int(sys.argv[1]), int(sys.argv[2])
+s = open_session(SessionConfig(connect=(f"tcp/127.0.0.1:{port}",)))
+pub = declare_publisher(s, "test/xproc", COMMAND)
+assert wait_for_subscribers(pub, 10)
+for i in range(n):
+    position = np.sin(np.arange(20) + 0.001 * i) * (1.0 + i % 7)
+    pub.put(encode_joints(position, stamp=time.time(), seq=i))
+time.sleep(0.2)
+s.close()
+print("sent", n)
+"""
+
+
+def test_every_message_arrives_intact_and_in_order_across_processes() -> None:
+    n = 5000
+    port = free_port()
+    box_seq: list[int] = []
+    bad: list[int] = []
+    done = threading.Event()
+
+    def on_sample(sample) -> None:
+        m = decode_joints(sample.payload.to_bytes())
+        box_seq.append(m.seq)
+        if not np.array_equal(m.position, positions(m.seq)):
+            bad.append(m.seq)
+        if len(box_seq) == n:
+            done.set()
+
+    with session(SessionConfig(listen=(endpoint(port),))) as s:
+        sub = s.declare_subscriber("test/xproc", on_sample)
+        with child(["-c", PUBLISHER, str(port), str(n)]) as proc:
+            _, err = proc.communicate(timeout=30)
+            assert proc.returncode == 0, err
+        assert done.wait(5), f"{len(box_seq)} of {n} arrived"
+        sub.undeclare()
+    assert box_seq == list(range(n)) and not bad
+
+
+# ------------------------------------------------------------------------------ mailbox
+
+
+def test_mailbox_newest_wins_and_counts() -> None:
+    box: Mailbox[int] = Mailbox(int, name="t")
+    assert box.take() is None and box.latest is None
+    for v in (1, 2, 3):
+        box.put(v)
+    letter = box.take()
+    assert letter is not None and letter.value == 3 and letter.number == 3
+    assert box.take() is None  # already taken
+    assert box.latest is not None and box.latest.value == 3  # but still in force
+    box.put(4)
+    assert box.take().value == 4  # type: ignore[union-attr]
+    s = box.stats()
+    assert (s.received, s.taken, s.dropped, s.rejected) == (4, 2, 2, 0)
+
+
+def test_mailbox_take_waits_and_close_wakes() -> None:
+    box: Mailbox[int] = Mailbox(int)
+    t0 = time.monotonic()
+    assert box.take(timeout=0.05) is None
+    assert time.monotonic() - t0 >= 0.045
+    threading.Timer(0.05, box.put, args=(7,)).start()
+    letter = box.take(timeout=5)
+    assert letter is not None and letter.value == 7
+    threading.Timer(0.05, box.close).start()
+    t0 = time.monotonic()
+    assert box.take(timeout=None) is None and time.monotonic() - t0 < 5
+
+
+def test_mailbox_counters_add_up_under_concurrency() -> None:
+    box: Mailbox[int] = Mailbox(int)
+    n, taken = 20_000, []
+    stop = threading.Event()
+
+    def consume() -> None:
+        while not stop.is_set() or box.stats().received > box.stats().taken + box.stats().dropped:
+            letter = box.take(timeout=0.01)
+            if letter is not None:
+                taken.append(letter.value)
+
+    consumer = threading.Thread(target=consume)
+    consumer.start()
+    producers = [threading.Thread(target=lambda k=k: [box.put(k * n + i) for i in range(n)]) for k in range(2)]
+    for p in producers:
+        p.start()
+    for p in producers:
+        p.join()
+    stop.set()
+    consumer.join(10)
+    s = box.stats()
+    assert s.received == 2 * n and s.taken == len(taken) and s.taken + s.dropped == s.received
+    assert len(set(taken)) == len(taken)  # nothing delivered twice
+    for k in range(2):  # each producer's values arrive in its order
+        mine = [v for v in taken if v // n == k]
+        assert mine == sorted(mine)
+
+
+class FakeSample:
+    def __init__(self, payload: bytes) -> None:
+        self.payload = FakePayload(payload)
+
+
+class FakePayload:
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def to_bytes(self) -> bytes:
+        return self.data
+
+
+def test_mailbox_callback_never_raises() -> None:
+    def broken(data: bytes) -> int:
+        raise ZeroDivisionError("decoder bug")
+
+    box: Mailbox[int] = Mailbox(broken)
+    box.on_sample(FakeSample(b"{}"))
+    box.on_sample(object())  # not even a sample
+    assert box.stats().rejected_by_reason == {INTERNAL: 2}
+
+
+def garbage(rng: np.random.Generator, i: int) -> bytes:
+    kind = i % 6
+    if kind == 0:
+        return rng.bytes(int(rng.integers(1, 300)))
+    if kind == 1:
+        return b'{"stamp": 1, "seq": 1, "position": [NaN' + b", 0" * 19 + b"]}"
+    if kind == 2:
+        return encode_joints(np.zeros(20), stamp=1.0, seq=i)[:-5] + b"]}"  # cut short: invalid JSON
+    if kind == 3:
+        return b'{"stamp": 1, "seq": 1, "position": [' + b"0," * 18 + b"0]}"  # 19 values
+    if kind == 4:
+        return b'{"stamp": 1, "seq": 1, "name": ["index_pp"], "position": [0]}'
+    return b"[]"
+
+
+def test_garbage_flood_does_not_displace_the_last_good_sample(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    rng = np.random.default_rng(0)
+    box = Mailbox(decode_joints, name="test/flood")
+    good = positions(41)
+    n_garbage = 3000
+    with caplog.at_level(logging.WARNING, logger="app.transport"), session_pair() as (a, b, _):
+        sub = box.subscribe(b, "test/flood")
+        pub = declare_publisher(a, "test/flood", COMMAND)
+        wait_matched(pub)
+        pub.put(encode_joints(good, stamp=1.0, seq=41))
+        assert wait_until(lambda: box.stats().received == 1)
+        first = box.take()
+        assert first is not None and first.value.seq == 41
+        for i in range(n_garbage):
+            pub.put(garbage(rng, i))
+        pub.put(os.urandom(10 * 1024 * 1024))  # 10 MB
+        assert wait_until(lambda: box.stats().rejected == n_garbage + 1, timeout=20), box.stats()
+        assert box.take() is None  # nothing new to act on
+        latest = box.latest
+        assert latest is not None and latest.value.seq == 41 and np.array_equal(latest.value.position, good)
+        pub.put(encode_joints(good + 0.1, stamp=2.0, seq=42))  # the stream carries on
+        letter = box.take(timeout=5)
+        assert letter is not None and letter.value.seq == 42
+        sub.undeclare()
+    s = box.stats()
+    assert s.received == 2 and s.rejected_by_reason[Reject.TOO_LARGE] == 1
+    assert {Reject.MALFORMED_JSON, Reject.WRONG_LENGTH, Reject.NOT_OBJECT} <= set(s.rejected_by_reason)
+    lines = [r for r in caplog.records if "test/flood" in r.getMessage()]
+    assert 1 <= len(lines) <= len(s.rejected_by_reason)  # one line per reason, not per sample
+
+
+def test_a_restarted_peer_is_reconnected() -> None:
+    port = free_port()
+    box = Mailbox(decode_joints, name="test/restart")
+    with session(SessionConfig(connect=(endpoint(port),))) as b:
+        box.subscribe(b, "test/restart")
+        for run in range(2):  # the listening peer starts, dies, starts again on the same port
+            with session(SessionConfig(listen=(endpoint(port),))) as a:
+                pub = declare_publisher(a, "test/restart", COMMAND)
+                wait_matched(pub, timeout=10)
+                pub.put(encode_joints(positions(run), stamp=1.0, seq=run))
+                letter = box.take(timeout=5)
+                assert letter is not None and letter.value.seq == run
