@@ -1,9 +1,16 @@
 """Shared fixtures: the two default hand models and a mapper-ready random posture generator."""
 
+import os
+import tempfile
+
 import numpy as np
 import pytest
 
 from app.hands.model import HandModel, load_hand
+
+# Normalization bounds are computed afresh for the test session (and its subprocesses), not read
+# from the user's cache.
+os.environ["HANDMAP_CACHE_DIR"] = tempfile.mkdtemp(prefix="handmap-test-cache-")
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,7 @@ import pytest
 from scipy.optimize import minimize
 
 from app.hands.kinematics import feature_points
-from app.mapping.normalization import GROUPINGS, extreme_bounds, normalization
+from app.mapping.normalization import GROUPINGS, _cached_bounds, extreme_bounds, normalization
 from tests.conftest import random_postures
 
 
@@ -98,3 +98,18 @@ def test_degenerate_coordinates_are_zero_in_both_hands(human, robot):
 
 def test_bounds_are_computed_once_per_pair(human, robot):
     assert extreme_bounds(robot, human.limits) is extreme_bounds(robot, human.limits)
+
+
+def test_disk_cache_round_trip_and_corrupt_file(human, tmp_path, monkeypatch):
+    monkeypatch.setenv("HANDMAP_CACHE_DIR", str(tmp_path))
+    args = (human.params().tobytes(), human.limits.tobytes())
+    _cached_bounds.cache_clear()
+    fresh = _cached_bounds(*args)
+    (cached,) = tmp_path.glob("bounds-*.npz")
+    _cached_bounds.cache_clear()
+    loaded = _cached_bounds(*args)
+    np.testing.assert_array_equal(loaded.lo, fresh.lo)
+    np.testing.assert_array_equal(loaded.argmax, fresh.argmax)
+    cached.write_bytes(b"not an npz file")
+    _cached_bounds.cache_clear()
+    np.testing.assert_array_equal(_cached_bounds(*args).hi, fresh.hi)

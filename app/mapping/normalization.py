@@ -2,18 +2,26 @@
 
 Bounds are the true extremes of every coordinate of every feature point over the box of the human
 model's range of motion, for the human and for the robot kinematics alike: a 4-D grid per finger,
-then bounded L-BFGS-B refinement from the best distinct grid points of each extreme.
+then bounded L-BFGS-B refinement from the best distinct grid points of each extreme. That takes
+about a second per hand, so results are cached in memory and on disk (`$HANDMAP_CACHE_DIR`, default
+`~/.cache/handmap`), keyed by the kinematic parameters, the range and the source of this module and
+of the kinematics.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import logging
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
 
 from app.errors import ConfigError
+from app.hands import kinematics
 from app.hands.kinematics import feature_points, finger_points_into
 from app.hands.model import HandModel
 from app.joints import N_POINTS
@@ -65,10 +73,34 @@ def extreme_bounds(hand: HandModel, rom: np.ndarray) -> Bounds:
     return _cached_bounds(hand.params().tobytes(), np.ascontiguousarray(rom, dtype=float).tobytes())
 
 
+def cache_dir() -> Path:
+    """Where computed bounds are kept between processes."""
+    return Path(os.environ.get("HANDMAP_CACHE_DIR") or Path.home() / ".cache" / "handmap")
+
+
 @functools.lru_cache(maxsize=32)
 def _cached_bounds(params_bytes: bytes, rom_bytes: bytes) -> Bounds:
-    params = np.frombuffer(params_bytes).reshape(5, 16)
-    rom = np.frombuffer(rom_bytes).reshape(20, 2)
+    key = hashlib.sha256(params_bytes + rom_bytes)
+    for module in (__file__, kinematics.__file__):
+        key.update(Path(module).read_bytes())
+    path = cache_dir() / f"bounds-{key.hexdigest()[:32]}.npz"
+    try:
+        with np.load(path) as z:
+            return Bounds(z["lo"], z["hi"], z["argmin"], z["argmax"])
+    except (OSError, KeyError, ValueError):
+        pass
+    bounds = _compute_bounds(np.frombuffer(params_bytes).reshape(5, 16), np.frombuffer(rom_bytes).reshape(20, 2))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, lo=bounds.lo, hi=bounds.hi, argmin=bounds.argmin, argmax=bounds.argmax)
+        tmp.replace(path)
+    except OSError as e:
+        logging.getLogger(__name__).warning("cannot cache normalization bounds in %s: %s", path.parent, e)
+    return bounds
+
+
+def _compute_bounds(params: np.ndarray, rom: np.ndarray) -> Bounds:
     lo, hi = np.zeros((N_POINTS, 3)), np.zeros((N_POINTS, 3))
     argmin, argmax = np.zeros((N_POINTS, 3, 4)), np.zeros((N_POINTS, 3, 4))
     for f in range(5):

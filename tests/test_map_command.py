@@ -1,0 +1,114 @@
+"""`handmap map` end to end through the console script, and the trajectory CSV format (SPEC 8)."""
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.errors import TrajectoryFileError
+from app.joints import JOINT_NAMES
+from app.mapping.mapper import Mapper
+from app.trajectory import joint_columns, read_trajectory, write_trajectory
+from tests.conftest import random_postures
+
+
+def handmap(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["handmap", *args], capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture
+def trajectory_csv(tmp_path, human) -> tuple[Path, np.ndarray]:
+    theta = random_postures(human, 50, seed=21, margin=0.05)
+    path = tmp_path / "human.csv"
+    write_trajectory(path, np.arange(50) / 100.0, joint_columns(theta))
+    return path, theta
+
+
+def test_map_writes_robot_angles_k_and_distances(tmp_path, trajectory_csv, human, robot):
+    path, theta = trajectory_csv
+    out = tmp_path / "robot.csv"
+    run = handmap("map", str(path), "-o", str(out))
+    assert run.returncode == 0, run.stderr
+    assert "50 frames" in run.stdout and "reduction" in run.stdout and "us/frame" in run.stdout
+    header = out.read_text().splitlines()[0].split(",")
+    assert header == ["t", *JOINT_NAMES, *(f"k_{n}" for n in JOINT_NAMES), "D", "D_k1"]
+    t, theta_r = read_trajectory(out)  # the output reads back as a trajectory
+    np.testing.assert_allclose(t, np.arange(50) / 100.0)
+    expected = Mapper(human, robot).map_trajectory(np.radians(np.degrees(theta)))
+    np.testing.assert_allclose(theta_r, expected.theta_r, atol=1e-8)
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[:, -2], expected.D, rtol=1e-8)
+    assert np.all(theta_r >= robot.limits[:, 0] - 1e-8) and np.all(theta_r <= robot.limits[:, 1] + 1e-8)
+
+
+def test_map_options_reach_the_mapper(tmp_path, trajectory_csv):
+    path, _ = trajectory_csv
+    out = tmp_path / "robot.csv"
+    run = handmap("map", str(path), "-o", str(out), "--optimizer", "fixed")
+    assert run.returncode == 0
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(table[:, 21:41], 1.0)
+    np.testing.assert_allclose(table[:, -2], table[:, -1])
+    run = handmap("map", str(path), "-o", str(out), "--bounds", "0.9", "1.1")
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert table[:, 21:41].min() >= 0.9 and table[:, 21:41].max() <= 1.1
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (
+            lambda rows: rows.__setitem__(2, rows[2].replace(rows[2].split(",")[7], "abc", 1)),
+            "row 3, column index_pip: 'abc' is not a number",
+        ),
+        (
+            lambda rows: rows.__setitem__(4, rows[4].rsplit(",", 1)[0] + ",nan"),
+            "row 5, column little_dip: 'nan' is not finite",
+        ),
+        (lambda rows: rows.__setitem__(0, rows[0].replace("ring_mcp", "ring_mc")), "missing joint columns ring_mcp"),
+        (lambda rows: rows.__setitem__(3, rows[3] + ",1"), "row 4: 22 fields, the header has 21"),
+        (
+            lambda rows: rows.__setitem__(3, "0.0" + rows[3][rows[3].index(",") :]),
+            "row 4, column t: time must increase",
+        ),
+        (lambda rows: rows.__setitem__(0, rows[0].replace("t,", "time,", 1)), "the first column must be 't'"),
+    ],
+)
+def test_bad_csv_gives_one_clear_line(tmp_path, trajectory_csv, edit, expected):
+    path, _ = trajectory_csv
+    rows = path.read_text().splitlines()
+    edit(rows)
+    path.write_text("\n".join(rows) + "\n")
+    run = handmap("map", str(path), "-o", str(tmp_path / "out.csv"))
+    assert run.returncode == 2
+    assert "Traceback" not in run.stderr and len(run.stderr.strip().splitlines()) == 1
+    assert expected in run.stderr and str(path) in run.stderr
+    with pytest.raises(TrajectoryFileError):
+        read_trajectory(path)
+
+
+def test_missing_and_empty_files(tmp_path):
+    run = handmap("map", str(tmp_path / "nope.csv"), "-o", str(tmp_path / "out.csv"))
+    assert run.returncode == 2 and "cannot read" in run.stderr
+    (tmp_path / "empty.csv").write_text("")
+    with pytest.raises(TrajectoryFileError, match="empty file"):
+        read_trajectory(tmp_path / "empty.csv")
+    (tmp_path / "header.csv").write_text(",".join(["t", *JOINT_NAMES]) + "\n")
+    with pytest.raises(TrajectoryFileError, match="no data rows"):
+        read_trajectory(tmp_path / "header.csv")
+
+
+def test_columns_in_any_order_and_extra_columns(tmp_path, human):
+    theta = random_postures(human, 5, seed=22)
+    columns = joint_columns(theta)
+    shuffled = {"note_D": np.zeros(5), **dict(reversed(list(columns.items())))}
+    write_trajectory(tmp_path / "x.csv", np.arange(5.0), shuffled)
+    _, back = read_trajectory(tmp_path / "x.csv")
+    np.testing.assert_allclose(back, theta, atol=1e-9)
+
+
+def test_unknown_model_error_names_the_options(tmp_path, trajectory_csv):
+    path, _ = trajectory_csv
+    run = handmap("map", str(path), "-o", str(tmp_path / "o.csv"), "--robot", "allegro")
+    assert run.returncode == 2 and "available: human_default, seed_robot" in run.stderr
