@@ -145,8 +145,9 @@ def _band_limited(
 class Motion:
     """A named motion: `motion(t)` maps times t (...,) [s] to joint angles (..., 20) [rad].
 
-    period: seconds after which the motion repeats exactly, or None. limits: the (20, 2) range
-    of motion it stays inside (inclusive).
+    period: seconds of one cycle (the key poses repeat; the seeded wobble does not, so no two
+    cycles are quite the same, as with a real hand), or None. limits: the (20, 2) range of
+    motion it stays inside (inclusive).
     """
 
     def __init__(
