@@ -228,8 +228,7 @@ class GloveNode:
         self._paused = False
         self._rate_hz = config.rate_hz
         self._t_source = 0.0
-        self._blend_from: np.ndarray | None = None
-        self._blend_t0 = 0.0
+        self._blend_from: np.ndarray | None = None  # pose to blend from after a switch (source time 0)
         # loop state (published under _lock for status)
         self._seq = -1
         self._published = 0
@@ -293,7 +292,6 @@ class GloveNode:
         """Switch to another source, blending from the last pose over BLEND_S source seconds."""
         with self._lock:
             self._blend_from = None if self._position is None else self._position.copy()
-            self._blend_t0 = 0.0
             self._t_source = 0.0
             self._source = source
 
@@ -357,18 +355,13 @@ class GloveNode:
         with self._lock:
             if not self._paused:
                 self._t_source += dt * self._speed
-            source, t, blend_from, t0 = (
-                self._source,
-                self._t_source,
-                self._blend_from,
-                self._blend_t0,
-            )
+            source, t, blend_from = self._source, self._t_source, self._blend_from
         ended = source.duration is not None and t >= source.duration
         if ended:
             t = source.duration if source.duration is not None else t
         theta = source.at(t)
         if blend_from is not None:
-            s = (t - t0) / BLEND_S
+            s = t / BLEND_S
             if s >= 1.0:
                 with self._lock:
                     if self._source is source:
