@@ -21,9 +21,9 @@ from app.hands.body import HandBody, Joint, Link
 from app.hands.urdf import ASSETS_DIR
 from app.hands.xmltext import num, quat_from_matrix, to_text, vec
 
-TIMESTEP = 0.002  # [s]
+TIMESTEP = 0.001  # [s] (0.002 let joints slammed at ~60 rad/s pass their soft limits by 0.04 rad)
 MOUNT_HEIGHT = 0.2  # [m] palm origin above the floor
-SOLREF_LIMIT = "0.004 1"  # joint limits: stiffest stable time constant (2 timesteps), critically damped
+SOLREF_LIMIT = "0.002 1"  # joint limits: stiffest stable time constant (2 timesteps), critically damped
 _MOUNT_QUAT = (0.0, 1.0, 0.0, 0.0)  # half turn about world x: palm z (palmar side) faces down
 _FEATURE_RGBA = (0.9, 0.15, 0.15, 1.0)
 

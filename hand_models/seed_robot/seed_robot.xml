@@ -2,10 +2,10 @@
 <mujoco model="seed_robot">
   <!-- Generated from hand.toml by `handmap models build seed_robot`: do not edit, regenerate. -->
   <compiler angle="radian" meshdir="assets" autolimits="true" />
-  <option timestep="0.002" integrator="implicitfast" />
+  <option timestep="0.001" integrator="implicitfast" />
   <default>
     <default class="seed_robot">
-      <joint axis="0 0 1" armature="0.0003" solreflimit="0.004 1" />
+      <joint axis="0 0 1" armature="0.0003" solreflimit="0.002 1" />
       <site size="0.003" group="4" rgba="0.9 0.15 0.15 1.0" />
       <default class="visual">
         <geom type="mesh" contype="0" conaffinity="0" group="2" />
