@@ -15,6 +15,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "app.commands.bench",
     "app.commands.models",
     "app.commands.glove",
+    "app.commands.mapper",
 )
 
 

@@ -55,6 +55,8 @@ class MapperConfig:
             for i, (lo, hi) in enumerate(zip(self.lo, self.hi, strict=True))
             if not lo < hi
         ]
+        if len(wrong) == N_JOINTS and len(set(self.lo)) == 1 and len(set(self.hi)) == 1:
+            raise ConfigError(f"bounds: lo must be below hi, got lo {self.lo[0]}, hi {self.hi[0]} for every joint")
         if wrong:
             raise ConfigError(f"bounds: lo must be below hi; not for {', '.join(wrong)}")
         if not (isinstance(self.eps, int | float) and math.isfinite(self.eps) and self.eps > 0):
