@@ -73,6 +73,10 @@ class Axle:
     half_length: float
     material: str
 
+    def __post_init__(self) -> None:  # shapes to 0.1 um: readable files, nothing kinematic
+        object.__setattr__(self, "radius", _round_fixed(self.radius, 7))
+        object.__setattr__(self, "half_length", _round_fixed(self.half_length, 7))
+
 
 @dataclass(frozen=True)
 class Capsule:
@@ -80,6 +84,10 @@ class Capsule:
 
     length: float
     radius: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "length", _round_fixed(self.length, 7))
+        object.__setattr__(self, "radius", _round_fixed(self.radius, 7))
 
 
 @dataclass(frozen=True, eq=False)

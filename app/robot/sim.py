@@ -171,7 +171,7 @@ class SimulatedHand:
         self.step(self._steps_for(seconds))
 
     def run_realtime(self, seconds: float, chunk: float = 0.002) -> None:
-        """Advance `seconds` [s] of simulated time paced to the wall clock (never ahead of it).
+        """Advance `seconds` [s] of simulated time paced to the wall clock (at most one step ahead).
 
         Steps are taken in bursts every `chunk` [s] of wall time; a slow machine falls behind
         rather than skipping physics.

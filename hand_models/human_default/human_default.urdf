@@ -61,7 +61,7 @@
     <collision>
       <origin xyz="0.0237 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.00846564" length="0.0474" />
+        <cylinder radius="0.0084656" length="0.0474" />
       </geometry>
     </collision>
   </link>
@@ -88,7 +88,7 @@
     <collision>
       <origin xyz="0.0185 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.00747498" length="0.037" />
+        <cylinder radius="0.007475" length="0.037" />
       </geometry>
     </collision>
   </link>
@@ -113,9 +113,9 @@
       <material name="skin" />
     </visual>
     <collision>
-      <origin xyz="0.01161778 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.0116178 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.00666444" length="0.02323556" />
+        <cylinder radius="0.0066644" length="0.0232356" />
       </geometry>
     </collision>
   </link>
@@ -162,7 +162,7 @@
     <collision>
       <origin xyz="0.02505 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.008947859999999998" length="0.0501" />
+        <cylinder radius="0.0089479" length="0.0501" />
       </geometry>
     </collision>
   </link>
@@ -189,7 +189,7 @@
     <collision>
       <origin xyz="0.0135 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.00790077" length="0.027" />
+        <cylinder radius="0.0079008" length="0.027" />
       </geometry>
     </collision>
   </link>
@@ -214,9 +214,9 @@
       <material name="skin" />
     </visual>
     <collision>
-      <origin xyz="0.00562797 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.00562795 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.0070440599999999996" length="0.01125594" />
+        <cylinder radius="0.0070441" length="0.0112559" />
       </geometry>
     </collision>
   </link>
@@ -261,9 +261,9 @@
       <material name="skin" />
     </visual>
     <collision>
-      <origin xyz="0.026199999999999998 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.0262 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.00935864" length="0.052399999999999995" />
+        <cylinder radius="0.0093586" length="0.0524" />
       </geometry>
     </collision>
   </link>
@@ -288,9 +288,9 @@
       <material name="skin" />
     </visual>
     <collision>
-      <origin xyz="0.016050000000000002 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.01605 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.00826348" length="0.032100000000000004" />
+        <cylinder radius="0.0082635" length="0.0321" />
       </geometry>
     </collision>
   </link>
@@ -315,9 +315,9 @@
       <material name="skin" />
     </visual>
     <collision>
-      <origin xyz="0.006516279999999999 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.0065163 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.007367439999999999" length="0.013032559999999999" />
+        <cylinder radius="0.0073674" length="0.0130326" />
       </geometry>
     </collision>
   </link>
@@ -416,9 +416,9 @@
       <material name="skin" />
     </visual>
     <collision>
-      <origin xyz="0.006655299999999999 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.0066553 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.0068894" length="0.013310599999999999" />
+        <cylinder radius="0.0068894" length="0.0133106" />
       </geometry>
     </collision>
   </link>
@@ -465,7 +465,7 @@
     <collision>
       <origin xyz="0.01945 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.006947539999999999" length="0.0389" />
+        <cylinder radius="0.0069475" length="0.0389" />
       </geometry>
     </collision>
   </link>
@@ -492,7 +492,7 @@
     <collision>
       <origin xyz="0.01105 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.006134529999999999" length="0.0221" />
+        <cylinder radius="0.0061345" length="0.0221" />
       </geometry>
     </collision>
   </link>
@@ -517,9 +517,9 @@
       <material name="skin" />
     </visual>
     <collision>
-      <origin xyz="0.006065330000000001 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.00606535 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.00546934" length="0.012130660000000001" />
+        <cylinder radius="0.0054693" length="0.0121307" />
       </geometry>
     </collision>
   </link>

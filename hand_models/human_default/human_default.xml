@@ -51,19 +51,19 @@
           <inertial pos="0.0218749 0.0 0.0" mass="0.014281" fullinertia="4.8799e-07 4.34846e-06 4.34614e-06 0.0 0.0 0.0" />
           <joint name="thumb_mcp" range="-1.5707963267948966 0.3490658503988659" />
           <geom class="visual" mesh="thumb_proximal" material="skin" />
-          <geom class="collision" size="0.00846564" fromto="0.0 0.0 0.0 0.0474 0.0 0.0" />
+          <geom class="collision" size="0.0084656" fromto="0.0 0.0 0.0 0.0474 0.0 0.0" />
           <site name="thumb_p2" />
           <body name="thumb_medial" pos="0.0474 0.0 0.0" gravcomp="1">
             <inertial pos="0.0170767 0.0 0.0" mass="0.00890707" fullinertia="2.3615e-07 1.76218e-06 1.76111e-06 0.0 0.0 0.0" />
             <joint name="thumb_pip" range="-1.7453292519943295 0.0" />
             <geom class="visual" mesh="thumb_medial" material="skin" />
-            <geom class="collision" size="0.00747498" fromto="0.0 0.0 0.0 0.037 0.0 0.0" />
+            <geom class="collision" size="0.007475" fromto="0.0 0.0 0.0 0.037 0.0 0.0" />
             <site name="thumb_p3" />
             <body name="thumb_distal" pos="0.037 0.0 0.0" gravcomp="1">
               <inertial pos="0.0108294 0.0 0.0" mass="0.00489311" fullinertia="1.01736e-07 4.8691e-07 4.86524e-07 0.0 0.0 0.0" />
               <joint name="thumb_dip" range="-1.2217304763960306 0.5235987755982988" />
               <geom class="visual" mesh="thumb_distal" material="skin" />
-              <geom class="collision" size="0.00666444" fromto="0.0 0.0 0.0 0.02323556 0.0 0.0" />
+              <geom class="collision" size="0.0066644" fromto="0.0 0.0 0.0 0.0232356 0.0 0.0" />
               <site name="thumb_p4" />
               <site name="thumb_p5" pos="0.0299 0.0 0.0" />
             </body>
@@ -78,19 +78,19 @@
           <inertial pos="0.023121 0.0 0.0" mass="0.016863" fullinertia="6.4373e-07 5.7363e-06 5.73324e-06 0.0 0.0 0.0" />
           <joint name="index_mcp" range="-1.5707963267948966 0.3490658503988659" />
           <geom class="visual" mesh="index_proximal" material="skin" />
-          <geom class="collision" size="0.008947859999999998" fromto="0.0 0.0 0.0 0.0501 0.0 0.0" />
+          <geom class="collision" size="0.0089479" fromto="0.0 0.0 0.0 0.0501 0.0 0.0" />
           <site name="index_p2" />
           <body name="index_medial" pos="0.0501 0.0 0.0" gravcomp="1">
             <inertial pos="0.012241 0.0 0.0" mass="0.00795495" fullinertia="2.3266e-07 1.06255e-06 1.06175e-06 0.0 0.0 0.0" />
             <joint name="index_pip" range="-1.7453292519943295 0.0" />
             <geom class="visual" mesh="index_medial" material="skin" />
-            <geom class="collision" size="0.00790077" fromto="0.0 0.0 0.0 0.027 0.0 0.0" />
+            <geom class="collision" size="0.0079008" fromto="0.0 0.0 0.0 0.027 0.0 0.0" />
             <site name="index_p3" />
             <body name="index_distal" pos="0.027 0.0 0.0" gravcomp="1">
               <inertial pos="0.0050392 0.0 0.0" mass="0.00354023" fullinertia="7.9535e-08 1.76694e-07 1.76613e-07 0.0 0.0 0.0" />
               <joint name="index_dip" range="-1.2217304763960306 0.5235987755982988" />
               <geom class="visual" mesh="index_distal" material="skin" />
-              <geom class="collision" size="0.0070440599999999996" fromto="0.0 0.0 0.0 0.01125594 0.0 0.0" />
+              <geom class="collision" size="0.0070441" fromto="0.0 0.0 0.0 0.0112559 0.0 0.0" />
               <site name="index_p4" />
               <site name="index_p5" pos="0.0183 0.0 0.0" />
             </body>
@@ -105,19 +105,19 @@
           <inertial pos="0.0241824 0.0 0.0" mass="0.0192938" fullinertia="8.057e-07 7.17963e-06 7.1758e-06 0.0 0.0 0.0" />
           <joint name="middle_mcp" range="-1.5707963267948966 0.3490658503988659" />
           <geom class="visual" mesh="middle_proximal" material="skin" />
-          <geom class="collision" size="0.00935864" fromto="0.0 0.0 0.0 0.052399999999999995 0.0 0.0" />
+          <geom class="collision" size="0.0093586" fromto="0.0 0.0 0.0 0.0524 0.0 0.0" />
           <site name="middle_p2" />
           <body name="middle_medial" pos="0.052399999999999995 0.0 0.0" gravcomp="1">
             <inertial pos="0.0146548 0.0 0.0" mass="0.00999546" fullinertia="3.213e-07 1.72395e-06 1.72271e-06 0.0 0.0 0.0" />
             <joint name="middle_pip" range="-1.7453292519943295 0.0" />
             <geom class="visual" mesh="middle_medial" material="skin" />
-            <geom class="collision" size="0.00826348" fromto="0.0 0.0 0.0 0.032100000000000004 0.0 0.0" />
+            <geom class="collision" size="0.0082635" fromto="0.0 0.0 0.0 0.0321 0.0 0.0" />
             <site name="middle_p3" />
             <body name="middle_distal" pos="0.032100000000000004 0.0 0.0" gravcomp="1">
               <inertial pos="0.0058771 0.0 0.0" mass="0.00428235" fullinertia="1.05743e-07 2.54222e-07 2.54071e-07 0.0 0.0 0.0" />
               <joint name="middle_dip" range="-1.2217304763960306 0.5235987755982988" />
               <geom class="visual" mesh="middle_distal" material="skin" />
-              <geom class="collision" size="0.007367439999999999" fromto="0.0 0.0 0.0 0.013032559999999999 0.0 0.0" />
+              <geom class="collision" size="0.0073674" fromto="0.0 0.0 0.0 0.0130326 0.0 0.0" />
               <site name="middle_p4" />
               <site name="middle_p5" pos="0.020399999999999998 0.0 0.0" />
             </body>
@@ -144,7 +144,7 @@
               <inertial pos="0.0060367 0.0 0.0" mass="0.00368248" fullinertia="7.9835e-08 2.06572e-07 2.06431e-07 0.0 0.0 0.0" />
               <joint name="ring_dip" range="-1.2217304763960306 0.5235987755982988" />
               <geom class="visual" mesh="ring_distal" material="skin" />
-              <geom class="collision" size="0.0068894" fromto="0.0 0.0 0.0 0.013310599999999999 0.0 0.0" />
+              <geom class="collision" size="0.0068894" fromto="0.0 0.0 0.0 0.0133106 0.0 0.0" />
               <site name="ring_p4" />
               <site name="ring_p5" pos="0.0202 0.0 0.0" />
             </body>
@@ -159,19 +159,19 @@
           <inertial pos="0.0179522 0.0 0.0" mass="0.00789355" fullinertia="1.8166e-07 1.6188e-06 1.61794e-06 0.0 0.0 0.0" />
           <joint name="little_mcp" range="-1.5707963267948966 0.3490658503988659" />
           <geom class="visual" mesh="little_proximal" material="skin" />
-          <geom class="collision" size="0.006947539999999999" fromto="0.0 0.0 0.0 0.0389 0.0 0.0" />
+          <geom class="collision" size="0.0069475" fromto="0.0 0.0 0.0 0.0389 0.0 0.0" />
           <site name="little_p2" />
           <body name="little_medial" pos="0.0389 0.0 0.0" gravcomp="1">
             <inertial pos="0.0100494 0.0 0.0" mass="0.00386863" fullinertia="6.8348e-08 3.33171e-07 3.32925e-07 0.0 0.0 0.0" />
             <joint name="little_pip" range="-1.7453292519943295 0.0" />
             <geom class="visual" mesh="little_medial" material="skin" />
-            <geom class="collision" size="0.006134529999999999" fromto="0.0 0.0 0.0 0.0221 0.0 0.0" />
+            <geom class="collision" size="0.0061345" fromto="0.0 0.0 0.0 0.0221 0.0 0.0" />
             <site name="little_p3" />
             <body name="little_distal" pos="0.0221 0.0 0.0" gravcomp="1">
               <inertial pos="0.0055454 0.0 0.0" mass="0.00200103" fullinertia="2.75101e-08 8.06202e-08 8.05576e-08 0.0 0.0 0.0" />
               <joint name="little_dip" range="-1.2217304763960306 0.5235987755982988" />
               <geom class="visual" mesh="little_distal" material="skin" />
-              <geom class="collision" size="0.00546934" fromto="0.0 0.0 0.0 0.012130660000000001 0.0 0.0" />
+              <geom class="collision" size="0.0054693" fromto="0.0 0.0 0.0 0.0121307 0.0 0.0" />
               <site name="little_p4" />
               <site name="little_p5" pos="0.0176 0.0 0.0" />
             </body>

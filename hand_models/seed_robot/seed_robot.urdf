@@ -50,7 +50,7 @@
     <visual name="thumb_knuckle_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006929999999999999" length="0.022680000000000002" />
+        <cylinder radius="0.00693" length="0.02268" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -78,14 +78,14 @@
     <visual name="thumb_proximal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006929999999999999" length="0.024749999999999998" />
+        <cylinder radius="0.00693" length="0.02475" />
       </geometry>
       <material name="dark" />
     </visual>
     <collision>
       <origin xyz="0.0275 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.009899999999999999" length="0.055" />
+        <cylinder radius="0.0099" length="0.055" />
       </geometry>
     </collision>
   </link>
@@ -112,14 +112,14 @@
     <visual name="thumb_medial_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006583499999999998" length="0.023512499999999995" />
+        <cylinder radius="0.0065835" length="0.0235124" />
       </geometry>
       <material name="dark" />
     </visual>
     <collision>
       <origin xyz="0.019 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.009404999999999998" length="0.038" />
+        <cylinder radius="0.009405" length="0.038" />
       </geometry>
     </collision>
   </link>
@@ -146,7 +146,7 @@
     <visual name="thumb_distal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.0062369999999999995" length="0.022275" />
+        <cylinder radius="0.006237" length="0.022275" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -186,7 +186,7 @@
     <visual name="index_knuckle_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006299999999999999" length="0.022680000000000002" />
+        <cylinder radius="0.0063" length="0.02268" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -214,7 +214,7 @@
     <visual name="index_proximal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006299999999999999" length="0.0225" />
+        <cylinder radius="0.0063" length="0.0225" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -248,14 +248,14 @@
     <visual name="index_medial_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.005984999999999999" length="0.021374999999999998" />
+        <cylinder radius="0.005985" length="0.021375" />
       </geometry>
       <material name="dark" />
     </visual>
     <collision>
       <origin xyz="0.017 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.008549999999999999" length="0.034" />
+        <cylinder radius="0.00855" length="0.034" />
       </geometry>
     </collision>
   </link>
@@ -282,7 +282,7 @@
     <visual name="index_distal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.00567" length="0.020249999999999997" />
+        <cylinder radius="0.00567" length="0.02025" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -322,7 +322,7 @@
     <visual name="middle_knuckle_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006803999999999999" length="0.022680000000000002" />
+        <cylinder radius="0.006804" length="0.02268" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -350,7 +350,7 @@
     <visual name="middle_proximal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006803999999999999" length="0.0243" />
+        <cylinder radius="0.006804" length="0.0243" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -384,7 +384,7 @@
     <visual name="middle_medial_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006463799999999999" length="0.023084999999999998" />
+        <cylinder radius="0.0064638" length="0.023085" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -423,9 +423,9 @@
       <material name="dark" />
     </visual>
     <collision>
-      <origin xyz="0.009125999999999999 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.009126 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.008748" length="0.018251999999999997" />
+        <cylinder radius="0.008748" length="0.018252" />
       </geometry>
     </collision>
   </link>
@@ -458,7 +458,7 @@
     <visual name="ring_knuckle_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006299999999999999" length="0.022680000000000002" />
+        <cylinder radius="0.0063" length="0.02268" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -486,7 +486,7 @@
     <visual name="ring_proximal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.006299999999999999" length="0.0225" />
+        <cylinder radius="0.0063" length="0.0225" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -520,14 +520,14 @@
     <visual name="ring_medial_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.005984999999999999" length="0.021374999999999998" />
+        <cylinder radius="0.005985" length="0.021375" />
       </geometry>
       <material name="dark" />
     </visual>
     <collision>
       <origin xyz="0.017 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.008549999999999999" length="0.034" />
+        <cylinder radius="0.00855" length="0.034" />
       </geometry>
     </collision>
   </link>
@@ -554,7 +554,7 @@
     <visual name="ring_distal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.00567" length="0.020249999999999997" />
+        <cylinder radius="0.00567" length="0.02025" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -594,7 +594,7 @@
     <visual name="little_knuckle_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.0055439999999999994" length="0.022680000000000002" />
+        <cylinder radius="0.005544" length="0.02268" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -622,7 +622,7 @@
     <visual name="little_proximal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.0055439999999999994" length="0.019799999999999998" />
+        <cylinder radius="0.005544" length="0.0198" />
       </geometry>
       <material name="dark" />
     </visual>
@@ -656,14 +656,14 @@
     <visual name="little_medial_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.005266799999999999" length="0.01881" />
+        <cylinder radius="0.0052668" length="0.01881" />
       </geometry>
       <material name="dark" />
     </visual>
     <collision>
       <origin xyz="0.015 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
-        <cylinder radius="0.0075239999999999994" length="0.03" />
+        <cylinder radius="0.007524" length="0.03" />
       </geometry>
     </collision>
   </link>
@@ -690,7 +690,7 @@
     <visual name="little_distal_axle">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
-        <cylinder radius="0.004989599999999999" length="0.01782" />
+        <cylinder radius="0.0049896" length="0.01782" />
       </geometry>
       <material name="dark" />
     </visual>

@@ -52,27 +52,27 @@
       <body name="thumb_knuckle" pos="-0.02 -0.032 0.015" quat="0.7957964256664973 -0.4938737715896355 0.09943218534647828 -0.3360208135658847" gravcomp="1">
         <inertial pos="0.005 0.0 0.0" mass="0.00493689" fullinertia="1.8227e-07 1.98001e-07 1.97992e-07 0.0 0.0 0.0" />
         <joint name="thumb_abd" range="-0.3490658503988659 0.3490658503988659" />
-        <geom class="axle" size="0.006929999999999999 0.011340000000000001" material="dark" />
+        <geom class="axle" size="0.00693 0.01134" material="dark" />
         <geom class="visual" mesh="thumb_knuckle" material="metal" />
         <site name="thumb_p1" />
         <body name="thumb_proximal" pos="0.01 0.0 0.0" quat="0.7071067811865476 -0.7071067811865475 0.0 0.0" gravcomp="1">
           <inertial pos="0.0275 0.0 0.0" mass="0.0302922" fullinertia="1.8112e-06 1.07494e-05 1.07486e-05 0.0 0.0 0.0" />
           <joint name="thumb_mcp" range="-1.5707963267948966 1.5707963267948966" />
-          <geom class="axle" size="0.006929999999999999 0.012374999999999999" material="dark" />
+          <geom class="axle" size="0.00693 0.012375" material="dark" />
           <geom class="visual" mesh="thumb_proximal" material="metal" />
-          <geom class="collision" size="0.009899999999999999" fromto="0.0 0.0 0.0 0.055 0.0 0.0" />
+          <geom class="collision" size="0.0099" fromto="0.0 0.0 0.0 0.055 0.0 0.0" />
           <site name="thumb_p2" />
           <body name="thumb_medial" pos="0.055 0.0 0.0" gravcomp="1">
             <inertial pos="0.019 0.0 0.0" mass="0.0197231" fullinertia="1.05875e-06 3.87296e-06 3.87255e-06 0.0 0.0 0.0" />
             <joint name="thumb_pip" range="-0.6283185307179586 0.5410520681182421" />
-            <geom class="axle" size="0.006583499999999998 0.011756249999999998" material="dark" />
+            <geom class="axle" size="0.0065835 0.0117562" material="dark" />
             <geom class="visual" mesh="thumb_medial" material="metal" />
-            <geom class="collision" size="0.009404999999999998" fromto="0.0 0.0 0.0 0.038 0.0 0.0" />
+            <geom class="collision" size="0.009405" fromto="0.0 0.0 0.0 0.038 0.0 0.0" />
             <site name="thumb_p3" />
             <body name="thumb_distal" pos="0.038 0.0 0.0" gravcomp="1">
               <inertial pos="0.0109952 0.0 0.0" mass="0.0112564" fullinertia="5.3654e-07 1.04499e-06 1.04485e-06 0.0 0.0 0.0" />
               <joint name="thumb_dip" range="-1.5707963267948966 1.5707963267948966" />
-              <geom class="axle" size="0.0062369999999999995 0.0111375" material="dark" />
+              <geom class="axle" size="0.006237 0.0111375" material="dark" />
               <geom class="visual" mesh="thumb_distal" material="metal" />
               <geom class="collision" size="0.00891" fromto="0.0 0.0 0.0 0.01709 0.0 0.0" />
               <site name="thumb_p4" />
@@ -84,27 +84,27 @@
       <body name="index_knuckle" pos="0.05 -0.03 0.0" gravcomp="1">
         <inertial pos="0.004 0.0 0.0" mass="0.0034288" fullinertia="1.04163e-07 1.04754e-07 1.04753e-07 0.0 0.0 0.0" />
         <joint name="index_abd" range="-0.3490658503988659 0.3490658503988659" />
-        <geom class="axle" size="0.006299999999999999 0.011340000000000001" material="dark" />
+        <geom class="axle" size="0.0063 0.01134" material="dark" />
         <geom class="visual" mesh="index_knuckle" material="metal" />
         <site name="index_p1" />
         <body name="index_proximal" pos="0.008 0.0 0.0" quat="0.7071067811865476 -0.7071067811865475 0.0 0.0" gravcomp="1">
           <inertial pos="0.025 0.0 0.0" mass="0.022759" fullinertia="1.12462e-06 6.67454e-06 6.67404e-06 0.0 0.0 0.0" />
           <joint name="index_mcp" range="-1.5707963267948966 1.5707963267948966" />
-          <geom class="axle" size="0.006299999999999999 0.01125" material="dark" />
+          <geom class="axle" size="0.0063 0.01125" material="dark" />
           <geom class="visual" mesh="index_proximal" material="metal" />
           <geom class="collision" size="0.009" fromto="0.0 0.0 0.0 0.05 0.0 0.0" />
           <site name="index_p2" />
           <body name="index_medial" pos="0.05 0.0 0.0" gravcomp="1">
             <inertial pos="0.017 0.0 0.0" mass="0.0146206" fullinertia="6.4844e-07 2.31865e-06 2.3184e-06 0.0 0.0 0.0" />
             <joint name="index_pip" range="-0.6283185307179586 0.5410520681182421" />
-            <geom class="axle" size="0.005984999999999999 0.010687499999999999" material="dark" />
+            <geom class="axle" size="0.005985 0.0106875" material="dark" />
             <geom class="visual" mesh="index_medial" material="metal" />
-            <geom class="collision" size="0.008549999999999999" fromto="0.0 0.0 0.0 0.034 0.0 0.0" />
+            <geom class="collision" size="0.00855" fromto="0.0 0.0 0.0 0.034 0.0 0.0" />
             <site name="index_p3" />
             <body name="index_distal" pos="0.034 0.0 0.0" gravcomp="1">
               <inertial pos="0.0111775 0.0 0.0" mass="0.00922586" fullinertia="3.64427e-07 8.07155e-07 8.07044e-07 0.0 0.0 0.0" />
               <joint name="index_dip" range="-1.5707963267948966 1.5707963267948966" />
-              <geom class="axle" size="0.00567 0.010124999999999999" material="dark" />
+              <geom class="axle" size="0.00567 0.010125" material="dark" />
               <geom class="visual" mesh="index_distal" material="metal" />
               <geom class="collision" size="0.0081" fromto="0.0 0.0 0.0 0.0179 0.0 0.0" />
               <site name="index_p4" />
@@ -116,20 +116,20 @@
       <body name="middle_knuckle" pos="0.054 -0.01 0.0" gravcomp="1">
         <inertial pos="0.004 0.0 0.0" mass="0.00412745" fullinertia="1.45857e-07 1.40672e-07 1.40675e-07 0.0 0.0 0.0" />
         <joint name="middle_abd" range="-0.3490658503988659 0.3490658503988659" />
-        <geom class="axle" size="0.006803999999999999 0.011340000000000001" material="dark" />
+        <geom class="axle" size="0.006804 0.01134" material="dark" />
         <geom class="visual" mesh="middle_knuckle" material="metal" />
         <site name="middle_p1" />
         <body name="middle_proximal" pos="0.008 0.0 0.0" quat="0.7071067811865476 -0.7071067811865475 0.0 0.0" gravcomp="1">
           <inertial pos="0.027 0.0 0.0" mass="0.0286698" fullinertia="1.65243e-06 9.80706e-06 9.80632e-06 0.0 0.0 0.0" />
           <joint name="middle_mcp" range="-1.5707963267948966 1.5707963267948966" />
-          <geom class="axle" size="0.006803999999999999 0.01215" material="dark" />
+          <geom class="axle" size="0.006804 0.01215" material="dark" />
           <geom class="visual" mesh="middle_proximal" material="metal" />
           <geom class="collision" size="0.00972" fromto="0.0 0.0 0.0 0.054 0.0 0.0" />
           <site name="middle_p2" />
           <body name="middle_medial" pos="0.054 0.0 0.0" gravcomp="1">
             <inertial pos="0.018 0.0 0.0" mass="0.0181134" fullinertia="9.3668e-07 3.25644e-06 3.25608e-06 0.0 0.0 0.0" />
             <joint name="middle_pip" range="-0.6283185307179586 0.5410520681182421" />
-            <geom class="axle" size="0.006463799999999999 0.011542499999999999" material="dark" />
+            <geom class="axle" size="0.0064638 0.0115425" material="dark" />
             <geom class="visual" mesh="middle_medial" material="metal" />
             <geom class="collision" size="0.009234" fromto="0.0 0.0 0.0 0.036 0.0 0.0" />
             <site name="middle_p3" />
@@ -138,7 +138,7 @@
               <joint name="middle_dip" range="-1.5707963267948966 1.5707963267948966" />
               <geom class="axle" size="0.0061236 0.010935" material="dark" />
               <geom class="visual" mesh="middle_distal" material="metal" />
-              <geom class="collision" size="0.008748" fromto="0.0 0.0 0.0 0.018251999999999997 0.0 0.0" />
+              <geom class="collision" size="0.008748" fromto="0.0 0.0 0.0 0.018252 0.0 0.0" />
               <site name="middle_p4" />
               <site name="middle_p5" pos="0.027 0.0 0.0" />
             </body>
@@ -148,27 +148,27 @@
       <body name="ring_knuckle" pos="0.05 0.01 0.0" gravcomp="1">
         <inertial pos="0.004 0.0 0.0" mass="0.0034288" fullinertia="1.04163e-07 1.04754e-07 1.04753e-07 0.0 0.0 0.0" />
         <joint name="ring_abd" range="-0.3490658503988659 0.3490658503988659" />
-        <geom class="axle" size="0.006299999999999999 0.011340000000000001" material="dark" />
+        <geom class="axle" size="0.0063 0.01134" material="dark" />
         <geom class="visual" mesh="ring_knuckle" material="metal" />
         <site name="ring_p1" />
         <body name="ring_proximal" pos="0.008 0.0 0.0" quat="0.7071067811865476 -0.7071067811865475 0.0 0.0" gravcomp="1">
           <inertial pos="0.025 0.0 0.0" mass="0.022759" fullinertia="1.12462e-06 6.67454e-06 6.67404e-06 0.0 0.0 0.0" />
           <joint name="ring_mcp" range="-1.5707963267948966 1.5707963267948966" />
-          <geom class="axle" size="0.006299999999999999 0.01125" material="dark" />
+          <geom class="axle" size="0.0063 0.01125" material="dark" />
           <geom class="visual" mesh="ring_proximal" material="metal" />
           <geom class="collision" size="0.009" fromto="0.0 0.0 0.0 0.05 0.0 0.0" />
           <site name="ring_p2" />
           <body name="ring_medial" pos="0.05 0.0 0.0" gravcomp="1">
             <inertial pos="0.017 0.0 0.0" mass="0.0146206" fullinertia="6.4844e-07 2.31865e-06 2.3184e-06 0.0 0.0 0.0" />
             <joint name="ring_pip" range="-0.6283185307179586 0.5410520681182421" />
-            <geom class="axle" size="0.005984999999999999 0.010687499999999999" material="dark" />
+            <geom class="axle" size="0.005985 0.0106875" material="dark" />
             <geom class="visual" mesh="ring_medial" material="metal" />
-            <geom class="collision" size="0.008549999999999999" fromto="0.0 0.0 0.0 0.034 0.0 0.0" />
+            <geom class="collision" size="0.00855" fromto="0.0 0.0 0.0 0.034 0.0 0.0" />
             <site name="ring_p3" />
             <body name="ring_distal" pos="0.034 0.0 0.0" gravcomp="1">
               <inertial pos="0.0111775 0.0 0.0" mass="0.00922586" fullinertia="3.64427e-07 8.07155e-07 8.07044e-07 0.0 0.0 0.0" />
               <joint name="ring_dip" range="-1.5707963267948966 1.5707963267948966" />
-              <geom class="axle" size="0.00567 0.010124999999999999" material="dark" />
+              <geom class="axle" size="0.00567 0.010125" material="dark" />
               <geom class="visual" mesh="ring_distal" material="metal" />
               <geom class="collision" size="0.0081" fromto="0.0 0.0 0.0 0.0179 0.0 0.0" />
               <site name="ring_p4" />
@@ -180,27 +180,27 @@
       <body name="little_knuckle" pos="0.044 0.03 0.0" gravcomp="1">
         <inertial pos="0.004 0.0 0.0" mass="0.00252771" fullinertia="5.9727e-08 6.4882e-08 6.48788e-08 0.0 0.0 0.0" />
         <joint name="little_abd" range="-0.3490658503988659 0.3490658503988659" />
-        <geom class="axle" size="0.0055439999999999994 0.011340000000000001" material="dark" />
+        <geom class="axle" size="0.005544 0.01134" material="dark" />
         <geom class="visual" mesh="little_knuckle" material="metal" />
         <site name="little_p1" />
         <body name="little_proximal" pos="0.008 0.0 0.0" quat="0.7071067811865476 -0.7071067811865475 0.0 0.0" gravcomp="1">
           <inertial pos="0.022 0.0 0.0" mass="0.0155096" fullinertia="5.935e-07 3.52236e-06 3.5221e-06 0.0 0.0 0.0" />
           <joint name="little_mcp" range="-1.5707963267948966 1.5707963267948966" />
-          <geom class="axle" size="0.0055439999999999994 0.009899999999999999" material="dark" />
+          <geom class="axle" size="0.005544 0.0099" material="dark" />
           <geom class="visual" mesh="little_proximal" material="metal" />
           <geom class="collision" size="0.00792" fromto="0.0 0.0 0.0 0.044 0.0 0.0" />
           <site name="little_p2" />
           <body name="little_medial" pos="0.044 0.0 0.0" gravcomp="1">
             <inertial pos="0.015 0.0 0.0" mass="0.00998596" fullinertia="3.4299e-07 1.23112e-06 1.23098e-06 0.0 0.0 0.0" />
             <joint name="little_pip" range="-0.6283185307179586 0.5410520681182421" />
-            <geom class="axle" size="0.005266799999999999 0.009405" material="dark" />
+            <geom class="axle" size="0.0052668 0.009405" material="dark" />
             <geom class="visual" mesh="little_medial" material="metal" />
-            <geom class="collision" size="0.0075239999999999994" fromto="0.0 0.0 0.0 0.03 0.0 0.0" />
+            <geom class="collision" size="0.007524" fromto="0.0 0.0 0.0 0.03 0.0 0.0" />
             <site name="little_p3" />
             <body name="little_distal" pos="0.03 0.0 0.0" gravcomp="1">
               <inertial pos="0.0103962 0.0 0.0" mass="0.00656925" fullinertia="2.01206e-07 4.76502e-07 4.76438e-07 0.0 0.0 0.0" />
               <joint name="little_dip" range="-1.5707963267948966 1.5707963267948966" />
-              <geom class="axle" size="0.004989599999999999 0.00891" material="dark" />
+              <geom class="axle" size="0.0049896 0.00891" material="dark" />
               <geom class="visual" mesh="little_distal" material="metal" />
               <geom class="collision" size="0.007128" fromto="0.0 0.0 0.0 0.016872 0.0 0.0" />
               <site name="little_p4" />
