@@ -196,7 +196,7 @@ def test_scene_survives_random_wild_and_broken_targets() -> None:
     hand = SimulatedHand("seed_robot")
     rng = np.random.default_rng(5)
     lo, hi = hand.limits[:, 0], hand.limits[:, 1]
-    positions = []
+    positions: list[np.ndarray] = []
     for i in range(100):
         target = rng.uniform(lo - 1.0, hi + 1.0)
         if i % 7 == 3:
