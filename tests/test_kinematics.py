@@ -63,3 +63,17 @@ def test_flexion_moves_fingertips_palmar(human):
 def test_wrong_shape_is_refused(human):
     with pytest.raises(InputError, match=r"\(\.\.\., 20\)"):
         feature_points(human, np.zeros(19))
+
+
+def test_link_frame_origins_are_the_feature_points(human, robot):
+    from app.hands.kinematics import link_transforms
+
+    theta = np.random.default_rng(9).uniform(-2, 2, size=(7, 20))
+    for hand in (human, robot):
+        T = link_transforms(hand, theta)
+        assert T.shape == (7, 5, 5, 4, 4)
+        np.testing.assert_allclose(T[..., :3, 3].reshape(7, 25, 3), feature_points(hand, theta)[:, 1:], atol=1e-12)
+        R = T[..., :3, :3]
+        np.testing.assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
+        # each joint turns about its own z axis: the next frame's z equals this one's z after a pure Rz
+        np.testing.assert_allclose(T[:, :, 3, :3, 2], T[:, :, 2, :3, 2], atol=1e-12)

@@ -62,3 +62,40 @@ def feature_points(hand: HandModel | np.ndarray, theta: np.ndarray) -> np.ndarra
     out = np.zeros((flat.shape[0], N_POINTS, 3))
     _feature_points_batch(params, flat, out)
     return out.reshape((*theta.shape[:-1], N_POINTS, 3))
+
+
+LINKS = ("knuckle", "proximal", "medial", "distal", "tip")  # the frames whose origins are p1..p5
+
+
+def link_transforms(hand: HandModel, theta: np.ndarray) -> np.ndarray:
+    """Poses of every finger link in the palm frame: theta (..., 20) [rad] -> (..., 5, 5, 4, 4).
+
+    [..., f, i] is T_palm_link of finger f's link LINKS[i] (the D-H frame after joint i+1, the tip
+    frame last), so link meshes drawn in their own frames can be posed without a URDF solver.
+    """
+    theta = np.asarray(theta, dtype=np.float64)
+    if theta.shape[-1:] != (N_JOINTS,):
+        raise InputError(f"theta must have shape (..., {N_JOINTS}), got {theta.shape}")
+    batch = theta.shape[:-1]
+    out = np.zeros((*batch, 5, 5, 4, 4))
+    for f, finger in enumerate(hand.fingers):
+        T = np.zeros((*batch, 4, 4))
+        T[..., :3, :3], T[..., :3, 3], T[..., 3, 3] = finger.R_palm_base, finger.p_palm_base, 1.0
+        steps = ((0.0, 0.0), (finger.a1, -np.pi / 2), (finger.lengths[0], 0.0), (finger.lengths[1], 0.0))
+        for i, (a, alpha) in enumerate(steps):
+            T = T @ _dh(a, alpha, theta[..., 4 * f + i])
+            out[..., f, i, :, :] = T
+        out[..., f, 4, :, :] = T @ _dh(finger.lengths[2], 0.0, np.zeros(batch))
+    return out
+
+
+def _dh(a: float, alpha: float, q: np.ndarray) -> np.ndarray:
+    """Modified D-H transform Rx(alpha) Tx(a) Rz(q), batched over q (...,) -> (..., 4, 4)."""
+    c, s = np.cos(q), np.sin(q)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    T = np.zeros((*np.shape(q), 4, 4))
+    T[..., 0, 0], T[..., 0, 1], T[..., 0, 3] = c, -s, a
+    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2] = ca * s, ca * c, -sa
+    T[..., 2, 0], T[..., 2, 1], T[..., 2, 2] = sa * s, sa * c, ca
+    T[..., 3, 3] = 1.0
+    return T
