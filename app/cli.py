@@ -16,6 +16,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "app.commands.models",
     "app.commands.glove",
     "app.commands.mapper",
+    "app.commands.robot",
 )
 
 
