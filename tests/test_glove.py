@@ -238,9 +238,11 @@ def test_node_run_time_control() -> None:
             node.set_motion("random", seed=4)
             assert wait_until(lambda: node.status().source == "random")
             time.sleep(0.8)  # past the 0.5 s blend
-            switched = np.stack([m.position for _, m in listener.snapshot()[max(n - 1, 0) :]])
-            steps = np.abs(np.diff(switched, axis=0)).max()
-            assert steps < MAX_SPEED / 200.0 * 1.5  # no jump at the switch: bounded per-tick change
+            messages = [m for _, m in listener.snapshot()[max(n - 1, 0) :]]
+            switched = np.stack([m.position for m in messages])
+            stamps = np.array([m.stamp for m in messages])
+            speed = np.abs(np.diff(switched, axis=0)).max(axis=1) / np.maximum(np.diff(stamps), 1e-3)
+            assert speed.max() < MAX_SPEED * 1.5  # no jump at the switch (per second: ticks run late under load)
             assert np.allclose(switched[-1], make_motion("random", seed=4)(node.status().t_source), atol=0.05)
         finally:
             node.stop()

@@ -38,14 +38,8 @@ from app.joints import N_JOINTS
 from app.trajectory import read_trajectory
 from app.transport.codec import encode_joints
 from app.transport.keys import Keys
-from app.transport.session import (
-    GLOVE,
-    Publisher,
-    Session,
-    SessionConfig,
-    declare_publisher,
-    open_session,
-)
+from app.transport.node import Node
+from app.transport.session import GLOVE, Publisher, Session, SessionConfig, declare_publisher
 
 log = logging.getLogger(__name__)
 
@@ -207,21 +201,18 @@ class GloveStatus:
     position: np.ndarray | None  # (20,) last published angles [rad]
 
 
-class GloveNode:
+class GloveNode(Node):
     """Publishes a source's joint angles at a fixed rate on a thread; controllable at run time."""
+
+    thread_name = "glove"
 
     def __init__(self, config: GloveConfig, session: Session | SessionConfig | None = None) -> None:
         """session: an open Zenoh session to borrow (not closed by stop), or a SessionConfig /
         None to open one at start (closed by stop)."""
+        super().__init__(session)
         self.config = config
-        self._session_arg = session
-        self._session: Session | None = None
-        self._owns_session = False
         self._publisher: Publisher | None = None
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._done = threading.Event()
-        self._thread: threading.Thread | None = None
         # control state (under _lock)
         self._source: Source = config.source()
         self._speed = config.speed
@@ -239,52 +230,13 @@ class GloveNode:
 
     # ----------------------------------------------------------------- lifecycle
 
-    def start(self) -> GloveNode:
-        """Open the session (unless borrowed), declare the publisher and start publishing."""
-        if self._thread is not None:
-            raise GloveError("the glove node is already started")
-        if isinstance(self._session_arg, SessionConfig) or self._session_arg is None:
-            self._session = open_session(self._session_arg)
-            self._owns_session = True
-        else:
-            self._session = self._session_arg
-        self._publisher = declare_publisher(self._session, self.config.keys.glove_joints, GLOVE)
-        self._thread = threading.Thread(target=self._run, name="glove", daemon=True)
-        self._thread.start()
+    def _declare(self, session: Session) -> list[Publisher]:
+        self._publisher = declare_publisher(session, self.config.keys.glove_joints, GLOVE)
         log.info(
             "glove: publishing %s at %g Hz on %s",
             self._source.name, self._rate_hz, self.config.keys.glove_joints,
         )  # fmt: skip
-        return self
-
-    def stop(self, timeout: float = 2.0) -> None:
-        """Stop publishing, undeclare the publisher, close an owned session. Idempotent."""
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout)
-        if self._publisher is not None:
-            try:
-                self._publisher.undeclare()
-            except Exception as e:  # the session may be closed already
-                log.debug("glove: undeclare failed: %s", e)
-            self._publisher = None
-        if self._owns_session and self._session is not None:
-            self._session.close()
-        self._session = None
-
-    def stop_soon(self) -> None:
-        """Ask the loop to end without waiting for it (safe from a signal handler); then stop()."""
-        self._stop.set()
-
-    def wait(self, timeout: float | None = None) -> bool:
-        """Wait until the node has finished (duration reached, replay ended or stopped)."""
-        return self._done.wait(timeout)
-
-    def __enter__(self) -> GloveNode:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
+        return [self._publisher]
 
     # ----------------------------------------------------------------- control (any thread)
 
@@ -334,7 +286,7 @@ class GloveNode:
             span = window[-1] - window[0] if len(window) > 1 else 0.0
             rate = (len(window) - 1) / span if span > 0 else 0.0
             return GloveStatus(
-                running=self._thread is not None and not self._done.is_set(),
+                running=self.running,
                 source=self._source.name,
                 published=self._published,
                 seq=self._seq,
@@ -369,14 +321,6 @@ class GloveNode:
             else:
                 theta = blend_from + float(minimum_jerk(np.asarray(s))) * (theta - blend_from)
         return theta, t, ended
-
-    def _run(self) -> None:
-        try:
-            self._loop()
-        except Exception:  # never silently: the thread is the node
-            log.exception("glove: the publishing loop failed")
-        finally:
-            self._done.set()
 
     def _loop(self) -> None:
         publisher = self._publisher

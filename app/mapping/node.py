@@ -37,9 +37,10 @@ from app.mapping.mapper import Mapper, MapperConfig, MapResult
 from app.transport.codec import JointMessage, decode_joints, encode_joints
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
+from app.transport.node import Node
 from app.transport.query import serve_queryable
 from app.transport.ratelimit import RejectLog
-from app.transport.session import COMMAND, METRICS, Session, SessionConfig, declare_publisher, open_session
+from app.transport.session import COMMAND, METRICS, Session, SessionConfig, declare_publisher
 
 log = logging.getLogger("app.mapper")
 
@@ -83,8 +84,10 @@ class Cycle:
         return self.t_published - self.glove_stamp
 
 
-class MapperNode:
+class MapperNode(Node):
     """Runs the Mapper on its own thread between Zenoh streams."""
+
+    thread_name = "mapper"
 
     def __init__(
         self,
@@ -94,21 +97,16 @@ class MapperNode:
     ) -> None:
         """session: an open Zenoh session to borrow (not closed by stop), or a SessionConfig /
         None to open one at start (closed by stop)."""
+        super().__init__(session)
         self.config = config or MapperNodeConfig()
         self.human, self.robot = load_hand(self.config.human), load_hand(self.config.robot)
         self._mapper = Mapper(self.human, self.robot, mapper_config or MapperConfig())
-        self._session_arg = session
-        self._session: Session | None = None
-        self._owns_session = False
-        self._handles: list[Any] = []
         self._lock = threading.Lock()
         self._pending_config: MapperConfig | None = None
         self._mapper_config = self._mapper.config  # the newest accepted configuration
         self._config_version = 0
         self._config_rejected = 0
         self._config_log = RejectLog(log, f"{self.config.keys.mapper_config} puts")
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._listeners: list[Callable[[Cycle], None]] = []
         self._last: Cycle | None = None
         self._stale = True
@@ -120,57 +118,24 @@ class MapperNode:
 
     # ----------------------------------------------------------------- lifecycle
 
-    def start(self) -> MapperNode:
-        """Open the session (unless borrowed), declare the streams and start the loop."""
-        if self._thread is not None:
-            raise HandmapError("the mapper node is already started")
-        if isinstance(self._session_arg, SessionConfig) or self._session_arg is None:
-            self._session = open_session(self._session_arg)
-            self._owns_session = True
-        else:
-            self._session = self._session_arg
+    def _declare(self, session: Session) -> list[Any]:
         keys = self.config.keys
-        self._command = declare_publisher(self._session, keys.robot_command, COMMAND)
-        self._metrics = declare_publisher(self._session, keys.mapper_metrics, METRICS)
-        self._handles = [
-            self._command,
-            self._metrics,
-            self.glove.subscribe(self._session, keys.glove_joints),
-            serve_queryable(self._session, keys.mapper_config, self._answer_config),
-            self._session.declare_subscriber(keys.mapper_config, self._on_config_put),
-        ]
-        self._thread = threading.Thread(target=self._run, name="mapper", daemon=True)
-        self._thread.start()
+        self._command = declare_publisher(session, keys.robot_command, COMMAND)
+        self._metrics = declare_publisher(session, keys.mapper_metrics, METRICS)
         log.info(
             "mapper: %s -> %s on %s, optimizer %s",
-            self.human.name,
-            self.robot.name,
-            keys.base,
-            self.mapper_config.optimizer,
-        )
-        return self
+            self.human.name, self.robot.name, keys.base, self.mapper_config.optimizer,
+        )  # fmt: skip
+        return [
+            self._command,
+            self._metrics,
+            self.glove.subscribe(session, keys.glove_joints),
+            serve_queryable(session, keys.mapper_config, self._answer_config),
+            session.declare_subscriber(keys.mapper_config, self._on_config_put),
+        ]
 
-    def stop(self, timeout: float = 2.0) -> None:
-        """Stop the loop, undeclare everything, close an owned session. Idempotent."""
-        self._stop.set()
+    def _wake(self) -> None:
         self.glove.close()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout)
-        for handle in reversed(self._handles):
-            try:
-                handle.undeclare()
-            except Exception as e:  # the session may be closed already
-                log.debug("mapper: undeclare failed: %s", e)
-        self._handles = []
-        if self._owns_session and self._session is not None:
-            self._session.close()
-        self._session = None
-
-    def __enter__(self) -> MapperNode:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     # ----------------------------------------------------------------- configuration (any thread)
 
@@ -270,12 +235,6 @@ class MapperNode:
             }
 
     # ----------------------------------------------------------------- the loop
-
-    def _run(self) -> None:
-        try:
-            self._loop()
-        except Exception:  # never silently: the thread is the node
-            log.exception("mapper: the loop failed")
 
     def _loop(self) -> None:
         cfg = self.config

@@ -16,12 +16,13 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.errors import ConfigError, HandmapError
+from app.errors import ConfigError
 from app.robot.sim import HandState, SimulatedHand
 from app.transport.codec import decode_joints, encode_joints
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
-from app.transport.session import STATE, Session, SessionConfig, declare_publisher, open_session
+from app.transport.node import Node
+from app.transport.session import STATE, Session, SessionConfig, declare_publisher
 
 log = logging.getLogger("app.robot")
 MAX_WAIT_S = 0.001  # longest wait for a command between physics bursts [s]
@@ -41,65 +42,34 @@ class RobotNodeConfig:
             raise ConfigError(f"state_rate_hz: expected 0 < rate <= 2000, got {self.state_rate_hz}")
 
 
-class RobotNode:
+class RobotNode(Node):
     """Steps a SimulatedHand in real time on its own thread, driven by Zenoh commands."""
+
+    thread_name = "robot"
 
     def __init__(self, config: RobotNodeConfig | None = None, session: Session | SessionConfig | None = None) -> None:
         """session: an open Zenoh session to borrow (not closed by stop), or a SessionConfig /
         None to open one at start (closed by stop)."""
+        super().__init__(session)
         self.config = config or RobotNodeConfig()
         self.hand = SimulatedHand(self.config.model)
         self.commands = Mailbox(decode_joints, name=self.config.keys.robot_command)
-        self._session_arg = session
-        self._session: Session | None = None
-        self._owns_session = False
-        self._handles: list[Any] = []
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
         self._command_seq = -1
         self._published = 0
         self._last_state: HandState | None = None
 
-    def start(self) -> RobotNode:
-        """Open the session (unless borrowed), subscribe, start stepping and publishing."""
-        if self._thread is not None:
-            raise HandmapError("the robot node is already started")
-        if isinstance(self._session_arg, SessionConfig) or self._session_arg is None:
-            self._session = open_session(self._session_arg)
-            self._owns_session = True
-        else:
-            self._session = self._session_arg
+    def _declare(self, session: Session) -> list[Any]:
         keys = self.config.keys
-        self._state = declare_publisher(self._session, keys.robot_state, STATE)
-        self._handles = [self._state, self.commands.subscribe(self._session, keys.robot_command)]
-        self._thread = threading.Thread(target=self._run, name="robot", daemon=True)
-        self._thread.start()
-        log.info("robot: simulating %s, commands on %s, state at %g Hz", self.hand.path.parent.name,
-                 keys.robot_command, self.config.state_rate_hz)  # fmt: skip
-        return self
+        self._state = declare_publisher(session, keys.robot_state, STATE)
+        log.info(
+            "robot: simulating %s, commands on %s, state at %g Hz",
+            self.hand.path.parent.name, keys.robot_command, self.config.state_rate_hz,
+        )  # fmt: skip
+        return [self._state, self.commands.subscribe(session, keys.robot_command)]
 
-    def stop(self, timeout: float = 2.0) -> None:
-        """Stop stepping, undeclare, close an owned session. Idempotent."""
-        self._stop.set()
+    def _wake(self) -> None:
         self.commands.close()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout)
-        for handle in reversed(self._handles):
-            try:
-                handle.undeclare()
-            except Exception as e:
-                log.debug("robot: undeclare failed: %s", e)
-        self._handles = []
-        if self._owns_session and self._session is not None:
-            self._session.close()
-        self._session = None
-
-    def __enter__(self) -> RobotNode:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     def state(self) -> HandState | None:
         """The last published state, or None before the first."""
@@ -117,12 +87,6 @@ class RobotNode:
             "command_seq": seq,
             "states_published": published,
         }
-
-    def _run(self) -> None:
-        try:
-            self._loop()
-        except Exception:  # never silently: the thread is the node
-            log.exception("robot: the loop failed")
 
     def _loop(self) -> None:
         """Wait up to 1 ms for a command, apply it, catch the physics up with the wall clock, report."""
