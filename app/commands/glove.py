@@ -4,17 +4,15 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 from pathlib import Path
-from types import FrameType
 
+from app.commands.running import run_node
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig, GloveNode
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.glove")
-STATUS_EVERY_S = 5.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -69,24 +67,15 @@ def run(args: argparse.Namespace) -> int:
     log.info("glove: Zenoh %s", session.describe())
     node = GloveNode(config, session)
 
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        node.stop_soon()
+    def status() -> str:
+        s = node.status()
+        paused = " (paused)" if s.paused else ""
+        return (
+            f"glove: {s.published} published, {s.measured_rate_hz:.1f} Hz, seq {s.seq}, "
+            f"{s.source} at {s.t_source:.2f} s{paused}"
+        )
 
-    previous = signal.signal(signal.SIGTERM, on_signal)
-    node.start()
-    try:
-        while not node.wait(STATUS_EVERY_S):
-            s = node.status()
-            paused = " (paused)" if s.paused else ""
-            log.info(
-                "glove: %d published, %.1f Hz, seq %d, %s at %.2f s%s",
-                s.published, s.measured_rate_hz, s.seq, s.source, s.t_source, paused,
-            )  # fmt: skip
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.stop()
-        signal.signal(signal.SIGTERM, previous)
+    run_node(node, status, log)
     s = node.status()
     log.info(
         "glove: stopped after %d messages (last seq %d, %d overruns)",

@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args
 from app.hands.model import load_hand
 from app.joints import JOINT_NAMES
-from app.mapping.mapper import OPTIMIZERS, Mapper, MapperConfig
+from app.mapping.mapper import Mapper
 from app.trajectory import joint_columns, read_trajectory, write_trajectory
 
 CHUNK = 2000  # frames per batch call; the progress bar advances per chunk
@@ -22,23 +23,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("map", help="map a trajectory CSV of human angles to robot angles", description=__doc__)
     p.add_argument("input", type=Path, help="trajectory CSV: t, then the 20 joints in degrees")
     p.add_argument("-o", "--output", type=Path, required=True, help="CSV to write: t, robot joints, k_*, D, D_k1")
-    p.add_argument("--human", default="human_default", help="human hand model (default: human_default)")
-    p.add_argument("--robot", default="seed_robot", help="robot hand model (default: seed_robot)")
-    p.add_argument("--optimizer", default="golden", choices=OPTIMIZERS, help="default: golden (the seed's)")
-    p.add_argument("--bounds", nargs=2, type=float, default=(0.5, 1.5), metavar=("LO", "HI"), help="k bounds")
-    p.add_argument("--eps", type=float, default=0.01, help="golden-section tolerance (default 0.01)")
-    p.add_argument("--sweeps", type=int, default=1, help="coordinate-wise passes per frame (default 1)")
-    p.add_argument("--grouping", default="per_point", help="per_point, per_finger or per_hand")
+    add_mapper_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     t, theta_h = read_trajectory(args.input)
-    config = MapperConfig(
-        lo=args.bounds[0], hi=args.bounds[1], eps=args.eps, sweeps=args.sweeps,
-        optimizer=args.optimizer, grouping=args.grouping,
-    )  # fmt: skip
-    mapper = Mapper(load_hand(args.human), load_hand(args.robot), config)
+    mapper = Mapper(load_hand(args.human), load_hand(args.robot), mapper_config_from_args(args))
     parts = []
     t0 = time.perf_counter()
     show = len(theta_h) > 4 * CHUNK or args.optimizer == "exhaustive"

@@ -4,16 +4,13 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
-import threading
-from types import FrameType
 
+from app.commands.running import run_node
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.robot")
-STATUS_EVERY_S = 5.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,24 +32,14 @@ def run(args: argparse.Namespace) -> int:
     session = session_config_from_args(args)
     log.info("robot: Zenoh %s", session.describe())
     node = RobotNode(config, session)
-    stop = threading.Event()
 
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
+    def status() -> str:
+        c, state = node.counters(), node.state()
+        error = 0.0 if state is None else float(abs(state.tracking_error).max())
+        return (
+            f"robot: command seq {c['command_seq']}, {c['commands']['received']} received, "
+            f"{c['commands']['rejected']} rejected, {c['clipped_targets']} targets clipped, "
+            f"max tracking error {error:.4f} rad"
+        )
 
-    previous = signal.signal(signal.SIGTERM, on_signal)
-    node.start()
-    try:
-        while not stop.wait(STATUS_EVERY_S):
-            c, state = node.counters(), node.state()
-            error = 0.0 if state is None else float(abs(state.tracking_error).max())
-            log.info(
-                "robot: command seq %d, %d received, %d rejected, %d targets clipped, max tracking error %.4f rad",
-                c["command_seq"], c["commands"]["received"], c["commands"]["rejected"], c["clipped_targets"], error,
-            )  # fmt: skip
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.stop()
-        signal.signal(signal.SIGTERM, previous)
-    return 0
+    return run_node(node, status, log)
