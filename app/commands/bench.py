@@ -19,6 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     p.add_argument("--keypoints", type=Path, default=DEFAULT_KEYPOINTS, help="recorded 21-keypoint motion (.npy)")
     p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")
+    p.add_argument("--sim-seconds", type=float, default=5.0, help="wall seconds of the MuJoCo speed test (0: skip)")
     p.set_defaults(func=run)
 
 
@@ -57,6 +58,14 @@ def run(args: argparse.Namespace) -> int:
     )
     result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, cycles=args.cycles)}
     print(format_mapping(result["mapping"]))
+    if args.sim_seconds > 0:
+        from app.robot.bench import sim_benchmark
+
+        sim = result["simulation"] = sim_benchmark(args.sim_seconds)
+        print(
+            f"simulation {sim['model']} (MuJoCo {sim['mujoco']}, {1e3 * float(sim['timestep']):g} ms step): "
+            f"{float(sim['steps_per_s']):,.0f} steps/s, {float(sim['realtime_factor']):.1f}x real time"
+        )
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
         print(f"wrote {args.json}")
