@@ -17,6 +17,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "app.commands.glove",
     "app.commands.mapper",
     "app.commands.robot",
+    "app.commands.router",
 )
 
 

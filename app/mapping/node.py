@@ -33,6 +33,7 @@ import numpy as np
 
 from app.errors import ConfigError, HandmapError
 from app.hands.model import load_hand
+from app.joints import N_JOINTS
 from app.mapping.mapper import Mapper, MapperConfig, MapResult
 from app.transport.codec import JointMessage, decode_joints, encode_joints
 from app.transport.keys import Keys
@@ -101,6 +102,10 @@ class MapperNode(Node):
         self.config = config or MapperNodeConfig()
         self.human, self.robot = load_hand(self.config.human), load_hand(self.config.robot)
         self._mapper = Mapper(self.human, self.robot, mapper_config or MapperConfig())
+        # The first cycle loads the compiled kernels (~0.4 s): pay it here, not on the first glove
+        # sample (whose successors would pile up and be dropped meanwhile); then forget that cycle.
+        self._mapper.step(np.zeros(N_JOINTS))
+        self._mapper.reset()
         self._lock = threading.Lock()
         self._pending_config: MapperConfig | None = None
         self._mapper_config = self._mapper.config  # the newest accepted configuration
