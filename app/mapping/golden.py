@@ -52,20 +52,20 @@ def golden_tell(st: np.ndarray, fx: float, eps: float) -> float:
     a, b, x1, x2, f1, f2 = st[_A], st[_B], st[_X1], st[_X2], st[_F1], st[_F2]
     if f1 - f2 > TIE:  # minimum in [x1, b]; old x2 becomes the new x1
         st[_A], st[_X1], st[_F1] = x1, x2, f2
-        if b - x1 < eps:
+        if b - x1 < eps or x1 <= a:  # x1 <= a: the bracket cannot shrink (eps below float resolution)
             return np.nan
         st[_X2] = x1 + PHI * (b - x1)
         st[_PHASE] = _WANT_F2
         return st[_X2]
     if f2 - f1 > TIE:  # minimum in [a, x2]; old x1 becomes the new x2
         st[_B], st[_X2], st[_F2] = x2, x1, f1
-        if x2 - a < eps:
+        if x2 - a < eps or x2 >= b:
             return np.nan
         st[_X1] = x2 - PHI * (x2 - a)
         st[_PHASE] = _WANT_F1
         return st[_X1]
     st[_A], st[_B] = x1, x2  # tie: keep [x1, x2], both interior points are new
-    if x2 - x1 < eps:
+    if x2 - x1 < eps or (x1 <= a and x2 >= b):
         return np.nan
     return _bracket(st, x1, x2)
 

@@ -7,6 +7,10 @@ overhead once. Each finger's problem is one packed row F (77,) (see `pack_proble
   F[HH:HH+15]   normalized human points of this cycle (5, 3)   (written by map_frame)
   F[TH:TH+4]    human angles of this cycle [rad]                (written by map_frame)
   F[OFS:OFS+4]  offsets b [rad];  F[LIM:LIM+8] robot limits lo0, hi0, lo1, hi1, ... [rad]
+
+Numba's on-disk cache (cache=True) is keyed on this file's contents only, yet it holds the callees
+from golden.py and kinematics.py compiled in: after editing those, change this file (or delete
+app/mapping/__pycache__/kernels.*) or the old callees keep running.
 """
 
 from __future__ import annotations

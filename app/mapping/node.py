@@ -35,7 +35,7 @@ from app.errors import ConfigError, HandmapError
 from app.hands.model import load_hand
 from app.joints import N_JOINTS
 from app.mapping.mapper import Mapper, MapperConfig, MapResult
-from app.transport.codec import JointMessage, decode_joints, encode_joints
+from app.transport.codec import DecodeError, JointMessage, decode_joints, decode_json_object, encode_joints
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
 from app.transport.node import Node
@@ -166,12 +166,10 @@ class MapperNode(Node):
         return config
 
     def _apply_payload(self, payload: bytes) -> MapperConfig:
-        try:
-            changes = json.loads(payload)
-        except (ValueError, UnicodeDecodeError) as e:
-            raise ConfigError(f"not JSON: {e}") from None
-        if not isinstance(changes, dict):
-            raise ConfigError(f"expected a JSON object of settings, got {type(changes).__name__}")
+        try:  # the codec's checks: size cap, strict UTF-8, no NaN/Infinity, no nesting deep enough to recurse
+            changes = decode_json_object(payload)
+        except DecodeError as e:
+            raise ConfigError(f'not a JSON object of settings (e.g. {{"eps": 0.02}}): {e}') from None
         return self.update_config(changes)
 
     def _answer_config(self, payload: bytes | None) -> tuple[bool, bytes]:
