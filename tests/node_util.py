@@ -1,0 +1,176 @@
+"""Helpers for the node tests: a recorder of every message on some keys, publishers that never drop,
+and child processes of the real `handmap` command line with their logs in files.
+
+Every helper closes or ends what it opens, also when the test fails.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from zenoh_util import REPO, wait_until
+
+from app.transport.codec import JointMessage, decode_joints, encode_joints
+from app.transport.session import COMMAND, Publisher, Session, declare_publisher
+
+
+class Recorder:
+    """Records every sample on the given keys: (t_received [s, time.time()], payload bytes)."""
+
+    def __init__(self, session: Session, *keys: str) -> None:
+        self._lock = threading.Lock()
+        self._got: dict[str, list[tuple[float, bytes]]] = {k: [] for k in keys}
+        self._subscribers = [session.declare_subscriber(k, self._callback(k)) for k in keys]
+
+    def _callback(self, key: str) -> Any:
+        def on_sample(sample: Any) -> None:
+            item = (time.time(), sample.payload.to_bytes())
+            with self._lock:
+                self._got[key].append(item)
+
+        return on_sample
+
+    def raw(self, key: str) -> list[tuple[float, bytes]]:
+        with self._lock:
+            return list(self._got[key])
+
+    def count(self, key: str) -> int:
+        with self._lock:
+            return len(self._got[key])
+
+    def joints(self, key: str, start: int = 0) -> list[JointMessage]:
+        """The joint messages on key (decoded; all must be valid)."""
+        return [decode_joints(p) for _, p in self.raw(key)[start:]]
+
+    def objects(self, key: str, start: int = 0) -> list[dict[str, Any]]:
+        """The JSON objects on key (e.g. metrics)."""
+        return [json.loads(p) for _, p in self.raw(key)[start:]]
+
+    def close(self) -> None:
+        for s in self._subscribers:
+            s.undeclare()
+
+
+@contextlib.contextmanager
+def recording(session: Session, *keys: str) -> Iterator[Recorder]:
+    rec = Recorder(session, *keys)
+    try:
+        yield rec
+    finally:
+        rec.close()
+
+
+class JointSender:
+    """Puts joint messages on a key with the command QoS (block: the test's own samples never drop)."""
+
+    def __init__(self, session: Session, key: str) -> None:
+        self.publisher: Publisher = declare_publisher(session, key, COMMAND)
+        self.key = key
+
+    def send(self, position: Any, seq: int, stamp: float | None = None) -> float:
+        """Publish one message; returns its stamp."""
+        stamp = time.time() if stamp is None else stamp
+        self.publisher.put(encode_joints(position, stamp=stamp, seq=seq))
+        return stamp
+
+    def put_raw(self, payload: bytes) -> None:
+        self.publisher.put(payload)
+
+
+# ---------------------------------------------------------------------------------- processes
+
+
+class Proc:
+    """A `python -m app.cli ...` child process with stdout and stderr in a file (no pipe to fill up)."""
+
+    def __init__(self, args: Sequence[str], log_path: Path) -> None:
+        self.args = list(args)
+        self.log_path = log_path
+        self._log = open(log_path, "w")  # noqa: SIM115 (closed in stop)
+        env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", "app.cli", *self.args],
+            cwd=REPO,
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def log(self) -> str:
+        try:
+            return self.log_path.read_text()
+        except OSError:
+            return ""
+
+    def wait_log(self, pattern: str, timeout: float = 30.0) -> re.Match[str] | None:
+        """The first match of pattern in the log, waiting up to timeout [s]."""
+        found: list[re.Match[str]] = []
+
+        def check() -> bool:
+            m = re.search(pattern, self.log())
+            if m:
+                found.append(m)
+            return bool(m)
+
+        wait_until(check, timeout=timeout, step=0.05)
+        return found[0] if found else None
+
+    def wait(self, timeout: float) -> int | None:
+        try:
+            return self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def kill(self) -> None:
+        """SIGKILL (a crash, as far as the others can tell) and reap."""
+        if self.alive():
+            self.popen.kill()
+        self.popen.wait(10)
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGTERM, then SIGKILL after timeout [s]; reaps the process and closes the log."""
+        if self.alive():
+            self.popen.send_signal(signal.SIGTERM)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(10)
+        self._log.close()
+        return int(self.popen.returncode)
+
+
+@contextlib.contextmanager
+def processes(log_dir: Path) -> Iterator[Any]:
+    """start(name, *args) -> Proc; every process started is stopped (SIGTERM, then kill) at exit."""
+    started: list[Proc] = []
+
+    def start(name: str, *args: str) -> Proc:
+        proc = Proc(args, log_dir / f"{name}-{len(started)}.log")
+        started.append(proc)
+        return proc
+
+    try:
+        yield start
+    finally:
+        for proc in reversed(started):
+            proc.stop()

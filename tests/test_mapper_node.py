@@ -1,0 +1,267 @@
+"""The mapper node over real Zenoh sessions on loopback (its own session, connected to the test's).
+
+Every glove sample the loop takes gives exactly one command with its seq, inside the robot limits
+and equal to the Mapper's own result; metrics carry D, D_k1, k and the stage timestamps; the
+config queryable round-trips and refuses bad settings with the reason, leaving the old ones in
+force; with no glove samples the node goes stale and publishes no commands; the velocity limit
+bounds every command step.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+from conftest import random_postures
+from node_util import JointSender, Recorder, recording
+from zenoh_util import endpoint, free_port, session, wait_until
+
+from app.hands.model import HandModel
+from app.mapping.mapper import Mapper, MapperConfig
+from app.mapping.node import MapperNode, MapperNodeConfig
+from app.transport.keys import Keys
+from app.transport.query import ask
+from app.transport.session import COMMAND, Session, SessionConfig, put
+
+KEYS = Keys()
+
+
+@contextlib.contextmanager
+def mapper_setup(**node_options: Any) -> Iterator[tuple[MapperNode, Session, JointSender, Recorder]]:
+    """(node, hub, glove sender, recorder of command + metrics): the node on its own session."""
+    port = free_port()
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_command, KEYS.mapper_metrics) as rec,
+    ):
+        node = MapperNode(MapperNodeConfig(**node_options), session=SessionConfig(connect=(endpoint(port),)))
+        glove = JointSender(hub, KEYS.glove_joints)
+        with node:
+            yield node, hub, glove, rec
+
+
+def prime(node: MapperNode, glove: JointSender, rec: Recorder, posture: np.ndarray) -> None:
+    """Send posture as seq 0 until its command comes back (all declarations have arrived)."""
+    deadline = time.monotonic() + 20
+    while rec.count(KEYS.robot_command) == 0:
+        assert time.monotonic() < deadline, "the mapper node never answered"
+        glove.send(posture, seq=0)
+        wait_until(lambda: rec.count(KEYS.robot_command) > 0, timeout=0.2)
+    time.sleep(0.3)  # a repeated priming sample still on its way arrives meanwhile
+    assert wait_until(lambda: quiet(node))
+
+
+def quiet(node: MapperNode) -> bool:
+    """Every glove sample received has been taken or dropped."""
+    s = node.glove.stats()
+    return s.taken + s.dropped == s.received
+
+
+def wait_command(rec: Recorder, start: int, timeout: float = 10.0) -> None:
+    assert wait_until(lambda: rec.count(KEYS.robot_command) > start, timeout=timeout), "no command came"
+
+
+def test_every_sample_taken_gives_one_command_with_its_seq(human: HandModel, robot: HandModel) -> None:
+    postures = random_postures(human, 120, seed=11, margin=0.3)  # some outside the range of motion
+    with mapper_setup() as (node, _, glove, rec):
+        prime(node, glove, rec, postures[0])
+        primed = node.glove.stats().taken
+        n0, m0 = rec.count(KEYS.robot_command), rec.count(KEYS.mapper_metrics)
+        stamps = {}
+        for seq in range(1, len(postures)):  # lockstep: one sample, its command, the next
+            stamps[seq] = glove.send(postures[seq], seq)
+            wait_command(rec, n0 + seq - 1)
+
+        def cycle_metrics() -> list[dict[str, Any]]:
+            return [m for m in rec.objects(KEYS.mapper_metrics, m0) if m.get("seq", 0) >= 1]
+
+        assert wait_until(lambda: len(cycle_metrics()) >= len(postures) - 1)
+        commands = rec.joints(KEYS.robot_command, n0)
+        metrics = cycle_metrics()
+        counters = node.counters()
+    assert [c.seq for c in commands] == list(range(1, len(postures)))
+    theta = np.stack([c.position for c in commands])
+    assert np.all(theta >= robot.limits[:, 0]) and np.all(theta <= robot.limits[:, 1])
+    offline = Mapper(human, robot, MapperConfig())
+    for _ in range(primed):  # the node mapped the priming sample this often
+        offline.step(postures[0])
+    expected = np.stack([offline.step(p).theta_r for p in postures[1:]])
+    assert np.array_equal(theta, expected)  # the node's command is the Mapper's result, bit for bit
+    for c in commands:
+        assert c.extra["glove_stamp"] == stamps[c.seq] <= c.extra["t_received"] <= c.stamp
+    assert counters["clipped_human"] > 0 and counters["glove"]["rejected"] == 0
+
+    by_seq = {m["seq"]: m for m in metrics}
+    assert sorted(by_seq) == list(range(1, len(postures)))
+    for c in commands:
+        m = by_seq[c.seq]
+        assert m["theta_r"] == c.position.tolist() and m["optimizer"] == "golden" and m["stale"] is False
+        assert np.isfinite([m["D"], m["D_k1"]]).all() and min(m["D"], m["D_k1"]) >= 0
+        k = np.array(m["k"])
+        assert k.shape == (20,) and np.all((k >= 0.5) & (k <= 1.5))
+        assert m["glove_stamp"] <= m["t_received"] <= m["t_published"] and m["cycle_us"] > 0
+        assert m["latency_us"] == pytest.approx(1e6 * (m["t_published"] - m["glove_stamp"]))
+        assert m["evaluations"] > 0 and m["glove"]["rejected"] == 0
+    assert np.mean([m["D"] <= m["D_k1"] + 1e-9 for m in metrics]) > 0.9  # the optimizer mostly helps
+
+
+def test_a_burst_gives_one_command_per_sample_taken(human: HandModel, robot: HandModel) -> None:
+    postures = random_postures(human, 1000, seed=12)
+    with mapper_setup() as (node, _, glove, rec):
+        prime(node, glove, rec, postures[0])
+        before = node.glove.stats()
+        n0 = rec.count(KEYS.robot_command)
+        for seq in range(1, len(postures)):
+            glove.send(postures[seq], seq)
+        assert wait_until(lambda: node.glove.stats().received == before.received + len(postures) - 1, timeout=20)
+        assert wait_until(lambda: quiet(node))
+        after = node.glove.stats()
+        taken = after.taken - before.taken
+        assert wait_until(lambda: rec.count(KEYS.robot_command) == n0 + taken, timeout=10)
+        time.sleep(0.2)  # nothing more comes
+        seqs = [c.seq for c in rec.joints(KEYS.robot_command, n0)]
+    assert len(seqs) == taken and seqs == sorted(set(seqs))  # one each, in order, none twice
+    assert set(seqs) <= set(range(1, len(postures))) and seqs[-1] == len(postures) - 1  # the newest wins
+    assert after.dropped - before.dropped == len(postures) - 1 - taken
+
+
+def settings(hub: Session, payload: bytes | None = None) -> tuple[bool, dict[str, Any]]:
+    ok, body = ask(hub, KEYS.mapper_config, payload, timeout=5.0)
+    return ok, json.loads(body)
+
+
+@pytest.fixture(scope="module")
+def mapper() -> Iterator[tuple[MapperNode, Session]]:
+    port = free_port()
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        MapperNode(session=SessionConfig(connect=(endpoint(port),))) as node,
+    ):
+        assert wait_until(lambda: _answers(hub), timeout=20), "the config queryable never answered"
+        yield node, hub
+
+
+def _answers(hub: Session) -> bool:
+    try:
+        settings(hub)
+        return True
+    except Exception:
+        return False
+
+
+@pytest.mark.parametrize(
+    ("change", "reason"),
+    [
+        (b'{"lo": 1.5, "hi": 0.5}', "lo must be below hi"),
+        (b'{"lo": 1.0, "hi": 1.0}', "lo must be below hi"),
+        (b'{"eps": 0}', "eps: must be a positive number"),
+        (b'{"eps": -0.01}', "eps: must be a positive number"),
+        (b'{"optimizer": "newton"}', "optimizer: 'newton' is not one of"),
+        (b'{"bogus": 1}', "unknown setting bogus; valid:"),
+        (b'{"sweeps": 0}', "sweeps: must be an integer in 1..100"),
+        (b"eps=0.02", "not a JSON object of settings"),
+        (b"[0.02]", "not a JSON object of settings"),
+        (b'{"eps": NaN}', "not a JSON object of settings"),
+    ],
+    ids=["lo>hi", "lo=hi", "eps=0", "eps<0", "optimizer", "unknown", "sweeps", "not-json", "list", "nan"],
+)
+def test_config_refuses_bad_values_and_keeps_the_old(
+    change: bytes, reason: str, mapper: tuple[MapperNode, Session]
+) -> None:
+    node, hub = mapper
+    ok, before = settings(hub)
+    assert ok
+    ok, answer = settings(hub, change)
+    assert not ok and reason in answer["error"], answer
+    assert settings(hub) == (True, before) and node.mapper_config.to_dict() == before
+
+
+def test_config_queryable_round_trips_and_is_used(human: HandModel) -> None:
+    with mapper_setup() as (node, hub, glove, rec):
+        prime(node, glove, rec, np.zeros(20))
+        ok, config = settings(hub)
+        assert ok and config == MapperConfig().to_dict()
+        ok, config = settings(hub, b'{"lo": 0.9, "hi": 1.1, "optimizer": "refined", "eps": 0.02}')
+        assert ok and (config["lo"], config["hi"]) == ([0.9] * 20, [1.1] * 20)
+        assert (config["optimizer"], config["eps"]) == ("refined", 0.02)
+        assert settings(hub) == (True, config) and node.mapper_config.to_dict() == config
+        m0 = rec.count(KEYS.mapper_metrics)
+        glove.send(random_postures(human, 1, seed=3)[0], seq=1)
+        assert wait_until(lambda: any(m.get("seq") == 1 for m in rec.objects(KEYS.mapper_metrics, m0)))
+        cycle = next(m for m in rec.objects(KEYS.mapper_metrics, m0) if m.get("seq") == 1)
+        assert cycle["optimizer"] == "refined" and all(0.9 <= k <= 1.1 for k in cycle["k"])
+        assert cycle["config_version"] == 1
+
+        put(hub, KEYS.mapper_config, b'{"eps": 0.03}', COMMAND)  # a plain put applies too
+        assert wait_until(lambda: settings(hub)[1]["eps"] == 0.03)
+        rejected = node.counters()["config_rejected"]
+        put(hub, KEYS.mapper_config, b'{"eps": -1}', COMMAND)  # ... and a bad one is counted, not applied
+        assert wait_until(lambda: node.counters()["config_rejected"] == rejected + 1)
+        assert settings(hub)[1]["eps"] == 0.03 and node.counters()["config_version"] == 2
+
+
+def test_stale_input_holds_the_last_command_and_says_so(human: HandModel) -> None:
+    postures = random_postures(human, 20, seed=5)
+    with mapper_setup(stale_after_s=0.2, status_period_s=0.05) as (node, _, glove, rec):
+        prime(node, glove, rec, postures[0])
+        for seq in range(1, 20):
+            glove.send(postures[seq], seq)
+            time.sleep(0.01)
+        assert wait_until(lambda: quiet(node) and rec.count(KEYS.robot_command) > 0)
+        assert wait_until(lambda: node.stale, timeout=5)
+        assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == 19)
+        n_commands, m0 = rec.count(KEYS.robot_command), rec.count(KEYS.mapper_metrics)
+        assert wait_until(lambda: rec.count(KEYS.mapper_metrics) >= m0 + 5, timeout=10)  # status keeps coming
+        assert rec.count(KEYS.robot_command) == n_commands  # and no command while stale
+        status = [m for m in rec.objects(KEYS.mapper_metrics, m0) if "seq" not in m]
+        assert len(status) >= 4 and all(m["stale"] is True for m in status)
+        assert all(m.get("seq", 0) <= 19 for m in rec.objects(KEYS.mapper_metrics, m0))
+        glove.send(postures[0], seq=20)  # the glove comes back: commands resume
+        wait_command(rec, n_commands)
+        assert rec.joints(KEYS.robot_command)[-1].seq == 20
+        assert wait_until(lambda: not node.stale)
+        assert wait_until(
+            lambda: any(m.get("seq") == 20 and m["stale"] is False for m in rec.objects(KEYS.mapper_metrics, m0))
+        )
+
+
+def test_velocity_limit_bounds_each_step(human: HandModel) -> None:
+    v = 2.0  # rad/s
+    open_hand = np.zeros(20)
+    fist = 0.8 * human.limits[:, 0]  # flexion is negative: towards the lower limits
+    fist[0::4] = 0.0  # no abduction
+    with mapper_setup(max_velocity=v) as (node, _, glove, rec):
+        prime(node, glove, rec, open_hand)
+        n0 = rec.count(KEYS.robot_command)
+        seq = 1
+        for target in (fist, open_hand, fist):  # each move takes ~0.6 s at v; switch after 0.15 s ...
+            for _ in range(15):
+                glove.send(target, seq)
+                seq += 1
+                time.sleep(0.01)
+        deadline = time.monotonic() + 30
+        while True:  # ... then hold the fist until the commands have arrived there
+            assert time.monotonic() < deadline, "the command never reached the target"
+            glove.send(fist, seq)
+            seq += 1
+            time.sleep(0.01)
+            cycle = node.last_cycle()
+            if cycle is not None and cycle.seq > 45 and np.array_equal(cycle.command, cycle.result.theta_r):
+                break
+        last = seq - 1
+        assert wait_until(lambda: quiet(node))
+        assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == node.last_cycle().seq)  # type: ignore[union-attr]
+        commands = rec.joints(KEYS.robot_command, n0 - 1)  # from the last priming command on
+        limited = node.counters()["velocity_limited"]
+    assert commands[-1].seq <= last
+    theta = np.stack([c.position for c in commands])
+    stamps = np.array([c.stamp for c in commands])
+    steps = np.abs(np.diff(theta, axis=0)).max(axis=1)
+    allowed = v * np.diff(stamps)
+    assert np.all(steps <= allowed * (1 + 1e-6) + 1e-9), (steps - allowed).max()
+    assert limited > 10 and steps.max() > 0.5 * v * 0.01  # the limit was active, and the hand moved
