@@ -19,10 +19,16 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from zenoh_util import REPO, wait_until
+import numpy as np
+from zenoh_util import REPO, endpoint, free_port, session, wait_until
 
+from app.mapping.node import MapperNode, MapperNodeConfig
+from app.robot.node import RobotNode, RobotNodeConfig
 from app.transport.codec import JointMessage, decode_joints, encode_joints
-from app.transport.session import COMMAND, Publisher, Session, declare_publisher
+from app.transport.keys import Keys
+from app.transport.session import COMMAND, Publisher, Session, SessionConfig, declare_publisher
+
+KEYS = Keys()
 
 
 class Recorder:
@@ -86,6 +92,81 @@ class JointSender:
 
     def put_raw(self, payload: bytes) -> None:
         self.publisher.put(payload)
+
+
+# ---------------------------------------------------------------------------------- in-process nodes
+
+
+@contextlib.contextmanager
+def mapper_setup(**node_options: Any) -> Iterator[tuple[MapperNode, Session, JointSender, Recorder]]:
+    """(node, hub, glove sender, recorder of command + metrics): the node on its own session."""
+    port = free_port()
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_command, KEYS.mapper_metrics) as rec,
+    ):
+        node = MapperNode(MapperNodeConfig(**node_options), session=SessionConfig(connect=(endpoint(port),)))
+        glove = JointSender(hub, KEYS.glove_joints)
+        with node:
+            yield node, hub, glove, rec
+
+
+def prime(node: MapperNode, glove: JointSender, rec: Recorder, posture: np.ndarray) -> None:
+    """Send posture as seq 0 until its command comes back (all declarations have arrived)."""
+    deadline = time.monotonic() + 20
+    while rec.count(KEYS.robot_command) == 0:
+        assert time.monotonic() < deadline, "the mapper node never answered"
+        glove.send(posture, seq=0)
+        wait_until(lambda: rec.count(KEYS.robot_command) > 0, timeout=0.2)
+    time.sleep(0.3)  # a repeated priming sample still on its way arrives meanwhile
+    assert wait_until(lambda: quiet(node))
+
+
+def quiet(node: MapperNode) -> bool:
+    """Every glove sample received has been taken or dropped."""
+    s = node.glove.stats()
+    return s.taken + s.dropped == s.received
+
+
+SETTLED = 0.02  # rad: largest tracking error of a settled hand
+
+
+@contextlib.contextmanager
+def robot_setup(rate_hz: float = 200.0) -> Iterator[tuple[RobotNode, JointSender, Recorder]]:
+    """(node, command sender, recorder of robot/state): the node on its own session."""
+    port = free_port()
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_state) as rec,
+    ):
+        node = RobotNode(RobotNodeConfig(state_rate_hz=rate_hz), session=SessionConfig(connect=(endpoint(port),)))
+        sender = JointSender(hub, KEYS.robot_command)
+        with node:
+            assert wait_until(lambda: rec.count(KEYS.robot_state) > 5, timeout=20), "no robot/state"
+            yield node, sender, rec
+
+
+def states(rec: Recorder, start: int = 0) -> list[JointMessage]:
+    return rec.joints(KEYS.robot_state, start)
+
+
+def command_until_settled(sender: JointSender, rec: Recorder, target: np.ndarray, seq: int) -> JointMessage:
+    """Send target as command seq (again until the node has it) and wait for a settled state."""
+    found: list[JointMessage] = []
+
+    def settled() -> bool:
+        s = states(rec, max(0, rec.count(KEYS.robot_state) - 3))
+        if s and s[-1].extra["command_seq"] != seq:
+            sender.send(target, seq)
+            return False
+        if s and np.abs(s[-1].extra["tracking_error"]).max() < SETTLED:
+            found.append(s[-1])
+            return True
+        return False
+
+    sender.send(target, seq)
+    assert wait_until(settled, timeout=20, step=0.02), states(rec)[-1].extra
+    return found[0]
 
 
 # ---------------------------------------------------------------------------------- processes

@@ -9,7 +9,6 @@ bounds every command step.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import time
 from collections.abc import Iterator
@@ -18,48 +17,14 @@ from typing import Any
 import numpy as np
 import pytest
 from conftest import random_postures
-from node_util import JointSender, Recorder, recording
+from node_util import KEYS, Recorder, mapper_setup, prime, quiet
 from zenoh_util import endpoint, free_port, session, wait_until
 
 from app.hands.model import HandModel
 from app.mapping.mapper import Mapper, MapperConfig
-from app.mapping.node import MapperNode, MapperNodeConfig
-from app.transport.keys import Keys
+from app.mapping.node import MapperNode
 from app.transport.query import ask
 from app.transport.session import COMMAND, Session, SessionConfig, put
-
-KEYS = Keys()
-
-
-@contextlib.contextmanager
-def mapper_setup(**node_options: Any) -> Iterator[tuple[MapperNode, Session, JointSender, Recorder]]:
-    """(node, hub, glove sender, recorder of command + metrics): the node on its own session."""
-    port = free_port()
-    with (
-        session(SessionConfig(listen=(endpoint(port),))) as hub,
-        recording(hub, KEYS.robot_command, KEYS.mapper_metrics) as rec,
-    ):
-        node = MapperNode(MapperNodeConfig(**node_options), session=SessionConfig(connect=(endpoint(port),)))
-        glove = JointSender(hub, KEYS.glove_joints)
-        with node:
-            yield node, hub, glove, rec
-
-
-def prime(node: MapperNode, glove: JointSender, rec: Recorder, posture: np.ndarray) -> None:
-    """Send posture as seq 0 until its command comes back (all declarations have arrived)."""
-    deadline = time.monotonic() + 20
-    while rec.count(KEYS.robot_command) == 0:
-        assert time.monotonic() < deadline, "the mapper node never answered"
-        glove.send(posture, seq=0)
-        wait_until(lambda: rec.count(KEYS.robot_command) > 0, timeout=0.2)
-    time.sleep(0.3)  # a repeated priming sample still on its way arrives meanwhile
-    assert wait_until(lambda: quiet(node))
-
-
-def quiet(node: MapperNode) -> bool:
-    """Every glove sample received has been taken or dropped."""
-    s = node.glove.stats()
-    return s.taken + s.dropped == s.received
 
 
 def wait_command(rec: Recorder, start: int, timeout: float = 10.0) -> None:

@@ -6,61 +6,14 @@ position when commands stop; commands outside the limits are clipped and counted
 
 from __future__ import annotations
 
-import contextlib
 import time
-from collections.abc import Iterator
 
 import numpy as np
 from conftest import random_postures
-from node_util import JointSender, Recorder, recording
-from zenoh_util import endpoint, free_port, session, wait_until
+from node_util import KEYS, SETTLED, command_until_settled, robot_setup, states
+from zenoh_util import wait_until
 
 from app.hands.model import HandModel
-from app.robot.node import RobotNode, RobotNodeConfig
-from app.transport.codec import JointMessage
-from app.transport.keys import Keys
-from app.transport.session import SessionConfig
-
-KEYS = Keys()
-SETTLED = 0.02  # rad: largest tracking error of a settled hand
-
-
-@contextlib.contextmanager
-def robot_setup(rate_hz: float = 200.0) -> Iterator[tuple[RobotNode, JointSender, Recorder]]:
-    """(node, command sender, recorder of robot/state): the node on its own session."""
-    port = free_port()
-    with (
-        session(SessionConfig(listen=(endpoint(port),))) as hub,
-        recording(hub, KEYS.robot_state) as rec,
-    ):
-        node = RobotNode(RobotNodeConfig(state_rate_hz=rate_hz), session=SessionConfig(connect=(endpoint(port),)))
-        sender = JointSender(hub, KEYS.robot_command)
-        with node:
-            assert wait_until(lambda: rec.count(KEYS.robot_state) > 5, timeout=20), "no robot/state"
-            yield node, sender, rec
-
-
-def states(rec: Recorder, start: int = 0) -> list[JointMessage]:
-    return rec.joints(KEYS.robot_state, start)
-
-
-def command_until_settled(sender: JointSender, rec: Recorder, target: np.ndarray, seq: int) -> JointMessage:
-    """Send target as command seq (again until the node has it) and wait for a settled state."""
-    found: list[JointMessage] = []
-
-    def settled() -> bool:
-        s = states(rec, max(0, rec.count(KEYS.robot_state) - 3))
-        if s and s[-1].extra["command_seq"] != seq:
-            sender.send(target, seq)
-            return False
-        if s and np.abs(s[-1].extra["tracking_error"]).max() < SETTLED:
-            found.append(s[-1])
-            return True
-        return False
-
-    sender.send(target, seq)
-    assert wait_until(settled, timeout=20, step=0.02), states(rec)[-1].extra
-    return found[0]
 
 
 def test_state_carries_joints_target_error_and_command_seq(robot: HandModel) -> None:

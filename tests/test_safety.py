@@ -1,0 +1,328 @@
+"""Nothing the network sends can crash a node or displace its last good state (SPEC 9, issue 4).
+
+Garbage on every key a node subscribes to (the mapper: glove/joints and mapper/config, as puts and
+as queries; the robot: robot/command): random bytes, broken and wrong JSON, NaN/Infinity literals,
+numbers that overflow, wrong lengths, unknown and duplicate names, deep nesting, 10 MB payloads,
+and a flood of thousands of them. Each rejection is counted (mailbox stats, metrics), the log gets
+one line per reason per period, the last good command stays in force and the node carries on.
+And a node whose peer is killed and restarted carries on without a restart of its own.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import random_postures
+from node_util import (
+    KEYS,
+    SETTLED,
+    JointSender,
+    command_until_settled,
+    mapper_setup,
+    prime,
+    processes,
+    recording,
+    robot_setup,
+    states,
+)
+from zenoh_util import endpoint, free_port, session, wait_until
+
+from app.hands.model import HandModel
+from app.transport.codec import Reject
+from app.transport.query import ask
+from app.transport.session import COMMAND, SessionConfig, put
+
+TEN_MB = 10 * 1024 * 1024
+NAMES = [f"{f}_{j}" for f in ("thumb", "index", "middle", "ring", "little") for j in ("abd", "mcp", "pip", "dip")]
+
+
+def _message(**fields: object) -> bytes:
+    base: dict[str, object] = {"stamp": 1.0, "seq": 5, "position": [0.1] * 20}
+    base.update(fields)
+    return json.dumps({k: v for k, v in base.items() if v is not ...}).encode()
+
+
+def garbage_kinds(rng: np.random.Generator) -> dict[bytes, str]:
+    """One payload of each kind of garbage -> the Reject reason the codec must name."""
+    zeros = ", ".join(["0"] * 19)
+    kinds = {
+        rng.bytes(200): Reject.NOT_UTF8,  # random bytes (with a 0x80..0xff byte for sure below)
+        b"\xff\xfe" + rng.bytes(50): Reject.NOT_UTF8,
+        b"": Reject.MALFORMED_JSON,
+        b"{": Reject.MALFORMED_JSON,
+        b'{"stamp": 1, "seq": 5, "position": [0.1, 0.2': Reject.MALFORMED_JSON,
+        b'{"stamp": 1, "seq": 5, "position": [NaN, ' + zeros.encode() + b"]}": Reject.MALFORMED_JSON,
+        b'{"stamp": 1, "seq": 5, "position": [Infinity, ' + zeros.encode() + b"]}": Reject.MALFORMED_JSON,
+        b'{"stamp": -Infinity, "seq": 5, "position": [0, ' + zeros.encode() + b"]}": Reject.MALFORMED_JSON,
+        b"[" * 100_000 + b"]" * 100_000: Reject.TOO_LARGE,  # 200 kB of nesting
+        b"[" * 30_000: Reject.MALFORMED_JSON,  # nesting under the size cap
+        b'"position"': Reject.NOT_OBJECT,
+        b"[0.1, 0.2]": Reject.NOT_OBJECT,
+        b"null": Reject.NOT_OBJECT,
+        _message(position=...): Reject.MISSING_FIELD,
+        _message(seq=...): Reject.MISSING_FIELD,
+        _message(position="0.1 " * 20): Reject.BAD_TYPE,
+        _message(position=["0.1"] * 20): Reject.BAD_TYPE,
+        _message(seq=-1): Reject.BAD_TYPE,
+        _message(seq=1.5): Reject.BAD_TYPE,
+        _message(stamp="now"): Reject.BAD_TYPE,
+        _message(position=[0.1] * 19): Reject.WRONG_LENGTH,
+        _message(position=[0.1] * 21): Reject.WRONG_LENGTH,
+        _message(position=[]): Reject.WRONG_LENGTH,
+        _message(velocity=[0.0] * 19): Reject.WRONG_LENGTH,
+        _message(name=[*NAMES[:19], "index_pp"]): Reject.UNKNOWN_NAME,
+        _message(name=[*NAMES[:19], "wrist"]): Reject.UNKNOWN_NAME,
+        _message(name=[*NAMES[:19], NAMES[0]]): Reject.DUPLICATE_NAME,
+        _message(name=NAMES[:19]): Reject.WRONG_LENGTH,
+        _message(extra={"nested": 1}): Reject.BAD_TYPE,
+        b'{"stamp": 1, "seq": 5, "position": [1e999, ' + zeros.encode() + b"]}": Reject.NOT_FINITE,
+        b'{"stamp": 1, "seq": 5, "position": [1' + b"0" * 400 + b", " + zeros.encode() + b"]}": Reject.NOT_FINITE,
+        b'{"stamp": 1, "seq": 1' + b"0" * 5000 + b', "position": [0]}': Reject.MALFORMED_JSON,  # > 4300 digits
+        rng.bytes(TEN_MB): Reject.TOO_LARGE,
+        b'{"stamp": 1, "seq": 5, "position": [' + b"0.1, " * (TEN_MB // 5) + b"0.1]}": Reject.TOO_LARGE,
+    }
+    return {k: str(v) for k, v in kinds.items()}
+
+
+def flood(rng: np.random.Generator, n: int) -> list[bytes]:
+    """n small garbage payloads of every kind but the big ones, interleaved."""
+    small = [p for p in garbage_kinds(rng) if len(p) < 10_000]
+    return [small[i % len(small)] if i % 3 else rng.bytes(int(rng.integers(1, 400))) for i in range(n)]
+
+
+def transport_lines(caplog: pytest.LogCaptureFixture, key: str) -> list[str]:
+    return [r.getMessage() for r in caplog.records if r.name == "app.transport" and key in r.getMessage()]
+
+
+# ---------------------------------------------------------------------------------- the mapper
+
+
+def test_garbage_on_glove_joints_is_counted_and_changes_nothing(
+    human: HandModel, caplog: pytest.LogCaptureFixture
+) -> None:
+    rng = np.random.default_rng(0)
+    kinds = garbage_kinds(rng)
+    burst = flood(rng, 3000)
+    good = random_postures(human, 2, seed=1)
+    caplog.set_level(logging.WARNING, logger="app.transport")
+    with mapper_setup() as (node, _, glove, rec):
+        prime(node, glove, rec, good[0])
+        n_commands = rec.count(KEYS.robot_command)
+        first = rec.joints(KEYS.robot_command)[-1]
+        t0 = time.monotonic()
+        for payload in kinds:
+            glove.put_raw(payload)
+        assert wait_until(lambda: node.glove.stats().rejected == len(kinds), timeout=30), node.glove.stats()
+        by_reason = node.glove.stats().rejected_by_reason
+        expected: dict[str, int] = {}
+        for reason in kinds.values():
+            expected[reason] = expected.get(reason, 0) + 1
+        assert by_reason == expected
+        for payload in burst:
+            glove.put_raw(payload)
+        total = len(kinds) + len(burst)
+        assert wait_until(lambda: node.glove.stats().rejected == total, timeout=30), node.glove.stats()
+        m0 = rec.count(KEYS.mapper_metrics)
+        assert wait_until(lambda: any(m["glove"]["rejected"] == total for m in rec.objects(KEYS.mapper_metrics, m0)))
+        assert rec.count(KEYS.robot_command) == n_commands  # no command came out of the garbage
+        latest = node.glove.latest
+        assert latest is not None and latest.value.seq == 0 and np.array_equal(latest.value.position, good[0])
+        assert node.running and node.last_cycle() is not None and node.last_cycle().seq == 0  # type: ignore[union-attr]
+        lines_during = len(transport_lines(caplog, KEYS.glove_joints))
+        periods = 1 + int((time.monotonic() - t0) / 5.0)  # one line per reason per 5 s at most
+        glove.send(good[1], seq=1)  # the stream carries on
+        assert wait_until(lambda: rec.count(KEYS.robot_command) == n_commands + 1, timeout=10)
+        after = rec.joints(KEYS.robot_command)[-1]
+    assert after.seq == 1 and not np.array_equal(after.position, first.position)
+    assert 1 <= lines_during <= periods * len(expected)  # whatever the flood
+    assert len(transport_lines(caplog, KEYS.glove_joints)) <= (periods + 1) * len(expected)  # + the tail at stop
+    assert any("rejected" in line and "samples" in line for line in transport_lines(caplog, KEYS.glove_joints))
+
+
+CONFIG_GARBAGE = [
+    b"\xff\xfe\x00garbage",
+    b"",
+    b"{",
+    b"[" * 30_000,
+    b"1" * 5000,
+    b'{"eps": NaN}',
+    b'{"eps": Infinity}',
+    b'{"eps": 1e999}',
+    b'{"lo": [0.5, 0.6], "hi": 1.5}',
+    b'{"lo": "low"}',
+    b'{"lo": null}',
+    b'{"sweeps": 1e999}',
+    b'{"sweeps": true}',
+    b'{"optimizer": ["golden"]}',
+    b'{"grouping": "per_atom"}',
+    b'{"warm_start": 1}',
+    b'{"offsets": [NaN]}',
+    b'{"eps": 0.02, "nonsense": 1}',
+    b" " * TEN_MB,
+]
+
+
+def test_garbage_on_mapper_config_is_refused_and_counted(caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.WARNING, logger="app.mapper")
+    with mapper_setup() as (node, hub, glove, rec):
+        prime(node, glove, rec, np.zeros(20))
+        ok, body = ask(hub, KEYS.mapper_config, b'{"eps": 0.02}', timeout=5)
+        assert ok
+        good = json.loads(body)
+        queries = [p for p in CONFIG_GARBAGE if p]  # (a query without a payload is a plain get)
+        t0 = time.monotonic()
+        for payload in queries:  # queries: each answered with the reason
+            ok, body = ask(hub, KEYS.mapper_config, payload, timeout=10)
+            assert not ok and json.loads(body)["error"], payload[:40]
+        assert node.counters()["config_rejected"] == len(queries)
+        for _ in range(20):  # puts: nobody to answer, so counted and logged at a limited rate
+            for payload in CONFIG_GARBAGE:
+                put(hub, KEYS.mapper_config, payload, COMMAND)
+        total = len(queries) + 20 * len(CONFIG_GARBAGE)
+        assert wait_until(lambda: node.counters()["config_rejected"] == total, timeout=30), node.counters()
+        assert ask(hub, KEYS.mapper_config, timeout=5) == (True, json.dumps(good).encode())
+        assert node.mapper_config.to_dict() == good and node.counters()["config_version"] == 1
+        glove.send(np.zeros(20), seq=1)  # still mapping, with the good configuration
+        assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == 1)
+        m0 = rec.count(KEYS.mapper_metrics)
+        assert wait_until(lambda: any(m["config_rejected"] == total for m in rec.objects(KEYS.mapper_metrics, m0)))
+        periods = 1 + int((time.monotonic() - t0) / 5.0)  # one line per 5 s at most
+    lines = [r for r in caplog.records if "mapper/config" in r.getMessage()]
+    assert 1 <= len(lines) <= periods and not any(r.exc_info for r in caplog.records)  # no tracebacks
+
+
+def test_settings_that_would_stall_the_search_do_not_stop_the_loop(human: HandModel) -> None:
+    """eps below what float64 can resolve, and absurd bounds: accepted, and the loop keeps mapping."""
+    postures = random_postures(human, 3, seed=2)
+    with mapper_setup() as (node, hub, glove, rec):
+        prime(node, glove, rec, postures[0])
+        for seq, change in enumerate([b'{"eps": 1e-300}', b'{"eps": 0.01, "lo": 1e15, "hi": 1e16}'], start=1):
+            ok, body = ask(hub, KEYS.mapper_config, change, timeout=5)
+            assert ok, body
+            n = rec.count(KEYS.robot_command)
+            glove.send(postures[seq], seq)
+            assert wait_until(lambda n=n: rec.count(KEYS.robot_command) > n, timeout=10), "the loop hung"
+            command = rec.joints(KEYS.robot_command)[-1]
+            assert command.seq == seq and node.running
+            assert np.all(command.position >= node.robot.limits[:, 0])
+            assert np.all(command.position <= node.robot.limits[:, 1])
+
+
+# ---------------------------------------------------------------------------------- the robot
+
+
+def test_garbage_on_robot_command_keeps_the_last_good_target(
+    robot: HandModel, caplog: pytest.LogCaptureFixture
+) -> None:
+    rng = np.random.default_rng(3)
+    kinds = garbage_kinds(rng)
+    burst = flood(rng, 2000)
+    lim = robot.limits
+    target = lim[:, 0] + 0.4 * (lim[:, 1] - lim[:, 0])
+    caplog.set_level(logging.WARNING, logger="app.transport")
+    with robot_setup() as (node, sender, rec):
+        command_until_settled(sender, rec, target, seq=3)
+        for payload in [*kinds, *burst]:
+            sender.put_raw(payload)
+        total = len(kinds) + len(burst)
+        assert wait_until(lambda: node.counters()["commands"]["rejected"] == total, timeout=30), node.counters()
+        n0 = rec.count(KEYS.robot_state)
+        assert wait_until(lambda: rec.count(KEYS.robot_state) >= n0 + 40, timeout=10)  # still publishing
+        after = states(rec, n0)
+        counters = node.counters()
+        assert node.running
+        moved = command_until_settled(sender, rec, np.zeros(20), seq=4)  # and still obeying
+    assert all(s.extra["command_seq"] == 3 and np.array_equal(s.extra["target"], target) for s in after)
+    assert np.abs(np.stack([s.position for s in after]) - target).max() < SETTLED
+    assert counters["commands"]["received"] >= 1 and counters["rejected_targets"] == 0
+    assert moved.extra["command_seq"] == 4
+    lines = transport_lines(caplog, KEYS.robot_command)
+    assert 1 <= len(lines) <= 2 * len(set(kinds.values()))
+
+
+# ---------------------------------------------------------------------------------- restarts
+
+
+def test_glove_and_robot_carry_on_when_the_mapper_is_killed_and_restarted(tmp_path: Path) -> None:
+    port = free_port()
+    mapper_args = ["mapper", "--listen", endpoint(port)]
+    with (
+        session(SessionConfig(connect=(endpoint(port),))) as observer,
+        recording(observer, KEYS.glove_joints, KEYS.robot_command, KEYS.robot_state) as rec,
+        processes(tmp_path) as start,
+    ):
+        mapper = start("mapper", *mapper_args)
+        glove = start("glove", "glove", "--connect", endpoint(port), "--rate", "100", "--motion", "wave")
+        robot = start("robot", "robot", "--connect", endpoint(port))
+
+        def flowing(since: int) -> bool:
+            """A command for a glove sample newer than since, in force on the robot."""
+            s = states(rec, max(0, rec.count(KEYS.robot_state) - 2))
+            return bool(s) and s[-1].extra["command_seq"] > since
+
+        assert wait_until(lambda: flowing(0), timeout=60), mapper.log() + robot.log()
+        mapper.kill()  # as if it crashed
+        killed_at = time.monotonic()
+        time.sleep(0.5)
+        n_commands, n_glove, n_state = (rec.count(k) for k in (KEYS.robot_command, KEYS.glove_joints, KEYS.robot_state))
+        time.sleep(1.0)
+        assert rec.count(KEYS.robot_command) == n_commands  # nobody maps
+        assert rec.count(KEYS.glove_joints) > n_glove + 50 and rec.count(KEYS.robot_state) > n_state + 100
+        held = {s.extra["command_seq"] for s in states(rec, n_state)}
+        assert len(held) == 1  # the robot holds the last command
+        assert glove.alive() and robot.alive()
+
+        restarted = start("mapper", *mapper_args)  # the same endpoint, a new process
+        glove_seq = rec.joints(KEYS.glove_joints)[-1].seq
+        assert wait_until(lambda: flowing(glove_seq), timeout=60), restarted.log() + robot.log() + glove.log()
+        assert glove.alive() and robot.alive() and time.monotonic() - killed_at > 1
+        commands = [c.seq for c in rec.joints(KEYS.robot_command, n_commands)]
+        assert commands == sorted(set(commands)) and commands[-1] > glove_seq
+        assert "Traceback" not in restarted.log() + glove.log() + robot.log()
+
+        glove.stop()  # and the other way round: the glove goes, the mapper waits, a new glove comes
+        assert wait_until(lambda: "stopped after" in glove.log(), timeout=10)
+        n = rec.count(KEYS.robot_command)
+        last_old = rec.joints(KEYS.robot_command)[-1].seq
+        glove2 = start("glove", "glove", "--connect", endpoint(port), "--rate", "100")
+        assert wait_until(lambda: any(c.seq < last_old for c in rec.joints(KEYS.robot_command, n)), timeout=60), (
+            glove2.log()
+        )  # the new glove counts from 0 again
+        assert restarted.alive() and robot.alive()
+
+
+def test_flood_from_another_process_does_not_starve_the_stream(tmp_path: Path) -> None:
+    """Thousands of garbage messages from a second publisher while the glove streams: every good
+    sample still gets its command."""
+    port = free_port()
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_command) as rec,
+        processes(tmp_path) as start,
+    ):
+        start("mapper", "mapper", "--connect", endpoint(port))
+        sender = JointSender(hub, KEYS.glove_joints)
+        rng = np.random.default_rng(9)
+        n0 = 0
+        deadline = time.monotonic() + 60
+        while rec.count(KEYS.robot_command) == 0:  # until the mapper is up
+            assert time.monotonic() < deadline, "no mapper"
+            sender.send(np.zeros(20), seq=0)
+            time.sleep(0.1)
+        time.sleep(0.3)
+        n0 = rec.count(KEYS.robot_command)
+        garbage = flood(rng, 4000)
+        for seq in range(1, 101):
+            for payload in garbage[40 * (seq - 1) : 40 * seq]:
+                sender.put_raw(payload)
+            sender.send(np.full(20, -0.01 * (seq % 50)), seq)
+            time.sleep(0.005)
+        assert wait_until(lambda: rec.count(KEYS.robot_command) > n0 and rec.joints(KEYS.robot_command)[-1].seq == 100)
+        seqs = [c.seq for c in rec.joints(KEYS.robot_command, n0)]
+    assert seqs == sorted(set(seqs)) and seqs[-1] == 100
+    assert len(seqs) >= 90  # newest wins may drop a few under load, but the stream is not starved
