@@ -18,6 +18,8 @@ SUBCOMMANDS: tuple[str, ...] = (
     "app.commands.mapper",
     "app.commands.robot",
     "app.commands.router",
+    "app.commands.demo",
+    "app.commands.serve",
 )
 
 

@@ -1,0 +1,11 @@
+"""The browser dashboard (viser): both hands posed live, feature points, error lines, the normalized
+view, live plots and the controls of the mapper and the demo glove.
+
+Modules: `server` (viser on loopback), `assets` (web_assets/: logo, theme, help), `scene` (3D view),
+`plots` (uPlot and their history), `controls` (GUI inputs -> thread-safe setters), `status`
+(the status panel), `recorder` (session CSV), `feed` (cycles and robot/state in), `app` (the
+Dashboard and its update thread), `stack` (the nodes of `handmap demo` / `serve`), `browser`
+(headless Chromium for tests and benchmarks), `bench` (the dashboard benchmark), `screenshot`.
+
+Only this package imports viser.
+"""

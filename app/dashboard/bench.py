@@ -1,0 +1,292 @@
+"""Benchmark of the dashboard: scene update rate with browser clients, the mapper's p99 with and without it, memory.
+
+Each phase runs the demo stack (robot, mapper, glove at 100 Hz, and in "with" phases the dashboard)
+in a fresh child process (`python -m app.dashboard.bench --phase ...`), so the phases share no
+threads or interpreter state; this process only drives the headless browsers. Phases alternate
+(without, with, without, with, ...) so that a slow spell of the machine hits both alike.
+
+A "with" phase waits until its browser clients are connected, then measures for `seconds`:
+- the mapper's cycle times (`MapResult.elapsed_s`, every cycle) -> median, p99, max;
+- the scene update rate of the dashboard thread (updates with new data per second) and the
+  websocket frames each browser received per second;
+- the child's resident memory every second (VmRSS) -> start, end and slope.
+A "without" phase measures the same mapper cycles with no dashboard and no browser.
+
+    handmap bench --dashboard [--dashboard-seconds 20] [--dashboard-repeats 2] [--memory-minutes 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger("app.dashboard.bench")
+
+READY = "BENCH_URL "
+RESULT = "BENCH_RESULT "
+
+
+def rss_mb() -> float:
+    """Resident memory of this process [MB] (Linux /proc)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def _percentiles_us(seconds: list[float]) -> dict[str, float]:
+    us = 1e6 * np.asarray(seconds) if seconds else np.zeros(1)
+    return {
+        "cycles": len(seconds),
+        "median_us": float(np.median(us)),
+        "p90_us": float(np.percentile(us, 90)),
+        "p99_us": float(np.percentile(us, 99)),
+        "max_us": float(us.max()),
+    }
+
+
+def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: float, client_timeout_s: float) -> dict:
+    """One phase in this process (the child): start the stack, wait for clients, measure, stop."""
+    from app.dashboard.app import DashboardConfig
+    from app.dashboard.server import ServerConfig
+    from app.dashboard.stack import Stack, StackConfig, free_tcp_port
+    from app.transport.session import SessionConfig
+
+    config = StackConfig(
+        session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
+        dashboard=DashboardConfig(server=ServerConfig(port=free_tcp_port())) if with_dashboard else None,
+    )
+    cycles: list[float] = []
+    recording = threading.Event()
+
+    def on_cycle(cycle: Any) -> None:
+        if recording.is_set():
+            cycles.append(cycle.result.elapsed_s)
+
+    stack = Stack(config).start()
+    try:
+        assert stack.mapper is not None
+        stack.mapper.add_listener(on_cycle)
+        dashboard = stack.dashboard
+        if dashboard is not None:
+            print(READY + dashboard.url, flush=True)
+            deadline = time.monotonic() + client_timeout_s
+            while dashboard.stats().clients < clients and time.monotonic() < deadline:
+                time.sleep(0.1)
+        time.sleep(warmup_s)
+        s0 = None if dashboard is None else dashboard.stats()
+        memory: list[tuple[float, float]] = []
+        t0 = time.monotonic()
+        recording.set()
+        while (t := time.monotonic() - t0) < seconds:
+            memory.append((t, rss_mb()))
+            time.sleep(min(1.0, max(0.0, seconds - t)))
+        recording.clear()
+        elapsed = time.monotonic() - t0
+        memory.append((elapsed, rss_mb()))
+        result: dict[str, Any] = {
+            "dashboard": with_dashboard,
+            "seconds": elapsed,
+            "mapper": _percentiles_us(cycles),
+            "glove_dropped": stack.mapper.counters()["glove"]["dropped"],
+        }
+        if dashboard is not None and s0 is not None:
+            s1 = dashboard.stats()
+            result["scene_update_hz"] = (s1.scene_updates - s0.scene_updates) / elapsed
+            result["tick_ms_median"] = s1.tick_ms_median
+            result["tick_ms_p99"] = s1.tick_ms_p99
+            result["clients"] = s1.clients
+        t_mem = np.array([m[0] for m in memory])
+        mb = np.array([m[1] for m in memory])
+        result["rss_mb_start"], result["rss_mb_end"] = float(mb[0]), float(mb[-1])
+        half = len(mb) // 2
+        result["rss_mb_slope_per_min"] = float(np.polyfit(t_mem[half:], mb[half:], 1)[0] * 60) if half >= 2 else 0.0
+        return result
+    finally:
+        stack.stop()
+
+
+def _child(
+    with_dashboard: bool, seconds: float, clients: int, warmup_s: float, switch_interval_s: float | None
+) -> subprocess.Popen:
+    cmd = [
+        sys.executable,
+        "-m",
+        "app.dashboard.bench",
+        "--phase",
+        "with" if with_dashboard else "without",
+        "--seconds",
+        str(seconds),
+        "--clients",
+        str(clients),
+        "--warmup",
+        str(warmup_s),
+    ]
+    if switch_interval_s is not None:
+        cmd += ["--switch-interval", str(switch_interval_s)]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def _read_result(proc: subprocess.Popen, clients: list[Any] | None = None) -> dict:
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if line.startswith(RESULT):
+            proc.wait(30)
+            return json.loads(line[len(RESULT) :])
+    proc.wait(30)
+    raise RuntimeError(f"benchmark phase ended without a result (exit {proc.returncode})")
+
+
+def dashboard_benchmark(
+    seconds: float = 20.0,
+    repeats: int = 2,
+    clients: int = 2,
+    warmup_s: float = 3.0,
+    nice: int | None = None,
+    switch_interval_s: float | None = None,
+    browser_cpus: set[int] | None = None,
+) -> dict:
+    """Alternate `repeats` phases without and with the dashboard (+ `clients` headless browsers)."""
+    from app.dashboard.browser import headless_browser, open_dashboard, renice_browsers
+
+    phases: list[dict] = []
+    cpus = browser_cpus
+    if cpus is not None and nice is None:
+        nice = 0
+    for _ in range(repeats):
+        proc = _child(False, seconds, 0, warmup_s, switch_interval_s)
+        phases.append(_read_result(proc))
+        proc = _child(True, seconds, clients, warmup_s, switch_interval_s)
+        assert proc.stdout is not None
+        url = None
+        for line in proc.stdout:
+            if line.startswith(READY):
+                url = line[len(READY) :].strip()
+                break
+        if url is None:
+            proc.wait(30)
+            raise RuntimeError("the dashboard phase did not serve a page")
+        with headless_browser(nice=nice) as browser:
+            pages = [open_dashboard(browser, url) for _ in range(clients)]
+            if nice is not None:
+                renice_browsers(nice, cpus=cpus)
+            counts0 = [p.received() for p in pages]
+            # keep Playwright pumping events while the child measures, then collect its result
+            box: dict[str, Any] = {}
+
+            def read(box: dict[str, Any] = box, proc: subprocess.Popen = proc) -> None:
+                box["result"] = _read_result(proc)
+
+            reader = threading.Thread(target=read, daemon=True)
+            t0 = time.monotonic()
+            reader.start()
+            while reader.is_alive():
+                if nice is not None:
+                    renice_browsers(nice, cpus=cpus)
+                if pages:
+                    pages[0].page.wait_for_timeout(500)
+                else:
+                    time.sleep(0.5)
+            span = time.monotonic() - t0
+            result = box["result"]
+            counts1 = [p.received() for p in pages]
+            pairs = list(zip(counts0, counts1, strict=True))
+            result["client_frames_per_s"] = [(c1["batches"] - c0["batches"]) / span for c0, c1 in pairs]
+            result["client_scene_updates_per_s"] = [(c1["scene"] - c0["scene"]) / span for c0, c1 in pairs]
+        phases.append(result)
+    without = [p for p in phases if not p["dashboard"]]
+    with_ = [p for p in phases if p["dashboard"]]
+    p99_without = float(np.median([p["mapper"]["p99_us"] for p in without]))
+    p99_with = float(np.median([p["mapper"]["p99_us"] for p in with_]))
+    return {
+        "seconds_per_phase": seconds,
+        "clients": clients,
+        "browser_nice": nice,
+        "phases": phases,
+        "mapper_p99_us_without": p99_without,
+        "mapper_p99_us_with": p99_with,
+        "p99_ratio": p99_with / p99_without if p99_without > 0 else float("nan"),
+        "scene_update_hz": float(np.median([p["scene_update_hz"] for p in with_])),
+        "tick_ms_median": float(np.median([p["tick_ms_median"] for p in with_])),
+        "client_frames_per_s": [f for p in with_ for f in p["client_frames_per_s"]],
+        "client_scene_updates_per_s": [f for p in with_ for f in p["client_scene_updates_per_s"]],
+    }
+
+
+def memory_benchmark(minutes: float, clients: int = 2, nice: int | None = None) -> dict:
+    """One long "with" phase: the dashboard with browsers for `minutes`; RSS over time."""
+    result = dashboard_benchmark(seconds=60.0 * minutes, repeats=1, clients=clients, nice=nice)
+    phase = next(p for p in result["phases"] if p["dashboard"])
+    return {
+        "minutes": minutes,
+        "rss_mb_start": phase["rss_mb_start"],
+        "rss_mb_end": phase["rss_mb_end"],
+        "rss_mb_slope_per_min": phase["rss_mb_slope_per_min"],
+    }
+
+
+def format_dashboard(result: dict) -> str:
+    """Human-readable lines for the benchmark printout."""
+    lines = [
+        f"dashboard ({result['clients']} headless Chromium clients, {result['seconds_per_phase']:g} s per phase"
+        + (f", browsers at nice {result['browser_nice']}" if result["browser_nice"] is not None else "")
+        + "):"
+    ]
+    for p in result["phases"]:
+        m = p["mapper"]
+        line = (
+            f"  {'with   ' if p['dashboard'] else 'without'}: mapper cycle median {m['median_us']:.0f} us, "
+            f"p99 {m['p99_us']:.0f} us, max {m['max_us']:.0f} us ({m['cycles']} cycles)"
+        )
+        if p["dashboard"]:
+            frames = ", ".join(f"{f:.0f}" for f in p["client_frames_per_s"])
+            scene = ", ".join(f"{f:.1f}" for f in p["client_scene_updates_per_s"])
+            line += (
+                f"; scene {p['scene_update_hz']:.1f} updates/s sent, {scene} received per client "
+                f"({frames} frames/s); tick {p['tick_ms_median']:.1f} ms (p99 {p['tick_ms_p99']:.1f})"
+            )
+        line += f"; RSS {p['rss_mb_start']:.0f} -> {p['rss_mb_end']:.0f} MB"
+        lines.append(line)
+    lines.append(
+        f"  mapper p99 with/without: {result['mapper_p99_us_with']:.0f} / {result['mapper_p99_us_without']:.0f} us"
+        f" = {result['p99_ratio']:.2f}x (target <= 1.2x); scene updates {result['scene_update_hz']:.1f}/s"
+    )
+    if "memory" in result:
+        mem = result["memory"]
+        lines.append(
+            f"  memory over {mem['minutes']:g} min: {mem['rss_mb_start']:.0f} -> {mem['rss_mb_end']:.0f} MB "
+            f"(second half: {mem['rss_mb_slope_per_min']:+.2f} MB/min)"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Child entry point: one phase, its result as one JSON line."""
+    p = argparse.ArgumentParser(description="one phase of the dashboard benchmark (run by handmap bench --dashboard)")
+    p.add_argument("--phase", choices=("with", "without"), required=True)
+    p.add_argument("--seconds", type=float, default=20.0)
+    p.add_argument("--clients", type=int, default=2)
+    p.add_argument("--warmup", type=float, default=3.0)
+    p.add_argument("--client-timeout", type=float, default=90.0)
+    p.add_argument("--switch-interval", type=float, help="sys.setswitchinterval [s] (default: Python's)")
+    args = p.parse_args(argv)
+    if args.switch_interval is not None:
+        sys.setswitchinterval(args.switch_interval)
+    logging.basicConfig(level=logging.WARNING)
+    result = run_phase(args.phase == "with", args.seconds, args.clients, args.warmup, args.client_timeout)
+    print(RESULT + json.dumps(result), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,168 @@
+"""Headless Chromium for the dashboard's tests, screenshot and benchmark (Playwright, the system browser).
+
+WebGL (viser's 3D view) needs `--enable-unsafe-swiftshader` in headless Chromium. Playwright
+launches every browser with a fresh temporary profile of its own (it refuses `--user-data-dir`
+with `launch`) and removes it when the browser closes. Playwright is a development dependency
+(`pip install -e '.[dev]'`) and drives `/usr/bin/chromium`: never `playwright install`.
+
+    with headless_browser() as browser:
+        client = open_dashboard(browser, "http://127.0.0.1:8080")
+        client.page.screenshot(path="shot.png")
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from app.dashboard.assets import DashboardError
+
+CHROMIUM = os.environ.get("HANDMAP_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = (
+    "--headless",
+    "--no-sandbox",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
+VIEWPORT = {"width": 1600, "height": 1000}
+
+
+def renice_browsers(niceness: int, root_pid: int | None = None, cpus: set[int] | None = None) -> int:
+    """Set the niceness (and, with cpus, the CPU affinity) of every thread of the Chromium processes
+    descending from root_pid (default: this process); returns how many threads were changed.
+
+    Chromium sets its own thread priorities: run as root, its display-critical threads get nice -8,
+    above a nice-0 control loop. Call again now and then: Chromium starts threads as it goes.
+    """
+    root = os.getpid() if root_pid is None else root_pid
+    parents: dict[int, int] = {}
+    names: dict[int, str] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        name = stat[stat.index("(") + 1 : stat.rindex(")")]
+        ppid = int(stat[stat.rindex(")") + 2 :].split()[1])
+        parents[int(entry.name)], names[int(entry.name)] = ppid, name
+    changed = 0
+    for pid in parents:
+        if "chrom" not in names[pid]:
+            continue
+        p = pid
+        while p > 1 and p != root:
+            p = parents.get(p, 1)
+        if p != root:
+            continue
+        try:
+            tasks = [int(t.name) for t in Path(f"/proc/{pid}/task").iterdir()]
+        except OSError:
+            continue
+        for tid in tasks:
+            try:
+                if os.getpriority(os.PRIO_PROCESS, tid) != niceness:
+                    os.setpriority(os.PRIO_PROCESS, tid, niceness)
+                    changed += 1
+                if cpus is not None and os.sched_getaffinity(tid) != cpus:
+                    os.sched_setaffinity(tid, cpus)
+            except OSError:  # the thread ended, or no permission
+                pass
+    return changed
+
+
+@contextlib.contextmanager
+def headless_browser(nice: int | None = None) -> Iterator[Any]:
+    """A Playwright Chromium browser; closed on exit. Pages: `open_dashboard`.
+
+    nice: start the browser at this niceness; Chromium still raises its display threads (see
+    `renice_browsers`, which a caller repeats to keep them down).
+    """
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        raise DashboardError("playwright is not installed: python3 -m pip install -e '.[dev]'") from None
+    if not Path(CHROMIUM).exists():
+        raise DashboardError(f"no browser at {CHROMIUM}: apt-get install -y chromium (or set HANDMAP_CHROMIUM)")
+    profile = tempfile.mkdtemp(prefix="handmap-chromium-")  # holds the `nice` wrapper
+    executable = CHROMIUM
+    wrapper = None
+    if nice is not None:
+        wrapper = Path(profile) / "chromium-nice.sh"
+        wrapper.write_text(f'#!/bin/sh\nexec nice -n {int(nice)} "{CHROMIUM}" "$@"\n')
+        wrapper.chmod(0o755)
+        executable = str(wrapper)
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(
+                executable_path=executable,
+                headless=True,
+                args=list(CHROMIUM_ARGS),  # Playwright gives every launch a fresh profile of its own
+            )
+            try:
+                yield browser
+            finally:
+                browser.close()
+    finally:
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+# Counts, inside the page, the message batches viser's websocket worker hands to the page, their
+# messages, and the updates of the robot's feature points (one per scene update that moved the hand).
+# Listening from Playwright instead ("framereceived") would copy every frame to this process.
+_COUNT_FRAMES = """
+(() => {
+  const Native = window.Worker;
+  window.__handmap = { batches: 0, messages: 0, scene: 0 };
+  window.Worker = class extends Native {
+    constructor(...args) {
+      super(...args);
+      this.addEventListener("message", (e) => {
+        const d = e.data;
+        if (!d || d.type !== "message_batch") return;
+        window.__handmap.batches += 1;
+        window.__handmap.messages += d.messages.length;
+        for (const m of d.messages) {
+          if (m.type === "SceneNodeUpdateMessage" && m.name === "/robot/points") window.__handmap.scene += 1;
+        }
+      });
+    }
+  };
+})();
+"""
+
+
+@dataclass
+class DashboardPage:
+    """A browser page on the dashboard."""
+
+    page: Any
+
+    def received(self) -> dict[str, int]:
+        """What the page has received so far: message batches (websocket frames), messages, and
+        scene updates (updates of the robot's feature points)."""
+        return {k: int(v) for k, v in self.page.evaluate("window.__handmap").items()}
+
+    def close(self) -> None:
+        self.page.context.close()
+
+
+def open_dashboard(browser: Any, url: str, timeout_s: float = 60.0, viewport: dict | None = None) -> DashboardPage:
+    """A new page (its own context, so its own camera) on the dashboard, once its GUI is built."""
+    context = browser.new_context(viewport=viewport or VIEWPORT)
+    context.add_init_script(_COUNT_FRAMES)
+    page = context.new_page()
+    page.goto(url, timeout=timeout_s * 1000)
+    page.get_by_role("slider").first.wait_for(timeout=timeout_s * 1000)
+    return DashboardPage(page)

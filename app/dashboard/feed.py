@@ -1,0 +1,72 @@
+"""What the dashboard reads: the mapper's cycles (a listener) and the robot's measured state (Zenoh).
+
+The robot state comes from `<prefix>/<hand>/robot/state` through a newest-wins mailbox, not from
+an in-process RobotNode, so a real robot on the network shows up the same way as the simulation.
+The cycle listener runs on the mapper's loop thread: it only appends to a bounded deque that
+the dashboard thread drains every tick.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections import deque
+from typing import Any
+
+from app.mapping.node import Cycle, MapperNode
+from app.transport.codec import JointMessage, decode_joints
+from app.transport.keys import Keys
+from app.transport.mailbox import Letter, Mailbox
+from app.transport.session import Session
+
+INBOX = 4096  # cycles held between two dashboard ticks (at 30 Hz: enough for a 100 kHz glove)
+
+
+class Feed:
+    """Mapper cycles and robot state, handed from their threads to the dashboard thread."""
+
+    def __init__(self, mapper: MapperNode, session: Session, keys: Keys) -> None:
+        self.mapper, self.session, self.keys = mapper, session, keys
+        self._inbox: deque[Cycle] = deque(maxlen=INBOX)
+        self.robot_state: Mailbox[JointMessage] = Mailbox(decode_joints, name=keys.robot_state)
+        self._subscriber: Any = None
+        self._state_counts: deque[tuple[float, int]] = deque()
+
+    def start(self) -> None:
+        self.mapper.add_listener(self._on_cycle)
+        self._subscriber = self.robot_state.subscribe(self.session, self.keys.robot_state)
+
+    def stop(self) -> None:
+        with contextlib.suppress(ValueError):  # not started
+            self.mapper.remove_listener(self._on_cycle)
+        if self._subscriber is not None:
+            with contextlib.suppress(Exception):  # the session may be closed already
+                self._subscriber.undeclare()
+            self._subscriber = None
+        self.robot_state.close()
+
+    def _on_cycle(self, cycle: Cycle) -> None:
+        """Mapper listener (loop thread): append only."""
+        self._inbox.append(cycle)
+
+    def drain(self) -> list[Cycle]:
+        """The cycles since the previous call, oldest first (dashboard thread)."""
+        out = []
+        while self._inbox:
+            out.append(self._inbox.popleft())
+        return out
+
+    def latest_state(self) -> Letter[JointMessage] | None:
+        """The newest robot/state message, or None before the first."""
+        return self.robot_state.latest
+
+    def state_rate_hz(self, now: float | None = None) -> float:
+        """robot/state messages per second over about the last second (call once per tick)."""
+        now = time.monotonic() if now is None else now
+        received = self.robot_state.stats().received
+        counts = self._state_counts
+        counts.append((now, received))
+        while len(counts) > 2 and now - counts[0][0] > 1.0:
+            counts.popleft()
+        span = now - counts[0][0]
+        return (received - counts[0][1]) / span if span > 0.2 else 0.0

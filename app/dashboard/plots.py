@@ -1,0 +1,198 @@
+"""The live plots (uPlot) and the history behind them: one row per dashboard tick over a fixed window.
+
+Plots, x = seconds before now:
+- D (optimized k) against D_k1 (fixed mapping k = 1), the title giving the running reduction in
+  percent over the window: 100 (1 - mean D / mean D_k1);
+- the k of a chosen finger's four joints with its search bounds (the finger's lowest lo and
+  highest hi, dashed);
+- the mapper's cycle time (the longest cycle of each tick) and the glove-to-command latency [ms];
+- the glove rate taken by the mapper and the robot state rate [Hz];
+- the robot's tracking error, the largest and the RMS over the 20 joints [deg] (measured from
+  `robot/state`, so a real robot shows its own).
+
+The history is a fixed-size ring (memory stays flat); a whole plot's data is resent at the plot
+rate (a few Hz), as uPlot replaces its data on every update.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+from viser.uplot import Scale, Series
+
+from app.dashboard.assets import Theme
+from app.joints import FINGERS, JOINTS, N_JOINTS
+
+# columns of a history row
+T, D, D_K1, CYCLE_MS, LATENCY_MS, GLOVE_HZ, STATE_HZ, TRACK_MAX, TRACK_RMS = range(9)
+K0 = 9  # k (20), then lo (20), then hi (20)
+LO0 = K0 + N_JOINTS
+HI0 = LO0 + N_JOINTS
+N_COLUMNS = HI0 + N_JOINTS
+
+
+@dataclass
+class Row:
+    """One tick's values; None: nothing new this tick (the plot holds the previous value)."""
+
+    t: float  # time.time() [s]
+    D: float | None = None
+    D_k1: float | None = None
+    k: np.ndarray | None = None  # (20,)
+    lo: np.ndarray | None = None  # (20,) the bounds the cycle used
+    hi: np.ndarray | None = None
+    cycle_ms: float | None = None  # the longest mapper cycle since the previous tick
+    latency_ms: float | None = None  # the largest glove-to-command latency since the previous tick
+    glove_hz: float = 0.0
+    state_hz: float = 0.0
+    track_max_deg: float | None = None
+    track_rms_deg: float | None = None
+
+
+class PlotHistory:
+    """A ring of the last `capacity` rows (one per dashboard tick)."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self._data = np.zeros((capacity, N_COLUMNS))
+        self._n = 0  # rows written in total
+        self._last = np.zeros(N_COLUMNS)
+        self._last[K0:LO0] = 1.0
+
+    def __len__(self) -> int:
+        return min(self._n, self.capacity)
+
+    def append(self, row: Row) -> None:
+        """Add a row; fields left None repeat the previous row's value."""
+        v = self._last.copy()
+        v[T], v[GLOVE_HZ], v[STATE_HZ] = row.t, row.glove_hz, row.state_hz
+        for col, value in (
+            (D, row.D),
+            (D_K1, row.D_k1),
+            (CYCLE_MS, row.cycle_ms),
+            (LATENCY_MS, row.latency_ms),
+            (TRACK_MAX, row.track_max_deg),
+            (TRACK_RMS, row.track_rms_deg),
+        ):
+            if value is not None:
+                v[col] = value
+        for start, joints in ((K0, row.k), (LO0, row.lo), (HI0, row.hi)):
+            if joints is not None:
+                v[start : start + N_JOINTS] = joints
+        self._data[self._n % self.capacity] = v
+        self._last = v
+        self._n += 1
+
+    def window(self, now: float, seconds: float) -> np.ndarray:
+        """(n, N_COLUMNS) rows of the last `seconds`, oldest first, with T made relative to now [s]."""
+        n = len(self)
+        if self._n <= self.capacity:
+            rows = self._data[:n]
+        else:
+            i = self._n % self.capacity
+            rows = np.concatenate([self._data[i:], self._data[:i]])
+        rows = rows[rows[:, T] >= now - seconds].copy()
+        rows[:, T] -= now
+        return rows
+
+
+def reduction_percent(rows: np.ndarray) -> float | None:
+    """100 (1 - mean D / mean D_k1) over the rows, None when D_k1 is zero or there are no rows."""
+    if len(rows) == 0:
+        return None
+    mean_k1 = float(np.mean(rows[:, D_K1]))
+    if mean_k1 <= 0.0:
+        return None
+    return 100.0 * (1.0 - float(np.mean(rows[:, D])) / mean_k1)
+
+
+class Plots:
+    """The uPlot widgets, created once in the current GUI container; `update` resends their data."""
+
+    def __init__(self, server: viser.ViserServer, theme: Theme, window_s: float) -> None:
+        self.window_s = window_s
+        c = theme.plot
+        gui = server.gui
+        x: Series = {"label": "t [s]"}
+        scales: dict[str, Scale] = {"x": {"time": False, "range": (-window_s, 0.0)}}
+        empty = (np.array([-window_s, 0.0]), np.zeros(2))
+
+        def plot(title: str, series: list[Series], height: int = 170) -> viser.GuiUplotHandle:
+            return gui.add_uplot(
+                (empty[0], *[empty[1]] * len(series)),
+                (x, *series),
+                title=title,
+                scales=scales,
+                legend={"show": True},
+                height=height,
+            )
+
+        self.distance = plot(
+            "Generalized Distance D vs D(k=1)",
+            [{"label": "D", "stroke": c["D"], "width": 2}, {"label": "D (k=1)", "stroke": c["D_k1"], "width": 2}],
+        )
+        joints = c["joints"]
+        k_series: list[Series] = [
+            {"label": j, "stroke": joints[i % len(joints)], "width": 2} for i, j in enumerate(JOINTS)
+        ]
+        self.k_plot = plot(
+            "k of the index finger",
+            [
+                *k_series,
+                {"label": "lo", "stroke": "#555555", "width": 1, "dash": (6, 4)},
+                {"label": "hi", "stroke": "#555555", "width": 1, "dash": (6, 4)},
+            ],
+        )
+        self.timing = plot(
+            "Mapper cycle and glove-to-command latency [ms]",
+            [
+                {"label": "cycle (max)", "stroke": c["cycle"], "width": 2},
+                {"label": "latency", "stroke": c["latency"], "width": 2},
+            ],
+        )
+        self.rates = plot(
+            "Rates [Hz]",
+            [
+                {"label": "glove", "stroke": c["rate"], "width": 2},
+                {"label": "robot state", "stroke": "#7f8c8d", "width": 1},
+            ],
+            height=140,
+        )
+        self.tracking = plot(
+            "Robot tracking error [deg]",
+            [
+                {"label": "max", "stroke": c["tracking"], "width": 2},
+                {"label": "rms", "stroke": "#bb8fce", "width": 1},
+            ],
+            height=140,
+        )
+        self._finger = "index"
+        self.last_reduction: float | None = None
+
+    def update(self, history: PlotHistory, now: float, finger: str) -> None:
+        """Resend every plot's data for the window ending now; finger: whose k to show."""
+        rows = history.window(now, self.window_s)
+        if len(rows) < 2:
+            return
+        t = rows[:, T]
+        self.last_reduction = reduction_percent(rows)
+        title = "Generalized Distance D vs D(k=1)"
+        if self.last_reduction is not None:
+            title += f": {self.last_reduction:+.1f} % lower over {self.window_s:g} s"
+        if self.distance.title != title:
+            self.distance.title = title
+        self.distance.data = (t, rows[:, D], rows[:, D_K1])
+        f = FINGERS.index(finger)
+        if finger != self._finger:
+            self._finger = finger
+            self.k_plot.title = f"k of the {finger} finger"
+        j = slice(4 * f, 4 * f + 4)
+        k = rows[:, K0:LO0][:, j]
+        lo = rows[:, LO0:HI0][:, j].min(axis=1)
+        hi = rows[:, HI0:][:, j].max(axis=1)
+        self.k_plot.data = (t, k[:, 0], k[:, 1], k[:, 2], k[:, 3], lo, hi)
+        self.timing.data = (t, rows[:, CYCLE_MS], rows[:, LATENCY_MS])
+        self.rates.data = (t, rows[:, GLOVE_HZ], rows[:, STATE_HZ])
+        self.tracking.data = (t, rows[:, TRACK_MAX], rows[:, TRACK_RMS])

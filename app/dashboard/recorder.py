@@ -1,0 +1,164 @@
+"""Recording a session: every mapper cycle as one CSV row that `handmap map` and `--replay` read back.
+
+Columns (SPEC 8 plus extras, which the trajectory reader ignores):
+`t` [s] from the first recorded glove sample (its glove stamp), the 20 canonical joints = the
+human angles as received [deg], `robot_<joint>` = the command published [deg], `k_<joint>`, `D`,
+`D_k1`, then `seq`, `stamp` (the glove's time.time() [s]), `cycle_us`, `latency_us`,
+`iterations`, `evaluations`, `clipped`.
+
+Threading: `on_cycle` is a mapper listener (loop thread): it only appends to a deque. `flush`
+(the dashboard thread, every tick) writes the pending rows; `start`/`stop` may be called from
+any thread (GUI callbacks). One lock guards the file.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from app.dashboard.assets import DashboardError
+from app.joints import JOINT_NAMES
+from app.mapping.node import Cycle
+
+log = logging.getLogger("app.dashboard")
+
+EXTRA_COLUMNS = ("seq", "stamp", "cycle_us", "latency_us", "iterations", "evaluations", "clipped")
+COLUMNS = (
+    "t",
+    *JOINT_NAMES,
+    *(f"robot_{n}" for n in JOINT_NAMES),
+    *(f"k_{n}" for n in JOINT_NAMES),
+    "D",
+    "D_k1",
+    *EXTRA_COLUMNS,
+)
+MAX_PENDING = 100_000  # cycles held between flushes before the oldest are dropped (and counted)
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A finished (or running) recording."""
+
+    path: Path
+    rows: int  # rows written
+    seconds: float  # span of t
+    skipped: int  # cycles not written: glove stamp not after the previous one, or overflow
+
+
+class Recorder:
+    """Writes mapper cycles to a CSV file between start() and stop()."""
+
+    def __init__(self, directory: Path | str = "recordings") -> None:
+        self.directory = Path(directory)
+        self._lock = threading.Lock()
+        self._pending: deque[Cycle] = deque(maxlen=MAX_PENDING)
+        self._active = False
+        self._file: IO[str] | None = None
+        self._writer: Any = None  # a csv writer while recording
+        self._path: Path | None = None
+        self._t0: float | None = None
+        self._last_t = -np.inf
+        self._rows = 0
+        self._skipped = 0
+        self._overflow = 0  # cycles dropped because MAX_PENDING were waiting for a flush
+
+    @property
+    def recording(self) -> bool:
+        return self._active
+
+    def default_path(self) -> Path:
+        """recordings/handmap-YYYYmmdd-HHMMSS.csv (under the recorder's directory)."""
+        return self.directory / time.strftime("handmap-%Y%m%d-%H%M%S.csv")
+
+    def start(self, path: Path | str | None = None) -> Path:
+        """Open `path` (default: default_path()) and record from the next cycle on."""
+        with self._lock:
+            if self._active:
+                raise DashboardError(f"already recording to {self._path}; stop it first")
+            target = Path(path) if path else self.default_path()
+            try:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                fh = target.open("w", newline="")
+            except OSError as e:
+                raise DashboardError(f"cannot record to {target}: {e.strerror}; choose a writable path") from None
+            self._file, self._path = fh, target
+            self._writer = csv.writer(fh)
+            self._writer.writerow(COLUMNS)
+            self._t0, self._last_t = None, -np.inf
+            self._rows = self._skipped = 0
+            self._pending.clear()
+            self._overflow = 0
+            self._active = True
+        log.info("dashboard: recording to %s", target)
+        return target
+
+    def on_cycle(self, cycle: Cycle) -> None:
+        """Mapper listener: queue the cycle while recording (cheap)."""
+        if self._active:
+            if len(self._pending) == MAX_PENDING:
+                self._overflow += 1
+            self._pending.append(cycle)
+
+    def flush(self) -> None:
+        """Write the queued cycles (the dashboard thread calls this every tick)."""
+        with self._lock:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        writer = self._writer
+        if writer is None:
+            self._pending.clear()
+            return
+        rows = []
+        while self._pending:
+            c = self._pending.popleft()
+            if self._t0 is None:
+                self._t0 = c.glove_stamp
+            t = c.glove_stamp - self._t0
+            if not t > self._last_t:
+                self._skipped += 1
+                continue
+            self._last_t = t
+            r = c.result
+            values = np.concatenate([[t], np.degrees(c.theta_h), np.degrees(c.command), r.k, [r.D, r.D_k1]])
+            extra = (
+                c.seq,
+                f"{c.glove_stamp:.6f}",
+                f"{1e6 * r.elapsed_s:.1f}",
+                f"{1e6 * c.latency_s:.1f}",
+                r.iterations,
+                r.evaluations,
+                r.clipped,
+            )
+            rows.append([f"{v:.9g}" for v in values] + [str(v) for v in extra])
+        writer.writerows(rows)
+        self._rows += len(rows)
+
+    def stop(self) -> Recording:
+        """Stop, write what is queued, close the file; returns what was recorded."""
+        with self._lock:
+            if not self._active or self._path is None:
+                raise DashboardError("not recording; press Record first")
+            self._active = False
+            self._write_pending()
+            if self._file is not None:
+                self._file.close()
+            result = Recording(self._path, self._rows, max(0.0, float(self._last_t)), self._skipped + self._overflow)
+            self._file = self._writer = None
+        log.info("dashboard: recorded %d rows (%.1f s) to %s", result.rows, result.seconds, result.path)
+        return result
+
+    def status(self) -> Recording | None:
+        """The running recording so far, or None."""
+        with self._lock:
+            if not self._active or self._path is None:
+                return None
+            return Recording(self._path, self._rows, max(0.0, float(self._last_t)), self._skipped + self._overflow)

@@ -1,0 +1,470 @@
+"""The 3D view: both hands posed live, their feature points, the error lines, the normalized view, trails.
+
+Everything is created once (`HandScene.__init__`); per tick only small things are assigned, inside
+one `server.atomic()` (CONVENTIONS example 10):
+
+- link orientations. Each hand is a kinematic tree of scene nodes (`/human/index_knuckle/
+  index_proximal/...`) whose relative poses come from the engine's own kinematics
+  (`link_transforms`), not from a URDF solver (ViserUrdf.update_cfg costs ~5.5 ms per call). A
+  revolute link's position relative to its parent is constant, so one orientation per link and
+  tick is all that travels: 20 per hand;
+- one point cloud per hand (the 26 feature points) and one line-segments node for all 26 error
+  lines, from each robot point to the corresponding human point in the palm frame (drawn at the
+  robot hand; with the overlay switch on the two hands share one palm frame);
+- the normalized view: both hands' normalized feature points in the [-1, 1] cube where D is
+  measured, with their own error lines (what the optimizer sees);
+- trails: the fingertip (or every joint centre) paths of the human and the commanded robot over
+  the last few seconds, two line-segments nodes per hand, updated at a lower rate.
+
+Three hands are drawn: the human (skin), the robot as commanded (its materials) and the robot as
+measured (from `robot/state`, a see-through ghost in the commanded robot's place).
+
+World frame: z up (viser's default). Each hand's palm frame {P} (SPEC 2: x distal, z palmar) is
+turned so that the fingers point up and the palm faces the default camera (-y).
+
+Threading: only the dashboard thread calls this module (the scene handles are not thread-safe).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+import viser
+
+from app.dashboard.assets import RGB, DashboardError, Theme
+from app.hands.body import body_plan
+from app.hands.kinematics import feature_points, link_transforms
+from app.hands.model import HandModel
+from app.joints import N_JOINTS, N_POINTS
+from app.mapping.normalization import Normalization
+
+# x_palm -> +z world (fingers up), y_palm -> -x world, z_palm (palmar) -> -y world (towards the camera)
+R_WORLD_PALM = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
+HAND_SPACING = 0.13  # [m] half the distance between the human and the robot palm origins
+PALM_HEIGHT = 0.09  # [m] palm origins above the floor grid
+CUBE_HALF = 0.085  # [m] half the edge of the drawn normalized cube (normalized 1.0 -> this)
+CUBE_CENTRE = np.array([0.42, 0.0, PALM_HEIGHT + 0.03])  # [m] where the normalized view is drawn
+POINT_SIZE = 0.0065  # [m]
+LABEL_HUMAN = np.array([0.0, 0.0, 0.23])  # [m] label above the human palm origin
+LABEL_ROBOT = np.array([0.0, 0.0, 0.25])
+TRAIL_MODES = ("off", "fingertips", "all joints")
+MESH_LINKS = ("knuckle", "proximal", "medial", "distal")  # the posed links of a finger (tip: no mesh)
+TIP_POINTS = np.array([5 + 5 * f for f in range(5)])  # feature point indices of the fingertips p5
+JOINT_POINTS = np.array([1 + 5 * f + i for f in range(5) for i in range(4)])  # p1..p4 of every finger
+MIN_TURN_RAD = np.radians(0.2)  # a link turning less than this since it was last sent is not resent
+_MIN_TURN_DOT = np.cos(MIN_TURN_RAD / 2)  # |q1 . q2| of two orientations MIN_TURN_RAD apart
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """What the View tab switches; the dashboard thread applies a new value on its next tick."""
+
+    overlay: bool = False  # draw both hands in one palm frame instead of side by side
+    points: bool = True  # feature point clouds
+    errors: bool = True  # error lines between corresponding feature points
+    ghost: bool = True  # the measured robot
+    normalized: bool = True  # the normalized-space view
+    trails: str = "fingertips"  # one of TRAIL_MODES
+
+    def __post_init__(self) -> None:
+        if self.trails not in TRAIL_MODES:
+            raise DashboardError(f"trails {self.trails!r}: expected one of {', '.join(TRAIL_MODES)}")
+
+
+@dataclass(frozen=True)
+class SceneFrame:
+    """What one scene update shows; angles in canonical order [rad]."""
+
+    theta_h: np.ndarray  # (20,) human angles as received
+    theta_cmd: np.ndarray  # (20,) robot command published
+    theta_opt: np.ndarray  # (20,) the optimizer's theta_r (before any velocity limit)
+    theta_meas: np.ndarray | None  # (20,) measured robot, None before the first robot/state
+    norm: Normalization  # the normalization the cycle used (its grouping)
+    human_rom: np.ndarray  # (20, 2) the human range of motion [rad] (the mapper clips to it)
+
+
+def quat_wxyz(R: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) as w, x, y, z (w >= 0)."""
+    m = R
+    t = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    candidates = np.stack(
+        [
+            np.stack(
+                [1 + t, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1
+            ),
+            np.stack(
+                [
+                    m[..., 2, 1] - m[..., 1, 2],
+                    1 + 2 * m[..., 0, 0] - t,
+                    m[..., 0, 1] + m[..., 1, 0],
+                    m[..., 0, 2] + m[..., 2, 0],
+                ],
+                -1,
+            ),
+            np.stack(
+                [
+                    m[..., 0, 2] - m[..., 2, 0],
+                    m[..., 0, 1] + m[..., 1, 0],
+                    1 + 2 * m[..., 1, 1] - t,
+                    m[..., 1, 2] + m[..., 2, 1],
+                ],
+                -1,
+            ),
+            np.stack(
+                [
+                    m[..., 1, 0] - m[..., 0, 1],
+                    m[..., 0, 2] + m[..., 2, 0],
+                    m[..., 1, 2] + m[..., 2, 1],
+                    1 + 2 * m[..., 2, 2] - t,
+                ],
+                -1,
+            ),
+        ],
+        -2,
+    )  # (..., 4 candidates, 4): the one with the largest diagonal term is well conditioned
+    diag = np.stack([t, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
+    best = np.argmax(diag, axis=-1)
+    q = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def relative_rotations(T_palm_link: np.ndarray) -> np.ndarray:
+    """(..., 5, 5, 4, 4) link poses in the palm frame -> (..., 5, 4, 3, 3) rotation of each posed
+    link (knuckle..distal) relative to its parent (the palm for the knuckle)."""
+    R = T_palm_link[..., :4, :3, :3]
+    rel = np.empty_like(R)
+    rel[..., 0, :, :] = R[..., 0, :, :]
+    rel[..., 1:, :, :] = np.swapaxes(R[..., :-1, :, :], -1, -2) @ R[..., 1:, :, :]
+    return rel
+
+
+def points_from_links(T_palm_link: np.ndarray) -> np.ndarray:
+    """(..., 5, 5, 4, 4) link poses -> (..., 26, 3) feature points in the palm frame [m] (SPEC 3 order:
+    the palm origin, then each finger's p1..p5 = the origins of its knuckle..tip links)."""
+    batch = T_palm_link.shape[:-4]
+    out = np.zeros((*batch, N_POINTS, 3))
+    out[..., 1:, :] = T_palm_link[..., :3, 3].reshape(*batch, 25, 3)
+    return out
+
+
+def _rgb255(rgba: tuple[float, float, float, float]) -> RGB:
+    return (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
+
+
+def _dim(c: RGB, s: float) -> tuple[int, int, int]:
+    """c blended towards white by 1 - s (s = 1: c itself)."""
+    return (int(255 - s * (255 - c[0])), int(255 - s * (255 - c[1])), int(255 - s * (255 - c[2])))
+
+
+def _point_colours(theme: Theme, strength: float) -> np.ndarray:
+    colours = np.empty((N_POINTS, 3), dtype=np.uint8)
+    colours[0] = _dim(theme.palm_point, strength)
+    for f in range(5):
+        colours[1 + 5 * f : 6 + 5 * f] = _dim(theme.fingers[f], strength)
+    return colours
+
+
+def _cube_edges(half: float) -> np.ndarray:
+    """(12, 2, 3) edges of the cube [-half, half]^3."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float) * half
+    edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if np.sum(corners[a] != corners[b]) == 1]
+    return np.array([[corners[a], corners[b]] for a, b in edges])
+
+
+class _PosedHand:
+    """One hand as a kinematic tree of scene nodes under `root`, posed by orientations only."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        root: str,
+        model: HandModel,
+        position: np.ndarray,
+        colour: tuple[int, int, int] | None = None,
+        opacity: float | None = None,
+    ) -> None:
+        """colour/opacity: one colour and opacity for every mesh (a ghost); None: the model's materials."""
+        self.model = model
+        scene = server.scene
+        self.root = scene.add_frame(root, show_axes=False, position=position, wxyz=quat_wxyz(R_WORLD_PALM))
+        body = body_plan(model)
+        materials = {m.name: _rgb255(m.rgba) for m in body.materials}
+        self.meshes: list[viser.MeshHandle] = []
+
+        def mesh(name: str, tm: trimesh.Trimesh, material: str | None) -> None:
+            rgb = colour if colour is not None else materials.get(material or "", (180, 180, 180))
+            self.meshes.append(
+                scene.add_mesh_simple(
+                    name,
+                    np.asarray(tm.vertices, dtype=np.float32),
+                    np.asarray(tm.faces, dtype=np.uint32),
+                    color=rgb,
+                    opacity=opacity,
+                    cast_shadow=False,
+                    receive_shadow=False,
+                )
+            )
+
+        palm = body.link("palm")
+        if palm.mesh is not None:
+            mesh(f"{root}/palm", body.meshes[palm.mesh], palm.material)
+        T0 = link_transforms(model, np.zeros(N_JOINTS))
+        rel_R = relative_rotations(T0)
+        self.links: list[viser.FrameHandle] = []  # finger-major, MESH_LINKS order (20)
+        for f, finger in enumerate(model.fingers):
+            parent, T_parent = root, np.eye(4)
+            for i, suffix in enumerate(MESH_LINKS):
+                name = f"{parent}/{finger.name}_{suffix}"
+                T = T0[f, i]
+                p_rel = (np.linalg.inv(T_parent) @ T)[:3, 3]  # constant for a revolute link
+                handle = scene.add_frame(name, show_axes=False, position=p_rel, wxyz=quat_wxyz(rel_R[f, i]))
+                self.links.append(handle)
+                link = body.link(f"{finger.name}_{suffix}")
+                if link.mesh is not None:
+                    mesh(f"{name}/mesh", body.meshes[link.mesh], link.material)
+                if link.axle is not None:
+                    axle = trimesh.creation.cylinder(radius=link.axle.radius, height=2 * link.axle.half_length)
+                    mesh(f"{name}/axle", axle, link.axle.material)
+                parent, T_parent = name, T
+        self._wxyz = quat_wxyz(rel_R).reshape(N_JOINTS, 4)
+
+    def pose(self, T_palm_link: np.ndarray) -> bool:
+        """Assign the orientations of the links that turned by more than MIN_TURN_RAD since they were
+        last sent (finer changes are invisible and would only cost messages). T_palm_link: (5, 5, 4, 4).
+        Returns whether anything was sent."""
+        wxyz = quat_wxyz(relative_rotations(T_palm_link)).reshape(N_JOINTS, 4)
+        dot = np.abs(np.sum(wxyz * self._wxyz, axis=1))
+        moved = np.flatnonzero(dot < _MIN_TURN_DOT)
+        for i in moved:
+            self.links[i].wxyz = wxyz[i]
+        self._wxyz[moved] = wxyz[moved]
+        return len(moved) > 0
+
+    def set_opacity(self, opacity: float | None) -> None:
+        for m in self.meshes:
+            m.opacity = opacity
+
+
+class _Trails:
+    """Paths of some feature points over the last `samples` trail ticks, one line-segments node each mode."""
+
+    def __init__(self, server: viser.ViserServer, root: str, samples: int, theme: Theme, strength: float) -> None:
+        self.samples = samples
+        self.history = np.zeros((samples, N_POINTS, 3))
+        self.filled = 0
+        self.nodes: dict[str, tuple[viser.LineSegmentsHandle, np.ndarray]] = {}
+        for mode, idx in (("fingertips", TIP_POINTS), ("all joints", np.concatenate([JOINT_POINTS, TIP_POINTS]))):
+            fade = np.linspace(0.15, 1.0, samples - 1)  # old segments fade towards white
+            colours = np.empty((len(idx), samples - 1, 2, 3), dtype=np.uint8)
+            for n, j in enumerate(idx):
+                base = theme.fingers[(j - 1) // 5]
+                for s in range(samples - 1):
+                    colours[n, s, :] = _dim(base, strength * fade[s])
+            segments = np.zeros((len(idx) * (samples - 1), 2, 3), dtype=np.float32)
+            handle = server.scene.add_line_segments(
+                f"{root}/trails_{mode.replace(' ', '_')}",
+                segments,
+                colours.reshape(-1, 2, 3),
+                thickness=1.5,
+                thickness_units="screen",
+                visible=False,
+            )
+            self.nodes[mode] = (handle, idx)
+
+    def push(self, points: np.ndarray) -> None:
+        """Add one sample of the 26 feature points (palm frame) [m]."""
+        self.history = np.roll(self.history, -1, axis=0)
+        self.history[-1] = points
+        if self.filled == 0:
+            self.history[:] = points  # start as a point, not as a line from the origin
+        self.filled = min(self.filled + 1, self.samples)
+
+    def draw(self, mode: str) -> None:
+        for name, (handle, idx) in self.nodes.items():
+            if name != mode:
+                if handle.visible:
+                    handle.visible = False
+                continue
+            path = self.history[:, idx, :]  # (S, n, 3), oldest first
+            seg = np.stack([path[:-1], path[1:]], axis=2)  # (S-1, n, 2, 3)
+            handle.points = np.ascontiguousarray(seg.transpose(1, 0, 2, 3).reshape(-1, 2, 3), dtype=np.float32)
+            if not handle.visible:
+                handle.visible = True
+
+
+class HandScene:
+    """The scene nodes of the dashboard and their per-tick update."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        human: HandModel,
+        robot: HandModel,
+        theme: Theme,
+        trail_samples: int = 30,
+    ) -> None:
+        self.server, self.human, self.robot, self.theme = server, human, robot, theme
+        scene = server.scene
+        scene.set_up_direction("+z")
+        scene.add_grid(
+            "/grid",
+            width=1.2,
+            height=0.5,
+            cell_size=0.05,
+            section_size=0.25,
+            cell_color=theme.grid,
+            position=(0.14, 0.0, 0.0),
+        )
+        server.initial_camera.position = (0.16, -0.72, 0.34)
+        server.initial_camera.look_at = (0.14, 0.0, 0.11)
+        self._positions = {
+            "side": (np.array([-HAND_SPACING, 0.0, PALM_HEIGHT]), np.array([HAND_SPACING, 0.0, PALM_HEIGHT])),
+            "overlay": (np.array([0.0, 0.0, PALM_HEIGHT]),) * 2,
+        }
+        p_h, p_r = self._positions["side"]
+        self.human_hand = _PosedHand(server, "/human", human, p_h)
+        self.robot_hand = _PosedHand(server, "/robot", robot, p_r)
+        self.ghost = _PosedHand(server, "/robot_measured", robot, p_r, theme.ghost, theme.ghost_opacity)
+        zeros = np.zeros((N_POINTS, 3), dtype=np.float32)
+        self.human_points = scene.add_point_cloud(
+            "/human/points",
+            zeros,
+            _point_colours(theme, 0.55),
+            point_size=POINT_SIZE,
+            point_shape="circle",
+            precision="float32",
+        )
+        self.robot_points = scene.add_point_cloud(
+            "/robot/points",
+            zeros,
+            _point_colours(theme, 1.0),
+            point_size=POINT_SIZE,
+            point_shape="diamond",
+            precision="float32",
+        )
+        no_lines = np.zeros((N_POINTS, 2, 3), dtype=np.float32)
+        self.errors = scene.add_line_segments(
+            "/robot/errors", no_lines, theme.error_line, thickness=2.0, thickness_units="screen"
+        )
+        self.labels = {
+            "human": scene.add_label("/labels/human", "human (glove)", position=p_h + LABEL_HUMAN),
+            "robot": scene.add_label("/labels/robot", "robot: commanded, measured (ghost)", position=p_r + LABEL_ROBOT),
+        }
+        # normalized view: [-1, 1]^3 scaled by CUBE_HALF, turned like the hands
+        self.cube = scene.add_frame("/normalized", show_axes=False, position=CUBE_CENTRE, wxyz=quat_wxyz(R_WORLD_PALM))
+        scene.add_line_segments(
+            "/normalized/cube",
+            _cube_edges(CUBE_HALF).astype(np.float32),
+            theme.cube,
+            thickness=1.0,
+            thickness_units="screen",
+        )
+        scene.add_label(
+            "/labels/normalized",
+            "normalized [-1, 1]³ (where D is measured)",
+            position=CUBE_CENTRE + np.array([0.0, 0.0, CUBE_HALF + 0.04]),
+        )
+        self.norm_human = scene.add_point_cloud(
+            "/normalized/human",
+            zeros,
+            _point_colours(theme, 0.55),
+            point_size=0.6 * POINT_SIZE,
+            point_shape="circle",
+            precision="float32",
+        )
+        self.norm_robot = scene.add_point_cloud(
+            "/normalized/robot",
+            zeros,
+            _point_colours(theme, 1.0),
+            point_size=0.6 * POINT_SIZE,
+            point_shape="diamond",
+            precision="float32",
+        )
+        self.norm_errors = scene.add_line_segments(
+            "/normalized/errors", no_lines, theme.error_line, thickness=1.5, thickness_units="screen"
+        )
+        self.trails = {
+            "human": _Trails(server, "/human", trail_samples, theme, 0.55),
+            "robot": _Trails(server, "/robot", trail_samples, theme, 1.0),
+        }
+        self.options = ViewOptions()
+        self._refresh = True
+        self._have_ghost = False
+        self.ghost.root.visible = False
+        self.last_D_view: float | None = None  # D recomputed from the normalized points drawn
+
+    # ----------------------------------------------------------------- options (dashboard thread)
+
+    def apply_options(self, options: ViewOptions) -> None:
+        """Switch overlay, visibility and trails; cheap when nothing changed."""
+        old, self.options = self.options, options
+        self._refresh = True  # resend points and lines on the next update (they may have been hidden)
+        if options.overlay != old.overlay:
+            p_h, p_r = self._positions["overlay" if options.overlay else "side"]
+            self.human_hand.root.position = p_h
+            for hand in (self.robot_hand, self.ghost):
+                hand.root.position = p_r
+            self.human_hand.set_opacity(0.55 if options.overlay else None)
+            self.labels["human"].position = p_h + LABEL_HUMAN
+            self.labels["robot"].visible = not options.overlay
+        self.human_points.visible = self.robot_points.visible = options.points
+        self.errors.visible = options.errors
+        self.ghost.root.visible = options.ghost and self._have_ghost
+        self.cube.visible = options.normalized
+        self.norm_errors.visible = options.errors and options.normalized
+        if options.trails == "off":
+            for trails in self.trails.values():
+                trails.draw("off")
+
+    # ----------------------------------------------------------------- per tick (dashboard thread)
+
+    def normalized_points(self, frame: SceneFrame) -> tuple[np.ndarray, np.ndarray]:
+        """Both hands' normalized feature points (26, 3) as the mapper compares them: the human angles
+        clipped to the range of motion, the robot's theta_r."""
+        th_h = np.clip(frame.theta_h, frame.human_rom[:, 0], frame.human_rom[:, 1])
+        return (
+            frame.norm.human(feature_points(self.human, th_h)),
+            frame.norm.robot(feature_points(self.robot, frame.theta_opt)),
+        )
+
+    def update(self, frame: SceneFrame, slow_tick: bool) -> None:
+        """Pose everything for one frame; call inside server.atomic(). slow_tick: also update the
+        measured ghost and the trails (they run at the trail rate, half the scene rate by default)."""
+        o = self.options
+        T_h = link_transforms(self.human, frame.theta_h)
+        measured = frame.theta_meas if slow_tick and o.ghost else None
+        thetas = frame.theta_cmd if measured is None else np.stack([frame.theta_cmd, measured])
+        T_r = link_transforms(self.robot, thetas)
+        ghost = measured is not None
+        T_cmd = T_r[0] if ghost else T_r
+        moved = self.human_hand.pose(T_h)
+        moved = self.robot_hand.pose(T_cmd) or moved
+        if ghost:
+            self.ghost.pose(T_r[1])
+            if not self._have_ghost:
+                self._have_ghost = True
+                self.ghost.root.visible = o.ghost
+        p_h, p_r = points_from_links(T_h), points_from_links(T_cmd)
+        if moved or self._refresh:
+            if o.points:
+                self.human_points.points = p_h.astype(np.float32)
+                self.robot_points.points = p_r.astype(np.float32)
+            if o.errors:
+                self.errors.points = np.stack([p_r, p_h], axis=1).astype(np.float32)
+        n_h, n_r = self.normalized_points(frame)
+        self.last_D_view = float(np.sqrt(np.mean(np.sum((n_h - n_r) ** 2, axis=1))))
+        if (moved or self._refresh) and o.normalized:
+            self.norm_human.points = (CUBE_HALF * n_h).astype(np.float32)
+            self.norm_robot.points = (CUBE_HALF * n_r).astype(np.float32)
+            if o.errors:
+                self.norm_errors.points = (CUBE_HALF * np.stack([n_r, n_h], axis=1)).astype(np.float32)
+        self._refresh = False
+        if slow_tick:
+            self.trails["human"].push(p_h)
+            self.trails["robot"].push(p_r)
+            if o.trails != "off":
+                for trails in self.trails.values():
+                    trails.draw(o.trails)

@@ -1,0 +1,66 @@
+"""The viser web server: bound to loopback unless asked, on the requested port or the next free one.
+
+viser binds 0.0.0.0 by default; here the default host is 127.0.0.1 (nothing is reachable from
+another machine unless `--host 0.0.0.0` is given). When the requested port is taken, viser binds
+the next free one; this module says so in the log, and `url()` is the address actually served.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import viser
+from viser.theme import TitlebarConfig, TitlebarImage
+
+from app.dashboard.assets import DashboardError, Theme, logo_data_url
+
+log = logging.getLogger("app.dashboard")
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8080
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """Where the dashboard listens."""
+
+    host: str = DEFAULT_HOST  # interface to bind; 0.0.0.0 for every interface
+    port: int = DEFAULT_PORT  # requested port; the next free one is used when it is taken
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.port <= 65535:
+            raise DashboardError(f"port {self.port}: expected 0..65535 (0: any free port), e.g. {DEFAULT_PORT}")
+        if not self.host:
+            raise DashboardError(f"host: expected an address such as {DEFAULT_HOST} or 0.0.0.0")
+
+
+def start_server(config: ServerConfig, theme: Theme) -> viser.ViserServer:
+    """Start viser on config.host and the requested port (or the next free one, logged) with the theme."""
+    logging.getLogger("websockets").setLevel(logging.WARNING)  # one line per browser connection is noise
+    try:
+        server = viser.ViserServer(host=config.host, port=config.port, label=theme.title, verbose=False)
+    except OSError as e:
+        raise DashboardError(f"cannot serve the dashboard on {config.host}:{config.port}: {e}") from None
+    port = server.get_port()
+    if config.port not in (0, port):
+        log.warning("dashboard: port %d is taken; serving on port %d instead", config.port, port)
+    logo = logo_data_url()
+    image: TitlebarImage | None = None
+    if logo is not None:
+        image = TitlebarImage(image_url_light=logo, image_url_dark=None, image_alt="handmap", href=None)
+    server.gui.configure_theme(
+        titlebar_content=TitlebarConfig(buttons=None, image=image),
+        control_width=theme.control_width,  # type: ignore[arg-type]  # validated by Theme
+        dark_mode=theme.dark_mode,
+        show_logo=False,
+        show_share_button=False,
+        brand_color=theme.brand,
+    )
+    return server
+
+
+def url(server: viser.ViserServer) -> str:
+    """The http:// address the dashboard is served on (localhost for 0.0.0.0)."""
+    host = server.get_host()
+    return f"http://{'127.0.0.1' if host == '0.0.0.0' else host}:{server.get_port()}"

@@ -1,0 +1,123 @@
+"""The nodes of `handmap demo` and `handmap serve` on one Zenoh session, started and stopped in order.
+
+    demo:  session (peer, listening) + robot (MuJoCo) + mapper + glove (demo motion) + dashboard
+    serve: session (peer, listening) + mapper + dashboard; glove and robot are external
+
+Every message still travels through Zenoh (the nodes only share the session), so an external
+glove or robot can join the same key expressions. When the listen endpoint is the default
+(tcp/127.0.0.1:7447) and that port is taken, the session listens on a free port instead and
+says so. Stop order is the reverse of start: dashboard, glove, mapper, robot, session.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from app.dashboard.app import Dashboard, DashboardConfig
+from app.glove.node import GloveConfig, GloveNode
+from app.mapping.mapper import MapperConfig
+from app.mapping.node import MapperNode, MapperNodeConfig
+from app.robot.node import RobotNode, RobotNodeConfig
+from app.transport.keys import Keys
+from app.transport.session import DEFAULT_ENDPOINT, Session, SessionConfig, TransportError, open_session
+
+log = logging.getLogger("app.dashboard")
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port on host that was free a moment ago."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+@dataclass(frozen=True)
+class StackConfig:
+    """What to run in this process."""
+
+    session: SessionConfig = field(default_factory=lambda: SessionConfig(listen=(DEFAULT_ENDPOINT,)))
+    fallback_listen: bool = True  # listen on a free port when the session's listen port is taken
+    keys: Keys = field(default_factory=Keys)
+    mapper: MapperNodeConfig = field(default_factory=MapperNodeConfig)
+    mapper_config: MapperConfig = field(default_factory=MapperConfig)
+    glove: GloveConfig | None = field(default_factory=GloveConfig)  # None: the glove is external
+    robot: RobotNodeConfig | None = field(default_factory=RobotNodeConfig)  # None: the robot is external
+    dashboard: DashboardConfig | None = field(default_factory=DashboardConfig)  # None: no dashboard (benchmarks)
+
+
+def open_listening_session(config: SessionConfig, fallback: bool) -> tuple[Session, SessionConfig]:
+    """Open the session; if its one tcp listen port is taken and fallback is on, use a free port."""
+    try:
+        return open_session(config), config
+    except TransportError as e:
+        listen = config.listen or ()
+        if not (fallback and len(listen) == 1 and listen[0].startswith("tcp/") and "in use" in str(e)):
+            raise
+        host = listen[0][len("tcp/") :].rsplit(":", 1)[0]
+        moved = replace(config, listen=(f"tcp/{host}:{free_tcp_port(host)}",))
+        log.warning("zenoh: %s is taken; listening on %s instead", listen[0], moved.listen[0])  # type: ignore[index]
+        return open_session(moved), moved
+
+
+class Stack:
+    """The nodes of one process, on one Zenoh session."""
+
+    def __init__(self, config: StackConfig) -> None:
+        self.config = config
+        self.session: Session | None = None
+        self.session_config: SessionConfig = config.session
+        self.robot: RobotNode | None = None
+        self.mapper: MapperNode | None = None
+        self.glove: GloveNode | None = None
+        self.dashboard: Dashboard | None = None
+
+    @property
+    def endpoint(self) -> str:
+        """Where this process's Zenoh session listens (for external nodes to connect to)."""
+        return ",".join(self.session_config.listen or ()) or self.session_config.describe()
+
+    def start(self) -> Stack:
+        """Open the session and start robot, mapper, glove and dashboard (what the config has)."""
+        cfg = self.config
+        try:
+            self.session, self.session_config = open_listening_session(cfg.session, cfg.fallback_listen)
+            keys = cfg.keys
+            if cfg.robot is not None:
+                self.robot = RobotNode(replace(cfg.robot, keys=keys), self.session).start()
+            self.mapper = MapperNode(replace(cfg.mapper, keys=keys), cfg.mapper_config, self.session).start()
+            if cfg.glove is not None:
+                self.glove = GloveNode(replace(cfg.glove, keys=keys), self.session).start()
+            if cfg.dashboard is not None:
+                dashboard = replace(cfg.dashboard, endpoint=cfg.dashboard.endpoint or self.endpoint)
+                self.dashboard = Dashboard(dashboard, self.mapper, self.session, keys, self.glove).start()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def stop(self) -> None:
+        """Stop everything that runs, in reverse order, then close the session. Idempotent."""
+        nodes: list[Any] = [self.dashboard, self.glove, self.mapper, self.robot]
+        for node in nodes:
+            if node is None:
+                continue
+            try:
+                node.stop()
+            except Exception:
+                log.exception("stack: stopping %s failed", type(node).__name__)
+        self.dashboard = self.glove = self.mapper = self.robot = None
+        if self.session is not None:
+            try:
+                self.session.close()
+            except Exception:
+                log.exception("stack: closing the Zenoh session failed")
+            self.session = None
+
+    def __enter__(self) -> Stack:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

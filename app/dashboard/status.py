@@ -1,0 +1,100 @@
+"""The status panel: connection, glove rate, stale input, rejected messages, cycle time, latency, warnings.
+
+`render_status` turns a snapshot (`StatusInputs`, gathered by the dashboard thread) into the
+markdown of the panel plus the list of warnings, each raised when a value leaves its bound in
+`Thresholds`. Pure functions: tested without a browser.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """When the status panel warns."""
+
+    min_glove_hz: float = 20.0  # glove samples taken by the mapper per second
+    max_cycle_ms: float = 2.0  # longest mapper cycle over the plot window [ms]
+    max_latency_ms: float = 20.0  # glove-to-command latency [ms]
+    max_state_age_s: float = 0.5  # age of the newest robot/state message [s]
+    max_tracking_deg: float = 10.0  # largest robot tracking error [deg]
+
+
+@dataclass(frozen=True)
+class StatusInputs:
+    """One snapshot of everything the panel shows."""
+
+    zid: str  # this process's Zenoh id
+    peers: int  # Zenoh peers connected to this session
+    routers: int  # Zenoh routers connected to this session
+    endpoint: str  # where this session listens / connects (for the operator to point a glove at)
+    glove_hz: float  # glove samples per second taken by the mapper
+    stale: bool  # no glove sample for the mapper's stale_after_s
+    glove_source: str | None  # the demo glove's source (None: external glove)
+    glove_paused: bool
+    seq: int | None  # newest cycle's seq
+    rejected: dict[str, int]  # stream -> rejected messages (glove, robot state, config)
+    dropped: int  # glove samples overwritten before the mapper took them
+    clipped_human: int  # human angles outside the range of motion (clipped by the mapper)
+    cycle_ms: float | None  # newest cycle time [ms]
+    cycle_max_ms: float | None  # longest over the plot window [ms]
+    latency_ms: float | None  # newest glove-to-command latency [ms]
+    state_age_s: float | None  # age of the newest robot/state [s] (None: never received)
+    state_hz: float
+    tracking_max_deg: float | None
+    optimizer: str
+    D: float | None
+    D_k1: float | None
+    reduction: float | None  # running reduction over the plot window [%]
+    clients: int  # browser clients connected
+    recording: str | None  # "file (rows)" while recording
+    extra: list[str] = field(default_factory=list)  # more warnings from the caller
+
+
+def _fmt(value: float | None, spec: str, unit: str = "") -> str:
+    return "–" if value is None else f"{value:{spec}}{unit}"
+
+
+def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
+    """-> (markdown, warnings)."""
+    warnings = list(s.extra)
+    if s.stale:
+        warnings.append("glove input is stale: the robot holds its last command")
+    elif s.glove_hz < limits.min_glove_hz:
+        warnings.append(f"glove rate {s.glove_hz:.0f} Hz is below {limits.min_glove_hz:g} Hz")
+    if s.cycle_max_ms is not None and s.cycle_max_ms > limits.max_cycle_ms:
+        warnings.append(f"mapper cycle took up to {s.cycle_max_ms:.2f} ms (> {limits.max_cycle_ms:g} ms)")
+    if s.latency_ms is not None and not s.stale and s.latency_ms > limits.max_latency_ms:
+        warnings.append(f"glove-to-command latency {s.latency_ms:.1f} ms (> {limits.max_latency_ms:g} ms)")
+    if s.state_age_s is None:
+        warnings.append("no robot state received yet on robot/state")
+    elif s.state_age_s > limits.max_state_age_s:
+        warnings.append(f"robot state is {s.state_age_s:.1f} s old: is the robot running?")
+    if s.tracking_max_deg is not None and s.tracking_max_deg > limits.max_tracking_deg:
+        warnings.append(f"robot tracking error {s.tracking_max_deg:.1f}° (> {limits.max_tracking_deg:g}°)")
+    rejected = sum(s.rejected.values())
+    if rejected:
+        warnings.append("rejected messages: " + ", ".join(f"{k} {v}" for k, v in s.rejected.items() if v))
+
+    glove = (
+        "external" if s.glove_source is None else f"demo: {s.glove_source}" + (" (paused)" if s.glove_paused else "")
+    )
+    state = "never" if s.state_age_s is None else f"{1e3 * s.state_age_s:.0f} ms ago, {s.state_hz:.0f} Hz"
+    reduction = "" if s.reduction is None else f" ({s.reduction:+.1f} % lower)"
+    lines = [
+        f"**Zenoh** {s.zid[:8]}, {s.peers} peer(s), {s.routers} router(s), `{s.endpoint}`",
+        f"**Glove** {glove}: {s.glove_hz:.0f} Hz{' — **stale**' if s.stale else ''}, seq {_fmt(s.seq, 'd')}",
+        f"**Mapper** {s.optimizer}: cycle {_fmt(s.cycle_ms, '.3f', ' ms')} (max {_fmt(s.cycle_max_ms, '.2f', ' ms')}),"
+        f" latency {_fmt(s.latency_ms, '.2f', ' ms')}",
+        f"**D** {_fmt(s.D, '.4f')}, k=1: {_fmt(s.D_k1, '.4f')}{reduction}",
+        f"**Robot state** {state}, tracking error max {_fmt(s.tracking_max_deg, '.2f', '°')}",
+        f"**Counters** rejected {rejected}, dropped {s.dropped}, human angles clipped {s.clipped_human}",
+        f"**Clients** {s.clients}" + (f" · recording {s.recording}" if s.recording else ""),
+    ]
+    body = "  \n".join(lines)
+    if warnings:
+        body += "\n\n" + "\n".join(f"- ⚠️ {w}" for w in warnings)
+    else:
+        body += "\n\n- ✅ all within bounds"
+    return body, warnings
