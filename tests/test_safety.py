@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
 import time
 from pathlib import Path
 
@@ -326,3 +327,30 @@ def test_flood_from_another_process_does_not_starve_the_stream(tmp_path: Path) -
         seqs = [c.seq for c in rec.joints(KEYS.robot_command, n0)]
     assert seqs == sorted(set(seqs)) and seqs[-1] == 100
     assert len(seqs) >= 90  # newest wins may drop a few under load, but the stream is not starved
+
+
+def test_a_stalled_robot_process_resumes_real_time_stepping(tmp_path: Path, robot: HandModel) -> None:
+    """SIGSTOP the robot for longer than it catches up on (0.25 s): it skips the lost time and steps on."""
+    port = free_port()
+    lim = robot.limits
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_state) as rec,
+        processes(tmp_path) as start,
+    ):
+        proc = start("robot", "robot", "--connect", endpoint(port))
+        sender = JointSender(hub, KEYS.robot_command)
+        assert wait_until(lambda: rec.count(KEYS.robot_state) > 10, timeout=60), proc.log()
+        command_until_settled(sender, rec, lim[:, 0] + 0.3 * (lim[:, 1] - lim[:, 0]), seq=1)
+        for _ in range(2):
+            proc.popen.send_signal(signal.SIGSTOP)
+            time.sleep(0.6)
+            proc.popen.send_signal(signal.SIGCONT)
+            time.sleep(0.2)
+        n0 = rec.count(KEYS.robot_state)
+        assert wait_until(lambda: rec.count(KEYS.robot_state) > n0 + 100, timeout=20)
+        t_sim = [s.extra["sim_time"] for s in states(rec, n0)]
+        t_wall = [s.stamp for s in states(rec, n0)]
+        moved = command_until_settled(sender, rec, lim[:, 0] + 0.7 * (lim[:, 1] - lim[:, 0]), seq=2)
+    assert t_sim[-1] - t_sim[0] > 0.5 * (t_wall[-1] - t_wall[0])  # simulated time runs with the wall clock again
+    assert moved.extra["command_seq"] == 2

@@ -101,8 +101,8 @@ class RobotNode(Node):
                     self._command_seq = letter.value.seq
             now = time.perf_counter()
             behind = (now - start) - (hand.time - sim_start)
-            if behind > MAX_CATCH_UP_S:  # the machine stalled: skip the lost time, do not burst
-                sim_start += behind
+            if behind > MAX_CATCH_UP_S:  # the machine stalled: skip the lost wall time, do not burst
+                start += behind
             elif behind > 0:
                 hand.advance(behind)
             if now >= next_state:
