@@ -1,0 +1,153 @@
+"""End to end: glove, mapper and robot as separate processes of the real command line on loopback.
+
+Every glove sample published gives exactly one command with its seq, inside the robot limits; the
+simulated robot follows and settles on the last command; the mapper goes stale when the glove ends;
+its configuration answers queries from another process. Once with the nodes as peers around the
+mapper's endpoint, once as clients that reach each other only through `handmap router`.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from node_util import KEYS, SETTLED, Proc, Recorder, processes, recording, states
+from zenoh_util import endpoint, free_port, session, wait_until
+
+from app.hands.model import HandModel
+from app.transport.query import ask
+from app.transport.session import Session, SessionConfig
+
+STARTUP_S = 60.0  # generous: the machine is shared
+
+
+def answers(observer: Session) -> bool:
+    """The mapper's configuration queryable answers (the mapper is up and reachable)."""
+    try:
+        ask(observer, KEYS.mapper_config, timeout=1.0)
+        return True
+    except Exception:
+        return False
+
+
+def stream_and_check(
+    start: Callable[..., Proc],
+    observer: Session,
+    rec: Recorder,
+    robot: HandModel,
+    session_args: list[str],
+    rate_hz: float,
+    seconds: float,
+) -> dict[str, object]:
+    """Run a glove for `seconds`, then check commands, robot state and metrics; returns figures."""
+    glove = start("glove", "glove", *session_args, "--rate", f"{rate_hz:g}", "--duration", f"{seconds:g}")
+    assert glove.wait(seconds + STARTUP_S) == 0, glove.log()
+    m = re.search(r"stopped after (\d+) messages \(last seq (\d+)", glove.log())
+    assert m, glove.log()
+    published, last = int(m.group(1)), int(m.group(2))
+    assert published == last + 1 and published >= 0.5 * rate_hz * seconds  # the glove kept (roughly) its rate
+
+    def last_command_in() -> bool:
+        c = rec.joints(KEYS.robot_command, max(0, rec.count(KEYS.robot_command) - 1))
+        return bool(c) and c[-1].seq == last
+
+    assert wait_until(last_command_in, timeout=20), "the last glove sample gave no command"
+    commands = rec.joints(KEYS.robot_command)
+    seqs = [c.seq for c in commands]
+    assert seqs == sorted(set(seqs)) and set(seqs) <= set(range(published))  # in order, none twice
+    m0 = rec.count(KEYS.mapper_metrics)
+    assert wait_until(lambda: any(x["stale"] for x in rec.objects(KEYS.mapper_metrics, m0)), timeout=10)
+    counts = rec.objects(KEYS.mapper_metrics)[-1]["glove"]  # the glove is gone: the mapper says stale
+    # A glove that starts publishing before its route to the mapper exists loses its first samples
+    # (Zenoh keeps nothing for subscribers it has not heard of yet): a few, at the start only.
+    first = seqs[0]
+    assert first <= 0.2 * rate_hz, f"the first {first} samples were lost"
+    assert counts["received"] == published - first and counts["rejected"] == 0  # none lost later
+    # Each sample gives one command, unless a newer one overtook it in the mapper's newest-wins
+    # mailbox (counted): that happens only when the machine starves the mapper's thread.
+    assert len(seqs) + counts["dropped"] == published - first, (first, len(seqs), counts, published)
+    assert counts["dropped"] <= 0.1 * published, counts
+    theta = np.stack([c.position for c in commands])
+    assert np.all(theta >= robot.limits[:, 0]) and np.all(theta <= robot.limits[:, 1])
+    for c in commands:
+        assert c.extra["glove_stamp"] <= c.extra["t_received"] <= c.stamp
+
+    def settled() -> bool:  # the robot follows: the last command in force, the hand on it
+        s = states(rec, max(0, rec.count(KEYS.robot_state) - 1))
+        return bool(s) and s[-1].extra["command_seq"] == last and np.abs(s[-1].extra["tracking_error"]).max() < SETTLED
+
+    n_states = rec.count(KEYS.robot_state)
+    assert wait_until(settled, timeout=20), (
+        f"{rec.count(KEYS.robot_state) - n_states} states in 20 s, last: {states(rec)[-1].extra}, last command {last}"
+    )
+    final = states(rec)[-1]
+    assert np.array_equal(final.extra["target"], commands[-1].position)
+    followed = {s.extra["command_seq"] for s in states(rec)}
+    assert len(followed & set(seqs)) > 0.5 * len(seqs) * min(1.0, 200.0 / rate_hz)  # it saw the stream go by
+
+    cycle = [x for x in rec.objects(KEYS.mapper_metrics) if "seq" in x]
+    assert {x["seq"] for x in cycle} <= set(seqs) and cycle and cycle[-1]["seq"] == last
+    return {
+        "published": published,
+        "first": first,
+        "dropped": counts["dropped"],
+        "latency_us": [x["latency_us"] for x in cycle],
+    }
+
+
+def check_config_queryable(observer: Session) -> None:
+    ok, body = ask(observer, KEYS.mapper_config, timeout=5)
+    assert ok and json.loads(body)["optimizer"] == "golden"
+    ok, body = ask(observer, KEYS.mapper_config, b'{"eps": 0.02}', timeout=5)
+    assert ok and json.loads(body)["eps"] == 0.02
+    ok, body = ask(observer, KEYS.mapper_config, b'{"lo": 2.0, "hi": 1.0}', timeout=5)
+    assert not ok and "lo must be below hi" in json.loads(body)["error"]
+    ok, body = ask(observer, KEYS.mapper_config, timeout=5)
+    assert ok and json.loads(body)["eps"] == 0.02 and json.loads(body)["lo"] == [0.5] * 20
+
+
+def test_glove_mapper_robot_as_peer_processes(tmp_path: Path, robot: HandModel) -> None:
+    port = free_port()
+    at_mapper = ["--connect", endpoint(port)]
+    with (
+        processes(tmp_path) as start,
+        session(SessionConfig(connect=(endpoint(port),))) as observer,
+        recording(observer, KEYS.robot_command, KEYS.robot_state, KEYS.mapper_metrics) as rec,
+    ):
+        mapper = start("mapper", "mapper", "--listen", endpoint(port))
+        robot_proc = start("robot", "robot", *at_mapper)
+        assert wait_until(lambda: answers(observer) and rec.count(KEYS.robot_state) > 10, timeout=STARTUP_S), (
+            mapper.log() + robot_proc.log()
+        )
+        figures = stream_and_check(start, observer, rec, robot, at_mapper, rate_hz=200, seconds=3)
+        check_config_queryable(observer)
+        assert mapper.alive() and robot_proc.alive()
+        assert mapper.stop() == 0 and robot_proc.stop() == 0  # SIGTERM: a clean exit
+    assert figures["published"] >= 300
+    assert "Traceback" not in mapper.log() + robot_proc.log()
+
+
+def test_nodes_reach_each_other_only_through_the_router(tmp_path: Path, robot: HandModel) -> None:
+    port = free_port()
+    client = ["--mode", "client", "--connect", endpoint(port)]
+    with processes(tmp_path) as start:
+        router = start("router", "router", "--listen", endpoint(port))
+        assert router.wait_log(r"router: Zenoh mode=router", timeout=STARTUP_S), router.log()
+        with (
+            session(SessionConfig(mode="client", connect=(endpoint(port),))) as observer,
+            recording(observer, KEYS.robot_command, KEYS.robot_state, KEYS.mapper_metrics) as rec,
+        ):
+            mapper = start("mapper", "mapper", *client)
+            robot_proc = start("robot", "robot", *client)
+            assert wait_until(lambda: answers(observer) and rec.count(KEYS.robot_state) > 10, timeout=STARTUP_S), (
+                mapper.log() + robot_proc.log() + router.log()
+            )
+            stream_and_check(start, observer, rec, robot, client, rate_hz=100, seconds=3)
+            check_config_queryable(observer)
+        log = router.log()
+        assert len(re.findall(r"router: client \w+ connected from tcp/127\.0\.0\.1:\d+", log)) >= 4, log
+        assert re.search(r"router: client \w+ left", log), log  # the glove, after its duration
+        assert router.stop() == 0 and "router: stopped" in router.log()
