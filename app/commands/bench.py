@@ -20,6 +20,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--keypoints", type=Path, default=DEFAULT_KEYPOINTS, help="recorded 21-keypoint motion (.npy)")
     p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")
     p.add_argument("--sim-seconds", type=float, default=5.0, help="wall seconds of the MuJoCo speed test (0: skip)")
+    p.add_argument(
+        "--latency",
+        action="store_true",
+        help="instead: glove-to-command latency over Zenoh, separate processes, next to raw Zenoh (app/bench)",
+    )
+    p.add_argument("--latency-seconds", type=float, default=30.0, help="seconds per rate and path (default 30)")
+    p.add_argument(
+        "--latency-rates", type=float, nargs="+", default=[100.0, 500.0, 1000.0], metavar="HZ", help="glove rates"
+    )
+    p.add_argument("--soak", type=float, metavar="SECONDS", help="instead: the mapper's memory over a 1000 Hz run")
     p.set_defaults(func=run)
 
 
@@ -56,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
         f"{info['processor']}, {info['cores']} cores, Python {info['python']}, "
         + ", ".join(f"{k} {v}" for k, v in info["versions"].items() if v)
     )
+    if args.latency or args.soak:
+        return _running_system(args, info)
     result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, cycles=args.cycles)}
     print(format_mapping(result["mapping"]))
     if args.sim_seconds > 0:
@@ -66,6 +78,25 @@ def run(args: argparse.Namespace) -> int:
             f"simulation {sim['model']} (MuJoCo {sim['mujoco']}, {1e3 * float(sim['timestep']):g} ms step): "
             f"{float(sim['steps_per_s']):,.0f} steps/s, {float(sim['realtime_factor']):.1f}x real time"
         )
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _running_system(args: argparse.Namespace, info: dict) -> int:
+    """--latency and --soak: the nodes as processes over Zenoh (app/bench), not the engine."""
+    from app.bench.latency import LatencyConfig, format_latency, latency_benchmark
+    from app.bench.soak import SoakConfig, format_soak, soak_benchmark
+
+    result: dict = {"machine": info}
+    if args.latency:
+        config = LatencyConfig(rates_hz=tuple(args.latency_rates), seconds=args.latency_seconds)
+        result["latency"] = latency_benchmark(config)
+        print(format_latency(result["latency"]))
+    if args.soak:
+        result["soak"] = soak_benchmark(SoakConfig(seconds=args.soak))
+        print(format_soak(result["soak"]))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
         print(f"wrote {args.json}")
