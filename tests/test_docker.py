@@ -151,7 +151,8 @@ def test_readme_tls_setup_carries_messages_and_refuses_strangers(tmp_path: Path)
             tls + "connect_certificate": str(tmp_path / f"{name}.pem"),
             tls + "connect_private_key": str(tmp_path / f"{name}-key.pem"),
         }
-        return zenoh.open(tls_config(DOCKER / "node-tls.json5", **{"connect/endpoints": [f"tls/localhost:{port}"]}, **files))
+        endpoints = {"connect/endpoints": [f"tls/localhost:{port}"]}
+        return zenoh.open(tls_config(DOCKER / "node-tls.json5", **endpoints, **files))
 
     try:
         glove, robot = node("glove"), node("robot")
