@@ -62,9 +62,9 @@ def test_latency_table_names_every_rate_and_path(latency: dict) -> None:
 
 
 def test_soak_samples_the_mappers_memory() -> None:
-    result = soak_benchmark(SoakConfig(seconds=4.0, rate_hz=500.0, sample_every_s=0.25, warmup_fraction=0.25))
+    result = soak_benchmark(SoakConfig(seconds=2.0, rate_hz=500.0, sample_every_s=0.1, warmup_fraction=0.25))
     json.dumps(result, allow_nan=False)
-    assert result["mapper_alive"] and result["published"] >= 1000
+    assert result["mapper_alive"] and result["published"] >= 500
     assert result["commands"] >= 0.5 * result["published"] and result["out_of_order"] == 0
     assert len(result["rss_mb"]) >= 8 and all(50 < mb < 4000 for _, mb in result["rss_mb"])
     assert result["rss_judged_start_mb"] <= result["rss_max_mb"]

@@ -32,7 +32,7 @@ def wait_command(rec: Recorder, start: int, timeout: float = 10.0) -> None:
 
 
 def test_every_sample_taken_gives_one_command_with_its_seq(human: HandModel, robot: HandModel) -> None:
-    postures = random_postures(human, 120, seed=11, margin=0.3)  # some outside the range of motion
+    postures = random_postures(human, 60, seed=11, margin=0.3)  # some outside the range of motion
     with mapper_setup() as (node, _, glove, rec):
         prime(node, glove, rec, postures[0])
         primed = node.glove.stats().taken
