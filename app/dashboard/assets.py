@@ -46,7 +46,7 @@ class Theme:
     fingers: tuple[RGB, ...] = ((221, 72, 56), (240, 151, 31), (77, 164, 77), (52, 125, 214), (152, 86, 196))
     palm_point: RGB = (60, 60, 60)  # colour of the palm origin feature point
     ghost: RGB = (70, 150, 255)  # the measured robot
-    ghost_opacity: float = 0.35
+    ghost_opacity: float = 0.22
     error_line: RGB = (200, 20, 20)
     cube: RGB = (150, 150, 150)  # edges of the normalized [-1, 1] cube
     grid: RGB = (200, 200, 200)

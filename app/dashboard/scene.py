@@ -28,6 +28,7 @@ Threading: only the dashboard thread calls this module (the scene handles are no
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -42,10 +43,10 @@ from app.mapping.normalization import Normalization
 
 # x_palm -> +z world (fingers up), y_palm -> -x world, z_palm (palmar) -> -y world (towards the camera)
 R_WORLD_PALM = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
-HAND_SPACING = 0.13  # [m] half the distance between the human and the robot palm origins
+HAND_SPACING = 0.11  # [m] half the distance between the human and the robot palm origins
 PALM_HEIGHT = 0.09  # [m] palm origins above the floor grid
-CUBE_HALF = 0.085  # [m] half the edge of the drawn normalized cube (normalized 1.0 -> this)
-CUBE_CENTRE = np.array([0.42, 0.0, PALM_HEIGHT + 0.03])  # [m] where the normalized view is drawn
+CUBE_HALF = 0.07  # [m] half the edge of the drawn normalized cube (normalized 1.0 -> this)
+CUBE_CENTRE = np.array([0.36, 0.0, PALM_HEIGHT + 0.03])  # [m] where the normalized view is drawn
 POINT_SIZE = 0.0065  # [m]
 LABEL_HUMAN = np.array([0.0, 0.0, 0.23])  # [m] label above the human palm origin
 LABEL_ROBOT = np.array([0.0, 0.0, 0.25])
@@ -185,14 +186,16 @@ class _PosedHand:
         position: np.ndarray,
         colour: tuple[int, int, int] | None = None,
         opacity: float | None = None,
+        axles: bool = True,
     ) -> None:
-        """colour/opacity: one colour and opacity for every mesh (a ghost); None: the model's materials."""
+        """colour/opacity: one colour and opacity for every mesh (a ghost); None: the model's materials.
+        axles: draw the joint axles of a robot (the ghost goes without)."""
         self.model = model
         scene = server.scene
         self.root = scene.add_frame(root, show_axes=False, position=position, wxyz=quat_wxyz(R_WORLD_PALM))
         body = body_plan(model)
         materials = {m.name: _rgb255(m.rgba) for m in body.materials}
-        self.meshes: list[viser.MeshHandle] = []
+        self.meshes: list[viser.MeshHandle] = []  # simple meshes (their opacity can change)
 
         def mesh(name: str, tm: trimesh.Trimesh, material: str | None) -> None:
             rgb = colour if colour is not None else materials.get(material or "", (180, 180, 180))
@@ -207,6 +210,15 @@ class _PosedHand:
                     receive_shadow=False,
                 )
             )
+
+        def mesh_with_axle(name: str, tm: trimesh.Trimesh, material: str | None, axle: Any) -> None:
+            """A link shell and its joint axle as one coloured mesh: one draw call instead of two."""
+            shell = trimesh.Trimesh(tm.vertices, tm.faces, process=False)
+            shell.visual.face_colors = (*materials.get(material or "", (180, 180, 180)), 255)
+            cylinder = trimesh.creation.cylinder(radius=axle.radius, height=2 * axle.half_length, sections=20)
+            cylinder.visual.face_colors = (*materials.get(axle.material, (30, 30, 30)), 255)
+            merged = trimesh.util.concatenate([shell, cylinder])
+            scene.add_mesh_trimesh(name, merged, cast_shadow=False, receive_shadow=False)
 
         palm = body.link("palm")
         if palm.mesh is not None:
@@ -224,10 +236,10 @@ class _PosedHand:
                 self.links.append(handle)
                 link = body.link(f"{finger.name}_{suffix}")
                 if link.mesh is not None:
-                    mesh(f"{name}/mesh", body.meshes[link.mesh], link.material)
-                if link.axle is not None:
-                    axle = trimesh.creation.cylinder(radius=link.axle.radius, height=2 * link.axle.half_length)
-                    mesh(f"{name}/axle", axle, link.axle.material)
+                    if axles and link.axle is not None and colour is None:
+                        mesh_with_axle(f"{name}/mesh", body.meshes[link.mesh], link.material, link.axle)
+                    else:
+                        mesh(f"{name}/mesh", body.meshes[link.mesh], link.material)
                 parent, T_parent = name, T
         self._wxyz = quat_wxyz(rel_R).reshape(N_JOINTS, 4)
 
@@ -309,6 +321,7 @@ class HandScene:
         self.server, self.human, self.robot, self.theme = server, human, robot, theme
         scene = server.scene
         scene.set_up_direction("+z")
+        scene.configure_default_lights(enabled=True, cast_shadow=False)  # shadow maps cost most in software GL
         scene.add_grid(
             "/grid",
             width=1.2,
@@ -318,8 +331,8 @@ class HandScene:
             cell_color=theme.grid,
             position=(0.14, 0.0, 0.0),
         )
-        server.initial_camera.position = (0.16, -0.72, 0.34)
-        server.initial_camera.look_at = (0.14, 0.0, 0.11)
+        server.initial_camera.position = (0.26, -0.50, 0.30)
+        server.initial_camera.look_at = (0.12, 0.0, 0.11)
         self._positions = {
             "side": (np.array([-HAND_SPACING, 0.0, PALM_HEIGHT]), np.array([HAND_SPACING, 0.0, PALM_HEIGHT])),
             "overlay": (np.array([0.0, 0.0, PALM_HEIGHT]),) * 2,
@@ -327,7 +340,7 @@ class HandScene:
         p_h, p_r = self._positions["side"]
         self.human_hand = _PosedHand(server, "/human", human, p_h)
         self.robot_hand = _PosedHand(server, "/robot", robot, p_r)
-        self.ghost = _PosedHand(server, "/robot_measured", robot, p_r, theme.ghost, theme.ghost_opacity)
+        self.ghost = _PosedHand(server, "/robot_measured", robot, p_r, theme.ghost, theme.ghost_opacity, axles=False)
         zeros = np.zeros((N_POINTS, 3), dtype=np.float32)
         self.human_points = scene.add_point_cloud(
             "/human/points",
@@ -364,7 +377,7 @@ class HandScene:
         )
         scene.add_label(
             "/labels/normalized",
-            "normalized [-1, 1]³ (where D is measured)",
+            "normalized [-1, 1]³: what D measures",
             position=CUBE_CENTRE + np.array([0.0, 0.0, CUBE_HALF + 0.04]),
         )
         self.norm_human = scene.add_point_cloud(

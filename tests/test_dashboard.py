@@ -1,0 +1,435 @@
+"""The dashboard in a real headless Chromium, on a real demo stack (Zenoh, MuJoCo, viser), plus its pure parts.
+
+One stack (glove at 100 Hz, mapper, robot, dashboard; free ports) and one browser serve the module;
+an observer Zenoh session that connects to the stack's endpoint stands for an external node and
+checks what travels on the network. Browser interactions poll server-side state with generous
+timeouts: the machine is small and shared, and viser coalesces rapid slider updates.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+from app.dashboard.app import DashboardConfig
+from app.dashboard.controls import global_bound_change, global_bounds
+from app.dashboard.plots import PlotHistory, Row, reduction_percent
+from app.dashboard.recorder import COLUMNS
+from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
+from app.dashboard.server import ServerConfig
+from app.dashboard.stack import Stack, StackConfig, free_tcp_port
+from app.dashboard.status import StatusInputs, Thresholds, render_status
+from app.glove.motions import make_motion
+from app.glove.node import BLEND_S, GloveConfig
+from app.hands.kinematics import feature_points, link_transforms
+from app.joints import N_JOINTS
+from app.mapping.mapper import MapperConfig
+from app.mapping.normalization import normalization
+from app.trajectory import read_trajectory
+from app.transport.codec import decode_joints
+from app.transport.query import ask
+from app.transport.session import Session, SessionConfig, open_session
+
+pytest.importorskip("playwright.sync_api")
+TIMEOUT_S = 30.0  # for anything the browser has to do on this small machine
+VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faster pages
+
+
+def wait_until(predicate: Callable[[], object], timeout: float = TIMEOUT_S, step: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(step)
+    return bool(predicate())
+
+
+def pump(page, predicate: Callable[[], object], timeout: float = TIMEOUT_S) -> bool:
+    """Poll while letting the browser run (Playwright needs its calls to process events)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        page.wait_for_timeout(100)
+    return bool(predicate())
+
+
+# ------------------------------------------------------------------------------ fixtures
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory) -> Iterator[Stack]:
+    config = StackConfig(
+        session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
+        fallback_listen=False,
+        glove=GloveConfig(motion="pinch_power", seed=0),
+        dashboard=DashboardConfig(
+            server=ServerConfig(port=free_tcp_port()), recordings=tmp_path_factory.mktemp("recordings")
+        ),
+    )
+    with Stack(config) as s:
+        assert s.mapper is not None
+        assert wait_until(lambda: s.mapper.last_cycle() is not None), "the mapper maps no glove samples"
+        yield s
+
+
+@pytest.fixture(scope="module")
+def observer(stack: Stack) -> Iterator[Session]:
+    """A second Zenoh peer, connected to the stack like an external glove or monitor would be."""
+    session = open_session(SessionConfig(connect=(stack.endpoint,)))
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    from app.dashboard.browser import headless_browser
+
+    with headless_browser() as b:
+        yield b
+
+
+@pytest.fixture(scope="module")
+def client(stack: Stack, browser):
+    from app.dashboard.browser import open_dashboard
+
+    assert stack.dashboard is not None
+    c = open_dashboard(browser, stack.dashboard.url, timeout_s=60, viewport=VIEWPORT)
+    yield c
+    c.close()
+
+
+def config_over_zenoh(observer: Session, stack: Stack) -> dict:
+    ok, body = ask(observer, stack.config.keys.mapper_config, timeout=5.0)
+    assert ok, body
+    return json.loads(body)
+
+
+def lower_bound_thumb(page):
+    return page.locator('[role="slider"][aria-valuemin="0.05"][aria-valuemax="2"]')
+
+
+def input_for(page, label: str):
+    """The input in the row viser labels with `label`."""
+    return page.locator("label", has_text=label).first.locator("xpath=ancestor::*[.//input][1]//input").first
+
+
+def body_text(page) -> str:
+    return page.inner_text("body")
+
+
+# ------------------------------------------------------------------------------ in the browser
+
+
+def test_page_loads_and_the_3d_canvas_is_not_blank(client, tmp_path):
+    from app.dashboard.screenshot import canvas_colours, save_screenshot
+
+    page = client.page
+    canvas = page.locator("canvas").first
+    canvas.wait_for(timeout=TIMEOUT_S * 1000)
+    colours: list[tuple[int, float]] = []
+
+    def painted() -> bool:
+        colours.append(canvas_colours(canvas.screenshot()))
+        return colours[-1][0] > 50 and colours[-1][1] > 2.0
+
+    assert pump(page, painted, timeout=45), f"the 3D view stayed blank: (colours, grey std) {colours[-3:]}"
+    png = save_screenshot(page, tmp_path / "dashboard.png")
+    assert canvas_colours(png)[0] > 50
+
+
+def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
+    page = client.page
+    for tab in ("Plots", "Mapping", "Demo", "Record", "View", "Help"):
+        assert page.get_by_role("tab", name=tab).count() == 1, tab
+    text = body_text(page)
+    for label in ("k lower bound", "k upper bound", "eps", "sweeps", "optimizer", "grouping", "warm start",
+                  "Reset mapping to defaults", "Generalized Distance D vs D(k=1)", "k of the index finger",
+                  "Mapper cycle and glove-to-command latency", "Robot tracking error", "Zenoh", "Glove"):  # fmt: skip
+        assert label in text, label
+    page.get_by_role("tab", name="Demo").click()
+    text = body_text(page)
+    for label in ("motion", "speed", "Pause", "Resume", "CSV file", "Replay file (loop)", "Upload CSV and replay"):
+        assert label in text, label
+    # pause from the page: the glove holds its pose (the mapper keeps mapping it; the scene stands still)
+    page.get_by_role("button", name="Pause", exact=True).click()
+    assert pump(page, lambda: stack.glove.status().paused), "Pause did not reach the glove"
+    page.get_by_role("tab", name="Record").click()
+    text = body_text(page)
+    for label in ("record to", "Record", "Stop and save"):
+        assert label in text, label
+    page.get_by_role("tab", name="View").click()
+    text = body_text(page)
+    for label in ("overlay hands", "feature points", "error lines", "measured robot (ghost)", "normalized view",
+                  "trails", "k plot finger"):  # fmt: skip
+        assert label in text, label
+    page.get_by_role("tab", name="Help").click()
+    assert "What you see" in body_text(page)
+    page.get_by_role("tab", name="Demo").click()
+    page.get_by_role("button", name="Resume", exact=True).click()
+    assert pump(page, lambda: not stack.glove.status().paused), "Resume did not reach the glove"
+    stack.glove.pause()  # the following tests need the mapper, not a moving scene (software WebGL is slow)
+    page.get_by_role("tab", name="Mapping").click()
+
+
+def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, observer):
+    page = client.page
+    keys = stack.config.keys
+    assert config_over_zenoh(observer, stack)["lo"] == [0.5] * N_JOINTS
+    metrics: list[dict] = []
+    sub = observer.declare_subscriber(keys.mapper_metrics, lambda s: metrics.append(json.loads(s.payload.to_bytes())))
+    try:
+        version0 = stack.mapper.counters()["config_version"]
+        thumb = lower_bound_thumb(page)
+        thumb.focus()
+        for _ in range(4):  # 0.5 -> 0.7 in steps of 0.05
+            thumb.press("ArrowRight")
+        assert pump(page, lambda: config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.7] * N_JOINTS)), (
+            f"mapper/config still says lo = {config_over_zenoh(observer, stack)['lo'][:2]}..."
+        )
+        # the metrics of the following cycles: a new configuration version, and every k inside [0.7, 1.5]
+        start = len(metrics)
+
+        def applied() -> bool:
+            new = [m for m in metrics[start:] if "k" in m and m["config_version"] > version0]
+            return len(new) >= 5 and all(min(m["k"]) >= 0.7 - 1e-12 for m in new[-5:])
+
+        assert pump(page, applied), "the metrics do not show the new lower bound"
+        # an invalid lower bound (above hi = 1.5) is shown as an error and not applied
+        thumb.press("End")
+        assert pump(page, lambda: page.get_by_text("lo must be below hi", exact=False).count() > 0), (
+            "the refused setting is not shown in the page"
+        )
+        assert page.get_by_text("not applied", exact=False).count() > 0
+        assert config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.7] * N_JOINTS)
+    finally:
+        sub.undeclare()
+        stack.mapper.update_config({"lo": 0.5})
+    # a change from elsewhere (here: the mapper directly) shows up in the page
+    assert pump(page, lambda: lower_bound_thumb(page).get_attribute("aria-valuenow") == "0.5")
+
+
+def test_switching_the_demo_motion_changes_the_glove_stream(client, stack, observer):
+    page = client.page
+    keys = stack.config.keys
+    human = stack.mapper.human
+    messages: list = []
+    lock = threading.Lock()
+
+    def on_glove(sample) -> None:
+        with lock:
+            messages.append(decode_joints(sample.payload.to_bytes()))
+
+    sub = observer.declare_subscriber(keys.glove_joints, on_glove)
+    try:
+        stack.glove.resume()
+        page.get_by_role("tab", name="Demo").click()
+        assert pump(page, lambda: len(messages) > 20), "no glove messages reach the observer"
+        page.locator("input[value='pinch_power']").first.click()
+        page.get_by_role("option", name="wave", exact=True).click()
+        assert pump(page, lambda: stack.glove.status().source == "wave"), "the glove did not switch"
+        with lock:
+            n_switch = len(messages)
+        # after the switch the stream restarts at source time 0 and, once blended, is exactly the wave motion
+        assert pump(page, lambda: len(messages) > n_switch + 120)
+        with lock:
+            received = list(messages)
+        wave = make_motion("wave", seed=stack.config.glove.seed, limits=human.limits)
+        pinch = make_motion("pinch_power", seed=stack.config.glove.seed, limits=human.limits)
+        restart = next(
+            i for i in range(1, len(received)) if received[i].extra["t_source"] < received[i - 1].extra["t_source"]
+        )
+        before, after = received[:restart], received[restart:]
+        for m in before[-10:]:
+            assert np.allclose(m.position, pinch(m.extra["t_source"]), atol=1e-9)
+        settled = [m for m in after if m.extra["t_source"] > BLEND_S + 0.05]
+        assert len(settled) > 20
+        for m in settled:
+            assert np.allclose(m.position, wave(m.extra["t_source"]), atol=1e-9)
+        assert not np.allclose(settled[-1].position, pinch(settled[-1].extra["t_source"]), atol=1e-3)
+    finally:
+        sub.undeclare()
+        stack.glove.set_motion("pinch_power")
+        stack.glove.pause()
+        page.get_by_role("tab", name="Mapping").click()
+
+
+def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(client, stack, browser, observer):
+    from app.dashboard.browser import open_dashboard
+
+    # change the configuration over Zenoh (a put by an external node) before the second client connects
+    observer.put(stack.config.keys.mapper_config, json.dumps({"lo": 0.6}).encode())
+    assert wait_until(lambda: stack.mapper.mapper_config.lo == (0.6,) * N_JOINTS)
+    assert pump(client.page, lambda: lower_bound_thumb(client.page).get_attribute("aria-valuenow") == "0.6")
+    second = open_dashboard(browser, stack.dashboard.url, timeout_s=60, viewport=VIEWPORT)
+    stack.glove.resume()
+    try:
+        assert lower_bound_thumb(second.page).get_attribute("aria-valuenow") == "0.6"
+        assert pump(second.page, lambda: stack.dashboard.stats().clients == 2)
+        first0, second0 = client.received(), second.received()
+        second.page.wait_for_timeout(3000)
+        first1, second1 = client.received(), second.received()
+        for name, a, b in (("first", first0, first1), ("second", second0, second1)):
+            assert b["scene"] - a["scene"] >= 10, (
+                f"the {name} client got {b['scene'] - a['scene']} scene updates in 3 s"
+            )
+
+        def seq_shown(page) -> int:
+            text = page.get_by_text("seq", exact=False).first.inner_text()
+            return int(text.rsplit("seq", 1)[1].split()[0].strip(","))
+
+        s1, s2 = seq_shown(client.page), seq_shown(second.page)
+        assert pump(second.page, lambda: seq_shown(client.page) > s1 and seq_shown(second.page) > s2)
+    finally:
+        stack.glove.pause()
+        second.close()
+        stack.mapper.update_config({"lo": 0.5})
+
+
+def test_record_saves_a_csv_that_map_and_replay_read(client, stack, tmp_path):
+    from app.cli import main
+    from app.glove.node import replay_source
+
+    page = client.page
+    target = tmp_path / "session.csv"
+    page.get_by_role("tab", name="Record").click()
+    box = input_for(page, "record to")
+    box.fill(str(target))
+    box.press("Enter")
+    box.blur()
+    page.get_by_role("button", name="Record", exact=True).click()
+    assert pump(page, lambda: (s := stack.dashboard.recorder.status()) is not None and s.rows >= 100), (
+        "nothing is being recorded"
+    )
+    page.get_by_role("button", name="Stop and save").click()
+    assert pump(page, lambda: not stack.dashboard.recorder.recording)
+    assert pump(page, lambda: page.get_by_text("saved", exact=False).count() > 0)
+    header = target.read_text().splitlines()[0].split(",")
+    assert tuple(header) == COLUMNS
+    t, theta = read_trajectory(target)
+    assert len(t) >= 100 and np.all(np.diff(t) > 0)
+    assert np.all(theta >= stack.mapper.human.limits[:, 0] - 1e-6) and np.all(
+        theta <= stack.mapper.human.limits[:, 1] + 1e-6
+    )
+    out = tmp_path / "robot.csv"
+    assert main(["map", str(target), "-o", str(out)]) == 0
+    assert len(out.read_text().splitlines()) == len(t) + 1
+    source = replay_source(target)
+    assert np.allclose(source.at(0.0), theta[0])
+    page.get_by_role("tab", name="Mapping").click()
+
+
+# ------------------------------------------------------------------------------ without a browser
+
+
+def test_the_normalized_view_shows_what_the_mapper_measures(stack):
+    """D recomputed from the normalized points the view draws equals the mapper's D of that cycle."""
+    for _ in range(5):
+        cycle = stack.mapper.last_cycle()
+        norm = normalization(stack.mapper.human, stack.mapper.robot, cycle.config.grouping)
+        frame = SceneFrame(cycle.theta_h, cycle.command, cycle.result.theta_r, None, norm, stack.mapper.human.limits)
+        n_h, n_r = stack.dashboard.scene.normalized_points(frame)
+        D = np.sqrt(np.mean(np.sum((n_h - n_r) ** 2, axis=1)))
+        assert pytest.approx(cycle.result.D, abs=1e-9) == D
+        assert np.all(np.abs(n_h) <= 1 + 1e-9)
+        time.sleep(0.05)
+
+
+def test_link_poses_give_the_feature_points(human, robot):
+    rng = np.random.default_rng(5)
+    for hand in (human, robot):
+        theta = rng.uniform(hand.limits[:, 0], hand.limits[:, 1], size=(8, N_JOINTS))
+        assert np.allclose(points_from_links(link_transforms(hand, theta)), feature_points(hand, theta), atol=1e-12)
+
+
+def test_quaternions_of_rotation_matrices():
+    import viser.transforms as tf
+
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(200, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    R = np.stack([tf.SO3(qi).as_matrix() for qi in q])
+    back = quat_wxyz(R)
+    assert np.allclose(np.abs(np.sum(back * q, axis=1)), 1.0, atol=1e-12)
+    assert np.all(back[:, 0] >= 0)
+    assert np.allclose(quat_wxyz(np.diag([1.0, -1.0, -1.0])), [0, 1, 0, 0])  # 180 degrees: w = 0
+
+
+def test_global_bounds_keep_per_joint_overrides():
+    cfg = MapperConfig(lo=[0.5] * 19 + [0.8], hi=[1.5] * 19 + [1.2])
+    assert global_bounds(cfg) == (0.5, 1.5, [19])
+    changed = MapperConfig.from_dict(global_bound_change(cfg, lo=0.7), base=cfg)
+    assert changed.lo == (0.7,) * 19 + (0.8,) and changed.hi == cfg.hi
+
+
+def test_plot_history_is_a_bounded_window_and_the_reduction_is_relative():
+    history = PlotHistory(capacity=50)
+    for i in range(120):
+        history.append(Row(t=100.0 + 0.1 * i, D=0.2 if i % 2 else None, D_k1=0.4, glove_hz=100.0))
+    rows = history.window(now=112.0, seconds=3.0)
+    assert len(history) == 50 and 28 <= len(rows) <= 31
+    assert np.all(rows[:, 0] <= 0) and np.all(rows[:, 0] >= -3.0)
+    assert reduction_percent(rows) == pytest.approx(50.0)  # None repeats the previous D
+
+
+def test_status_warns_when_values_leave_their_bounds():
+    base = dict(
+        zid="abcdef0123",
+        peers=1,
+        routers=0,
+        endpoint="tcp/127.0.0.1:7447",
+        glove_hz=100.0,
+        stale=False,
+        glove_source="pinch_power",
+        glove_paused=False,
+        seq=10,
+        rejected={"glove": 0},
+        dropped=0,
+        clipped_human=0,
+        cycle_ms=0.06,
+        cycle_max_ms=0.3,
+        latency_ms=0.4,
+        state_age_s=0.01,
+        state_hz=200.0,
+        tracking_max_deg=0.5,
+        optimizer="golden",
+        D=0.02,
+        D_k1=0.03,
+        reduction=33.0,
+        clients=1,
+        recording=None,
+    )
+    text, warnings = render_status(StatusInputs(**base), Thresholds())
+    assert warnings == [] and "all within bounds" in text
+    bad = base | dict(stale=True, cycle_max_ms=5.0, state_age_s=None, rejected={"glove": 3}, tracking_max_deg=20.0)
+    text, warnings = render_status(StatusInputs(**bad), Thresholds())
+    joined = " ".join(warnings)
+    for word in ("stale", "5.00 ms", "no robot state", "glove 3", "tracking error"):
+        assert word in joined, word
+    assert "stale" in text
+
+
+def test_dashboard_settings_are_checked():
+    from app.dashboard.assets import DashboardError
+
+    with pytest.raises(DashboardError, match="scene_rate_hz"):
+        DashboardConfig(scene_rate_hz=0)
+    with pytest.raises(DashboardError, match="port"):
+        ServerConfig(port=70000)
+
+
+def test_the_theme_and_assets_load():
+    from app.dashboard.assets import WEB_ASSETS, help_markdown, load_theme, logo_data_url
+
+    theme = load_theme()
+    assert len(theme.fingers) == 5 and theme.brand == (31, 111, 139)
+    assert (logo := logo_data_url()) is not None and logo.startswith("data:image/svg+xml;base64,")
+    assert "Controls" in help_markdown()
+    assert (WEB_ASSETS / "screenshot.png").is_file(), "make it with: python3 -m app.dashboard.screenshot"

@@ -1,0 +1,177 @@
+"""`handmap demo` and `handmap serve` as the README runs them: real child processes of the console script.
+
+The demo must serve its page within STARTUP_S of being started (in practice 2-5 s here: the
+compiled kernels and normalization bounds come from their caches after the first run; a cold
+first start compiles for ~20 s more), keep every message on Zenoh (an outside session sees the
+robot state and gets the mapper's configuration), and stop cleanly on SIGTERM.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from app.dashboard.stack import free_tcp_port, open_listening_session
+from app.glove.node import GloveConfig, GloveNode
+from app.transport.codec import decode_joints
+from app.transport.keys import Keys
+from app.transport.query import ask
+from app.transport.session import SessionConfig, open_session
+
+REPO = Path(__file__).resolve().parents[1]
+STARTUP_S = 60.0  # the stated bound for `handmap demo` to serve its page (cold caches included)
+STOP_S = 10.0
+
+
+def handmap_command() -> list[str]:
+    """The installed console script (the README's command), or the module when it is not on PATH."""
+    script = shutil.which("handmap")
+    return [script] if script else [sys.executable, "-m", "app.cli"]
+
+
+@contextlib.contextmanager
+def child(args: list[str], cwd: Path) -> Iterator[tuple[subprocess.Popen, list[str]]]:
+    """Run `handmap <args>`; yields the process and its output lines (read on a thread). Always ended."""
+    env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [*handmap_command(), *args], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)  # type: ignore[union-attr]
+    reader.start()
+    try:
+        yield proc, lines
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(10)
+        reader.join(5)
+        if proc.stdout:
+            proc.stdout.close()
+
+
+def wait_for_line(proc: subprocess.Popen, lines: list[str], needle: str, timeout: float) -> str:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for line in list(lines):
+            if needle in line:
+                return line
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    raise AssertionError(f"no line with {needle!r} within {timeout:g} s (exit {proc.poll()}):\n" + "".join(lines[-40:]))
+
+
+def url_in(line: str) -> str:
+    return next(word for word in line.split() if word.startswith("http://")).rstrip(";,")
+
+
+def stop_with_sigterm(proc: subprocess.Popen, lines: list[str]) -> float:
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    try:
+        code = proc.wait(STOP_S)
+    except subprocess.TimeoutExpired:
+        raise AssertionError("did not stop within 10 s of SIGTERM:\n" + "".join(lines[-30:])) from None
+    assert code == 0, "".join(lines[-30:])
+    return time.monotonic() - t0
+
+
+def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path):
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    port = taken.getsockname()[1]  # the requested dashboard port is taken: the demo says so and moves on
+    zenoh_port = free_tcp_port()
+    t0 = time.monotonic()
+    try:
+        with child(["demo", "--port", str(port), "--listen", f"tcp/127.0.0.1:{zenoh_port}"], tmp_path) as (proc, lines):
+            line = wait_for_line(proc, lines, "dashboard at http://", STARTUP_S)
+            started = time.monotonic() - t0
+            url = url_in(line)
+            assert f":{port}" not in url and f"port {port} is taken" in line
+            assert f"tcp/127.0.0.1:{zenoh_port}" in line
+            with urllib.request.urlopen(url, timeout=10) as response:
+                assert response.status == 200
+                assert b"<html" in response.read(4096).lower()
+            # an outside Zenoh peer sees the robot's state and the mapper's configuration
+            keys = Keys()
+            session = open_session(SessionConfig(connect=(f"tcp/127.0.0.1:{zenoh_port}",)))
+            try:
+                states: list = []
+                sub = session.declare_subscriber(
+                    keys.robot_state, lambda s: states.append(decode_joints(s.payload.to_bytes()))
+                )
+                deadline = time.monotonic() + 15
+                while len(states) < 20 and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                assert len(states) >= 20, "no robot/state from the demo on Zenoh"
+                assert states[-1].extra["command_seq"] >= 0  # the robot follows the mapper's commands
+                ok, body = ask(session, keys.mapper_config, timeout=5.0)
+                assert ok and json.loads(body)["optimizer"] == "golden"
+                sub.undeclare()
+            finally:
+                session.close()
+            stopped = stop_with_sigterm(proc, lines)
+            assert any("handmap demo: stopped" in x for x in lines)
+    finally:
+        taken.close()
+    assert started < STARTUP_S and stopped < STOP_S
+
+
+def test_handmap_serve_maps_an_external_glove(tmp_path):
+    zenoh_port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{zenoh_port}"
+    with child(["serve", "--port", str(free_tcp_port()), "--listen", endpoint], tmp_path) as (proc, lines):
+        url = url_in(wait_for_line(proc, lines, "dashboard at http://", STARTUP_S))
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.status == 200
+        session = open_session(SessionConfig(connect=(endpoint,)))
+        glove = GloveNode(GloveConfig(motion="open_close", rate_hz=50.0), session)
+        commands: list = []
+        sub = session.declare_subscriber(
+            Keys().robot_command, lambda s: commands.append(decode_joints(s.payload.to_bytes()))
+        )
+        try:
+            glove.start()
+            deadline = time.monotonic() + 15
+            while len(commands) < 20 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert len(commands) >= 20, "the served mapper sends no commands for the external glove"
+        finally:
+            glove.stop()
+            sub.undeclare()
+            session.close()
+        stop_with_sigterm(proc, lines)
+
+
+def test_a_taken_listen_port_moves_to_a_free_one():
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    port = taken.getsockname()[1]
+    config = SessionConfig(listen=(f"tcp/127.0.0.1:{port}",))
+    try:
+        with pytest.raises(Exception, match="in use"):
+            open_listening_session(config, fallback=False)
+        session, used = open_listening_session(config, fallback=True)
+        try:
+            assert used.listen and used.listen[0] != config.listen[0]  # type: ignore[index]
+            assert used.listen[0].startswith("tcp/127.0.0.1:")
+        finally:
+            session.close()
+    finally:
+        taken.close()
