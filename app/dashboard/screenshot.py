@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         client = open_dashboard(browser, stack.dashboard.url)
         time.sleep(args.wait)
         png = save_screenshot(client.page, args.output)
-    distinct, std = canvas_colours(png)
+    distinct = canvas_colours(png)[0]
     if distinct < 50:
         raise DashboardError(f"the screenshot looks blank ({distinct} colours); is WebGL working?")
     print(f"wrote {args.output} ({len(png) // 1024} KiB, {distinct} colours)")
