@@ -213,11 +213,15 @@ class _PosedHand:
 
         def mesh_with_axle(name: str, tm: trimesh.Trimesh, material: str | None, axle: Any) -> None:
             """A link shell and its joint axle as one coloured mesh: one draw call instead of two."""
-            shell = trimesh.Trimesh(tm.vertices, tm.faces, process=False)
-            shell.visual.face_colors = (*materials.get(material or "", (180, 180, 180)), 255)
             cylinder = trimesh.creation.cylinder(radius=axle.radius, height=2 * axle.half_length, sections=20)
-            cylinder.visual.face_colors = (*materials.get(axle.material, (30, 30, 30)), 255)
-            merged = trimesh.util.concatenate([shell, cylinder])
+            shell_rgba = (*materials.get(material or "", (180, 180, 180)), 255)
+            axle_rgba = (*materials.get(axle.material, (30, 30, 30)), 255)
+            merged = trimesh.Trimesh(
+                np.vstack([tm.vertices, cylinder.vertices]),
+                np.vstack([tm.faces, cylinder.faces + len(tm.vertices)]),
+                face_colors=np.array([shell_rgba] * len(tm.faces) + [axle_rgba] * len(cylinder.faces), dtype=np.uint8),
+                process=False,
+            )
             scene.add_mesh_trimesh(name, merged, cast_shadow=False, receive_shadow=False)
 
         palm = body.link("palm")
@@ -331,8 +335,8 @@ class HandScene:
             cell_color=theme.grid,
             position=(0.14, 0.0, 0.0),
         )
-        server.initial_camera.position = (0.26, -0.50, 0.30)
-        server.initial_camera.look_at = (0.12, 0.0, 0.11)
+        server.initial_camera.position = (0.18, -0.60, 0.30)
+        server.initial_camera.look_at = (0.13, 0.0, 0.12)
         self._positions = {
             "side": (np.array([-HAND_SPACING, 0.0, PALM_HEIGHT]), np.array([HAND_SPACING, 0.0, PALM_HEIGHT])),
             "overlay": (np.array([0.0, 0.0, PALM_HEIGHT]),) * 2,
@@ -377,7 +381,7 @@ class HandScene:
         )
         scene.add_label(
             "/labels/normalized",
-            "normalized [-1, 1]³: what D measures",
+            "normalized [-1, 1]³ (D)",
             position=CUBE_CENTRE + np.array([0.0, 0.0, CUBE_HALF + 0.04]),
         )
         self.norm_human = scene.add_point_cloud(

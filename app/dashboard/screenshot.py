@@ -1,6 +1,6 @@
 """The README's screenshot: the real dashboard (demo stack) in headless Chromium, saved as a PNG.
 
-    python3 -m app.dashboard.screenshot [-o web_assets/screenshot.png] [--wait 8]
+    python3 -m app.dashboard.screenshot [-o web_assets/screenshot.png] [--wait 8] [--motion wave]
 
 Runs the demo stack on free ports, opens the page, lets the demo motion run for `--wait` seconds
 so that the plots and trails fill, closes viser's "software WebGL" notice and saves the page.
@@ -58,16 +58,19 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-o", "--output", type=Path, default=WEB_ASSETS / "screenshot.png")
     p.add_argument("--wait", type=float, default=8.0, help="seconds of demo motion before the shot (default 8)")
+    p.add_argument("--motion", default="wave", help="demo motion during the shot (default: wave)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     from app.dashboard.app import DashboardConfig
     from app.dashboard.browser import headless_browser, open_dashboard
     from app.dashboard.server import ServerConfig
     from app.dashboard.stack import Stack, StackConfig, free_tcp_port
+    from app.glove.node import GloveConfig
     from app.transport.session import SessionConfig
 
     config = StackConfig(
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
+        glove=GloveConfig(motion=args.motion),
         dashboard=DashboardConfig(server=ServerConfig(port=free_tcp_port())),
     )
     with Stack(config) as stack, headless_browser() as browser:
