@@ -9,6 +9,7 @@ import os
 import platform
 from pathlib import Path
 
+from app.dashboard import bench as dashboard_bench
 from app.mapping.bench import DEFAULT_KEYPOINTS, format_mapping, mapping_benchmark
 
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
@@ -30,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--latency-rates", type=float, nargs="+", default=[100.0, 500.0, 1000.0], metavar="HZ", help="glove rates"
     )
     p.add_argument("--soak", type=float, metavar="SECONDS", help="instead: the mapper's memory over a 1000 Hz run")
+    p.add_argument("--dashboard", action="store_true", help="instead: the dashboard with headless browsers")
+    dashboard_bench.add_bench_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -66,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
         f"{info['processor']}, {info['cores']} cores, Python {info['python']}, "
         + ", ".join(f"{k} {v}" for k, v in info["versions"].items() if v)
     )
+    if args.dashboard:
+        return dashboard_bench.run_from_args(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
     result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, cycles=args.cycles)}

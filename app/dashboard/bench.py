@@ -13,6 +13,9 @@ A "with" phase waits until its browser clients are connected, then measures for 
 A "without" phase measures the same mapper cycles with no dashboard and no browser.
 
     handmap bench --dashboard [--dashboard-seconds 20] [--dashboard-repeats 2] [--memory-minutes 10]
+
+The browsers are measured in two settings (see `run_from_args`): as Chromium launches itself, and
+niced to 19 on one CPU, standing for clients on the operators' own machines.
 """
 
 from __future__ import annotations
@@ -223,9 +226,13 @@ def dashboard_benchmark(
     }
 
 
-def memory_benchmark(minutes: float, clients: int = 2, nice: int | None = None) -> dict:
+def memory_benchmark(
+    minutes: float, clients: int = 2, nice: int | None = None, browser_cpus: set[int] | None = None
+) -> dict:
     """One long "with" phase: the dashboard with browsers for `minutes`; RSS over time."""
-    result = dashboard_benchmark(seconds=60.0 * minutes, repeats=1, clients=clients, nice=nice)
+    result = dashboard_benchmark(
+        seconds=60.0 * minutes, repeats=1, clients=clients, nice=nice, browser_cpus=browser_cpus
+    )
     phase = next(p for p in result["phases"] if p["dashboard"])
     return {
         "minutes": minutes,
@@ -268,6 +275,47 @@ def format_dashboard(result: dict) -> str:
             f"(second half: {mem['rss_mb_slope_per_min']:+.2f} MB/min)"
         )
     return "\n".join(lines)
+
+
+def add_bench_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of `handmap bench --dashboard`."""
+    g = p.add_argument_group("dashboard benchmark (--dashboard)")
+    g.add_argument("--dashboard-seconds", type=float, default=20.0, help="seconds per phase (default 20)")
+    g.add_argument("--dashboard-repeats", type=int, default=2, help="without/with pairs per setting (default 2)")
+    g.add_argument("--dashboard-clients", type=int, default=2, help="headless browser clients (default 2)")
+    g.add_argument(
+        "--memory-minutes", type=float, default=0.0, help="also a long run with the clients: memory over time"
+    )
+
+
+def run_from_args(args: argparse.Namespace, info: dict) -> int:
+    """`handmap bench --dashboard`: two settings of the browsers, then optionally the long memory run.
+
+    - as launched: Chromium as it runs by itself (as root it raises its display threads to nice -8);
+    - as remote clients: every browser thread at nice 19 and on CPU 1 only, standing for browsers
+      on the operators' own machines (the 3D view is software-rendered here, and two such clients
+      take more CPU than the whole mapper, glove and robot).
+    """
+    seconds, repeats, clients = args.dashboard_seconds, args.dashboard_repeats, args.dashboard_clients
+    n_cpus = os.cpu_count() or 1
+    cpus = {n_cpus - 1} if n_cpus > 1 else None
+    results: dict[str, Any] = {"machine": info}
+    results["as_launched"] = dashboard_benchmark(seconds, repeats, clients)
+    print("browsers as launched:")
+    print(format_dashboard(results["as_launched"]))
+    results["remote_like"] = dashboard_benchmark(seconds, repeats, clients, nice=19, browser_cpus=cpus)
+    print(f"browsers at nice 19 on CPU {cpus} (standing for remote clients):")
+    print(format_dashboard(results["remote_like"]))
+    if args.memory_minutes > 0:
+        memory = results["memory"] = memory_benchmark(args.memory_minutes, clients, nice=19, browser_cpus=cpus)
+        print(
+            f"memory over {memory['minutes']:g} min with {clients} clients: {memory['rss_mb_start']:.0f} -> "
+            f"{memory['rss_mb_end']:.0f} MB (second half {memory['rss_mb_slope_per_min']:+.2f} MB/min)"
+        )
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2))
+        print(f"wrote {args.json}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
