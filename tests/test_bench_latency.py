@@ -48,6 +48,9 @@ def test_latency_figures_are_sane(latency: dict) -> None:
         assert stages["glove_to_mapper"]["p50_us"] < pipe["pipeline"]["p50_us"]
         counters = pipe["pipeline"]["mapper"]
         assert counters["rejected"] == 0 and counters["received"] >= pipe["counted"] - pipe["pipeline"]["lost"]
+        assert counters["taken"] + counters["dropped"] == counters["received"]
+        commands = pipe["pipeline"]["commands"]
+        assert commands["published"] == counters["taken"] and commands["lost"] == 0  # commands go with BLOCK
     assert [s["rate_hz"] for s in latency["summary"]] == [1000.0]
     for s in latency["summary"]:
         assert math.isclose(s["budget_p99_us"], 2 * s["relay_p99_us"] + s["map_p99_us"])

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from app.bench.children import ChildError, Children
-from app.bench.latency import STARTUP_S, free_port, json_ready
+from app.bench.children import ChildError, Children, free_port
+from app.bench.latency import STARTUP_S, json_ready
 from app.errors import HandmapError
 from app.transport.codec import DecodeError, decode_joints
 from app.transport.keys import Keys
