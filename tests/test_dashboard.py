@@ -379,6 +379,19 @@ def test_plot_history_is_a_bounded_window_and_the_reduction_is_relative():
     assert reduction_percent(rows) == pytest.approx(50.0)  # None repeats the previous D
 
 
+def test_plot_decimation_keeps_the_peaks():
+    from app.dashboard.plots import CYCLE_MS, N_COLUMNS, D, decimate
+
+    rows = np.zeros((1000, N_COLUMNS))
+    rows[:, 0] = np.arange(1000)
+    rows[:, D] = np.arange(1000)
+    rows[537, CYCLE_MS] = 9.0  # one slow cycle
+    out = decimate(rows, 300)
+    assert len(out) <= 301 and out[-1, 0] == 999 and out[:, CYCLE_MS].max() == 9.0
+    assert np.all(np.diff(out[:, 0]) > 0)
+    assert decimate(rows[:200], 300) is not None and len(decimate(rows[:200], 300)) == 200
+
+
 def test_status_warns_when_values_leave_their_bounds():
     base = dict(
         zid="abcdef0123",

@@ -114,6 +114,8 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
         result["rss_mb_start"], result["rss_mb_end"] = float(mb[0]), float(mb[-1])
         half = len(mb) // 2
         result["rss_mb_slope_per_min"] = float(np.polyfit(t_mem[half:], mb[half:], 1)[0] * 60) if half >= 2 else 0.0
+        every = max(1, len(memory) // 20)
+        result["rss_mb_series"] = [(round(t, 1), round(m, 1)) for t, m in memory[::every]]
         return result
     finally:
         stack.stop()
@@ -239,6 +241,9 @@ def memory_benchmark(
         "rss_mb_start": phase["rss_mb_start"],
         "rss_mb_end": phase["rss_mb_end"],
         "rss_mb_slope_per_min": phase["rss_mb_slope_per_min"],
+        "rss_mb_series": phase["rss_mb_series"],
+        "scene_update_hz": phase["scene_update_hz"],
+        "mapper": phase["mapper"],
     }
 
 

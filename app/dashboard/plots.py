@@ -98,6 +98,31 @@ class PlotHistory:
         return rows
 
 
+MAX_POINTS = 300  # per series and update: more than a plot's width in pixels would only cost bytes
+_PEAKS = (CYCLE_MS, LATENCY_MS, TRACK_MAX)  # columns binned by their maximum (a spike must stay visible)
+
+
+def decimate(rows: np.ndarray, max_points: int = MAX_POINTS) -> np.ndarray:
+    """At most max_points rows: consecutive rows binned, each bin shown by its last row, except the
+    peak columns (cycle time, latency, tracking error), which show the bin's maximum."""
+    n = len(rows)
+    step = -(-n // max_points)  # ceil
+    if step <= 1:
+        return rows
+    start = n % step
+    head = rows[:start]
+    bins = rows[start:].reshape(-1, step, rows.shape[1])
+    out = bins[:, -1, :].copy()
+    for col in _PEAKS:
+        out[:, col] = bins[:, :, col].max(axis=1)
+    if len(head):
+        first = head[-1].copy()
+        for col in _PEAKS:
+            first[col] = head[:, col].max()
+        out = np.vstack([first, out])
+    return out
+
+
 def reduction_percent(rows: np.ndarray) -> float | None:
     """100 (1 - mean D / mean D_k1) over the rows, None when D_k1 is zero or there are no rows."""
     if len(rows) == 0:
@@ -176,8 +201,9 @@ class Plots:
         rows = history.window(now, self.window_s)
         if len(rows) < 2:
             return
-        t = rows[:, T]
         self.last_reduction = reduction_percent(rows)
+        rows = decimate(rows)
+        t = rows[:, T]
         title = "Generalized Distance D vs D(k=1)"
         if self.last_reduction is not None:
             title += f": {self.last_reduction:+.1f} % lower over {self.window_s:g} s"
