@@ -152,6 +152,59 @@ def _read_result(proc: subprocess.Popen, clients: list[Any] | None = None) -> di
     raise RuntimeError(f"benchmark phase ended without a result (exit {proc.returncode})")
 
 
+def with_phase(
+    seconds: float,
+    clients: int,
+    warmup_s: float = 3.0,
+    nice: int | None = None,
+    switch_interval_s: float | None = None,
+    browser_cpus: set[int] | None = None,
+) -> dict:
+    """One phase with the dashboard and `clients` headless browsers (niced / pinned if asked)."""
+    from app.dashboard.browser import headless_browser, open_dashboard, renice_browsers
+
+    if browser_cpus is not None and nice is None:
+        nice = 0
+    proc = _child(True, seconds, clients, warmup_s, switch_interval_s)
+    assert proc.stdout is not None
+    url = None
+    for line in proc.stdout:
+        if line.startswith(READY):
+            url = line[len(READY) :].strip()
+            break
+    if url is None:
+        proc.wait(30)
+        raise RuntimeError("the dashboard phase did not serve a page")
+    with headless_browser(nice=nice) as browser:
+        pages = [open_dashboard(browser, url) for _ in range(clients)]
+        if nice is not None:
+            renice_browsers(nice, cpus=browser_cpus)
+        counts0 = [p.received() for p in pages]
+        # keep Playwright pumping events while the child measures, then collect its result
+        box: dict[str, Any] = {}
+
+        def read() -> None:
+            box["result"] = _read_result(proc)
+
+        reader = threading.Thread(target=read, daemon=True)
+        t0 = time.monotonic()
+        reader.start()
+        while reader.is_alive():
+            if nice is not None:
+                renice_browsers(nice, cpus=browser_cpus)
+            if pages:
+                pages[0].page.wait_for_timeout(500)
+            else:
+                time.sleep(0.5)
+        span = time.monotonic() - t0
+        result = box["result"]
+        counts1 = [p.received() for p in pages]
+    pairs = list(zip(counts0, counts1, strict=True))
+    result["client_frames_per_s"] = [(c1["batches"] - c0["batches"]) / span for c0, c1 in pairs]
+    result["client_scene_updates_per_s"] = [(c1["scene"] - c0["scene"]) / span for c0, c1 in pairs]
+    return result
+
+
 def dashboard_benchmark(
     seconds: float = 20.0,
     repeats: int = 2,
@@ -162,53 +215,10 @@ def dashboard_benchmark(
     browser_cpus: set[int] | None = None,
 ) -> dict:
     """Alternate `repeats` phases without and with the dashboard (+ `clients` headless browsers)."""
-    from app.dashboard.browser import headless_browser, open_dashboard, renice_browsers
-
     phases: list[dict] = []
-    cpus = browser_cpus
-    if cpus is not None and nice is None:
-        nice = 0
     for _ in range(repeats):
-        proc = _child(False, seconds, 0, warmup_s, switch_interval_s)
-        phases.append(_read_result(proc))
-        proc = _child(True, seconds, clients, warmup_s, switch_interval_s)
-        assert proc.stdout is not None
-        url = None
-        for line in proc.stdout:
-            if line.startswith(READY):
-                url = line[len(READY) :].strip()
-                break
-        if url is None:
-            proc.wait(30)
-            raise RuntimeError("the dashboard phase did not serve a page")
-        with headless_browser(nice=nice) as browser:
-            pages = [open_dashboard(browser, url) for _ in range(clients)]
-            if nice is not None:
-                renice_browsers(nice, cpus=cpus)
-            counts0 = [p.received() for p in pages]
-            # keep Playwright pumping events while the child measures, then collect its result
-            box: dict[str, Any] = {}
-
-            def read(box: dict[str, Any] = box, proc: subprocess.Popen = proc) -> None:
-                box["result"] = _read_result(proc)
-
-            reader = threading.Thread(target=read, daemon=True)
-            t0 = time.monotonic()
-            reader.start()
-            while reader.is_alive():
-                if nice is not None:
-                    renice_browsers(nice, cpus=cpus)
-                if pages:
-                    pages[0].page.wait_for_timeout(500)
-                else:
-                    time.sleep(0.5)
-            span = time.monotonic() - t0
-            result = box["result"]
-            counts1 = [p.received() for p in pages]
-            pairs = list(zip(counts0, counts1, strict=True))
-            result["client_frames_per_s"] = [(c1["batches"] - c0["batches"]) / span for c0, c1 in pairs]
-            result["client_scene_updates_per_s"] = [(c1["scene"] - c0["scene"]) / span for c0, c1 in pairs]
-        phases.append(result)
+        phases.append(_read_result(_child(False, seconds, 0, warmup_s, switch_interval_s)))
+        phases.append(with_phase(seconds, clients, warmup_s, nice, switch_interval_s, browser_cpus))
     without = [p for p in phases if not p["dashboard"]]
     with_ = [p for p in phases if p["dashboard"]]
     p99_without = float(np.median([p["mapper"]["p99_us"] for p in without]))
@@ -232,10 +242,7 @@ def memory_benchmark(
     minutes: float, clients: int = 2, nice: int | None = None, browser_cpus: set[int] | None = None
 ) -> dict:
     """One long "with" phase: the dashboard with browsers for `minutes`; RSS over time."""
-    result = dashboard_benchmark(
-        seconds=60.0 * minutes, repeats=1, clients=clients, nice=nice, browser_cpus=browser_cpus
-    )
-    phase = next(p for p in result["phases"] if p["dashboard"])
+    phase = with_phase(60.0 * minutes, clients, nice=nice, browser_cpus=browser_cpus)
     return {
         "minutes": minutes,
         "rss_mb_start": phase["rss_mb_start"],
