@@ -6,15 +6,20 @@ one `server.atomic()` (CONVENTIONS example 10):
 - link orientations. Each hand is a kinematic tree of scene nodes (`/human/index_knuckle/
   index_proximal/...`) whose relative poses come from the engine's own kinematics
   (`link_transforms`), not from a URDF solver (ViserUrdf.update_cfg costs ~5.5 ms per call). A
-  revolute link's position relative to its parent is constant, so one orientation per link and
-  tick is all that travels: 20 per hand;
+  revolute link's position relative to its parent is constant, so at most one orientation per link
+  and tick travels (20 per hand), and only for links that turned by more than MIN_TURN_RAD since
+  they were last sent: every message costs Python time next to the mapper, and client time;
 - one point cloud per hand (the 26 feature points) and one line-segments node for all 26 error
   lines, from each robot point to the corresponding human point in the palm frame (drawn at the
   robot hand; with the overlay switch on the two hands share one palm frame);
 - the normalized view: both hands' normalized feature points in the [-1, 1] cube where D is
   measured, with their own error lines (what the optimizer sees);
 - trails: the fingertip (or every joint centre) paths of the human and the commanded robot over
-  the last few seconds, two line-segments nodes per hand, updated at a lower rate.
+  the last few seconds, two line-segments nodes per hand; they and the measured ghost are updated
+  on "slow" ticks (the trail rate, half the scene rate by default).
+
+Rendering cost matters too (browsers without a GPU render in software): no shadow maps, a robot
+link's shell and its joint axle are one mesh, the ghost goes without axles.
 
 Three hands are drawn: the human (skin), the robot as commanded (its materials) and the robot as
 measured (from `robot/state`, a see-through ghost in the commanded robot's place).
