@@ -36,11 +36,13 @@ services:
     <<: *handmap
     profiles: ["headless"]
     command: ["mapper", "--mode", "client", "--connect", "tcp/router:7447"]
+    cap_add: ["SYS_NICE"]  # lets the mapper's loop thread run at real-time priority (SCHED_FIFO)
 
   dashboard:
     <<: *handmap
     command: ["serve", "--mode", "client", "--connect", "tcp/router:7447", "--host", "0.0.0.0"]
     ports: ["8080:8080"]
+    cap_add: ["SYS_NICE"]  # for the mapper process it starts (real-time priority)
 
   glove:
     <<: *handmap

@@ -8,20 +8,16 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
-import re
-import signal
-import subprocess
-import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from zenoh_util import REPO, endpoint, free_port, session, wait_until
+from zenoh_util import endpoint, free_port, session, wait_until
 
+from app.child import Child
 from app.mapping.node import MapperNode, MapperNodeConfig
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.transport.codec import JointMessage, decode_joints, encode_joints
@@ -172,81 +168,14 @@ def command_until_settled(sender: JointSender, rec: Recorder, target: np.ndarray
 # ---------------------------------------------------------------------------------- processes
 
 
-class Proc:
-    """A `python -m app.cli ...` child process with stdout and stderr in a file (no pipe to fill up)."""
-
-    def __init__(self, args: Sequence[str], log_path: Path) -> None:
-        self.args = list(args)
-        self.log_path = log_path
-        self._log = open(log_path, "w")  # noqa: SIM115 (closed in stop)
-        env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
-        self.popen = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", *self.args],
-            cwd=REPO,
-            env=env,
-            stdout=self._log,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid
-
-    def alive(self) -> bool:
-        return self.popen.poll() is None
-
-    def log(self) -> str:
-        try:
-            return self.log_path.read_text()
-        except OSError:
-            return ""
-
-    def wait_log(self, pattern: str, timeout: float = 30.0) -> re.Match[str] | None:
-        """The first match of pattern in the log, waiting up to timeout [s]."""
-        found: list[re.Match[str]] = []
-
-        def check() -> bool:
-            m = re.search(pattern, self.log())
-            if m:
-                found.append(m)
-            return bool(m)
-
-        wait_until(check, timeout=timeout, step=0.05)
-        return found[0] if found else None
-
-    def wait(self, timeout: float) -> int | None:
-        try:
-            return self.popen.wait(timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def kill(self) -> None:
-        """SIGKILL (a crash, as far as the others can tell) and reap."""
-        if self.alive():
-            self.popen.kill()
-        self.popen.wait(10)
-
-    def stop(self, timeout: float = 10.0) -> int:
-        """SIGTERM, then SIGKILL after timeout [s]; reaps the process and closes the log."""
-        if self.alive():
-            self.popen.send_signal(signal.SIGTERM)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(10)
-        self._log.close()
-        return int(self.popen.returncode)
-
-
 @contextlib.contextmanager
 def processes(log_dir: Path) -> Iterator[Any]:
-    """start(name, *args) -> Proc; every process started is stopped (SIGTERM, then kill) at exit."""
-    started: list[Proc] = []
+    """start(name, *args) -> Child of `python -m app.cli *args` (app/child.py); every process started
+    is stopped (SIGTERM, then kill) at exit."""
+    started: list[Child] = []
 
-    def start(name: str, *args: str) -> Proc:
-        proc = Proc(args, log_dir / f"{name}-{len(started)}.log")
+    def start(name: str, *args: str) -> Child:
+        proc = Child("app.cli", args, log_dir / f"{name}-{len(started)}.log")
         started.append(proc)
         return proc
 

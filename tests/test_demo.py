@@ -119,7 +119,10 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
                 while len(states) < 20 and time.monotonic() < deadline:
                     time.sleep(0.05)
                 assert len(states) >= 20, "no robot/state from the demo on Zenoh"
-                assert states[-1].extra["command_seq"] >= 0  # the robot follows the mapper's commands
+                # the robot follows the commands of the mapper process (up a second or two after the page)
+                while states[-1].extra["command_seq"] < 0 and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                assert states[-1].extra["command_seq"] >= 0, "the robot got no command from the mapper process"
                 ok, body = ask(session, keys.mapper_config, timeout=5.0)
                 assert ok and json.loads(body)["optimizer"] == "golden"
                 sub.undeclare()

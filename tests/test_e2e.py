@@ -14,9 +14,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from node_util import KEYS, SETTLED, Proc, Recorder, processes, recording, states
+from node_util import KEYS, SETTLED, Recorder, processes, recording, states
 from zenoh_util import endpoint, free_port, session, wait_until
 
+from app.child import Child
 from app.hands.model import HandModel
 from app.transport.query import ask
 from app.transport.session import Session, SessionConfig
@@ -34,7 +35,7 @@ def answers(observer: Session) -> bool:
 
 
 def stream_and_check(
-    start: Callable[..., Proc],
+    start: Callable[..., Child],
     observer: Session,
     rec: Recorder,
     robot: HandModel,

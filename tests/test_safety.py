@@ -83,7 +83,7 @@ def garbage_kinds(rng: np.random.Generator) -> dict[bytes, str]:
         _message(extra={"nested": 1}): Reject.BAD_TYPE,
         b'{"stamp": 1, "seq": 5, "position": [1e999, ' + zeros.encode() + b"]}": Reject.NOT_FINITE,
         b'{"stamp": 1, "seq": 5, "position": [1' + b"0" * 400 + b", " + zeros.encode() + b"]}": Reject.NOT_FINITE,
-        b'{"stamp": 1, "seq": 1' + b"0" * 5000 + b', "position": [0]}': Reject.MALFORMED_JSON,  # > 4300 digits
+        b'{"stamp": 1, "seq": 1' + b"0" * 5000 + b', "position": [0]}': Reject.NOT_FINITE,  # 5000 digits: inf
         rng.bytes(TEN_MB): Reject.TOO_LARGE,
         b'{"stamp": 1, "seq": 5, "position": [' + b"0.1, " * (TEN_MB // 5) + b"0.1]}": Reject.TOO_LARGE,
     }
@@ -186,7 +186,8 @@ def test_garbage_on_mapper_config_is_refused_and_counted(caplog: pytest.LogCaptu
                 put(hub, KEYS.mapper_config, payload, COMMAND)
         total = len(queries) + 20 * len(CONFIG_GARBAGE)
         assert wait_until(lambda: node.counters()["config_rejected"] == total, timeout=30), node.counters()
-        assert ask(hub, KEYS.mapper_config, timeout=5) == (True, json.dumps(good).encode())
+        ok, body = ask(hub, KEYS.mapper_config, timeout=5)
+        assert ok and json.loads(body) == good
         assert node.mapper_config.to_dict() == good and node.counters()["config_version"] == 1
         glove.send(np.zeros(20), seq=1)  # still mapping, with the good configuration
         assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == 1)

@@ -1,6 +1,7 @@
-"""`handmap demo`: the whole system in one process: a synthetic glove, the mapper, the MuJoCo robot
-and the dashboard, on one Zenoh peer session listening on tcp/127.0.0.1:7447 (a free port if that is
-taken), so an external glove, robot or monitor can join. Open the printed address in a browser."""
+"""`handmap demo`: the whole system: a synthetic glove, the MuJoCo robot and the dashboard on one
+Zenoh peer session listening on tcp/127.0.0.1:7447 (a free port if that is taken), and the mapper in
+a child process joined to it, so an external glove, robot or monitor can join too. Open the printed
+address in a browser."""
 
 from __future__ import annotations
 
@@ -8,11 +9,15 @@ import argparse
 import logging
 
 from app.commands.dashboard_options import add_dashboard_arguments, dashboard_config_from_args, run_stack
-from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args
+from app.commands.mapper_options import (
+    add_mapper_arguments,
+    add_mapper_node_arguments,
+    mapper_config_from_args,
+    mapper_node_config_from_args,
+)
 from app.dashboard.stack import StackConfig
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig
-from app.mapping.node import MapperNodeConfig
 from app.robot.node import RobotNodeConfig
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
@@ -24,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `demo` subcommand."""
     p = subparsers.add_parser(
         "demo",
-        help="glove (demo motion) + mapper + MuJoCo robot + dashboard in one process; prints the URL",
+        help="glove (demo motion) + mapper (own process) + MuJoCo robot + dashboard; prints the URL",
         description=__doc__,
     )
     p.add_argument("--motion", choices=MOTIONS, default="pinch_power", help="demo motion (default: pinch_power)")
@@ -33,6 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="motion speed, 1 = real time (default: 1)")
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
     add_mapper_arguments(p)
+    add_mapper_node_arguments(p)
     add_dashboard_arguments(p)
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
     p.set_defaults(func=run)
@@ -45,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         session=session_config_from_args(args),
         fallback_listen=args.listen is None and args.zenoh_config is None,
         keys=keys,
-        mapper=MapperNodeConfig(human=args.human, robot=args.robot, keys=keys),
+        mapper=mapper_node_config_from_args(args, keys),
         mapper_config=mapper_config_from_args(args),
         glove=GloveConfig(
             motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=args.human, keys=keys

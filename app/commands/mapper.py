@@ -3,15 +3,33 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 
-from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args
+from app.commands.mapper_options import (
+    add_mapper_arguments,
+    add_mapper_node_arguments,
+    mapper_config_from_args,
+    mapper_node_config_from_args,
+)
 from app.commands.running import run_node
-from app.mapping.node import MapperNode, MapperNodeConfig
+from app.mapping.mapper import MapperConfig
+from app.mapping.node import MapperNode
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.mapper")
+
+
+def json_object(text: str) -> dict:
+    """argparse type: a JSON object."""
+    try:
+        value = json.loads(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"not JSON: {e}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError('expected a JSON object, e.g. {"eps": 0.02}')
+    return value
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,19 +40,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__ + f" Listens on {DEFAULT_ENDPOINT} by default (the glove and robot connect there).",
     )
     add_mapper_arguments(p)
-    p.add_argument("--stale-after", type=float, default=0.25, metavar="S", help="hold after S s without glove")
-    p.add_argument("--max-velocity", type=float, metavar="RAD_S", help="joint velocity limit on commands")
+    add_mapper_node_arguments(p)
+    p.add_argument(
+        "--settings",
+        type=json_object,
+        metavar="JSON",
+        help='mapper settings as JSON over the options above, e.g. \'{"lo": [0.5, ...], "eps": 0.02}\' '
+        "(the fields of a mapper/config get)",
+    )
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Map until SIGINT/SIGTERM, logging a status line every few seconds."""
-    node_config = MapperNodeConfig(
-        human=args.human, robot=args.robot, keys=keys_from_args(args),
-        stale_after_s=args.stale_after, max_velocity=args.max_velocity,
-    )  # fmt: skip
+    node_config = mapper_node_config_from_args(args, keys_from_args(args))
     mapper_config = mapper_config_from_args(args)
+    if args.settings is not None:
+        mapper_config = MapperConfig.from_dict(args.settings, base=mapper_config)
     session = session_config_from_args(args)
     log.info("mapper: Zenoh %s", session.describe())
     node = MapperNode(node_config, mapper_config, session)

@@ -1,11 +1,14 @@
-"""The mapper options `handmap map` and `handmap mapper` share: models and MapperConfig settings."""
+"""The mapper options the commands share: models and MapperConfig settings (`map`, `mapper`, `demo`,
+`serve`), and the mapper node's guards and scheduling (`mapper`, `demo`, `serve`)."""
 
 from __future__ import annotations
 
 import argparse
 
 from app.mapping.mapper import OPTIMIZERS, MapperConfig
+from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import GROUPINGS
+from app.transport.keys import Keys
 
 
 def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,4 +28,32 @@ def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
     lo, hi = args.bounds
     return MapperConfig(
         lo=lo, hi=hi, eps=args.eps, sweeps=args.sweeps, optimizer=args.optimizer, grouping=args.grouping
+    )
+
+
+def add_mapper_node_arguments(p: argparse.ArgumentParser) -> None:
+    """--stale-after, --max-velocity, --realtime-priority (defaults: MapperNodeConfig's)."""
+    d = MapperNodeConfig()
+    p.add_argument(
+        "--stale-after", type=float, default=d.stale_after_s, metavar="S", help="hold after S s without glove input"
+    )
+    p.add_argument("--max-velocity", type=float, metavar="RAD_S", help="joint velocity limit on commands")
+    p.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=d.realtime_priority,
+        metavar="N",
+        help=f"SCHED_FIFO priority 1..99 of the mapper's loop thread, 0: normal (default: {d.realtime_priority})",
+    )
+
+
+def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> MapperNodeConfig:
+    """The MapperNodeConfig the options describe; raises ConfigError naming the bad one."""
+    return MapperNodeConfig(
+        human=args.human,
+        robot=args.robot,
+        keys=keys,
+        stale_after_s=args.stale_after,
+        max_velocity=args.max_velocity,
+        realtime_priority=args.realtime_priority,
     )

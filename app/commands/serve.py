@@ -7,9 +7,13 @@ import argparse
 import logging
 
 from app.commands.dashboard_options import add_dashboard_arguments, dashboard_config_from_args, run_stack
-from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args
+from app.commands.mapper_options import (
+    add_mapper_arguments,
+    add_mapper_node_arguments,
+    mapper_config_from_args,
+    mapper_node_config_from_args,
+)
 from app.dashboard.stack import StackConfig
-from app.mapping.node import MapperNodeConfig
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
@@ -24,8 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
     )
     add_mapper_arguments(p)
-    p.add_argument("--stale-after", type=float, default=0.25, metavar="S", help="hold after S s without glove")
-    p.add_argument("--max-velocity", type=float, metavar="RAD_S", help="joint velocity limit on commands")
+    add_mapper_node_arguments(p)
     add_dashboard_arguments(p)
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
     p.set_defaults(func=run)
@@ -38,13 +41,7 @@ def run(args: argparse.Namespace) -> int:
         session=session_config_from_args(args),
         fallback_listen=False,  # external nodes connect to the given endpoint: never move it silently
         keys=keys,
-        mapper=MapperNodeConfig(
-            human=args.human,
-            robot=args.robot,
-            keys=keys,
-            stale_after_s=args.stale_after,
-            max_velocity=args.max_velocity,
-        ),
+        mapper=mapper_node_config_from_args(args, keys),
         mapper_config=mapper_config_from_args(args),
         glove=None,
         robot=None,

@@ -36,8 +36,9 @@ from app.dashboard.server import ServerConfig, start_server, url
 from app.dashboard.status import StatusInputs, Thresholds, render_status
 from app.glove.node import GloveNode
 from app.mapping.mapper import MapperConfig
-from app.mapping.node import Cycle, MapperNode
+from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
+from app.mapping.remote import RemoteMapper
 from app.transport.keys import Keys
 from app.transport.session import Session
 
@@ -88,17 +89,17 @@ class Dashboard:
     def __init__(
         self,
         config: DashboardConfig,
-        mapper: MapperNode,
+        mapper: RemoteMapper,
         session: Session,
         keys: Keys | None = None,
         glove: GloveNode | None = None,
         theme: Theme | None = None,
     ) -> None:
-        """mapper: the running mapper node (its cycles and configuration); session: an open Zenoh
+        """mapper: the mapper as seen over Zenoh (its cycles and configuration); session: an open Zenoh
         session to read robot/state on; glove: the demo glove to control (None: external)."""
         self.config = config
         self.mapper, self.session, self.glove = mapper, session, glove
-        self.keys = keys or mapper.config.keys
+        self.keys = keys or mapper.keys
         self.theme = theme or load_theme()
         self.recorder = Recorder(config.recordings)
         self.state = ControlState()
@@ -331,6 +332,7 @@ class Dashboard:
                 "glove": counters["glove"]["rejected"],
                 "robot state": self.feed.robot_state.stats().rejected,
                 "config": counters["config_rejected"],
+                "metrics": self.mapper.rejected,
             },
             dropped=counters["glove"]["dropped"],
             clipped_human=counters["clipped_human"],
@@ -346,7 +348,9 @@ class Dashboard:
             reduction=self.plots.last_reduction,
             clients=len(self._server.get_clients()),
             recording=None if recording is None else f"{recording.path.name} ({recording.rows} rows)",
-        )
+            extra=[] if self.mapper.connected else [f"no metrics from the mapper on {self.keys.mapper_metrics}: "
+                                                    "is its process (`handmap mapper`) running?"],
+        )  # fmt: skip
         text, _ = render_status(inputs, self.config.thresholds)
         if self.status_md.content != text:
             self.status_md.content = text

@@ -1,15 +1,16 @@
 """Benchmark of the dashboard: scene update rate with browser clients, the mapper's p99 with and without it, memory.
 
-Each phase runs the demo stack (robot, mapper, glove at 100 Hz, and in "with" phases the dashboard)
-in a fresh child process (`python -m app.dashboard.bench --phase ...`), so the phases share no
-threads or interpreter state; this process only drives the headless browsers. Phases alternate
+Each phase runs the demo stack (robot, glove at 100 Hz, the mapper in its own process as in the
+demo, and in "with" phases the dashboard) in a fresh child process (`python -m app.dashboard.bench
+--phase ...`), so the phases share no threads or interpreter state; this process only drives the
+headless browsers. Phases alternate
 (without, with, without, with, ...) so that a slow spell of the machine hits both alike.
 
 A "with" phase waits until its browser clients are connected, then measures for `seconds`:
-- the mapper's cycle times (`MapResult.elapsed_s`, every cycle) -> median, p99, max;
+- the mapper's cycle times (`cycle_us` of its metrics, every cycle) -> median, p99, max;
 - the scene update rate of the dashboard thread (updates with new data per second) and the
   websocket frames each browser received per second;
-- the child's resident memory every second (VmRSS) -> start, end and slope.
+- the resident memory (VmRSS) of the child and its mapper process every second -> start, end, slope.
 A "without" phase measures the same mapper cycles with no dashboard and no browser.
 
     handmap bench --dashboard [--dashboard-seconds 20] [--dashboard-repeats 2] [--memory-minutes 10]
@@ -39,11 +40,14 @@ READY = "BENCH_URL "
 RESULT = "BENCH_RESULT "
 
 
-def rss_mb() -> float:
-    """Resident memory of this process [MB] (Linux /proc)."""
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
+def rss_mb(pid: int | str = "self") -> float:
+    """Resident memory of a process [MB] (Linux /proc); NaN when it is gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     return float("nan")
 
 
@@ -78,8 +82,11 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
 
     stack = Stack(config).start()
     try:
-        assert stack.mapper is not None
+        assert stack.mapper is not None and stack.mapper_process is not None
+        if not stack.wait_mapper(60.0):
+            raise RuntimeError("the mapper process did not answer within 60 s")
         stack.mapper.add_listener(on_cycle)
+        mapper_pid = stack.mapper_process.status().pid or 0
         dashboard = stack.dashboard
         if dashboard is not None:
             print(READY + dashboard.url, flush=True)
@@ -88,15 +95,19 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
                 time.sleep(0.1)
         time.sleep(warmup_s)
         s0 = None if dashboard is None else dashboard.stats()
-        memory: list[tuple[float, float]] = []
+        memory: list[tuple[float, float]] = []  # (t [s], RSS of this process + the mapper process [MB])
+        mapper_mb: list[float] = []
         t0 = time.monotonic()
         recording.set()
-        while (t := time.monotonic() - t0) < seconds:
-            memory.append((t, rss_mb()))
+        while True:
+            t, mapper_now = time.monotonic() - t0, rss_mb(mapper_pid)
+            memory.append((t, rss_mb() + mapper_now))
+            mapper_mb.append(mapper_now)
+            if t >= seconds:
+                break
             time.sleep(min(1.0, max(0.0, seconds - t)))
         recording.clear()
-        elapsed = time.monotonic() - t0
-        memory.append((elapsed, rss_mb()))
+        elapsed = memory[-1][0]
         result: dict[str, Any] = {
             "dashboard": with_dashboard,
             "seconds": elapsed,
@@ -112,6 +123,7 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
         t_mem = np.array([m[0] for m in memory])
         mb = np.array([m[1] for m in memory])
         result["rss_mb_start"], result["rss_mb_end"] = float(mb[0]), float(mb[-1])
+        result["mapper_rss_mb_start"], result["mapper_rss_mb_end"] = mapper_mb[0], mapper_mb[-1]
         half = len(mb) // 2
         result["rss_mb_slope_per_min"] = float(np.polyfit(t_mem[half:], mb[half:], 1)[0] * 60) if half >= 2 else 0.0
         every = max(1, len(memory) // 20)

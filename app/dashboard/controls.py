@@ -1,7 +1,7 @@
 """The controls: mapping settings, demo glove, recording and view switches, as viser GUI inputs.
 
 Threading rule (CONVENTIONS): the callbacks run on viser's thread pool and only write into
-thread-safe setters: `MapperNode.update_config` (validated; a ConfigError is shown, nothing is
+thread-safe setters: `RemoteMapper.update_config` (validated; a ConfigError is shown, nothing is
 applied: the same path as the Zenoh config queryable), the glove node's `set_*` / `pause` /
 `resume`, the recorder, and the lock-protected `ControlState` (view switches, notices) that the
 dashboard thread reads on its next tick. They never touch scene handles.
@@ -36,8 +36,8 @@ from app.glove.motions import MOTIONS
 from app.glove.node import GloveNode, replay_source
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import OPTIMIZERS, REALTIME_OPTIMIZERS, MapperConfig
-from app.mapping.node import MapperNode
 from app.mapping.normalization import GROUPINGS
+from app.mapping.remote import RemoteMapper
 
 log = logging.getLogger("app.dashboard")
 
@@ -124,7 +124,7 @@ class Controls:
     def __init__(
         self,
         server: viser.ViserServer,
-        mapper: MapperNode,
+        mapper: RemoteMapper,
         glove: GloveNode | None,
         recorder: Recorder,
         state: ControlState,

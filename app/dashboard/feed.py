@@ -1,9 +1,9 @@
-"""What the dashboard reads: the mapper's cycles (a listener) and the robot's measured state (Zenoh).
+"""What the dashboard reads: the mapper's cycles (from its metrics) and the robot's measured state (Zenoh).
 
 The robot state comes from `<prefix>/<hand>/robot/state` through a newest-wins mailbox, not from
 an in-process RobotNode, so a real robot on the network shows up the same way as the simulation.
-The cycle listener runs on the mapper's loop thread: it only appends to a bounded deque that
-the dashboard thread drains every tick.
+The cycle listener runs on a Zenoh thread (RemoteMapper): it only appends to a bounded deque
+that the dashboard thread drains every tick.
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ import time
 from collections import deque
 from typing import Any
 
-from app.mapping.node import Cycle, MapperNode
+from app.mapping.node import Cycle
+from app.mapping.remote import RemoteMapper
 from app.transport.codec import JointMessage, decode_joints
 from app.transport.keys import Keys
 from app.transport.mailbox import Letter, Mailbox
@@ -25,7 +26,7 @@ INBOX = 4096  # cycles held between two dashboard ticks (at 30 Hz: enough for a 
 class Feed:
     """Mapper cycles and robot state, handed from their threads to the dashboard thread."""
 
-    def __init__(self, mapper: MapperNode, session: Session, keys: Keys) -> None:
+    def __init__(self, mapper: RemoteMapper, session: Session, keys: Keys) -> None:
         self.mapper, self.session, self.keys = mapper, session, keys
         self._inbox: deque[Cycle] = deque(maxlen=INBOX)
         self.robot_state: Mailbox[JointMessage] = Mailbox(decode_joints, name=keys.robot_state)
@@ -46,7 +47,7 @@ class Feed:
         self.robot_state.close()
 
     def _on_cycle(self, cycle: Cycle) -> None:
-        """Mapper listener (loop thread): append only."""
+        """Mapper listener (Zenoh thread): append only."""
         self._inbox.append(cycle)
 
     def drain(self) -> list[Cycle]:

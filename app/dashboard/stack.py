@@ -1,9 +1,12 @@
-"""The nodes of `handmap demo` and `handmap serve` on one Zenoh session, started and stopped in order.
+"""The nodes of `handmap demo` and `handmap serve`, started and stopped in order.
 
-    demo:  session (peer, listening) + robot (MuJoCo) + mapper + glove (demo motion) + dashboard
-    serve: session (peer, listening) + mapper + dashboard; glove and robot are external
+    demo:  session (peer, listening) + robot (MuJoCo) + mapper process + glove (demo motion) + dashboard
+    serve: session (peer, listening) + mapper process + dashboard; glove and robot are external
 
-Every message still travels through Zenoh (the nodes only share the session), so an external
+The mapper runs in a child process (app/mapping/process.py) that joins this process's session,
+so the dashboard cannot delay its cycles; the dashboard sees it through a RemoteMapper (its
+metrics and its config queryable), exactly as it would see a mapper on another machine. The
+other nodes share this process's session. Every message travels through Zenoh, so an external
 glove or robot can join the same key expressions. When the listen endpoint is the default
 (tcp/127.0.0.1:7447) and that port is taken, the session listens on a free port instead and
 says so. Stop order is the reverse of start: dashboard, glove, mapper, robot, session.
@@ -19,7 +22,9 @@ from typing import Any
 from app.dashboard.app import Dashboard, DashboardConfig
 from app.glove.node import GloveConfig, GloveNode
 from app.mapping.mapper import MapperConfig
-from app.mapping.node import MapperNode, MapperNodeConfig
+from app.mapping.node import MapperNodeConfig
+from app.mapping.process import MapperProcess
+from app.mapping.remote import RemoteMapper
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.transport.keys import Keys
 from app.transport.session import DEFAULT_ENDPOINT, Session, SessionConfig, TransportError, open_session
@@ -63,14 +68,15 @@ def open_listening_session(config: SessionConfig, fallback: bool) -> tuple[Sessi
 
 
 class Stack:
-    """The nodes of one process, on one Zenoh session."""
+    """The nodes of the demo (or serve) on one Zenoh session, and its mapper process."""
 
     def __init__(self, config: StackConfig) -> None:
         self.config = config
         self.session: Session | None = None
         self.session_config: SessionConfig = config.session
         self.robot: RobotNode | None = None
-        self.mapper: MapperNode | None = None
+        self.mapper_process: MapperProcess | None = None
+        self.mapper: RemoteMapper | None = None
         self.glove: GloveNode | None = None
         self.dashboard: Dashboard | None = None
 
@@ -87,7 +93,9 @@ class Stack:
             keys = cfg.keys
             if cfg.robot is not None:
                 self.robot = RobotNode(replace(cfg.robot, keys=keys), self.session).start()
-            self.mapper = MapperNode(replace(cfg.mapper, keys=keys), cfg.mapper_config, self.session).start()
+            node = replace(cfg.mapper, keys=keys)
+            self.mapper = RemoteMapper(self.session, keys, node.human, node.robot, cfg.mapper_config).start()
+            self.mapper_process = MapperProcess(node, lambda: self._mapper_config(), self.session_config).start()
             if cfg.glove is not None:
                 self.glove = GloveNode(replace(cfg.glove, keys=keys), self.session).start()
             if cfg.dashboard is not None:
@@ -98,9 +106,17 @@ class Stack:
             raise
         return self
 
+    def _mapper_config(self) -> MapperConfig:
+        """The configuration to (re)start the mapper process with: the newest the mapper accepted."""
+        return self.config.mapper_config if self.mapper is None else self.mapper.mapper_config
+
+    def wait_mapper(self, timeout: float = 30.0) -> bool:
+        """Wait until the mapper process answers on its config queryable; True if it does."""
+        return self.mapper is not None and self.mapper.wait_ready(timeout)
+
     def stop(self) -> None:
         """Stop everything that runs, in reverse order, then close the session. Idempotent."""
-        nodes: list[Any] = [self.dashboard, self.glove, self.mapper, self.robot]
+        nodes: list[Any] = [self.dashboard, self.glove, self.mapper, self.mapper_process, self.robot]
         for node in nodes:
             if node is None:
                 continue
@@ -108,7 +124,7 @@ class Stack:
                 node.stop()
             except Exception:
                 log.exception("stack: stopping %s failed", type(node).__name__)
-        self.dashboard = self.glove = self.mapper = self.robot = None
+        self.dashboard = self.glove = self.mapper = self.mapper_process = self.robot = None
         if self.session is not None:
             try:
                 self.session.close()

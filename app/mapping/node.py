@@ -7,7 +7,12 @@ the node's own loop thread is the only owner of the Mapper. Configuration change
 Streams (SPEC 9, keys under `<prefix>/<hand>/`):
 - in `glove/joints`: human angles; out `robot/command`: set-points with the glove sample's seq, so
   every glove sample the loop takes gives exactly one command; out `mapper/metrics`: one JSON per
-  cycle, and every `status_period_s` while no glove sample arrives.
+  cycle, and every `status_period_s` while no glove sample arrives. Always: stamp, stale,
+  glove_rate_hz, the counters (glove mailbox, clipped_human, velocity_limited, map_failures,
+  config_version, config_rejected); after a cycle also seq, theta_h, theta_r (the command),
+  theta_mapped (before the velocity limit), k, D, D_k1, iterations, evaluations, clipped,
+  optimizer, cycle_us and the stage stamps glove_stamp, t_received, t_published [s], latency_us.
+  app/mapping/remote.py reads it back into a Cycle (the dashboard's view of a mapper process).
 - `mapper/config` queryable: a get returns the configuration as JSON; a get with a JSON object as
   payload changes the given settings and answers with the new configuration, or with
   `{"error": ...}` when it is refused. A plain put on the key is applied the same way (refusals
@@ -16,6 +21,9 @@ Streams (SPEC 9, keys under `<prefix>/<hand>/`):
 Safety: commands are always inside the robot limits (the mapper clips); an optional joint velocity
 limit bounds each command's step from the previous one; with no glove sample for `stale_after_s`
 the node publishes no new command (the robot holds the last one) and reports `stale`.
+
+Timing: the loop thread asks for SCHED_FIFO `realtime_priority` (app/realtime.py), so a browser
+or dashboard on the same machine does not preempt a cycle; refused, it runs normally and says so.
 """
 
 from __future__ import annotations
@@ -35,7 +43,15 @@ from app.errors import ConfigError, HandmapError
 from app.hands.model import load_hand
 from app.joints import N_JOINTS
 from app.mapping.mapper import Mapper, MapperConfig, MapResult
-from app.transport.codec import DecodeError, JointMessage, decode_joints, decode_json_object, encode_joints
+from app.realtime import MAX_PRIORITY, raise_thread_priority
+from app.transport.codec import (
+    DecodeError,
+    JointMessage,
+    decode_joints,
+    decode_json_object,
+    encode_joints,
+    encode_json,
+)
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
 from app.transport.node import Node
@@ -56,6 +72,7 @@ class MapperNodeConfig:
     stale_after_s: float = 0.25  # no glove sample for this long: hold the last command, report stale
     max_velocity: float | None = None  # joint velocity limit on commands [rad/s]; None: none
     status_period_s: float = 0.1  # metrics period while no glove sample arrives [s]
+    realtime_priority: int = 50  # SCHED_FIFO priority of the loop thread, 1..99 (0: normal scheduling)
 
     def __post_init__(self) -> None:
         if not self.stale_after_s > 0:
@@ -64,6 +81,8 @@ class MapperNodeConfig:
             raise ConfigError(f"max_velocity: must be positive rad/s or None, got {self.max_velocity}")
         if not self.status_period_s > 0:
             raise ConfigError(f"status_period_s: must be positive, got {self.status_period_s}")
+        if not 0 <= self.realtime_priority <= MAX_PRIORITY:
+            raise ConfigError(f"realtime_priority: 0 (off) or 1..{MAX_PRIORITY}, got {self.realtime_priority}")
 
 
 @dataclass(frozen=True)
@@ -179,8 +198,8 @@ class MapperNode(Node):
             except ConfigError as e:
                 with self._lock:
                     self._config_rejected += 1
-                return False, json.dumps({"error": str(e)}).encode()
-        return True, json.dumps(self.mapper_config.to_dict()).encode()
+                return False, encode_json({"error": str(e)})
+        return True, encode_json(self.mapper_config.to_dict())
 
     def _on_config_put(self, sample: Any) -> None:
         try:
@@ -241,6 +260,7 @@ class MapperNode(Node):
 
     def _loop(self) -> None:
         cfg = self.config
+        raise_thread_priority(cfg.realtime_priority, log)
         last_sample = last_status = 0.0
         previous: np.ndarray | None = None
         t_previous = 0.0
@@ -310,9 +330,10 @@ class MapperNode(Node):
                 "seq": cycle.seq,
                 "D": float(r.D),
                 "D_k1": float(r.D_k1),
-                "k": r.k.tolist(),
-                "theta_h": cycle.theta_h.tolist(),
-                "theta_r": cycle.command.tolist(),
+                "k": r.k,
+                "theta_h": cycle.theta_h,
+                "theta_r": cycle.command,
+                "theta_mapped": r.theta_r,
                 "iterations": r.iterations,
                 "evaluations": r.evaluations,
                 "clipped": r.clipped,
@@ -323,4 +344,4 @@ class MapperNode(Node):
                 "t_published": cycle.t_published,
                 "latency_us": 1e6 * cycle.latency_s,
             }
-        self._metrics.put(json.dumps(body, allow_nan=False).encode())
+        self._metrics.put(encode_json(body))

@@ -2,6 +2,7 @@
 
     serve_queryable(session, keys.mapper_config, answer)  # answer(payload | None) -> (ok, bytes)
     ok, body = ask(session, keys.mapper_config, b'{"eps": 0.02}')
+    ask_later(session, keys.mapper_config, on_reply, on_done)   # without waiting
 
 The answer function runs on a Zenoh thread: it must be quick and must not raise (an exception is
 turned into an error reply).
@@ -10,6 +11,7 @@ turned into an error reply).
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 
 import zenoh
@@ -17,6 +19,7 @@ import zenoh
 from app.transport.session import TransportError
 
 log = logging.getLogger("app.transport")
+RETRY_S = 0.05  # pause before a query that found no queryable is sent again [s]
 Answer = Callable[[bytes | None], tuple[bool, bytes]]
 
 
@@ -46,12 +49,35 @@ def ask(
 ) -> tuple[bool, bytes]:
     """Query key_expr (with an optional payload) and return the first reply as (ok, body).
 
-    Raises TransportError when nobody answers within timeout seconds.
+    A query that ends at once without a reply (the queryable's declaration has not reached this
+    session yet: just after it or this session opened) is sent again until timeout seconds have
+    passed; then TransportError.
     """
-    replies = session.get(key_expr, payload=payload, timeout=timeout)
-    for reply in replies:
-        if reply.ok is not None:
-            return True, reply.ok.payload.to_bytes()
-        if reply.err is not None:
-            return False, reply.err.payload.to_bytes()
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        for reply in session.get(key_expr, payload=payload, timeout=left):
+            if reply.ok is not None:
+                return True, reply.ok.payload.to_bytes()
+            if reply.err is not None:
+                return False, reply.err.payload.to_bytes()
+        time.sleep(min(RETRY_S, max(0.0, deadline - time.monotonic())))
     raise TransportError(f"no answer on {key_expr} within {timeout:g} s: is the node running and connected?")
+
+
+def ask_later(
+    session: zenoh.Session,
+    key_expr: str,
+    on_reply: Callable[[bool, bytes], None],
+    on_done: Callable[[], None],
+    timeout: float = 2.0,
+) -> None:
+    """Query key_expr without waiting: on_reply(ok, body) for each reply, then on_done() once
+    (also after a timeout with no reply), both on a Zenoh thread."""
+
+    def reply(r: zenoh.Reply) -> None:
+        if r.ok is not None:
+            on_reply(True, r.ok.payload.to_bytes())
+        elif r.err is not None:
+            on_reply(False, r.err.payload.to_bytes())
+
+    session.get(key_expr, handler=zenoh.handlers.Callback(reply, on_done), timeout=timeout)

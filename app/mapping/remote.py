@@ -1,0 +1,306 @@
+"""A mapper node seen over Zenoh: its cycles from `mapper/metrics`, its configuration via `mapper/config`.
+
+    mapper = RemoteMapper(session, keys, "human_default", "seed_robot").start()
+    mapper.add_listener(print)                 # every cycle the mapper reports, as a Cycle
+    mapper.update_config({"lo": 0.5})          # validated by the mapper; its refusal raises ConfigError
+    mapper.stop()
+
+This is how the dashboard sees the mapper (which runs in its own process, so nothing of the
+dashboard shares its interpreter or its CPU priority): the same methods as MapperNode's observation
+side. Metrics are decoded strictly: a payload that is not a metrics message is counted and logged
+at a limited rate, never passed on. The configuration is fetched again (without blocking the
+Zenoh thread) whenever the metrics show a new `config_version`, so changes made by other clients
+(a Zenoh put, another dashboard) show up too.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from app.errors import ConfigError
+from app.hands.model import HandModel, load_hand
+from app.joints import N_JOINTS
+from app.mapping.mapper import MapperConfig, MapResult
+from app.mapping.node import Cycle
+from app.transport.codec import DecodeError, Reject, decode_json_object, encode_json
+from app.transport.keys import Keys
+from app.transport.query import ask, ask_later
+from app.transport.ratelimit import RejectLog
+from app.transport.session import Session, TransportError
+
+log = logging.getLogger("app.mapper.remote")
+
+SILENT_AFTER_S = 1.0  # no metrics for this long: the mapper counts as stale (it sends them every 0.1 s)
+_VECTORS = ("theta_h", "theta_r", "theta_mapped", "k")
+_NUMBERS = ("D", "D_k1", "cycle_us", "glove_stamp", "t_received", "t_published")
+_COUNTS = ("seq", "iterations", "evaluations", "clipped")
+_COUNTERS = ("clipped_human", "velocity_limited", "map_failures", "config_version", "config_rejected")
+_GLOVE_COUNTS = ("received", "taken", "dropped", "rejected")
+
+
+def _bad(detail: str) -> DecodeError:
+    return DecodeError(Reject.BAD_TYPE, detail)
+
+
+def _finite(obj: dict[str, Any], key: str) -> float:
+    value: Any = obj.get(key)
+    if type(value) not in (int, float) or not math.isfinite(value):
+        raise _bad(f"{key} must be a finite number, got {str(value)[:40]}")
+    return float(value)
+
+
+def _count(obj: dict[str, Any], key: str) -> int:
+    value = obj.get(key)
+    if type(value) is not int or value < 0:
+        raise _bad(f"{key} must be a non-negative integer, got {str(value)[:40]}")
+    return value
+
+
+def _vector(obj: dict[str, Any], key: str) -> np.ndarray:
+    value = obj.get(key)
+    if not isinstance(value, list) or len(value) != N_JOINTS or not all(type(v) in (int, float) for v in value):
+        raise _bad(f"{key} must be a list of {N_JOINTS} numbers")
+    arr = np.array(value, dtype=np.float64)
+    if not np.isfinite(arr).all():
+        raise _bad(f"{key} holds a number that is not finite")
+    return arr
+
+
+def decode_metrics(payload: bytes) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """A mapper/metrics payload -> (status fields, cycle fields or None); raises DecodeError.
+
+    status: stale (bool), glove_rate_hz, config_version, and the counters (a dict of integers).
+    cycle: the fields of one cycle, numbers checked, vectors as (20,) arrays [rad].
+    """
+    obj = decode_json_object(payload)
+    stale = obj.get("stale")
+    if type(stale) is not bool:
+        raise _bad("stale must be true or false")
+    glove = obj.get("glove")
+    if not isinstance(glove, dict) or not all(type(glove.get(k)) is int for k in _GLOVE_COUNTS):
+        raise _bad(f"glove must be the mailbox counters {{{', '.join(_GLOVE_COUNTS)}, ...}}")
+    counters: dict[str, Any] = {key: _count(obj, key) for key in _COUNTERS}
+    counters["glove"] = {key: glove[key] for key in _GLOVE_COUNTS}
+    status = {
+        "stale": stale,
+        "glove_rate_hz": _finite(obj, "glove_rate_hz"),
+        "config_version": counters["config_version"],
+        "counters": counters,
+    }
+    if "seq" not in obj:
+        return status, None
+    cycle: dict[str, Any] = {key: _vector(obj, key) for key in _VECTORS}
+    cycle |= {key: _finite(obj, key) for key in _NUMBERS}
+    cycle |= {key: _count(obj, key) for key in _COUNTS}
+    return status, cycle
+
+
+class RemoteMapper:
+    """The observation and configuration side of a mapper node on the network."""
+
+    def __init__(
+        self,
+        session: Session,
+        keys: Keys,
+        human: str | HandModel,
+        robot: str | HandModel,
+        config: MapperConfig | None = None,
+        timeout_s: float = 2.0,
+    ) -> None:
+        """human, robot: the models the mapper maps between (names or loaded); config: the mapper's
+        configuration if known (else fetched at start); timeout_s: how long a query waits."""
+        self.session, self.keys, self.timeout_s = session, keys, timeout_s
+        self.human = human if isinstance(human, HandModel) else load_hand(human)
+        self.robot = robot if isinstance(robot, HandModel) else load_hand(robot)
+        self._lock = threading.Lock()
+        self._config = config or MapperConfig()
+        self._config_known = config is not None
+        self._version: int | None = None  # the config_version self._config belongs to
+        self._fetching = False
+        self._listeners: list[Callable[[Cycle], None]] = []
+        self._last: Cycle | None = None
+        self._status: dict[str, Any] | None = None
+        self._t_metrics = 0.0  # time.monotonic() of the newest good metrics message
+        self._rejects = RejectLog(log, f"{keys.mapper_metrics} messages")
+        self.rejected = 0
+        self._subscriber: Any = None
+
+    # ----------------------------------------------------------------- lifecycle
+
+    def start(self) -> RemoteMapper:
+        """Subscribe to the metrics (and fetch the configuration if not given); returns self."""
+        self._subscriber = self.session.declare_subscriber(self.keys.mapper_metrics, self._on_metrics)
+        if not self._config_known:
+            self._fetch_config()
+        return self
+
+    def stop(self) -> None:
+        """Undeclare the subscriber. Idempotent."""
+        if self._subscriber is not None:
+            try:
+                self._subscriber.undeclare()
+            except Exception as e:  # the session may be closed already
+                log.debug("remote mapper: undeclare failed: %s", e)
+            self._subscriber = None
+        self._rejects.flush()
+
+    def wait_ready(self, timeout: float) -> bool:
+        """Wait until the mapper answers its config queryable (it is up and connected); True if it did."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                ok, body = ask(self.session, self.keys.mapper_config, timeout=min(1.0, self.timeout_s))
+            except TransportError:
+                if time.monotonic() > deadline:
+                    return False
+                time.sleep(0.1)
+                continue
+            if ok:
+                self._take_config(body, None)
+            return ok
+
+    # ----------------------------------------------------------------- configuration
+
+    @property
+    def mapper_config(self) -> MapperConfig:
+        """The newest configuration known of the mapper."""
+        with self._lock:
+            return self._config
+
+    def update_config(self, changes: dict[str, Any]) -> MapperConfig:
+        """Change some settings through the mapper's queryable; raises ConfigError with the mapper's
+        refusal (nothing applied), or when no mapper answers."""
+        try:
+            ok, body = ask(self.session, self.keys.mapper_config, encode_json(changes), timeout=self.timeout_s)
+        except TransportError as e:
+            raise ConfigError(f"{e} (start `handmap mapper` on the same Zenoh network)") from None
+        if not ok:
+            try:
+                message = decode_json_object(body).get("error", body.decode(errors="replace"))
+            except DecodeError:
+                message = body.decode(errors="replace")[:200]
+            raise ConfigError(str(message))
+        config = self._take_config(body, None)
+        if config is None:
+            raise ConfigError(f"the mapper answered with a configuration that does not parse: {body[:120]!r}")
+        return config
+
+    def _take_config(self, body: bytes, version: int | None) -> MapperConfig | None:
+        try:
+            config = MapperConfig.from_dict(decode_json_object(body))
+        except (DecodeError, ConfigError) as e:
+            log.warning("remote mapper: the configuration on %s does not parse: %s", self.keys.mapper_config, e)
+            return None
+        with self._lock:
+            self._config, self._config_known = config, True
+            if version is not None:
+                self._version = version
+        return config
+
+    def _fetch_config(self, version: int | None = None) -> None:
+        """Ask for the configuration without waiting; the reply arrives on a Zenoh thread."""
+        with self._lock:
+            if self._fetching:
+                return
+            self._fetching = True
+
+        def on_reply(ok: bool, body: bytes) -> None:
+            if ok:
+                self._take_config(body, version)
+
+        def on_done() -> None:
+            with self._lock:
+                self._fetching = False
+
+        try:
+            ask_later(self.session, self.keys.mapper_config, on_reply, on_done, self.timeout_s)
+        except Exception as e:  # a closing session
+            log.debug("remote mapper: cannot ask for the configuration: %s", e)
+            on_done()
+
+    # ----------------------------------------------------------------- metrics (Zenoh thread)
+
+    def _on_metrics(self, sample: Any) -> None:
+        try:
+            status, fields = decode_metrics(sample.payload.to_bytes())
+        except DecodeError as e:
+            self.rejected += 1
+            self._rejects.note(e.reason.value, e.detail)
+            return
+        except Exception as e:  # never take the Zenoh thread down
+            self.rejected += 1
+            self._rejects.note("internal", repr(e))
+            return
+        version = status["config_version"]
+        with self._lock:
+            self._status, self._t_metrics = status, time.monotonic()
+            refetch = version != self._version
+            config = self._config
+            listeners = list(self._listeners) if fields is not None else []
+        if refetch:
+            self._fetch_config(version)
+        if fields is None:
+            return
+        result = MapResult(
+            fields["theta_mapped"], fields["k"], fields["D"], fields["D_k1"], fields["iterations"],
+            fields["evaluations"], 1e-6 * fields["cycle_us"], fields["clipped"],
+        )  # fmt: skip
+        cycle = Cycle(fields["seq"], fields["theta_h"], result, fields["theta_r"], fields["glove_stamp"],
+                      fields["t_received"], fields["t_published"], config)  # fmt: skip
+        with self._lock:
+            self._last = cycle
+        for callback in listeners:
+            try:
+                callback(cycle)
+            except Exception:
+                log.exception("remote mapper: a cycle listener failed")
+
+    # ----------------------------------------------------------------- observation (any thread)
+
+    def add_listener(self, callback: Callable[[Cycle], None]) -> None:
+        """Call callback(cycle) on a Zenoh thread for every cycle reported; it must be quick and not raise."""
+        with self._lock:
+            self._listeners.append(callback)
+
+    def remove_listener(self, callback: Callable[[Cycle], None]) -> None:
+        with self._lock:
+            self._listeners.remove(callback)
+
+    def last_cycle(self) -> Cycle | None:
+        """The newest cycle reported, or None before the first."""
+        with self._lock:
+            return self._last
+
+    @property
+    def connected(self) -> bool:
+        """True while metrics arrive (the mapper sends them at least every 0.1 s)."""
+        with self._lock:
+            return self._status is not None and time.monotonic() - self._t_metrics < SILENT_AFTER_S
+
+    @property
+    def stale(self) -> bool:
+        """True when the mapper reports stale input, or when it has gone silent."""
+        with self._lock:
+            silent = self._status is None or time.monotonic() - self._t_metrics >= SILENT_AFTER_S
+            return silent or bool(self._status and self._status["stale"])
+
+    def glove_rate_hz(self) -> float:
+        """Glove samples the mapper took per second (0 while it is silent)."""
+        with self._lock:
+            silent = self._status is None or time.monotonic() - self._t_metrics >= SILENT_AFTER_S
+            return 0.0 if silent or self._status is None else self._status["glove_rate_hz"]
+
+    def counters(self) -> dict[str, Any]:
+        """The mapper's counters as of its newest metrics (zeros before the first)."""
+        with self._lock:
+            status = self._status
+        if status is None:
+            return {"glove": dict.fromkeys(_GLOVE_COUNTS, 0), **dict.fromkeys(_COUNTERS, 0)}
+        return dict(status["counters"])

@@ -1,0 +1,295 @@
+"""The mapper as the dashboard sees it, over real Zenoh: RemoteMapper, the mapper child process, real-time priority.
+
+- RemoteMapper rebuilds every cycle of a real MapperNode from its metrics (the same seq, k, D,
+  angles and config), changes the configuration through the queryable (a refusal raises with the
+  mapper's reason), follows changes made by others, and counts garbage on the metrics key
+  without losing the last good cycle.
+- MapperProcess runs the real `handmap mapper` in a child; killed, it is restarted with the newest
+  configuration; a killed parent takes its mapper child with it.
+- The mapper's loop thread runs under SCHED_FIFO when allowed, and says what would work when not.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+
+import numpy as np
+import pytest
+from conftest import random_postures
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from node_util import KEYS, mapper_setup, prime
+from zenoh_util import REPO, endpoint, free_port, session, wait_until
+
+from app.errors import ConfigError
+from app.hands.model import HandModel
+from app.mapping.mapper import MapperConfig
+from app.mapping.node import MapperNodeConfig
+from app.mapping.process import MapperProcess, child_session_arguments
+from app.mapping.remote import RemoteMapper, decode_metrics
+from app.realtime import raise_thread_priority
+from app.transport.codec import DecodeError, encode_json
+from app.transport.session import COMMAND, SessionConfig, put
+
+
+def test_remote_cycles_equal_the_nodes_own(human: HandModel, robot: HandModel) -> None:
+    postures = random_postures(human, 30, seed=5)
+    with mapper_setup() as (node, hub, glove, rec):
+        remote = RemoteMapper(hub, KEYS, human, robot).start()
+        got = []
+        remote.add_listener(got.append)
+        try:
+            prime(node, glove, rec, postures[0])
+            node_cycles = []
+            node.add_listener(node_cycles.append)
+            got.clear()
+            for seq, posture in enumerate(postures[1:], start=1):
+                n = len(node_cycles)
+                glove.send(posture, seq=seq)
+                assert wait_until(lambda n=n: len(node_cycles) > n, timeout=5)
+            assert wait_until(lambda: len(got) >= len(node_cycles), timeout=5)
+            by_seq = {c.seq: c for c in got}
+            for mine in node_cycles:
+                theirs = by_seq[mine.seq]
+                np.testing.assert_array_equal(theirs.theta_h, mine.theta_h)
+                np.testing.assert_array_equal(theirs.command, mine.command)
+                np.testing.assert_array_equal(theirs.result.theta_r, mine.result.theta_r)
+                np.testing.assert_array_equal(theirs.result.k, mine.result.k)
+                assert (theirs.result.D, theirs.result.D_k1) == (mine.result.D, mine.result.D_k1)
+                assert theirs.result.evaluations == mine.result.evaluations
+                assert theirs.result.elapsed_s == pytest.approx(mine.result.elapsed_s, rel=1e-9)
+                assert (theirs.glove_stamp, theirs.t_published) == (mine.glove_stamp, mine.t_published)
+                assert theirs.config == mine.config
+            assert remote.connected and not remote.stale
+            assert remote.counters()["glove"]["taken"] == node.counters()["glove"]["taken"]
+            assert remote.last_cycle().seq == len(postures) - 1
+        finally:
+            remote.stop()
+
+
+def test_remote_config_changes_refusals_and_changes_made_by_others(human: HandModel, robot: HandModel) -> None:
+    with mapper_setup() as (node, hub, glove, rec):
+        remote = RemoteMapper(hub, KEYS, human, robot).start()  # no config given: fetched
+        try:
+            prime(node, glove, rec, np.zeros(20))
+            assert remote.wait_ready(10)
+            assert remote.mapper_config == node.mapper_config
+            config = remote.update_config({"lo": 0.6, "eps": 0.02})
+            assert config.lo == (0.6,) * 20 and config.eps == 0.02
+            assert node.mapper_config == config == remote.mapper_config
+            with pytest.raises(ConfigError, match="lo must be below hi"):
+                remote.update_config({"lo": 2.0})
+            with pytest.raises(ConfigError, match="unknown setting"):
+                remote.update_config({"speed": 3})
+            assert node.mapper_config == config  # nothing applied
+            # a put from elsewhere: the metrics show a new config_version, the remote fetches it
+            put(hub, KEYS.mapper_config, encode_json({"optimizer": "refined"}), COMMAND)
+            glove.send(np.zeros(20), seq=1)
+            assert wait_until(lambda: remote.mapper_config.optimizer == "refined", timeout=5)
+            # the next cycle carries the configuration it ran with
+            glove.send(np.zeros(20), seq=2)
+            assert wait_until(lambda: (c := remote.last_cycle()) is not None and c.seq == 2, timeout=5)
+        finally:
+            remote.stop()
+
+
+def test_remote_without_a_mapper_refuses_with_a_hint(human: HandModel, robot: HandModel) -> None:
+    with session(SessionConfig(listen=(endpoint(free_port()),))) as alone:
+        remote = RemoteMapper(alone, KEYS, human, robot, MapperConfig(), timeout_s=0.3).start()
+        try:
+            with pytest.raises(ConfigError, match="handmap mapper"):
+                remote.update_config({"eps": 0.02})
+            assert remote.stale and not remote.connected and remote.glove_rate_hz() == 0.0
+            assert remote.counters()["glove"]["dropped"] == 0
+            assert not remote.wait_ready(0.3)
+        finally:
+            remote.stop()
+
+
+GARBAGE = [
+    b"",
+    b"\xff\xfe",
+    b"[]",
+    b'{"stale": "no"}',
+    b'{"stale": false, "glove_rate_hz": 1e999}',
+    b'{"stale": false, "glove_rate_hz": 1, "glove": {"dropped": 0}}',
+]
+
+
+def test_garbage_on_the_metrics_key_is_counted_and_keeps_the_last_cycle(human: HandModel, robot: HandModel) -> None:
+    with mapper_setup() as (node, hub, glove, rec):
+        remote = RemoteMapper(hub, KEYS, human, robot).start()
+        try:
+            prime(node, glove, rec, np.zeros(20))
+            assert wait_until(lambda: remote.last_cycle() is not None, timeout=5)
+            last = remote.last_cycle()
+            good = rec.objects(KEYS.mapper_metrics)[-1]
+            bad_cycle = {**good, "seq": 99, "k": [1.0] * 19}  # one short
+            for payload in [*GARBAGE, encode_json(bad_cycle), b"x" * 100_000]:
+                put(hub, KEYS.mapper_metrics, payload, COMMAND)
+            assert wait_until(lambda: remote.rejected == len(GARBAGE) + 2, timeout=5), remote.rejected
+            assert remote.last_cycle() is last
+        finally:
+            remote.stop()
+
+
+VALID = {
+    "stamp": 1.0, "stale": False, "glove_rate_hz": 100.0,
+    "glove": {"received": 3, "taken": 3, "dropped": 0, "rejected": 1, "rejected_by_reason": {"not_utf8": 1}},
+    "clipped_human": 0, "velocity_limited": 0, "map_failures": 0, "config_version": 2, "config_rejected": 0,
+    "seq": 7, "D": 0.05, "D_k1": 0.07, "k": [1.0] * 20, "theta_h": [0.1] * 20, "theta_r": [0.1] * 20,
+    "theta_mapped": [0.1] * 20, "iterations": 40, "evaluations": 212, "clipped": 0, "optimizer": "golden",
+    "cycle_us": 30.0, "glove_stamp": 1.0, "t_received": 1.0, "t_published": 1.0, "latency_us": 100.0,
+}  # fmt: skip
+JUNK = st.one_of(
+    st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=5), st.lists(st.floats(), max_size=25)
+)
+
+
+def test_a_valid_metrics_message_decodes() -> None:
+    status, cycle = decode_metrics(encode_json(VALID))
+    assert status["config_version"] == 2 and status["counters"]["glove"]["rejected"] == 1
+    assert cycle is not None and cycle["seq"] == 7 and cycle["k"].shape == (20,)
+    status, cycle = decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "seq"}))
+    assert cycle is None and status["glove_rate_hz"] == 100.0
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.sampled_from(sorted(VALID)), JUNK)
+def test_a_field_replaced_by_junk_decodes_checked_or_raises_decode_error(key: str, junk) -> None:
+    message = {**VALID, key: junk}
+    try:
+        payload = encode_json(message)
+    except Exception:
+        return  # not encodable (NaN is refused on the way out too)
+    try:
+        status, cycle = decode_metrics(payload)
+    except DecodeError:
+        return
+    assert type(status["stale"]) is bool and np.isfinite(status["glove_rate_hz"])
+    assert all(type(v) is int for k, v in status["counters"].items() if k != "glove")
+    if cycle is not None:
+        assert all(np.isfinite(cycle[k]).all() and cycle[k].shape == (20,) for k in ("k", "theta_h", "theta_r"))
+        assert all(type(cycle[k]) is int and cycle[k] >= 0 for k in ("seq", "iterations", "evaluations", "clipped"))
+
+
+# ---------------------------------------------------------------------------------- the child process
+
+
+def test_the_mapper_process_is_restarted_with_the_newest_configuration(human: HandModel, robot: HandModel) -> None:
+    port = free_port()
+    parent = SessionConfig(listen=(endpoint(port),))
+    with session(parent) as hub:
+        remote = RemoteMapper(hub, KEYS, human, robot, MapperConfig()).start()
+        process = MapperProcess(MapperNodeConfig(keys=KEYS), lambda: remote.mapper_config, parent, 0.2).start()
+        try:
+            assert remote.wait_ready(60), "the mapper process did not answer"
+            remote.update_config({"lo": 0.7})
+            first = process.status().pid
+            assert first is not None
+            os.kill(first, signal.SIGKILL)
+            assert wait_until(lambda: process.status().restarts == 1 and process.status().running, timeout=10)
+            assert process.status().pid != first and process.status().last_exit == -signal.SIGKILL
+            assert remote.wait_ready(60), "the restarted mapper process did not answer"
+            assert remote.mapper_config.lo == (0.7,) * 20  # the restart kept the operator's setting
+        finally:
+            process.stop()
+            remote.stop()
+        assert process.status().pid is None
+        assert wait_until(lambda: not _alive(first), timeout=5)
+
+
+def _alive(pid: int | None) -> bool:
+    if pid is None:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().split()[2] != "Z"
+
+
+def test_a_killed_parent_takes_its_mapper_process_with_it(tmp_path) -> None:
+    script = textwrap.dedent(f"""
+        import time
+        from app.mapping.mapper import MapperConfig
+        from app.mapping.node import MapperNodeConfig
+        from app.mapping.process import MapperProcess
+        from app.transport.session import SessionConfig, open_session
+        parent = SessionConfig(listen=("tcp/127.0.0.1:{free_port()}",))
+        hub = open_session(parent)
+        process = MapperProcess(MapperNodeConfig(), MapperConfig, parent).start()
+        print("CHILD", process.status().pid, flush=True)
+        time.sleep(600)
+    """)
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, env=env, cwd=REPO)
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert line.startswith("CHILD "), line
+        child = int(line.split()[1])
+        assert _alive(child)
+        proc.kill()
+        proc.wait(10)
+        assert wait_until(lambda: not _alive(child), timeout=15), "the mapper process outlived its parent"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_child_session_arguments_join_the_parent() -> None:
+    peer = SessionConfig(listen=("tcp/0.0.0.0:7447",), connect=("tcp/10.0.0.2:7447",))
+    assert child_session_arguments(peer) == [
+        "--mode", "peer", "--connect", "tcp/127.0.0.1:7447", "--connect", "tcp/10.0.0.2:7447",
+        "--listen", "tcp/127.0.0.1:0",
+    ]  # fmt: skip
+    client = SessionConfig(mode="client", connect=("tcp/router:7447",))
+    assert child_session_arguments(client) == ["--mode", "client", "--connect", "tcp/router:7447"]
+
+
+# ---------------------------------------------------------------------------------- real-time priority
+
+
+def _policy_in_thread(priority: int) -> tuple[bool, int]:
+    box: dict = {}
+
+    def run() -> None:
+        box["ok"] = raise_thread_priority(priority, logging.getLogger("test"))
+        box["policy"] = os.sched_getscheduler(0)
+
+    t = threading.Thread(target=run)
+    t.start()
+    t.join()
+    return box["ok"], box["policy"]
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO needs root or CAP_SYS_NICE")
+def test_the_loop_thread_runs_at_real_time_priority_and_only_it() -> None:
+    assert _policy_in_thread(50) == (True, os.SCHED_FIFO)
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the calling thread is untouched
+    assert _policy_in_thread(0) == (False, os.SCHED_OTHER)
+    with pytest.raises(ValueError, match=r"0 \(off\) or 1\.\.99"):
+        raise_thread_priority(100, logging.getLogger("test"))
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="needs root to drop to an unprivileged user")
+def test_a_refused_priority_says_what_would_work() -> None:
+    script = textwrap.dedent("""
+        import logging, os
+        logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+        os.setgid(65534); os.setuid(65534)   # nobody: no CAP_SYS_NICE, rtprio limit 0
+        from app.realtime import raise_thread_priority
+        print("RESULT", raise_thread_priority(50, logging.getLogger("t")), os.sched_getscheduler(0) == os.SCHED_OTHER)
+    """)
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, cwd="/", timeout=60)
+    assert "RESULT False True" in out.stdout, out.stdout + out.stderr
+    assert "CAP_SYS_NICE" in out.stderr and "--realtime-priority 0" in out.stderr
