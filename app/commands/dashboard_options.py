@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from types import FrameType
 
+from app.commands.running import freeze_startup_objects
 from app.dashboard.app import DashboardConfig
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
 from app.dashboard.stack import Stack, StackConfig
@@ -56,6 +57,7 @@ def run_stack(config: StackConfig, name: str, log: logging.Logger, duration: flo
     stack = Stack(config)
     try:
         stack.start()
+        freeze_startup_objects()
         assert stack.dashboard is not None and stack.mapper is not None
         dashboard = stack.dashboard
         requested = config.dashboard.server.port if config.dashboard else DEFAULT_PORT

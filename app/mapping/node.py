@@ -104,6 +104,33 @@ class Cycle:
         return self.t_published - self.glove_stamp
 
 
+class CycleListeners:
+    """Callbacks called with every cycle, thread-safe; a failing callback is logged, never raised."""
+
+    def __init__(self, log: logging.Logger) -> None:
+        self._log = log
+        self._lock = threading.Lock()
+        self._callbacks: list[Callable[[Cycle], None]] = []
+
+    def add(self, callback: Callable[[Cycle], None]) -> None:
+        with self._lock:
+            self._callbacks.append(callback)
+
+    def remove(self, callback: Callable[[Cycle], None]) -> None:
+        """Raises ValueError when callback was not added."""
+        with self._lock:
+            self._callbacks.remove(callback)
+
+    def call(self, cycle: Cycle) -> None:
+        with self._lock:
+            callbacks = list(self._callbacks)
+        for callback in callbacks:
+            try:
+                callback(cycle)
+            except Exception:
+                self._log.exception("a cycle listener failed")
+
+
 class MapperNode(Node):
     """Runs the Mapper on its own thread between Zenoh streams."""
 
@@ -131,7 +158,7 @@ class MapperNode(Node):
         self._config_version = 0
         self._config_rejected = 0
         self._config_log = RejectLog(log, f"{self.config.keys.mapper_config} puts")
-        self._listeners: list[Callable[[Cycle], None]] = []
+        self._listeners = CycleListeners(log)
         self._last: Cycle | None = None
         self._stale = True
         self._velocity_limited = 0
@@ -219,13 +246,11 @@ class MapperNode(Node):
             return self._last
 
     def add_listener(self, callback: Callable[[Cycle], None]) -> None:
-        """Call callback(cycle) on the loop thread after every cycle; it must be quick and not raise."""
-        with self._lock:
-            self._listeners.append(callback)
+        """Call callback(cycle) on the loop thread after every cycle; it must be quick."""
+        self._listeners.add(callback)
 
     def remove_listener(self, callback: Callable[[Cycle], None]) -> None:
-        with self._lock:
-            self._listeners.remove(callback)
+        self._listeners.remove(callback)
 
     @property
     def stale(self) -> bool:
@@ -311,13 +336,8 @@ class MapperNode(Node):
                 self._clipped_human += result.clipped
                 self._velocity_limited += limited
                 self._arrivals.append(t_published)
-                listeners = list(self._listeners)
             self._publish_metrics(cycle, t_published)
-            for callback in listeners:
-                try:
-                    callback(cycle)
-                except Exception:
-                    log.exception("mapper: a cycle listener failed")
+            self._listeners.call(cycle)
 
     def _publish_metrics(self, cycle: Cycle | None, now: float) -> None:
         counters = self.counters()

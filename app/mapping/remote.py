@@ -28,7 +28,7 @@ from app.errors import ConfigError
 from app.hands.model import HandModel, load_hand
 from app.joints import N_JOINTS
 from app.mapping.mapper import MapperConfig, MapResult
-from app.mapping.node import Cycle
+from app.mapping.node import Cycle, CycleListeners
 from app.transport.codec import DecodeError, Reject, decode_json_object, encode_json
 from app.transport.keys import Keys
 from app.transport.query import ask, ask_later
@@ -124,7 +124,7 @@ class RemoteMapper:
         self._config_known = config is not None
         self._version: int | None = None  # the config_version self._config belongs to
         self._fetching = False
-        self._listeners: list[Callable[[Cycle], None]] = []
+        self._listeners = CycleListeners(log)
         self._last: Cycle | None = None
         self._status: dict[str, Any] | None = None
         self._t_metrics = 0.0  # time.monotonic() of the newest good metrics message
@@ -243,7 +243,6 @@ class RemoteMapper:
             self._status, self._t_metrics = status, time.monotonic()
             refetch = version != self._version
             config = self._config
-            listeners = list(self._listeners) if fields is not None else []
         if refetch:
             self._fetch_config(version)
         if fields is None:
@@ -256,22 +255,16 @@ class RemoteMapper:
                       fields["t_received"], fields["t_published"], config)  # fmt: skip
         with self._lock:
             self._last = cycle
-        for callback in listeners:
-            try:
-                callback(cycle)
-            except Exception:
-                log.exception("remote mapper: a cycle listener failed")
+        self._listeners.call(cycle)
 
     # ----------------------------------------------------------------- observation (any thread)
 
     def add_listener(self, callback: Callable[[Cycle], None]) -> None:
-        """Call callback(cycle) on a Zenoh thread for every cycle reported; it must be quick and not raise."""
-        with self._lock:
-            self._listeners.append(callback)
+        """Call callback(cycle) on a Zenoh thread for every cycle reported; it must be quick."""
+        self._listeners.add(callback)
 
     def remove_listener(self, callback: Callable[[Cycle], None]) -> None:
-        with self._lock:
-            self._listeners.remove(callback)
+        self._listeners.remove(callback)
 
     def last_cycle(self) -> Cycle | None:
         """The newest cycle reported, or None before the first."""
