@@ -196,7 +196,7 @@ class GloveStatus:
     paused: bool
     rate_hz: float  # requested rate
     measured_rate_hz: float  # over the last second or so (0 before two messages)
-    overruns: int  # ticks that were more than one period late (the schedule was reset)
+    overruns: int  # ticks that were more than one period late (no burst follows: samples stay half a period apart)
     errors: int  # ticks whose angles could not be encoded (logged)
     position: np.ndarray | None  # (20,) last published angles [rad]
 
@@ -367,7 +367,8 @@ class GloveNode(Node):
             with self._lock:
                 period = 1.0 / self._rate_hz
             deadline += period
-            if now - deadline > period:  # more than a period late: do not burst to catch up
-                deadline = now + period
+            if now - deadline > period:
                 with self._lock:
                     self._overruns += 1
+            # A late tick does not send a catch-up pair: samples stay at least half a period apart.
+            deadline = max(deadline, now + period / 2)
