@@ -22,6 +22,7 @@ from app.transport.codec import Reject, decode_joints, encode_joints
 from app.transport.keys import KeyExprError, Keys
 from app.transport.mailbox import INTERNAL, Mailbox
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.query import ask, ask_later, serve_queryable
 from app.transport.session import (
     COMMAND,
     DEFAULT_ENDPOINT,
@@ -385,3 +386,29 @@ def test_a_restarted_peer_is_reconnected() -> None:
                 pub.put(encode_joints(positions(run), stamp=1.0, seq=run))
                 letter = box.take(timeout=5)
                 assert letter is not None and letter.value.seq == run
+
+
+# ------------------------------------------------------------------------------ queries
+
+
+def test_a_slow_queryable_is_not_a_refusal() -> None:
+    """Zenoh's own "Timeout" error reply is no answer: ask raises, ask_later reports nothing."""
+    delay_s = 0.8
+
+    def slow(payload: bytes | None) -> tuple[bool, bytes]:
+        time.sleep(delay_s)
+        return True, b'{"slow": true}'
+
+    with session_pair() as (a, b, _):
+        slow_q = serve_queryable(a, "test/slow", slow)
+        refusing_q = serve_queryable(a, "test/refusing", lambda payload: (False, b'{"error": "no"}'))
+        assert ask(b, "test/refusing", timeout=5) == (False, b'{"error": "no"}')
+        with pytest.raises(TransportError, match=r"no answer on test/slow within 0\.3 s"):
+            ask(b, "test/slow", timeout=0.3)
+        replies: list[tuple[bool, bytes]] = []
+        done = threading.Event()
+        ask_later(b, "test/slow", lambda ok, body: replies.append((ok, body)), done.set, timeout=0.3)
+        assert done.wait(5) and replies == []
+        time.sleep(2 * delay_s)  # the queryable is idle again
+        assert ask(b, "test/slow", timeout=5 * delay_s) == (True, b'{"slow": true}')
+        del slow_q, refusing_q

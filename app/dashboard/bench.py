@@ -22,6 +22,7 @@ niced to 19 on one CPU, standing for clients on the operators' own machines.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
@@ -29,6 +30,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -133,9 +135,11 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
         stack.stop()
 
 
-def _child(
+@contextlib.contextmanager
+def _phase_process(
     with_dashboard: bool, seconds: float, clients: int, warmup_s: float, switch_interval_s: float | None
-) -> subprocess.Popen:
+) -> Iterator[subprocess.Popen]:
+    """The child that runs one phase; killed (with its mapper) if it still runs when the block ends."""
     cmd = [
         sys.executable,
         "-m",
@@ -151,7 +155,13 @@ def _child(
     ]
     if switch_interval_s is not None:
         cmd += ["--switch-interval", str(switch_interval_s)]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def _read_result(proc: subprocess.Popen, clients: list[Any] | None = None) -> dict:
@@ -177,40 +187,40 @@ def with_phase(
 
     if browser_cpus is not None and nice is None:
         nice = 0
-    proc = _child(True, seconds, clients, warmup_s, switch_interval_s)
-    assert proc.stdout is not None
-    url = None
-    for line in proc.stdout:
-        if line.startswith(READY):
-            url = line[len(READY) :].strip()
-            break
-    if url is None:
-        proc.wait(30)
-        raise RuntimeError("the dashboard phase did not serve a page")
-    with headless_browser(nice=nice) as browser:
-        pages = [open_dashboard(browser, url) for _ in range(clients)]
-        if nice is not None:
-            renice_browsers(nice, cpus=browser_cpus)
-        counts0 = [p.received() for p in pages]
-        # keep Playwright pumping events while the child measures, then collect its result
-        box: dict[str, Any] = {}
-
-        def read() -> None:
-            box["result"] = _read_result(proc)
-
-        reader = threading.Thread(target=read, daemon=True)
-        t0 = time.monotonic()
-        reader.start()
-        while reader.is_alive():
+    with _phase_process(True, seconds, clients, warmup_s, switch_interval_s) as proc:
+        assert proc.stdout is not None
+        url = None
+        for line in proc.stdout:
+            if line.startswith(READY):
+                url = line[len(READY) :].strip()
+                break
+        if url is None:
+            proc.wait(30)
+            raise RuntimeError("the dashboard phase did not serve a page")
+        with headless_browser(nice=nice) as browser:
+            pages = [open_dashboard(browser, url) for _ in range(clients)]
             if nice is not None:
                 renice_browsers(nice, cpus=browser_cpus)
-            if pages:
-                pages[0].page.wait_for_timeout(500)
-            else:
-                time.sleep(0.5)
-        span = time.monotonic() - t0
-        result = box["result"]
-        counts1 = [p.received() for p in pages]
+            counts0 = [p.received() for p in pages]
+            # keep Playwright pumping events while the child measures, then collect its result
+            box: dict[str, Any] = {}
+
+            def read() -> None:
+                box["result"] = _read_result(proc)
+
+            reader = threading.Thread(target=read, daemon=True)
+            t0 = time.monotonic()
+            reader.start()
+            while reader.is_alive():
+                if nice is not None:
+                    renice_browsers(nice, cpus=browser_cpus)
+                if pages:
+                    pages[0].page.wait_for_timeout(500)
+                else:
+                    time.sleep(0.5)
+            span = time.monotonic() - t0
+            result = box["result"]
+            counts1 = [p.received() for p in pages]
     pairs = list(zip(counts0, counts1, strict=True))
     result["client_frames_per_s"] = [(c1["batches"] - c0["batches"]) / span for c0, c1 in pairs]
     result["client_scene_updates_per_s"] = [(c1["scene"] - c0["scene"]) / span for c0, c1 in pairs]
@@ -229,7 +239,8 @@ def dashboard_benchmark(
     """Alternate `repeats` phases without and with the dashboard (+ `clients` headless browsers)."""
     phases: list[dict] = []
     for _ in range(repeats):
-        phases.append(_read_result(_child(False, seconds, 0, warmup_s, switch_interval_s)))
+        with _phase_process(False, seconds, 0, warmup_s, switch_interval_s) as proc:
+            phases.append(_read_result(proc))
         phases.append(with_phase(seconds, clients, warmup_s, nice, switch_interval_s, browser_cpus))
     without = [p for p in phases if not p["dashboard"]]
     with_ = [p for p in phases if p["dashboard"]]

@@ -20,6 +20,7 @@ from app.transport.session import TransportError
 
 log = logging.getLogger("app.transport")
 RETRY_S = 0.05  # pause before a query that found no queryable is sent again [s]
+ZENOH_TIMEOUT = b"Timeout"  # the error body of a query that timed out (never valid JSON)
 Answer = Callable[[bytes | None], tuple[bool, bytes]]
 
 
@@ -44,22 +45,31 @@ def serve_queryable(session: zenoh.Session, key_expr: str, answer: Answer) -> ze
     return session.declare_queryable(key_expr, on_query)
 
 
+def _answer_of(reply: zenoh.Reply) -> tuple[bool, bytes] | None:
+    """(ok, body) of a queryable's reply; None for Zenoh's own "Timeout" error, which the querying
+    session and the queryable's session both send when the query outlives its timeout."""
+    if reply.ok is not None:
+        return True, reply.ok.payload.to_bytes()
+    if reply.err is None:
+        return None
+    body = reply.err.payload.to_bytes()
+    return None if body == ZENOH_TIMEOUT else (False, body)
+
+
 def ask(
     session: zenoh.Session, key_expr: str, payload: bytes | None = None, timeout: float = 2.0
 ) -> tuple[bool, bytes]:
     """Query key_expr (with an optional payload) and return the first reply as (ok, body).
 
-    A query that ends at once without a reply (the queryable's declaration has not reached this
-    session yet: just after it or this session opened) is sent again until timeout seconds have
-    passed; then TransportError.
+    A query that ends without an answer (the queryable's declaration has not reached this session
+    yet, or the queryable was too slow: Zenoh's own "Timeout" error is not an answer) is sent again
+    until timeout seconds have passed; then TransportError.
     """
     deadline = time.monotonic() + timeout
     while (left := deadline - time.monotonic()) > 0:
         for reply in session.get(key_expr, payload=payload, timeout=left):
-            if reply.ok is not None:
-                return True, reply.ok.payload.to_bytes()
-            if reply.err is not None:
-                return False, reply.err.payload.to_bytes()
+            if (got := _answer_of(reply)) is not None:
+                return got
         time.sleep(min(RETRY_S, max(0.0, deadline - time.monotonic())))
     raise TransportError(f"no answer on {key_expr} within {timeout:g} s: is the node running and connected?")
 
@@ -72,12 +82,10 @@ def ask_later(
     timeout: float = 2.0,
 ) -> None:
     """Query key_expr without waiting: on_reply(ok, body) for each reply, then on_done() once
-    (also after a timeout with no reply), both on a Zenoh thread."""
+    (also after a timeout with no answer), both on a Zenoh thread."""
 
     def reply(r: zenoh.Reply) -> None:
-        if r.ok is not None:
-            on_reply(True, r.ok.payload.to_bytes())
-        elif r.err is not None:
-            on_reply(False, r.err.payload.to_bytes())
+        if (got := _answer_of(r)) is not None:
+            on_reply(*got)
 
     session.get(key_expr, handler=zenoh.handlers.Callback(reply, on_done), timeout=timeout)
