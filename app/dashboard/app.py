@@ -5,7 +5,7 @@
     ...
     dashboard.stop()
 
-One thread of its own (`dashboard`) owns every scene and GUI handle: each tick (default 30 Hz)
+One thread of its own (`dashboard`) owns every scene and GUI handle: each tick (default 40 Hz)
 it drains the mapper's cycles, reads the newest robot/state, poses the hands inside one
 `server.atomic()`, and at lower rates resends the plots (5 Hz), the status panel (4 Hz) and the
 trails (15 Hz). GUI callbacks only write into thread-safe setters (see controls.py). The mapper
@@ -50,10 +50,10 @@ class DashboardConfig:
     """How the dashboard serves and how often it updates."""
 
     server: ServerConfig = field(default_factory=ServerConfig)  # host and port
-    scene_rate_hz: float = 30.0  # scene updates per second
+    scene_rate_hz: float = 40.0  # scene updates per second (30 or more with margin for a slow tick)
     plot_rate_hz: float = 5.0  # plot data resends per second
     status_rate_hz: float = 4.0  # status panel refreshes per second
-    trail_rate_hz: float = 15.0  # trail samples and measured-robot (ghost) poses per second
+    trail_rate_hz: float = 20.0  # trail samples and measured-robot (ghost) poses per second
     trail_s: float = 2.0  # trail length [s]
     window_s: float = 20.0  # plot window [s] (10-30 s makes sense)
     recordings: Path = Path("recordings")  # where Record saves when no path is given

@@ -38,6 +38,7 @@ import numpy as np
 
 log = logging.getLogger("app.dashboard.bench")
 
+MAX_CYCLE_HZ = 200  # room for the mapper's cycles per second (the demo glove sends 100 Hz)
 READY = "BENCH_URL "
 RESULT = "BENCH_RESULT "
 
@@ -53,8 +54,8 @@ def rss_mb(pid: int | str = "self") -> float:
     return float("nan")
 
 
-def _percentiles_us(seconds: list[float]) -> dict[str, float]:
-    us = 1e6 * np.asarray(seconds) if seconds else np.zeros(1)
+def _percentiles_us(seconds: np.ndarray) -> dict[str, float]:
+    us = 1e6 * seconds if len(seconds) else np.zeros(1)
     return {
         "cycles": len(seconds),
         "median_us": float(np.median(us)),
@@ -75,12 +76,17 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
         dashboard=DashboardConfig(server=ServerConfig(port=free_tcp_port())) if with_dashboard else None,
     )
-    cycles: list[float] = []
+    # Filled in place, touched up front: the bench's own records must not show as memory growth.
+    cycle_s = np.full(int(seconds * MAX_CYCLE_HZ) + 1000, np.nan)  # mapper cycle times [s]
+    memory = np.full((int(seconds) + 3, 3), np.nan)  # (t [s], RSS of this process, of the mapper [MB])
+    n_cycles = 0
     recording = threading.Event()
 
     def on_cycle(cycle: Any) -> None:
-        if recording.is_set():
-            cycles.append(cycle.result.elapsed_s)
+        nonlocal n_cycles
+        if recording.is_set() and n_cycles < len(cycle_s):
+            cycle_s[n_cycles] = cycle.result.elapsed_s
+            n_cycles += 1
 
     stack = Stack(config).start()
     try:
@@ -97,23 +103,23 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
                 time.sleep(0.1)
         time.sleep(warmup_s)
         s0 = None if dashboard is None else dashboard.stats()
-        memory: list[tuple[float, float]] = []  # (t [s], RSS of this process + the mapper process [MB])
-        mapper_mb: list[float] = []
         t0 = time.monotonic()
         recording.set()
-        while True:
-            t, mapper_now = time.monotonic() - t0, rss_mb(mapper_pid)
-            memory.append((t, rss_mb() + mapper_now))
-            mapper_mb.append(mapper_now)
+        n = 0
+        while n < len(memory):
+            t = time.monotonic() - t0
+            memory[n] = (t, rss_mb(), rss_mb(mapper_pid))
+            n += 1
             if t >= seconds:
                 break
             time.sleep(min(1.0, max(0.0, seconds - t)))
         recording.clear()
-        elapsed = memory[-1][0]
+        memory = memory[:n]
+        elapsed = float(memory[-1, 0])
         result: dict[str, Any] = {
             "dashboard": with_dashboard,
             "seconds": elapsed,
-            "mapper": _percentiles_us(cycles),
+            "mapper": _percentiles_us(cycle_s[:n_cycles]),
             "glove_dropped": stack.mapper.counters()["glove"]["dropped"],
         }
         if dashboard is not None and s0 is not None:
@@ -122,14 +128,14 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
             result["tick_ms_median"] = s1.tick_ms_median
             result["tick_ms_p99"] = s1.tick_ms_p99
             result["clients"] = s1.clients
-        t_mem = np.array([m[0] for m in memory])
-        mb = np.array([m[1] for m in memory])
+        t_mem, mb = memory[:, 0], memory[:, 1] + memory[:, 2]
         result["rss_mb_start"], result["rss_mb_end"] = float(mb[0]), float(mb[-1])
-        result["mapper_rss_mb_start"], result["mapper_rss_mb_end"] = mapper_mb[0], mapper_mb[-1]
+        result["mapper_rss_mb_start"], result["mapper_rss_mb_end"] = float(memory[0, 2]), float(memory[-1, 2])
         half = len(mb) // 2
         result["rss_mb_slope_per_min"] = float(np.polyfit(t_mem[half:], mb[half:], 1)[0] * 60) if half >= 2 else 0.0
         every = max(1, len(memory) // 20)
-        result["rss_mb_series"] = [(round(t, 1), round(m, 1)) for t, m in memory[::every]]
+        # (t [s], this process [MB], the mapper process [MB])
+        result["rss_mb_series"] = np.round(memory[::every], 1).tolist()
         return result
     finally:
         stack.stop()
@@ -316,7 +322,12 @@ def add_bench_arguments(p: argparse.ArgumentParser) -> None:
     """The options of `handmap bench --dashboard`."""
     g = p.add_argument_group("dashboard benchmark (--dashboard)")
     g.add_argument("--dashboard-seconds", type=float, default=20.0, help="seconds per phase (default 20)")
-    g.add_argument("--dashboard-repeats", type=int, default=2, help="without/with pairs per setting (default 2)")
+    g.add_argument(
+        "--dashboard-repeats",
+        type=int,
+        default=2,
+        help="without/with pairs per setting (default 2; 0: memory run only)",
+    )
     g.add_argument("--dashboard-clients", type=int, default=2, help="headless browser clients (default 2)")
     g.add_argument(
         "--memory-minutes", type=float, default=0.0, help="also a long run with the clients: memory over time"
@@ -335,12 +346,13 @@ def run_from_args(args: argparse.Namespace, info: dict) -> int:
     n_cpus = os.cpu_count() or 1
     cpus = {n_cpus - 1} if n_cpus > 1 else None
     results: dict[str, Any] = {"machine": info}
-    results["as_launched"] = dashboard_benchmark(seconds, repeats, clients)
-    print("browsers as launched:")
-    print(format_dashboard(results["as_launched"]))
-    results["remote_like"] = dashboard_benchmark(seconds, repeats, clients, nice=19, browser_cpus=cpus)
-    print(f"browsers at nice 19 on CPU {cpus} (standing for remote clients):")
-    print(format_dashboard(results["remote_like"]))
+    if repeats > 0:  # --dashboard-repeats 0: only the memory run
+        results["as_launched"] = dashboard_benchmark(seconds, repeats, clients)
+        print("browsers as launched:")
+        print(format_dashboard(results["as_launched"]))
+        results["remote_like"] = dashboard_benchmark(seconds, repeats, clients, nice=19, browser_cpus=cpus)
+        print(f"browsers at nice 19 on CPU {cpus} (standing for remote clients):")
+        print(format_dashboard(results["remote_like"]))
     if args.memory_minutes > 0:
         memory = results["memory"] = memory_benchmark(args.memory_minutes, clients, nice=19, browser_cpus=cpus)
         print(

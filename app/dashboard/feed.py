@@ -20,7 +20,7 @@ from app.transport.keys import Keys
 from app.transport.mailbox import Letter, Mailbox
 from app.transport.session import Session
 
-INBOX = 4096  # cycles held between two dashboard ticks (at 30 Hz: enough for a 100 kHz glove)
+INBOX = 4096  # cycles held between two dashboard ticks (at 40 Hz: enough for a 100 kHz glove)
 
 
 class Feed:
