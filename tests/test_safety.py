@@ -281,7 +281,13 @@ def test_glove_and_robot_carry_on_when_the_mapper_is_killed_and_restarted(tmp_pa
 
         restarted = start("mapper", *mapper_args)  # the same endpoint, a new process
         glove_seq = rec.joints(KEYS.glove_joints)[-1].seq
-        assert wait_until(lambda: flowing(glove_seq), timeout=60), restarted.log() + robot.log() + glove.log()
+
+        # the robot may reach the new mapper before this observer's own reconnection does (retry back-off)
+        def observed() -> bool:
+            new = rec.joints(KEYS.robot_command, n_commands)
+            return flowing(glove_seq) and bool(new) and new[-1].seq > glove_seq
+
+        assert wait_until(observed, timeout=60), restarted.log() + robot.log() + glove.log()
         assert glove.alive() and robot.alive() and time.monotonic() - killed_at > 1
         commands = [c.seq for c in rec.joints(KEYS.robot_command, n_commands)]
         assert commands == sorted(set(commands)) and commands[-1] > glove_seq
