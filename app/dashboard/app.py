@@ -8,7 +8,7 @@
 One thread of its own (`dashboard`) owns every scene and GUI handle: each tick (default 40 Hz)
 it drains the mapper's cycles, reads the newest robot/state, poses the hands inside one
 `server.atomic()`, and at lower rates resends the plots (5 Hz), the status panel (4 Hz) and the
-trails (15 Hz). GUI callbacks only write into thread-safe setters (see controls.py). The mapper
+trails (20 Hz). GUI callbacks only write into thread-safe setters (see controls.py). The mapper
 keeps its own rate: the dashboard never runs the mapper, and a slow tick is skipped, not caught
 up. Late clients get the current state from viser's own replay of the scene and GUI.
 """
