@@ -234,6 +234,7 @@ def test_node_run_time_control() -> None:
             )
             assert 2.7 < rate < 3.3  # source seconds per wall second
             node.set_speed(1.0)
+            time.sleep(0.1)  # the samples sent at speed 3 arrive before the window starts
             n = len(listener.snapshot())
             node.set_motion("random", seed=4)
             assert wait_until(lambda: node.status().source == "random")
