@@ -68,7 +68,8 @@ def stream_and_check(
     assert first <= 0.2 * rate_hz, f"the first {first} samples were lost"
     # Glove samples go with congestion control DROP (newest wins): when this shared machine starves
     # the glove's Zenoh thread for over a millisecond, a sample can be dropped before it leaves.
-    assert published - first - 0.02 * published <= counts["received"] <= published - first, counts
+    # A sample superseded in the mailbox before the first command (dropped) was received, not commanded.
+    assert published - first - 0.02 * published <= counts["received"] <= published - first + counts["dropped"], counts
     assert counts["rejected"] == 0
     # Every sample the mapper received gives one command, unless a newer one overtook it in the
     # newest-wins mailbox (counted): that too happens only when the mapper's thread is starved.
