@@ -22,7 +22,8 @@ def sane(stats: dict, at_least: int) -> None:
 
 @pytest.fixture(scope="module")
 def latency() -> dict:
-    return latency_benchmark(LatencyConfig(rates_hz=(1000.0,), seconds=1.0, warmup_s=0.5))
+    # a 2 s warm-up: the first test of a cold clone runs while the machine is still busy starting up
+    return latency_benchmark(LatencyConfig(rates_hz=(1000.0,), seconds=1.0, warmup_s=2.0))
 
 
 def test_latency_figures_are_sane(latency: dict) -> None:
