@@ -8,20 +8,25 @@ message between two nodes through a router over mutual TLS, refusing a node with
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
 import shutil
 import subprocess
 import time
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import zenoh
-from zenoh_util import free_port
+from zenoh_util import free_port, wait_until
 
 from app.cli import build_parser
+from app.transport.keys import Keys
 from app.transport.options import session_config_from_args
+from app.transport.query import ask, serve_queryable
+from app.transport.session import TransportError
 
 REPO = Path(__file__).resolve().parents[1]
 DOCKER = REPO / "docker"
@@ -120,6 +125,10 @@ def readme_cert_block() -> str:
     return m.group(1)
 
 
+TLS = "transport/link/tls/"
+ROUTER_CONFIGS = ("router-tls.json5", "router-acl.json5")
+
+
 def tls_config(path: Path, **overrides: object) -> zenoh.Config:
     config = zenoh.Config.from_file(str(path))
     for key, value in overrides.items():
@@ -127,35 +136,58 @@ def tls_config(path: Path, **overrides: object) -> zenoh.Config:
     return config
 
 
-@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command")
-def test_readme_tls_setup_carries_messages_and_refuses_strangers(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A directory with the certificates docker/README.md makes (router on localhost/127.0.0.1),
+    for the README's nodes and a monitor the access control does not name."""
+    if shutil.which("openssl") is None:
+        pytest.skip("needs the openssl command")
     block = readme_cert_block()
     assert block.startswith("ROUTER_HOST=")
-    script = 'ROUTER_HOST=localhost ROUTER_IP=127.0.0.1 NODES="glove robot"\n' + block.split("\n", 1)[1]
-    run = subprocess.run(["bash", "-euc", script], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    nodes = "glove mapper robot dashboard monitor"
+    script = f'ROUTER_HOST=localhost ROUTER_IP=127.0.0.1 NODES="{nodes}"\n' + block.split("\n", 1)[1]
+    directory = tmp_path_factory.mktemp("tls")
+    run = subprocess.run(["bash", "-euc", script], cwd=directory, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
+    return directory
+
+
+@contextlib.contextmanager
+def tls_router(config: Path, certs: Path) -> Iterator[int]:
+    """A router session from a docker/ config, its certificate files from certs, on a free
+    tls/127.0.0.1 port (yielded)."""
     port = free_port()
-    tls = "transport/link/tls/"
-    router = zenoh.open(
-        tls_config(
-            DOCKER / "router-tls.json5",
-            **{"listen/endpoints": [f"tls/127.0.0.1:{port}"], tls + "root_ca_certificate": str(tmp_path / "ca.pem"),
-               tls + "listen_certificate": str(tmp_path / "router.pem"),
-               tls + "listen_private_key": str(tmp_path / "router-key.pem")},
-        )
-    )  # fmt: skip
-
-    def node(name: str) -> zenoh.Session:
-        files = {
-            tls + "root_ca_certificate": str(tmp_path / "ca.pem"),
-            tls + "connect_certificate": str(tmp_path / f"{name}.pem"),
-            tls + "connect_private_key": str(tmp_path / f"{name}-key.pem"),
-        }
-        endpoints = {"connect/endpoints": [f"tls/localhost:{port}"]}
-        return zenoh.open(tls_config(DOCKER / "node-tls.json5", **endpoints, **files))
-
+    files = {"root_ca_certificate": "ca.pem", "listen_certificate": "router.pem", "listen_private_key": "router-key.pem"}
+    overrides = {TLS + key: str(certs / name) for key, name in files.items()}
+    router = zenoh.open(tls_config(config, **{"listen/endpoints": [f"tls/127.0.0.1:{port}"]}, **overrides))
     try:
-        glove, robot = node("glove"), node("robot")
+        yield port
+    finally:
+        router.close()
+
+
+@contextlib.contextmanager
+def tls_nodes(certs: Path, port: int, *names: str) -> Iterator[list[zenoh.Session]]:
+    """Clients of the router on port with docker/node-tls.json5, each holding certs/<name>.pem."""
+    sessions: list[zenoh.Session] = []
+    try:
+        for name in names:
+            files = {
+                TLS + "root_ca_certificate": str(certs / "ca.pem"),
+                TLS + "connect_certificate": str(certs / f"{name}.pem"),
+                TLS + "connect_private_key": str(certs / f"{name}-key.pem"),
+            }
+            endpoints = {"connect/endpoints": [f"tls/localhost:{port}"]}
+            sessions.append(zenoh.open(tls_config(DOCKER / "node-tls.json5", **endpoints, **files)))
+        yield sessions
+    finally:
+        for s in sessions:
+            s.close()
+
+
+def test_readme_tls_setup_carries_messages_and_refuses_strangers(certs: Path) -> None:
+    with tls_router(DOCKER / "router-tls.json5", certs) as port, tls_nodes(certs, port, "glove", "robot") as nodes:
+        glove, robot = nodes
         got: list[bytes] = []
         subscriber = robot.declare_subscriber("handmap/right/glove/joints", lambda s: got.append(s.payload.to_bytes()))
         deadline = time.monotonic() + 10
@@ -166,12 +198,73 @@ def test_readme_tls_setup_carries_messages_and_refuses_strangers(tmp_path: Path)
         subscriber.undeclare()
         stranger = tls_config(
             DOCKER / "node-tls.json5",
-            **{"connect/endpoints": [f"tls/localhost:{port}"], tls + "root_ca_certificate": str(tmp_path / "ca.pem"),
-               tls + "enable_mtls": False, tls + "connect_certificate": None, tls + "connect_private_key": None},
+            **{"connect/endpoints": [f"tls/localhost:{port}"], TLS + "root_ca_certificate": str(certs / "ca.pem"),
+               TLS + "enable_mtls": False, TLS + "connect_certificate": None, TLS + "connect_private_key": None},
         )  # fmt: skip
         with pytest.raises(zenoh.ZError, match="Unable to connect"):
             zenoh.open(stranger).close()
-        glove.close()
-        robot.close()
-    finally:
-        router.close()
+
+
+def test_acl_router_is_the_tls_router_plus_access_control() -> None:
+    tls, acl = (zenoh.Config.from_file(str(DOCKER / name)) for name in ROUTER_CONFIGS)
+    for key in ("mode", "listen", "scouting", "transport"):
+        assert acl.get_json(key) == tls.get_json(key), key
+    assert json.loads(acl.get_json("access_control"))["default_permission"] == "deny"
+
+
+class Inbox:
+    """Every (key, payload) that reaches a subscriber on key_expr, in arrival order."""
+
+    def __init__(self, session: zenoh.Session, key_expr: str) -> None:
+        self.samples: list[tuple[str, bytes]] = []
+        self._subscriber = session.declare_subscriber(key_expr, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self.samples.append((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def wait_for(self, key: str, payload: bytes, timeout: float = 10.0) -> bool:
+        return wait_until(lambda: (key, payload) in self.samples, timeout)
+
+
+def send_until_received(sender: zenoh.Session, key: str, inbox: Inbox, payload: bytes) -> None:
+    """Put on key until the inbox has it: the put is allowed and the routes are in place."""
+    deadline = time.monotonic() + 10
+    while (key, payload) not in inbox.samples:
+        assert time.monotonic() < deadline, f"{key} never arrived"
+        sender.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+        inbox.wait_for(key, payload, timeout=0.05)
+
+
+def assert_refused(sender: zenoh.Session, key: str, inbox: Inbox, *, allowed_key: str) -> None:
+    """sender's put on key does not reach the inbox. The control: a put on allowed_key sent right
+    after it on the same link, same priority, arrives; the refused one would have come first."""
+    refused = f"refused {key}".encode()
+    sender.put(key, refused, congestion_control=zenoh.CongestionControl.BLOCK)
+    send_until_received(sender, allowed_key, inbox, f"after {key}".encode())
+    assert (key, refused) not in inbox.samples, f"the router forwarded a put on {key}"
+
+
+def test_acl_router_lets_only_the_mapper_command_and_only_the_glove_send_joints(certs: Path) -> None:
+    keys = Keys()
+    names = ("glove", "mapper", "robot", "dashboard", "monitor")
+    with tls_router(DOCKER / "router-acl.json5", certs) as port, tls_nodes(certs, port, *names) as nodes:
+        glove, mapper, robot, dashboard, monitor = nodes
+        inbox = Inbox(monitor, keys.everything)  # a certificate the access control does not name
+        # the allowed senders reach the monitor (after this, every declaration has propagated)
+        send_until_received(mapper, keys.robot_command, inbox, b"command")
+        send_until_received(mapper, keys.mapper_metrics, inbox, b"metrics")
+        send_until_received(glove, keys.glove_joints, inbox, b"joints")
+        send_until_received(robot, keys.robot_state, inbox, b"state")
+        # the robot and the glove cannot command; the mapper and the robot cannot send joint angles
+        assert_refused(robot, keys.robot_command, inbox, allowed_key=keys.robot_state)
+        assert_refused(glove, keys.robot_command, inbox, allowed_key=keys.glove_joints)
+        assert_refused(mapper, keys.glove_joints, inbox, allowed_key=keys.robot_command)
+        assert_refused(robot, keys.glove_joints, inbox, allowed_key=keys.robot_state)
+        # the mapper's config queryable answers the dashboard, and only the dashboard
+        asked: list[bytes | None] = []
+        queryable = serve_queryable(mapper, keys.mapper_config, lambda p: (asked.append(p), (True, b"{}"))[1])
+        with pytest.raises(TransportError, match="no answer"):
+            ask(robot, keys.mapper_config, b'{"eps": 0.5}', timeout=2.0)
+        assert ask(dashboard, keys.mapper_config, b'{"eps": 0.02}', timeout=10.0) == (True, b"{}")
+        assert asked and set(asked) == {b'{"eps": 0.02}'}, asked
+        queryable.undeclare()
