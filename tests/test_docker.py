@@ -3,7 +3,8 @@
 The compose file's services and the command line of each (parsed by the real `handmap` parser into
 the session it asks for); the Dockerfile's base, entrypoint, command and the files it copies; and
 the TLS setup of docker/README.md: its certificate commands run, and the two JSON5 configs carry a
-message between two nodes through a router over mutual TLS, refusing a node without a certificate.
+message between two nodes through a router over mutual TLS, refusing a node without a certificate;
+and router-acl.json5 in a real router: each certificate may put only its own role's streams.
 """
 
 from __future__ import annotations
@@ -157,7 +158,11 @@ def tls_router(config: Path, certs: Path) -> Iterator[int]:
     """A router session from a docker/ config, its certificate files from certs, on a free
     tls/127.0.0.1 port (yielded)."""
     port = free_port()
-    files = {"root_ca_certificate": "ca.pem", "listen_certificate": "router.pem", "listen_private_key": "router-key.pem"}
+    files = {
+        "root_ca_certificate": "ca.pem",
+        "listen_certificate": "router.pem",
+        "listen_private_key": "router-key.pem",
+    }
     overrides = {TLS + key: str(certs / name) for key, name in files.items()}
     router = zenoh.open(tls_config(config, **{"listen/endpoints": [f"tls/127.0.0.1:{port}"]}, **overrides))
     try:
@@ -262,9 +267,15 @@ def test_acl_router_lets_only_the_mapper_command_and_only_the_glove_send_joints(
         assert_refused(robot, keys.glove_joints, inbox, allowed_key=keys.robot_state)
         # the mapper's config queryable answers the dashboard, and only the dashboard
         asked: list[bytes | None] = []
-        queryable = serve_queryable(mapper, keys.mapper_config, lambda p: (asked.append(p), (True, b"{}"))[1])
-        with pytest.raises(TransportError, match="no answer"):
-            ask(robot, keys.mapper_config, b'{"eps": 0.5}', timeout=2.0)
+
+        def answer(payload: bytes | None) -> tuple[bool, bytes]:
+            asked.append(payload)
+            return True, b"{}"
+
+        queryable = serve_queryable(mapper, keys.mapper_config, answer)
         assert ask(dashboard, keys.mapper_config, b'{"eps": 0.02}', timeout=10.0) == (True, b"{}")
-        assert asked and set(asked) == {b'{"eps": 0.02}'}, asked
+        with pytest.raises(TransportError, match="no answer"):  # the queryable is known by now
+            ask(robot, keys.mapper_config, b'{"eps": 0.5}', timeout=2.0)
+        assert ask(dashboard, keys.mapper_config, timeout=10.0) == (True, b"{}")
+        assert b'{"eps": 0.5}' not in asked and asked[-1] is None, asked
         queryable.undeclare()
