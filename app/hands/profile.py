@@ -1,0 +1,378 @@
+"""Robot profiles: how a real robot hand, given as a URDF, is driven from the 20 human joints.
+
+One TOML file per robot, `hand_models/<name>/profile.toml` (written by hand or by `handmap robots
+import`). Angles in the file are in degrees, lengths come from the URDF (metres). A complete example
+(the Allegro hand, abridged to one finger of each kind):
+
+    name = "allegro_hand"
+    description = "Wonik Allegro Hand v4, right"
+    urdf = "allegro_hand/allegro_hand_right.urdf"  # relative to this file, else on the robot search path
+    palm_link = "base_link"        # feature points are given in this link's frame ...
+    palm_rpy_deg = [0, -90, 180]   # ... turned by this rotation (roll, pitch, yaw of handmap's palm
+                                   # frame in the palm link: x towards the fingers, y across the palm
+                                   # from the index to the little finger, z out of the palm's front)
+    side = "right"
+    command_order = ["joint_0.0", "joint_1.0", ...]  # every movable, non-mimic URDF joint, once
+    hold_deg = { }                 # joints held at a fixed value [deg], e.g. { WRJ1 = 0.0 }
+
+    [finger]
+    little = "absent"              # no robot finger for the human little finger
+
+    [finger.index]
+    chain = "link_3.0_tip"         # the chain runs from palm_link down to this link
+    # feature points base, MCP, PIP, DIP, tip: a link's origin, or a point a fraction along two links
+    points = ["link_0.0", "link_1.0", "link_2.0", "link_3.0", "link_3.0_tip"]
+    # e.g. { between = ["link_2.0", "link_3.0"], fraction = 0.5 }
+
+    [joint."joint_1.0"]            # one table per driven joint
+    source = { index_mcp = -1.0 }  # theta_r = clip(k * sum(c * theta_h) + b) within the URDF limits
+    offset_deg = 0.0               # b (default 0)
+    k_bounds = [0.5, 1.5]          # bounds of k (default [0.5, 1.5])
+
+Every command joint is either driven (`[joint.NAME]`) or held (`hold_deg`). URDF `<mimic>` joints take
+no command and no k: they follow their leader (after its clip). A driven joint moves exactly one
+finger's chain, so the mapping problem still splits per finger. A value that starts with "UNDECIDED"
+(left by the importer) is refused with its key until a person replaces it.
+
+The URDF is never copied into the repository: a relative `urdf` is looked up beside the profile,
+then in each folder of `$HANDMAP_ROBOTS` (colon-separated), then in `../shared/robots` beside the
+checkout.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.errors import ModelError
+from app.hands.model import MODELS_DIR, rotation_rpy
+from app.hands.urdf_tree import UrdfTree, load_urdf_tree
+from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
+
+PROFILE_FILE = "profile.toml"
+ROBOTS_ENV = "HANDMAP_ROBOTS"
+SHARED_ROBOTS = MODELS_DIR.parents[1] / "shared" / "robots"  # ../shared/robots beside the checkout
+POINTS = ("base", "mcp", "pip", "dip", "tip")  # the five feature points of a finger
+UNDECIDED = "UNDECIDED"
+DEFAULT_K_BOUNDS = (0.5, 1.5)
+SIDES = ("left", "right")
+
+_TOP_KEYS = {"name", "description", "urdf", "palm_link", "palm_rpy_deg", "side", "command_order", "hold_deg"}
+_TOP_KEYS |= {"finger", "joint"}
+_FINGER_KEYS = {"chain", "points"}
+_JOINT_KEYS = {"source", "offset_deg", "k_bounds"}
+
+
+@dataclass(frozen=True)
+class FeaturePoint:
+    """(1 - fraction) * origin(link_a) + fraction * origin(link_b); a link frame has link_a == link_b."""
+
+    link_a: str
+    link_b: str
+    fraction: float
+
+
+@dataclass(frozen=True)
+class FingerChain:
+    """The robot chain a human finger drives: palm_link down to `end`; points: (5,) base, MCP, PIP, DIP, tip."""
+
+    name: str
+    end: str
+    points: tuple[FeaturePoint, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class DrivenJoint:
+    """A robot joint set from the glove: theta_r = clip(k * source @ theta_h + offset, limits).
+
+    source: (20,) coefficients over the canonical human joints; offset [rad]; k_bounds (lo, hi);
+    limits (lo, hi) [rad] from the URDF (infinite for a continuous joint); finger: the chain it moves.
+    """
+
+    name: str
+    source: np.ndarray
+    offset: float
+    k_bounds: tuple[float, float]
+    limits: tuple[float, float]
+    finger: str
+
+
+@dataclass(frozen=True, eq=False)
+class RobotProfile:
+    """A validated robot profile. fingers[f] is None where the robot has no finger for FINGERS[f]."""
+
+    name: str
+    description: str
+    path: Path
+    tree: UrdfTree
+    palm_link: str
+    R_link_palm: np.ndarray  # (3, 3) handmap's palm frame axes in the palm link frame
+    side: str
+    command_order: tuple[str, ...]
+    hold: dict[str, float]  # [rad]
+    fingers: tuple[FingerChain | None, ...]
+    joints: dict[str, DrivenJoint]
+
+    @property
+    def present(self) -> np.ndarray:
+        """(5,) bool: which human fingers have a robot chain."""
+        return np.array([f is not None for f in self.fingers])
+
+    def command_index(self, joint: str) -> int:
+        """Position of a robot joint in the command vector; raises ModelError naming the valid ones."""
+        try:
+            return self.command_order.index(joint)
+        except ValueError:
+            valid = ", ".join(self.command_order)
+            raise ModelError(f"{self.path}: no command joint {joint!r}; valid: {valid}") from None
+
+    def source_matrix(self) -> np.ndarray:
+        """(n_command, 20): row j maps the human angles onto command joint j (zero for held joints)."""
+        S = np.zeros((len(self.command_order), N_JOINTS))
+        for j, name in enumerate(self.command_order):
+            if name in self.joints:
+                S[j] = self.joints[name].source
+        return S
+
+
+def robot_search_path() -> list[Path]:
+    """Folders where a relative `urdf` is looked up after the profile's own folder, in order."""
+    env = [Path(p) for p in os.environ.get(ROBOTS_ENV, "").split(":") if p]
+    return [*env, SHARED_ROBOTS]
+
+
+def available_profiles() -> list[str]:
+    """Names of the hand model folders that hold a profile.toml."""
+    return sorted(p.parent.name for p in MODELS_DIR.glob(f"*/{PROFILE_FILE}"))
+
+
+def load_profile(name_or_path: str | Path) -> RobotProfile:
+    """Load a profile by folder name (`allegro_hand`), folder path or profile.toml path; raises ModelError."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = path / PROFILE_FILE if path.is_dir() else MODELS_DIR / str(name_or_path) / PROFILE_FILE
+        if not path.is_file():
+            raise ModelError(
+                f"no robot profile {str(name_or_path)!r} (looked for {path}); available: "
+                f"{', '.join(available_profiles()) or 'none'}"
+            )
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise ModelError(f"{path}: cannot read: {e.strerror}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ModelError(f"{path}: not valid TOML: {e}") from None
+    return parse_profile(data, path)
+
+
+def _undecided(value: Any, key: str) -> str | None:
+    """The key of the first UNDECIDED entry inside value, or None."""
+    if isinstance(value, str):
+        return key if value.startswith(UNDECIDED) else None
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else []
+    for k, v in items:
+        found = _undecided(v, f"{key}.{k}" if isinstance(k, str) else f"{key}[{k}]")
+        if found is not None:
+            return found
+    return None
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and bool(np.isfinite(value))
+
+
+def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
+    """Validate a parsed profile against its URDF; every error names the file and the key."""
+
+    def fail(key: str, message: str) -> ModelError:
+        return ModelError(f"{path}: {key}: {message}")
+
+    for key, value in data.items():
+        found = _undecided(value, key)
+        if found is not None:
+            raise fail(found, f"left undecided by the importer ({_text(found, data)}): edit it before use")
+        if key not in _TOP_KEYS:
+            raise fail(key, f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
+    for key in ("name", "description", "urdf", "palm_link", "side"):
+        if not isinstance(data.get(key), str):
+            raise fail(key, "missing or not a string")
+    tree = load_urdf_tree(_resolve_urdf(data["urdf"], path, fail))
+    if data["palm_link"] not in tree.links:
+        raise fail("palm_link", f"no link {data['palm_link']!r} in {tree.path}; links: {', '.join(tree.links)}")
+    if data["side"] not in SIDES:
+        raise fail("side", f"{data['side']!r} is not one of {', '.join(SIDES)}")
+    rpy = data.get("palm_rpy_deg", [0.0, 0.0, 0.0])
+    if not (isinstance(rpy, list) and len(rpy) == 3 and all(_number(v) for v in rpy)):
+        raise fail("palm_rpy_deg", f"expected 3 finite numbers [roll, pitch, yaw], got {rpy!r}")
+    command_order = _command_order(data.get("command_order"), tree, fail)
+    fingers = _fingers(data.get("finger"), tree, data["palm_link"], fail)
+    hold = data.get("hold_deg", {})
+    if not isinstance(hold, dict):
+        raise fail("hold_deg", "expected a table { joint = degrees }")
+    for name, value in hold.items():
+        if name not in command_order:
+            raise fail(f"hold_deg.{name}", f"not a command joint; valid: {', '.join(command_order)}")
+        if not _number(value):
+            raise fail(f"hold_deg.{name}", f"expected a finite number of degrees, got {value!r}")
+    tables = data.get("joint", {})
+    if not isinstance(tables, dict):
+        raise fail("joint", 'expected tables [joint."NAME"]')
+    chain_of = _chain_membership(tree, data["palm_link"], fingers)
+    joints = {}
+    for name, table in tables.items():
+        key = f"joint.{name}"
+        if name not in command_order:
+            leader = tree.joints[name].mimic if name in tree.joints else None
+            hint = f"it mimics {leader[0]!r} in the URDF and follows it" if leader else "not a command joint"
+            raise fail(key, f"{hint}; valid: {', '.join(command_order)}")
+        if name in hold:
+            raise fail(key, f"also held in hold_deg.{name}: a joint is either driven or held")
+        joints[name] = _driven(name, table, tree, chain_of.get(name, []), lambda k, m, key=key: fail(f"{key}{k}", m))
+    for name in command_order:
+        if name not in joints and name not in hold:
+            raise fail(f"joint.{name}", f"missing: drive it ([joint.{name}] with a source) or hold it (hold_deg)")
+    return RobotProfile(
+        name=data["name"],
+        description=data["description"],
+        path=path,
+        tree=tree,
+        palm_link=data["palm_link"],
+        R_link_palm=rotation_rpy(*np.radians(rpy)),
+        side=data["side"],
+        command_order=command_order,
+        hold={name: float(np.radians(v)) for name, v in hold.items()},
+        fingers=fingers,
+        joints=joints,
+    )
+
+
+def _text(key: str, data: dict[str, Any]) -> str:
+    """The UNDECIDED value found under a dotted key (for the error message)."""
+    value: Any = data
+    for part in key.replace("[", ".").replace("]", "").split("."):
+        value = value[int(part)] if isinstance(value, list) else value[part]
+    return str(value)
+
+
+def _resolve_urdf(urdf: str, path: Path, fail: Any) -> Path:
+    candidates = [path.parent / urdf] + [folder / urdf for folder in robot_search_path()]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate.resolve()
+    raise fail(
+        "urdf",
+        f"{urdf!r} not found; looked in {', '.join(str(c.parent) for c in candidates)} "
+        f"(give a path relative to the profile, or add the folder holding it to ${ROBOTS_ENV})",
+    )
+
+
+def _command_order(value: Any, tree: UrdfTree, fail: Any) -> tuple[str, ...]:
+    actuated = [j.name for j in tree.joints.values() if j.movable and j.mimic is None]
+    if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+        raise fail("command_order", f"expected a list of joint names, e.g. {actuated}")
+    for name in value:
+        joint = tree.joints.get(name)
+        if joint is None or not joint.movable:
+            raise fail("command_order", f"{name!r} is not a movable URDF joint; valid: {', '.join(actuated)}")
+        if joint.mimic is not None:
+            raise fail("command_order", f"{name!r} mimics {joint.mimic[0]!r} in the URDF: it takes no command")
+        if value.count(name) > 1:
+            raise fail("command_order", f"{name!r} is listed twice")
+    missing = [name for name in actuated if name not in value]
+    if missing:
+        raise fail("command_order", f"every movable, non-mimic URDF joint must be listed; missing {missing}")
+    return tuple(value)
+
+
+def _fingers(value: Any, tree: UrdfTree, palm: str, fail: Any) -> tuple[FingerChain | None, ...]:
+    if not isinstance(value, dict) or sorted(value) != sorted(FINGERS):
+        got = sorted(value) if isinstance(value, dict) else value
+        raise fail("finger", f'expected one entry per finger {", ".join(FINGERS)} (a table or "absent"), got {got}')
+    out: list[FingerChain | None] = []
+    for finger in FINGERS:
+        table, key = value[finger], f"finger.{finger}"
+        if table == "absent":
+            out.append(None)
+            continue
+        if not isinstance(table, dict):
+            raise fail(key, f'expected a table with {", ".join(sorted(_FINGER_KEYS))}, or "absent"')
+        for k in table:
+            if k not in _FINGER_KEYS:
+                raise fail(f"{key}.{k}", f"unknown key; valid keys: {', '.join(sorted(_FINGER_KEYS))}")
+        end = str(table.get("chain"))
+        path_joints = tree.path_joints(palm, end) if end in tree.links else None
+        if not path_joints:
+            raise fail(f"{key}.chain", f"{end!r} is not a link below palm_link {palm!r}")
+        on_chain = [palm, *(j.child for j in path_joints)]
+        points = table.get("points")
+        if not isinstance(points, list) or len(points) != len(POINTS):
+            raise fail(f"{key}.points", f"expected {len(POINTS)} points ({', '.join(POINTS)})")
+        parsed = [_point(p, on_chain, lambda m, k=f"{key}.points[{i}]": fail(k, m)) for i, p in enumerate(points)]
+        out.append(FingerChain(finger, end, tuple(parsed)))
+    return tuple(out)
+
+
+def _point(value: Any, on_chain: list[str], fail: Any) -> FeaturePoint:
+    hint = f"a link of the chain ({', '.join(on_chain)})"
+    if isinstance(value, str):
+        if value not in on_chain:
+            raise fail(f"{value!r} is not {hint}")
+        return FeaturePoint(value, value, 0.0)
+    if not isinstance(value, dict) or sorted(value) != ["between", "fraction"]:
+        raise fail(f'expected {hint} or {{ between = ["a", "b"], fraction = 0.5 }}, got {value!r}')
+    links, fraction = value["between"], value["fraction"]
+    if not (isinstance(links, list) and len(links) == 2 and all(link in on_chain for link in links)):
+        raise fail(f"between: expected two links of the chain ({', '.join(on_chain)}), got {links!r}")
+    if not (_number(fraction) and 0.0 <= fraction <= 1.0):
+        raise fail(f"fraction: expected a number in [0, 1], got {fraction!r}")
+    return FeaturePoint(links[0], links[1], float(fraction))
+
+
+def _chain_membership(tree: UrdfTree, palm: str, fingers: tuple[FingerChain | None, ...]) -> dict[str, list[str]]:
+    """Command joint -> the fingers whose chain it moves (itself or through a mimic joint)."""
+    out: dict[str, list[str]] = {}
+    for finger in fingers:
+        if finger is None:
+            continue
+        for joint in tree.path_joints(palm, finger.end) or []:
+            if joint.movable:
+                leader = tree.leader(joint.name)[0]
+                if finger.name not in out.setdefault(leader, []):
+                    out[leader].append(finger.name)
+    return out
+
+
+def _driven(name: str, table: Any, tree: UrdfTree, fingers: list[str], fail: Any) -> DrivenJoint:
+    if not isinstance(table, dict):
+        raise fail("", f"expected a table with {', '.join(sorted(_JOINT_KEYS))}")
+    for k in table:
+        if k not in _JOINT_KEYS:
+            raise fail(f".{k}", f"unknown key; valid keys: {', '.join(sorted(_JOINT_KEYS))}")
+    if len(fingers) != 1:
+        detail = f"it moves the chains of {', '.join(fingers)}" if fingers else "no finger chain passes through it"
+        raise fail("", f"a driven joint moves exactly one finger's chain; {detail}: hold it (hold_deg) instead")
+    terms = table.get("source")
+    if not isinstance(terms, dict) or not terms:
+        example = f"{{ {JOINT_NAMES[5]} = -1.0 }}"
+        raise fail(".source", f"expected a table of human joints and signed coefficients, e.g. {example}")
+    source = np.zeros(N_JOINTS)
+    for human, c in terms.items():
+        if human not in JOINT_NAMES:
+            raise fail(f".source.{human}", f"unknown human joint; valid: {', '.join(JOINT_NAMES)}")
+        if not _number(c) or c == 0:
+            raise fail(f".source.{human}", f"expected a nonzero coefficient, got {c!r}")
+        source[joint_index(human)] = float(c)
+    offset = table.get("offset_deg", 0.0)
+    if not _number(offset):
+        raise fail(".offset_deg", f"expected a finite number of degrees, got {offset!r}")
+    bounds = table.get("k_bounds", list(DEFAULT_K_BOUNDS))
+    if not (isinstance(bounds, list) and len(bounds) == 2 and all(map(_number, bounds)) and bounds[0] < bounds[1]):
+        raise fail(".k_bounds", f"expected [lo, hi] with lo < hi, e.g. {list(DEFAULT_K_BOUNDS)}, got {bounds!r}")
+    limits = tree.joints[name].limits or (-np.inf, np.inf)
+    k_bounds = (float(bounds[0]), float(bounds[1]))
+    return DrivenJoint(name, source, float(np.radians(offset)), k_bounds, limits, fingers[0])
