@@ -131,6 +131,15 @@ class RobotProfile:
             valid = ", ".join(self.command_order)
             raise ModelError(f"{self.path}: no command joint {joint!r}; valid: {valid}") from None
 
+    def urdf_joint_values(self, q: np.ndarray) -> dict[str, float]:
+        """Every movable URDF joint's value [rad], mimic joints included, from q: (n_command,) [rad]."""
+        values = {}
+        for joint in self.tree.joints.values():
+            if joint.movable:
+                leader, multiplier, offset = self.tree.leader(joint.name)
+                values[joint.name] = multiplier * float(q[self.command_index(leader)]) + offset
+        return values
+
     def source_matrix(self) -> np.ndarray:
         """(n_command, 20): row j maps the human angles onto command joint j (zero for held joints)."""
         S = np.zeros((len(self.command_order), N_JOINTS))
