@@ -22,7 +22,7 @@ from app.hands.kinematics import feature_points
 from app.hands.model import load_hand
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile, parse_profile
 
-PROFILES = ("seed_robot",)
+PROFILES = ("seed_robot", "shadow_hand", "allegro_hand")
 MUJOCO_URDF = '<mujoco><compiler balanceinertia="true" fusestatic="false" discardvisual="true"/></mujoco>'
 N_SAMPLES = 50
 
