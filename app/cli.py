@@ -14,6 +14,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "app.commands.map_file",
     "app.commands.bench",
     "app.commands.models",
+    "app.commands.robots",
     "app.commands.glove",
     "app.commands.mapper",
     "app.commands.robot",

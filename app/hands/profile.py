@@ -179,10 +179,10 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
     return parse_profile(data, path)
 
 
-def _undecided(value: Any, key: str) -> str | None:
-    """The key of the first UNDECIDED entry inside value, or None."""
+def _undecided(value: Any, key: str) -> tuple[str, str] | None:
+    """(key, text) of the first UNDECIDED entry inside value, or None."""
     if isinstance(value, str):
-        return key if value.startswith(UNDECIDED) else None
+        return (key, value) if value.startswith(UNDECIDED) else None
     items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else []
     for k, v in items:
         found = _undecided(v, f"{key}.{k}" if isinstance(k, str) else f"{key}[{k}]")
@@ -204,7 +204,7 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
     for key, value in data.items():
         found = _undecided(value, key)
         if found is not None:
-            raise fail(found, f"left undecided by the importer ({_text(found, data)}): edit it before use")
+            raise fail(found[0], f"left undecided by the importer ({found[1]}): edit it before use")
         if key not in _TOP_KEYS:
             raise fail(key, f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
     for key in ("name", "description", "urdf", "palm_link", "side"):
@@ -258,14 +258,6 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
         fingers=fingers,
         joints=joints,
     )
-
-
-def _text(key: str, data: dict[str, Any]) -> str:
-    """The UNDECIDED value found under a dotted key (for the error message)."""
-    value: Any = data
-    for part in key.replace("[", ".").replace("]", "").split("."):
-        value = value[int(part)] if isinstance(value, list) else value[part]
-    return str(value)
 
 
 def _resolve_urdf(urdf: str, path: Path, fail: Any) -> Path:

@@ -1,0 +1,96 @@
+"""`handmap robots import`: the heuristics reproduce the shipped Shadow and Allegro profiles, from
+geometry alone (also with every link and joint renamed at random), and undecided entries are refused."""
+
+from __future__ import annotations
+
+import random
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.errors import ModelError
+from app.hands.importer import import_urdf
+from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
+from app.joints import FINGERS, JOINT_NAMES
+
+SHIPPED = ("shadow_hand", "allegro_hand")
+
+
+def _shipped(name: str) -> RobotProfile:
+    try:
+        return load_profile(name)
+    except ModelError as e:
+        pytest.skip(f"the URDF of {name} is not on this machine: {e}")
+
+
+def assignment(profile: RobotProfile, rename: dict[str, str]) -> dict[str, object]:
+    """What the importer must reproduce, in the shipped profile's names: chains, points, joints, signs, side."""
+    back = {v: k for k, v in rename.items()}
+    name = lambda n: back.get(n, n)  # noqa: E731
+    joints = {}
+    for joint in profile.joints.values():
+        (human,) = np.flatnonzero(joint.source)
+        joints[name(joint.name)] = (JOINT_NAMES[human], float(np.sign(joint.source[human])))
+    return {
+        "palm": name(profile.palm_link),
+        "side": profile.side,
+        "fingers": [None if f is None else (name(f.end), [name(p.link_a) for p in f.points]) for f in profile.fingers],
+        "joints": joints,
+        "held": sorted(name(j) for j in profile.hold),
+    }
+
+
+def randomized(urdf: Path, folder: Path, seed: int) -> tuple[Path, dict[str, str]]:
+    """A copy of the URDF with every link and joint name replaced by a random one; returns the renaming."""
+    text = urdf.read_text()
+    names = re.findall(r'<(?:link|joint)\s[^>]*?name="([^"]+)"', text)
+    rng = random.Random(seed)
+    rename = {n: "n" + "".join(rng.choices("abcdefghijklmnopqrstuvwxyz0123456789", k=10)) for n in names}
+    text = re.sub(r'\b(name|link|joint)="([^"]+)"', lambda m: f'{m[1]}="{rename.get(m[2], m[2])}"', text)
+    path = folder / "hand.urdf"
+    path.write_text(text)
+    return path, rename
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("names", ["original", "random"])
+def test_import_reproduces_the_shipped_assignment(name: str, names: str, tmp_path: Path) -> None:
+    shipped = _shipped(name)
+    urdf, rename = shipped.tree.path, {}
+    if names == "random":
+        urdf, rename = randomized(urdf, tmp_path, seed=2026)
+    result = import_urdf(urdf, name="imported")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / PROFILE_FILE).write_text(result.toml(tmp_path / "out"))
+    imported = load_profile(tmp_path / "out" / PROFILE_FILE)
+    assert assignment(imported, rename) == assignment(shipped, {})
+    angle = np.degrees(np.arccos(np.clip((np.trace(imported.R_link_palm.T @ shipped.R_link_palm) - 1) / 2, -1, 1)))
+    assert angle < 10.0, f"imported palm frame {angle:.1f} deg from the shipped one"
+
+
+def test_cli_prints_the_decisions_and_writes_a_profile_that_loads(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    urdf = _shipped("allegro_hand").tree.path
+    assert main(["robots", "import", str(urdf), "-o", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "palm: base_link   side: right" in out and "little: absent" in out
+    assert re.search(r"thumb\s+joint_12.0\s+flexion\s+thumb_mcp\s+-1", out)
+    assert f"wrote {tmp_path / PROFILE_FILE}" in out
+    assert load_profile(tmp_path).fingers[FINGERS.index("little")] is None
+    assert main(["robots", "import", str(urdf), "-o", str(tmp_path)]) == 2  # refuses to overwrite
+    assert "pass --force to overwrite it" in capsys.readouterr().err
+
+
+def test_what_cannot_be_decided_is_written_marked_and_refused_at_load(tmp_path: Path) -> None:
+    urdf = _shipped("allegro_hand").tree.path
+    text = re.sub(r'(<joint name="joint_13.0" type=)"revolute"', r'\1"fixed"', urdf.read_text())
+    (tmp_path / "three_joint_thumb.urdf").write_text(text)
+    result = import_urdf(tmp_path / "three_joint_thumb.urdf")
+    assert [d.kind for d in result.decisions if d.finger == "thumb"] == ["undecided"] * 3
+    (tmp_path / PROFILE_FILE).write_text(result.toml(tmp_path))
+    with pytest.raises(ModelError, match=r"hold_deg\.joint_12\.0: left undecided by the importer"):
+        load_profile(tmp_path)
