@@ -84,13 +84,17 @@ def load_hand(name_or_path: str | Path) -> HandModel:
                 f"no hand model {str(name_or_path)!r} (looked for {path}); available: "
                 f"{', '.join(available_models()) or 'none'}"
             )
+    return parse_hand(read_toml(path), path)
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """The parsed TOML file at path; raises ModelError naming the file if it cannot be read or parsed."""
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except OSError as e:
         raise ModelError(f"{path}: cannot read: {e.strerror}") from None
     except tomllib.TOMLDecodeError as e:
         raise ModelError(f"{path}: not valid TOML: {e}") from None
-    return parse_hand(data, path)
 
 
 def parse_hand(data: dict[str, Any], path: Path) -> HandModel:

@@ -42,7 +42,6 @@ checkout.
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from app.errors import ModelError
-from app.hands.model import MODELS_DIR, rotation_rpy
+from app.hands.model import MODELS_DIR, read_toml, rotation_rpy
 from app.hands.urdf_tree import UrdfTree, load_urdf_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
 
@@ -170,13 +169,7 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
                 f"no robot profile {str(name_or_path)!r} (looked for {path}); available: "
                 f"{', '.join(available_profiles()) or 'none'}"
             )
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise ModelError(f"{path}: cannot read: {e.strerror}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ModelError(f"{path}: not valid TOML: {e}") from None
-    return parse_profile(data, path)
+    return parse_profile(read_toml(path), path)
 
 
 def _undecided(value: Any, key: str) -> tuple[str, str] | None:
