@@ -12,6 +12,7 @@ from types import FrameType
 
 from app.commands.running import freeze_startup_objects
 from app.dashboard.app import DashboardConfig
+from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
 from app.dashboard.stack import Stack, StackConfig
 
@@ -19,7 +20,7 @@ STATUS_EVERY_S = 10.0
 
 
 def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
-    """--host, --port, --recordings, --duration."""
+    """--host, --port, --passcode / --no-passcode, --recordings, --duration."""
     group = p.add_argument_group("dashboard")
     group.add_argument(
         "--host",
@@ -32,17 +33,39 @@ def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
         default=DEFAULT_PORT,
         help=f"port of the page (default: {DEFAULT_PORT}; the next free one if it is taken)",
     )
+    lock = group.add_mutually_exclusive_group()
+    lock.add_argument(
+        "--passcode",
+        metavar="X",
+        help="browsers must enter X before their controls work (default off loopback: a random one, printed)",
+    )
+    lock.add_argument(
+        "--no-passcode",
+        action="store_true",
+        help="leave the controls open to every browser that reaches the page (with --host beyond loopback)",
+    )
     group.add_argument(
         "--recordings",
         type=Path,
         default=Path("recordings"),
-        help="where Record saves when no file is given (default: ./recordings)",
+        help="where Record saves handmap-<time>.csv and the CSVs the page can replay (default: ./recordings)",
     )
     group.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until Ctrl-C)")
 
 
 def dashboard_config_from_args(args: argparse.Namespace) -> DashboardConfig:
-    return DashboardConfig(server=ServerConfig(host=args.host, port=args.port), recordings=args.recordings)
+    """The dashboard settings; beyond loopback without --passcode or --no-passcode, a random passcode
+    is made and printed (as Jupyter prints its token)."""
+    passcode = args.passcode
+    if passcode is None and not args.no_passcode and not is_loopback(args.host):
+        passcode = random_passcode()
+        print(
+            f"handmap {args.command}: the page is served beyond this machine ({args.host}); each browser's "
+            f"controls stay locked until it enters the passcode {passcode}  (--passcode X sets one)",
+            flush=True,
+        )
+    server = ServerConfig(host=args.host, port=args.port, passcode=passcode, no_passcode=args.no_passcode)
+    return DashboardConfig(server=server, recordings=args.recordings)
 
 
 def run_stack(config: StackConfig, name: str, log: logging.Logger, duration: float | None = None) -> int:

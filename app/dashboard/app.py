@@ -10,7 +10,9 @@ it drains the mapper's cycles, reads the newest robot/state, poses the hands ins
 `server.atomic()`, and at lower rates resends the plots (5 Hz), the status panel (4 Hz) and the
 trails (20 Hz). GUI callbacks only write into thread-safe setters (see controls.py). The mapper
 keeps its own rate: the dashboard never runs the mapper, and a slow tick is skipped, not caught
-up. Late clients get the current state from viser's own replay of the scene and GUI.
+up. Late clients get the current scene from viser's own replay; each client's controls are
+built by this thread on the tick after it connects (and dropped when it leaves), with the
+current state, locked until it enters the passcode when the server has one (lock.py).
 """
 
 from __future__ import annotations
@@ -27,8 +29,10 @@ from typing import Any
 import numpy as np
 
 from app.dashboard.assets import DashboardError, Theme, load_theme
-from app.dashboard.controls import Controls, ControlState
+from app.dashboard.controls import Controls, ControlState, Shared
 from app.dashboard.feed import Feed
+from app.dashboard.files import RecordingFiles, UploadDir
+from app.dashboard.lock import Passcode
 from app.dashboard.plots import CYCLE_MS, PlotHistory, Plots, Row
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import HandScene, SceneFrame, ViewOptions
@@ -40,6 +44,7 @@ from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
 from app.mapping.remote import RemoteMapper
 from app.transport.keys import Keys
+from app.transport.ratelimit import RejectLog
 from app.transport.session import Session
 
 log = logging.getLogger("app.dashboard")
@@ -56,7 +61,7 @@ class DashboardConfig:
     trail_rate_hz: float = 20.0  # trail samples and measured-robot (ghost) poses per second
     trail_s: float = 2.0  # trail length [s]
     window_s: float = 20.0  # plot window [s] (10-30 s makes sense)
-    recordings: Path = Path("recordings")  # where Record saves when no path is given
+    recordings: Path = Path("recordings")  # where Record saves, and the CSVs offered for replay
     endpoint: str = ""  # the Zenoh endpoint to show in the status panel
     thresholds: Thresholds = field(default_factory=Thresholds)
 
@@ -102,8 +107,19 @@ class Dashboard:
         self.keys = keys or mapper.keys
         self.theme = theme or load_theme()
         self.recorder = Recorder(config.recordings)
-        self.state = ControlState()
-        self._defaults = mapper.mapper_config
+        self.shared = Shared(
+            mapper=mapper,
+            glove=glove,
+            recorder=self.recorder,
+            files=RecordingFiles(config.recordings),
+            uploads=UploadDir(),
+            state=ControlState(),
+            defaults=mapper.mapper_config,
+            passcode=Passcode(config.server.passcode),
+            rejects=RejectLog(log, "dashboard controls"),
+        )
+        self.state = self.shared.state
+        self.controls: dict[int, Controls] = {}  # client id -> its controls (the dashboard thread's)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._norms: dict[str, Normalization] = {}
@@ -137,7 +153,6 @@ class Dashboard:
             panel.set_width(430)
             with server.gui.add_folder("Status"):
                 self.status_md = server.gui.add_markdown("starting…")
-            self.controls = Controls(server, self.mapper, self.glove, self.recorder, self.state, self._defaults)
             server.gui.main_panel.dock_right()
         except Exception:
             server.stop()
@@ -166,6 +181,7 @@ class Dashboard:
             self.recorder.stop()
         self._server.stop()
         self._server = None
+        self.shared.uploads.close()
 
     def __enter__(self) -> Dashboard:
         return self.start()
@@ -220,8 +236,8 @@ class Dashboard:
         self._last_cycle: Cycle | None = None
         self._shown: tuple[Any, ...] | None = None
         self._view: ViewOptions | None = None
-        self._config: MapperConfig | None = None
         self._state_letter: Any = None
+        self._names: tuple[str, ...] = ()
         deadline = time.perf_counter()
         while not self._stop.is_set():
             t0 = time.perf_counter()
@@ -253,9 +269,6 @@ class Dashboard:
         letter = self.feed.latest_state()
         state_hz = self.feed.state_rate_hz()
         config = self.mapper.mapper_config
-        if config is not self._config:
-            self._config = config
-            self.controls.sync(config)
         view, finger = self.state.view()
         # ----------------------------------------------------------- history row
         track = None
@@ -303,7 +316,21 @@ class Dashboard:
             self.plots.update(self.history, now, finger)
         if status_tick:
             self._show_status(now, cycle, letter, track, state_hz)
-            self.controls.show_notices(self.state.notices())
+        if plot_tick:
+            self._names = tuple(self.shared.files.names())
+        self._render_controls(config)
+
+    def _render_controls(self, config: MapperConfig) -> None:
+        """Build the controls of new clients, drop those of clients that left, render the others."""
+        clients = self._server.get_clients()
+        for client_id in [c for c in self.controls if c not in clients]:
+            del self.controls[client_id]
+            self.shared.passcode.forget(client_id)
+        for client_id, client in clients.items():
+            controls = self.controls.get(client_id)
+            if controls is None:
+                controls = self.controls[client_id] = Controls(client, self.shared)
+            controls.render(config, self._names)
 
     def _show_status(
         self, now: float, cycle: Cycle | None, letter: Any, track: np.ndarray | None, state_hz: float

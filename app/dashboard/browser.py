@@ -121,13 +121,17 @@ def headless_browser(nice: int | None = None) -> Iterator[Any]:
 # Counts, inside the page, the message batches viser's websocket worker hands to the page, their
 # messages, and the updates of the robot's feature points (one per scene update that moved the hand).
 # Listening from Playwright instead ("framereceived") would copy every frame to this process.
-_COUNT_FRAMES = """
+# It also keeps the worker and the uuid of every GUI element by label, so that a test can put a
+# message on the page's own websocket that the page's widgets would never send (`send_gui_update`).
+_INSTRUMENT = """
 (() => {
   const Native = window.Worker;
   window.__handmap = { batches: 0, messages: 0, scene: 0 };
+  window.__handmapGui = { worker: null, uuids: {} };
   window.Worker = class extends Native {
     constructor(...args) {
       super(...args);
+      window.__handmapGui.worker = this;
       this.addEventListener("message", (e) => {
         const d = e.data;
         if (!d || d.type !== "message_batch") return;
@@ -135,6 +139,7 @@ _COUNT_FRAMES = """
         window.__handmap.messages += d.messages.length;
         for (const m of d.messages) {
           if (m.type === "SceneNodeUpdateMessage" && m.name === "/robot/points") window.__handmap.scene += 1;
+          if (m.uuid && m.props && typeof m.props.label === "string") window.__handmapGui.uuids[m.props.label] = m.uuid;
         }
       });
     }
@@ -154,6 +159,20 @@ class DashboardPage:
         scene updates (updates of the robot's feature points)."""
         return {k: int(v) for k, v in self.page.evaluate("window.__handmap").items()}
 
+    def send_gui_update(self, label: str, updates: dict[str, Any]) -> None:
+        """Send, on this page's websocket, the message a client sends when the GUI element labelled
+        `label` changes (e.g. {"value": "../x.csv"}, {"value": True} for a button click): what a
+        crafted client can send whatever the widget offers or whether it is disabled."""
+        self.page.evaluate(
+            """([label, updates]) => {
+                const gui = window.__handmapGui;
+                const uuid = gui.uuids[label];
+                if (uuid === undefined) throw new Error("no GUI element labelled " + label);
+                gui.worker.postMessage({ type: "send", message: { type: "GuiUpdateMessage", uuid, updates } });
+            }""",
+            [label, updates],
+        )
+
     def close(self) -> None:
         self.page.context.close()
 
@@ -161,7 +180,7 @@ class DashboardPage:
 def open_dashboard(browser: Any, url: str, timeout_s: float = 60.0, viewport: dict | None = None) -> DashboardPage:
     """A new page (its own context, so its own camera) on the dashboard, once its GUI is built."""
     context = browser.new_context(viewport=viewport or VIEWPORT)
-    context.add_init_script(_COUNT_FRAMES)
+    context.add_init_script(_INSTRUMENT)
     page = context.new_page()
     page.goto(url, timeout=timeout_s * 1000)
     page.get_by_role("slider").first.wait_for(timeout=timeout_s * 1000)

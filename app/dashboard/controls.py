@@ -1,10 +1,20 @@
 """The controls: mapping settings, demo glove, recording and view switches, as viser GUI inputs.
 
+Every browser client gets its own set (`Controls`, built on the dashboard thread when the client
+connects), so that each one can be locked on its own (lock.py): off localhost, a client changes
+nothing until it has entered the passcode. What they control is shared: one mapper configuration,
+one glove, one recorder, one view of the scene; a change from one client (or over Zenoh) shows
+up in every client's inputs.
+
 Threading rule (CONVENTIONS): the callbacks run on viser's thread pool and only write into
 thread-safe setters: `RemoteMapper.update_config` (validated; a ConfigError is shown, nothing is
 applied: the same path as the Zenoh config queryable), the glove node's `set_*` / `pause` /
-`resume`, the recorder, and the lock-protected `ControlState` (view switches, notices) that the
-dashboard thread reads on its next tick. They never touch scene handles.
+`resume`, the recorder, the lock-protected `ControlState` (view switches) and the client's
+`Notices`, which the dashboard thread renders (`Controls.render`). They never touch scene handles.
+
+Files: no path crosses the websocket. Record writes <recordings>/handmap-<time>.csv (the browser
+that stops it gets the file as a download); replay takes a name from the list of CSVs in the
+recordings directory, re-checked on the server (files.py), or an upload.
 
 Bounds: the "global" pair is the (lo, hi) most joints share; a joint whose pair differs is an
 override. Moving a global slider changes every joint that is not overridden; "Apply override"
@@ -17,18 +27,18 @@ anywhere, e.g. a Zenoh put) also fire the callbacks, with `event.client` None: t
 from __future__ import annotations
 
 import logging
-import tempfile
 import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import viser
 
 from app.dashboard.assets import help_markdown
+from app.dashboard.files import RecordingFiles, UploadDir, check_size, shown
+from app.dashboard.lock import ClientLock, Passcode
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import TRAIL_MODES, ViewOptions
 from app.errors import ConfigError, HandmapError
@@ -38,12 +48,14 @@ from app.joints import FINGERS, JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import OPTIMIZERS, REALTIME_OPTIMIZERS, MapperConfig
 from app.mapping.normalization import GROUPINGS
 from app.mapping.remote import RemoteMapper
+from app.transport.ratelimit import RejectLog
 
 log = logging.getLogger("app.dashboard")
 
 LO_RANGE = (0.05, 2.0)  # global lower-bound slider [k]
 HI_RANGE = (0.1, 3.0)  # global upper-bound slider [k]
 BOUND_STEP = 0.05
+NO_RECORDINGS = "(no recordings yet)"  # the replay list's only entry when the directory has no CSV
 
 
 def global_bounds(config: MapperConfig) -> tuple[float, float, list[int]]:
@@ -77,13 +89,12 @@ class Notice:
 
 
 class ControlState:
-    """What the callbacks leave for the dashboard thread: view switches and notices. Thread-safe."""
+    """The view switches every client shares (the scene is one for all). Thread-safe."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._view = ViewOptions()
         self._finger = "index"
-        self._notices: dict[str, Notice] = {}
         self.version = 0  # bumps on every change (the dashboard re-renders when it moved)
 
     def view(self) -> tuple[ViewOptions, str]:
@@ -100,11 +111,27 @@ class ControlState:
             self._finger = finger
             self.version += 1
 
+
+class Notices:
+    """One client's outcome messages by area (mapping, demo, record, lock). Thread-safe.
+
+    Errors are logged through the shared RejectLog (counted, rate-limited: a client can send a
+    flood), the rest at info level."""
+
+    def __init__(self, rejects: RejectLog) -> None:
+        self._lock = threading.Lock()
+        self._notices: dict[str, Notice] = {}
+        self._rejects = rejects
+        self.version = 0
+
     def note(self, area: str, text: str, error: bool = False) -> None:
         with self._lock:
             self._notices[area] = Notice(text, error, time.time())
             self.version += 1
-        (log.warning if error else log.info)("dashboard %s: %s", area, text)
+        if error:
+            self._rejects.note(area, text)
+        else:
+            log.info("dashboard %s: %s", area, text)
 
     def notices(self) -> dict[str, Notice]:
         with self._lock:
@@ -118,23 +145,41 @@ def notice_markdown(notice: Notice | None) -> str:
     return f"**⚠️ {notice.text}**" if notice.error else f"✅ {notice.text}"
 
 
-class Controls:
-    """Builds the GUI inputs in the current container and wires their callbacks."""
+@dataclass(frozen=True)
+class Shared:
+    """What every client's controls act on."""
 
-    def __init__(
-        self,
-        server: viser.ViserServer,
-        mapper: RemoteMapper,
-        glove: GloveNode | None,
-        recorder: Recorder,
-        state: ControlState,
-        defaults: MapperConfig,
-    ) -> None:
-        self.server, self.mapper, self.glove, self.recorder, self.state = server, mapper, glove, recorder, state
-        self.defaults = defaults
-        gui = server.gui
-        config = mapper.mapper_config
+    mapper: RemoteMapper
+    glove: GloveNode | None  # the demo glove (None: external)
+    recorder: Recorder
+    files: RecordingFiles  # the recordings directory, offered for replay by name
+    uploads: UploadDir
+    state: ControlState
+    defaults: MapperConfig  # what "Reset mapping to defaults" applies
+    passcode: Passcode
+    rejects: RejectLog  # refused changes, over all clients
+
+
+class Controls:
+    """One client's GUI inputs (built on the dashboard thread) and their callbacks."""
+
+    def __init__(self, client: viser.ClientHandle, shared: Shared) -> None:
+        self.client, self.shared = client, shared
+        self.mapper, self.glove, self.recorder, self.state = shared.mapper, shared.glove, shared.recorder, shared.state
+        self.notices = Notices(shared.rejects)
+        self.lock = ClientLock(shared.passcode, client.client_id, self._refused)
+        self._resync = False  # a locked client's message moved an input: show the real state again
+        self._rendered: tuple[Any, ...] = (None, -1, -1, None)  # config, view version, notices version, names
+        gui = client.gui
+        config = self.mapper.mapper_config
         g_lo, g_hi, _ = global_bounds(config)
+        # ------------------------------------------------------------- lock (off localhost)
+        self.lock_notice = gui.add_markdown("")
+        if shared.passcode.required:
+            with gui.add_folder("🔒 Controls locked") as self.lock_folder:
+                gui.add_markdown("Enter the passcode the server printed at start to change anything.")
+                self.passcode_box = gui.add_text("passcode", "", hint="printed by handmap demo / serve at start")
+                self.unlock = gui.add_button("Unlock")
         tabs = gui.add_tab_group()
         # ------------------------------------------------------------- mapping
         with tabs.add_tab("Mapping", viser.Icon.ADJUSTMENTS):
@@ -179,199 +224,195 @@ class Controls:
         # ------------------------------------------------------------- demo glove
         with tabs.add_tab("Demo", viser.Icon.HAND_STOP):
             self.demo_notice = gui.add_markdown("")
-            if glove is None:
+            if self.glove is None:
                 gui.add_markdown(
                     "The glove is external (`handmap serve`): its motion, speed and replay "
                     "are controlled where it runs, e.g. `handmap glove --motion wave`."
                 )
             else:
-                status = glove.status()
+                status = self.glove.status()
                 current = status.source if status.source in MOTIONS else MOTIONS[0]
                 self.motion = gui.add_dropdown("motion", MOTIONS, initial_value=current)
                 self.speed = gui.add_slider("speed", 0.1, 3.0, 0.1, status.speed, hint="source seconds per second")
                 self.pause = gui.add_button_group("glove", ("Pause", "Resume"))
-                self.replay_path = gui.add_text("CSV file", "", hint="trajectory CSV (t, 20 joints in degrees)")
-                self.replay = gui.add_button("Replay file (loop)")
+                self.replay_name = gui.add_dropdown(
+                    "recording", (NO_RECORDINGS,), hint=f"the CSV files in {shared.files.directory}"
+                )
+                self.replay = gui.add_button("Replay recording (loop)")
                 self.upload = gui.add_upload_button("Upload CSV and replay", mime_type="text/csv")
         # ------------------------------------------------------------- record
         with tabs.add_tab("Record", viser.Icon.PLAYER_RECORD):
             self.record_notice = gui.add_markdown("")
-            self.record_path = gui.add_text("record to", "", hint=f"empty: {recorder.directory}/handmap-<time>.csv")
+            gui.add_markdown(
+                f"Saves every cycle to `{shared.files.directory}/handmap-<time>.csv`; "
+                "Stop also downloads the file to this browser."
+            )
             self.record = gui.add_button("Record", color="red")
             self.stop_record = gui.add_button("Stop and save")
         # ------------------------------------------------------------- view
         with tabs.add_tab("View", viser.Icon.EYE):
-            v = ViewOptions()
+            v, finger = self.state.view()
             self.overlay = gui.add_checkbox("overlay hands", v.overlay)
             self.points = gui.add_checkbox("feature points", v.points)
             self.errors = gui.add_checkbox("error lines", v.errors)
             self.ghost = gui.add_checkbox("measured robot (ghost)", v.ghost)
             self.normalized = gui.add_checkbox("normalized view", v.normalized)
             self.trails = gui.add_dropdown("trails", TRAIL_MODES, initial_value=v.trails)
-            self.finger = gui.add_dropdown("k plot finger", FINGERS, initial_value="index")
+            self.finger = gui.add_dropdown("k plot finger", FINGERS, initial_value=finger)
         with tabs.add_tab("Help", viser.Icon.HELP):
             gui.add_markdown(help_markdown())
         self._wire()
-        self.sync(config)
 
     # ----------------------------------------------------------------- callbacks (viser thread pool)
+
+    def _refused(self, text: str) -> None:
+        """A locked client's message was ignored: say so, and show the real state again."""
+        self.notices.note("lock", text, error=True)
+        self._resync = True
 
     def _change(self, what: str, changes: dict[str, Any]) -> None:
         """Apply changes through the mapper's validated configuration; show the outcome."""
         try:
             self.mapper.update_config(changes)
         except ConfigError as e:
-            self.state.note("mapping", f"{what}: not applied: {e}", error=True)
+            self.notices.note("mapping", f"{what}: not applied: {e}", error=True)
             return
-        self.state.note("mapping", f"{what}: applied from the next cycle")
+        self.notices.note("mapping", f"{what}: applied from the next cycle")
 
     def _wire(self) -> None:
-        def user(event: Any) -> bool:
-            return event.client is not None  # None: a server-side assignment (sync)
+        on = self.lock.on
+        if self.shared.passcode.required:
 
-        @self.lo.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._change(
-                    f"lower bound {self.lo.value:g}", global_bound_change(self.mapper.mapper_config, lo=self.lo.value)
+            @self.unlock.on_click
+            def _(event: Any) -> None:
+                reason = self.shared.passcode.enter(self.client.client_id, self.passcode_box.value)
+                self.notices.note(
+                    "lock", reason or "unlocked: the controls of this browser work now", reason is not None
                 )
 
-        @self.hi.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._change(
-                    f"upper bound {self.hi.value:g}", global_bound_change(self.mapper.mapper_config, hi=self.hi.value)
-                )
+        on(
+            self.lo,
+            lambda _: self._change(
+                f"lower bound {self.lo.value:g}", global_bound_change(self.mapper.mapper_config, lo=self.lo.value)
+            ),
+        )
+        on(
+            self.hi,
+            lambda _: self._change(
+                f"upper bound {self.hi.value:g}", global_bound_change(self.mapper.mapper_config, hi=self.hi.value)
+            ),
+        )
 
-        @self.apply_override.on_click
-        def _(event: Any) -> None:
+        def apply_override(event: Any) -> None:
             cfg = self.mapper.mapper_config
             i = JOINT_NAMES.index(self.joint.value)
             lo, hi = list(cfg.lo), list(cfg.hi)
             lo[i], hi[i] = float(self.joint_lo.value), float(self.joint_hi.value)
             self._change(f"{self.joint.value} bounds [{lo[i]:g}, {hi[i]:g}]", {"lo": lo, "hi": hi})
 
-        @self.clear_overrides.on_click
-        def _(event: Any) -> None:
+        def clear_overrides(event: Any) -> None:
             g_lo, g_hi, _ = global_bounds(self.mapper.mapper_config)
             self._change("clear overrides", {"lo": g_lo, "hi": g_hi})
 
-        @self.eps.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._change(f"eps {self.eps.value:g}", {"eps": float(self.eps.value)})
-
-        @self.sweeps.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._change(f"sweeps {self.sweeps.value}", {"sweeps": int(self.sweeps.value)})
-
-        @self.optimizer.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._change(f"optimizer {self.optimizer.value}", {"optimizer": self.optimizer.value})
-
-        @self.grouping.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._change(f"grouping {self.grouping.value}", {"grouping": self.grouping.value})
-
-        @self.warm_start.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._change(f"warm start {self.warm_start.value}", {"warm_start": bool(self.warm_start.value)})
-
-        @self.apply_offset.on_click
-        def _(event: Any) -> None:
+        def apply_offset(event: Any) -> None:
             offsets = list(self.mapper.mapper_config.offsets)
             i = JOINT_NAMES.index(self.offset_joint.value)
             offsets[i] = float(np.radians(self.offset.value))
             self._change(f"offset {self.offset_joint.value} {self.offset.value:g}°", {"offsets": offsets})
 
-        @self.zero_offsets.on_click
-        def _(event: Any) -> None:
-            self._change("zero offsets", {"offsets": 0.0})
-
-        @self.reset.on_click
-        def _(event: Any) -> None:
-            self._change("reset to defaults", self.defaults.to_dict())
-
-        self._wire_demo(user)
+        on(self.apply_override, apply_override)
+        on(self.clear_overrides, clear_overrides)
+        on(self.eps, lambda _: self._change(f"eps {self.eps.value:g}", {"eps": float(self.eps.value)}))
+        on(self.sweeps, lambda _: self._change(f"sweeps {self.sweeps.value}", {"sweeps": int(self.sweeps.value)}))
+        on(
+            self.optimizer,
+            lambda _: self._change(f"optimizer {self.optimizer.value}", {"optimizer": self.optimizer.value}),
+        )
+        on(self.grouping, lambda _: self._change(f"grouping {self.grouping.value}", {"grouping": self.grouping.value}))
+        on(
+            self.warm_start,
+            lambda _: self._change(f"warm start {self.warm_start.value}", {"warm_start": bool(self.warm_start.value)}),
+        )
+        on(self.apply_offset, apply_offset)
+        on(self.zero_offsets, lambda _: self._change("zero offsets", {"offsets": 0.0}))
+        on(self.reset, lambda _: self._change("reset to defaults", self.shared.defaults.to_dict()))
+        # the inputs that only pick what a button applies: disabled too, so a locked page offers nothing
+        self.lock.register(self.joint, self.joint_lo, self.joint_hi, self.offset_joint, self.offset)
+        self._wire_demo()
         self._wire_record()
-        self._wire_view(user)
+        self._wire_view()
 
-    def _wire_demo(self, user: Any) -> None:
-        glove = self.glove
+    def _wire_demo(self) -> None:
+        glove, on = self.glove, self.lock.on
         if glove is None:
             return
+        on(
+            self.motion,
+            lambda _: self._glove("motion " + self.motion.value, lambda: glove.set_motion(self.motion.value)),
+        )
+        on(
+            self.speed,
+            lambda _: self._glove(f"speed {self.speed.value:g}", lambda: glove.set_speed(float(self.speed.value))),
+        )
 
-        @self.motion.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._glove("motion " + self.motion.value, lambda: glove.set_motion(self.motion.value))
-
-        @self.speed.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self._glove(f"speed {self.speed.value:g}", lambda: glove.set_speed(float(self.speed.value)))
-
-        @self.pause.on_click
-        def _(event: Any) -> None:
+        def pause(event: Any) -> None:
             paused = self.pause.value == "Pause"
             self._glove("paused" if paused else "resumed", lambda: glove.set_paused(paused))
 
-        @self.replay.on_click
-        def _(event: Any) -> None:
-            path = self.replay_path.value.strip()
-            if not path:
-                self.state.note("demo", "replay: type the path of a trajectory CSV first", error=True)
-                return
-            self._glove(f"replaying {path} (loop)", lambda: glove.set_source(replay_source(path, loop=True)))
+        def replay(event: Any) -> None:
+            name = self.replay_name.value  # offered by the server, but any string a client sent
+            self._glove(
+                f"replaying {shown(name)} (loop)",
+                lambda: glove.set_source(replay_source(self.shared.files.resolve(name), loop=True)),
+            )
 
-        @self.upload.on_upload
-        def _(event: Any) -> None:
+        def upload(event: Any) -> None:
             file = self.upload.value
-            target = Path(tempfile.mkdtemp(prefix="handmap-upload-")) / Path(file.name).name
-            target.write_bytes(file.content)
-            self._glove(f"replaying {file.name} (loop)", lambda: glove.set_source(replay_source(target, loop=True)))
+            self._glove(
+                f"replaying the upload {shown(file.name)} (loop)",
+                lambda: glove.set_source(replay_source(self.shared.uploads.save(file.content), loop=True)),
+            )
+
+        on(self.pause, pause)
+        self.lock.register(self.replay_name)
+        on(self.replay, replay)
+        on(self.upload, upload)
 
     def _glove(self, what: str, action: Any) -> None:
         try:
             action()
         except HandmapError as e:
-            self.state.note("demo", f"{what}: not done: {e}", error=True)
+            self.notices.note("demo", f"{what}: not done: {e}", error=True)
             return
-        self.state.note("demo", what)
+        self.notices.note("demo", what)
 
     def _wire_record(self) -> None:
-        @self.record.on_click
-        def _(event: Any) -> None:
+        def record(event: Any) -> None:
             try:
-                path = self.recorder.start(self.record_path.value.strip() or None)
+                path = self.recorder.start()
             except HandmapError as e:
-                self.state.note("record", str(e), error=True)
+                self.notices.note("record", str(e), error=True)
                 return
-            self.state.note("record", f"recording to {path}")
+            self.notices.note("record", f"recording to {path.name}")
 
-        @self.stop_record.on_click
-        def _(event: Any) -> None:
+        def stop(event: Any) -> None:
             try:
                 rec = self.recorder.stop()
             except HandmapError as e:
-                self.state.note("record", str(e), error=True)
+                self.notices.note("record", str(e), error=True)
                 return
-            self.state.note(
-                "record",
-                f"saved {rec.rows} rows ({rec.seconds:.1f} s) to {rec.path}; "
-                f"`handmap map {rec.path} -o robot.csv` and `handmap glove --replay {rec.path}` read it",
-            )
-            if event.client is not None:
-                try:
-                    event.client.send_file_download(rec.path.name, rec.path.read_bytes())
-                except OSError as e:
-                    log.warning("dashboard: cannot offer %s for download: %s", rec.path, e)
+            text = f"saved {rec.rows} rows ({rec.seconds:.1f} s) to {rec.path.name}; it is in the replay list"
+            try:
+                check_size(rec.path.stat().st_size, rec.path.name)
+                event.client.send_file_download(rec.path.name, rec.path.read_bytes(), save_immediately=True)
+            except (HandmapError, OSError) as e:
+                text += f"; no download: {e}"
+            self.notices.note("record", text)
 
-    def _wire_view(self, user: Any) -> None:
+        self.lock.on(self.record, record)
+        self.lock.on(self.stop_record, stop)
+
+    def _wire_view(self) -> None:
         for handle, field_name in (
             (self.overlay, "overlay"),
             (self.points, "points"),
@@ -382,20 +423,34 @@ class Controls:
         ):
 
             def callback(event: Any, handle: Any = handle, field_name: str = field_name) -> None:
-                if user(event):
-                    self.state.set_view(**{field_name: handle.value})
+                self.state.set_view(**{field_name: handle.value})
 
-            handle.on_update(callback)
-
-        @self.finger.on_update
-        def _(event: Any) -> None:
-            if user(event):
-                self.state.set_finger(self.finger.value)
+            self.lock.on(handle, callback)
+        self.lock.on(self.finger, lambda _: self.state.set_finger(self.finger.value))
 
     # ----------------------------------------------------------------- dashboard thread
 
+    def render(self, config: MapperConfig, names: tuple[str, ...]) -> None:
+        """Show what changed since the last call: the configuration, the shared view, the recordings
+        list (names), the notices and the lock state (the dashboard thread)."""
+        last_config, last_view, last_notices, last_names = self._rendered
+        resync, self._resync = self._resync, False
+        if self.lock.show() and self.shared.passcode.required and not self.lock.locked:
+            self.lock_folder.remove()
+        if config is not last_config or resync:
+            self.sync(config)
+        view_version = self.state.version
+        if view_version != last_view or resync:
+            self._sync_view()
+        if self.glove is not None and names != last_names:
+            self.replay_name.options = names or (NO_RECORDINGS,)
+        notices_version = self.notices.version
+        if notices_version != last_notices:
+            self._show_notices(self.notices.notices())
+        self._rendered = (config, view_version, notices_version, names)
+
     def sync(self, config: MapperConfig) -> None:
-        """Show an accepted configuration in the inputs (the dashboard thread, when it changed)."""
+        """Show an accepted configuration in the inputs."""
         g_lo, g_hi, overrides = global_bounds(config)
         _show(self.lo, g_lo)
         _show(self.hi, g_hi)
@@ -417,9 +472,22 @@ class Controls:
             else "all offsets 0"
         )
 
-    def show_notices(self, notices: dict[str, Notice]) -> None:
-        """Render the notices in their tabs (the dashboard thread)."""
+    def _sync_view(self) -> None:
+        view, finger = self.state.view()
+        for handle, value in (
+            (self.overlay, view.overlay),
+            (self.points, view.points),
+            (self.errors, view.errors),
+            (self.ghost, view.ghost),
+            (self.normalized, view.normalized),
+            (self.trails, view.trails),
+            (self.finger, finger),
+        ):
+            _show(handle, value)
+
+    def _show_notices(self, notices: dict[str, Notice]) -> None:
         for area, handle in (
+            ("lock", self.lock_notice),
             ("mapping", self.mapping_notice),
             ("demo", self.demo_notice),
             ("record", self.record_notice),

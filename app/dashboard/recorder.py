@@ -14,6 +14,7 @@ any thread (GUI callbacks). One lock guards the file.
 from __future__ import annotations
 
 import csv
+import itertools
 import logging
 import threading
 import time
@@ -74,21 +75,26 @@ class Recorder:
     def recording(self) -> bool:
         return self._active
 
-    def default_path(self) -> Path:
-        """recordings/handmap-YYYYmmdd-HHMMSS.csv (under the recorder's directory)."""
-        return self.directory / time.strftime("handmap-%Y%m%d-%H%M%S.csv")
-
-    def start(self, path: Path | str | None = None) -> Path:
-        """Open `path` (default: default_path()) and record from the next cycle on."""
+    def start(self) -> Path:
+        """Open a new file <directory>/handmap-YYYYmmdd-HHMMSS.csv (-2, -3, ... within one second) and
+        record from the next cycle on. The name is always the recorder's own: no caller picks a path."""
         with self._lock:
             if self._active:
                 raise DashboardError(f"already recording to {self._path}; stop it first")
-            target = Path(path) if path else self.default_path()
+            stem = time.strftime("handmap-%Y%m%d-%H%M%S")
             try:
-                target.parent.mkdir(parents=True, exist_ok=True)
-                fh = target.open("w", newline="")
+                self.directory.mkdir(parents=True, exist_ok=True)
+                for n in itertools.count(1):
+                    target = self.directory / (f"{stem}.csv" if n == 1 else f"{stem}-{n}.csv")
+                    try:
+                        fh = target.open("x", newline="")  # never overwrites, never follows a planted symlink
+                        break
+                    except FileExistsError:
+                        continue
             except OSError as e:
-                raise DashboardError(f"cannot record to {target}: {e.strerror}; choose a writable path") from None
+                raise DashboardError(
+                    f"cannot record to {self.directory}: {e.strerror}; start with --recordings DIR (writable)"
+                ) from None
             self._file, self._path = fh, target
             self._writer = csv.writer(fh)
             self._writer.writerow(COLUMNS)

@@ -3,6 +3,7 @@
 viser binds 0.0.0.0 by default; here the default host is 127.0.0.1 (nothing is reachable from
 another machine unless `--host 0.0.0.0` is given). When the requested port is taken, viser binds
 the next free one; this module says so in the log, and `url()` is the address actually served.
+Served beyond loopback, the controls need a passcode (lock.py) unless `no_passcode` says otherwise.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import viser
 from viser.theme import TitlebarConfig, TitlebarImage
 
 from app.dashboard.assets import DashboardError, Theme, logo_data_url
+from app.dashboard.lock import check_passcode, is_loopback
 
 log = logging.getLogger("app.dashboard")
 
@@ -27,12 +29,23 @@ class ServerConfig:
 
     host: str = DEFAULT_HOST  # interface to bind; 0.0.0.0 for every interface
     port: int = DEFAULT_PORT  # requested port; the next free one is used when it is taken
+    passcode: str | None = None  # each client's controls stay locked until it enters this (None: no lock)
+    no_passcode: bool = False  # say so to serve beyond loopback with the controls open to every client
 
     def __post_init__(self) -> None:
         if not 0 <= self.port <= 65535:
             raise DashboardError(f"port {self.port}: expected 0..65535 (0: any free port), e.g. {DEFAULT_PORT}")
         if not self.host:
             raise DashboardError(f"host: expected an address such as {DEFAULT_HOST} or 0.0.0.0")
+        if self.passcode is not None and self.no_passcode:
+            raise DashboardError("passcode and no_passcode: give one of them (--passcode X or --no-passcode)")
+        if self.passcode is not None:
+            check_passcode(self.passcode)
+        elif not self.no_passcode and not is_loopback(self.host):
+            raise DashboardError(
+                f"host {self.host} serves other machines: set a passcode for the controls (--passcode X), "
+                "or say --no-passcode to leave them open to everyone who can reach the page"
+            )
 
 
 def start_server(config: ServerConfig, theme: Theme) -> viser.ViserServer:
