@@ -9,6 +9,7 @@ timeouts: the machine is small and shared, and viser coalesces rapid slider upda
 from __future__ import annotations
 
 import json
+import re
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -16,7 +17,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 
-from app.dashboard.app import DashboardConfig
+from app.dashboard.app import Dashboard, DashboardConfig
 from app.dashboard.controls import global_bound_change, global_bounds
 from app.dashboard.plots import PlotHistory, Row, reduction_percent
 from app.dashboard.recorder import COLUMNS
@@ -27,7 +28,7 @@ from app.dashboard.status import StatusInputs, Thresholds, render_status
 from app.glove.motions import make_motion
 from app.glove.node import BLEND_S, GloveConfig
 from app.hands.kinematics import feature_points, link_transforms
-from app.joints import N_JOINTS
+from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig
 from app.mapping.normalization import normalization
 from app.trajectory import read_trajectory
@@ -74,7 +75,7 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
     )
     with Stack(config) as s:
         assert s.mapper is not None
-        assert wait_until(lambda: s.mapper.last_cycle() is not None), "the mapper maps no glove samples"
+        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=120), "the mapper maps no glove samples"
         yield s
 
 
@@ -125,6 +126,12 @@ def body_text(page) -> str:
     return page.inner_text("body")
 
 
+def controls_of(stack: Stack):
+    """The controls of the module's one browser client (the server's side of its GUI)."""
+    assert wait_until(lambda: len(stack.dashboard.controls) == 1), stack.dashboard.controls
+    return next(iter(stack.dashboard.controls.values()))
+
+
 # ------------------------------------------------------------------------------ in the browser
 
 
@@ -156,15 +163,17 @@ def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
         assert label in text, label
     page.get_by_role("tab", name="Demo").click()
     text = body_text(page)
-    for label in ("motion", "speed", "Pause", "Resume", "CSV file", "Replay file (loop)", "Upload CSV and replay"):
+    for label in ("motion", "speed", "Pause", "Resume", "recording", "Replay recording (loop)",
+                  "Upload CSV and replay"):  # fmt: skip
         assert label in text, label
     # pause from the page: the glove holds its pose (the mapper keeps mapping it; the scene stands still)
     page.get_by_role("button", name="Pause", exact=True).click()
     assert pump(page, lambda: stack.glove.status().paused), "Pause did not reach the glove"
     page.get_by_role("tab", name="Record").click()
     text = body_text(page)
-    for label in ("record to", "Record", "Stop and save"):
+    for label in ("handmap-<time>.csv", "Record", "Stop and save"):
         assert label in text, label
+    assert "record to" not in text  # no path box: the server names the file
     page.get_by_role("tab", name="View").click()
     text = body_text(page)
     for label in ("overlay hands", "feature points", "error lines", "measured robot (ghost)", "normalized view",
@@ -293,37 +302,143 @@ def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(
         stack.mapper.update_config({"lo": 0.5})
 
 
-def test_record_saves_a_csv_that_map_and_replay_read(client, stack, tmp_path):
+def test_record_downloads_the_csv_that_map_reads_and_the_replay_list_offers(client, stack, tmp_path):
     from app.cli import main
-    from app.glove.node import replay_source
 
     page = client.page
-    target = tmp_path / "session.csv"
+    recordings = stack.dashboard.config.recordings
+    before = set(recordings.glob("*.csv"))
+    stack.glove.resume()
     page.get_by_role("tab", name="Record").click()
-    box = input_for(page, "record to")
-    box.fill(str(target))
-    box.press("Enter")
-    box.blur()
     page.get_by_role("button", name="Record", exact=True).click()
     assert pump(page, lambda: (s := stack.dashboard.recorder.status()) is not None and s.rows >= 100), (
         "nothing is being recorded"
     )
-    page.get_by_role("button", name="Stop and save").click()
-    assert pump(page, lambda: not stack.dashboard.recorder.recording)
+    with page.expect_download(timeout=TIMEOUT_S * 1000) as download:
+        page.get_by_role("button", name="Stop and save").click()
     assert pump(page, lambda: page.get_by_text("saved", exact=False).count() > 0)
-    header = target.read_text().splitlines()[0].split(",")
+    (saved,) = set(recordings.glob("*.csv")) - before  # the server named it, in the recordings directory
+    assert re.fullmatch(r"handmap-\d{8}-\d{6}(-\d+)?\.csv", saved.name), saved.name
+    assert download.value.suggested_filename == saved.name
+    downloaded = tmp_path / "downloaded.csv"
+    download.value.save_as(downloaded)
+    assert downloaded.read_bytes() == saved.read_bytes()
+    header = downloaded.read_text().splitlines()[0].split(",")
     assert tuple(header) == COLUMNS
-    t, theta = read_trajectory(target)
+    t, theta = read_trajectory(downloaded)
     assert len(t) >= 100 and np.all(np.diff(t) > 0)
     assert np.all(theta >= stack.mapper.human.limits[:, 0] - 1e-6) and np.all(
         theta <= stack.mapper.human.limits[:, 1] + 1e-6
     )
     out = tmp_path / "robot.csv"
-    assert main(["map", str(target), "-o", str(out)]) == 0
+    assert main(["map", str(downloaded), "-o", str(out)]) == 0
     assert len(out.read_text().splitlines()) == len(t) + 1
-    source = replay_source(target)
-    assert np.allclose(source.at(0.0), theta[0])
-    page.get_by_role("tab", name="Mapping").click()
+    # replay it from the list the Demo tab offers
+    try:
+        page.get_by_role("tab", name="Demo").click()
+        page.locator("label", has_text="recording").first.locator("xpath=ancestor::*[.//input][1]//input").first.click()
+        page.get_by_role("option", name=saved.name, exact=True).click()
+        page.get_by_role("button", name="Replay recording (loop)").click()
+        assert pump(page, lambda: stack.glove.status().source == f"replay:{saved.name}"), stack.glove.status()
+        assert pump(page, lambda: page.get_by_text(f"replaying '{saved.name}' (loop)", exact=False).count() > 0)
+    finally:
+        stack.glove.set_motion("pinch_power")
+        stack.glove.pause()
+        page.get_by_role("tab", name="Mapping").click()
+
+
+def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(client, stack, tmp_path):
+    """The page's dropdown only offers the server's list; the page's own websocket carries what a
+    crafted client sends instead (the same message the dropdown sends, with another value)."""
+    page = client.page
+    recordings = stack.dashboard.config.recordings
+    secret = tmp_path / "secret.csv"
+    secret.write_text(",".join(("t", *JOINT_NAMES)) + "\n" + "\n".join(f"{t}" + ",0" * N_JOINTS for t in (0, 1)) + "\n")
+    (recordings / "outside.csv").symlink_to(secret)
+    page.get_by_role("tab", name="Demo").click()
+    source = stack.glove.status().source
+    try:
+        for name, reason in (
+            (f"../{secret.parent.name}/secret.csv", "names a directory or '..'"),
+            (str(secret), "is an absolute path"),
+            ("outside.csv", "is a symlink pointing out of"),
+            ("secret.csv\0.csv", "contains a NUL byte"),
+        ):
+            client.send_gui_update("recording", {"value": name})
+            assert pump(page, lambda name=name: controls_of(stack).replay_name.value == name)
+            page.get_by_role("button", name="Replay recording (loop)").click()
+            assert pump(page, lambda reason=reason: page.get_by_text(reason, exact=False).count() > 0), (
+                f"{name!r}: the page does not say {reason!r}"
+            )
+            assert page.get_by_text("not done", exact=False).count() > 0
+            assert stack.glove.status().source == source, f"{name!r} was replayed"
+        assert "outside.csv" not in stack.dashboard.shared.files.names()
+    finally:
+        (recordings / "outside.csv").unlink()
+        page.get_by_role("tab", name="Mapping").click()
+
+
+PASSCODE = "lab-passcode-7"
+
+
+@pytest.fixture
+def served_beyond_loopback(stack: Stack, tmp_path) -> Iterator[Dashboard]:
+    """A second dashboard on the module's stack, on every interface (0.0.0.0) with a passcode."""
+    config = DashboardConfig(server=ServerConfig(host="0.0.0.0", port=free_tcp_port(), passcode=PASSCODE),
+                             recordings=tmp_path / "recordings")  # fmt: skip
+    with Dashboard(config, stack.mapper, stack.session, glove=stack.glove) as dashboard:
+        yield dashboard
+
+
+def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(
+    served_beyond_loopback, stack, browser, observer
+):
+    from app.dashboard.browser import open_dashboard
+
+    dashboard = served_beyond_loopback
+    url = f"http://127.0.0.1:{dashboard.server.get_port()}"  # served on 0.0.0.0, reached over loopback
+    config0 = config_over_zenoh(observer, stack)
+    locked = open_dashboard(browser, url, timeout_s=60, viewport=VIEWPORT)
+    operator = open_dashboard(browser, url, timeout_s=60, viewport=VIEWPORT)
+    try:
+        for c in (locked, operator):
+            assert pump(c.page, lambda c=c: c.page.get_by_text("Controls locked").count() > 0)
+            assert pump(c.page, lambda c=c: lower_bound_thumb(c.page).get_attribute("data-disabled") == "true")
+        # the locked client sends what its widgets would (they are disabled) and what a crafted client would
+        locked.send_gui_update("k lower bound", {"value": 0.9})
+        locked.send_gui_update("Reset mapping to defaults", {"value": True})
+        locked.send_gui_update("Record", {"value": True})
+        locked.send_gui_update("motion", {"value": "wave"})
+        assert pump(locked.page, lambda: locked.page.get_by_text("locked: enter the passcode first").count() > 0)
+        locked.page.wait_for_timeout(1000)  # room for a change to travel, if one had been made
+        assert config_over_zenoh(observer, stack) == config0
+        assert not dashboard.recorder.recording and stack.glove.status().source == "pinch_power"
+        # the locked page is shown the real value again
+        assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.5")
+        # the operator: a wrong passcode is refused, the right one unlocks this client only
+        box = input_for(operator.page, "passcode")
+        box.fill("not-the-passcode")
+        operator.page.get_by_role("button", name="Unlock").click()
+        assert pump(operator.page, lambda: operator.page.get_by_text("wrong passcode").count() > 0)
+        box.fill(PASSCODE)
+        operator.page.get_by_role("button", name="Unlock").click()
+        assert pump(operator.page, lambda: operator.page.get_by_text("unlocked").count() > 0)
+        assert pump(operator.page, lambda: lower_bound_thumb(operator.page).get_attribute("data-disabled") is None)
+        assert dashboard.shared.passcode.failures == 1
+        thumb = lower_bound_thumb(operator.page)
+        thumb.focus()
+        thumb.press("ArrowRight")  # 0.5 -> 0.55
+        assert pump(operator.page, lambda: config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.55] * N_JOINTS))
+        # the other client stays locked
+        assert lower_bound_thumb(locked.page).get_attribute("data-disabled") == "true"
+        assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.55")
+        locked.send_gui_update("k lower bound", {"value": 0.9})
+        locked.page.wait_for_timeout(1000)
+        assert config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.55] * N_JOINTS)
+    finally:
+        locked.close()
+        operator.close()
+        stack.mapper.update_config({"lo": 0.5})
 
 
 # ------------------------------------------------------------------------------ without a browser

@@ -82,7 +82,7 @@ def test_uploads_get_server_names_in_one_temporary_directory_removed_on_close():
     assert [p.name for p in paths[:2]] == ["upload-1.csv", "upload-2.csv"]
     assert sorted(directory.iterdir()) == sorted(paths[-KEEP_UPLOADS:])  # the oldest are removed
     assert paths[-1].read_bytes() == f"t\n{KEEP_UPLOADS + 1}\n".encode()
-    with pytest.raises(FileRefused, match="the upload has 64.0 MiB; the limit is 64 MiB"):
+    with pytest.raises(FileRefused, match=r"the upload has 64\.0 MiB; the limit is 64 MiB"):
         uploads.save(b"x" * (MAX_FILE_BYTES + 1))
     uploads.close()
     assert not directory.exists() and uploads.path is None

@@ -48,7 +48,7 @@ def test_wrong_passcodes_are_rate_limited_counted_and_logged_rate_limited(caplog
             clock.t = float(i)
             assert "wrong passcode" in (passcode.enter(5, f"guess-{i:04d}") or "")
         clock.t = 10.0
-        assert "too many wrong passcodes; try again in 50 s" == passcode.enter(5, CODE)  # refused, not compared
+        assert passcode.enter(5, CODE) == "too many wrong passcodes; try again in 50 s"  # refused, not compared
         assert not passcode.unlocked(5)
         clock.t = 61.0  # the first failure left the window
         assert passcode.enter(5, CODE) is None
@@ -70,7 +70,7 @@ def test_loopback_hosts():
 
 
 def test_a_server_beyond_loopback_needs_a_passcode_or_an_explicit_no_passcode():
-    with pytest.raises(DashboardError, match="host 0.0.0.0 serves other machines: set a passcode .* --no-passcode"):
+    with pytest.raises(DashboardError, match=r"host 0\.0\.0\.0 serves other machines: set a passcode .* --no-passcode"):
         ServerConfig(host="0.0.0.0")
     assert ServerConfig(host="0.0.0.0", passcode=CODE).passcode == CODE
     assert ServerConfig(host="0.0.0.0", no_passcode=True).passcode is None

@@ -178,10 +178,10 @@ class DashboardPage:
 
 
 def open_dashboard(browser: Any, url: str, timeout_s: float = 60.0, viewport: dict | None = None) -> DashboardPage:
-    """A new page (its own context, so its own camera) on the dashboard, once its GUI is built."""
+    """A new page (its own context, so its own camera) on the dashboard, once its controls are built."""
     context = browser.new_context(viewport=viewport or VIEWPORT)
     context.add_init_script(_INSTRUMENT)
     page = context.new_page()
     page.goto(url, timeout=timeout_s * 1000)
-    page.get_by_role("slider").first.wait_for(timeout=timeout_s * 1000)
+    page.get_by_role("tab", name="Mapping").wait_for(timeout=timeout_s * 1000)  # the controls are built
     return DashboardPage(page)

@@ -176,7 +176,7 @@ class Controls:
         # ------------------------------------------------------------- lock (off localhost)
         self.lock_notice = gui.add_markdown("")
         if shared.passcode.required:
-            with gui.add_folder("🔒 Controls locked") as self.lock_folder:
+            with gui.add_folder("Controls locked") as self.lock_folder:
                 gui.add_markdown("Enter the passcode the server printed at start to change anything.")
                 self.passcode_box = gui.add_text("passcode", "", hint="printed by handmap demo / serve at start")
                 self.unlock = gui.add_button("Unlock")
@@ -234,7 +234,10 @@ class Controls:
                 current = status.source if status.source in MOTIONS else MOTIONS[0]
                 self.motion = gui.add_dropdown("motion", MOTIONS, initial_value=current)
                 self.speed = gui.add_slider("speed", 0.1, 3.0, 0.1, status.speed, hint="source seconds per second")
-                self.pause = gui.add_button_group("glove", ("Pause", "Resume"))
+                self.pause = gui.add_button(
+                    "Pause", hint="the glove holds its pose"
+                )  # a button group cannot be disabled
+                self.resume = gui.add_button("Resume")
                 self.replay_name = gui.add_dropdown(
                     "recording", (NO_RECORDINGS,), hint=f"the CSV files in {shared.files.directory}"
                 )
@@ -355,10 +358,6 @@ class Controls:
             lambda _: self._glove(f"speed {self.speed.value:g}", lambda: glove.set_speed(float(self.speed.value))),
         )
 
-        def pause(event: Any) -> None:
-            paused = self.pause.value == "Pause"
-            self._glove("paused" if paused else "resumed", lambda: glove.set_paused(paused))
-
         def replay(event: Any) -> None:
             name = self.replay_name.value  # offered by the server, but any string a client sent
             self._glove(
@@ -373,7 +372,8 @@ class Controls:
                 lambda: glove.set_source(replay_source(self.shared.uploads.save(file.content), loop=True)),
             )
 
-        on(self.pause, pause)
+        on(self.pause, lambda _: self._glove("paused", lambda: glove.set_paused(True)))
+        on(self.resume, lambda _: self._glove("resumed", lambda: glove.set_paused(False)))
         self.lock.register(self.replay_name)
         on(self.replay, replay)
         on(self.upload, upload)

@@ -147,9 +147,9 @@ class ClientLock:
             self._handles.append(handle)
 
     def on(self, handle: Any, callback: Callable[[Any], None]) -> None:
-        """Register `handle` (viser input, button, button group or upload button) and attach
-        `callback` to it (on_upload / on_click / on_update), run only for a user event of an
-        unlocked client."""
+        """Register `handle` (viser input, button or upload button; viser cannot disable a button
+        group) and attach `callback` to it (on_upload / on_click / on_update), run only for a user
+        event of an unlocked client."""
         self.register(handle)
 
         def guarded(event: Any) -> None:
