@@ -126,6 +126,13 @@ def body_text(page) -> str:
     return page.inner_text("body")
 
 
+def write_trajectory(path, rows: int = 3):
+    """A valid trajectory CSV: t = 0, 1, ... [s] and every joint at 5 degrees."""
+    lines = [",".join(("t", *JOINT_NAMES))] + [",".join([str(t)] + ["5"] * N_JOINTS) for t in range(rows)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def controls_of(stack: Stack):
     """The controls of the module's one browser client (the server's side of its GUI)."""
     assert wait_until(lambda: len(stack.dashboard.controls) == 1), stack.dashboard.controls
@@ -353,7 +360,7 @@ def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(clie
     page = client.page
     recordings = stack.dashboard.config.recordings
     secret = tmp_path / "secret.csv"
-    secret.write_text(",".join(("t", *JOINT_NAMES)) + "\n" + "\n".join(f"{t}" + ",0" * N_JOINTS for t in (0, 1)) + "\n")
+    write_trajectory(secret)
     (recordings / "outside.csv").symlink_to(secret)
     page.get_by_role("tab", name="Demo").click()
     source = stack.glove.status().source
@@ -375,6 +382,22 @@ def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(clie
         assert "outside.csv" not in stack.dashboard.shared.files.names()
     finally:
         (recordings / "outside.csv").unlink()
+        page.get_by_role("tab", name="Mapping").click()
+
+
+def test_an_upload_is_replayed_from_the_server_s_own_temporary_directory(client, stack, tmp_path):
+    page = client.page
+    trajectory = write_trajectory(tmp_path / "my trajectory.csv")  # the browser's file name is only shown
+    page.get_by_role("tab", name="Demo").click()
+    try:
+        page.locator("input[type=file]").set_input_files(str(trajectory))
+        assert pump(page, lambda: stack.glove.status().source == "replay:upload-1.csv"), stack.glove.status()
+        uploads = stack.dashboard.shared.uploads.path
+        assert uploads is not None and (uploads / "upload-1.csv").read_bytes() == trajectory.read_bytes()
+        assert pump(page, lambda: page.get_by_text("replaying the upload", exact=False).count() > 0)
+    finally:
+        stack.glove.set_motion("pinch_power")
+        stack.glove.pause()
         page.get_by_role("tab", name="Mapping").click()
 
 
