@@ -1,13 +1,16 @@
 """Trajectory CSV files (SPEC section 8): `t` [s], then the 20 canonical joints [deg], extra columns allowed.
 
-Readers take the 20 canonical joint columns (in any order) and ignore other columns (`k_*`, `D`,
+Files are UTF-8 (a byte order mark is allowed); each column name appears once. Readers take
+the 20 canonical joint columns (in any order) and ignore other columns (`k_*`, `D`,
 `robot_*`, ...), so a recorded session or a `handmap map` output reads back as a trajectory.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -24,20 +27,29 @@ def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """
     path = Path(path)
     try:
-        with path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
+        raw = path.read_bytes()
     except OSError as e:
         raise TrajectoryFileError(f"{path}: cannot read: {e.strerror}") from None
-    except (UnicodeDecodeError, csv.Error) as e:
+    try:
+        text = raw.decode("utf-8-sig")  # a byte order mark (spreadsheet exports) is allowed
+    except UnicodeDecodeError as e:
+        line = raw.count(b"\n", 0, e.start) + 1
+        raise TrajectoryFileError(
+            f"{path}: row {line}: byte 0x{raw[e.start]:02x} is not UTF-8 text; save the file as UTF-8 (or ASCII) CSV"
+        ) from None
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as e:
         raise TrajectoryFileError(f"{path}: not a CSV text file: {e}") from None
     if not rows:
         raise TrajectoryFileError(f"{path}: empty file; expected a header row: t, {', '.join(JOINT_NAMES[:2])}, ...")
     header = [h.strip() for h in rows[0]]
     if not header or header[0] != "t":
         raise TrajectoryFileError(f"{path}: row 1: the first column must be 't' (seconds), got {header[:1]}")
-    duplicates = sorted({h for h in header if header.count(h) > 1})
+    duplicates = {h: [i + 1 for i, g in enumerate(header) if g == h] for h in header if header.count(h) > 1}
     if duplicates:
-        raise TrajectoryFileError(f"{path}: row 1: duplicate columns {', '.join(duplicates)}")
+        where = "; ".join(f"{h} in columns {', '.join(map(str, at))}" for h, at in duplicates.items())
+        raise TrajectoryFileError(f"{path}: row 1: duplicate columns ({where}); each column name must appear once")
     missing = [n for n in JOINT_NAMES if n not in header]
     if missing:
         raise TrajectoryFileError(f"{path}: row 1: missing joint columns {', '.join(missing)}")
@@ -66,14 +78,34 @@ def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return t, np.radians(data[:, 1:])
 
 
+def check_writable(path: str | Path) -> Path:
+    """path, if a CSV can be written there (checked before a long job); raises TrajectoryFileError saying why not."""
+    path = Path(path)
+    parent = path.parent
+    if path.is_dir():
+        raise TrajectoryFileError(f"{path}: is a directory; give a file name, e.g. {path / 'robot.csv'}")
+    if not parent.is_dir():
+        what = "is not a directory" if parent.exists() else "does not exist"
+        raise TrajectoryFileError(f"{path}: cannot write: the directory {parent} {what}; create it or pick another")
+    if not os.access(parent if not path.exists() else path, os.W_OK):
+        raise TrajectoryFileError(f"{path}: cannot write: permission denied; pick a file in a writable directory")
+    return path
+
+
 def write_trajectory(path: str | Path, t: np.ndarray, columns: Mapping[str, np.ndarray]) -> None:
-    """Write t (T,) [s] and named columns, each (T,), as CSV; angle columns are expected in degrees."""
+    """Write t (T,) [s] and named columns, each (T,), as CSV; angle columns are expected in degrees.
+
+    Raises TrajectoryFileError when the file cannot be written (naming the file and why).
+    """
     names = ["t", *columns]
     table = np.column_stack([t, *columns.values()]) if columns else np.asarray(t)[:, None]
-    with Path(path).open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(names)
-        writer.writerows([f"{v:.9g}" for v in row] for row in table)
+    try:
+        with Path(path).open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(names)
+            writer.writerows([f"{v:.9g}" for v in row] for row in table)
+    except OSError as e:
+        raise TrajectoryFileError(f"{path}: cannot write: {e.strerror}") from None
 
 
 def joint_columns(theta: np.ndarray, prefix: str = "") -> dict[str, np.ndarray]:

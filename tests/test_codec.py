@@ -25,6 +25,7 @@ from app.transport.codec import (
     decode_joints,
     decode_json_object,
     encode_joints,
+    encode_json,
 )
 from app.transport.ratelimit import RejectLog
 
@@ -108,8 +109,32 @@ def test_encode_refuses_what_must_not_go_on_the_wire() -> None:
             encode_joints(ok, stamp=0.0, seq=seq)  # type: ignore[arg-type]
     with pytest.raises(EncodeError, match="clash"):
         encode_joints(ok, stamp=0.0, seq=0, extra={"position": 1})
-    with pytest.raises(EncodeError, match="extra"):
+    with pytest.raises(EncodeError, match="x: NaN or infinity"):
         encode_joints(ok, stamp=0.0, seq=0, extra={"x": math.nan})
+    with pytest.raises(EncodeError, match=r"target\[3\]: NaN or infinity"):
+        encode_joints(ok, stamp=0.0, seq=0, extra={"target": [0.0, 0.0, 0.0, math.inf]})
+
+
+@pytest.mark.parametrize(
+    ("obj", "where"),
+    [
+        ({"D": math.nan}, "D"),
+        ({"k": np.array([1.0, 1.0, np.inf])}, r"k\[2\]"),
+        ({"theta_r": np.array([[0.0, 0.0], [0.0, np.nan]], dtype=np.float32)}, r"theta_r\[1\]\[1\]"),
+        ({"glove": {"rate": -math.inf}}, "glove.rate"),
+        ({"cycles": [{"D": 0.1}, {"D": np.float64("nan")}]}, r"cycles\[1\].D"),
+        (math.nan, "the value"),
+    ],
+)
+def test_encode_json_refuses_nan_and_infinity_naming_the_field(obj: object, where: str) -> None:
+    """orjson writes NaN as null; the codec refuses it instead (issue 9 item 5)."""
+    with pytest.raises(EncodeError, match=f"^{where}: NaN or infinity cannot go on the wire"):
+        encode_json(obj)
+
+
+def test_encode_json_keeps_null_none_and_the_string_null() -> None:
+    obj = {"error": None, "note": "null", "k": np.ones(2)}
+    assert encode_json(obj) == b'{"error":null,"note":"null","k":[1.0,1.0]}'
 
 
 # ------------------------------------------------------------------------------ rejections

@@ -1,5 +1,6 @@
 """`handmap map` end to end through the console script, and the trajectory CSV format (SPEC 8)."""
 
+import os
 import subprocess
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from app.joints import JOINT_NAMES
 from app.mapping.mapper import Mapper
 from app.trajectory import joint_columns, read_trajectory, write_trajectory
 from tests.conftest import random_postures
+from tests.zenoh_util import endpoint, free_port
 
 
 def handmap(*args: str) -> subprocess.CompletedProcess:
@@ -112,3 +114,77 @@ def test_unknown_model_error_names_the_options(tmp_path, trajectory_csv):
     path, _ = trajectory_csv
     run = handmap("map", str(path), "-o", str(tmp_path / "o.csv"), "--robot", "allegro")
     assert run.returncode == 2 and "available: human_default, seed_robot" in run.stderr
+
+
+# ------------------------------------------------------------------ files that cannot be read or written (issue 9)
+
+
+def _not_utf8(text: str) -> bytes:
+    lines = text.encode().split(b"\n")
+    lines[3] = lines[3].replace(b"0", b"\xe9", 1)  # a Latin-1 byte in row 4
+    return b"\n".join(lines)
+
+
+def _duplicate_column(text: str) -> bytes:
+    rows = text.splitlines()
+    rows[0] = rows[0].replace("index_pip", "thumb_abd")
+    return ("\n".join(rows) + "\n").encode()
+
+
+BAD_FILES = [
+    (_not_utf8, "row 4: byte 0xe9 is not UTF-8 text; save the file as UTF-8"),
+    (lambda text: text.encode("utf-16"), "row 1: byte 0xff is not UTF-8 text"),
+    (_duplicate_column, "duplicate columns (thumb_abd in columns 2, 8); each column name must appear once"),
+]
+
+
+@pytest.mark.parametrize("command", ["map", "glove --replay"])
+@pytest.mark.parametrize(("edit", "expected"), BAD_FILES)
+def test_non_utf8_and_duplicate_column_files_get_one_clear_line(tmp_path, trajectory_csv, command, edit, expected):
+    path, _ = trajectory_csv
+    path.write_bytes(edit(path.read_text()))
+    if command == "map":
+        run = handmap("map", str(path), "-o", str(tmp_path / "out.csv"))
+    else:
+        run = handmap("glove", "--replay", str(path), "--connect", endpoint(free_port()))
+    assert run.returncode == 2, run.stderr
+    assert "Traceback" not in run.stderr and expected in run.stderr and str(path) in run.stderr
+    assert len([line for line in run.stderr.splitlines() if "error" in line]) == 1
+
+
+def test_a_utf8_file_with_a_byte_order_mark_reads(tmp_path, trajectory_csv):
+    """Spreadsheets export UTF-8 CSV with a byte order mark; before issue 9 it read as a column '\\ufefft'."""
+    path, theta = trajectory_csv
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    _, back = read_trajectory(path)
+    np.testing.assert_allclose(back, theta, atol=1e-8)
+
+
+def _read_only_dir(tmp_path: Path) -> Path:
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    return folder / "out.csv"
+
+
+UNWRITABLE = [
+    (lambda tmp, csv: tmp, "is a directory; give a file name"),
+    (lambda tmp, csv: tmp / "missing" / "out.csv", "the directory {tmp}/missing does not exist"),
+    (lambda tmp, csv: csv / "out.csv", "the directory {csv} is not a directory"),
+    (lambda tmp, csv: Path("/proc/handmap-out.csv"), "cannot write"),  # refused on writing, even for root
+    pytest.param(
+        lambda tmp, csv: _read_only_dir(tmp),
+        "permission denied",
+        marks=pytest.mark.skipif(os.geteuid() == 0, reason="root may write into a read-only directory"),
+    ),
+]
+
+
+@pytest.mark.parametrize(("output", "expected"), UNWRITABLE)
+def test_an_unwritable_output_gets_one_clear_line(tmp_path, trajectory_csv, output, expected):
+    path, _ = trajectory_csv
+    out = output(tmp_path, path)
+    run = handmap("map", str(path), "-o", str(out))
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert "Traceback" not in run.stderr and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert expected.format(tmp=tmp_path, csv=path) in run.stderr and str(out) in run.stderr

@@ -162,6 +162,8 @@ CONFIG_GARBAGE = [
     b'{"optimizer": ["golden"]}',
     b'{"grouping": "per_atom"}',
     b'{"warm_start": 1}',
+    b'{"eps": true}',
+    b'{"lo": -1.7e308, "hi": 1.7e308}',  # accepted before issue 9: the search overflowed to NaN k and the loop died
     b'{"offsets": [NaN]}',
     b'{"eps": 0.02, "nonsense": 1}',
     b" " * TEN_MB,
@@ -199,11 +201,11 @@ def test_garbage_on_mapper_config_is_refused_and_counted(caplog: pytest.LogCaptu
 
 
 def test_settings_that_would_stall_the_search_do_not_stop_the_loop(human: HandModel) -> None:
-    """eps below what float64 can resolve, and absurd bounds: accepted, and the loop keeps mapping."""
+    """eps below what float64 can resolve, and the widest bounds allowed: accepted, and the loop keeps mapping."""
     postures = random_postures(human, 3, seed=2)
     with mapper_setup() as (node, hub, glove, rec):
         prime(node, glove, rec, postures[0])
-        for seq, change in enumerate([b'{"eps": 1e-300}', b'{"eps": 0.01, "lo": 1e15, "hi": 1e16}'], start=1):
+        for seq, change in enumerate([b'{"eps": 1e-300}', b'{"eps": 0.01, "lo": -100, "hi": 100}'], start=1):
             ok, body = ask(hub, KEYS.mapper_config, change, timeout=5)
             assert ok, body
             n = rec.count(KEYS.robot_command)

@@ -14,7 +14,7 @@ from app.commands.mapper_options import add_mapper_arguments, mapper_config_from
 from app.hands.model import load_hand
 from app.joints import JOINT_NAMES
 from app.mapping.mapper import Mapper
-from app.trajectory import joint_columns, read_trajectory, write_trajectory
+from app.trajectory import check_writable, joint_columns, read_trajectory, write_trajectory
 
 CHUNK = 2000  # frames per batch call; the progress bar advances per chunk
 
@@ -29,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     t, theta_h = read_trajectory(args.input)
+    check_writable(args.output)  # before the mapping, which can take minutes
     mapper = Mapper(load_hand(args.human), load_hand(args.robot), mapper_config_from_args(args))
     parts = []
     t0 = time.perf_counter()

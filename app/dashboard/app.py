@@ -41,6 +41,7 @@ from app.mapping.normalization import Normalization, normalization
 from app.mapping.remote import RemoteMapper
 from app.transport.keys import Keys
 from app.transport.session import Session
+from app.validate import check_fields
 
 log = logging.getLogger("app.dashboard")
 
@@ -61,6 +62,7 @@ class DashboardConfig:
     thresholds: Thresholds = field(default_factory=Thresholds)
 
     def __post_init__(self) -> None:
+        check_fields(self, DashboardError, may_be_empty=("endpoint",))
         for name in ("scene_rate_hz", "plot_rate_hz", "status_rate_hz", "trail_rate_hz"):
             value = getattr(self, name)
             if not 0 < value <= 240:

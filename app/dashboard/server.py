@@ -14,6 +14,7 @@ import viser
 from viser.theme import TitlebarConfig, TitlebarImage
 
 from app.dashboard.assets import DashboardError, Theme, logo_data_url
+from app.validate import check_fields
 
 log = logging.getLogger("app.dashboard")
 
@@ -29,6 +30,7 @@ class ServerConfig:
     port: int = DEFAULT_PORT  # requested port; the next free one is used when it is taken
 
     def __post_init__(self) -> None:
+        check_fields(self, DashboardError)
         if not 0 <= self.port <= 65535:
             raise DashboardError(f"port {self.port}: expected 0..65535 (0: any free port), e.g. {DEFAULT_PORT}")
         if not self.host:

@@ -7,7 +7,11 @@ markdown of the panel plus the list of warnings, each raised when a value leaves
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+
+from app.errors import ConfigError
+from app.validate import check_fields
 
 
 @dataclass(frozen=True)
@@ -19,6 +23,12 @@ class Thresholds:
     max_latency_ms: float = 20.0  # glove-to-command latency [ms]
     max_state_age_s: float = 0.5  # age of the newest robot/state message [s]
     max_tracking_deg: float = 10.0  # largest robot tracking error [deg]
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        bad = [f.name for f in dataclasses.fields(self) if not getattr(self, f.name) > 0]
+        if bad:
+            raise ConfigError(f"{', '.join(bad)}: thresholds must be positive")
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,9 @@ from app.trajectory import read_trajectory
 from app.transport.codec import encode_joints
 from app.transport.keys import Keys
 from app.transport.node import Node
+from app.transport.ratelimit import RejectLog
 from app.transport.session import GLOVE, Publisher, Session, SessionConfig, declare_publisher
+from app.validate import check_fields
 
 log = logging.getLogger(__name__)
 
@@ -163,6 +165,7 @@ class GloveConfig:
     with_names: bool = False  # send the `name` list in every message (not needed: canonical order)
 
     def __post_init__(self) -> None:
+        check_fields(self, GloveError)
         if self.motion not in MOTIONS:
             raise GloveError(f"motion {self.motion!r}: expected one of {', '.join(MOTIONS)}")
         if not 0 < self.rate_hz <= MAX_RATE_HZ:
@@ -173,6 +176,10 @@ class GloveConfig:
             raise GloveError("give either --replay or --keypoints, not both")
         if self.duration_s is not None and not self.duration_s > 0:
             raise GloveError(f"duration {self.duration_s} s: expected a positive number of seconds")
+        if self.seed < 0:
+            raise GloveError(f"seed {self.seed}: expected an integer >= 0")
+        if not 0 < self.keypoints_fps <= 1000:
+            raise GloveError(f"keypoints_fps {self.keypoints_fps}: expected 0 < fps <= 1000 [Hz]")
 
     def source(self) -> Source:
         """The source this configuration describes (reads the files)."""
@@ -225,6 +232,7 @@ class GloveNode(Node):
         self._published = 0
         self._overruns = 0
         self._errors = 0
+        self._error_log = RejectLog(log, f"{config.keys.glove_joints} (angles not sent)")
         self._position: np.ndarray | None = None
         self._rate_window: deque[float] = deque()  # perf_counter() of the last second's messages
 
@@ -351,7 +359,7 @@ class GloveNode(Node):
             except HandmapError as e:
                 with self._lock:
                     self._errors += 1
-                log.warning("glove: cannot send the angles at source time %.3f s: %s", t_source, e)
+                self._error_log.note("not_sent", f"source time {t_source:.3f} s: {e}")
                 payload = None
             if payload is not None:
                 publisher.put(payload)

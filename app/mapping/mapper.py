@@ -16,40 +16,46 @@ from app.hands.model import HandModel
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping import kernels
 from app.mapping.normalization import GROUPINGS, Normalization, normalization
+from app.validate import check_fields
 
 OPTIMIZERS = tuple(kernels.METHODS)
 REALTIME_OPTIMIZERS = ("golden", "refined", "nelder_mead", "fixed")
 
 
-def _per_joint(value: float | tuple[float, ...], name: str) -> tuple[float, ...]:
-    if isinstance(value, int | float):
-        return (float(value),) * N_JOINTS
-    values = tuple(float(v) for v in value)
-    if len(values) != N_JOINTS:
-        raise ConfigError(f"{name}: expected one number or {N_JOINTS} (one per joint), got {len(values)}")
-    return values
+K_LIMIT = 100.0  # |k| bound: k = 100 turns 1 deg into 100 deg; at +-1.7e308 the search overflowed to NaN
+OFFSET_LIMIT = math.pi  # |b| bound [rad]: half a turn either way
+
+
+def _per_joint(value: Any) -> Any:
+    """One number -> that number for every joint; anything else as given (check_fields checks it)."""
+    return (value,) * N_JOINTS if isinstance(value, int | float) and not isinstance(value, bool) else value
 
 
 @dataclass(frozen=True)
 class MapperConfig:
     """Settings of the mapping; validated on construction, replaceable between cycles."""
 
-    lo: tuple[float, ...] = (0.5,) * N_JOINTS  # lower bound of each k (canonical joint order)
+    lo: tuple[float, ...] = (0.5,) * N_JOINTS  # lower bound of each k (canonical joint order), within +-K_LIMIT
     hi: tuple[float, ...] = (1.5,) * N_JOINTS  # upper bound of each k
     eps: float = 0.01  # golden section stops when the bracket is narrower than this
     sweeps: int = 1  # coordinate-wise passes over abd, mcp, pip, dip per cycle
     optimizer: str = "golden"  # golden (the seed's), refined, nelder_mead, exhaustive, fixed
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
-    offsets: tuple[float, ...] = (0.0,) * N_JOINTS  # b of theta_r = k theta_h + b [rad]
+    offsets: tuple[float, ...] = (0.0,) * N_JOINTS  # b of theta_r = k theta_h + b [rad], within +-pi
     warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)
 
     def __post_init__(self) -> None:
         for name in ("lo", "hi", "offsets"):
-            object.__setattr__(self, name, _per_joint(getattr(self, name), name))
-        for name in ("lo", "hi", "offsets"):
-            bad = [JOINT_NAMES[i] for i, v in enumerate(getattr(self, name)) if not math.isfinite(v)]
+            object.__setattr__(self, name, _per_joint(getattr(self, name)))
+        check_fields(self)
+        for name, limit, what in (("lo", K_LIMIT, "100"), ("hi", K_LIMIT, "100"), ("offsets", OFFSET_LIMIT, "pi rad")):
+            values = getattr(self, name)
+            if len(values) != N_JOINTS:
+                raise ConfigError(f"{name}: expected one number or {N_JOINTS} (one per joint), got {len(values)}")
+            bad = [f"{v:g} for {JOINT_NAMES[i]}" for i, v in enumerate(values) if not -limit <= v <= limit]
             if bad:
-                raise ConfigError(f"{name}: values must be finite (not for {', '.join(bad)})")
+                got = f"{values[0]:g} for every joint" if len(set(values)) == 1 else ", ".join(bad)
+                raise ConfigError(f"{name}: values must be within +-{what}; got {got}")
         wrong = [
             f"{JOINT_NAMES[i]} [{lo}, {hi}]"
             for i, (lo, hi) in enumerate(zip(self.lo, self.hi, strict=True))
@@ -59,16 +65,14 @@ class MapperConfig:
             raise ConfigError(f"bounds: lo must be below hi, got lo {self.lo[0]}, hi {self.hi[0]} for every joint")
         if wrong:
             raise ConfigError(f"bounds: lo must be below hi; not for {', '.join(wrong)}")
-        if not (isinstance(self.eps, int | float) and math.isfinite(self.eps) and self.eps > 0):
+        if not self.eps > 0:
             raise ConfigError(f"eps: must be a positive number, got {self.eps!r}")
-        if isinstance(self.sweeps, bool) or not isinstance(self.sweeps, int) or not 1 <= self.sweeps <= 100:
+        if not 1 <= self.sweeps <= 100:
             raise ConfigError(f"sweeps: must be an integer in 1..100, got {self.sweeps!r}")
         if self.optimizer not in OPTIMIZERS:
             raise ConfigError(f"optimizer: {self.optimizer!r} is not one of {', '.join(OPTIMIZERS)}")
         if self.grouping not in GROUPINGS:
             raise ConfigError(f"grouping: {self.grouping!r} is not one of {', '.join(GROUPINGS)}")
-        if not isinstance(self.warm_start, bool):
-            raise ConfigError(f"warm_start: must be true or false, got {self.warm_start!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready form (lists for the per-joint tuples)."""
@@ -83,10 +87,7 @@ class MapperConfig:
         unknown = sorted(set(data) - fields)
         if unknown:
             raise ConfigError(f"unknown setting {', '.join(unknown)}; valid: {', '.join(sorted(fields))}")
-        try:
-            return dataclasses.replace(base or cls(), **dict(data))
-        except (TypeError, ValueError) as e:
-            raise ConfigError(str(e)) from None
+        return dataclasses.replace(base or cls(), **dict(data))
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,9 @@ Streams (SPEC 9, keys under `<prefix>/<hand>/`):
 
 Safety: commands are always inside the robot limits (the mapper clips); an optional joint velocity
 limit bounds each command's step from the previous one; with no glove sample for `stale_after_s`
-the node publishes no new command (the robot holds the last one) and reports `stale`.
+the node publishes no new command (the robot holds the last one) and reports `stale`. A command
+or metrics message holding NaN or infinity is never sent (the codec refuses it): it counts in
+`map_failures`, is logged at a limited rate, and the robot holds the last command.
 
 Timing: the loop thread asks for SCHED_FIFO `realtime_priority` (app/realtime.py), so a browser
 or dashboard on the same machine does not preempt a cycle; refused, it runs normally and says so.
@@ -46,6 +48,7 @@ from app.mapping.mapper import Mapper, MapperConfig, MapResult
 from app.realtime import MAX_PRIORITY, raise_thread_priority
 from app.transport.codec import (
     DecodeError,
+    EncodeError,
     JointMessage,
     decode_joints,
     decode_json_object,
@@ -58,6 +61,7 @@ from app.transport.node import Node
 from app.transport.query import serve_queryable
 from app.transport.ratelimit import RejectLog
 from app.transport.session import COMMAND, METRICS, Session, SessionConfig, declare_publisher
+from app.validate import check_fields
 
 log = logging.getLogger("app.mapper")
 
@@ -75,6 +79,7 @@ class MapperNodeConfig:
     realtime_priority: int = 50  # SCHED_FIFO priority of the loop thread, 1..99 (0: normal scheduling)
 
     def __post_init__(self) -> None:
+        check_fields(self)
         if not self.stale_after_s > 0:
             raise ConfigError(f"stale_after_s: must be positive, got {self.stale_after_s}")
         if self.max_velocity is not None and not self.max_velocity > 0:
@@ -158,6 +163,7 @@ class MapperNode(Node):
         self._config_version = 0
         self._config_rejected = 0
         self._config_log = RejectLog(log, f"{self.config.keys.mapper_config} puts")
+        self._unsent_log = RejectLog(log, f"{self.config.keys.base} mapper outputs not sent")
         self._listeners = CycleListeners(log)
         self._last: Cycle | None = None
         self._stale = True
@@ -319,12 +325,18 @@ class MapperNode(Node):
                 command = np.clip(command, previous - step, previous + step)
                 limited = bool(np.any(command != result.theta_r))
             t_published = time.time()
-            payload = encode_joints(
-                command,
-                stamp=t_published,
-                seq=message.seq,
-                extra={"glove_stamp": message.stamp, "t_received": letter.t_received},
-            )
+            try:
+                payload = encode_joints(
+                    command,
+                    stamp=t_published,
+                    seq=message.seq,
+                    extra={"glove_stamp": message.stamp, "t_received": letter.t_received},
+                )
+            except EncodeError as e:  # NaN from the solver: never on the wire; the robot holds the last command
+                with self._lock:
+                    self._map_failures += 1
+                self._unsent_log.note("command", f"glove sample {message.seq}: {e}")
+                continue
             self._command.put(payload)
             previous, t_previous = command, time.perf_counter()
             last_sample = last_status = t_published
@@ -364,4 +376,9 @@ class MapperNode(Node):
                 "t_published": cycle.t_published,
                 "latency_us": 1e6 * cycle.latency_s,
             }
-        self._metrics.put(encode_json(body))
+        try:
+            self._metrics.put(encode_json(body))
+        except EncodeError as e:  # counted with the map failures; the loop carries on
+            with self._lock:
+                self._map_failures += 1
+            self._unsent_log.note("metrics", str(e))

@@ -5,7 +5,9 @@ to the wall clock, applies the newest command before each burst of steps, and pu
 measured joints on `robot/state` at `state_rate_hz` (JointState-shaped: position, velocity, plus
 `target`, `tracking_error` and the seq of the command in force). When commands stop, the hand
 holds the last good target; a command the codec rejects never replaces it, and one the
-simulation rejects (NaN) is counted and held over as well.
+simulation rejects (NaN) is counted and held over as well. A state holding NaN or infinity (a
+diverging simulation, a faulty sensor) is not published: it is counted (`states_not_finite`) and
+logged at a limited rate, and the next good state goes out as usual.
 """
 
 from __future__ import annotations
@@ -18,11 +20,13 @@ from typing import Any
 
 from app.errors import ConfigError
 from app.robot.sim import HandState, SimulatedHand
-from app.transport.codec import decode_joints, encode_joints
+from app.transport.codec import EncodeError, decode_joints, encode_joints
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
 from app.transport.node import Node
+from app.transport.ratelimit import RejectLog
 from app.transport.session import STATE, Session, SessionConfig, declare_publisher
+from app.validate import check_fields
 
 log = logging.getLogger("app.robot")
 MAX_WAIT_S = 0.001  # longest wait for a command between physics bursts [s]
@@ -38,6 +42,7 @@ class RobotNodeConfig:
     state_rate_hz: float = 200.0  # robot/state publication rate [Hz]
 
     def __post_init__(self) -> None:
+        check_fields(self)
         if not 0 < self.state_rate_hz <= 2000:
             raise ConfigError(f"state_rate_hz: expected 0 < rate <= 2000, got {self.state_rate_hz}")
 
@@ -57,6 +62,8 @@ class RobotNode(Node):
         self._lock = threading.Lock()
         self._command_seq = -1
         self._published = 0
+        self._unsent = 0  # states not published: they held NaN or infinity
+        self._unsent_log = RejectLog(log, f"{self.config.keys.robot_state} (not sent)")
         self._last_state: HandState | None = None
 
     def _declare(self, session: Session) -> list[Any]:
@@ -77,15 +84,17 @@ class RobotNode(Node):
             return self._last_state
 
     def counters(self) -> dict[str, Any]:
-        """Commands received/dropped/rejected, targets clipped/rejected by the simulation, states sent."""
+        """Commands received/dropped/rejected, targets clipped/rejected by the simulation, states sent
+        and states not sent because they held NaN or infinity."""
         with self._lock:
-            seq, published = self._command_seq, self._published
+            seq, published, unsent = self._command_seq, self._published, self._unsent
         return {
             "commands": self.commands.stats().as_dict(),
             "clipped_targets": self.hand.clipped_targets,
             "rejected_targets": self.hand.rejected_targets,
             "command_seq": seq,
             "states_published": published,
+            "states_not_finite": unsent,
         }
 
     def _loop(self) -> None:
@@ -114,18 +123,24 @@ class RobotNode(Node):
         state = self.hand.state()
         with self._lock:
             command_seq = self._command_seq
-        payload = encode_joints(
-            state.position,
-            stamp=time.time(),
-            seq=seq,
-            velocity=state.velocity,
-            extra={
-                "sim_time": state.time,
-                "target": state.target.tolist(),
-                "tracking_error": state.tracking_error.tolist(),
-                "command_seq": command_seq,
-            },
-        )
+        try:
+            payload = encode_joints(
+                state.position,
+                stamp=time.time(),
+                seq=seq,
+                velocity=state.velocity,
+                extra={
+                    "sim_time": state.time,
+                    "target": state.target.tolist(),
+                    "tracking_error": state.tracking_error.tolist(),
+                    "command_seq": command_seq,
+                },
+            )
+        except EncodeError as e:  # a NaN measurement: never on the wire, counted, the loop carries on
+            with self._lock:
+                self._unsent += 1
+            self._unsent_log.note("not_finite", str(e))
+            return
         self._state.put(payload)
         with self._lock:
             self._last_state = state

@@ -95,12 +95,40 @@ def encode_json(obj: Any) -> bytes:
     """A JSON-ready object (numpy arrays allowed) -> compact UTF-8 JSON bytes; raises EncodeError.
 
     orjson writes the shortest repr of every float (round-trips exactly) in ~1/8 of json.dumps's
-    time. NaN and infinity are refused (orjson would write null for them inside numpy arrays).
+    time. NaN and infinity are refused, naming where they are (e.g. `theta_r[3]`): orjson would
+    write them as null, which a receiver cannot tell from a missing value.
     """
     try:
-        return orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY)
+        data = orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY)
     except TypeError as e:  # orjson.JSONEncodeError: unsupported type, nesting, ...
         raise EncodeError(f"not JSON-ready (numbers, strings, bools, lists, arrays): {e}") from None
+    if b"null" in data:  # NaN and infinity came out as null (or a None or a string holds "null"): look
+        where = _non_finite(obj, "")
+        if where is not None:
+            raise EncodeError(f"{where or 'the value'}: NaN or infinity cannot go on the wire; numbers must be finite")
+    return data
+
+
+def _non_finite(obj: Any, path: str) -> str | None:
+    """The path of the first NaN or infinity in obj (e.g. `k[3]`), or None."""
+    if isinstance(obj, float | np.floating):
+        return None if math.isfinite(obj) else path
+    if isinstance(obj, np.ndarray):
+        if obj.dtype.kind not in "fc":
+            return None
+        bad = np.flatnonzero(~np.isfinite(obj))
+        return None if not len(bad) else path + "".join(f"[{i}]" for i in np.unravel_index(bad[0], obj.shape))
+    if isinstance(obj, dict):
+        items: Any = ((f"{path}.{k}" if path else str(k), v) for k, v in obj.items())
+    elif isinstance(obj, list | tuple):
+        items = ((f"{path}[{i}]", v) for i, v in enumerate(obj))
+    else:
+        return None
+    for where, value in items:
+        found = _non_finite(value, where)
+        if found is not None:
+            return found
+    return None
 
 
 def _vector(values: Any, what: str) -> np.ndarray:
@@ -144,9 +172,6 @@ def encode_joints(
         clash = [k for k in extra if k in _RESERVED]
         if clash:
             raise EncodeError(f"extra fields {clash} clash with the message fields {', '.join(_RESERVED)}")
-        for key, value in extra.items():
-            if isinstance(value, float) and not math.isfinite(value):
-                raise EncodeError(f"extra field {key} = {value}: numbers on the wire must be finite")
         message.update(extra)
     return encode_json(message)
 

@@ -33,6 +33,7 @@ from typing import Any, Literal
 import zenoh
 
 from app.errors import HandmapError
+from app.validate import check_fields
 
 Session = zenoh.Session  # re-exported: only app/transport imports zenoh
 Publisher = zenoh.Publisher
@@ -82,8 +83,8 @@ class SessionConfig:
             raise TransportError(f"mode {self.mode!r}: expected one of {', '.join(MODES)}")
         object.__setattr__(self, "listen", _endpoints(self.listen, "listen"))
         object.__setattr__(self, "connect", _endpoints(self.connect, "connect"))
+        check_fields(self, TransportError)
         if self.zenoh_config is not None:
-            object.__setattr__(self, "zenoh_config", Path(self.zenoh_config))
             return
         if self.mode == "client" and self.listen:
             raise TransportError("a client cannot listen; drop --listen, or use --mode peer or router")
