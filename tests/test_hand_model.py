@@ -34,6 +34,11 @@ def _write(tmp_path: Path, text: str) -> Path:
     return path
 
 
+def _head(text: str) -> str:
+    """The top-level keys only (everything before the first [[finger]])."""
+    return text.split("[[finger]]")[0]
+
+
 def _drop_finger(text: str, name: str) -> str:
     blocks = text.split("[[finger]]")
     return "[[finger]]".join(b for b in blocks if f'name = "{name}"' not in b)
@@ -68,6 +73,17 @@ def _drop_finger(text: str, name: str) -> str:
         ),
         (lambda s: s.replace("a1_mm = 8.0\n", "", 1), "finger.index.a1_mm", "missing"),
         (lambda s: s.replace("[[finger]]", "[finger", 1), "", "not valid TOML"),
+        # entries that are not tables (issue 9): one line naming the file and the key, no traceback
+        (lambda s: _head(s) + "finger = 3\n", "finger", "expected five [[finger]] tables, got the integer 3"),
+        (lambda s: _head(s) + 'finger = "x"\n', "finger", "got the string 'x'"),
+        (
+            lambda s: _head(s) + "finger = [1, 2, 3, 4, 5]\n",
+            "finger[0]",
+            "expected a [[finger]] table, got the integer 1",
+        ),
+        (lambda s: _head(s) + "[finger]\nindex = 3\n", "finger", "got one [finger] table"),
+        (lambda s: s.replace("[[finger]]", '[[finger]]\nname = "thumb"\n[[fingerz]]', 1), "fingerz", "unknown key"),
+        (lambda s: _head(s) + "[fingers]\nindex = 3\n", "fingers", "unknown key"),
     ],
 )
 def test_bad_model_file_names_file_and_key(tmp_path, edit, key, message):

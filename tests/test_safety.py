@@ -1,18 +1,23 @@
-"""Nothing the network sends can crash a node or displace its last good state (SPEC 9, issue 4).
+"""Nothing the network sends can crash a node or displace its last good state (SPEC 9, issues 4 and 9).
 
 Garbage on every key a node subscribes to (the mapper: glove/joints and mapper/config, as puts and
 as queries; the robot: robot/command): random bytes, broken and wrong JSON, NaN/Infinity literals,
 numbers that overflow, wrong lengths, unknown and duplicate names, deep nesting, 10 MB payloads,
 and a flood of thousands of them. Each rejection is counted (mailbox stats, metrics), the log gets
 one line per reason per period, the last good command stays in force and the node carries on.
-And a node whose peer is killed and restarted carries on without a restart of its own.
+And a node whose peer is killed and restarted carries on without a restart of its own. The
+dashboard's robot/state subscriber gets the same garbage; and no node ever puts NaN on the wire
+(a NaN command, state or glove sample is counted and skipped, the loop carries on).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
+import math
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -31,10 +36,16 @@ from node_util import (
     robot_setup,
     states,
 )
-from zenoh_util import endpoint, free_port, session, wait_until
+from zenoh_util import endpoint, free_port, session, session_pair, wait_until
 
+from app.dashboard.feed import Feed
+from app.glove.node import GloveConfig, GloveNode
 from app.hands.model import HandModel
-from app.transport.codec import Reject
+from app.mapping.mapper import MapperConfig, MapResult
+from app.mapping.remote import RemoteMapper
+from app.robot.node import RobotNode, RobotNodeConfig
+from app.robot.sim import HandState, SimulatedHand
+from app.transport.codec import Reject, encode_joints
 from app.transport.query import ask
 from app.transport.session import COMMAND, SessionConfig, put
 
@@ -363,3 +374,165 @@ def test_a_stalled_robot_process_resumes_real_time_stepping(tmp_path: Path, robo
         moved = command_until_settled(sender, rec, lim[:, 0] + 0.7 * (lim[:, 1] - lim[:, 0]), seq=2)
     assert t_sim[-1] - t_sim[0] > 0.5 * (t_wall[-1] - t_wall[0])  # simulated time runs with the wall clock again
     assert moved.extra["command_seq"] == 2
+
+
+# ---------------------------------------------------------------------------------- robot/state on the dashboard
+
+
+def _state(position: np.ndarray, seq: int, **extra: object) -> bytes:
+    fields: dict[str, object] = {"target": position.tolist(), "tracking_error": [0.0] * 20, "command_seq": seq}
+    fields.update(extra)
+    return encode_joints(position, stamp=time.time(), seq=seq, extra=fields)
+
+
+def state_garbage(rng: np.random.Generator) -> dict[bytes, str]:
+    """Generic garbage plus robot/state messages whose per-joint extras are broken."""
+    ok = np.zeros(20)
+    kinds = garbage_kinds(rng)
+    zeros = b"[" + b", ".join([b"0"] * 20) + b"]"
+    kinds |= {
+        _state(ok, 7, tracking_error=[0.0] * 3): str(Reject.WRONG_LENGTH),
+        _state(ok, 7, target=[0.0] * 21): str(Reject.WRONG_LENGTH),
+        _state(ok, 7, target="home"): str(Reject.BAD_TYPE),
+        _state(ok, 7, tracking_error=[]): str(Reject.WRONG_LENGTH),
+        b'{"stamp": 1, "seq": 7, "position": ' + zeros + b', "tracking_error": [NaN]}': str(Reject.MALFORMED_JSON),
+        b'{"stamp": 1, "seq": 7, "position": ' + zeros + b', "target": [1e999]}': str(Reject.NOT_FINITE),
+    }
+    return kinds
+
+
+def test_garbage_on_robot_state_is_counted_and_the_dashboard_keeps_the_last_good_state(
+    human: HandModel, robot: HandModel
+) -> None:
+    """The dashboard's robot/state subscriber (app/dashboard/feed.py): what the ghost and the tracking plot read."""
+    rng = np.random.default_rng(11)
+    kinds = state_garbage(rng)
+    burst = flood(rng, 2000)
+    good = robot.limits[:, 0] + 0.3 * (robot.limits[:, 1] - robot.limits[:, 0])
+    with session_pair() as (hub, dashboard_session, _):
+        feed = Feed(RemoteMapper(dashboard_session, KEYS, human, robot, MapperConfig()), dashboard_session, KEYS)
+        feed.start()
+        try:
+            sender = JointSender(hub, KEYS.robot_state)
+            assert wait_until(lambda: (sender.put_raw(_state(good, 0)), feed.latest_state() is not None)[1])
+            time.sleep(0.3)  # a repeated priming state still on its way arrives meanwhile
+            received = feed.robot_state.stats().received
+            for payload in kinds:
+                sender.put_raw(payload)
+            assert wait_until(lambda: feed.robot_state.stats().rejected == len(kinds), timeout=30)
+            by_reason = feed.robot_state.stats().rejected_by_reason
+            for payload in burst:
+                sender.put_raw(payload)
+            total = len(kinds) + len(burst)
+            assert wait_until(lambda: feed.robot_state.stats().rejected == total, timeout=30), feed.robot_state.stats()
+            stats = feed.robot_state.stats()
+            latest = feed.latest_state()
+            sender.put_raw(_state(good * 0.5, 1))  # and the stream carries on
+            assert wait_until(lambda: feed.latest_state().value.seq == 1)  # type: ignore[union-attr]
+        finally:
+            feed.stop()
+    expected: dict[str, int] = {}
+    for reason in kinds.values():
+        expected[reason] = expected.get(reason, 0) + 1
+    assert by_reason == expected
+    assert stats.received == received  # no garbage counted as a state (nor in the state rate)
+    assert latest is not None and latest.value.seq == 0 and np.array_equal(latest.value.position, good)
+    assert latest.value.extra["tracking_error"] == [0.0] * 20
+
+
+# ---------------------------------------------------------------------------------- NaN never goes on the wire
+
+
+def test_a_nan_command_is_counted_and_not_sent_and_the_mapper_carries_on(
+    human: HandModel, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A solver fault (NaN set-points, or a NaN D in the metrics) is not published; the loop keeps mapping."""
+    postures = random_postures(human, 4, seed=5)
+    with mapper_setup() as (node, _, glove, rec):
+        prime(node, glove, rec, postures[0])
+        real_step = node._mapper.step
+        fault: dict[str, str] = {}
+
+        def step(theta: np.ndarray) -> MapResult:  # stands in for a solver bug: not-finite results
+            result = real_step(theta)
+            if fault.get("what") == "command":
+                return dataclasses.replace(result, theta_r=np.full(20, np.nan))
+            if fault.get("what") == "metrics":
+                return dataclasses.replace(result, D=math.nan)
+            return result
+
+        monkeypatch.setattr(node._mapper, "step", step)
+        n_commands, n_metrics = rec.count(KEYS.robot_command), rec.count(KEYS.mapper_metrics)
+        fault["what"] = "command"
+        glove.send(postures[1], seq=1)
+        assert wait_until(lambda: node.counters()["map_failures"] == 1, timeout=10), node.counters()
+        fault["what"] = "metrics"
+        glove.send(postures[2], seq=2)
+        assert wait_until(lambda: node.counters()["map_failures"] == 2, timeout=10), node.counters()
+        fault.clear()
+        glove.send(postures[3], seq=3)
+        assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == 3, timeout=10), "the loop died"
+        assert wait_until(lambda: any(m.get("seq") == 3 for m in rec.objects(KEYS.mapper_metrics, n_metrics)))
+        commands = [c.seq for c in rec.joints(KEYS.robot_command, n_commands)]
+        metrics = rec.objects(KEYS.mapper_metrics, n_metrics)
+        assert node.running
+    assert commands == [2, 3]  # no command for the NaN set-points; the robot held the last one
+    assert not any(m.get("seq") in (1, 2) for m in metrics)  # no metrics with NaN (or null) in them
+    assert all(np.isfinite(c.position).all() for c in rec.joints(KEYS.robot_command))
+
+
+class GlitchingHand(SimulatedHand):
+    """The real MuJoCo hand whose measurement reads NaN while `glitch` is set (a faulty sensor)."""
+
+    glitch = threading.Event()
+
+    def state(self) -> HandState:
+        state = super().state()
+        if not self.glitch.is_set():
+            return state
+        return dataclasses.replace(state, position=np.full(20, np.nan), tracking_error=np.full(20, np.nan))
+
+
+def test_a_nan_robot_state_is_counted_and_not_sent_and_the_robot_carries_on() -> None:
+    port = free_port()
+    with session(SessionConfig(listen=(endpoint(port),))) as hub, recording(hub, KEYS.robot_state) as rec:
+        node = RobotNode(RobotNodeConfig(), session=SessionConfig(connect=(endpoint(port),)))
+        node.hand = GlitchingHand()
+        with node:
+            assert wait_until(lambda: rec.count(KEYS.robot_state) > 5, timeout=20)
+            GlitchingHand.glitch.set()
+            try:
+                assert wait_until(lambda: node.counters()["states_not_finite"] >= 20, timeout=10), node.counters()
+            finally:
+                GlitchingHand.glitch.clear()
+            n0 = rec.count(KEYS.robot_state)
+            assert wait_until(lambda: rec.count(KEYS.robot_state) > n0 + 20, timeout=10), "the robot loop died"
+            assert node.running
+    assert all(np.isfinite(s.position).all() for s in states(rec))  # every state on the wire decodes, finite
+
+
+class NaNSource:
+    """A glove source whose angles are NaN (a tracker that lost the hand)."""
+
+    name, duration = "nan", None
+
+    def at(self, t: float) -> np.ndarray:
+        return np.full(20, np.nan)
+
+
+def test_nan_glove_angles_are_counted_not_sent_and_logged_at_a_limited_rate(caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.WARNING, logger="app.glove.node")
+    port = free_port()
+    with session(SessionConfig(listen=(endpoint(port),))) as hub, recording(hub, KEYS.glove_joints) as rec:
+        node = GloveNode(GloveConfig(rate_hz=200.0), SessionConfig(connect=(endpoint(port),)))
+        with node:
+            assert wait_until(lambda: rec.count(KEYS.glove_joints) > 5, timeout=20)
+            node.set_source(NaNSource())
+            assert wait_until(lambda: node.status().errors >= 50, timeout=20), node.status()
+            n0 = rec.count(KEYS.glove_joints)
+            node.set_motion("wave")
+            assert wait_until(lambda: rec.count(KEYS.glove_joints) > n0 + 5, timeout=10), "the glove loop died"
+            assert node.running
+    assert all(np.isfinite(m.position).all() for m in rec.joints(KEYS.glove_joints))
+    lines = [r for r in caplog.records if r.name == "app.glove.node"]
+    assert 1 <= len(lines) <= 3, [r.getMessage() for r in lines]  # not one line per tick

@@ -108,8 +108,15 @@ def parse_hand(data: dict[str, Any], path: Path) -> HandModel:
     if data["kind"] not in _KINDS:
         raise fail("kind", f"{data['kind']!r} is not one of {', '.join(_KINDS)}")
     tables = data.get("finger")
-    if not isinstance(tables, list):
+    if tables is None:
         raise fail("finger", "missing: expected five [[finger]] tables")
+    if isinstance(tables, dict):
+        raise fail("finger", "expected five [[finger]] tables (double brackets), got one [finger] table")
+    if not isinstance(tables, list):
+        raise fail("finger", f"expected five [[finger]] tables, got {_kind(tables)}")
+    for i, t in enumerate(tables):
+        if not isinstance(t, dict):
+            raise fail(f"finger[{i}]", f"expected a [[finger]] table, got {_kind(t)}")
     names = [t.get("name") for t in tables]
     if names != list(FINGERS):
         missing = [f for f in FINGERS if f not in names]
@@ -117,6 +124,13 @@ def parse_hand(data: dict[str, Any], path: Path) -> HandModel:
         raise fail("finger", f"expected fingers {', '.join(FINGERS)} in this order; {detail}")
     fingers = tuple(_parse_finger(t, lambda k, m, n=t["name"]: fail(f"finger.{n}.{k}", m)) for t in tables)
     return HandModel(data["name"], data["kind"], data["description"], data["source"], fingers, path)
+
+
+def _kind(value: Any) -> str:
+    """How a TOML value reads, for errors: `the integer 3`, `the string 'x'`, ..."""
+    kinds = {bool: "the boolean", int: "the integer", float: "the number", str: "the string", list: "the array"}
+    text = repr(value)
+    return f"{kinds.get(type(value), type(value).__name__)} {text if len(text) <= 40 else text[:37] + '...'}"
 
 
 def _numbers(value: Any, length: int, key: str, fail: Any) -> list[float]:

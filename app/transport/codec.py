@@ -12,6 +12,9 @@ Wire shape (UTF-8 JSON object, Zenoh encoding `application/json`):
   latency split, `"t_mapped": 1.7e9`). Extra values must be a string, a finite number, a bool,
   null, or a flat list of finite numbers.
 
+`decode_robot_state` also checks the per-joint extras of `robot/state` (`target`,
+`tracking_error`: 20 numbers each, when present).
+
 `decode` never raises anything but `DecodeError`, whose `reason` is one `Reject` member: that is
 what the mailbox counts and the rate-limited log names. Nothing the network sends gets past it
 as anything else (fuzzed in tests/test_codec.py).
@@ -38,6 +41,7 @@ _RESERVED = ("stamp", "seq", "name", "position", "velocity")
 _CANONICAL = list(JOINT_NAMES)
 _KNOWN = frozenset(JOINT_NAMES)
 _SEQ_MAX = 2**63 - 1
+STATE_VECTORS = ("target", "tracking_error")  # per-joint extras of a robot/state message, canonical order
 
 
 class Reject(StrEnum):
@@ -258,6 +262,21 @@ def decode_joints(payload: bytes | bytearray | memoryview) -> JointMessage:
         return _joints(obj)
     except OverflowError:  # an integer literal too large for a float, e.g. 1 followed by 400 zeros
         raise _fail(Reject.NOT_FINITE, "a number too large for a float") from None
+
+
+def decode_robot_state(payload: bytes | bytearray | memoryview) -> JointMessage:
+    """A `robot/state` message: `decode_joints`, and its per-joint extras `target` [rad] and
+    `tracking_error` [rad], when present, must be 20 numbers each. Raises DecodeError."""
+    message = decode_joints(payload)
+    for key in STATE_VECTORS:
+        value = message.extra.get(key)
+        if value is None:
+            continue
+        if not isinstance(value, list):
+            raise _fail(Reject.BAD_TYPE, f"{key} must be a list of {N_JOINTS} numbers [rad], got {_short(value)}")
+        if len(value) != N_JOINTS:
+            raise _fail(Reject.WRONG_LENGTH, f"{key} has {len(value)} values; expected {N_JOINTS}")
+    return message
 
 
 def _joints(obj: dict[str, Any]) -> JointMessage:
