@@ -105,6 +105,8 @@ def test_remote_without_a_mapper_refuses_with_a_hint(human: HandModel, robot: Ha
         try:
             with pytest.raises(ConfigError, match="handmap mapper"):
                 remote.update_config({"eps": 0.02})
+            with pytest.raises(ConfigError, match="not sent to the mapper: eps: NaN"):  # before issue 9: sent as null
+                remote.update_config({"eps": float("nan")})
             assert remote.stale and not remote.connected and remote.glove_rate_hz() == 0.0
             assert remote.counters()["glove"]["dropped"] == 0
             assert not remote.wait_ready(0.3)

@@ -29,7 +29,7 @@ from app.hands.model import HandModel, load_hand
 from app.joints import N_JOINTS
 from app.mapping.mapper import MapperConfig, MapResult
 from app.mapping.node import Cycle, CycleListeners
-from app.transport.codec import DecodeError, Reject, decode_json_object, encode_json
+from app.transport.codec import DecodeError, EncodeError, Reject, decode_json_object, encode_json
 from app.transport.keys import Keys
 from app.transport.query import ask, ask_later
 from app.transport.ratelimit import RejectLog
@@ -178,7 +178,11 @@ class RemoteMapper:
         """Change some settings through the mapper's queryable; raises ConfigError with the mapper's
         refusal (nothing applied), or when no mapper answers."""
         try:
-            ok, body = ask(self.session, self.keys.mapper_config, encode_json(changes), timeout=self.timeout_s)
+            payload = encode_json(changes)
+        except EncodeError as e:  # e.g. NaN from a GUI field: refused here, as the mapper would
+            raise ConfigError(f"not sent to the mapper: {e}") from None
+        try:
+            ok, body = ask(self.session, self.keys.mapper_config, payload, timeout=self.timeout_s)
         except TransportError as e:
             raise ConfigError(f"{e} (start `handmap mapper` on the same Zenoh network)") from None
         if not ok:
