@@ -16,6 +16,7 @@ from viser.theme import TitlebarConfig, TitlebarImage
 
 from app.dashboard.assets import DashboardError, Theme, logo_data_url
 from app.dashboard.lock import check_passcode, is_loopback
+from app.validate import check_fields
 
 log = logging.getLogger("app.dashboard")
 
@@ -33,6 +34,7 @@ class ServerConfig:
     no_passcode: bool = False  # say so to serve beyond loopback with the controls open to every client
 
     def __post_init__(self) -> None:
+        check_fields(self, DashboardError)
         if not 0 <= self.port <= 65535:
             raise DashboardError(f"port {self.port}: expected 0..65535 (0: any free port), e.g. {DEFAULT_PORT}")
         if not self.host:

@@ -12,6 +12,9 @@ Wire shape (UTF-8 JSON object, Zenoh encoding `application/json`):
   latency split, `"t_mapped": 1.7e9`). Extra values must be a string, a finite number, a bool,
   null, or a flat list of finite numbers.
 
+`decode_robot_state` also checks the per-joint extras of `robot/state` (`target`,
+`tracking_error`: 20 numbers each, when present).
+
 `decode` never raises anything but `DecodeError`, whose `reason` is one `Reject` member: that is
 what the mailbox counts and the rate-limited log names. Nothing the network sends gets past it
 as anything else (fuzzed in tests/test_codec.py).
@@ -38,6 +41,7 @@ _RESERVED = ("stamp", "seq", "name", "position", "velocity")
 _CANONICAL = list(JOINT_NAMES)
 _KNOWN = frozenset(JOINT_NAMES)
 _SEQ_MAX = 2**63 - 1
+STATE_VECTORS = ("target", "tracking_error")  # per-joint extras of a robot/state message, canonical order
 
 
 class Reject(StrEnum):
@@ -95,12 +99,40 @@ def encode_json(obj: Any) -> bytes:
     """A JSON-ready object (numpy arrays allowed) -> compact UTF-8 JSON bytes; raises EncodeError.
 
     orjson writes the shortest repr of every float (round-trips exactly) in ~1/8 of json.dumps's
-    time. NaN and infinity are refused (orjson would write null for them inside numpy arrays).
+    time. NaN and infinity are refused, naming where they are (e.g. `theta_r[3]`): orjson would
+    write them as null, which a receiver cannot tell from a missing value.
     """
     try:
-        return orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY)
+        data = orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY)
     except TypeError as e:  # orjson.JSONEncodeError: unsupported type, nesting, ...
         raise EncodeError(f"not JSON-ready (numbers, strings, bools, lists, arrays): {e}") from None
+    if b"null" in data:  # NaN and infinity came out as null (or a None or a string holds "null"): look
+        where = _non_finite(obj, "")
+        if where is not None:
+            raise EncodeError(f"{where or 'the value'}: NaN or infinity cannot go on the wire; numbers must be finite")
+    return data
+
+
+def _non_finite(obj: Any, path: str) -> str | None:
+    """The path of the first NaN or infinity in obj (e.g. `k[3]`), or None."""
+    if isinstance(obj, float | np.floating):
+        return None if math.isfinite(obj) else path
+    if isinstance(obj, np.ndarray):
+        if obj.dtype.kind not in "fc":
+            return None
+        bad = np.flatnonzero(~np.isfinite(obj))
+        return None if not len(bad) else path + "".join(f"[{i}]" for i in np.unravel_index(bad[0], obj.shape))
+    if isinstance(obj, dict):
+        items: Any = ((f"{path}.{k}" if path else str(k), v) for k, v in obj.items())
+    elif isinstance(obj, list | tuple):
+        items = ((f"{path}[{i}]", v) for i, v in enumerate(obj))
+    else:
+        return None
+    for where, value in items:
+        found = _non_finite(value, where)
+        if found is not None:
+            return found
+    return None
 
 
 def _vector(values: Any, what: str) -> np.ndarray:
@@ -144,9 +176,6 @@ def encode_joints(
         clash = [k for k in extra if k in _RESERVED]
         if clash:
             raise EncodeError(f"extra fields {clash} clash with the message fields {', '.join(_RESERVED)}")
-        for key, value in extra.items():
-            if isinstance(value, float) and not math.isfinite(value):
-                raise EncodeError(f"extra field {key} = {value}: numbers on the wire must be finite")
         message.update(extra)
     return encode_json(message)
 
@@ -233,6 +262,21 @@ def decode_joints(payload: bytes | bytearray | memoryview) -> JointMessage:
         return _joints(obj)
     except OverflowError:  # an integer literal too large for a float, e.g. 1 followed by 400 zeros
         raise _fail(Reject.NOT_FINITE, "a number too large for a float") from None
+
+
+def decode_robot_state(payload: bytes | bytearray | memoryview) -> JointMessage:
+    """A `robot/state` message: `decode_joints`, and its per-joint extras `target` [rad] and
+    `tracking_error` [rad], when present, must be 20 numbers each. Raises DecodeError."""
+    message = decode_joints(payload)
+    for key in STATE_VECTORS:
+        value = message.extra.get(key)
+        if value is None:
+            continue
+        if not isinstance(value, list):
+            raise _fail(Reject.BAD_TYPE, f"{key} must be a list of {N_JOINTS} numbers [rad], got {_short(value)}")
+        if len(value) != N_JOINTS:
+            raise _fail(Reject.WRONG_LENGTH, f"{key} has {len(value)} values; expected {N_JOINTS}")
+    return message
 
 
 def _joints(obj: dict[str, Any]) -> JointMessage:
