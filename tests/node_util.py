@@ -18,6 +18,7 @@ import numpy as np
 from zenoh_util import endpoint, free_port, session, wait_until
 
 from app.child import Child
+from app.mapping.limits import MotionLimits
 from app.mapping.node import MapperNode, MapperNodeConfig
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.transport.codec import JointMessage, decode_joints, encode_joints
@@ -25,6 +26,7 @@ from app.transport.keys import Keys
 from app.transport.session import COMMAND, Publisher, Session, SessionConfig, declare_publisher
 
 KEYS = Keys()
+NO_LIMITS = MotionLimits(max_velocity=None)
 
 
 class Recorder:
@@ -95,7 +97,9 @@ class JointSender:
 
 @contextlib.contextmanager
 def mapper_setup(**node_options: Any) -> Iterator[tuple[MapperNode, Session, JointSender, Recorder]]:
-    """(node, hub, glove sender, recorder of command + metrics): the node on its own session."""
+    """(node, hub, glove sender, recorder of command + metrics): the node on its own session; engaged and
+    without motion limits (so every command is the Mapper's own result) unless node_options say otherwise."""
+    node_options = {"engaged": True, "limits": NO_LIMITS, **node_options}
     port = free_port()
     with (
         session(SessionConfig(listen=(endpoint(port),))) as hub,

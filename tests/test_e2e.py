@@ -122,7 +122,7 @@ def test_glove_mapper_robot_as_peer_processes(tmp_path: Path, robot: HandModel) 
         session(SessionConfig(connect=(endpoint(port),))) as observer,
         recording(observer, KEYS.robot_command, KEYS.robot_state, KEYS.mapper_metrics) as rec,
     ):
-        mapper = start("mapper", "mapper", "--listen", endpoint(port))
+        mapper = start("mapper", "mapper", "--engaged", "--listen", endpoint(port))
         robot_proc = start("robot", "robot", *at_mapper)
         assert wait_until(lambda: answers(observer) and rec.count(KEYS.robot_state) > 10, timeout=STARTUP_S), (
             mapper.log() + robot_proc.log()
@@ -145,7 +145,7 @@ def test_nodes_reach_each_other_only_through_the_router(tmp_path: Path, robot: H
             session(SessionConfig(mode="client", connect=(endpoint(port),))) as observer,
             recording(observer, KEYS.robot_command, KEYS.robot_state, KEYS.mapper_metrics) as rec,
         ):
-            mapper = start("mapper", "mapper", *client)
+            mapper = start("mapper", "mapper", "--engaged", *client)
             robot_proc = start("robot", "robot", *client)
             assert wait_until(lambda: answers(observer) and rec.count(KEYS.robot_state) > 10, timeout=STARTUP_S), (
                 mapper.log() + robot_proc.log() + router.log()

@@ -4,7 +4,7 @@ Every glove sample the loop takes gives exactly one command with its seq, inside
 and equal to the Mapper's own result; metrics carry D, D_k1, k and the stage timestamps; the
 config queryable round-trips and refuses bad settings with the reason, leaving the old ones in
 force; with no glove samples the node goes stale and publishes no commands; the velocity limit
-bounds every command step.
+bounds every command step, also after a pause.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from node_util import KEYS, Recorder, mapper_setup, prime, quiet
 from zenoh_util import endpoint, free_port, session, wait_until
 
 from app.hands.model import HandModel
+from app.mapping.limits import MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig
 from app.mapping.node import MapperNode
 from app.transport.query import ask
@@ -195,38 +196,37 @@ def test_stale_input_holds_the_last_command_and_says_so(human: HandModel) -> Non
         )
 
 
-def test_velocity_limit_bounds_each_step(human: HandModel) -> None:
-    v = 2.0  # rad/s
-    open_hand = np.zeros(20)
-    fist = 0.8 * human.limits[:, 0]  # flexion is negative: towards the lower limits
+def test_velocity_limit_holds_across_a_pause(human: HandModel) -> None:
+    """The issue's case: the glove pauses longer than the stale timeout and resumes in a fist; no command
+    steps more than one glove period's worth of the limit (the budget does not grow with the pause)."""
+    limits = MotionLimits(max_velocity=2.0, max_step_s=0.01)
+    bound = 2.0 * 0.01
+    open_hand, fist = np.zeros(20), 0.8 * human.limits[:, 0]  # flexion is negative: towards the lower limits
     fist[0::4] = 0.0  # no abduction
-    with mapper_setup(max_velocity=v) as (node, _, glove, rec):
+    with mapper_setup(limits=limits, stale_after_s=0.25, disengage_after_s=None) as (node, _, glove, rec):
         prime(node, glove, rec, open_hand)
         n0 = rec.count(KEYS.robot_command)
         seq = 1
-        for target in (fist, open_hand, fist):  # each move takes ~0.6 s at v; switch after 0.15 s ...
-            for _ in range(15):
-                glove.send(target, seq)
-                seq += 1
-                time.sleep(0.01)
-        deadline = time.monotonic() + 30
-        while True:  # ... then hold the fist until the commands have arrived there
-            assert time.monotonic() < deadline, "the command never reached the target"
+        for _ in range(20):
+            glove.send(open_hand, seq)
+            seq += 1
+            time.sleep(0.01)
+        assert wait_until(lambda: node.stale, timeout=30)  # the pause: longer than stale_after_s
+        time.sleep(1.5)
+        while True:  # resume far away, until the commands have arrived there
             glove.send(fist, seq)
             seq += 1
             time.sleep(0.01)
             cycle = node.last_cycle()
-            if cycle is not None and cycle.seq > 45 and np.array_equal(cycle.command, cycle.result.theta_r):
+            if cycle is not None and np.array_equal(cycle.command, cycle.result.theta_r) and cycle.seq > 21:
                 break
-        last = seq - 1
+            assert seq < 100_000, "the command never reached the fist"
         assert wait_until(lambda: quiet(node))
         assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == node.last_cycle().seq)  # type: ignore[union-attr]
         commands = rec.joints(KEYS.robot_command, n0 - 1)  # from the last priming command on
         limited = node.counters()["velocity_limited"]
-    assert commands[-1].seq <= last
     theta = np.stack([c.position for c in commands])
-    stamps = np.array([c.stamp for c in commands])
     steps = np.abs(np.diff(theta, axis=0)).max(axis=1)
-    allowed = v * np.diff(stamps)
-    assert np.all(steps <= allowed * (1 + 1e-6) + 1e-9), (steps - allowed).max()
-    assert limited > 10 and steps.max() > 0.5 * v * 0.01  # the limit was active, and the hand moved
+    assert steps.max() <= bound * (1 + 1e-9), steps.max()
+    assert limited >= 0.9 * np.abs(theta[-1] - theta[0]).max() / bound  # the ramp took that many commands
+    assert steps.max() > 0.5 * bound

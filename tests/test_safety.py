@@ -252,7 +252,7 @@ def test_garbage_on_robot_command_keeps_the_last_good_target(
 
 def test_glove_and_robot_carry_on_when_the_mapper_is_killed_and_restarted(tmp_path: Path) -> None:
     port = free_port()
-    mapper_args = ["mapper", "--listen", endpoint(port)]
+    mapper_args = ["mapper", "--engaged", "--disengage-after", "0", "--listen", endpoint(port)]  # a glove restart here
     with (
         session(SessionConfig(connect=(endpoint(port),))) as observer,
         recording(observer, KEYS.glove_joints, KEYS.robot_command, KEYS.robot_state) as rec,
@@ -313,7 +313,7 @@ def test_flood_from_another_process_does_not_starve_the_stream(tmp_path: Path) -
         recording(hub, KEYS.robot_command) as rec,
         processes(tmp_path) as start,
     ):
-        start("mapper", "mapper", "--connect", endpoint(port))
+        start("mapper", "mapper", "--engaged", "--connect", endpoint(port))
         sender = JointSender(hub, KEYS.glove_joints)
         rng = np.random.default_rng(9)
         n0 = 0

@@ -182,7 +182,7 @@ class LatencyBench:
         sink = ["--connect", _endpoint(self.sink_port)]
         pipe, raw = self.keys["pipeline"], self.keys["raw"]
         self.mapper = self.children.handmap(
-            "mapper", "mapper", "--listen", _endpoint(self.listen["pipeline"]), *sink,
+            "mapper", "mapper", "--engaged", "--listen", _endpoint(self.listen["pipeline"]), *sink,
             "--prefix", pipe.prefix, "--hand", pipe.hand,
         )  # fmt: skip
         self.relay = self.children.start(

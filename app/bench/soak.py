@@ -83,7 +83,7 @@ def soak_benchmark(config: SoakConfig | None = None, log_dir: Path | None = None
         try:
             with Children(folder) as children:
                 mapper = children.handmap(
-                    "mapper", "mapper", "--listen", endpoint, "--prefix", keys.prefix, "--hand", keys.hand
+                    "mapper", "mapper", "--engaged", "--listen", endpoint, "--prefix", keys.prefix, "--hand", keys.hand
                 )
                 deadline = time.monotonic() + STARTUP_S
                 while True:

@@ -38,7 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="motion speed, 1 = real time (default: 1)")
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
     add_mapper_arguments(p)
-    add_mapper_node_arguments(p)
+    add_mapper_node_arguments(p, engaged=True)
     add_dashboard_arguments(p)
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
     p.set_defaults(func=run)

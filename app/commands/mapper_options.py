@@ -1,10 +1,12 @@
 """The mapper options the commands share: models and MapperConfig settings (`map`, `mapper`, `demo`,
-`serve`), and the mapper node's guards and scheduling (`mapper`, `demo`, `serve`)."""
+`serve`), and the mapper node's guards and scheduling (`mapper`, `demo`, `serve`). A 0 turns a limit
+or a timeout off (argparse has no None)."""
 
 from __future__ import annotations
 
 import argparse
 
+from app.mapping.limits import MotionLimits
 from app.mapping.mapper import OPTIMIZERS, MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import GROUPINGS
@@ -31,13 +33,44 @@ def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
     )
 
 
-def add_mapper_node_arguments(p: argparse.ArgumentParser) -> None:
-    """--stale-after, --max-velocity, --realtime-priority (defaults: MapperNodeConfig's)."""
-    d = MapperNodeConfig()
+def add_mapper_node_arguments(p: argparse.ArgumentParser, *, engaged: bool = False) -> None:
+    """--stale-after, --disengage-after, --engaged, the motion limits and --realtime-priority (defaults:
+    MapperNodeConfig's, but `engaged`: the demo starts engaged, a mapper for a real robot does not)."""
+    d, limits = MapperNodeConfig(), MotionLimits()
     p.add_argument(
         "--stale-after", type=float, default=d.stale_after_s, metavar="S", help="hold after S s without glove input"
     )
-    p.add_argument("--max-velocity", type=float, metavar="RAD_S", help="joint velocity limit on commands")
+    p.add_argument(
+        "--disengage-after",
+        type=float,
+        default=d.disengage_after_s,
+        metavar="S",
+        help=f"disengage after S s without glove input, 0: never (default: {d.disengage_after_s:g})",
+    )
+    p.add_argument(
+        "--engaged",
+        action=argparse.BooleanOptionalAction,
+        default=engaged,
+        help="start engaged: publish commands at once (default: %(default)s; else engage from the dashboard "
+        "or with a put on mapper/engage)",
+    )
+    p.add_argument(
+        "--max-velocity",
+        type=float,
+        default=limits.max_velocity,
+        metavar="RAD_S",
+        help=f"joint velocity limit on commands, 0: none (default: {limits.max_velocity:g})",
+    )
+    p.add_argument(
+        "--max-acceleration", type=float, default=0.0, metavar="RAD_S2", help="joint acceleration limit, 0: none"
+    )
+    p.add_argument(
+        "--max-step-time",
+        type=float,
+        default=limits.max_step_s,
+        metavar="S",
+        help=f"longest time one command's step covers: the glove's period (default: {limits.max_step_s:g})",
+    )
     p.add_argument(
         "--realtime-priority",
         type=int,
@@ -49,11 +82,18 @@ def add_mapper_node_arguments(p: argparse.ArgumentParser) -> None:
 
 def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> MapperNodeConfig:
     """The MapperNodeConfig the options describe; raises ConfigError naming the bad one."""
+    limits = MotionLimits(
+        max_velocity=args.max_velocity or None,
+        max_acceleration=args.max_acceleration or None,
+        max_step_s=args.max_step_time,
+    )
     return MapperNodeConfig(
         human=args.human,
         robot=args.robot,
         keys=keys,
         stale_after_s=args.stale_after,
-        max_velocity=args.max_velocity,
+        limits=limits,
+        engaged=args.engaged,
+        disengage_after_s=args.disengage_after or None,
         realtime_priority=args.realtime_priority,
     )

@@ -318,6 +318,7 @@ class Dashboard:
             zid, peers, routers = "closed", 0, 0
         recording = self.recorder.status()
         r = None if cycle is None else cycle.result
+        engagement = self.mapper.engagement()
         inputs = StatusInputs(
             zid=zid,
             peers=peers,
@@ -325,6 +326,8 @@ class Dashboard:
             endpoint=self.config.endpoint or self.keys.base,
             glove_hz=self.mapper.glove_rate_hz(),
             stale=self.mapper.stale,
+            engaged=None if engagement is None else engagement.engaged,
+            engage_reason="" if engagement is None else engagement.reason,
             glove_source=None if glove_status is None else glove_status.source,
             glove_paused=bool(glove_status and glove_status.paused),
             seq=None if cycle is None else cycle.seq,
@@ -335,6 +338,7 @@ class Dashboard:
                 "metrics": self.mapper.rejected,
             },
             dropped=counters["glove"]["dropped"],
+            out_of_order=counters["out_of_order"],
             clipped_human=counters["clipped_human"],
             cycle_ms=None if r is None else 1e3 * r.elapsed_s,
             cycle_max_ms=float(rows[:, CYCLE_MS].max()) if len(rows) else None,

@@ -1,4 +1,5 @@
-"""The status panel: connection, glove rate, stale input, rejected messages, cycle time, latency, warnings.
+"""The status panel: engagement, connection, glove rate, stale input, rejected messages, cycle time,
+latency, warnings.
 
 `render_status` turns a snapshot (`StatusInputs`, gathered by the dashboard thread) into the
 markdown of the panel plus the list of warnings, each raised when a value leaves its bound in
@@ -31,11 +32,14 @@ class StatusInputs:
     endpoint: str  # where this session listens / connects (for the operator to point a glove at)
     glove_hz: float  # glove samples per second taken by the mapper
     stale: bool  # no glove sample for the mapper's stale_after_s
+    engaged: bool | None  # the mapper publishes commands (None: no word from the mapper yet)
+    engage_reason: str  # why it is (dis)engaged, as the mapper says
     glove_source: str | None  # the demo glove's source (None: external glove)
     glove_paused: bool
     seq: int | None  # newest cycle's seq
     rejected: dict[str, int]  # stream -> rejected messages (glove, robot state, config)
     dropped: int  # glove samples overwritten before the mapper took them
+    out_of_order: int  # glove samples not newer than the last one mapped (replayed or late): not mapped
     clipped_human: int  # human angles outside the range of motion (clipped by the mapper)
     cycle_ms: float | None  # newest cycle time [ms]
     cycle_max_ms: float | None  # longest over the plot window [ms]
@@ -59,6 +63,8 @@ def _fmt(value: float | None, spec: str, unit: str = "") -> str:
 def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
     """-> (markdown, warnings)."""
     warnings = list(s.extra)
+    if s.engaged is False:
+        warnings.append(f"disengaged ({s.engage_reason}): the robot holds; press Engage to command it")
     if s.stale:
         warnings.append("glove input is stale: the robot holds its last command")
     elif s.glove_hz < limits.min_glove_hz:
@@ -82,14 +88,17 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
     )
     state = "never" if s.state_age_s is None else f"{1e3 * s.state_age_s:.0f} ms ago, {s.state_hz:.0f} Hz"
     reduction = "" if s.reduction is None else f" ({s.reduction:+.1f} % lower)"
+    engagement = {None: "–", True: "🟢 **ENGAGED**", False: "🔴 **DISENGAGED**"}[s.engaged]
     lines = [
+        f"{engagement} {s.engage_reason}",
         f"**Zenoh** {s.zid[:8]}, {s.peers} peer(s), {s.routers} router(s), `{s.endpoint}`",
         f"**Glove** {glove}: {s.glove_hz:.0f} Hz{' — **stale**' if s.stale else ''}, seq {_fmt(s.seq, 'd')}",
         f"**Mapper** {s.optimizer}: cycle {_fmt(s.cycle_ms, '.3f', ' ms')} (max {_fmt(s.cycle_max_ms, '.2f', ' ms')}),"
         f" latency {_fmt(s.latency_ms, '.2f', ' ms')}",
         f"**D** {_fmt(s.D, '.4f')}, k=1: {_fmt(s.D_k1, '.4f')}{reduction}",
         f"**Robot state** {state}, tracking error max {_fmt(s.tracking_max_deg, '.2f', '°')}",
-        f"**Counters** rejected {rejected}, dropped {s.dropped}, human angles clipped {s.clipped_human}",
+        f"**Counters** rejected {rejected}, dropped {s.dropped}, out of order {s.out_of_order}, "
+        f"human angles clipped {s.clipped_human}",
         f"**Clients** {s.clients}" + (f" · recording {s.recording}" if s.recording else ""),
     ]
     body = "  \n".join(lines)

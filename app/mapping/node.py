@@ -8,19 +8,33 @@ Streams (SPEC 9, keys under `<prefix>/<hand>/`):
 - in `glove/joints`: human angles; out `robot/command`: set-points with the glove sample's seq, so
   every glove sample the loop takes gives exactly one command; out `mapper/metrics`: one JSON per
   cycle, and every `status_period_s` while no glove sample arrives. Always: stamp, stale,
-  glove_rate_hz, the counters (glove mailbox, clipped_human, velocity_limited, map_failures,
-  config_version, config_rejected); after a cycle also seq, theta_h, theta_r (the command),
-  theta_mapped (before the velocity limit), k, D, D_k1, iterations, evaluations, clipped,
-  optimizer, cycle_us and the stage stamps glove_stamp, t_received, t_published [s], latency_us.
+  glove_rate_hz, engaged, engage_reason, engaged_since, the counters (glove and robot_state mailboxes,
+  clipped_human, velocity_limited, map_failures, out_of_order, glove_restarts, config_version,
+  config_rejected); after a cycle also seq, commanded (a command was published), theta_h, theta_r
+  (the command, or where the robot holds when none was published), theta_mapped (before the motion
+  limits), k, D, D_k1, iterations, evaluations, clipped, optimizer, cycle_us and the stage stamps
+  glove_stamp, t_received, t_published [s], latency_us.
   app/mapping/remote.py reads it back into a Cycle (the dashboard's view of a mapper process).
 - `mapper/config` queryable: a get returns the configuration as JSON; a get with a JSON object as
   payload changes the given settings and answers with the new configuration, or with
   `{"error": ...}` when it is refused. A plain put on the key is applied the same way (refusals
   are counted and logged, a put has nobody to answer).
 
-Safety: commands are always inside the robot limits (the mapper clips); an optional joint velocity
-limit bounds each command's step from the previous one; with no glove sample for `stale_after_s`
-the node publishes no new command (the robot holds the last one) and reports `stale`.
+- `mapper/engage` queryable (the dead-man switch): a get returns `{"engaged", "reason", "since"}`;
+  a get with `{"engaged": true|false}` engages or disengages and answers with the new state; a plain
+  put is applied the same way.
+- in `robot/state`: the measured joints, where an engaged mapper starts its ramp from.
+
+Safety (README, "Safety"): commands are always inside the robot limits (the mapper clips). The node
+starts disengaged unless configured otherwise; disengaged it keeps mapping (metrics, the dashboard)
+but publishes no command, so the robot holds. Engaging starts from where the robot is (its newest
+`robot/state`, else the last command sent). The motion limiter (app/mapping/limits.py) bounds every
+command's step by `max_velocity` times one glove period at most, so neither a pause, a restart nor
+the first command after engaging can jump. With no glove sample for `stale_after_s` the node
+publishes no new command (the robot holds the last one) and reports `stale`; after
+`disengage_after_s` it disengages and says why. A glove sample whose stamp is not newer than the last
+one mapped (a replay, or out of order) is counted and not mapped; a newer stamp with a lower seq is
+a restarted glove (counted, mapped).
 
 Timing: the loop thread asks for SCHED_FIFO `realtime_priority` (app/realtime.py), so a browser
 or dashboard on the same machine does not preempt a cycle; refused, it runs normally and says so.
@@ -42,6 +56,7 @@ import numpy as np
 from app.errors import ConfigError, HandmapError
 from app.hands.model import load_hand
 from app.joints import N_JOINTS
+from app.mapping.limits import MotionLimiter, MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig, MapResult
 from app.realtime import MAX_PRIORITY, raise_thread_priority
 from app.transport.codec import (
@@ -60,6 +75,8 @@ from app.transport.ratelimit import RejectLog
 from app.transport.session import COMMAND, METRICS, Session, SessionConfig, declare_publisher
 
 log = logging.getLogger("app.mapper")
+ROBOT_STATE_FRESH_S = 0.5  # a robot/state older than this is not where an engaged mapper starts from [s]
+ROBOT_STATE_WAIT_S = 1.0  # an engaged mapper with no robot/state and no last command waits this long for one [s]
 
 
 @dataclass(frozen=True)
@@ -70,19 +87,45 @@ class MapperNodeConfig:
     robot: str = "seed_robot"  # robot hand model (limits, kinematics)
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand)
     stale_after_s: float = 0.25  # no glove sample for this long: hold the last command, report stale
-    max_velocity: float | None = None  # joint velocity limit on commands [rad/s]; None: none
+    limits: MotionLimits = field(default_factory=MotionLimits)  # velocity/acceleration limits on commands
+    engaged: bool = False  # start engaged (publishing commands); False: wait for an engage request
+    disengage_after_s: float | None = 3.0  # stale input this long disengages [s]; None: never
     status_period_s: float = 0.1  # metrics period while no glove sample arrives [s]
     realtime_priority: int = 50  # SCHED_FIFO priority of the loop thread, 1..99 (0: normal scheduling)
 
     def __post_init__(self) -> None:
         if not self.stale_after_s > 0:
             raise ConfigError(f"stale_after_s: must be positive, got {self.stale_after_s}")
-        if self.max_velocity is not None and not self.max_velocity > 0:
-            raise ConfigError(f"max_velocity: must be positive rad/s or None, got {self.max_velocity}")
+        if self.disengage_after_s is not None and not self.disengage_after_s >= self.stale_after_s:
+            raise ConfigError(f"disengage_after_s: None or at least stale_after_s ({self.stale_after_s} s), "
+                              f"got {self.disengage_after_s}")  # fmt: skip
         if not self.status_period_s > 0:
             raise ConfigError(f"status_period_s: must be positive, got {self.status_period_s}")
         if not 0 <= self.realtime_priority <= MAX_PRIORITY:
             raise ConfigError(f"realtime_priority: 0 (off) or 1..{MAX_PRIORITY}, got {self.realtime_priority}")
+
+
+@dataclass(frozen=True)
+class Engagement:
+    """Whether the mapper publishes commands (the dead-man switch), why, and since when."""
+
+    engaged: bool
+    reason: str  # e.g. "engaged by request", "glove stale for 3.0 s"
+    since: float  # time.time() of the change [s]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"engaged": self.engaged, "reason": self.reason, "since": self.since}
+
+
+def parse_engage_request(payload: bytes) -> bool:
+    """A `mapper/engage` request `{"engaged": true|false}` -> the wanted state; raises ConfigError."""
+    try:
+        request = decode_json_object(payload)
+    except DecodeError as e:
+        raise ConfigError(f'not a JSON object (expected {{"engaged": true}} or {{"engaged": false}}): {e}') from None
+    if set(request) != {"engaged"} or type(request["engaged"]) is not bool:
+        raise ConfigError(f'expected {{"engaged": true}} or {{"engaged": false}}, got {json.dumps(request)[:80]}')
+    return request["engaged"]
 
 
 @dataclass(frozen=True)
@@ -95,8 +138,9 @@ class Cycle:
     command: np.ndarray  # (20,) the set-points published [rad]
     glove_stamp: float  # when the glove sent the sample
     t_received: float  # when the Zenoh callback got it
-    t_published: float  # when the command was put
+    t_published: float  # when the command was put (or would have been)
     config: MapperConfig  # the configuration this cycle used
+    commanded: bool  # a command was published (False while disengaged: command is where the robot holds)
 
     @property
     def latency_s(self) -> float:
@@ -162,10 +206,18 @@ class MapperNode(Node):
         self._last: Cycle | None = None
         self._stale = True
         self._velocity_limited = 0
+        self._out_of_order = 0
+        self._glove_restarts = 0
+        initially = "started engaged" if self.config.engaged else "started disengaged: engage to command the robot"
+        self._engagement = Engagement(self.config.engaged, initially, time.time())
+        self._engage_started = self.config.engaged  # the next command starts from where the robot is
+        self._engage_log = RejectLog(log, f"{self.config.keys.mapper_engage} puts")
+        self._order_log = RejectLog(log, f"{self.config.keys.glove_joints} samples")
         self._clipped_human = 0
         self._map_failures = 0
         self._arrivals: deque[float] = deque()
         self.glove = Mailbox(decode_joints, name=self.config.keys.glove_joints)
+        self.robot_state = Mailbox(decode_joints, name=self.config.keys.robot_state)
 
     # ----------------------------------------------------------------- lifecycle
 
@@ -181,8 +233,11 @@ class MapperNode(Node):
             self._command,
             self._metrics,
             self.glove.subscribe(session, keys.glove_joints),
+            self.robot_state.subscribe(session, keys.robot_state),
             serve_queryable(session, keys.mapper_config, self._answer_config),
             session.declare_subscriber(keys.mapper_config, self._on_config_put),
+            serve_queryable(session, keys.mapper_engage, self._answer_engage),
+            session.declare_subscriber(keys.mapper_engage, self._on_engage_put),
         ]
 
     def _wake(self) -> None:
@@ -238,6 +293,44 @@ class MapperNode(Node):
         except Exception as e:  # never take the Zenoh thread down
             log.exception("mapper: config put failed: %s", e)
 
+    # ----------------------------------------------------------------- engagement (any thread)
+
+    @property
+    def engagement(self) -> Engagement:
+        with self._lock:
+            return self._engagement
+
+    def set_engaged(self, engaged: bool, reason: str) -> Engagement:
+        """Engage (commands from the next cycle, starting where the robot is) or disengage (no more
+        commands: the robot holds); returns the state. A request for the current state changes nothing."""
+        with self._lock:
+            if engaged == self._engagement.engaged:
+                return self._engagement
+            self._engagement = Engagement(engaged, reason, time.time())
+            self._engage_started = engaged
+        log.warning("mapper: %s (%s)", "ENGAGED" if engaged else "DISENGAGED", reason)
+        return self.engagement
+
+    def _answer_engage(self, payload: bytes | None) -> tuple[bool, bytes]:
+        if payload:
+            try:
+                engaged = parse_engage_request(payload)
+            except ConfigError as e:
+                return False, encode_json({"error": str(e)})
+            self.set_engaged(engaged, f"{'engaged' if engaged else 'disengaged'} by request")
+        return True, encode_json(self.engagement.to_dict())
+
+    def _on_engage_put(self, sample: Any) -> None:
+        try:
+            engaged = parse_engage_request(sample.payload.to_bytes())
+        except ConfigError as e:
+            self._engage_log.note("refused", str(e))
+            return
+        except Exception as e:  # never take the Zenoh thread down
+            log.exception("mapper: engage put failed: %s", e)
+            return
+        self.set_engaged(engaged, f"{'engaged' if engaged else 'disengaged'} by request")
+
     # ----------------------------------------------------------------- observation (any thread)
 
     def last_cycle(self) -> Cycle | None:
@@ -270,13 +363,16 @@ class MapperNode(Node):
 
     def counters(self) -> dict[str, Any]:
         """Counters for metrics and status lines."""
-        glove = self.glove.stats().as_dict()
+        glove, robot_state = self.glove.stats().as_dict(), self.robot_state.stats().as_dict()
         with self._lock:
             return {
                 "glove": glove,
                 "clipped_human": self._clipped_human,
+                "robot_state": robot_state,
                 "velocity_limited": self._velocity_limited,
                 "map_failures": self._map_failures,
+                "out_of_order": self._out_of_order,
+                "glove_restarts": self._glove_restarts,
                 "config_version": self._config_version,
                 "config_rejected": self._config_rejected,
             }
@@ -286,9 +382,11 @@ class MapperNode(Node):
     def _loop(self) -> None:
         cfg = self.config
         raise_thread_priority(cfg.realtime_priority, log)
-        last_sample = last_status = 0.0
-        previous: np.ndarray | None = None
-        t_previous = 0.0
+        limiter = MotionLimiter(cfg.limits)
+        last_status = time.time()
+        last_sample: float | None = None  # time.time() of the last sample mapped
+        t_previous = 0.0  # time.perf_counter() of the last command
+        last_stamp, last_seq = -np.inf, -1
         while not self._stop.is_set():
             letter = self.glove.take(timeout=min(cfg.stale_after_s, cfg.status_period_s))
             with self._lock:
@@ -297,14 +395,23 @@ class MapperNode(Node):
                 self._mapper.set_config(pending)
             now = time.time()
             if letter is None:
-                if now - last_sample > cfg.stale_after_s:
-                    with self._lock:
-                        self._stale = True
+                self._idle(now, last_sample, limiter)
                 if now - last_status >= cfg.status_period_s:
                     self._publish_metrics(None, now)
                     last_status = now
                 continue
             message: JointMessage = letter.value
+            if message.stamp <= last_stamp:  # a replayed or late sample: never map (or command) one twice
+                with self._lock:
+                    self._out_of_order += 1
+                self._order_log.note("not newer", f"seq {message.seq} stamp {message.stamp} <= {last_stamp}")
+                continue
+            if message.seq <= last_seq:
+                with self._lock:
+                    self._glove_restarts += 1
+                log.warning("mapper: glove seq went back from %d to %d with a newer stamp: a restarted glove",
+                            last_seq, message.seq)  # fmt: skip
+            last_stamp, last_seq = message.stamp, message.seq
             try:
                 result = self._mapper.step(message.position)
             except HandmapError as e:  # the codec admits only finite 20-vectors; count anything else
@@ -312,24 +419,24 @@ class MapperNode(Node):
                     self._map_failures += 1
                 log.warning("mapper: cannot map glove sample %d: %s", message.seq, e)
                 continue
-            command = result.theta_r
-            limited = False
-            if cfg.max_velocity is not None and previous is not None:
-                step = cfg.max_velocity * max(time.perf_counter() - t_previous, 0.0)
-                command = np.clip(command, previous - step, previous + step)
-                limited = bool(np.any(command != result.theta_r))
+            command, limited = self._command_for(result.theta_r, limiter, time.perf_counter() - t_previous)
             t_published = time.time()
-            payload = encode_joints(
-                command,
-                stamp=t_published,
-                seq=message.seq,
-                extra={"glove_stamp": message.stamp, "t_received": letter.t_received},
-            )
-            self._command.put(payload)
-            previous, t_previous = command, time.perf_counter()
+            commanded = command is not None
+            if command is not None:
+                payload = encode_joints(
+                    command,
+                    stamp=t_published,
+                    seq=message.seq,
+                    extra={"glove_stamp": message.stamp, "t_received": letter.t_received},
+                )
+                self._command.put(payload)
+                t_previous = time.perf_counter()
+            else:
+                held = self._robot_position() if limiter.position is None else limiter.position
+                command = result.theta_r if held is None else held
             last_sample = last_status = t_published
             cycle = Cycle(message.seq, message.position, result, command, message.stamp, letter.t_received,
-                          t_published, self._mapper.config)  # fmt: skip
+                          t_published, self._mapper.config, commanded)  # fmt: skip
             with self._lock:
                 self._stale = False
                 self._last = cycle
@@ -339,15 +446,65 @@ class MapperNode(Node):
             self._publish_metrics(cycle, t_published)
             self._listeners.call(cycle)
 
+    def _idle(self, now: float, last_sample: float | None, limiter: MotionLimiter) -> None:
+        """No glove sample at now [s] since last_sample [s] (None: none yet): hold (stale) and, when
+        the glove has gone silent for disengage_after_s while engaged, disengage."""
+        cfg = self.config
+        if last_sample is None or now - last_sample > cfg.stale_after_s:
+            limiter.hold()
+            with self._lock:
+                self._stale = True
+        engagement = self.engagement
+        if (
+            cfg.disengage_after_s is not None
+            and engagement.engaged
+            and last_sample is not None
+            and last_sample > engagement.since  # the glove streamed while engaged, then went silent
+            and now - last_sample > cfg.disengage_after_s
+        ):
+            self.set_engaged(False, f"glove stale for {cfg.disengage_after_s:g} s")
+
+    def _robot_position(self) -> np.ndarray | None:
+        """The robot's measured joints [rad] if a robot/state arrived in the last ROBOT_STATE_FRESH_S."""
+        letter = self.robot_state.latest
+        if letter is None or time.time() - letter.t_received > ROBOT_STATE_FRESH_S:
+            return None
+        return letter.value.position
+
+    def _command_for(self, target: np.ndarray, limiter: MotionLimiter, dt: float) -> tuple[np.ndarray | None, bool]:
+        """(the command to publish, or None while disengaged; limited) for the mapped target [rad]."""
+        with self._lock:
+            engagement, starting = self._engagement, self._engage_started
+        if not engagement.engaged:
+            return None, False
+        if starting:
+            start = self._robot_position()
+            if start is None and self.config.limits.active:
+                if limiter.position is None and time.time() - engagement.since < ROBOT_STATE_WAIT_S:
+                    return None, False  # where is the robot? wait a little for its state before moving it
+                log.warning(
+                    "mapper: no robot/state on %s: %s", self.config.keys.robot_state,
+                    "the first command goes straight to its target" if limiter.position is None
+                    else "the ramp starts from the last command sent",
+                )  # fmt: skip
+            limiter.reset(start if start is not None else limiter.position)
+            with self._lock:
+                self._engage_started = False
+        return limiter.step(target, dt)
+
     def _publish_metrics(self, cycle: Cycle | None, now: float) -> None:
         counters = self.counters()
         with self._lock:
             stale, rate = self._stale, self._rate_locked(now)
-        body: dict[str, Any] = {"stamp": now, "stale": stale, "glove_rate_hz": rate, **counters}
+        engagement = self.engagement
+        body: dict[str, Any] = {"stamp": now, "stale": stale, "glove_rate_hz": rate, "engaged": engagement.engaged,
+                                "engage_reason": engagement.reason, "engaged_since": engagement.since,
+                                **counters}  # fmt: skip
         if cycle is not None:
             r = cycle.result
             body |= {
                 "seq": cycle.seq,
+                "commanded": cycle.commanded,
                 "D": float(r.D),
                 "D_k1": float(r.D_k1),
                 "k": r.k,

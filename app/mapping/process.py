@@ -55,8 +55,15 @@ def mapper_arguments(node: MapperNodeConfig, config: MapperConfig, session: Sess
         "--realtime-priority", str(node.realtime_priority),
         "--settings", encode_json(config.to_dict()).decode(),
     ]  # fmt: skip
-    if node.max_velocity is not None:
-        args += ["--max-velocity", repr(node.max_velocity)]
+    limits = node.limits
+    args += [
+        "--max-velocity",
+        repr(limits.max_velocity or 0.0),
+        "--max-acceleration",
+        repr(limits.max_acceleration or 0.0),
+    ]
+    args += ["--max-step-time", repr(limits.max_step_s), "--disengage-after", repr(node.disengage_after_s or 0.0)]
+    args.append("--engaged" if node.engaged else "--no-engaged")
     return args + child_session_arguments(session)
 
 

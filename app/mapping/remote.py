@@ -28,7 +28,7 @@ from app.errors import ConfigError
 from app.hands.model import HandModel, load_hand
 from app.joints import N_JOINTS
 from app.mapping.mapper import MapperConfig, MapResult
-from app.mapping.node import Cycle, CycleListeners
+from app.mapping.node import Cycle, CycleListeners, Engagement
 from app.transport.codec import DecodeError, Reject, decode_json_object, encode_json
 from app.transport.keys import Keys
 from app.transport.query import ask, ask_later
@@ -41,7 +41,8 @@ SILENT_AFTER_S = 1.0  # no metrics for this long: the mapper counts as stale (it
 _VECTORS = ("theta_h", "theta_r", "theta_mapped", "k")
 _NUMBERS = ("D", "D_k1", "cycle_us", "glove_stamp", "t_received", "t_published")
 _COUNTS = ("seq", "iterations", "evaluations", "clipped")
-_COUNTERS = ("clipped_human", "velocity_limited", "map_failures", "config_version", "config_rejected")
+_COUNTERS = ("clipped_human", "velocity_limited", "map_failures", "out_of_order", "glove_restarts",
+             "config_version", "config_rejected")  # fmt: skip
 _GLOVE_COUNTS = ("received", "taken", "dropped", "rejected")
 
 
@@ -76,13 +77,16 @@ def _vector(obj: dict[str, Any], key: str) -> np.ndarray:
 def decode_metrics(payload: bytes) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """A mapper/metrics payload -> (status fields, cycle fields or None); raises DecodeError.
 
-    status: stale (bool), glove_rate_hz, config_version, and the counters (a dict of integers).
+    status: stale, engaged (bools), engage_reason, engaged_since, glove_rate_hz, config_version, and the counters (a
+    dict of integers).
     cycle: the fields of one cycle, numbers checked, vectors as (20,) arrays [rad].
     """
     obj = decode_json_object(payload)
-    stale = obj.get("stale")
-    if type(stale) is not bool:
-        raise _bad("stale must be true or false")
+    stale, engaged, reason = obj.get("stale"), obj.get("engaged"), obj.get("engage_reason")
+    if type(stale) is not bool or type(engaged) is not bool:
+        raise _bad("stale and engaged must be true or false")
+    if not isinstance(reason, str) or len(reason) > 200:
+        raise _bad("engage_reason must be a string of at most 200 characters")
     glove = obj.get("glove")
     if not isinstance(glove, dict) or not all(type(glove.get(k)) is int for k in _GLOVE_COUNTS):
         raise _bad(f"glove must be the mailbox counters {{{', '.join(_GLOVE_COUNTS)}, ...}}")
@@ -90,7 +94,10 @@ def decode_metrics(payload: bytes) -> tuple[dict[str, Any], dict[str, Any] | Non
     counters["glove"] = {key: glove[key] for key in _GLOVE_COUNTS}
     status = {
         "stale": stale,
+        "engaged": engaged,
+        "engage_reason": reason,
         "glove_rate_hz": _finite(obj, "glove_rate_hz"),
+        "engaged_since": _finite(obj, "engaged_since"),
         "config_version": counters["config_version"],
         "counters": counters,
     }
@@ -99,6 +106,9 @@ def decode_metrics(payload: bytes) -> tuple[dict[str, Any], dict[str, Any] | Non
     cycle: dict[str, Any] = {key: _vector(obj, key) for key in _VECTORS}
     cycle |= {key: _finite(obj, key) for key in _NUMBERS}
     cycle |= {key: _count(obj, key) for key in _COUNTS}
+    if type(obj.get("commanded")) is not bool:
+        raise _bad("commanded must be true or false")
+    cycle["commanded"] = obj["commanded"]
     return status, cycle
 
 
@@ -225,6 +235,31 @@ class RemoteMapper:
             log.debug("remote mapper: cannot ask for the configuration: %s", e)
             on_done()
 
+    # ----------------------------------------------------------------- engagement
+
+    def engagement(self) -> Engagement | None:
+        """The mapper's engagement as of its newest metrics, None before the first."""
+        with self._lock:
+            status = self._status
+        return (
+            None if status is None else Engagement(status["engaged"], status["engage_reason"], status["engaged_since"])
+        )
+
+    def set_engaged(self, engaged: bool) -> Engagement:
+        """Engage or disengage the mapper through its `mapper/engage` queryable; returns its answer.
+        Raises ConfigError when it refuses or no mapper answers."""
+        try:
+            ok, body = ask(self.session, self.keys.mapper_engage, encode_json({"engaged": engaged}), self.timeout_s)
+        except TransportError as e:
+            raise ConfigError(f"{e} (start `handmap mapper` on the same Zenoh network)") from None
+        try:
+            answer = decode_json_object(body)
+        except DecodeError:
+            answer = {}
+        if not ok or type(answer.get("engaged")) is not bool:
+            raise ConfigError(str(answer.get("error", body[:200].decode(errors="replace"))))
+        return Engagement(answer["engaged"], str(answer.get("reason", "")), float(answer.get("since", 0.0)))
+
     # ----------------------------------------------------------------- metrics (Zenoh thread)
 
     def _on_metrics(self, sample: Any) -> None:
@@ -252,7 +287,7 @@ class RemoteMapper:
             fields["evaluations"], 1e-6 * fields["cycle_us"], fields["clipped"],
         )  # fmt: skip
         cycle = Cycle(fields["seq"], fields["theta_h"], result, fields["theta_r"], fields["glove_stamp"],
-                      fields["t_received"], fields["t_published"], config)  # fmt: skip
+                      fields["t_received"], fields["t_published"], config, fields["commanded"])  # fmt: skip
         with self._lock:
             self._last = cycle
         self._listeners.call(cycle)

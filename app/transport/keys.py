@@ -75,6 +75,11 @@ class Keys:
         return f"{self.base}/mapper/config"
 
     @property
+    def mapper_engage(self) -> str:
+        """Queryable on the mapper: engage / disengage (the dead-man switch), a get returns the state."""
+        return f"{self.base}/mapper/engage"
+
+    @property
     def everything(self) -> str:
         """`<prefix>/<hand>/**`: every stream of this hand (for monitors and recorders)."""
         return f"{self.base}/**"

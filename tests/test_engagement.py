@@ -1,0 +1,219 @@
+"""The dead-man switch and the ramp, over real Zenoh: a disengaged mapper maps but commands nothing,
+engaging starts from where the robot is, stale input disengages and says why, replayed or late glove
+samples are not mapped twice, garbage on robot/state leaves the last good state in force; and through
+the real CLI processes with the MuJoCo robot: the robot holds while disengaged, and no command steps
+more than one glove period's worth of the velocity limit, neither after a pause, nor as the first
+command, nor after a mapper restart.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from node_util import KEYS, JointSender, mapper_setup, processes, quiet, recording, states
+from test_safety import flood
+from zenoh_util import endpoint, free_port, session, wait_until
+
+from app.hands.model import HandModel
+from app.mapping.limits import MotionLimits
+from app.transport.query import ask
+from app.transport.session import COMMAND, SessionConfig, put
+
+LIMITS = MotionLimits(max_velocity=2.0, max_step_s=0.01)
+BOUND = 2.0 * 0.01  # rad: one glove period's worth of the velocity limit
+
+
+def engage(hub, engaged: bool) -> dict:
+    ok, body = ask(hub, KEYS.mapper_engage, json.dumps({"engaged": engaged}).encode(), timeout=10)
+    assert ok, body
+    return json.loads(body)
+
+
+def stream(glove: JointSender, posture: np.ndarray, seq: int, n: int) -> int:
+    """Send posture n times at ~100 Hz from seq on; returns the next seq."""
+    for _ in range(n):
+        glove.send(posture, seq)
+        seq += 1
+        time.sleep(0.01)
+    return seq
+
+
+def fist(human: HandModel) -> np.ndarray:
+    theta = 0.8 * human.limits[:, 0]  # flexion is negative: towards the lower limits
+    theta[0::4] = 0.0
+    return theta
+
+
+def test_disengaged_maps_without_commanding_and_engaging_ramps_from_the_robot(human: HandModel) -> None:
+    robot_at = np.full(20, -0.3)  # where the (pretend) robot reports it is
+    robot_at[0::4] = 0.0
+    with mapper_setup(engaged=False, limits=LIMITS) as (node, hub, glove, rec):
+        state = JointSender(hub, KEYS.robot_state)
+        seq = 1
+        while not any(m.get("seq", 0) >= 1 for m in rec.objects(KEYS.mapper_metrics)):  # mapped, not commanded
+            state.send(robot_at, seq)
+            seq = stream(glove, fist(human), seq, 5)
+            assert seq < 5000, "no metrics"
+        assert rec.count(KEYS.robot_command) == 0
+        assert engage(hub, False)["engaged"] is False  # asking for the current state changes nothing
+        metrics = [m for m in rec.objects(KEYS.mapper_metrics) if "seq" in m]
+        assert all(m["engaged"] is False and m["commanded"] is False for m in metrics)
+        assert "disengaged" in metrics[-1]["engage_reason"]
+
+        answer = engage(hub, True)
+        assert answer["engaged"] is True and answer["reason"] == "engaged by request" and answer["since"] > 0
+        for _ in range(40):
+            state.send(robot_at, seq)
+            seq = stream(glove, fist(human), seq, 1)
+        assert wait_until(lambda: rec.count(KEYS.robot_command) >= 20)
+        commands = rec.joints(KEYS.robot_command)
+        first = commands[0].position
+        assert np.abs(first - robot_at).max() <= BOUND * (1 + 1e-9)  # from where the robot is ...
+        assert np.abs(first - node.last_cycle().result.theta_r).max() > 10 * BOUND  # type: ignore[union-attr]
+        steps = np.abs(np.diff(np.stack([c.position for c in commands]), axis=0)).max(axis=1)
+        assert steps.max() <= BOUND * (1 + 1e-9)  # ... at the limit
+
+        put(hub, KEYS.mapper_engage, b'{"engaged": false}', COMMAND)  # a plain put works too
+        assert wait_until(lambda: not node.engagement.engaged)
+        seq = stream(glove, np.zeros(20), seq, 3)
+        assert wait_until(lambda: quiet(node))
+        n = rec.count(KEYS.robot_command)
+        stream(glove, np.zeros(20), seq, 20)
+        assert wait_until(lambda: quiet(node))
+        assert rec.count(KEYS.robot_command) == n and node.last_cycle().commanded is False  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [b"yes", b"[true]", b'{"engaged": "yes"}', b'{"engaged": 1}', b'{"engaged": true, "hand": "left"}', b"{}",
+     b'{"engaged": NaN}', b"\xff\xfe"],
+)  # fmt: skip
+def test_bad_engage_requests_are_refused_with_the_expected_form(payload: bytes) -> None:
+    with mapper_setup(engaged=False) as (node, hub, _, _):
+        ok, body = ask(hub, KEYS.mapper_engage, payload, timeout=10)
+        put(hub, KEYS.mapper_engage, payload, COMMAND)
+        time.sleep(0.2)
+        state_ok, state = ask(hub, KEYS.mapper_engage, timeout=10)
+    assert not ok and '{"engaged": true}' in json.loads(body)["error"]
+    assert state_ok and json.loads(state)["engaged"] is False and not node.engagement.engaged
+
+
+def test_stale_input_disengages_and_says_why(human: HandModel) -> None:
+    with mapper_setup(engaged=True, stale_after_s=0.1, disengage_after_s=0.5) as (node, _, glove, rec):
+        seq = stream(glove, np.zeros(20), 1, 20)
+        assert wait_until(lambda: rec.count(KEYS.robot_command) > 0, timeout=30)
+        assert wait_until(lambda: not node.engagement.engaged, timeout=30)  # the glove went silent
+        assert node.engagement.reason == "glove stale for 0.5 s"
+        assert wait_until(
+            lambda: any(m["engage_reason"] == "glove stale for 0.5 s" for m in rec.objects(KEYS.mapper_metrics))
+        )
+        n = rec.count(KEYS.robot_command)
+        stream(glove, fist(human), seq, 30)  # the glove is back: the robot stays put until engaged again
+        assert wait_until(lambda: quiet(node))
+        assert rec.count(KEYS.robot_command) == n and not node.engagement.engaged
+
+
+def test_replayed_and_late_glove_samples_are_counted_and_not_mapped(human: HandModel) -> None:
+    with mapper_setup() as (node, _, glove, rec):
+        stamp = time.time()
+        while rec.count(KEYS.robot_command) == 0:  # until the route is up
+            glove.send(np.zeros(20), seq=1, stamp=stamp)
+            time.sleep(0.1)
+        time.sleep(0.3)
+        assert wait_until(lambda: quiet(node))
+        before = node.counters()
+        n = rec.count(KEYS.robot_command)
+        for seq, dt in [(1, 0.0), (0, -1.0), (1, 0.0)]:  # the same sample again, an older one, again
+            taken = node.glove.stats().taken
+            glove.send(np.zeros(20), seq, stamp + dt)
+            assert wait_until(lambda: node.glove.stats().taken > taken)  # one by one: none superseded
+        glove.send(fist(human), 0, stamp + 1.0)  # a newer stamp with a lower seq: a restarted glove
+        assert wait_until(lambda: rec.count(KEYS.robot_command) == n + 1)
+        after = node.counters()
+    assert after["out_of_order"] == before["out_of_order"] + 3  # (before: the route-finding repeats)
+    assert after["glove_restarts"] == 1 and rec.joints(KEYS.robot_command)[-1].seq == 0
+
+
+def test_garbage_on_robot_state_is_counted_and_the_last_good_state_stays(human: HandModel) -> None:
+    rng = np.random.default_rng(4)
+    robot_at = np.full(20, -0.4)
+    robot_at[0::4] = 0.0
+    with mapper_setup(engaged=False, limits=LIMITS) as (node, hub, glove, rec):
+        state = JointSender(hub, KEYS.robot_state)
+        deadline = time.monotonic() + 30
+        while node.robot_state.latest is None:  # until the route is up
+            state.send(robot_at, 1)
+            time.sleep(0.05)
+            assert time.monotonic() < deadline, "the mapper never got robot/state"
+        bad = [*flood(rng, 500), b'{"stamp": 1.0, "seq": 1, "position": [1e999' + b", 0" * 19 + b"]}",
+               json.dumps({"stamp": 1.0, "seq": 1, "position": [0.0] * 19}).encode()]  # fmt: skip
+        for payload in bad:
+            state.put_raw(payload)
+        assert wait_until(lambda: node.robot_state.stats().rejected >= len(bad) - 10, timeout=30)
+        engage(hub, True)
+        for _ in range(30):  # garbage keeps coming; the robot's last good state is where the ramp starts
+            state.put_raw(bad[-1])
+            glove.send(np.zeros(20), int(1e6) + _)
+            time.sleep(0.01)
+        assert wait_until(lambda: rec.count(KEYS.robot_command) > 0, timeout=30)
+        first = rec.joints(KEYS.robot_command)[0].position
+        counters = node.counters()["robot_state"]
+    assert np.abs(first - robot_at).max() <= BOUND * (1 + 1e-9)
+    assert counters["rejected"] >= len(bad) and counters["rejected_by_reason"]["wrong_length"] >= 30
+
+
+def test_robot_holds_while_disengaged_and_no_command_jumps(tmp_path: Path, human: HandModel) -> None:
+    """Real `handmap robot` and `handmap mapper --max-velocity 2` processes, an independent glove (this
+    test): disengaged the robot holds; the first command after engaging, the command after a 1.5 s pause
+    that resumes far away, and the first command of a restarted mapper each step at most one glove
+    period's worth of the limit (20 % margin) from the command (or robot position) before."""
+    port = free_port()
+    mapper_args = ["mapper", "--listen", endpoint(port), "--max-velocity", "2", "--max-step-time", "0.01"]
+    with (
+        session(SessionConfig(connect=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_command, KEYS.robot_state, KEYS.mapper_metrics) as rec,
+        processes(tmp_path) as start,
+    ):
+        glove = JointSender(hub, KEYS.glove_joints)
+        mapper = start("mapper", *mapper_args)
+        robot = start("robot", "robot", "--connect", endpoint(port))
+        seq = 1
+        while not any(m.get("seq", 0) > 0 for m in rec.objects(KEYS.mapper_metrics)):  # up, mapping, disengaged
+            seq = stream(glove, fist(human), seq, 10)
+            assert seq < 20_000, mapper.log() + robot.log()
+        assert wait_until(lambda: rec.count(KEYS.robot_state) > 50, timeout=60), robot.log()
+        seq = stream(glove, fist(human), seq, 50)
+        held = states(rec, rec.count(KEYS.robot_state) - 40)
+        assert rec.count(KEYS.robot_command) == 0 and all(s.extra["command_seq"] == -1 for s in held)
+        assert np.ptp(np.stack([s.position for s in held]), axis=0).max() < 1e-3  # the robot holds still
+
+        engage(hub, True)
+        seq = stream(glove, fist(human), seq, 150)
+        seq = stream(glove, np.zeros(20), seq, 20)
+        time.sleep(1.5)  # the pause (> stale_after_s 0.25 s, < disengage_after_s 3 s)
+        seq = stream(glove, fist(human), seq, 60)  # resume far away
+        last_before_kill = rec.joints(KEYS.robot_command)[-1]
+        mapper.kill()
+        time.sleep(0.5)
+        mapper = start("mapper", *mapper_args, "--engaged")
+        n_before = rec.count(KEYS.robot_command)
+        deadline = time.monotonic() + 60
+        while rec.count(KEYS.robot_command) < n_before + 30:  # the restarted mapper commands the open hand
+            seq = stream(glove, np.zeros(20), seq, 5)
+            assert time.monotonic() < deadline, mapper.log()
+        commands = rec.joints(KEYS.robot_command)
+        robot_states = states(rec)
+        assert "Traceback" not in mapper.log() + robot.log()
+    theta = np.stack([c.position for c in commands])
+    steps = np.abs(np.diff(theta, axis=0)).max(axis=1)
+    restart = n_before  # index of the restarted mapper's first command
+    first_state = next(s for s in robot_states if s.extra["command_seq"] == -1)
+    assert np.abs(theta[0] - first_state.position).max() <= 1.2 * BOUND  # the first command ever
+    assert np.delete(steps, restart - 1).max() <= 1.2 * BOUND  # every step but the one across the restart ...
+    across = np.abs(theta[restart] - last_before_kill.position).max()
+    assert across <= 1.2 * BOUND + 0.02  # ... which starts from the robot, settled on the last command
+    assert np.ptp(theta[:restart], axis=0).max() > 1.0 and steps.max() > 0.9 * BOUND  # it did move, at the limit
