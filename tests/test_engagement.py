@@ -130,7 +130,7 @@ def test_replayed_and_late_glove_samples_are_counted_and_not_mapped(human: HandM
         for seq, dt in [(1, 0.0), (0, -1.0), (1, 0.0)]:  # the same sample again, an older one, again
             taken = node.glove.stats().taken
             glove.send(np.zeros(20), seq, stamp + dt)
-            assert wait_until(lambda: node.glove.stats().taken > taken)  # one by one: none superseded
+            assert wait_until(lambda t=taken: node.glove.stats().taken > t)  # one by one: none superseded
         glove.send(fist(human), 0, stamp + 1.0)  # a newer stamp with a lower seq: a restarted glove
         assert wait_until(lambda: rec.count(KEYS.robot_command) == n + 1)
         after = node.counters()

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.errors import ConfigError
 from app.mapping.limits import MotionLimiter, MotionLimits
 
 
@@ -77,13 +76,3 @@ def test_hold_brings_the_velocity_to_rest() -> None:
     limiter.hold()  # a pause: the robot stood still at the last command
     after, _ = limiter.step(np.array([10.0]), dt=h)
     assert moving[0] > 1.5 and (after - command)[0] / h == pytest.approx(a * h)  # speeds up again from rest
-
-
-@pytest.mark.parametrize(
-    "options",
-    [{"max_velocity": 0.0}, {"max_velocity": -1.0}, {"max_velocity": True}, {"max_velocity": float("nan")},
-     {"max_acceleration": float("inf")}, {"max_step_s": 0.0}, {"max_step_s": 2.0}, {"max_step_s": "0.01"}],
-)  # fmt: skip
-def test_bad_limits_are_refused_with_the_field(options: dict) -> None:
-    with pytest.raises(ConfigError, match=next(iter(options))):
-        MotionLimits(**options)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.errors import ConfigError
+from app.validate import check_fields
 
 
 @dataclass(frozen=True)
@@ -32,11 +33,12 @@ class MotionLimits:
     max_step_s: float = 0.01  # longest time one command's step covers [s]: one period of a 100 Hz glove
 
     def __post_init__(self) -> None:
+        check_fields(self)
         for name in ("max_velocity", "max_acceleration"):
             value = getattr(self, name)
-            if value is not None and (type(value) not in (int, float) or not 0 < value < float("inf")):
+            if value is not None and not value > 0:
                 raise ConfigError(f"{name}: a positive number or None (no limit), got {value!r}")
-        if type(self.max_step_s) not in (int, float) or not 0 < self.max_step_s <= 1:
+        if not 0 < self.max_step_s <= 1:
             raise ConfigError(f"max_step_s: the glove's period in seconds, 0 < s <= 1, got {self.max_step_s!r}")
 
     @property

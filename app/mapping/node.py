@@ -34,7 +34,9 @@ the first command after engaging can jump. With no glove sample for `stale_after
 publishes no new command (the robot holds the last one) and reports `stale`; after
 `disengage_after_s` it disengages and says why. A glove sample whose stamp is not newer than the last
 one mapped (a replay, or out of order) is counted and not mapped; a newer stamp with a lower seq is
-a restarted glove (counted, mapped).
+a restarted glove (counted, mapped). A command or metrics message holding NaN or infinity is never
+sent (nor fed to the limiter): it counts in `map_failures`, is logged at a limited rate, and the
+robot holds the last command.
 
 Timing: the loop thread asks for SCHED_FIFO `realtime_priority` (app/realtime.py), so a browser
 or dashboard on the same machine does not preempt a cycle; refused, it runs normally and says so.
@@ -61,6 +63,7 @@ from app.mapping.mapper import Mapper, MapperConfig, MapResult
 from app.realtime import MAX_PRIORITY, raise_thread_priority
 from app.transport.codec import (
     DecodeError,
+    EncodeError,
     JointMessage,
     decode_joints,
     decode_json_object,
@@ -73,6 +76,7 @@ from app.transport.node import Node
 from app.transport.query import serve_queryable
 from app.transport.ratelimit import RejectLog
 from app.transport.session import COMMAND, METRICS, Session, SessionConfig, declare_publisher
+from app.validate import check_fields
 
 log = logging.getLogger("app.mapper")
 ROBOT_STATE_FRESH_S = 0.5  # a robot/state older than this is not where an engaged mapper starts from [s]
@@ -94,6 +98,7 @@ class MapperNodeConfig:
     realtime_priority: int = 50  # SCHED_FIFO priority of the loop thread, 1..99 (0: normal scheduling)
 
     def __post_init__(self) -> None:
+        check_fields(self)
         if not self.stale_after_s > 0:
             raise ConfigError(f"stale_after_s: must be positive, got {self.stale_after_s}")
         if self.disengage_after_s is not None and not self.disengage_after_s >= self.stale_after_s:
@@ -202,6 +207,7 @@ class MapperNode(Node):
         self._config_version = 0
         self._config_rejected = 0
         self._config_log = RejectLog(log, f"{self.config.keys.mapper_config} puts")
+        self._unsent_log = RejectLog(log, f"{self.config.keys.base} mapper outputs not sent")
         self._listeners = CycleListeners(log)
         self._last: Cycle | None = None
         self._stale = True
@@ -419,16 +425,27 @@ class MapperNode(Node):
                     self._map_failures += 1
                 log.warning("mapper: cannot map glove sample %d: %s", message.seq, e)
                 continue
+            if not np.isfinite(result.theta_r).all():  # a solver fault: never on the wire, nor in the ramp
+                with self._lock:
+                    self._map_failures += 1
+                self._unsent_log.note("command", f"glove sample {message.seq}: the mapped command is not finite")
+                continue
             command, limited = self._command_for(result.theta_r, limiter, time.perf_counter() - t_previous)
             t_published = time.time()
             commanded = command is not None
             if command is not None:
-                payload = encode_joints(
-                    command,
-                    stamp=t_published,
-                    seq=message.seq,
-                    extra={"glove_stamp": message.stamp, "t_received": letter.t_received},
-                )
+                try:
+                    payload = encode_joints(
+                        command,
+                        stamp=t_published,
+                        seq=message.seq,
+                        extra={"glove_stamp": message.stamp, "t_received": letter.t_received},
+                    )
+                except EncodeError as e:  # a stamp that is not finite: never on the wire
+                    with self._lock:
+                        self._map_failures += 1
+                    self._unsent_log.note("command", f"glove sample {message.seq}: {e}")
+                    continue
                 self._command.put(payload)
                 t_previous = time.perf_counter()
             else:
@@ -521,4 +538,9 @@ class MapperNode(Node):
                 "t_published": cycle.t_published,
                 "latency_us": 1e6 * cycle.latency_s,
             }
-        self._metrics.put(encode_json(body))
+        try:
+            self._metrics.put(encode_json(body))
+        except EncodeError as e:  # counted with the map failures; the loop carries on
+            with self._lock:
+                self._map_failures += 1
+            self._unsent_log.note("metrics", str(e))
