@@ -195,6 +195,32 @@ def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
     page.get_by_role("tab", name="Mapping").click()
 
 
+def test_disengage_and_engage_from_the_page(client, stack, observer):
+    """The big buttons reach the mapper's mapper/engage: disengaged, no command goes out (the MuJoCo
+    robot holds) and the page says so; engaged again, commands flow."""
+    page, keys = client.page, stack.config.keys
+    commands: list[int] = []
+    sub = observer.declare_subscriber(keys.robot_command, lambda s: commands.append(1))
+    try:
+        assert pump(page, lambda: page.get_by_text("ENGAGED", exact=True).count() > 0), "no engagement shown"
+        assert pump(page, lambda: len(commands) > 5), "no commands before disengaging"
+        page.get_by_role("button", name="Disengage", exact=True).click()
+        assert pump(page, lambda: stack.mapper.engagement() is not None and not stack.mapper.engagement().engaged)
+        assert pump(page, lambda: page.get_by_text("DISENGAGED", exact=True).count() > 0)
+        assert "disengaged by request" in body_text(page)
+        time.sleep(0.5)  # commands in flight when the mapper disengaged arrive meanwhile
+        n = len(commands)
+        seq = stack.mapper.last_cycle().seq  # type: ignore[union-attr]
+        assert pump(page, lambda: stack.mapper.last_cycle().seq > seq + 20)  # type: ignore[union-attr]  # still mapping
+        assert len(commands) == n  # ... but commanding nothing
+        page.get_by_role("button", name="Engage", exact=True).click()
+        assert pump(page, lambda: len(commands) > n + 5), "commands did not resume after Engage"
+        assert stack.mapper.engagement().engaged  # type: ignore[union-attr]
+    finally:
+        sub.undeclare()
+        stack.mapper.set_engaged(True)
+
+
 def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, observer):
     page = client.page
     keys = stack.config.keys
@@ -538,11 +564,14 @@ def test_status_warns_when_values_leave_their_bounds():
         endpoint="tcp/127.0.0.1:7447",
         glove_hz=100.0,
         stale=False,
+        engaged=True,
+        engage_reason="engaged by request",
         glove_source="pinch_power",
         glove_paused=False,
         seq=10,
         rejected={"glove": 0},
         dropped=0,
+        out_of_order=0,
         clipped_human=0,
         cycle_ms=0.06,
         cycle_max_ms=0.3,
@@ -558,13 +587,14 @@ def test_status_warns_when_values_leave_their_bounds():
         recording=None,
     )
     text, warnings = render_status(StatusInputs(**base), Thresholds())
-    assert warnings == [] and "all within bounds" in text
-    bad = base | dict(stale=True, cycle_max_ms=5.0, state_age_s=None, rejected={"glove": 3}, tracking_max_deg=20.0)
+    assert warnings == [] and "all within bounds" in text and "**ENGAGED** engaged by request" in text
+    bad = base | dict(stale=True, cycle_max_ms=5.0, state_age_s=None, rejected={"glove": 3}, tracking_max_deg=20.0,
+                      engaged=False, engage_reason="glove stale for 3 s", out_of_order=4)  # fmt: skip
     text, warnings = render_status(StatusInputs(**bad), Thresholds())
     joined = " ".join(warnings)
-    for word in ("stale", "5.00 ms", "no robot state", "glove 3", "tracking error"):
+    for word in ("stale", "5.00 ms", "no robot state", "glove 3", "tracking error", "disengaged (glove stale for 3 s)"):
         assert word in joined, word
-    assert "stale" in text
+    assert "stale" in text and "**DISENGAGED** glove stale for 3 s" in text and "out of order 4" in text
 
 
 def test_dashboard_settings_are_checked():

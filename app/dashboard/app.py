@@ -325,6 +325,7 @@ class Dashboard:
     def _render_controls(self, config: MapperConfig) -> None:
         """Build the controls of new clients, drop those of clients that left, render the others."""
         clients = self._server.get_clients()
+        engagement = self.mapper.engagement()
         for client_id in [c for c in self.controls if c not in clients]:
             del self.controls[client_id]
             self.shared.passcode.forget(client_id)
@@ -332,7 +333,7 @@ class Dashboard:
             controls = self.controls.get(client_id)
             if controls is None:
                 controls = self.controls[client_id] = Controls(client, self.shared)
-            controls.render(config, self._names)
+            controls.render(config, self._names, engagement)
 
     def _show_status(
         self, now: float, cycle: Cycle | None, letter: Any, track: np.ndarray | None, state_hz: float

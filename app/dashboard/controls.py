@@ -1,4 +1,5 @@
-"""The controls: mapping settings, demo glove, recording and view switches, as viser GUI inputs.
+"""The controls: engage / disengage, mapping settings, demo glove, recording and view switches, as
+viser GUI inputs.
 
 Every browser client gets its own set (`Controls`, built on the dashboard thread when the client
 connects), so that each one can be locked on its own (lock.py): off localhost, a client changes
@@ -8,7 +9,8 @@ up in every client's inputs.
 
 Threading rule (CONVENTIONS): the callbacks run on viser's thread pool and only write into
 thread-safe setters: `RemoteMapper.update_config` (validated; a ConfigError is shown, nothing is
-applied: the same path as the Zenoh config queryable), the glove node's `set_*` / `pause` /
+applied: the same path as the Zenoh config queryable), `RemoteMapper.set_engaged` (the mapper's
+`mapper/engage` queryable), the glove node's `set_*` / `pause` /
 `resume`, the recorder, the lock-protected `ControlState` (view switches) and the client's
 `Notices`, which the dashboard thread renders (`Controls.render`). They never touch scene handles.
 
@@ -46,6 +48,7 @@ from app.glove.motions import MOTIONS
 from app.glove.node import GloveNode, replay_source
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import OPTIMIZERS, REALTIME_OPTIMIZERS, MapperConfig
+from app.mapping.node import Engagement
 from app.mapping.normalization import GROUPINGS
 from app.mapping.remote import RemoteMapper
 from app.transport.ratelimit import RejectLog
@@ -113,7 +116,7 @@ class ControlState:
 
 
 class Notices:
-    """One client's outcome messages by area (mapping, demo, record, lock). Thread-safe.
+    """One client's outcome messages by area (engage, mapping, demo, record, lock). Thread-safe.
 
     Errors are logged through the shared RejectLog (counted, rate-limited: a client can send a
     flood), the rest at info level."""
@@ -180,6 +183,12 @@ class Controls:
                 gui.add_markdown("Enter the passcode the server printed at start to change anything.")
                 self.passcode_box = gui.add_text("passcode", "", hint="printed by handmap demo / serve at start")
                 self.unlock = gui.add_button("Unlock")
+        # ------------------------------------------------------------- engagement (the dead-man switch)
+        self.engagement = gui.add_markdown("")
+        ramp, hold = "publish commands: the robot ramps to the mapping", "no more commands: the robot holds"
+        self.engage = gui.add_button("Engage", color="green", icon=viser.Icon.PLAYER_PLAY, hint=ramp)
+        self.disengage = gui.add_button("Disengage", color="red", icon=viser.Icon.PLAYER_STOP, hint=hold)
+        self.engage_notice = gui.add_markdown("")
         tabs = gui.add_tab_group()
         # ------------------------------------------------------------- mapping
         with tabs.add_tab("Mapping", viser.Icon.ADJUSTMENTS):
@@ -282,8 +291,19 @@ class Controls:
             return
         self.notices.note("mapping", f"{what}: applied from the next cycle")
 
+    def _engage(self, engaged: bool) -> None:
+        """Engage or disengage the mapper; show its answer."""
+        try:
+            answer = self.mapper.set_engaged(engaged)
+        except ConfigError as e:
+            self.notices.note("engage", f"not {'engaged' if engaged else 'disengaged'}: {e}", error=True)
+            return
+        self.notices.note("engage", f"{'engaged' if answer.engaged else 'disengaged'} ({answer.reason})")
+
     def _wire(self) -> None:
         on = self.lock.on
+        on(self.engage, lambda _: self._engage(True))
+        on(self.disengage, lambda _: self._engage(False))
         if self.shared.passcode.required:
 
             @self.unlock.on_click
@@ -430,9 +450,13 @@ class Controls:
 
     # ----------------------------------------------------------------- dashboard thread
 
-    def render(self, config: MapperConfig, names: tuple[str, ...]) -> None:
-        """Show what changed since the last call: the configuration, the shared view, the recordings
-        list (names), the notices and the lock state (the dashboard thread)."""
+    def render(self, config: MapperConfig, names: tuple[str, ...], engagement: Engagement | None) -> None:
+        """Show what changed since the last call: the engagement (None: no word from the mapper), the
+        configuration, the shared view, the recordings list (names), the notices and the lock state
+        (the dashboard thread)."""
+        state = engagement_markdown(engagement)
+        if self.engagement.content != state:
+            self.engagement.content = state
         last_config, last_view, last_notices, last_names = self._rendered
         resync, self._resync = self._resync, False
         if self.lock.show() and self.shared.passcode.required and not self.lock.locked:
@@ -488,6 +512,7 @@ class Controls:
     def _show_notices(self, notices: dict[str, Notice]) -> None:
         for area, handle in (
             ("lock", self.lock_notice),
+            ("engage", self.engage_notice),
             ("mapping", self.mapping_notice),
             ("demo", self.demo_notice),
             ("record", self.record_notice),
@@ -495,6 +520,15 @@ class Controls:
             text = notice_markdown(notices.get(area))
             if handle.content != text:
                 handle.content = text
+
+
+def engagement_markdown(engagement: Engagement | None) -> str:
+    """The engagement as the big line above the controls."""
+    if engagement is None:
+        return "### ⚪ mapper not heard from yet"
+    if engagement.engaged:
+        return f"### 🟢 ENGAGED\ncommands go to the robot ({engagement.reason})"
+    return f"### 🔴 DISENGAGED\nthe robot holds: {engagement.reason}"
 
 
 def _show(handle: Any, value: Any) -> None:

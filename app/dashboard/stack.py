@@ -46,7 +46,8 @@ class StackConfig:
     session: SessionConfig = field(default_factory=lambda: SessionConfig(listen=(DEFAULT_ENDPOINT,)))
     fallback_listen: bool = True  # listen on a free port when the session's listen port is taken
     keys: Keys = field(default_factory=Keys)
-    mapper: MapperNodeConfig = field(default_factory=MapperNodeConfig)
+    # engaged by default, as handmap demo starts (it drives its own simulation); serve passes its own
+    mapper: MapperNodeConfig = field(default_factory=lambda: MapperNodeConfig(engaged=True))
     mapper_config: MapperConfig = field(default_factory=MapperConfig)
     glove: GloveConfig | None = field(default_factory=GloveConfig)  # None: the glove is external
     robot: RobotNodeConfig | None = field(default_factory=RobotNodeConfig)  # None: the robot is external
