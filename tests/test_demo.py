@@ -150,7 +150,14 @@ def test_handmap_serve_maps_an_external_glove(tmp_path):
         )
         try:
             glove.start()
-            deadline = time.monotonic() + 15
+            keys = Keys()
+            deadline = time.monotonic() + 60
+            ok, body = ask(session, keys.mapper_engage, timeout=60.0)  # the mapper process is up ...
+            assert ok and json.loads(body)["engaged"] is False  # ... and, serving a real robot, disengaged
+            time.sleep(0.5)
+            assert commands == []
+            ok, body = ask(session, keys.mapper_engage, b'{"engaged": true}', timeout=10.0)
+            assert ok and json.loads(body)["engaged"] is True
             while len(commands) < 20 and time.monotonic() < deadline:
                 time.sleep(0.05)
             assert len(commands) >= 20, "the served mapper sends no commands for the external glove"
