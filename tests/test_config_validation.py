@@ -20,6 +20,7 @@ from app.dashboard.server import ServerConfig
 from app.dashboard.status import Thresholds
 from app.errors import ConfigError, HandmapError
 from app.glove.node import GloveConfig
+from app.mapping.limits import MotionLimits
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.robot.node import RobotNodeConfig
@@ -50,8 +51,15 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (MapperNodeConfig, "keys", "handmap/right", "Keys"),
     (MapperNodeConfig, "stale_after_s", True, "finite number"),
     (MapperNodeConfig, "stale_after_s", math.inf, "finite number"),
-    (MapperNodeConfig, "max_velocity", "2", "finite number or None"),
-    (MapperNodeConfig, "max_velocity", math.nan, "finite number or None"),
+    (MapperNodeConfig, "limits", {"max_velocity": 2.0}, "MotionLimits"),
+    (MapperNodeConfig, "engaged", "yes", "true or false"),
+    (MapperNodeConfig, "disengage_after_s", "3", "finite number or None"),
+    (MapperNodeConfig, "disengage_after_s", 0.1, "at least stale_after_s"),
+    (MotionLimits, "max_velocity", "2", "finite number or None"),
+    (MotionLimits, "max_velocity", math.nan, "finite number or None"),
+    (MotionLimits, "max_velocity", 0.0, "positive number"),
+    (MotionLimits, "max_acceleration", True, "finite number or None"),
+    (MotionLimits, "max_step_s", 2.0, "0 < s <= 1"),
     (MapperNodeConfig, "status_period_s", [0.1], "finite number"),
     (MapperNodeConfig, "realtime_priority", True, "integer"),
     (MapperNodeConfig, "realtime_priority", 50.0, "integer"),
@@ -87,6 +95,9 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (ServerConfig, "host", None, "non-empty string"),
     (ServerConfig, "port", "8080", "integer"),
     (ServerConfig, "port", True, "integer"),
+    (ServerConfig, "passcode", 12345678, "non-empty string or None"),
+    (ServerConfig, "passcode", "short", "at least 8 printable characters"),
+    (ServerConfig, "no_passcode", "yes", "true or false"),
     (Thresholds, "min_glove_hz", True, "finite number"),
     (Thresholds, "max_cycle_ms", -1.0, "must be positive"),
     (Thresholds, "max_latency_ms", 0, "must be positive"),

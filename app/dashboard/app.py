@@ -325,6 +325,7 @@ class Dashboard:
     def _render_controls(self, config: MapperConfig) -> None:
         """Build the controls of new clients, drop those of clients that left, render the others."""
         clients = self._server.get_clients()
+        engagement = self.mapper.engagement()
         for client_id in [c for c in self.controls if c not in clients]:
             del self.controls[client_id]
             self.shared.passcode.forget(client_id)
@@ -332,7 +333,7 @@ class Dashboard:
             controls = self.controls.get(client_id)
             if controls is None:
                 controls = self.controls[client_id] = Controls(client, self.shared)
-            controls.render(config, self._names)
+            controls.render(config, self._names, engagement)
 
     def _show_status(
         self, now: float, cycle: Cycle | None, letter: Any, track: np.ndarray | None, state_hz: float
@@ -347,6 +348,7 @@ class Dashboard:
             zid, peers, routers = "closed", 0, 0
         recording = self.recorder.status()
         r = None if cycle is None else cycle.result
+        engagement = self.mapper.engagement()
         inputs = StatusInputs(
             zid=zid,
             peers=peers,
@@ -354,6 +356,8 @@ class Dashboard:
             endpoint=self.config.endpoint or self.keys.base,
             glove_hz=self.mapper.glove_rate_hz(),
             stale=self.mapper.stale,
+            engaged=None if engagement is None else engagement.engaged,
+            engage_reason="" if engagement is None else engagement.reason,
             glove_source=None if glove_status is None else glove_status.source,
             glove_paused=bool(glove_status and glove_status.paused),
             seq=None if cycle is None else cycle.seq,
@@ -364,6 +368,7 @@ class Dashboard:
                 "metrics": self.mapper.rejected,
             },
             dropped=counters["glove"]["dropped"],
+            out_of_order=counters["out_of_order"],
             clipped_human=counters["clipped_human"],
             cycle_ms=None if r is None else 1e3 * r.elapsed_s,
             cycle_max_ms=float(rows[:, CYCLE_MS].max()) if len(rows) else None,
