@@ -29,10 +29,9 @@ def test_no_sample_outside_and_every_bound_attained(which, human, request):
         box = lim[4 * f : 4 * f + 4]
         for c in range(3):
             for arg, bound in ((b.argmin[j, c], b.lo[j, c]), (b.argmax[j, c], b.hi[j, c])):
-                assert np.all(arg >= box[:, 0]) and np.all(arg <= box[:, 1])
-                theta = np.zeros(20)
-                theta[4 * f : 4 * f + 4] = arg
-                assert abs(feature_points(hand, theta)[j, c] - bound) < 1e-6
+                assert np.all(arg[4 * f : 4 * f + 4] >= box[:, 0]) and np.all(arg[4 * f : 4 * f + 4] <= box[:, 1])
+                assert np.count_nonzero(np.delete(arg, np.s_[4 * f : 4 * f + 4])) == 0
+                assert abs(feature_points(hand, arg)[j, c] - bound) < 1e-6
 
 
 def test_bounds_match_dense_grid_for_two_angle_points(human, robot):

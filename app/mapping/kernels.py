@@ -1,16 +1,24 @@
 """Compiled (numba) kernels of one mapping cycle: the objective and the optimizers that minimize it.
 
 A whole cycle runs inside one compiled call (`map_frame`), so the online path pays the Python call
-overhead once. Each finger's problem is one packed row F (77,) (see `pack_problem`):
-  F[PF:PF+16]   robot finger parameters (HandModel.params row) [m]
-  F[SR:SR+15]   robot normalization scale (5, 3);  F[OR:OR+15] robot normalization offset (5, 3)
-  F[HH:HH+15]   normalized human points of this cycle (5, 3)   (written by map_frame)
-  F[TH:TH+4]    human angles of this cycle [rad]                (written by map_frame)
-  F[OFS:OFS+4]  offsets b [rad];  F[LIM:LIM+8] robot limits lo0, hi0, lo1, hi1, ... [rad]
+overhead once. Each finger is one per-finger problem, a packed row F (see `pack_finger`); the
+kernels never know which robot it is, only which kinematics family its row holds:
+  F[KIND]          DH (closed-form D-H finger, app/hands/kinematics.py) or CHAIN (URDF chain, app/hands/chain.py)
+  F[N]             n, the finger's driven robot joints (1..MAX_JOINTS; 0: no robot finger, left out of D)
+  F[SR:SR+15]      robot normalization scale (5, 3);  F[OR:OR+15] robot normalization offset (5, 3)
+  F[HH:HH+15]      normalized human points of this cycle (5, 3)          (written by map_frame)
+  F[SV:SV+n]       source values s_i = S_i @ theta_h of this cycle [rad]  (written by map_frame)
+  F[OFS:OFS+n]     offsets b [rad];  F[LIM:LIM+2n] robot limits lo0, hi0, lo1, ... [rad]
+  F[KB:KB+2n]      bounds of k lo0, hi0, lo1, ...;  F[IDX:IDX+n] each joint's index in the command vector
+  F[SM:SM+20n]     source rows S_i (20,) over the canonical human joints
+  F[KIN:]          D-H finger parameters (16,) or the packed chain row (chain.py)
+theta_r_i = clip(k_i * s_i + b_i, lo_i, hi_i) goes to q[IDX_i]; a chain reads the whole command
+vector q, so joints held by the profile keep the value they were given in q, and URDF mimic joints
+follow their leader inside the chain kinematics.
 
 Numba's on-disk cache (cache=True) is keyed on this file's contents only, yet it holds the callees
-from golden.py and kinematics.py compiled in: after editing those, change this file (or delete
-app/mapping/__pycache__/kernels.*) or the old callees keep running.
+from golden.py, kinematics.py and chain.py compiled in: after editing those, change this file (or
+delete app/mapping/__pycache__/kernels.*) or the old callees keep running.
 """
 
 from __future__ import annotations
@@ -18,15 +26,22 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from app.hands.chain import chain_points_into
 from app.hands.kinematics import finger_points_into
+from app.joints import N_JOINTS
 from app.mapping.golden import STATE_SIZE, golden_begin, golden_result, golden_tell
 
-PF, SR, OR, HH, TH, OFS, LIM, ROW = 0, 16, 31, 46, 61, 65, 69, 77
+MAX_JOINTS = 5  # driven robot joints per finger
+KIND, N, SR, OR, HH = 0, 1, 2, 17, 32
+SV, OFS, LIM, KB, IDX = 47, 52, 57, 67, 77
+SM = 82
+KIN = SM + N_JOINTS * MAX_JOINTS
+DH, CHAIN = 0.0, 1.0
 
 FIXED, GOLDEN, REFINED, NELDER_MEAD, EXHAUSTIVE = 0, 1, 2, 3, 4
 METHODS = {"fixed": FIXED, "golden": GOLDEN, "refined": REFINED, "nelder_mead": NELDER_MEAD, "exhaustive": EXHAUSTIVE}
 
-EXHAUSTIVE_GRID = 11  # points per coefficient of the exhaustive 4-D grid
+EXHAUSTIVE_GRID = 11  # points per coefficient of the exhaustive grid (11^n points)
 EXHAUSTIVE_STARTS = 8  # Nelder-Mead refinements from the best grid points (and from golden's result)
 REFINED_GRID = 3  # points per coefficient of refined's coarse grid (0.5, 1, 1.5 for the default bounds)
 REFINED_STEP = 0.05  # refined's initial simplex edge, as a fraction of the bound width
@@ -35,28 +50,36 @@ NM_XTOL_EXHAUSTIVE = 1e-6  # ... the reference's refinement when it spans less t
 NM_MAX_EVALS = 2000  # ... or after this many evaluations
 
 
-def pack_problem(robot_params, scale_r, offset_r, offsets, robot_limits) -> np.ndarray:
-    """The constant part of the five finger rows: (5, 16), (26, 3), (26, 3), (20,), (20, 2) -> (5, 77)."""
-    P = np.zeros((5, ROW))
-    for f in range(5):
-        pts = slice(1 + 5 * f, 6 + 5 * f)
-        P[f, PF : PF + 16] = robot_params[f]
-        P[f, SR : SR + 15] = scale_r[pts].ravel()
-        P[f, OR : OR + 15] = offset_r[pts].ravel()
-        P[f, OFS : OFS + 4] = offsets[4 * f : 4 * f + 4]
-        P[f, LIM : LIM + 8] = robot_limits[4 * f : 4 * f + 4].ravel()
-    return P
+def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, width):
+    """One finger's problem row (width,): kinematics (16,) D-H parameters or a packed chain row;
+    source (n, 20); command_index (n,); offsets (n,) [rad]; limits, k_bounds (n, 2); scale_r, offset_r (5, 3).
+    """
+    n = len(command_index)
+    F = np.zeros(width)
+    F[KIND], F[N] = kind, n
+    F[SR : SR + 15], F[OR : OR + 15] = np.ravel(scale_r), np.ravel(offset_r)
+    F[OFS : OFS + n], F[IDX : IDX + n] = offsets, command_index
+    F[LIM : LIM + 2 * n], F[KB : KB + 2 * n] = np.ravel(limits), np.ravel(k_bounds)
+    F[SM : SM + N_JOINTS * n] = np.ravel(source)
+    F[KIN : KIN + len(kinematics)] = kinematics
+    return F
 
 
 @njit(cache=True, nogil=True)
-def mapped_cost(k4, F, work, th_r4) -> float:
-    """Squared normalized distance of one finger's 5 points for coefficients k4 (4,), clipping included.
+def mapped_cost(k, F, work, th, q) -> float:
+    """Squared normalized distance of one finger's 5 points for coefficients k (n,), clipping included.
 
-    work (5, 3) scratch; th_r4 (4,) receives the robot angles theta_r = clip(k theta_h + b) [rad].
+    work (5, 3) scratch; th (n,) receives the finger's robot angles theta_r = clip(k s + b) [rad];
+    q (n_command,) the command vector a chain reads (its driven entries are written here).
     """
-    for i in range(4):
-        th_r4[i] = min(max(k4[i] * F[TH + i] + F[OFS + i], F[LIM + 2 * i]), F[LIM + 2 * i + 1])
-    finger_points_into(F[PF : PF + 16], th_r4, work)
+    for i in range(k.shape[0]):
+        th[i] = min(max(k[i] * F[SV + i] + F[OFS + i], F[LIM + 2 * i]), F[LIM + 2 * i + 1])
+    if F[KIND] == DH:
+        finger_points_into(F[KIN : KIN + 16], th, work)
+    else:
+        for i in range(k.shape[0]):
+            q[int(F[IDX + i])] = th[i]
+        chain_points_into(F[KIN:], q, work)
     s = 0.0
     for i in range(5):
         for c in range(3):
@@ -66,36 +89,36 @@ def mapped_cost(k4, F, work, th_r4) -> float:
 
 
 @njit(cache=True, nogil=True)
-def golden_sweeps(k4, kb4, eps: float, sweeps: int, F, work, th_r4) -> tuple[int, int]:
-    """The seed's method on one finger: coordinate-wise golden section, abd, mcp, pip, dip, `sweeps` times.
+def golden_sweeps(k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
+    """The seed's method on one finger: coordinate-wise golden section over its n joints, `sweeps` times.
 
-    k4 (4,) is the start (warm start) and receives k*. Returns (iterations, evaluations).
+    k (n,) is the start (warm start) and receives k*; kb (n, 2) its bounds. Returns (iterations, evaluations).
     """
     st = np.empty(STATE_SIZE)
     iters, evals = 0, 0
     for _ in range(sweeps):
-        for j in range(4):
-            x = golden_begin(st, kb4[j, 0], kb4[j, 1])
+        for j in range(k.shape[0]):
+            x = golden_begin(st, kb[j, 0], kb[j, 1])
             while not np.isnan(x):
-                k4[j] = x
-                x = golden_tell(st, mapped_cost(k4, F, work, th_r4), eps)
-            k4[j] = golden_result(st)
+                k[j] = x
+                x = golden_tell(st, mapped_cost(k, F, work, th, q), eps)
+            k[j] = golden_result(st)
             iters += int(st[7])
             evals += int(st[8])
     return iters, evals
 
 
 @njit(cache=True, nogil=True)
-def _clip_box(x, kb4) -> None:
-    for i in range(4):
-        x[i] = min(max(x[i], kb4[i, 0]), kb4[i, 1])
+def _clip_box(x, kb) -> None:
+    for i in range(x.shape[0]):
+        x[i] = min(max(x[i], kb[i, 0]), kb[i, 1])
 
 
 @njit(cache=True, nogil=True)
 def _sort_simplex(simplex, fs) -> None:
-    """Insertion sort of the 5 vertices by cost, in place."""
-    row = np.empty(4)
-    for v in range(1, 5):
+    """Insertion sort of the n + 1 vertices by cost, in place."""
+    row = np.empty(simplex.shape[1])
+    for v in range(1, simplex.shape[0]):
         f = fs[v]
         row[:] = simplex[v]
         u = v - 1
@@ -108,86 +131,91 @@ def _sort_simplex(simplex, fs) -> None:
 
 
 @njit(cache=True, nogil=True)
-def nelder_mead(k4, kb4, step: float, xtol: float, F, work, th_r4) -> tuple[float, int, int]:
-    """Nelder-Mead over the 4-D box kb4 (vertices projected into it), from k4 (receives the best).
+def nelder_mead(k, kb, step: float, xtol: float, F, work, th, q) -> tuple[float, int, int]:
+    """Nelder-Mead over the n-D box kb (n, 2) (vertices projected into it), from k (n,) (receives the best).
 
     step: initial simplex edge as a fraction of each coefficient's bound width; stops when every
     vertex is within xtol of the best in every coefficient. Returns (best cost, iterations, evaluations).
     """
-    simplex = np.empty((5, 4))
-    fs = np.empty(5)
-    for v in range(5):
-        simplex[v] = k4
+    n = k.shape[0]
+    simplex = np.empty((n + 1, n))
+    fs = np.empty(n + 1)
+    for v in range(n + 1):
+        simplex[v] = k
         if v > 0:
             i = v - 1
-            width = step * (kb4[i, 1] - kb4[i, 0])
-            simplex[v, i] += width if k4[i] + width <= kb4[i, 1] else -width
-        _clip_box(simplex[v], kb4)
-        fs[v] = mapped_cost(simplex[v], F, work, th_r4)
-    evals, iters = 5, 0
-    centroid, xr, xe, xc = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+            width = step * (kb[i, 1] - kb[i, 0])
+            simplex[v, i] += width if k[i] + width <= kb[i, 1] else -width
+        _clip_box(simplex[v], kb)
+        fs[v] = mapped_cost(simplex[v], F, work, th, q)
+    evals, iters = n + 1, 0
+    centroid, xr, xe, xc = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     while evals < NM_MAX_EVALS:
         _sort_simplex(simplex, fs)
         size = 0.0
-        for v in range(1, 5):
-            for i in range(4):
+        for v in range(1, n + 1):
+            for i in range(n):
                 size = max(size, abs(simplex[v, i] - simplex[0, i]))
         if size < xtol:
             break
         iters += 1
-        for i in range(4):
-            centroid[i] = 0.25 * (simplex[0, i] + simplex[1, i] + simplex[2, i] + simplex[3, i])
-            xr[i] = 2.0 * centroid[i] - simplex[4, i]
-        _clip_box(xr, kb4)
-        fr = mapped_cost(xr, F, work, th_r4)
+        for i in range(n):
+            total = 0.0
+            for v in range(n):
+                total += simplex[v, i]
+            centroid[i] = (1.0 / n) * total
+            xr[i] = 2.0 * centroid[i] - simplex[n, i]
+        _clip_box(xr, kb)
+        fr = mapped_cost(xr, F, work, th, q)
         evals += 1
         if fr < fs[0]:
-            for i in range(4):
-                xe[i] = 3.0 * centroid[i] - 2.0 * simplex[4, i]
-            _clip_box(xe, kb4)
-            fe = mapped_cost(xe, F, work, th_r4)
+            for i in range(n):
+                xe[i] = 3.0 * centroid[i] - 2.0 * simplex[n, i]
+            _clip_box(xe, kb)
+            fe = mapped_cost(xe, F, work, th, q)
             evals += 1
             if fe < fr:
-                simplex[4], fs[4] = xe, fe
+                simplex[n], fs[n] = xe, fe
             else:
-                simplex[4], fs[4] = xr, fr
-        elif fr < fs[3]:
-            simplex[4], fs[4] = xr, fr
+                simplex[n], fs[n] = xr, fr
+        elif fr < fs[n - 1]:
+            simplex[n], fs[n] = xr, fr
         else:
-            outside = fr < fs[4]
-            for i in range(4):
-                toward = xr[i] if outside else simplex[4, i]
+            outside = fr < fs[n]
+            for i in range(n):
+                toward = xr[i] if outside else simplex[n, i]
                 xc[i] = centroid[i] + 0.5 * (toward - centroid[i])
-            fc = mapped_cost(xc, F, work, th_r4)
+            fc = mapped_cost(xc, F, work, th, q)
             evals += 1
-            if fc < min(fr, fs[4]):
-                simplex[4], fs[4] = xc, fc
+            if fc < min(fr, fs[n]):
+                simplex[n], fs[n] = xc, fc
             else:
-                for v in range(1, 5):
-                    for i in range(4):
+                for v in range(1, n + 1):
+                    for i in range(n):
                         simplex[v, i] = 0.5 * (simplex[0, i] + simplex[v, i])
-                    fs[v] = mapped_cost(simplex[v], F, work, th_r4)
-                evals += 4
+                    fs[v] = mapped_cost(simplex[v], F, work, th, q)
+                evals += n
     best = np.argmin(fs)
-    k4[:] = simplex[best]
+    k[:] = simplex[best]
     return fs[best], iters, evals
 
 
 @njit(cache=True, nogil=True)
-def grid_search(k4, kb4, per_axis: int, best_k, best_f, F, work, th_r4) -> int:
-    """Evaluate the per_axis^4 grid over the box; best_k (M, 4) / best_f (M,) receive the M lowest.
+def grid_search(k, kb, per_axis: int, best_k, best_f, F, work, th, q) -> int:
+    """Evaluate the per_axis^n grid over the box kb (n, 2); best_k (M, n) / best_f (M,) receive the M lowest.
 
-    k4 (4,) is scratch. Returns the number of evaluations.
+    k (n,) is scratch. Returns the number of evaluations.
     """
+    n = k.shape[0]
     M = best_f.shape[0]
     best_f[:] = np.inf
-    total = per_axis**4
+    total = per_axis**n
     for g in range(total):
         r = g
-        for i in range(4):
-            k4[i] = min(kb4[i, 0] + (kb4[i, 1] - kb4[i, 0]) * (r % per_axis) / (per_axis - 1), kb4[i, 1])
+        for i in range(n):
+            k[i] = min(kb[i, 0] + (kb[i, 1] - kb[i, 0]) * (r % per_axis) / (per_axis - 1), kb[i, 1])
             r //= per_axis
-        f = mapped_cost(k4, F, work, th_r4)
+        f = mapped_cost(k, F, work, th, q)
         if f < best_f[M - 1]:
             pos = M - 1
             while pos > 0 and best_f[pos - 1] > f:
@@ -195,69 +223,71 @@ def grid_search(k4, kb4, per_axis: int, best_k, best_f, F, work, th_r4) -> int:
                 best_k[pos] = best_k[pos - 1]
                 pos -= 1
             best_f[pos] = f
-            best_k[pos] = k4
+            best_k[pos] = k
     return total
 
 
 @njit(cache=True, nogil=True)
-def polish_best(k4, kb4, starts, start_f, step: float, xtol: float, F, work, th_r4) -> tuple[int, int]:
-    """Nelder-Mead from each row of starts (M, 4) with cost start_f (M,); k4 receives the best point seen."""
+def polish_best(k, kb, starts, start_f, step: float, xtol: float, F, work, th, q) -> tuple[int, int]:
+    """Nelder-Mead from each row of starts (M, n) with cost start_f (M,); k (n,) receives the best point seen."""
     best = np.argmin(start_f)
     best_f = start_f[best]
-    k4[:] = starts[best]
+    k[:] = starts[best]
     iters, evals = 0, 0
-    trial = np.empty(4)
+    trial = np.empty(k.shape[0])
     for m in range(starts.shape[0]):
         trial[:] = starts[m]
-        f, it, ev = nelder_mead(trial, kb4, step, xtol, F, work, th_r4)
+        f, it, ev = nelder_mead(trial, kb, step, xtol, F, work, th, q)
         iters += it
         evals += ev
         if f < best_f:
             best_f = f
-            k4[:] = trial
+            k[:] = trial
     return iters, evals
 
 
 @njit(cache=True, nogil=True)
-def optimize_finger(method: int, k4, kb4, eps: float, sweeps: int, F, work, th_r4) -> tuple[int, int]:
-    """Run `method` on one finger; k4 (4,) holds the start and receives k*. (iterations, evaluations)."""
+def optimize_finger(method: int, k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
+    """Run `method` on one finger; k (n,) holds the start and receives k*. (iterations, evaluations)."""
+    n = k.shape[0]
     if method == FIXED:
-        k4[:] = 1.0
+        k[:] = 1.0
         return 0, 0
     if method == GOLDEN:
-        return golden_sweeps(k4, kb4, eps, sweeps, F, work, th_r4)
+        return golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
     if method == NELDER_MEAD:
-        _clip_box(k4, kb4)
-        _, it, ev = nelder_mead(k4, kb4, 0.1, NM_XTOL, F, work, th_r4)
+        _clip_box(k, kb)
+        _, it, ev = nelder_mead(k, kb, 0.1, NM_XTOL, F, work, th, q)
         return it, ev
     if method == REFINED:  # golden from the warm start or the best coarse grid point, then Nelder-Mead
-        it0, ev0 = golden_sweeps(k4, kb4, eps, sweeps, F, work, th_r4)
-        grid_k, grid_f = np.empty((1, 4)), np.empty(1)
-        ev0 += grid_search(np.empty(4), kb4, REFINED_GRID, grid_k, grid_f, F, work, th_r4)
-        if grid_f[0] < mapped_cost(k4, F, work, th_r4):
-            k4[:] = grid_k[0]
-        _, it, ev = nelder_mead(k4, kb4, REFINED_STEP, NM_XTOL, F, work, th_r4)
+        it0, ev0 = golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
+        grid_k, grid_f = np.empty((1, n)), np.empty(1)
+        ev0 += grid_search(np.empty(n), kb, REFINED_GRID, grid_k, grid_f, F, work, th, q)
+        if grid_f[0] < mapped_cost(k, F, work, th, q):
+            k[:] = grid_k[0]
+        _, it, ev = nelder_mead(k, kb, REFINED_STEP, NM_XTOL, F, work, th, q)
         return it0 + it, ev0 + 1 + ev
     # exhaustive: the best grid points and the seed's own result, each refined by Nelder-Mead
-    starts, start_f = np.empty((EXHAUSTIVE_STARTS + 1, 4)), np.empty(EXHAUSTIVE_STARTS + 1)
-    it0, ev0 = golden_sweeps(k4, kb4, eps, sweeps, F, work, th_r4)
-    starts[-1] = k4
-    start_f[-1] = mapped_cost(k4, F, work, th_r4)
-    ev0 += 1 + grid_search(k4, kb4, EXHAUSTIVE_GRID, starts[:-1], start_f[:-1], F, work, th_r4)
+    starts, start_f = np.empty((EXHAUSTIVE_STARTS + 1, n)), np.empty(EXHAUSTIVE_STARTS + 1)
+    it0, ev0 = golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
+    starts[-1] = k
+    start_f[-1] = mapped_cost(k, F, work, th, q)
+    ev0 += 1 + grid_search(k, kb, EXHAUSTIVE_GRID, starts[:-1], start_f[:-1], F, work, th, q)
     step = 1.0 / (EXHAUSTIVE_GRID - 1)
-    it, ev = polish_best(k4, kb4, starts, start_f, step, NM_XTOL_EXHAUSTIVE, F, work, th_r4)
+    it, ev = polish_best(k, kb, starts, start_f, step, NM_XTOL_EXHAUSTIVE, F, work, th, q)
     return it0 + it, ev0 + ev
 
 
 @njit(cache=True, nogil=True)
-def map_frame(th_h, hp, sh, oh, rom, P, palm, kb, eps, sweeps, method, k, th_r, stats) -> int:
+def map_frame(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, method, k, q, stats) -> int:
     """One mapping cycle of the whole hand.
 
     th_h (20,) human angles [rad], clipped to rom (20, 2) in place; hp (5, 16) human parameters;
-    sh, oh (26, 3) human normalization; P (5, 77) finger rows (pack_problem), their per-cycle part
-    is written here; palm: the constant squared distance of the palm origin; kb (20, 2) bounds of k;
-    k (20,) start, receives k*; th_r (20,) receives the robot angles [rad]; stats (4,) receives
-    D, D_k1, iterations, evaluations. Returns how many human angles were clipped.
+    sh, oh (26, 3) human normalization; P (5, ROW) finger problems (pack_finger), their per-cycle
+    part is written here; palm: the constant squared distance of the palm origin; k (n_command,)
+    start, receives k*; q (n_command,) holds the held joints' values and receives the robot command
+    [rad]; stats (4,) receives D, D_k1, iterations, evaluations. D runs over the palm origin and the
+    points of the fingers with n > 0. Returns how many human angles were clipped.
     """
     clipped = 0
     for i in range(20):
@@ -266,39 +296,52 @@ def map_frame(th_h, hp, sh, oh, rom, P, palm, kb, eps, sweeps, method, k, th_r, 
             clipped += 1
             th_h[i] = v
     work = np.empty((5, 3))
-    ones = np.ones(4)
-    th_r4 = np.empty(4)
-    cost, cost_k1, iters, evals = palm, palm, 0, 0
+    ones = np.ones(MAX_JOINTS)
+    th = np.empty(MAX_JOINTS)
+    kf = np.empty(MAX_JOINTS)
+    kbf = np.empty((MAX_JOINTS, 2))
+    cost, cost_k1, iters, evals, points = palm, palm, 0, 0, 1
     for f in range(5):
         F = P[f]
+        n = int(F[N])
+        if n == 0:
+            continue
+        points += 5
         finger_points_into(hp[f], th_h[4 * f : 4 * f + 4], work)
         for i in range(5):
             for c in range(3):
                 F[HH + 3 * i + c] = work[i, c] * sh[1 + 5 * f + i, c] + oh[1 + 5 * f + i, c]
-        F[TH : TH + 4] = th_h[4 * f : 4 * f + 4]
-        k4 = k[4 * f : 4 * f + 4]
-        it, ev = optimize_finger(method, k4, kb[4 * f : 4 * f + 4], eps, sweeps, F, work, th_r4)
+        for i in range(n):
+            s = 0.0
+            for j in range(20):
+                s += F[SM + 20 * i + j] * th_h[j]
+            F[SV + i] = s
+            kf[i] = k[int(F[IDX + i])]
+            kbf[i, 0], kbf[i, 1] = F[KB + 2 * i], F[KB + 2 * i + 1]
+        it, ev = optimize_finger(method, kf[:n], kbf[:n], eps, sweeps, F, work, th[:n], q)
         iters += it
         evals += ev
-        cost_k1 += mapped_cost(ones, F, work, th_r4)
-        cost += mapped_cost(k4, F, work, th_r4)
-        th_r[4 * f : 4 * f + 4] = th_r4
-    stats[0] = np.sqrt(cost / 26.0)
-    stats[1] = np.sqrt(cost_k1 / 26.0)
+        cost_k1 += mapped_cost(ones[:n], F, work, th[:n], q)
+        cost += mapped_cost(kf[:n], F, work, th[:n], q)
+        for i in range(n):
+            k[int(F[IDX + i])] = kf[i]
+            q[int(F[IDX + i])] = th[i]
+    stats[0] = np.sqrt(cost / points)
+    stats[1] = np.sqrt(cost_k1 / points)
     stats[2] = iters
     stats[3] = evals
     return clipped
 
 
 @njit(cache=True, nogil=True)
-def map_frames(th_h, hp, sh, oh, rom, P, palm, kb, eps, sweeps, method, warm, k0, k, th_r, stats) -> int:
-    """map_frame over a trajectory th_h (T, 20) in order; k (T, 20), th_r (T, 20), stats (T, 4) outputs.
+def map_frames(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, method, warm, k0, k, q, stats) -> int:
+    """map_frame over a trajectory th_h (T, 20) in order; k (T, n_command), q (T, n_command), stats (T, 4).
 
-    Frame 0 starts from k0 (20,); with warm, frame t starts from frame t-1's k*, else from k0.
-    Returns how many human angles were clipped in all.
+    Frame 0 starts from k0 (n_command,); with warm, frame t starts from frame t-1's k*, else from k0;
+    q enters holding the held joints' values in every frame. Returns how many human angles were clipped.
     """
     clipped = 0
     for t in range(th_h.shape[0]):
         k[t] = k[t - 1] if warm and t > 0 else k0
-        clipped += map_frame(th_h[t], hp, sh, oh, rom, P, palm, kb, eps, sweeps, method, k[t], th_r[t], stats[t])
+        clipped += map_frame(th_h[t], hp, sh, oh, rom, P, palm, eps, sweeps, method, k[t], q[t], stats[t])
     return clipped

@@ -1,4 +1,14 @@
-"""The Mapper: configuration, state between cycles, and the online and batch mapping paths (SPEC 6)."""
+"""The Mapper: configuration, state between cycles, and the online and batch mapping paths (SPEC 6).
+
+The robot is a D-H HandModel (the closed-form fast path; theta_r and k in the 20 canonical joints)
+or a RobotProfile (URDF chains; theta_r and k in the profile's command order, `Mapper.joint_names`).
+For a profile, theta_r = clip(k * (S @ theta_h) + b) per driven robot joint with the profile's S, b
+and k bounds and its URDF limits (app/mapping/problem.py); held joints keep their value (k = 1,
+unused), mimic joints follow their leader after the clip; MapperConfig's lo, hi and offsets apply
+to the D-H hand only, its eps, sweeps, optimizer, grouping and warm_start to both. D runs over the
+palm origin and the fingers the robot has: a human finger without a robot finger (the little finger
+on a four-finger hand) is left out of D and of the normalization, and its angles drive nothing.
+"""
 
 from __future__ import annotations
 
@@ -13,9 +23,11 @@ import numpy as np
 
 from app.errors import ConfigError, InputError
 from app.hands.model import HandModel
+from app.hands.profile import RobotProfile
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping import kernels
 from app.mapping.normalization import GROUPINGS, Normalization, normalization
+from app.mapping.problem import RobotTarget, dh_target, profile_target
 from app.validate import check_fields
 
 OPTIMIZERS = tuple(kernels.METHODS)
@@ -35,13 +47,13 @@ def _per_joint(value: Any) -> Any:
 class MapperConfig:
     """Settings of the mapping; validated on construction, replaceable between cycles."""
 
-    lo: tuple[float, ...] = (0.5,) * N_JOINTS  # lower bound of each k (canonical joint order), within +-K_LIMIT
-    hi: tuple[float, ...] = (1.5,) * N_JOINTS  # upper bound of each k
+    lo: tuple[float, ...] = (0.5,) * N_JOINTS  # lower bound of each k (canonical order; D-H robot), within +-K_LIMIT
+    hi: tuple[float, ...] = (1.5,) * N_JOINTS  # upper bound of each k (D-H robot; a profile has its own)
     eps: float = 0.01  # golden section stops when the bracket is narrower than this
     sweeps: int = 1  # coordinate-wise passes over abd, mcp, pip, dip per cycle
     optimizer: str = "golden"  # golden (the seed's), refined, nelder_mead, exhaustive, fixed
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
-    offsets: tuple[float, ...] = (0.0,) * N_JOINTS  # b of theta_r = k theta_h + b [rad], within +-pi
+    offsets: tuple[float, ...] = (0.0,) * N_JOINTS  # b of theta_r = k theta_h + b [rad], within +-pi (D-H robot)
     warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)
 
     def __post_init__(self) -> None:
@@ -92,10 +104,10 @@ class MapperConfig:
 
 @dataclass(frozen=True)
 class MapResult:
-    """One cycle's result; angles in canonical order [rad], D and D_k1 dimensionless."""
+    """One cycle's result; robot angles in the command order (Mapper.joint_names) [rad], D and D_k1 dimensionless."""
 
-    theta_r: np.ndarray  # (20,) robot joint set-points, inside the robot limits
-    k: np.ndarray  # (20,) the coefficients used
+    theta_r: np.ndarray  # (n_command,) robot joint set-points, inside the robot limits (20 for the D-H hand)
+    k: np.ndarray  # (n_command,) the coefficients used (1 for held joints)
     D: float  # Generalized Distance with k
     D_k1: float  # Generalized Distance with k = 1 (the fixed mapping), clipping included
     iterations: int  # optimizer iterations (golden: bracket reductions) over the whole hand
@@ -108,8 +120,8 @@ class MapResult:
 class TrajectoryResult:
     """Batch mapping of T frames."""
 
-    theta_r: np.ndarray  # (T, 20) [rad]
-    k: np.ndarray  # (T, 20)
+    theta_r: np.ndarray  # (T, n_command) [rad]
+    k: np.ndarray  # (T, n_command)
     D: np.ndarray  # (T,)
     D_k1: np.ndarray  # (T,)
     iterations: np.ndarray  # (T,)
@@ -135,28 +147,38 @@ class Mapper:
     """Maps human joint angles to robot joint angles; holds k* between cycles (the warm start)."""
 
     human: HandModel
-    robot: HandModel
+    robot: HandModel | RobotProfile
     config: MapperConfig = field(default_factory=MapperConfig)
 
     def __post_init__(self) -> None:
-        self._k = np.ones(N_JOINTS)
+        if isinstance(self.robot, RobotProfile):
+            self._profile_target = profile_target(self.robot)
+        self.joint_names: tuple[str, ...] = (
+            JOINT_NAMES if isinstance(self.robot, HandModel) else self._profile_target.joint_names
+        )
+        self._k = np.ones(len(self.joint_names))
         self._th_h = np.empty(N_JOINTS)
         self._stats = np.empty(4)
         self._rom = np.ascontiguousarray(self.human.limits)
-        self._lim = np.ascontiguousarray(self.robot.limits)
-        self._hp, self._rp = self.human.params(), self.robot.params()
+        self._hp = self.human.params()
         self.set_config(self.config)
 
     def set_config(self, config: MapperConfig) -> None:
         """Replace the configuration; takes effect on the next cycle. k* is kept, clipped into the new bounds."""
         self.config = config
-        self.norm: Normalization = normalization(self.human, self.robot, config.grouping)
+        if isinstance(self.robot, HandModel):
+            lo, hi, offsets = np.array(config.lo), np.array(config.hi), np.array(config.offsets)
+            self.target: RobotTarget = dh_target(self.robot, lo, hi, offsets)
+        else:
+            self.target = self._profile_target
+        robot = self.robot if isinstance(self.robot, HandModel) else self.target
+        self.norm: Normalization = normalization(self.human, robot, config.grouping)
         n = self.norm
         self._palm = float(np.sum((n.offset_h[0] - n.offset_r[0]) ** 2))  # palm origin is (0, 0, 0)
-        self._kb = np.ascontiguousarray(np.column_stack([config.lo, config.hi]))
-        self._P = kernels.pack_problem(self._rp, n.scale_r, n.offset_r, np.array(config.offsets), self._lim)
+        self._P = self.target.rows(n.scale_r, n.offset_r)
         self._method = kernels.METHODS[config.optimizer]
-        np.clip(self._k, self._kb[:, 0], self._kb[:, 1], out=self._k)
+        kb = self.target.k_bounds
+        np.clip(self._k, kb[:, 0], kb[:, 1], out=self._k)
 
     def reset(self) -> None:
         """Forget the warm start: the next cycle starts from k = 1."""
@@ -164,7 +186,7 @@ class Mapper:
 
     @property
     def k(self) -> np.ndarray:
-        """(20,) the coefficients of the last cycle (a copy)."""
+        """(n_command,) the coefficients of the last cycle (a copy)."""
         return self._k.copy()
 
     def step(self, theta_h: np.ndarray) -> MapResult:
@@ -176,10 +198,10 @@ class Mapper:
         self._th_h[:] = theta_h
         if not self.config.warm_start:
             self._k[:] = 1.0
-        th_r = np.empty(N_JOINTS)
+        th_r = self.target.hold.copy()
         n, c = self.norm, self.config
         clipped = kernels.map_frame(
-            self._th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm, self._kb,
+            self._th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm,
             c.eps, c.sweeps, self._method, self._k, th_r, self._stats,
         )  # fmt: skip
         s = self._stats
@@ -193,11 +215,12 @@ class Mapper:
             raise InputError(f"map_trajectory() takes shape (T, {N_JOINTS}), got {theta_h.shape}")
         th_h = np.array(theta_h, dtype=np.float64, order="C")
         T = len(th_h)
-        k, th_r, stats = np.empty((T, N_JOINTS)), np.empty((T, N_JOINTS)), np.empty((T, 4))
+        k, stats = np.empty((T, len(self.joint_names))), np.empty((T, 4))
+        th_r = np.tile(self.target.hold, (T, 1))
         n, c = self.norm, self.config
-        k0 = self._k.copy() if c.warm_start else np.ones(N_JOINTS)
+        k0 = self._k.copy() if c.warm_start else np.ones(len(self.joint_names))
         clipped = kernels.map_frames(
-            th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm, self._kb,
+            th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm,
             c.eps, c.sweeps, self._method, c.warm_start, k0, k, th_r, stats,
         )  # fmt: skip
         if T:

@@ -1,11 +1,16 @@
 """Min-max normalization of feature points over the human range of motion (SPEC section 4).
 
 Bounds are the true extremes of every coordinate of every feature point over the box of the human
-model's range of motion, for the human and for the robot kinematics alike: a 4-D grid per finger,
-then bounded L-BFGS-B refinement from the best distinct grid points of each extreme. That takes
-about a second per hand, so results are cached in memory and on disk (`$HANDMAP_CACHE_DIR`, default
-`~/.cache/handmap`), keyed by the kinematic parameters, the range and the source of this module and
-of the kinematics.
+model's range of motion, for the human and for the robot kinematics alike: a grid per finger over
+the human joints that drive it (17 points per joint), then bounded L-BFGS-B refinement from the
+best distinct grid points of each extreme. The robot is swept through its mapping at k = 1 without
+clipping at its limits: the D-H hand at theta_r = theta_h, a robot profile at
+q = S @ theta_h + b (its own offsets b, held joints at their value, mimic joints following), so a
+robot joint with fewer or more joints than the human finger is swept over exactly the human
+motions that drive it, and seed_robot's profile gets the D-H hand's bounds. A finger the robot does
+not have gets zero range (degenerate, left out). That takes a second or a few per hand, so results
+are cached in memory and on disk (`$HANDMAP_CACHE_DIR`, default `~/.cache/handmap`), keyed by the
+kinematics, the mapping, the range and the source of this module and of the kinematics.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import functools
 import hashlib
 import logging
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,10 +27,12 @@ import numpy as np
 from scipy.optimize import minimize
 
 from app.errors import ConfigError
-from app.hands import kinematics
+from app.hands import chain, kinematics
+from app.hands.chain import chain_feature_points, chain_points_into
 from app.hands.kinematics import feature_points, finger_points_into
 from app.hands.model import HandModel
-from app.joints import N_POINTS
+from app.joints import N_JOINTS, N_POINTS
+from app.mapping.problem import RobotTarget
 
 GROUPINGS = ("per_point", "per_finger", "per_hand")
 DEGENERATE_RANGE = 1e-9  # [m]: a coordinate that moves less than this carries no shape information
@@ -36,8 +44,8 @@ STARTS_PER_EXTREME = 6
 class Bounds:
     """True extremes of a hand's feature points over a range of motion.
 
-    lo, hi: (26, 3) [m]; argmin, argmax: (26, 3, 4) the finger's joint angles attaining them [rad]
-    (zeros for the palm origin).
+    lo, hi: (26, 3) [m]; argmin, argmax: (26, 3, 20) the human posture attaining them [rad]
+    (zero but for the joints that drive the point's finger; zeros for the palm origin).
     """
 
     lo: np.ndarray
@@ -73,23 +81,45 @@ def extreme_bounds(hand: HandModel, rom: np.ndarray) -> Bounds:
     return _cached_bounds(hand.params().tobytes(), np.ascontiguousarray(rom, dtype=float).tobytes())
 
 
+def mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
+    """Bounds of a profile robot's feature points over the human box `rom` (20, 2) [rad], mapped at k = 1."""
+    if target.chains is None:
+        raise ValueError("mapped_bounds takes a robot profile's target; for the D-H hand use extreme_bounds")
+    rom = np.ascontiguousarray(rom, dtype=float)
+    key = _key(chain.__file__, target.chains.rows.tobytes(), target.hold.tobytes(), rom.tobytes())
+    for finger in target.fingers:
+        if finger is not None:
+            key.update(finger.source.tobytes() + finger.command_index.tobytes() + finger.offsets.tobytes())
+    return _disk_cached(key, lambda: _compute_mapped_bounds(target, rom))
+
+
 def cache_dir() -> Path:
     """Where computed bounds are kept between processes."""
     return Path(os.environ.get("HANDMAP_CACHE_DIR") or Path.home() / ".cache" / "handmap")
 
 
+def _key(kinematics_file: str, *parts: bytes) -> hashlib._Hash:
+    key = hashlib.sha256(b"".join(parts))
+    for module in (__file__, kinematics_file):
+        key.update(Path(module).read_bytes())
+    return key
+
+
 @functools.lru_cache(maxsize=32)
 def _cached_bounds(params_bytes: bytes, rom_bytes: bytes) -> Bounds:
-    key = hashlib.sha256(params_bytes + rom_bytes)
-    for module in (__file__, kinematics.__file__):
-        key.update(Path(module).read_bytes())
+    params, rom = np.frombuffer(params_bytes).reshape(5, 16), np.frombuffer(rom_bytes).reshape(20, 2)
+    return _disk_cached(_key(kinematics.__file__, params_bytes, rom_bytes), lambda: _compute_bounds(params, rom))
+
+
+def _disk_cached(key: hashlib._Hash, compute: Callable[[], Bounds]) -> Bounds:
+    """The bounds stored under key in cache_dir(), else compute() stored there (a failed write is logged)."""
     path = cache_dir() / f"bounds-{key.hexdigest()[:32]}.npz"
     try:
         with np.load(path) as z:
             return Bounds(z["lo"], z["hi"], z["argmin"], z["argmax"])
     except (OSError, KeyError, ValueError):
         pass
-    bounds = _compute_bounds(np.frombuffer(params_bytes).reshape(5, 16), np.frombuffer(rom_bytes).reshape(20, 2))
+    bounds = compute()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
@@ -100,22 +130,75 @@ def _cached_bounds(params_bytes: bytes, rom_bytes: bytes) -> Bounds:
     return bounds
 
 
+Points = Callable[[np.ndarray], np.ndarray]  # human postures (..., 20) [rad] -> one finger's points (..., 5, 3) [m]
+Finger = tuple[np.ndarray, Points, Points]  # the human joints that drive it, its points in batch, at one posture
+
+
 def _compute_bounds(params: np.ndarray, rom: np.ndarray) -> Bounds:
+    def finger(f: int) -> tuple[Points, Points]:
+        def batch(theta: np.ndarray) -> np.ndarray:
+            return feature_points(params, theta)[:, 1 + 5 * f : 6 + 5 * f]
+
+        def one(theta: np.ndarray) -> np.ndarray:
+            out = np.zeros((5, 3))
+            finger_points_into(params[f], theta[4 * f : 4 * f + 4], out)
+            return out
+
+        return batch, one
+
+    return _sweep([(np.arange(4 * f, 4 * f + 4), *finger(f)) for f in range(5)], rom)
+
+
+def _compute_mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
+    assert target.chains is not None
+    packed, fingers = target.chains, list[Finger | None]()
+
+    def commands(theta: np.ndarray, f: int) -> np.ndarray:
+        problem = target.fingers[f]
+        assert problem is not None
+        q = np.tile(target.hold, (*theta.shape[:-1], 1))
+        q[..., problem.command_index] = theta @ problem.source.T + problem.offsets
+        return q
+
+    def finger(f: int) -> tuple[Points, Points]:
+        def batch(theta: np.ndarray) -> np.ndarray:
+            return chain_feature_points(packed, commands(theta, f))[:, 1 + 5 * f : 6 + 5 * f]
+
+        def one(theta: np.ndarray) -> np.ndarray:
+            out = np.zeros((5, 3))
+            chain_points_into(packed.rows[f], commands(theta, f), out)
+            return out
+
+        return batch, one
+
+    for f, problem in enumerate(target.fingers):
+        if problem is not None:
+            fingers.append((np.flatnonzero(np.any(problem.source != 0, axis=0)), *finger(f)))
+        else:
+            fingers.append(None)
+    return _sweep(fingers, rom)
+
+
+def _sweep(fingers: list[Finger | None], rom: np.ndarray) -> Bounds:
+    """Per finger (the human joints that drive it, its points in batch, its points at one posture) or None."""
     lo, hi = np.zeros((N_POINTS, 3)), np.zeros((N_POINTS, 3))
-    argmin, argmax = np.zeros((N_POINTS, 3, 4)), np.zeros((N_POINTS, 3, 4))
-    for f in range(5):
-        box = rom[4 * f : 4 * f + 4]
+    argmin, argmax = np.zeros((N_POINTS, 3, N_JOINTS)), np.zeros((N_POINTS, 3, N_JOINTS))
+    for f, finger in enumerate(fingers):
+        if finger is None:
+            continue
+        joints, batch, one = finger
+        box = rom[joints]
         axes = [np.linspace(a, b, GRID_PER_JOINT) for a, b in box]
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
-        theta = np.zeros((len(grid), 20))
-        theta[:, 4 * f : 4 * f + 4] = grid
-        pts = feature_points(params, theta)[:, 1 + 5 * f : 6 + 5 * f]  # (G, 5, 3)
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(joints))
+        theta = np.zeros((len(grid), N_JOINTS))
+        theta[:, joints] = grid
+        pts = batch(theta)  # (G, 5, 3)
         for i in range(5):
             j = 1 + 5 * f + i
             for c in range(3):
                 values = pts[:, i, c]
                 for sign in (1.0, -1.0):
-                    value, arg = _refine(params[f], box, grid, sign * values, i, c, sign)
+                    value, arg = _refine(one, joints, box, grid, sign * values, i, c, sign)
                     if sign > 0:
                         lo[j, c], argmin[j, c] = value, arg
                     else:
@@ -124,14 +207,14 @@ def _compute_bounds(params: np.ndarray, rom: np.ndarray) -> Bounds:
 
 
 def _refine(
-    pf: np.ndarray, box: np.ndarray, grid: np.ndarray, signed: np.ndarray, i: int, c: int, sign: float
+    one: Points, joints: np.ndarray, box: np.ndarray, grid: np.ndarray, signed: np.ndarray, i: int, c: int, sign: float
 ) -> tuple[float, np.ndarray]:
-    """Minimize sign * coordinate c of point i from the best distinct grid points; (value, angles)."""
-    out = np.zeros((5, 3))
+    """Minimize sign * coordinate c of point i from the best distinct grid points; (value, posture (20,))."""
+    posture = np.zeros(N_JOINTS)
 
     def objective(th: np.ndarray) -> float:
-        finger_points_into(pf, th, out)
-        return sign * out[i, c]
+        posture[joints] = th
+        return sign * one(posture)[i, c]
 
     order = np.argsort(signed, kind="stable")
     starts: list[np.ndarray] = []
@@ -146,15 +229,19 @@ def _refine(
         res = minimize(objective, start, method="L-BFGS-B", bounds=box, options={"ftol": 1e-15, "gtol": 1e-12})
         if res.fun < best_value:
             best_value, best_arg = float(res.fun), np.clip(res.x, box[:, 0], box[:, 1])
-    return sign * objective(best_arg), best_arg
+    value = sign * objective(best_arg)
+    return value, posture.copy()
 
 
-def normalization(human: HandModel, robot: HandModel, grouping: str = "per_point") -> Normalization:
-    """Normalization of both hands over the human range of motion, grouped as `grouping`."""
+def normalization(human: HandModel, robot: HandModel | RobotTarget, grouping: str = "per_point") -> Normalization:
+    """Normalization of both hands over the human range of motion, grouped as `grouping`.
+
+    robot: the D-H hand, or a robot profile's target (its absent fingers come out degenerate).
+    """
     if grouping not in GROUPINGS:
         raise ConfigError(f"grouping {grouping!r} is not one of {', '.join(GROUPINGS)}")
     bh = extreme_bounds(human, human.limits)
-    br = extreme_bounds(robot, human.limits)
+    br = extreme_bounds(robot, human.limits) if isinstance(robot, HandModel) else mapped_bounds(robot, human.limits)
     lo_h, hi_h = _grouped(bh, grouping)
     lo_r, hi_r = _grouped(br, grouping)
     degenerate = (hi_h - lo_h < DEGENERATE_RANGE) | (hi_r - lo_r < DEGENERATE_RANGE)
