@@ -103,12 +103,12 @@ def test_seed_robot_chains_equal_the_closed_form_dh_kinematics() -> None:
     )
 
 
-def _with_mimic(tmp_path: Path) -> RobotProfile:
-    """seed_robot with index_dip following index_pip (multiplier 0.8, offset 0.1 rad) through a URDF <mimic>."""
+def with_mimic(tmp_path: Path, multiplier: float = 0.8, offset: float = 0.1) -> RobotProfile:
+    """seed_robot with index_dip following index_pip (multiplier, offset [rad]) through a URDF <mimic>."""
     source = load_profile("seed_robot")
     robot = ET.parse(source.tree.path).getroot()
     dip = next(el for el in robot.findall("joint") if el.get("name") == "index_dip")
-    ET.SubElement(dip, "mimic", joint="index_pip", multiplier="0.8", offset="0.1")
+    ET.SubElement(dip, "mimic", joint="index_pip", multiplier=str(multiplier), offset=str(offset))
     (tmp_path / "mimic.urdf").write_bytes(ET.tostring(robot))
     (tmp_path / "assets").symlink_to(source.tree.path.parent / "assets")
     data = tomllib.loads(source.path.read_text())
@@ -119,7 +119,7 @@ def _with_mimic(tmp_path: Path) -> RobotProfile:
 
 
 def test_mimic_joints_follow_their_leader_in_kernel_yourdfpy_and_mujoco(tmp_path: Path) -> None:
-    profile = _with_mimic(tmp_path)
+    profile = with_mimic(tmp_path)
     assert len(profile.command_order) == 19 and "index_dip" not in profile.joints
     q = random_commands(profile, N_SAMPLES, seed=5)
     points = chain_feature_points(profile, q)

@@ -1,0 +1,146 @@
+"""The mapper on robot profiles: seed_robot's profile against the D-H engine, optimizers cross-checked
+against an independent numpy distance and dense grids, and every command inside the URDF limits.
+
+Shadow and Allegro are skipped (saying so) where their URDFs are not on this machine.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.glove.motions import make_motion
+from app.hands.chain import chain_feature_points
+from app.hands.kinematics import feature_points
+from app.hands.profile import RobotProfile
+from app.joints import JOINT_NAMES
+from app.mapping.bench import DEFAULT_KEYPOINTS, recorded_motion
+from app.mapping.mapper import REALTIME_OPTIMIZERS, Mapper, MapperConfig
+from tests.conftest import random_postures
+from tests.test_chain import _profile, with_mimic
+
+URDF_ROBOTS = ("shadow_hand", "allegro_hand")
+
+
+def _motion(seconds: float = 4.0) -> np.ndarray:
+    """(T, 20) recorded-like demo motion at 50 Hz [rad], three motions back to back (fixed seeds)."""
+    t = np.arange(0.0, seconds, 0.02)
+    return np.concatenate([make_motion(name, seed=3)(t) for name in ("pinch_power", "open_close", "wave")])
+
+
+def distance(mapper: Mapper, theta_h: np.ndarray, k: np.ndarray) -> tuple[float, np.ndarray]:
+    """Independent of the kernels: (D, command q) for human angles theta_h (20,) and k (n_command,)."""
+    assert isinstance(mapper.robot, RobotProfile)
+    theta_h = np.clip(theta_h, mapper.human.limits[:, 0], mapper.human.limits[:, 1])
+    q = mapper.target.hold.copy()
+    for finger in mapper.target.fingers:
+        if finger is not None:
+            j = finger.command_index
+            q[j] = np.clip(k[j] * (finger.source @ theta_h) + finger.offsets, *finger.limits.T)
+    p_r, p_h = chain_feature_points(mapper.robot, q), feature_points(mapper.human, theta_h)
+    d = mapper.norm.robot(p_r) - mapper.norm.human(p_h)
+    rows = [0] + [1 + 5 * f + i for f, fin in enumerate(mapper.target.fingers) if fin is not None for i in range(5)]
+    return float(np.sqrt(np.sum(d[rows] ** 2) / len(rows))), q
+
+
+@pytest.mark.parametrize("optimizer", ["golden", "fixed"])
+def test_seed_profile_gives_the_d_h_distance(human, robot, optimizer):
+    theta = _motion()
+    config = MapperConfig(optimizer=optimizer)
+    dh = Mapper(human, robot, config).map_trajectory(theta)
+    mapper = Mapper(human, _profile("seed_robot"), config)
+    assert mapper.joint_names == JOINT_NAMES
+    prof = mapper.map_trajectory(theta)
+    np.testing.assert_allclose(prof.D, dh.D, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(prof.D_k1, dh.D_k1, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(prof.theta_r, dh.theta_r, rtol=0, atol=1e-12)
+    assert prof.D.mean() < prof.D_k1.mean() or optimizer == "fixed"
+
+
+@pytest.mark.skipif(not DEFAULT_KEYPOINTS.is_file(), reason=f"no recorded hand at {DEFAULT_KEYPOINTS}")
+def test_seed_profile_gives_the_d_h_distance_on_the_recorded_hand(human, robot):
+    theta = recorded_motion(human)[:400]
+    dh = Mapper(human, robot).map_trajectory(theta)
+    prof = Mapper(human, _profile("seed_robot")).map_trajectory(theta)
+    np.testing.assert_allclose(prof.D, dh.D, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["seed_robot", *URDF_ROBOTS])
+def test_kernel_distance_matches_an_independent_one(human, name):
+    mapper = Mapper(human, _profile(name), MapperConfig(optimizer="golden"))
+    for theta_h in _motion(1.0)[::10]:
+        result = mapper.step(theta_h)
+        D, q = distance(mapper, theta_h, result.k)
+        assert abs(result.D - D) < 1e-12
+        assert distance(mapper, theta_h, np.ones(len(q)))[0] == pytest.approx(result.D_k1, abs=1e-12)
+        np.testing.assert_allclose(result.theta_r, q, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", URDF_ROBOTS)
+def test_golden_on_a_profile_against_a_dense_grid_per_joint(human, name):
+    """Each finger's last coordinate: golden's k is as good as the best of 201 points along it (others fixed)."""
+    mapper = Mapper(human, _profile(name), MapperConfig(optimizer="golden", warm_start=False))
+    worse = []
+    for theta_h in _motion(2.0)[::25]:
+        result = mapper.step(theta_h)
+        for finger in mapper.target.fingers:
+            if finger is None:
+                continue
+            j = finger.command_index[-1]
+            k = np.tile(result.k, (201, 1))
+            k[:, j] = np.linspace(*finger.k_bounds[-1], 201)
+            grid = min(distance(mapper, theta_h, row)[0] for row in k)
+            worse.append(result.D - grid)
+    assert max(worse) < 1e-4, f"golden above the grid by up to {max(worse):.2e}"
+
+
+@pytest.mark.parametrize("name", URDF_ROBOTS)
+def test_refined_within_one_percent_of_exhaustive(human, name):
+    theta = _motion(1.0)[::10]
+    profile = _profile(name)
+    exhaustive = Mapper(human, profile, MapperConfig(optimizer="exhaustive")).map_trajectory(theta)
+    refined = Mapper(human, profile, MapperConfig(optimizer="refined")).map_trajectory(theta)
+    assert np.all(exhaustive.D <= refined.D + 1e-12)
+    assert refined.D.mean() <= 1.01 * exhaustive.D.mean()
+    assert exhaustive.D.mean() < exhaustive.D_k1.mean()
+
+
+def _inside_urdf_limits(profile: RobotProfile, q: np.ndarray) -> list[str]:
+    """Joints of profile (mimic joints included) outside their URDF limits at command q, with the value."""
+    out = []
+    for joint, value in profile.urdf_joint_values(q).items():
+        limits = profile.tree.joints[joint].limits
+        if limits is not None and not limits[0] - 1e-12 <= value <= limits[1] + 1e-12:
+            out.append(f"{joint} = {value:.4f} outside {limits}")
+    return out
+
+
+@pytest.mark.parametrize("name", [*URDF_ROBOTS, "mimic"])
+@pytest.mark.parametrize("optimizer", REALTIME_OPTIMIZERS)
+def test_no_command_outside_the_urdf_limits(human, tmp_path: Path, name, optimizer):
+    """Random input beyond the human range (fixed seed), k bounds wide open; a mimic follower at 3x its leader."""
+    profile = with_mimic(tmp_path, multiplier=3.0, offset=0.1) if name == "mimic" else _profile(name)
+    mapper = Mapper(human, profile, MapperConfig(optimizer=optimizer))
+    theta = random_postures(human, 40, seed=9, margin=0.5)
+    result = mapper.map_trajectory(theta)
+    bad = [v for q in result.theta_r for v in _inside_urdf_limits(profile, q)]
+    assert not bad, bad[:5]
+    for joint, value in profile.hold.items():
+        np.testing.assert_array_equal(result.theta_r[:, profile.command_index(joint)], value)
+    if name == "mimic":  # the narrowed leader reaches its narrowed limit: the follower sits on its own
+        dip = np.array([profile.urdf_joint_values(q)["index_dip"] for q in result.theta_r])
+        assert np.isclose(np.abs(dip).max(), np.pi / 2, atol=1e-9)
+
+
+def test_absent_little_finger_is_left_out(human):
+    """Allegro has no little finger: the human little finger changes neither D nor the command."""
+    mapper = Mapper(human, _profile("allegro_hand"))
+    assert mapper.target.fingers[4] is None and len(mapper.joint_names) == 16
+    theta = _motion(1.0)[::20]
+    moved = theta.copy()
+    moved[:, 16:20] = human.limits[16:20, 0]
+    a, b = mapper.map_trajectory(theta), Mapper(human, _profile("allegro_hand")).map_trajectory(moved)
+    np.testing.assert_array_equal(a.D, b.D)
+    np.testing.assert_array_equal(a.theta_r, b.theta_r)
