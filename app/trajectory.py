@@ -108,7 +108,7 @@ def write_trajectory(path: str | Path, t: np.ndarray, columns: Mapping[str, np.n
         raise TrajectoryFileError(f"{path}: cannot write: {e.strerror}") from None
 
 
-def joint_columns(theta: np.ndarray, prefix: str = "") -> dict[str, np.ndarray]:
-    """theta (T, 20) [rad] -> {prefix + joint name: (T,) [deg]} in canonical order."""
+def joint_columns(theta: np.ndarray, prefix: str = "", names: tuple[str, ...] = JOINT_NAMES) -> dict[str, np.ndarray]:
+    """theta (T, len(names)) [rad] -> {prefix + joint name: (T,) [deg]} in the order of names (default canonical)."""
     degrees = np.degrees(theta)
-    return {f"{prefix}{name}": degrees[:, i] for i, name in enumerate(JOINT_NAMES)}
+    return {f"{prefix}{name}": degrees[:, i] for i, name in enumerate(names)}

@@ -6,6 +6,7 @@ Shadow and Allegro are skipped (saying so) where their URDFs are not on this mac
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from app.hands.profile import RobotProfile
 from app.joints import JOINT_NAMES
 from app.mapping.bench import DEFAULT_KEYPOINTS, recorded_motion
 from app.mapping.mapper import REALTIME_OPTIMIZERS, Mapper, MapperConfig
+from app.trajectory import joint_columns, write_trajectory
 from tests.conftest import random_postures
 from tests.test_chain import _profile, with_mimic
 
@@ -144,3 +146,23 @@ def test_absent_little_finger_is_left_out(human):
     a, b = mapper.map_trajectory(theta), Mapper(human, _profile("allegro_hand")).map_trajectory(moved)
     np.testing.assert_array_equal(a.D, b.D)
     np.testing.assert_array_equal(a.theta_r, b.theta_r)
+
+
+@pytest.mark.parametrize("name", URDF_ROBOTS)
+def test_map_command_writes_the_robot_joints_under_their_urdf_names(human, tmp_path: Path, name):
+    profile = _profile(name)
+    theta = _motion(1.0)[::5]
+    t = 0.02 * np.arange(len(theta))
+    path, out = tmp_path / "in.csv", tmp_path / "out.csv"
+    write_trajectory(path, t, joint_columns(theta))
+    run = subprocess.run(["handmap", "map", str(path), "-o", str(out), "--robot", name], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    header = out.read_text().splitlines()[0].split(",")
+    robot_columns = [c for c in header if c.startswith("robot_")]
+    assert robot_columns == [f"robot_{joint}" for joint in profile.command_order]
+    assert [c for c in header if c.startswith("k_")] == [f"k_{joint}" for joint in profile.command_order]
+    data = np.genfromtxt(out, delimiter=",", names=True, deletechars="")
+    q = np.radians(np.column_stack([data[c] for c in robot_columns]))
+    expected = Mapper(human, profile).map_trajectory(theta)
+    np.testing.assert_allclose(q, expected.theta_r, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(data["D"], expected.D, rtol=0, atol=1e-6)

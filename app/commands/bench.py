@@ -10,7 +10,7 @@ import platform
 from pathlib import Path
 
 from app.dashboard import bench as dashboard_bench
-from app.mapping.bench import DEFAULT_KEYPOINTS, format_mapping, mapping_benchmark
+from app.mapping.bench import DEFAULT_KEYPOINTS, format_comparison, format_mapping, mapping_benchmark, robot_comparison
 
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
 
@@ -20,6 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     p.add_argument("--keypoints", type=Path, default=DEFAULT_KEYPOINTS, help="recorded 21-keypoint motion (.npy)")
     p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")
+    p.add_argument(
+        "--robot", metavar="NAME", help="instead: golden on this robot (a D-H model or a profile) next to seed_robot"
+    )
     p.add_argument("--sim-seconds", type=float, default=5.0, help="wall seconds of the MuJoCo speed test (0: skip)")
     p.add_argument(
         "--latency",
@@ -73,6 +76,16 @@ def run(args: argparse.Namespace) -> int:
         return dashboard_bench.run_from_args(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
+    if args.robot:
+        result = {
+            "machine": info,
+            "robots": robot_comparison(args.robot, args.keypoints, cycles=min(args.cycles, 5000)),
+        }
+        print(format_comparison(result["robots"]))
+        if args.json:
+            args.json.write_text(json.dumps(result, indent=2))
+            print(f"wrote {args.json}")
+        return 0
     result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, cycles=args.cycles)}
     print(format_mapping(result["mapping"]))
     if args.sim_seconds > 0:

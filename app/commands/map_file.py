@@ -11,8 +11,8 @@ import numpy as np
 from tqdm import tqdm
 
 from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args
-from app.hands.model import load_hand
-from app.joints import JOINT_NAMES
+from app.hands.model import HandModel, load_hand
+from app.hands.profile import load_robot
 from app.mapping.mapper import Mapper
 from app.trajectory import check_writable, joint_columns, read_trajectory, write_trajectory
 
@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     t, theta_h = read_trajectory(args.input)
     check_writable(args.output)  # before the mapping, which can take minutes
-    mapper = Mapper(load_hand(args.human), load_hand(args.robot), mapper_config_from_args(args))
+    robot = load_robot(args.robot)
+    mapper = Mapper(load_hand(args.human), robot, mapper_config_from_args(args))
     parts = []
     t0 = time.perf_counter()
     show = len(theta_h) > 4 * CHUNK or args.optimizer == "exhaustive"
@@ -42,7 +43,10 @@ def run(args: argparse.Namespace) -> int:
     theta_r = np.concatenate([p.theta_r for p in parts])
     k = np.concatenate([p.k for p in parts])
     D, D_k1 = np.concatenate([p.D for p in parts]), np.concatenate([p.D_k1 for p in parts])
-    columns = joint_columns(theta_r) | {f"k_{n}": k[:, i] for i, n in enumerate(JOINT_NAMES)} | {"D": D, "D_k1": D_k1}
+    names = mapper.joint_names
+    prefix = "" if isinstance(robot, HandModel) else "robot_"  # a profile's joints under their URDF names
+    columns = joint_columns(theta_r, prefix, names) | {f"k_{n}": k[:, i] for i, n in enumerate(names)}
+    columns |= {"D": D, "D_k1": D_k1}
     write_trajectory(args.output, t, columns)
     clipped = sum(p.clipped for p in parts)
     reduction = 100.0 * (1.0 - D.mean() / D_k1.mean()) if D_k1.mean() > 0 else 0.0

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from app.errors import ModelError
-from app.hands.model import MODELS_DIR, read_toml, rotation_rpy
+from app.hands.model import MODELS_DIR, HandModel, available_models, load_hand, read_toml, rotation_rpy
 from app.hands.urdf_tree import UrdfTree, load_urdf_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
 
@@ -170,6 +170,21 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
                 f"{', '.join(available_profiles()) or 'none'}"
             )
     return parse_profile(read_toml(path), path)
+
+
+def load_robot(name_or_path: str | Path) -> HandModel | RobotProfile:
+    """A robot hand by folder name or path: its D-H model (hand.toml, the fast path) where it has one,
+    else its robot profile (profile.toml); raises ModelError naming both kinds that exist."""
+    path = Path(name_or_path)
+    folder = path if path.is_dir() else MODELS_DIR / str(name_or_path)
+    if path.name == PROFILE_FILE or (path.suffix != ".toml" and not (folder / "hand.toml").is_file()):
+        if path.name == PROFILE_FILE or (folder / PROFILE_FILE).is_file():
+            return load_profile(name_or_path)
+        raise ModelError(
+            f"no robot hand {str(name_or_path)!r} (looked for hand.toml and {PROFILE_FILE} in {folder}); "
+            f"D-H models: {', '.join(available_models())}; robot profiles: {', '.join(available_profiles())}"
+        )
+    return load_hand(path / "hand.toml" if path.is_dir() else name_or_path)
 
 
 def _undecided(value: Any, key: str) -> tuple[str, str] | None:

@@ -9,6 +9,7 @@ import numpy as np
 
 from app.glove.keypoints import KeypointAdapter, most_open_frame
 from app.hands.model import MODELS_DIR, HandModel, load_hand
+from app.hands.profile import load_robot
 from app.mapping.mapper import Mapper, MapperConfig
 
 DEFAULT_KEYPOINTS = MODELS_DIR.parent.parent / "shared" / "data" / "mediapipe_right_hand" / "keypoints.npy"
@@ -118,4 +119,46 @@ def format_mapping(result: dict) -> str:
         f"batch {result['batch_golden_frames_per_s']:,.0f} frames/s; "
         f"{result['human_angles_clipped_per_frame']:.2f} human angles clipped per frame"
     )
+    return "\n".join(lines)
+
+
+def robot_comparison(
+    robot: str, keypoints_path: Path = DEFAULT_KEYPOINTS, human: str = "human_default", cycles: int = 5000
+) -> dict:
+    """golden on `robot` next to seed_robot in the same run: cycle median/p99, batch frames/s, D against k = 1."""
+    h = load_hand(human)
+    theta = recorded_motion(h, keypoints_path)
+    tiled = np.tile(theta, (int(np.ceil(20000 / len(theta))), 1))
+    out: dict = {"human": human, "frames": len(theta), "robots": {}}
+    for name in dict.fromkeys(("seed_robot", robot)):
+        mapper = Mapper(h, load_robot(name))
+        times, _ = cycle_times(mapper, theta, max(cycles, len(theta)))
+        mapper.map_trajectory(tiled[:100])
+        batch = mapper.map_trajectory(tiled)
+        out["robots"][name] = {
+            "joints": len(mapper.joint_names),
+            **_percentiles_us(times),
+            "batch_frames_per_s": len(tiled) / batch.elapsed_s,
+            "mean_D": float(batch.D.mean()),
+            "mean_D_k1": float(batch.D_k1.mean()),
+            "reduction_vs_k1_pct": 100.0 * (1.0 - batch.D.mean() / batch.D_k1.mean()),
+        }
+    return out
+
+
+def format_comparison(result: dict) -> str:
+    """Table of robot_comparison's result, each robot's times also as a ratio to seed_robot's."""
+    seed = result["robots"]["seed_robot"]
+    lines = [
+        f"golden on {result['frames']} recorded frames, {result['human']} -> each robot (ratio to seed_robot)",
+        f"{'robot':14s} {'joints':>6s} {'median':>16s} {'p99':>16s} {'batch frames/s':>22s} {'D':>7s} {'D_k1':>7s} "
+        f"{'reduction':>9s}",
+    ]
+    for name, r in result["robots"].items():
+        lines.append(
+            f"{name:14s} {r['joints']:6d} {r['median_us']:7.1f}us ({r['median_us'] / seed['median_us']:4.2f}x) "
+            f"{r['p99_us']:7.1f}us ({r['p99_us'] / seed['p99_us']:4.2f}x) "
+            f"{r['batch_frames_per_s']:12,.0f} ({r['batch_frames_per_s'] / seed['batch_frames_per_s']:4.2f}x) "
+            f"{r['mean_D']:7.4f} {r['mean_D_k1']:7.4f} {r['reduction_vs_k1_pct']:8.1f}%"
+        )
     return "\n".join(lines)
