@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from zenoh_util import endpoint, free_port, session, wait_until
+from deadlines import wait_until
+from zenoh_util import endpoint, free_port, session
 
 from app.child import Child
 from app.mapping.node import MapperNode, MapperNodeConfig

@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+from deadlines import deadline_s, wait_until
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.controls import global_bound_change, global_bounds
@@ -36,22 +37,14 @@ from app.transport.query import ask
 from app.transport.session import Session, SessionConfig, open_session
 
 pytest.importorskip("playwright.sync_api")
-TIMEOUT_S = 30.0  # for anything the browser has to do on this small machine
+PAGE_TIMEOUT_S = deadline_s(60.0)  # loading a page and every action on it (Playwright's default timeout)
 VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faster pages
 
 
-def wait_until(predicate: Callable[[], object], timeout: float = TIMEOUT_S, step: float = 0.05) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return bool(predicate())
-
-
-def pump(page, predicate: Callable[[], object], timeout: float = TIMEOUT_S) -> bool:
-    """Poll while letting the browser run (Playwright needs its calls to process events)."""
-    deadline = time.monotonic() + timeout
+def pump(page, predicate: Callable[[], object], timeout: float = 30.0) -> bool:
+    """Poll until deadline_s(timeout) while letting the browser run (Playwright needs its calls to
+    process events)."""
+    deadline = time.monotonic() + deadline_s(timeout)
     while time.monotonic() < deadline:
         if predicate():
             return True
@@ -74,7 +67,7 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
     )
     with Stack(config) as s:
         assert s.mapper is not None
-        assert wait_until(lambda: s.mapper.last_cycle() is not None), "the mapper maps no glove samples"
+        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=30), "the mapper maps no glove samples"
         yield s
 
 
@@ -101,13 +94,13 @@ def client(stack: Stack, browser):
     from app.dashboard.browser import open_dashboard
 
     assert stack.dashboard is not None
-    c = open_dashboard(browser, stack.dashboard.url, timeout_s=60, viewport=VIEWPORT)
+    c = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
     yield c
     c.close()
 
 
 def config_over_zenoh(observer: Session, stack: Stack) -> dict:
-    ok, body = ask(observer, stack.config.keys.mapper_config, timeout=5.0)
+    ok, body = ask(observer, stack.config.keys.mapper_config, timeout=deadline_s(5.0))
     assert ok, body
     return json.loads(body)
 
@@ -129,19 +122,21 @@ def body_text(page) -> str:
 
 
 def test_page_loads_and_the_3d_canvas_is_not_blank(client, tmp_path):
+    """The 3D view's own pixels (read in the page, not an element screenshot: that waits for the
+    canvas to stop changing, which software WebGL never does), then the screenshot tool's shot."""
     from app.dashboard.screenshot import canvas_colours, save_screenshot
 
-    page = client.page
-    canvas = page.locator("canvas").first
-    canvas.wait_for(timeout=TIMEOUT_S * 1000)
     colours: list[tuple[int, float]] = []
 
     def painted() -> bool:
-        colours.append(canvas_colours(canvas.screenshot()))
+        png = client.view_png()
+        if png is None:
+            return False
+        colours.append(canvas_colours(png))
         return colours[-1][0] > 50 and colours[-1][1] > 2.0
 
-    assert pump(page, painted, timeout=45), f"the 3D view stayed blank: (colours, grey std) {colours[-3:]}"
-    png = save_screenshot(page, tmp_path / "dashboard.png")
+    assert pump(client.page, painted, timeout=45), f"the 3D view stayed blank: (colours, grey std) {colours[-3:]}"
+    png = save_screenshot(client.page, tmp_path / "dashboard.png")
     assert canvas_colours(png)[0] > 50
 
 
@@ -266,20 +261,22 @@ def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(
 
     # change the configuration over Zenoh (a put by an external node) before the second client connects
     observer.put(stack.config.keys.mapper_config, json.dumps({"lo": 0.6}).encode())
-    assert wait_until(lambda: stack.mapper.mapper_config.lo == (0.6,) * N_JOINTS)
+    assert wait_until(lambda: stack.mapper.mapper_config.lo == (0.6,) * N_JOINTS, timeout=30)
     assert pump(client.page, lambda: lower_bound_thumb(client.page).get_attribute("aria-valuenow") == "0.6")
-    second = open_dashboard(browser, stack.dashboard.url, timeout_s=60, viewport=VIEWPORT)
+    second = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
     stack.glove.resume()
     try:
         assert lower_bound_thumb(second.page).get_attribute("aria-valuenow") == "0.6"
         assert pump(second.page, lambda: stack.dashboard.stats().clients == 2)
-        first0, second0 = client.received(), second.received()
-        second.page.wait_for_timeout(3000)
-        first1, second1 = client.received(), second.received()
-        for name, a, b in (("first", first0, first1), ("second", second0, second1)):
-            assert b["scene"] - a["scene"] >= 10, (
-                f"the {name} client got {b['scene'] - a['scene']} scene updates in 3 s"
-            )
+        first0, second0 = client.received()["scene"], second.received()["scene"]
+
+        def both_updated() -> bool:
+            return client.received()["scene"] >= first0 + 10 and second.received()["scene"] >= second0 + 10
+
+        assert pump(second.page, both_updated), (
+            f"scene updates since the second client came: first {client.received()['scene'] - first0}, "
+            f"second {second.received()['scene'] - second0} (of 10 each)"
+        )
 
         def seq_shown(page) -> int:
             text = page.get_by_text("seq", exact=False).first.inner_text()

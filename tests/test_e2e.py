@@ -14,8 +14,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from deadlines import wait_until
 from node_util import KEYS, SETTLED, Recorder, processes, recording, states
-from zenoh_util import endpoint, free_port, session, wait_until
+from zenoh_util import endpoint, free_port, session
 
 from app.child import Child
 from app.hands.model import HandModel

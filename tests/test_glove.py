@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from zenoh_util import child, endpoint, free_port, session, wait_until
+from deadlines import wait_until
+from zenoh_util import child, endpoint, free_port, session
 
 from app.errors import HandmapError
 from app.glove.keypoints import KeypointAdapter, most_open_frame

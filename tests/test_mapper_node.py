@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 import pytest
 from conftest import random_postures
+from deadlines import wait_until
 from node_util import KEYS, Recorder, mapper_setup, prime, quiet
-from zenoh_util import endpoint, free_port, session, wait_until
+from zenoh_util import endpoint, free_port, session
 
 from app.hands.model import HandModel
 from app.mapping.mapper import Mapper, MapperConfig

@@ -22,10 +22,11 @@ import threading
 import numpy as np
 import pytest
 from conftest import random_postures
+from deadlines import wait_until
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from node_util import KEYS, mapper_setup, prime
-from zenoh_util import REPO, endpoint, free_port, session, wait_until
+from zenoh_util import REPO, endpoint, free_port, session
 
 from app.errors import ConfigError
 from app.hands.model import HandModel

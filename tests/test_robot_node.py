@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 from conftest import random_postures
+from deadlines import wait_until
 from node_util import KEYS, SETTLED, command_until_settled, robot_setup, states
-from zenoh_util import wait_until
 
 from app.hands.model import HandModel
 

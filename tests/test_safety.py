@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import random_postures
+from deadlines import wait_until
 from node_util import (
     KEYS,
     SETTLED,
@@ -31,7 +32,7 @@ from node_util import (
     robot_setup,
     states,
 )
-from zenoh_util import endpoint, free_port, session, wait_until
+from zenoh_util import endpoint, free_port, session
 
 from app.hands.model import HandModel
 from app.transport.codec import Reject

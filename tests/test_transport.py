@@ -16,7 +16,8 @@ import time
 
 import numpy as np
 import pytest
-from zenoh_util import child, endpoint, free_port, session, session_pair, wait_matched, wait_until
+from deadlines import wait_until
+from zenoh_util import child, endpoint, free_port, session, session_pair, wait_matched
 
 from app.transport.codec import Reject, decode_joints, encode_joints
 from app.transport.keys import KeyExprError, Keys

@@ -10,9 +10,10 @@ import os
 import socket
 import subprocess
 import sys
-import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+
+from deadlines import deadline_s
 
 from app.transport.session import Session, SessionConfig, open_session, wait_for_subscribers
 
@@ -28,16 +29,6 @@ def free_port() -> int:
 
 def endpoint(port: int) -> str:
     return f"tcp/127.0.0.1:{port}"
-
-
-def wait_until(predicate: Callable[[], bool], timeout: float = 5.0, step: float = 0.005) -> bool:
-    """Poll predicate until it is true or timeout [s] passes; returns its last value."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return bool(predicate())
 
 
 @contextlib.contextmanager
@@ -62,7 +53,7 @@ def session_pair() -> Iterator[tuple[Session, Session, int]]:
 
 def wait_matched(publisher: object, timeout: float = 5.0) -> None:
     """Wait until a publisher sees a matching subscriber (declarations have propagated)."""
-    assert wait_for_subscribers(publisher, timeout), "no subscriber matched"  # type: ignore[arg-type]
+    assert wait_for_subscribers(publisher, deadline_s(timeout)), "no subscriber matched"  # type: ignore[arg-type]
 
 
 @contextlib.contextmanager

@@ -12,6 +12,7 @@ with `launch`) and removes it when the browser closes. Playwright is a developme
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import os
 import shutil
@@ -143,6 +144,24 @@ _COUNT_FRAMES = """
 """
 
 
+# The 3D view's own pixels as a PNG data URL. The WebGL canvas keeps no drawing buffer between
+# frames (preserveDrawingBuffer is off), so the copy is made in an animation-frame callback queued
+# after the renderer's: the frame just drawn, before the browser presents and clears it. Unlike an
+# element screenshot, this never waits for the canvas to stop changing (software WebGL redraws it).
+_VIEW_PNG = """
+() => new Promise((resolve) => requestAnimationFrame(() => {
+  const views = [...document.querySelectorAll("canvas")].filter((c) => !c.closest(".u-wrap") && c.width && c.height);
+  if (!views.length) return resolve(null);  // (uPlot draws the plots on canvases of its own)
+  const view = views.reduce((a, b) => (a.width * a.height >= b.width * b.height ? a : b));
+  const copy = document.createElement("canvas");
+  copy.width = view.width;
+  copy.height = view.height;
+  copy.getContext("2d").drawImage(view, 0, 0);
+  resolve(copy.toDataURL("image/png"));
+}))
+"""
+
+
 @dataclass
 class DashboardPage:
     """A browser page on the dashboard."""
@@ -154,13 +173,22 @@ class DashboardPage:
         scene updates (updates of the robot's feature points)."""
         return {k: int(v) for k, v in self.page.evaluate("window.__handmap").items()}
 
+    def view_png(self) -> bytes | None:
+        """The 3D view's pixels as it last drew them (PNG bytes), or None before the view exists."""
+        url = self.page.evaluate(_VIEW_PNG)
+        return None if url is None else base64.b64decode(url.split(",", 1)[1])
+
     def close(self) -> None:
         self.page.context.close()
 
 
 def open_dashboard(browser: Any, url: str, timeout_s: float = 60.0, viewport: dict | None = None) -> DashboardPage:
-    """A new page (its own context, so its own camera) on the dashboard, once its GUI is built."""
+    """A new page (its own context, so its own camera) on the dashboard, once its GUI is built.
+
+    timeout_s [s] bounds the loading and is the page's default timeout for every later action.
+    """
     context = browser.new_context(viewport=viewport or VIEWPORT)
+    context.set_default_timeout(timeout_s * 1000)
     context.add_init_script(_COUNT_FRAMES)
     page = context.new_page()
     page.goto(url, timeout=timeout_s * 1000)

@@ -47,10 +47,10 @@ def dismiss_notices(page: Any) -> None:
 
 
 def save_screenshot(page: Any, path: Path) -> bytes:
-    """Save the whole page as a PNG at path; returns the PNG bytes."""
+    """Save the whole page as a PNG at path; returns the PNG bytes (CSS animations, such as the
+    notice's fade-out, are finished at once rather than waited for)."""
     dismiss_notices(page)
-    page.wait_for_timeout(300)
-    png = page.screenshot(path=str(path))
+    png = page.screenshot(path=str(path), animations="disabled")
     return bytes(png)
 
 

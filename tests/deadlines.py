@@ -1,0 +1,52 @@
+"""How long the tests wait before they give up: every deadline in the suite, from one setting.
+
+A test waits for a state (a message arrived, a process started, the page shows a value) by
+polling it until a deadline; the deadline only decides how long a *broken* run takes to fail, never
+whether a working one passes. A slow or loaded machine raises them all at once:
+
+    HANDMAP_TEST_TIMEOUT_SCALE=3 python3 -m pytest -q     # every deadline x3 (default 1)
+
+The same factor applies to the Playwright timeouts of the browser tests (`browser_timeout_ms`).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+
+ENV = "HANDMAP_TEST_TIMEOUT_SCALE"
+
+
+def _scale() -> float:
+    text = os.environ.get(ENV, "1")
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 1.0:
+        raise ValueError(f"{ENV}={text!r}: expected a number >= 1 (e.g. 3 on a machine three times slower)")
+    return value
+
+
+SCALE = _scale()
+
+
+def deadline_s(seconds: float) -> float:
+    """A deadline of `seconds` [s] on a quiet machine, scaled for this one."""
+    return seconds * SCALE
+
+
+def browser_timeout_ms(seconds: float = 30.0) -> float:
+    """A Playwright timeout [ms]: `seconds` on a quiet machine, scaled for this one."""
+    return 1000.0 * deadline_s(seconds)
+
+
+def wait_until(predicate: Callable[[], object], timeout: float = 5.0, step: float = 0.005) -> bool:
+    """Poll predicate every `step` [s] until it is true or deadline_s(timeout) passes; returns its last value."""
+    deadline = time.monotonic() + deadline_s(timeout)
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(step)
+    return bool(predicate())
