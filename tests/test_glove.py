@@ -1,8 +1,9 @@
 """Glove sources and the glove node.
 
 Motions: inside the human range of motion for long runs, smooth, deterministic by seed,
-distinct from each other, and doing what their names say. The node over real Zenoh: the
-requested rate, increasing seq, run-time control (pause, speed, motion switch without a jump),
+distinct from each other, and doing what their names say. The pacing, on a made-up clock: the
+requested rate, no catch-up bursts. The node over real Zenoh: never ahead of its rate, increasing
+seq, run-time control (pause, speed, motion switch without a jump; from the messages themselves),
 CSV replay reproducing the file (in-process and as `handmap glove` in a child process), and
 keypoint recordings turned into angles.
 """
@@ -16,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from deadlines import wait_until
+from deadlines import deadline_s, wait_until
 from zenoh_util import child, endpoint, free_port, session
 
 from app.errors import HandmapError
 from app.glove.keypoints import KeypointAdapter, most_open_frame
-from app.glove.motions import MOTIONS, UnknownMotion, human_limits, make_motion, motion
-from app.glove.node import GloveConfig, GloveError, GloveNode, TrajectorySource
+from app.glove.motions import MOTIONS, UnknownMotion, human_limits, make_motion, minimum_jerk, motion
+from app.glove.node import BLEND_S, GloveConfig, GloveError, GloveNode, TrajectorySource, next_deadline
 from app.hands.kinematics import feature_points
 from app.hands.model import load_hand
 from app.trajectory import joint_columns, read_trajectory, write_trajectory
@@ -164,7 +165,7 @@ class Listener:
     def __init__(self, keys: Keys | None = None) -> None:
         self.port = free_port()
         self.keys = keys or Keys()
-        self.messages: list[tuple[float, JointMessage]] = []
+        self.messages: list[JointMessage] = []
         self._lock = threading.Lock()
 
     def __enter__(self) -> Listener:
@@ -174,10 +175,9 @@ class Listener:
         return self
 
     def _on_sample(self, sample) -> None:
-        received = time.perf_counter()
         m = decode_joints(sample.payload.to_bytes())
         with self._lock:
-            self.messages.append((received, m))
+            self.messages.append(m)
 
     def __exit__(self, *exc: object) -> None:
         self._sub.undeclare()
@@ -186,70 +186,105 @@ class Listener:
     def config(self) -> SessionConfig:
         return SessionConfig(connect=(endpoint(self.port),))
 
-    def snapshot(self) -> list[tuple[float, JointMessage]]:
+    def snapshot(self) -> list[JointMessage]:
         with self._lock:
             return list(self.messages)
 
 
+def after(listener: Listener, seq: int, n: int) -> list[JointMessage]:
+    """The first n messages with a seq above `seq`, once they have arrived."""
+    newer = lambda: [m for m in listener.snapshot() if m.seq > seq]  # noqa: E731
+    assert wait_until(lambda: len(newer()) >= n, timeout=30), f"{len(newer())} of {n} messages after seq {seq}"
+    return newer()[:n]
+
+
+def test_pacing_keeps_the_period_and_sends_no_catch_up_pair() -> None:
+    """The glove's schedule on a made-up clock: on time, ticks are exactly one period apart; a late
+    tick is followed by one half a period later (not by a burst), and the schedule goes on from there."""
+    period, deadline, ticks, overruns = 0.01, 0.0, [], 0
+    late = {5: 0.008, 9: 0.035}  # tick -> how late it runs [s]
+    for i in range(15):
+        now = deadline + late.get(i, 0.0)
+        ticks.append(now)
+        deadline, overrun = next_deadline(deadline, now, period)
+        overruns += overrun
+    gaps = np.diff(ticks)
+    assert np.allclose(gaps[:4], period) and np.allclose(gaps[10:], period)  # the requested rate
+    assert gaps[4] == pytest.approx(period + 0.008) and gaps[5] == pytest.approx(period / 2)  # no catch-up pair
+    assert gaps[8] == pytest.approx(period + 0.035) and gaps[9] == pytest.approx(period / 2)
+    assert np.all(gaps >= period / 2 - 1e-12) and overruns == 1  # only the tick two periods behind
+
+
 @pytest.mark.parametrize("rate", [100.0, 500.0])
 def test_node_publishes_at_the_requested_rate(rate: float) -> None:
+    """Paced by its own clock, never ahead of it: sample seq k is stamped at least k periods after the
+    start (however slow the machine, which can only make it later), in order, inside the range of motion."""
     with Listener() as listener:
+        t_start = time.time()
         node = GloveNode(GloveConfig(motion="open_close", rate_hz=rate), listener.config())
         with node:
-            assert wait_until(lambda: len(listener.snapshot()) > 5)
-            time.sleep(2.0)
+            assert wait_until(lambda: len(listener.snapshot()) >= rate, timeout=30)  # a nominal second
         got = listener.snapshot()
-    received = np.array([r for r, _ in got])
-    seqs = [m.seq for _, m in got]
-    measured = (len(received) - 1) / (received[-1] - received[0])
-    assert abs(measured - rate) <= 0.1 * rate, measured
-    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # increasing by one, none lost
-    stamps = np.array([m.stamp for _, m in got])
-    assert np.all(np.diff(stamps) > 0)
+    seqs = np.array([m.seq for m in got])
+    stamps = np.array([m.stamp for m in got])
+    assert np.all(np.diff(seqs) > 0) and np.all(np.diff(stamps) > 0)
+    assert np.all(stamps - t_start >= seqs / rate - 0.005), "ahead of the requested rate"  # 5 ms: clock slew
     lim = human_limits()
-    positions = np.stack([m.position for _, m in got])
+    positions = np.stack([m.position for m in got])
     assert np.all(positions >= lim[:, 0]) and np.all(positions <= lim[:, 1])
-    assert node.status().published >= len(got)
+    assert node.status().published >= len(got) and node.status().seq >= seqs[-1]
 
 
 def test_node_run_time_control() -> None:
+    limits = load_hand("human_default").limits
     with Listener() as listener:
         node = GloveNode(GloveConfig(motion="wave", rate_hz=200.0), listener.config()).start()
         try:
             assert wait_until(lambda: len(listener.snapshot()) > 20)
             node.pause()
-            time.sleep(0.05)
-            n = len(listener.snapshot())
-            time.sleep(0.3)
-            held = [m for _, m in listener.snapshot()[n:]]
-            assert len(held) > 30  # still streaming while paused
+            held = after(listener, node.status().seq, 30)  # computed after the pause: still streaming
             assert all(np.array_equal(m.position, held[0].position) for m in held)
             assert len({m.extra["t_source"] for m in held}) == 1
             node.set_speed(3.0)
             node.resume()
-            n = len(listener.snapshot())
-            time.sleep(0.5)
-            window = [(r, m) for r, m in listener.snapshot()[n:]]
-            rate = (window[-1][1].extra["t_source"] - window[0][1].extra["t_source"]) / (
-                window[-1][1].stamp - window[0][1].stamp
-            )
-            assert 2.7 < rate < 3.3  # source seconds per wall second
+            fast = after(listener, node.status().seq + 1, 60)  # (the tick in flight may still be paused)
+            # source seconds per wall second, pair by pair from the node's own stamps (the median
+            # ignores a pair whose tick was preempted between reading the clock and stamping)
+            pairs = [
+                (b.extra["t_source"] - a.extra["t_source"]) / (b.stamp - a.stamp) for a, b in itertools.pairwise(fast)
+            ]
+            assert 2.7 < np.median(pairs) < 3.3
             node.set_speed(1.0)
-            time.sleep(0.1)  # the samples sent at speed 3 arrive before the window starts
-            n = len(listener.snapshot())
+            s = node.status().seq
             node.set_motion("random", seed=4)
             assert wait_until(lambda: node.status().source == "random")
-            time.sleep(0.8)  # past the 0.5 s blend
-            messages = [m for _, m in listener.snapshot()[max(n - 1, 0) :]]
-            switched = np.stack([m.position for m in messages])
-            stamps = np.array([m.stamp for m in messages])
-            speed = np.abs(np.diff(switched, axis=0)).max(axis=1) / np.maximum(np.diff(stamps), 1e-3)
-            assert speed.max() < MAX_SPEED * 1.5  # no jump at the switch (per second: ticks run late under load)
-            assert np.allclose(switched[-1], make_motion("random", seed=4)(node.status().t_source), atol=0.05)
+
+            def restarted() -> bool:  # a sample of the new motion past the blend has arrived
+                ms = [m for m in listener.snapshot() if m.seq >= s]
+                return any(b.extra["t_source"] < a.extra["t_source"] for a, b in itertools.pairwise(ms)) and (
+                    ms[-1].extra["t_source"] > BLEND_S + 0.1
+                )
+
+            assert wait_until(restarted, timeout=30)
         finally:
             node.stop()
-    s = node.status()
-    assert not s.running and s.errors == 0
+    messages = [m for m in listener.snapshot() if m.seq >= s - 1]
+    switch = next(
+        i for i in range(1, len(messages)) if messages[i].extra["t_source"] < messages[i - 1].extra["t_source"]
+    )
+    new = make_motion("random", seed=4, limits=limits)
+    # the new motion takes over from the last pose published before the switch (the one before it
+    # if a tick was in flight): minimum jerk from there, so the hand does not jump; then exactly it
+    before = [m.position for m in messages[max(switch - 2, 0) : switch]]
+    for m in messages[switch:]:
+        t = m.extra["t_source"]
+        if t >= BLEND_S:
+            assert np.allclose(m.position, new(t), atol=1e-9)
+            continue
+        blends = [p + float(minimum_jerk(np.asarray(t / BLEND_S))) * (new(t) - p) for p in before]
+        assert any(np.allclose(m.position, b, atol=1e-9) for b in blends), t
+    st = node.status()
+    assert not st.running and st.errors == 0
 
 
 def test_node_borrows_a_session_without_closing_it() -> None:
@@ -270,42 +305,55 @@ def write_csv(path: Path, duration: float = 1.0, step: float = 0.02) -> tuple[np
     return t_file - t_file[0], theta_file
 
 
-def test_replay_reproduces_the_csv(tmp_path: Path) -> None:
-    t, theta = write_csv(tmp_path / "traj.csv")
-    with Listener() as listener:
-        node = GloveNode(GloveConfig(replay=tmp_path / "traj.csv", rate_hz=200.0, speed=2.0), listener.config())
-        with node:
-            assert node.wait(10), "the replay did not end by itself"
-        time.sleep(0.1)
-        got = [m for _, m in listener.snapshot()]
-    assert len(got) > 50
+def ended_at(listener: Listener, t_end: float) -> list[JointMessage]:
+    """Every message received, once the one at source time t_end (a replay's last) has arrived."""
+    assert wait_until(lambda: any(m.extra["t_source"] == pytest.approx(t_end) for m in listener.snapshot()))
+    return listener.snapshot()
+
+
+def assert_replays(got: list[JointMessage], t: np.ndarray, theta: np.ndarray) -> None:
+    """In order, to the end of the file, every sample the file's interpolation at its source time."""
     ts = np.array([m.extra["t_source"] for m in got])
-    assert ts[0] < 0.05 and ts[-1] == pytest.approx(t[-1])  # from the start to the end of the file
+    assert np.all(np.diff([m.seq for m in got]) > 0) and np.all(np.diff(ts) > 0)
+    assert ts[-1] == pytest.approx(t[-1])
     expected = np.stack([[np.interp(x, t, theta[:, j]) for j in range(20)] for x in ts])
     assert np.allclose(np.stack([m.position for m in got]), expected, atol=1e-6)
 
 
+def test_replay_reproduces_the_csv(tmp_path: Path) -> None:
+    t, theta = write_csv(tmp_path / "traj.csv")
+    speed = 2.0
+    with Listener() as listener:
+        t_start = time.time()
+        node = GloveNode(GloveConfig(replay=tmp_path / "traj.csv", rate_hz=200.0, speed=speed), listener.config())
+        with node:
+            assert node.wait(deadline_s(10)), "the replay did not end by itself"
+        got = ended_at(listener, t[-1])
+    assert len(got) <= node.status().published
+    assert_replays(got, t, theta)
+    # from the start of the file: source time ran from 0 at the start, `speed` times the wall clock
+    assert got[0].extra["t_source"] <= speed * (got[0].stamp - t_start)
+
+
 def test_handmap_glove_replays_in_its_own_process(tmp_path: Path) -> None:
-    _, theta = write_csv(tmp_path / "traj.csv", duration=0.5)
+    t, theta = write_csv(tmp_path / "traj.csv", duration=0.5)
     with Listener(Keys("lab", "left")) as listener:
         args = ["-m", "app.cli", "glove", "--replay", str(tmp_path / "traj.csv"), "--rate", "100"]
         args += ["--connect", endpoint(listener.port), "--prefix", "lab", "--hand", "left"]
         with child(args) as proc:
-            _, err = proc.communicate(timeout=30)
+            _, err = proc.communicate(timeout=deadline_s(30))
             assert proc.returncode == 0, err
-        time.sleep(0.1)
-        got = [m for _, m in listener.snapshot()]
-    assert len(got) >= 40
+        got = ended_at(listener, 0.5)
     assert "ended at 0.500 s" in err
-    last = got[-1]
-    assert last.extra["t_source"] == pytest.approx(0.5) and np.allclose(last.position, theta[-1], atol=1e-6)
+    assert_replays(got, t, theta)
+    assert np.allclose(got[-1].position, theta[-1], atol=1e-6)
 
 
 def test_handmap_glove_stops_cleanly_on_sigterm() -> None:
     with Listener() as listener, child(["-m", "app.cli", "glove", "--connect", endpoint(listener.port)]) as proc:
         assert wait_until(lambda: len(listener.snapshot()) > 10, timeout=20)
         proc.terminate()
-        _, err = proc.communicate(timeout=10)
+        _, err = proc.communicate(timeout=deadline_s(10))
         assert proc.returncode == 0, err
         assert "stopped after" in err
 
@@ -319,7 +367,7 @@ def test_keypoints_mode_publishes_the_adapter_angles() -> None:
         node = GloveNode(GloveConfig(keypoints=KEYPOINTS, keypoints_fps=fps, rate_hz=100.0), listener.config())
         with node:
             assert wait_until(lambda: len(listener.snapshot()) > 60, timeout=10)
-        got = [m for _, m in listener.snapshot()]
+        got = listener.snapshot()
     frames = np.arange(len(keypoints)) / fps
     for m in got[::7]:
         ts = m.extra["t_source"]

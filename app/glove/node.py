@@ -145,6 +145,18 @@ def keypoint_source(
     return TrajectorySource(t, theta, loop=loop, name=f"keypoints:{path.name}")
 
 
+def next_deadline(deadline: float, now: float, period: float) -> tuple[float, bool]:
+    """The glove's pacing: a tick due at `deadline` ran at `now` (both [s], now >= deadline); ->
+    (when the next tick is due, whether this one was an overrun: it ran when the next tick was
+    already more than a period overdue).
+
+    Ticks are due one `period` [s] apart; a late tick does not send a catch-up pair: the next one
+    is at least half a period after it.
+    """
+    due = deadline + period
+    return max(due, now + period / 2), now - due > period
+
+
 @dataclass(frozen=True)
 class GloveConfig:
     """What the glove node publishes and how fast."""
@@ -366,9 +378,7 @@ class GloveNode(Node):
                 break
             with self._lock:
                 period = 1.0 / self._rate_hz
-            deadline += period
-            if now - deadline > period:
+            deadline, overrun = next_deadline(deadline, now, period)
+            if overrun:
                 with self._lock:
                     self._overruns += 1
-            # A late tick does not send a catch-up pair: samples stay at least half a period apart.
-            deadline = max(deadline, now + period / 2)
