@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from deadlines import wait_until
+from deadlines import deadline_s, wait_until
 from zenoh_util import endpoint, free_port, session
 
 from app.child import Child
@@ -109,14 +109,19 @@ def mapper_setup(**node_options: Any) -> Iterator[tuple[MapperNode, Session, Joi
 
 
 def prime(node: MapperNode, glove: JointSender, rec: Recorder, posture: np.ndarray) -> None:
-    """Send posture as seq 0 until its command comes back (all declarations have arrived)."""
-    deadline = time.monotonic() + 20
+    """Send posture as seq 0 until its command comes back (all declarations have arrived), then until
+    the node has received the last copy sent (one per publisher arrives in order) and taken it."""
+    deadline = time.monotonic() + deadline_s(20)
     while rec.count(KEYS.robot_command) == 0:
         assert time.monotonic() < deadline, "the mapper node never answered"
-        glove.send(posture, seq=0)
+        stamp = glove.send(posture, seq=0)
         wait_until(lambda: rec.count(KEYS.robot_command) > 0, timeout=0.2)
-    time.sleep(0.3)  # a repeated priming sample still on its way arrives meanwhile
-    assert wait_until(lambda: quiet(node))
+
+    def last_copy_taken() -> bool:
+        latest = node.glove.latest
+        return latest is not None and latest.value.stamp == stamp and quiet(node)
+
+    assert wait_until(last_copy_taken, timeout=20), node.glove.stats()
 
 
 def quiet(node: MapperNode) -> bool:

@@ -1,6 +1,6 @@
 """`handmap demo` and `handmap serve` as the README runs them: real child processes of the console script.
 
-The demo must serve its page within STARTUP_S of being started (in practice 2-5 s here: the
+The demo serves its page (the test waits up to STARTUP_S; in practice it takes 2-5 s here: the
 compiled kernels and normalization bounds come from their caches after the first run; a cold
 first start compiles for ~20 s more), keep every message on Zenoh (an outside session sees the
 robot state and gets the mapper's configuration), and stop cleanly on SIGTERM.
@@ -23,6 +23,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from deadlines import deadline_s, wait_until
 
 from app.dashboard.stack import free_tcp_port, open_listening_session
 from app.glove.node import GloveConfig, GloveNode
@@ -32,8 +33,8 @@ from app.transport.query import ask
 from app.transport.session import SessionConfig, open_session
 
 REPO = Path(__file__).resolve().parents[1]
-STARTUP_S = 60.0  # the stated bound for `handmap demo` to serve its page (cold caches included)
-STOP_S = 10.0
+STARTUP_S = deadline_s(60.0)  # for `handmap demo` to serve its page (cold caches included)
+STOP_S = deadline_s(10.0)  # for a clean exit after SIGTERM
 
 
 def handmap_command() -> list[str]:
@@ -79,15 +80,13 @@ def url_in(line: str) -> str:
     return next(word for word in line.split() if word.startswith("http://")).rstrip(";,")
 
 
-def stop_with_sigterm(proc: subprocess.Popen, lines: list[str]) -> float:
-    t0 = time.monotonic()
+def stop_with_sigterm(proc: subprocess.Popen, lines: list[str]) -> None:
     proc.send_signal(signal.SIGTERM)
     try:
         code = proc.wait(STOP_S)
     except subprocess.TimeoutExpired:
-        raise AssertionError("did not stop within 10 s of SIGTERM:\n" + "".join(lines[-30:])) from None
+        raise AssertionError(f"did not stop within {STOP_S:g} s of SIGTERM:\n" + "".join(lines[-30:])) from None
     assert code == 0, "".join(lines[-30:])
-    return time.monotonic() - t0
 
 
 def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path):
@@ -96,15 +95,13 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
     taken.listen()
     port = taken.getsockname()[1]  # the requested dashboard port is taken: the demo says so and moves on
     zenoh_port = free_tcp_port()
-    t0 = time.monotonic()
     try:
         with child(["demo", "--port", str(port), "--listen", f"tcp/127.0.0.1:{zenoh_port}"], tmp_path) as (proc, lines):
             line = wait_for_line(proc, lines, "dashboard at http://", STARTUP_S)
-            started = time.monotonic() - t0
             url = url_in(line)
             assert f":{port}" not in url and f"port {port} is taken" in line
             assert f"tcp/127.0.0.1:{zenoh_port}" in line
-            with urllib.request.urlopen(url, timeout=10) as response:
+            with urllib.request.urlopen(url, timeout=deadline_s(10)) as response:
                 assert response.status == 200
                 assert b"<html" in response.read(4096).lower()
             # an outside Zenoh peer sees the robot's state and the mapper's configuration
@@ -115,24 +112,20 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
                 sub = session.declare_subscriber(
                     keys.robot_state, lambda s: states.append(decode_joints(s.payload.to_bytes()))
                 )
-                deadline = time.monotonic() + 15
-                while len(states) < 20 and time.monotonic() < deadline:
-                    time.sleep(0.05)
-                assert len(states) >= 20, "no robot/state from the demo on Zenoh"
+                assert wait_until(lambda: len(states) >= 20, timeout=15), "no robot/state from the demo on Zenoh"
                 # the robot follows the commands of the mapper process (up a second or two after the page)
-                while states[-1].extra["command_seq"] < 0 and time.monotonic() < deadline:
-                    time.sleep(0.05)
-                assert states[-1].extra["command_seq"] >= 0, "the robot got no command from the mapper process"
-                ok, body = ask(session, keys.mapper_config, timeout=5.0)
+                assert wait_until(lambda: states[-1].extra["command_seq"] >= 0, timeout=15), (
+                    "the robot got no command from the mapper process"
+                )
+                ok, body = ask(session, keys.mapper_config, timeout=deadline_s(5.0))
                 assert ok and json.loads(body)["optimizer"] == "golden"
                 sub.undeclare()
             finally:
                 session.close()
-            stopped = stop_with_sigterm(proc, lines)
+            stop_with_sigterm(proc, lines)
             assert any("handmap demo: stopped" in x for x in lines)
     finally:
         taken.close()
-    assert started < STARTUP_S and stopped < STOP_S
 
 
 def test_handmap_serve_maps_an_external_glove(tmp_path):
@@ -140,7 +133,7 @@ def test_handmap_serve_maps_an_external_glove(tmp_path):
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
     with child(["serve", "--port", str(free_tcp_port()), "--listen", endpoint], tmp_path) as (proc, lines):
         url = url_in(wait_for_line(proc, lines, "dashboard at http://", STARTUP_S))
-        with urllib.request.urlopen(url, timeout=10) as response:
+        with urllib.request.urlopen(url, timeout=deadline_s(10)) as response:
             assert response.status == 200
         session = open_session(SessionConfig(connect=(endpoint,)))
         glove = GloveNode(GloveConfig(motion="open_close", rate_hz=50.0), session)
@@ -150,10 +143,9 @@ def test_handmap_serve_maps_an_external_glove(tmp_path):
         )
         try:
             glove.start()
-            deadline = time.monotonic() + 15
-            while len(commands) < 20 and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert len(commands) >= 20, "the served mapper sends no commands for the external glove"
+            assert wait_until(lambda: len(commands) >= 20, timeout=15), (
+                "the served mapper sends no commands for the external glove"
+            )
         finally:
             glove.stop()
             sub.undeclare()

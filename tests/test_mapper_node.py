@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 from conftest import random_postures
-from deadlines import wait_until
+from deadlines import deadline_s, wait_until
 from node_util import KEYS, Recorder, mapper_setup, prime, quiet
 from zenoh_util import endpoint, free_port, session
 
@@ -97,7 +97,7 @@ def test_a_burst_gives_one_command_per_sample_taken(human: HandModel, robot: Han
 
 
 def settings(hub: Session, payload: bytes | None = None) -> tuple[bool, dict[str, Any]]:
-    ok, body = ask(hub, KEYS.mapper_config, payload, timeout=5.0)
+    ok, body = ask(hub, KEYS.mapper_config, payload, timeout=deadline_s(5.0))
     return ok, json.loads(body)
 
 

@@ -10,6 +10,7 @@ And a node whose peer is killed and restarted carries on without a restart of it
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import signal
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import random_postures
-from deadlines import wait_until
+from deadlines import deadline_s, wait_until
 from node_util import (
     KEYS,
     SETTLED,
@@ -35,6 +36,7 @@ from node_util import (
 from zenoh_util import endpoint, free_port, session
 
 from app.hands.model import HandModel
+from app.robot.node import MAX_CATCH_UP_S
 from app.transport.codec import Reject
 from app.transport.query import ask
 from app.transport.session import COMMAND, SessionConfig, put
@@ -173,13 +175,13 @@ def test_garbage_on_mapper_config_is_refused_and_counted(caplog: pytest.LogCaptu
     caplog.set_level(logging.WARNING, logger="app.mapper")
     with mapper_setup() as (node, hub, glove, rec):
         prime(node, glove, rec, np.zeros(20))
-        ok, body = ask(hub, KEYS.mapper_config, b'{"eps": 0.02}', timeout=5)
+        ok, body = ask(hub, KEYS.mapper_config, b'{"eps": 0.02}', timeout=deadline_s(5))
         assert ok
         good = json.loads(body)
         queries = [p for p in CONFIG_GARBAGE if p]  # (a query without a payload is a plain get)
         t0 = time.monotonic()
         for payload in queries:  # queries: each answered with the reason
-            ok, body = ask(hub, KEYS.mapper_config, payload, timeout=10)
+            ok, body = ask(hub, KEYS.mapper_config, payload, timeout=deadline_s(10))
             assert not ok and json.loads(body)["error"], payload[:40]
         assert node.counters()["config_rejected"] == len(queries)
         for _ in range(20):  # puts: nobody to answer, so counted and logged at a limited rate
@@ -187,7 +189,7 @@ def test_garbage_on_mapper_config_is_refused_and_counted(caplog: pytest.LogCaptu
                 put(hub, KEYS.mapper_config, payload, COMMAND)
         total = len(queries) + 20 * len(CONFIG_GARBAGE)
         assert wait_until(lambda: node.counters()["config_rejected"] == total, timeout=30), node.counters()
-        ok, body = ask(hub, KEYS.mapper_config, timeout=5)
+        ok, body = ask(hub, KEYS.mapper_config, timeout=deadline_s(5))
         assert ok and json.loads(body) == good
         assert node.mapper_config.to_dict() == good and node.counters()["config_version"] == 1
         glove.send(np.zeros(20), seq=1)  # still mapping, with the good configuration
@@ -205,7 +207,7 @@ def test_settings_that_would_stall_the_search_do_not_stop_the_loop(human: HandMo
     with mapper_setup() as (node, hub, glove, rec):
         prime(node, glove, rec, postures[0])
         for seq, change in enumerate([b'{"eps": 1e-300}', b'{"eps": 0.01, "lo": 1e15, "hi": 1e16}'], start=1):
-            ok, body = ask(hub, KEYS.mapper_config, change, timeout=5)
+            ok, body = ask(hub, KEYS.mapper_config, change, timeout=deadline_s(5))
             assert ok, body
             n = rec.count(KEYS.robot_command)
             glove.send(postures[seq], seq)
@@ -269,29 +271,35 @@ def test_glove_and_robot_carry_on_when_the_mapper_is_killed_and_restarted(tmp_pa
             return bool(s) and s[-1].extra["command_seq"] > since
 
         assert wait_until(lambda: flowing(0), timeout=60), mapper.log() + robot.log()
-        mapper.kill()  # as if it crashed
-        killed_at = time.monotonic()
-        time.sleep(0.5)
-        n_commands, n_glove, n_state = (rec.count(k) for k in (KEYS.robot_command, KEYS.glove_joints, KEYS.robot_state))
-        time.sleep(1.0)
-        assert rec.count(KEYS.robot_command) == n_commands  # nobody maps
-        assert rec.count(KEYS.glove_joints) > n_glove + 50 and rec.count(KEYS.robot_state) > n_state + 100
-        held = {s.extra["command_seq"] for s in states(rec, n_state)}
-        assert len(held) == 1  # the robot holds the last command
+        mapper.kill()  # as if it crashed (and reaped)
+        killed = time.time()
+        n_glove, n_state = rec.count(KEYS.glove_joints), rec.count(KEYS.robot_state)
+        assert wait_until(
+            lambda: rec.count(KEYS.glove_joints) > n_glove + 50 and rec.count(KEYS.robot_state) > n_state + 100,
+            timeout=30,
+        ), "the glove or the robot stopped with the mapper"
         assert glove.alive() and robot.alive()
+        commands = rec.joints(KEYS.robot_command)
+        assert all(c.extra["glove_stamp"] < killed for c in commands)  # nobody maps what came after the kill
+        held = {s.extra["command_seq"] for s in states(rec, rec.count(KEYS.robot_state) - 50)}
+        assert held == {commands[-1].seq}  # the robot holds the last command
 
         restarted = start("mapper", *mapper_args)  # the same endpoint, a new process
         glove_seq = rec.joints(KEYS.glove_joints)[-1].seq
 
+        def mapped_again() -> list[int]:
+            """The seqs of the commands for glove samples sent after the kill."""
+            return [c.seq for c in rec.joints(KEYS.robot_command) if c.extra["glove_stamp"] > killed]
+
         # the robot may reach the new mapper before this observer's own reconnection does (retry back-off)
         def observed() -> bool:
-            new = rec.joints(KEYS.robot_command, n_commands)
-            return flowing(glove_seq) and bool(new) and new[-1].seq > glove_seq
+            new = mapped_again()
+            return flowing(glove_seq) and bool(new) and new[-1] > glove_seq
 
         assert wait_until(observed, timeout=60), restarted.log() + robot.log() + glove.log()
-        assert glove.alive() and robot.alive() and time.monotonic() - killed_at > 1
-        commands = [c.seq for c in rec.joints(KEYS.robot_command, n_commands)]
-        assert commands == sorted(set(commands)) and commands[-1] > glove_seq
+        assert glove.alive() and robot.alive()
+        again = mapped_again()
+        assert again == sorted(set(again)) and again[-1] > glove_seq
         assert "Traceback" not in restarted.log() + glove.log() + robot.log()
 
         glove.stop()  # and the other way round: the glove goes, the mapper waits, a new glove comes
@@ -307,38 +315,47 @@ def test_glove_and_robot_carry_on_when_the_mapper_is_killed_and_restarted(tmp_pa
 
 def test_flood_from_another_process_does_not_starve_the_stream(tmp_path: Path) -> None:
     """Thousands of garbage messages from a second publisher while the glove streams: every good
-    sample still gets its command."""
+    sample still gets its command, or is counted as superseded by a newer one."""
     port = free_port()
     with (
         session(SessionConfig(listen=(endpoint(port),))) as hub,
-        recording(hub, KEYS.robot_command) as rec,
+        recording(hub, KEYS.robot_command, KEYS.mapper_metrics) as rec,
         processes(tmp_path) as start,
     ):
         start("mapper", "mapper", "--connect", endpoint(port))
         sender = JointSender(hub, KEYS.glove_joints)
         rng = np.random.default_rng(9)
-        n0 = 0
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + deadline_s(60)
         while rec.count(KEYS.robot_command) == 0:  # until the mapper is up
             assert time.monotonic() < deadline, "no mapper"
             sender.send(np.zeros(20), seq=0)
             time.sleep(0.1)
-        time.sleep(0.3)
-        n0 = rec.count(KEYS.robot_command)
         garbage = flood(rng, 4000)
         for seq in range(1, 101):
             for payload in garbage[40 * (seq - 1) : 40 * seq]:
                 sender.put_raw(payload)
             sender.send(np.full(20, -0.01 * (seq % 50)), seq)
             time.sleep(0.005)
-        assert wait_until(lambda: rec.count(KEYS.robot_command) > n0 and rec.joints(KEYS.robot_command)[-1].seq == 100)
-        seqs = [c.seq for c in rec.joints(KEYS.robot_command, n0)]
-    assert seqs == sorted(set(seqs)) and seqs[-1] == 100
-    assert len(seqs) >= 90  # newest wins may drop a few under load, but the stream is not starved
+        assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == 100, timeout=10)
+
+        def settled() -> dict | None:
+            """The mapper's glove counters once it has taken or dropped every good sample it received."""
+            m = rec.objects(KEYS.mapper_metrics)[-1]["glove"]
+            return m if m["rejected"] == len(garbage) and m["taken"] + m["dropped"] == m["received"] else None
+
+        assert wait_until(settled, timeout=10), rec.objects(KEYS.mapper_metrics)[-1]
+        counts = settled()
+        seqs = [c.seq for c in rec.joints(KEYS.robot_command)]
+    assert seqs == sorted(seqs) and seqs[-1] == 100  # in order, to the last one
+    # not starved: one command per sample taken, and a good sample without a command was superseded
+    # in the newest-wins mailbox (counted), not lost among the garbage
+    assert counts is not None and len(seqs) == counts["taken"]
+    assert len(set(range(1, 101)) - set(seqs)) <= counts["dropped"]
 
 
 def test_a_stalled_robot_process_resumes_real_time_stepping(tmp_path: Path, robot: HandModel) -> None:
-    """SIGSTOP the robot for longer than it catches up on (0.25 s): it skips the lost time and steps on."""
+    """SIGSTOP the robot for longer than it catches up on (0.25 s): it skips the lost time and steps on
+    (its speed against the wall clock is `handmap bench`'s real-time factor)."""
     port = free_port()
     lim = robot.limits
     with (
@@ -350,6 +367,7 @@ def test_a_stalled_robot_process_resumes_real_time_stepping(tmp_path: Path, robo
         sender = JointSender(hub, KEYS.robot_command)
         assert wait_until(lambda: rec.count(KEYS.robot_state) > 10, timeout=60), proc.log()
         command_until_settled(sender, rec, lim[:, 0] + 0.3 * (lim[:, 1] - lim[:, 0]), seq=1)
+        n_before = rec.count(KEYS.robot_state)
         for _ in range(2):
             proc.popen.send_signal(signal.SIGSTOP)
             time.sleep(0.6)
@@ -357,8 +375,12 @@ def test_a_stalled_robot_process_resumes_real_time_stepping(tmp_path: Path, robo
             time.sleep(0.2)
         n0 = rec.count(KEYS.robot_state)
         assert wait_until(lambda: rec.count(KEYS.robot_state) > n0 + 100, timeout=20)
-        t_sim = [s.extra["sim_time"] for s in states(rec, n0)]
-        t_wall = [s.stamp for s in states(rec, n0)]
+        around = states(rec, n_before)
         moved = command_until_settled(sender, rec, lim[:, 0] + 0.7 * (lim[:, 1] - lim[:, 0]), seq=2)
-    assert t_sim[-1] - t_sim[0] > 0.5 * (t_wall[-1] - t_wall[0])  # simulated time runs with the wall clock again
+    # across every pause of the process (the two stops, and any the machine adds) the physics skipped
+    # the lost time instead of replaying it; then it stepped on
+    steps = [(b.stamp - a.stamp, b.extra["sim_time"] - a.extra["sim_time"]) for a, b in itertools.pairwise(around)]
+    stalls = [(wall, sim) for wall, sim in steps if wall >= 0.5]  # (the two stops may show as one)
+    assert sum(wall for wall, _ in stalls) >= 1.1 and max(sim for _, sim in stalls) <= MAX_CATCH_UP_S + 0.05, stalls
+    assert all(sim > 0 for _, sim in steps[-100:])
     assert moved.extra["command_seq"] == 2

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 import pytest
-from deadlines import wait_until
+from deadlines import deadline_s, wait_until
 from zenoh_util import child, endpoint, free_port, session, session_pair, wait_matched
 
 from app.transport.codec import Reject, decode_joints, encode_joints
@@ -403,7 +403,7 @@ def test_a_slow_queryable_is_not_a_refusal() -> None:
     with session_pair() as (a, b, _):
         slow_q = serve_queryable(a, "test/slow", slow)
         refusing_q = serve_queryable(a, "test/refusing", lambda payload: (False, b'{"error": "no"}'))
-        assert ask(b, "test/refusing", timeout=5) == (False, b'{"error": "no"}')
+        assert ask(b, "test/refusing", timeout=deadline_s(5)) == (False, b'{"error": "no"}')
         with pytest.raises(TransportError, match=r"no answer on test/slow within 0\.3 s"):
             ask(b, "test/slow", timeout=0.3)
         replies: list[tuple[bool, bytes]] = []
