@@ -367,7 +367,7 @@ def test_a_stalled_robot_process_resumes_real_time_stepping(tmp_path: Path, robo
         sender = JointSender(hub, KEYS.robot_command)
         assert wait_until(lambda: rec.count(KEYS.robot_state) > 10, timeout=60), proc.log()
         command_until_settled(sender, rec, lim[:, 0] + 0.3 * (lim[:, 1] - lim[:, 0]), seq=1)
-        n_before = rec.count(KEYS.robot_state)
+        n_before = rec.count(KEYS.robot_state) - 1  # from the last state before the first stop
         for _ in range(2):
             proc.popen.send_signal(signal.SIGSTOP)
             time.sleep(0.6)
