@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
+from deadlines import deadline_s
 from zenoh_util import free_port
 
 from app.cli import build_parser
@@ -132,7 +133,9 @@ def test_readme_tls_setup_carries_messages_and_refuses_strangers(tmp_path: Path)
     block = readme_cert_block()
     assert block.startswith("ROUTER_HOST=")
     script = 'ROUTER_HOST=localhost ROUTER_IP=127.0.0.1 NODES="glove robot"\n' + block.split("\n", 1)[1]
-    run = subprocess.run(["bash", "-euc", script], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        ["bash", "-euc", script], cwd=tmp_path, capture_output=True, text=True, timeout=deadline_s(120)
+    )
     assert run.returncode == 0, run.stderr
     port = free_port()
     tls = "transport/link/tls/"

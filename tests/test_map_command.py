@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from deadlines import deadline_s
 
 from app.errors import TrajectoryFileError
 from app.joints import JOINT_NAMES
@@ -14,7 +15,7 @@ from tests.conftest import random_postures
 
 
 def handmap(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["handmap", *args], capture_output=True, text=True, timeout=120)
+    return subprocess.run(["handmap", *args], capture_output=True, text=True, timeout=deadline_s(120))
 
 
 @pytest.fixture

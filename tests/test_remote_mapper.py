@@ -22,7 +22,7 @@ import threading
 import numpy as np
 import pytest
 from conftest import random_postures
-from deadlines import wait_until
+from deadlines import deadline_s, wait_until
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from node_util import KEYS, mapper_setup, prime
@@ -291,6 +291,8 @@ def test_a_refused_priority_says_what_would_work() -> None:
         print("RESULT", raise_thread_priority(50, logging.getLogger("t")), os.sched_getscheduler(0) == os.SCHED_OTHER)
     """)
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, cwd="/", timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=env, cwd="/", timeout=deadline_s(60)
+    )
     assert "RESULT False True" in out.stdout, out.stdout + out.stderr
     assert "CAP_SYS_NICE" in out.stderr and "--realtime-priority 0" in out.stderr

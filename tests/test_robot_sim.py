@@ -19,6 +19,7 @@ import time
 import mujoco
 import numpy as np
 import pytest
+from deadlines import deadline_s
 
 from app.errors import InputError, ModelError, UnknownJoint
 from app.hands.body import SERVO_DAMPING_RATIO, SERVO_NATURAL_FREQUENCY
@@ -237,7 +238,9 @@ print("OK")
 
 def test_render_offscreen_with_egl() -> None:
     env = dict(os.environ, MUJOCO_GL="egl")
-    result = subprocess.run([sys.executable, "-c", _RENDER], env=env, capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [sys.executable, "-c", _RENDER], env=env, capture_output=True, text=True, timeout=deadline_s(60)
+    )
     assert result.returncode == 0, result.stderr
     if result.stdout.startswith("NO_GL"):
         pytest.skip(f"no EGL here: {result.stdout.strip()}")

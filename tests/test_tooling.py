@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from deadlines import deadline_s
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -19,5 +20,5 @@ ROOT = Path(__file__).resolve().parents[1]
     ids=["ruff-check", "ruff-format", "mypy"],
 )
 def test_tool_passes(command):
-    run = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    run = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=deadline_s(300))
     assert run.returncode == 0, run.stdout + run.stderr

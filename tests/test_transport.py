@@ -97,7 +97,7 @@ def test_a_client_without_a_router_fails_at_once() -> None:
     t0 = time.monotonic()
     with pytest.raises(TransportError, match="cannot open"):
         open_session(SessionConfig(mode="client", connect=(endpoint(free_port()),)))
-    assert time.monotonic() - t0 < 15
+    assert time.monotonic() - t0 < deadline_s(15)  # a deadline: it does not hang
 
 
 def test_zenoh_config_file_is_used_untouched(tmp_path) -> None:
@@ -173,7 +173,7 @@ def test_every_message_arrives_intact_and_in_order_between_two_sessions() -> Non
         sent = [encode_joints(positions(i), stamp=time.time(), seq=i) for i in range(n)]
         for payload in sent:
             pub.put(payload)
-        assert done.wait(10), f"{len(got)} of {n} arrived"
+        assert done.wait(deadline_s(10)), f"{len(got)} of {n} arrived"
         sub.undeclare()
     assert got == sent
     assert [decode_joints(p).seq for p in got] == list(range(n))
@@ -235,9 +235,9 @@ def test_every_message_arrives_intact_and_in_order_across_processes() -> None:
     with session(SessionConfig(listen=(endpoint(port),))) as s:
         sub = s.declare_subscriber("test/xproc", on_sample)
         with child(["-c", PUBLISHER, str(port), str(n)]) as proc:
-            _, err = proc.communicate(timeout=30)
+            _, err = proc.communicate(timeout=deadline_s(30))
             assert proc.returncode == 0, err
-        assert done.wait(5), f"{len(box_seq)} of {n} arrived"
+        assert done.wait(deadline_s(5)), f"{len(box_seq)} of {n} arrived"
         sub.undeclare()
     assert box_seq == list(range(n)) and not bad
 
@@ -270,7 +270,7 @@ def test_mailbox_take_waits_and_close_wakes() -> None:
     assert letter is not None and letter.value == 7
     threading.Timer(0.05, box.close).start()
     t0 = time.monotonic()
-    assert box.take(timeout=None) is None and time.monotonic() - t0 < 5
+    assert box.take(timeout=None) is None and time.monotonic() - t0 < deadline_s(5)  # woken, not hung
 
 
 def test_mailbox_counters_add_up_under_concurrency() -> None:
@@ -409,7 +409,7 @@ def test_a_slow_queryable_is_not_a_refusal() -> None:
         replies: list[tuple[bool, bytes]] = []
         done = threading.Event()
         ask_later(b, "test/slow", lambda ok, body: replies.append((ok, body)), done.set, timeout=0.3)
-        assert done.wait(5) and replies == []
+        assert done.wait(deadline_s(5)) and replies == []
         time.sleep(2 * delay_s)  # the queryable is idle again
         assert ask(b, "test/slow", timeout=5 * delay_s) == (True, b'{"slow": true}')
         del slow_q, refusing_q
