@@ -41,9 +41,10 @@ PAGE_TIMEOUT_S = deadline_s(60.0)  # loading a page and every action on it (Play
 VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faster pages
 
 
-def pump(page, predicate: Callable[[], object], timeout: float = 30.0) -> bool:
+def pump(page, predicate: Callable[[], object], timeout: float = 60.0) -> bool:
     """Poll until deadline_s(timeout) while letting the browser run (Playwright needs its calls to
-    process events)."""
+    process events). The page usually reflects a change within 1-2 s here, also under load, but a
+    starved software-WebGL page has taken over 30 s."""
     deadline = time.monotonic() + deadline_s(timeout)
     while time.monotonic() < deadline:
         if predicate():
@@ -67,7 +68,8 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
     )
     with Stack(config) as s:
         assert s.mapper is not None
-        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=30), "the mapper maps no glove samples"
+        # a cold start (a fresh normalization cache, numba compiling in the mapper process) takes a while
+        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=120), "the mapper maps no glove samples"
         yield s
 
 
