@@ -21,7 +21,8 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from zenoh_util import free_port, wait_until
+from deadlines import deadline_s, wait_until
+from zenoh_util import free_port
 
 from app.cli import build_parser
 from app.transport.keys import Keys
@@ -148,7 +149,9 @@ def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     nodes = "glove mapper robot dashboard monitor"
     script = f'ROUTER_HOST=localhost ROUTER_IP=127.0.0.1 NODES="{nodes}"\n' + block.split("\n", 1)[1]
     directory = tmp_path_factory.mktemp("tls")
-    run = subprocess.run(["bash", "-euc", script], cwd=directory, capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        ["bash", "-euc", script], cwd=directory, capture_output=True, text=True, timeout=deadline_s(300)
+    )
     assert run.returncode == 0, run.stderr
     return directory
 

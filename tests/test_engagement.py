@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from deadlines import deadline_s, wait_until
 from node_util import KEYS, JointSender, mapper_setup, processes, quiet, recording, states
 from test_safety import flood
-from zenoh_util import endpoint, free_port, session, wait_until
+from zenoh_util import endpoint, free_port, session
 
 from app.hands.model import HandModel
 from app.mapping.limits import MotionLimits
@@ -28,7 +29,7 @@ BOUND = 2.0 * 0.01  # rad: one glove period's worth of the velocity limit
 
 
 def engage(hub, engaged: bool) -> dict:
-    ok, body = ask(hub, KEYS.mapper_engage, json.dumps({"engaged": engaged}).encode(), timeout=10)
+    ok, body = ask(hub, KEYS.mapper_engage, json.dumps({"engaged": engaged}).encode(), timeout=deadline_s(10))
     assert ok, body
     return json.loads(body)
 
@@ -53,11 +54,11 @@ def test_disengaged_maps_without_commanding_and_engaging_ramps_from_the_robot(hu
     robot_at[0::4] = 0.0
     with mapper_setup(engaged=False, limits=LIMITS) as (node, hub, glove, rec):
         state = JointSender(hub, KEYS.robot_state)
-        seq = 1
+        seq, deadline = 1, time.monotonic() + deadline_s(60)
         while not any(m.get("seq", 0) >= 1 for m in rec.objects(KEYS.mapper_metrics)):  # mapped, not commanded
             state.send(robot_at, seq)
             seq = stream(glove, fist(human), seq, 5)
-            assert seq < 5000, "no metrics"
+            assert time.monotonic() < deadline, "no metrics"
         assert rec.count(KEYS.robot_command) == 0
         assert engage(hub, False)["engaged"] is False  # asking for the current state changes nothing
         metrics = [m for m in rec.objects(KEYS.mapper_metrics) if "seq" in m]
@@ -94,10 +95,10 @@ def test_disengaged_maps_without_commanding_and_engaging_ramps_from_the_robot(hu
 )  # fmt: skip
 def test_bad_engage_requests_are_refused_with_the_expected_form(payload: bytes) -> None:
     with mapper_setup(engaged=False) as (node, hub, _, _):
-        ok, body = ask(hub, KEYS.mapper_engage, payload, timeout=10)
+        ok, body = ask(hub, KEYS.mapper_engage, payload, timeout=deadline_s(10))
         put(hub, KEYS.mapper_engage, payload, COMMAND)
         time.sleep(0.2)
-        state_ok, state = ask(hub, KEYS.mapper_engage, timeout=10)
+        state_ok, state = ask(hub, KEYS.mapper_engage, timeout=deadline_s(10))
     assert not ok and '{"engaged": true}' in json.loads(body)["error"]
     assert state_ok and json.loads(state)["engaged"] is False and not node.engagement.engaged
 
@@ -144,7 +145,7 @@ def test_garbage_on_robot_state_is_counted_and_the_last_good_state_stays(human: 
     robot_at[0::4] = 0.0
     with mapper_setup(engaged=False, limits=LIMITS) as (node, hub, glove, rec):
         state = JointSender(hub, KEYS.robot_state)
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + deadline_s(30)
         while node.robot_state.latest is None:  # until the route is up
             state.send(robot_at, 1)
             time.sleep(0.05)
@@ -181,10 +182,10 @@ def test_robot_holds_while_disengaged_and_no_command_jumps(tmp_path: Path, human
         glove = JointSender(hub, KEYS.glove_joints)
         mapper = start("mapper", *mapper_args)
         robot = start("robot", "robot", "--connect", endpoint(port))
-        seq = 1
+        seq, deadline = 1, time.monotonic() + deadline_s(120)  # a cold start compiles the kernels
         while not any(m.get("seq", 0) > 0 for m in rec.objects(KEYS.mapper_metrics)):  # up, mapping, disengaged
             seq = stream(glove, fist(human), seq, 10)
-            assert seq < 20_000, mapper.log() + robot.log()
+            assert time.monotonic() < deadline, mapper.log() + robot.log()
         assert wait_until(lambda: rec.count(KEYS.robot_state) > 50, timeout=60), robot.log()
         seq = stream(glove, fist(human), seq, 50)
         held = states(rec, rec.count(KEYS.robot_state) - 40)
@@ -201,7 +202,7 @@ def test_robot_holds_while_disengaged_and_no_command_jumps(tmp_path: Path, human
         time.sleep(0.5)
         mapper = start("mapper", *mapper_args, "--engaged")
         n_before = rec.count(KEYS.robot_command)
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + deadline_s(60)
         while rec.count(KEYS.robot_command) < n_before + 30:  # the restarted mapper commands the open hand
             seq = stream(glove, np.zeros(20), seq, 5)
             assert time.monotonic() < deadline, mapper.log()
