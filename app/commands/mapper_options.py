@@ -37,46 +37,26 @@ def add_mapper_node_arguments(p: argparse.ArgumentParser, *, engaged: bool = Fal
     """--stale-after, --disengage-after, --engaged, the motion limits and --realtime-priority (defaults:
     MapperNodeConfig's, but `engaged`: the demo starts engaged, a mapper for a real robot does not)."""
     d, limits = MapperNodeConfig(), MotionLimits()
-    p.add_argument(
-        "--stale-after", type=float, default=d.stale_after_s, metavar="S", help="hold after S s without glove input"
-    )
-    p.add_argument(
-        "--disengage-after",
-        type=float,
-        default=d.disengage_after_s,
-        metavar="S",
-        help=f"disengage after S s without glove input, 0: never (default: {d.disengage_after_s:g})",
-    )
+    numbers = [  # flag, type, default, metavar, help
+        ("--stale-after", float, d.stale_after_s, "S", "hold after S s without glove input"),
+        ("--disengage-after", float, d.disengage_after_s, "S",
+         f"disengage after S s without glove input, 0: never (default: {d.disengage_after_s:g})"),
+        ("--max-velocity", float, limits.max_velocity, "RAD_S",
+         f"joint velocity limit on commands, 0: none (default: {limits.max_velocity:g})"),
+        ("--max-acceleration", float, 0.0, "RAD_S2", "joint acceleration limit, 0: none (default)"),
+        ("--max-step-time", float, limits.max_step_s, "S",
+         f"longest time one command's step covers: the glove's period (default: {limits.max_step_s:g})"),
+        ("--realtime-priority", int, d.realtime_priority, "N",
+         f"SCHED_FIFO priority 1..99 of the mapper's loop thread, 0: normal (default: {d.realtime_priority})"),
+    ]  # fmt: skip
+    for flag, kind, default, metavar, text in numbers:
+        p.add_argument(flag, type=kind, default=default, metavar=metavar, help=text)
     p.add_argument(
         "--engaged",
         action=argparse.BooleanOptionalAction,
         default=engaged,
         help="start engaged: publish commands at once (default: %(default)s; else engage from the dashboard "
         "or with a put on mapper/engage)",
-    )
-    p.add_argument(
-        "--max-velocity",
-        type=float,
-        default=limits.max_velocity,
-        metavar="RAD_S",
-        help=f"joint velocity limit on commands, 0: none (default: {limits.max_velocity:g})",
-    )
-    p.add_argument(
-        "--max-acceleration", type=float, default=0.0, metavar="RAD_S2", help="joint acceleration limit, 0: none"
-    )
-    p.add_argument(
-        "--max-step-time",
-        type=float,
-        default=limits.max_step_s,
-        metavar="S",
-        help=f"longest time one command's step covers: the glove's period (default: {limits.max_step_s:g})",
-    )
-    p.add_argument(
-        "--realtime-priority",
-        type=int,
-        default=d.realtime_priority,
-        metavar="N",
-        help=f"SCHED_FIFO priority 1..99 of the mapper's loop thread, 0: normal (default: {d.realtime_priority})",
     )
 
 
