@@ -184,10 +184,13 @@ def test_stale_input_holds_the_last_command_and_says_so(human: HandModel) -> Non
         t_stale = time.time()  # status sent from now on says stale (some sent before may still be in flight)
         assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == 19)
         n_commands, m0 = rec.count(KEYS.robot_command), rec.count(KEYS.mapper_metrics)
-        assert wait_until(lambda: rec.count(KEYS.mapper_metrics) >= m0 + 5, timeout=10)  # status keeps coming
+
+        def fresh_status() -> list[dict[str, Any]]:
+            return [m for m in rec.objects(KEYS.mapper_metrics, m0) if "seq" not in m and m["stamp"] > t_stale]
+
+        assert wait_until(lambda: len(fresh_status()) >= 4, timeout=10)  # status keeps coming
         assert rec.count(KEYS.robot_command) == n_commands  # and no command while stale
-        status = [m for m in rec.objects(KEYS.mapper_metrics, m0) if "seq" not in m and m["stamp"] > t_stale]
-        assert len(status) >= 4 and all(m["stale"] is True for m in status)
+        assert all(m["stale"] is True for m in fresh_status())
         assert all(m.get("seq", 0) <= 19 for m in rec.objects(KEYS.mapper_metrics, m0))
         glove.send(postures[0], seq=20)  # the glove comes back: commands resume
         wait_command(rec, n_commands)
