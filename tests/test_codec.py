@@ -24,8 +24,10 @@ from app.transport.codec import (
     Reject,
     decode_joints,
     decode_json_object,
+    decoder_for,
     encode_joints,
     encode_json,
+    joint_set,
 )
 from app.transport.ratelimit import RejectLog
 
@@ -212,6 +214,67 @@ def test_size_cap_is_inclusive() -> None:
     good = message()
     assert_valid(decode_joints(good + b" " * (MAX_PAYLOAD_BYTES - len(good))))
     assert decode_json_object(b'{"a": [1, 2]}') == {"a": [1, 2]}
+
+
+# ------------------------------------------------------------------------------ a robot's own joints
+
+ROBOT = tuple(f"joint_{i}.0" for i in range(16))  # an Allegro-like command order, 16 joints
+
+
+def robot_message(**fields: object) -> bytes:
+    return message(**{"name": list(ROBOT), "position": [0.1] * 16, **fields})
+
+
+def test_robot_joints_round_trip_by_name_in_any_order() -> None:
+    decode = decoder_for(ROBOT)
+    pos, vel = RNG.uniform(-1, 1, 16), RNG.normal(size=16)
+    data = encode_joints(pos, stamp=5.0, seq=2, velocity=vel, joints=joint_set(ROBOT))
+    assert json.loads(data)["name"] == list(ROBOT)  # a robot's joints always travel by name
+    m = decode(data)
+    assert np.array_equal(m.position, pos) and np.array_equal(m.velocity, vel)
+    order = RNG.permutation(16)
+    m = decode(robot_message(name=[ROBOT[i] for i in order], position=pos[order].tolist()))
+    assert np.array_equal(m.position, pos)
+
+
+def test_robot_state_extras_follow_name() -> None:
+    order = RNG.permutation(16)
+    target = np.arange(16) * 0.1
+    payload = robot_message(name=[ROBOT[i] for i in order], target=target[order].tolist(), tracking_error=[0.0] * 16)
+    m = decoder_for(ROBOT, robot_state=True)(payload)
+    assert np.array_equal(m.extra["target"], target)
+
+
+ROBOT_REJECTIONS = [
+    (robot_message(name=None), Reject.MISSING_FIELD),  # position alone does not say which robot joint is which
+    (robot_message(position=[0.1] * 20), Reject.WRONG_LENGTH),
+    (robot_message(name=list(ROBOT[:15])), Reject.WRONG_LENGTH),
+    (message(name=list(JOINT_NAMES)), Reject.WRONG_LENGTH),  # the human 20 on a 16-joint robot's key
+    (robot_message(name=[*ROBOT[:15], "index_mcp"]), Reject.UNKNOWN_NAME),
+    (robot_message(name=[*ROBOT[:15], ROBOT[0]]), Reject.DUPLICATE_NAME),
+    (overflow(name=list(ROBOT), position=[0.1] * 15 + [MARK]), Reject.NOT_FINITE),
+    (robot_message(target=[0.0] * 20), Reject.WRONG_LENGTH),
+    (robot_message(tracking_error="none"), Reject.BAD_TYPE),
+]
+
+
+@pytest.mark.parametrize(("payload", "reason"), ROBOT_REJECTIONS, ids=[r.value for _, r in ROBOT_REJECTIONS])
+def test_robot_joints_are_decoded_strictly(payload: bytes, reason: Reject) -> None:
+    with pytest.raises(DecodeError) as info:
+        decoder_for(ROBOT, robot_state=True)(payload)
+    assert info.value.reason is reason, info.value.detail
+
+
+def test_robot_unknown_name_lists_the_robot_joints() -> None:
+    with pytest.raises(DecodeError, match=r"'index_mcp'; valid: joint_0\.0, joint_1\.0, .*joint_15\.0"):
+        decoder_for(ROBOT)(robot_message(name=[*ROBOT[:15], "index_mcp"]))
+
+
+def test_robot_encode_refuses_the_wrong_length_and_nan() -> None:
+    with pytest.raises(EncodeError, match=r"expected shape \(16,\) in the robot's command order"):
+        encode_joints(np.zeros(20), stamp=1.0, seq=0, joints=joint_set(ROBOT))
+    with pytest.raises(EncodeError, match=r"joint_3\.0"):
+        encode_joints(np.where(np.arange(16) == 3, np.nan, 0.0), stamp=1.0, seq=0, joints=joint_set(ROBOT))
 
 
 # ------------------------------------------------------------------------------ fuzzing

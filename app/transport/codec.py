@@ -8,12 +8,17 @@ Wire shape (UTF-8 JSON object, Zenoh encoding `application/json`):
 - `name` may be omitted when `position` is in canonical order (SPEC section 1); when present it
   must name each of the 20 canonical joints once, in any order, and `position` / `velocity`
   follow it. Decoding always returns canonical order.
+- A robot profile's `robot/command` and `robot/state` carry the robot's own joints instead
+  (`decoder_for(profile.command_order)`, `encode_joints(..., names=...)`): `name` is then required
+  and must name each of the robot's joints once, in any order; decoding returns the robot's command
+  order. The glove key always carries the 20 canonical human joints.
 - Any other top-level field is kept in `JointMessage.extra` (e.g. stage timestamps for the
   latency split, `"t_mapped": 1.7e9`). Extra values must be a string, a finite number, a bool,
   null, or a flat list of finite numbers.
 
-`decode_robot_state` also checks the per-joint extras of `robot/state` (`target`,
-`tracking_error`: 20 numbers each, when present).
+A `robot/state` decoder (`decoder_for(names, robot_state=True)`, `decode_robot_state` for the 20
+canonical joints) also checks the per-joint extras `target` and `tracking_error`: one number per
+joint each, when present, following `name` like `position` (reordered alike).
 
 `decode` never raises anything but `DecodeError`, whose `reason` is one `Reject` member: that is
 what the mailbox counts and the rate-limited log names. Nothing the network sends gets past it
@@ -23,6 +28,7 @@ as anything else (fuzzed in tests/test_codec.py).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -31,17 +37,15 @@ import numpy as np
 import orjson
 
 from app.errors import HandmapError
-from app.joints import JOINT_NAMES, N_JOINTS, reorder
+from app.joints import JOINT_NAMES
 
 MAX_PAYLOAD_BYTES = 64 * 1024  # a 20-joint message is ~0.5 KiB; anything above 64 KiB is rejected unread
 MAX_EXTRA_FIELDS = 64  # extra top-level fields beyond stamp, seq, name, position, velocity
 MAX_EXTRA_LIST = 1024  # longest list allowed as an extra value
 MAX_STRING = 1024  # longest string allowed as an extra value
 _RESERVED = ("stamp", "seq", "name", "position", "velocity")
-_CANONICAL = list(JOINT_NAMES)
-_KNOWN = frozenset(JOINT_NAMES)
 _SEQ_MAX = 2**63 - 1
-STATE_VECTORS = ("target", "tracking_error")  # per-joint extras of a robot/state message, canonical order
+STATE_VECTORS = ("target", "tracking_error")  # per-joint extras of a robot/state message, following `name`
 
 
 class Reject(StrEnum):
@@ -53,8 +57,8 @@ class Reject(StrEnum):
     NOT_OBJECT = "not_object"  # JSON, but not an object
     MISSING_FIELD = "missing_field"  # no stamp, seq or position
     BAD_TYPE = "bad_type"  # a field of the wrong type (a string where a number goes, ...)
-    WRONG_LENGTH = "wrong_length"  # position, name or velocity not 20 long
-    UNKNOWN_NAME = "unknown_name"  # a name that is not one of the 20 canonical joints
+    WRONG_LENGTH = "wrong_length"  # position, name or velocity not one value per expected joint
+    UNKNOWN_NAME = "unknown_name"  # a name that is not one of the expected joints
     DUPLICATE_NAME = "duplicate_name"  # a joint named twice
     NOT_FINITE = "not_finite"  # a number that overflows to infinity (1e999)
 
@@ -81,7 +85,8 @@ class JointMessage:
     """A decoded joint message.
 
     stamp: sender's time.time() when it sent [s]; seq: sender's counter, increasing by 1.
-    position: (20,) [rad] and velocity: (20,) [rad/s] or None, both in canonical order.
+    position: (n,) [rad] and velocity: (n,) [rad/s] or None, both in the decoder's joint order
+    (the 20 canonical joints, or a robot's command joints).
     extra: every other top-level field, as sent (e.g. stage timestamps [s]).
     """
 
@@ -90,6 +95,37 @@ class JointMessage:
     position: np.ndarray
     velocity: np.ndarray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class JointSet:
+    """The joints a message carries, in the order the program uses: names (n,), their index, and
+    whether `name` may be left out (only for the canonical 20, whose order SPEC 1 fixes)."""
+
+    names: tuple[str, ...]
+    name_optional: bool
+    index: dict[str, int] = field(init=False)  # name -> position in names
+    listed: list[str] = field(init=False)  # names as a list (what the `name` field holds)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "index", {n: i for i, n in enumerate(self.names)})
+        object.__setattr__(self, "listed", list(self.names))
+        if len(self.index) != len(self.names):
+            raise ValueError(f"joint names must be unique, got {self.names}")
+
+    def describe(self) -> str:
+        if self.name_optional:
+            return "<finger>_<abd|mcp|pip|dip> for thumb, index, middle, ring, little (SPEC 1)"
+        return ", ".join(self.names)
+
+
+CANONICAL = JointSet(JOINT_NAMES, name_optional=True)
+
+
+def joint_set(names: Sequence[str]) -> JointSet:
+    """The JointSet for a name list: CANONICAL for the 20 canonical joints in order, else a robot's."""
+    names = tuple(names)
+    return CANONICAL if names == JOINT_NAMES else JointSet(names, name_optional=False)
 
 
 # ---------------------------------------------------------------------------------------- encode
@@ -135,13 +171,15 @@ def _non_finite(obj: Any, path: str) -> str | None:
     return None
 
 
-def _vector(values: Any, what: str) -> np.ndarray:
+def _vector(values: Any, what: str, joints: JointSet) -> np.ndarray:
     arr = np.ascontiguousarray(values, dtype=np.float64)
-    if arr.shape != (N_JOINTS,):
-        raise EncodeError(f"{what}: expected shape ({N_JOINTS},) in canonical joint order, got {arr.shape}")
+    n = len(joints.names)
+    if arr.shape != (n,):
+        order = "canonical joint order" if joints.name_optional else "the robot's command order"
+        raise EncodeError(f"{what}: expected shape ({n},) in {order}, got {arr.shape}")
     finite = np.isfinite(arr)
     if not finite.all():
-        bad = [JOINT_NAMES[i] for i in np.flatnonzero(~finite)]
+        bad = [joints.names[i] for i in np.flatnonzero(~finite)]
         raise EncodeError(f"{what}: values must be finite; not for {', '.join(bad)}")
     return arr
 
@@ -154,12 +192,14 @@ def encode_joints(
     velocity: Any | None = None,
     extra: dict[str, Any] | None = None,
     with_names: bool = False,
+    joints: JointSet = CANONICAL,
 ) -> bytes:
-    """(20,) angles [rad] in canonical order -> UTF-8 JSON bytes of SPEC section 9.
+    """(n,) angles [rad] in `joints` order (default: the canonical 20) -> UTF-8 JSON bytes of SPEC 9.
 
-    stamp [s] (usually time.time()), seq >= 0. velocity: (20,) [rad/s] or None. extra: more
+    stamp [s] (usually time.time()), seq >= 0. velocity: (n,) [rad/s] or None. extra: more
     top-level fields (names other than stamp, seq, name, position, velocity). with_names adds the
-    `name` list (~300 bytes; receivers do not need it for canonical order). Raises EncodeError.
+    `name` list (~300 bytes; receivers do not need it for canonical order); a robot's joints always
+    carry it. Raises EncodeError.
     ~3 us for 20 joints on the 2-core dev machine; floats round-trip exactly.
     """
     if not math.isfinite(stamp):
@@ -167,11 +207,11 @@ def encode_joints(
     if isinstance(seq, bool) or not isinstance(seq, int | np.integer) or not 0 <= seq <= _SEQ_MAX:
         raise EncodeError(f"seq must be an integer in 0..2**63-1, got {seq!r}")
     message: dict[str, Any] = {"stamp": float(stamp), "seq": int(seq)}
-    if with_names:
-        message["name"] = _CANONICAL
-    message["position"] = _vector(position, "position")
+    if with_names or not joints.name_optional:
+        message["name"] = joints.listed
+    message["position"] = _vector(position, "position", joints)
     if velocity is not None:
-        message["velocity"] = _vector(velocity, "velocity")
+        message["velocity"] = _vector(velocity, "velocity", joints)
     if extra:
         clash = [k for k in extra if k in _RESERVED]
         if clash:
@@ -255,31 +295,33 @@ def _extra_value(key: str, value: Any) -> None:
     )
 
 
-def decode_joints(payload: bytes | bytearray | memoryview) -> JointMessage:
-    """UTF-8 JSON bytes -> JointMessage, (20,) arrays in canonical order; raises DecodeError."""
-    obj = decode_json_object(payload)
-    try:
-        return _joints(obj)
-    except OverflowError:  # an integer literal too large for a float, e.g. 1 followed by 400 zeros
-        raise _fail(Reject.NOT_FINITE, "a number too large for a float") from None
+def decoder_for(names: Sequence[str], *, robot_state: bool = False) -> Callable[[bytes], JointMessage]:
+    """A strict decoder (UTF-8 JSON bytes -> JointMessage, (n,) arrays in `names` order) for messages
+    that carry exactly these joints; robot_state also checks `target` and `tracking_error`.
+    The decoder raises only DecodeError. For the 20 canonical joints: `decode_joints`."""
+    joints = joint_set(names)
+
+    def decode(payload: bytes | bytearray | memoryview) -> JointMessage:
+        obj = decode_json_object(payload)
+        try:
+            return _joints(obj, joints, robot_state)
+        except OverflowError:  # an integer literal too large for a float, e.g. 1 followed by 400 zeros
+            raise _fail(Reject.NOT_FINITE, "a number too large for a float") from None
+
+    return decode
 
 
-def decode_robot_state(payload: bytes | bytearray | memoryview) -> JointMessage:
-    """A `robot/state` message: `decode_joints`, and its per-joint extras `target` [rad] and
-    `tracking_error` [rad], when present, must be 20 numbers each. Raises DecodeError."""
-    message = decode_joints(payload)
-    for key in STATE_VECTORS:
-        value = message.extra.get(key)
-        if value is None:
-            continue
-        if not isinstance(value, list):
-            raise _fail(Reject.BAD_TYPE, f"{key} must be a list of {N_JOINTS} numbers [rad], got {_short(value)}")
-        if len(value) != N_JOINTS:
-            raise _fail(Reject.WRONG_LENGTH, f"{key} has {len(value)} values; expected {N_JOINTS}")
-    return message
+decode_joints = decoder_for(JOINT_NAMES)  # the 20 canonical joints (glove, seed_robot)
+decode_robot_state = decoder_for(JOINT_NAMES, robot_state=True)  # a D-H robot's robot/state
 
 
-def _joints(obj: dict[str, Any]) -> JointMessage:
+def _sized(values: list[Any], key: str, n: int) -> list[Any]:
+    if len(values) != n:
+        raise _fail(Reject.WRONG_LENGTH, f"{key} has {len(values)} values; expected {n}")
+    return values
+
+
+def _joints(obj: dict[str, Any], joints: JointSet, robot_state: bool) -> JointMessage:
     try:
         stamp, seq, position = obj["stamp"], obj["seq"], obj["position"]
     except KeyError as e:
@@ -291,17 +333,15 @@ def _joints(obj: dict[str, Any]) -> JointMessage:
         raise _fail(Reject.NOT_FINITE, f"stamp = {stamp}")
     if type(seq) is not int or not 0 <= seq <= _SEQ_MAX:
         raise _fail(Reject.BAD_TYPE, f"seq must be an integer in 0..2**63-1, got {_short(seq)}")
-    _numbers(position, "position")
-    if len(position) != N_JOINTS:
-        raise _fail(Reject.WRONG_LENGTH, f"position has {len(position)} values; expected {N_JOINTS}")
+    n = len(joints.names)
+    _sized(_numbers(position, "position"), "position", n)
     velocity = obj.get("velocity")
     if velocity is not None:
-        _numbers(velocity, "velocity")
-        if len(velocity) != N_JOINTS:
-            raise _fail(Reject.WRONG_LENGTH, f"velocity has {len(velocity)} values; expected {N_JOINTS}")
+        _sized(_numbers(velocity, "velocity"), "velocity", n)
     names = obj.get("name")
-    if names is not None and names != _CANONICAL:
-        names = _check_names(names)
+    if names is None and not joints.name_optional:
+        raise _fail(Reject.MISSING_FIELD, f"no 'name'; this robot's joints travel by name: {joints.describe()}")
+    names = None if names is None or names == joints.listed else _check_names(names, joints)  # None: in order
     extra = {}
     if len(obj) > 3:
         extra = {k: v for k, v in obj.items() if k not in _RESERVED}
@@ -309,32 +349,47 @@ def _joints(obj: dict[str, Any]) -> JointMessage:
             raise _fail(Reject.BAD_TYPE, f"{len(extra)} extra fields; at most {MAX_EXTRA_FIELDS}")
         for k, v in extra.items():
             _extra_value(k, v)
+        if robot_state:
+            for key in STATE_VECTORS:
+                value = extra.get(key)
+                if value is None:
+                    continue
+                if not isinstance(value, list):
+                    raise _fail(Reject.BAD_TYPE, f"{key} must be a list of {n} numbers [rad], got {_short(value)}")
+                _sized(value, key, n)
+                if names is not None:
+                    extra[key] = _in_order(names, joints, value).tolist()
     pos = np.array(position, dtype=np.float64)
     vel = None if velocity is None else np.array(velocity, dtype=np.float64)
     if not np.isfinite(pos).all():
         raise _fail(Reject.NOT_FINITE, "position holds a number that overflows (e.g. 1e999)")
     if vel is not None and not np.isfinite(vel).all():
         raise _fail(Reject.NOT_FINITE, "velocity holds a number that overflows (e.g. 1e999)")
-    if names is not None and names != _CANONICAL:
-        pos = reorder(names, pos.tolist())
+    if names is not None:
+        pos = _in_order(names, joints, pos)
         if vel is not None:
-            vel = reorder(names, vel.tolist())
+            vel = _in_order(names, joints, vel)
     return JointMessage(float(stamp), seq, pos, vel, extra)
 
 
-def _check_names(names: Any) -> list[str]:
+def _in_order(names: list[str], joints: JointSet, values: Any) -> np.ndarray:
+    """Values given under names (checked: each of joints once) -> (n,) array in joints order."""
+    out = np.empty(len(joints.names))
+    out[[joints.index[name] for name in names]] = values
+    return out
+
+
+def _check_names(names: Any, joints: JointSet) -> list[str]:
     if not isinstance(names, list) or not all(type(n) is str for n in names):
         raise _fail(Reject.BAD_TYPE, "name must be a list of joint name strings")
-    if len(names) != N_JOINTS:
-        raise _fail(Reject.WRONG_LENGTH, f"name has {len(names)} entries; expected {N_JOINTS}")
-    unknown = [n for n in names if n not in _KNOWN]
+    n = len(joints.names)
+    if len(names) != n:
+        raise _fail(Reject.WRONG_LENGTH, f"name has {len(names)} entries; expected {n}")
+    known = joints.index
+    unknown = [name for name in names if name not in known]
     if unknown:
-        raise _fail(
-            Reject.UNKNOWN_NAME,
-            f"unknown joint {_short(unknown[0])}; valid: <finger>_<abd|mcp|pip|dip> for "
-            "thumb, index, middle, ring, little (SPEC 1)",
-        )
-    if len(set(names)) != N_JOINTS:
-        twice = next(n for n in names if names.count(n) > 1)
+        raise _fail(Reject.UNKNOWN_NAME, f"unknown joint {_short(unknown[0])}; valid: {joints.describe()}")
+    if len(set(names)) != n:
+        twice = next(name for name in names if names.count(name) > 1)
         raise _fail(Reject.DUPLICATE_NAME, f"joint {twice!r} named twice")
     return names
