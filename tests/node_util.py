@@ -18,10 +18,11 @@ import numpy as np
 from zenoh_util import endpoint, free_port, session, wait_until
 
 from app.child import Child
+from app.joints import JOINT_NAMES
 from app.mapping.limits import MotionLimits
 from app.mapping.node import MapperNode, MapperNodeConfig
 from app.robot.node import RobotNode, RobotNodeConfig
-from app.transport.codec import JointMessage, decode_joints, encode_joints
+from app.transport.codec import JointMessage, decoder_for, encode_joints, joint_set
 from app.transport.keys import Keys
 from app.transport.session import COMMAND, Publisher, Session, SessionConfig, declare_publisher
 
@@ -53,9 +54,10 @@ class Recorder:
         with self._lock:
             return len(self._got[key])
 
-    def joints(self, key: str, start: int = 0) -> list[JointMessage]:
-        """The joint messages on key (decoded; all must be valid)."""
-        return [decode_joints(p) for _, p in self.raw(key)[start:]]
+    def joints(self, key: str, start: int = 0, names: tuple[str, ...] = JOINT_NAMES) -> list[JointMessage]:
+        """The joint messages on key (decoded for these joints; all must be valid)."""
+        decode = decoder_for(names)
+        return [decode(p) for _, p in self.raw(key)[start:]]
 
     def objects(self, key: str, start: int = 0) -> list[dict[str, Any]]:
         """The JSON objects on key (e.g. metrics)."""
@@ -78,14 +80,15 @@ def recording(session: Session, *keys: str) -> Iterator[Recorder]:
 class JointSender:
     """Puts joint messages on a key with the command QoS (block: the test's own samples never drop)."""
 
-    def __init__(self, session: Session, key: str) -> None:
+    def __init__(self, session: Session, key: str, names: tuple[str, ...] = JOINT_NAMES) -> None:
         self.publisher: Publisher = declare_publisher(session, key, COMMAND)
         self.key = key
+        self.joints = joint_set(names)  # the joints it sends (a robot's travel by name)
 
     def send(self, position: Any, seq: int, stamp: float | None = None) -> float:
         """Publish one message; returns its stamp."""
         stamp = time.time() if stamp is None else stamp
-        self.publisher.put(encode_joints(position, stamp=stamp, seq=seq))
+        self.publisher.put(encode_joints(position, stamp=stamp, seq=seq, joints=self.joints))
         return stamp
 
     def put_raw(self, payload: bytes) -> None:

@@ -29,6 +29,7 @@ from zenoh_util import REPO, endpoint, free_port, session, wait_until
 
 from app.errors import ConfigError
 from app.hands.model import HandModel
+from app.joints import JOINT_NAMES
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.mapping.process import MapperProcess, child_session_arguments
@@ -150,6 +151,7 @@ VALID = {
     "D": 0.05, "D_k1": 0.07, "k": [1.0] * 20, "theta_h": [0.1] * 20, "theta_r": [0.1] * 20,
     "theta_mapped": [0.1] * 20, "iterations": 40, "evaluations": 212, "clipped": 0, "optimizer": "golden",
     "cycle_us": 30.0, "glove_stamp": 1.0, "t_received": 1.0, "t_published": 1.0, "latency_us": 100.0,
+    "robot_joints": list(JOINT_NAMES),
 }  # fmt: skip
 JUNK = st.one_of(
     st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=5), st.lists(st.floats(), max_size=25)
@@ -162,6 +164,17 @@ def test_a_valid_metrics_message_decodes() -> None:
     assert cycle is not None and cycle["seq"] == 7 and cycle["k"].shape == (20,)
     status, cycle = decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "seq"}))
     assert cycle is None and status["glove_rate_hz"] == 100.0
+
+
+def test_robot_vectors_decode_for_the_robot_the_mapper_drives() -> None:
+    robot = tuple(f"joint_{i}.0" for i in range(16))
+    message = {**VALID, "robot_joints": list(robot), "k": [1.0] * 16, "theta_r": [0.1] * 16, "theta_mapped": [0.1] * 16}
+    _, cycle = decode_metrics(encode_json(message), robot)
+    assert cycle is not None and cycle["theta_r"].shape == (16,) and cycle["theta_h"].shape == (20,)
+    with pytest.raises(DecodeError, match="robot_joints must be thumb_abd"):  # a seed_robot view of a 16-joint mapper
+        decode_metrics(encode_json(message))
+    with pytest.raises(DecodeError, match="k must be a list of 16 numbers"):
+        decode_metrics(encode_json({**message, "k": [1.0] * 20}), robot)
 
 
 @settings(max_examples=400, deadline=None)

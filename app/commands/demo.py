@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         glove=GloveConfig(
             motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=args.human, keys=keys
         ),
-        robot=RobotNodeConfig(model=args.robot, keys=keys, state_rate_hz=args.state_rate),
+        robot=RobotNodeConfig(robot=args.robot, keys=keys, state_rate_hz=args.state_rate),
         dashboard=dashboard_config_from_args(args),
     )
     return run_stack(config, "demo", log, args.duration)

@@ -20,7 +20,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="simulate the robot hand in MuJoCo: subscribe to robot/command, publish robot/state",
         description=__doc__ + f" Connects to {DEFAULT_ENDPOINT} by default (where the mapper listens).",
     )
-    p.add_argument("--model", default="seed_robot", help="hand model or MJCF file (default: seed_robot)")
+    p.add_argument(
+        "--robot",
+        "--model",  # its name until the robot profiles came; deprecated
+        dest="robot",
+        default="seed_robot",
+        help="robot hand: a D-H model, a robot profile (e.g. shadow_hand, allegro_hand; loads its URDF) or an "
+        "MJCF file (default: seed_robot); --model is a deprecated alias",
+    )
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
     p.set_defaults(func=run)
@@ -28,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate until SIGINT/SIGTERM, logging a status line every few seconds."""
-    config = RobotNodeConfig(model=args.model, keys=keys_from_args(args), state_rate_hz=args.state_rate)
+    config = RobotNodeConfig(robot=args.robot, keys=keys_from_args(args), state_rate_hz=args.state_rate)
     session = session_config_from_args(args)
     log.info("robot: Zenoh %s", session.describe())
     node = RobotNode(config, session)

@@ -39,6 +39,7 @@ from app.dashboard.scene import HandScene, SceneFrame, ViewOptions
 from app.dashboard.server import ServerConfig, start_server, url
 from app.dashboard.status import StatusInputs, Thresholds, render_status
 from app.glove.node import GloveNode
+from app.hands.model import HandModel
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
@@ -104,6 +105,13 @@ class Dashboard:
     ) -> None:
         """mapper: the mapper as seen over Zenoh (its cycles and configuration); session: an open Zenoh
         session to read robot/state on; glove: the demo glove to control (None: external)."""
+        if not isinstance(mapper.robot, HandModel):
+            name = mapper.robot.name
+            raise DashboardError(
+                f"the dashboard draws D-H robots only so far (seed_robot), not the robot profile {name!r}; "
+                f"drive it without the dashboard: handmap mapper --robot {name} and handmap robot --robot {name}"
+            )
+        self.robot: HandModel = mapper.robot
         self.config = config
         self.mapper, self.session, self.glove = mapper, session, glove
         self.keys = keys or mapper.keys
@@ -144,7 +152,7 @@ class Dashboard:
             self.scene = HandScene(
                 server,
                 self.mapper.human,
-                self.mapper.robot,
+                self.robot,
                 self.theme,
                 trail_samples=max(3, round(cfg.trail_s * cfg.trail_rate_hz)),
             )
@@ -257,7 +265,7 @@ class Dashboard:
     def _norm(self, grouping: str) -> Normalization:
         norm = self._norms.get(grouping)
         if norm is None:
-            norm = self._norms[grouping] = normalization(self.mapper.human, self.mapper.robot, grouping)
+            norm = self._norms[grouping] = normalization(self.mapper.human, self.robot, grouping)
         return norm
 
     def _tick(self, slow_tick: bool, plot_tick: bool, status_tick: bool) -> None:

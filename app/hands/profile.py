@@ -187,6 +187,11 @@ def load_robot(name_or_path: str | Path) -> HandModel | RobotProfile:
     return load_hand(path / "hand.toml" if path.is_dir() else name_or_path)
 
 
+def robot_joint_names(robot: HandModel | RobotProfile) -> tuple[str, ...]:
+    """The joints of a robot's command vector, in order: the canonical 20 for a D-H model."""
+    return JOINT_NAMES if isinstance(robot, HandModel) else robot.command_order
+
+
 def _undecided(value: Any, key: str) -> tuple[str, str] | None:
     """(key, text) of the first UNDECIDED entry inside value, or None."""
     if isinstance(value, str):

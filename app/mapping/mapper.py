@@ -23,7 +23,7 @@ import numpy as np
 
 from app.errors import ConfigError, InputError
 from app.hands.model import HandModel
-from app.hands.profile import RobotProfile
+from app.hands.profile import RobotProfile, robot_joint_names
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping import kernels
 from app.mapping.normalization import GROUPINGS, Normalization, normalization
@@ -153,9 +153,7 @@ class Mapper:
     def __post_init__(self) -> None:
         if isinstance(self.robot, RobotProfile):
             self._profile_target = profile_target(self.robot)
-        self.joint_names: tuple[str, ...] = (
-            JOINT_NAMES if isinstance(self.robot, HandModel) else self._profile_target.joint_names
-        )
+        self.joint_names: tuple[str, ...] = robot_joint_names(self.robot)
         self._k = np.ones(len(self.joint_names))
         self._th_h = np.empty(N_JOINTS)
         self._stats = np.empty(4)

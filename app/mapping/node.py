@@ -12,7 +12,8 @@ Streams (SPEC 9, keys under `<prefix>/<hand>/`):
   clipped_human, velocity_limited, map_failures, out_of_order, glove_restarts, config_version,
   config_rejected); after a cycle also seq, commanded (a command was published), theta_h, theta_r
   (the command, or where the robot holds when none was published), theta_mapped (before the motion
-  limits), k, D, D_k1, iterations, evaluations, clipped, optimizer, cycle_us and the stage stamps
+  limits), k (these three: one value per robot command joint, in the order that `robot_joints`
+  names), D, D_k1, iterations, evaluations, clipped, optimizer, cycle_us and the stage stamps
   glove_stamp, t_received, t_published [s], latency_us.
   app/mapping/remote.py reads it back into a Cycle (the dashboard's view of a mapper process).
 - `mapper/config` queryable: a get returns the configuration as JSON; a get with a JSON object as
@@ -24,6 +25,11 @@ Streams (SPEC 9, keys under `<prefix>/<hand>/`):
   a get with `{"engaged": true|false}` engages or disengages and answers with the new state; a plain
   put is applied the same way.
 - in `robot/state`: the measured joints, where an engaged mapper starts its ramp from.
+
+Joints: `glove/joints` carries the 20 canonical human joints; `robot/command` and `robot/state` carry
+the robot's joints: the canonical 20 for a D-H robot (seed_robot), a robot profile's command joints
+by name (`command_order`) for a URDF robot (`--robot shadow_hand`). A robot/state for other joints
+is rejected and counted in the robot_state mailbox.
 
 Safety (README, "Safety"): commands are always inside the robot limits (the mapper clips). The node
 starts disengaged unless configured otherwise; disengaged it keeps mapping (metrics, the dashboard)
@@ -57,6 +63,7 @@ import numpy as np
 
 from app.errors import ConfigError, HandmapError
 from app.hands.model import load_hand
+from app.hands.profile import load_robot
 from app.joints import N_JOINTS
 from app.mapping.limits import MotionLimiter, MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig, MapResult
@@ -67,8 +74,10 @@ from app.transport.codec import (
     JointMessage,
     decode_joints,
     decode_json_object,
+    decoder_for,
     encode_joints,
     encode_json,
+    joint_set,
 )
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
@@ -88,7 +97,7 @@ class MapperNodeConfig:
     """What the mapper node maps and how it guards the robot."""
 
     human: str = "human_default"  # human hand model (range of motion, kinematics)
-    robot: str = "seed_robot"  # robot hand model (limits, kinematics)
+    robot: str = "seed_robot"  # robot hand: a D-H model or a robot profile (name or path; limits, kinematics)
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand)
     stale_after_s: float = 0.25  # no glove sample for this long: hold the last command, report stale
     limits: MotionLimits = field(default_factory=MotionLimits)  # velocity/acceleration limits on commands
@@ -140,7 +149,7 @@ class Cycle:
     seq: int  # the glove sample's seq, = the command's
     theta_h: np.ndarray  # (20,) human angles as received [rad]
     result: MapResult  # the mapper's result (theta_r before the velocity limit)
-    command: np.ndarray  # (20,) the set-points published [rad]
+    command: np.ndarray  # (n_command,) the set-points published, in the robot's command order [rad]
     glove_stamp: float  # when the glove sent the sample
     t_received: float  # when the Zenoh callback got it
     t_published: float  # when the command was put (or would have been)
@@ -195,8 +204,10 @@ class MapperNode(Node):
         None to open one at start (closed by stop)."""
         super().__init__(session)
         self.config = config or MapperNodeConfig()
-        self.human, self.robot = load_hand(self.config.human), load_hand(self.config.robot)
+        self.human, self.robot = load_hand(self.config.human), load_robot(self.config.robot)
         self._mapper = Mapper(self.human, self.robot, mapper_config or MapperConfig())
+        self.robot_joints: tuple[str, ...] = self._mapper.joint_names  # the command's joints, in order
+        self._robot_joints = joint_set(self.robot_joints)
         # The first cycle loads the compiled kernels (~0.4 s): pay it here, not on the first glove
         # sample (whose successors would pile up and be dropped meanwhile); then forget that cycle.
         self._mapper.step(np.zeros(N_JOINTS))
@@ -223,7 +234,7 @@ class MapperNode(Node):
         self._map_failures = 0
         self._arrivals: deque[float] = deque()
         self.glove = Mailbox(decode_joints, name=self.config.keys.glove_joints)
-        self.robot_state = Mailbox(decode_joints, name=self.config.keys.robot_state)
+        self.robot_state = Mailbox(decoder_for(self.robot_joints), name=self.config.keys.robot_state)
 
     # ----------------------------------------------------------------- lifecycle
 
@@ -440,6 +451,7 @@ class MapperNode(Node):
                         stamp=t_published,
                         seq=message.seq,
                         extra={"glove_stamp": message.stamp, "t_received": letter.t_received},
+                        joints=self._robot_joints,
                     )
                 except EncodeError as e:  # a stamp that is not finite: never on the wire
                     with self._lock:
@@ -524,6 +536,7 @@ class MapperNode(Node):
                 "commanded": cycle.commanded,
                 "D": float(r.D),
                 "D_k1": float(r.D_k1),
+                "robot_joints": self._robot_joints.listed,
                 "k": r.k,
                 "theta_h": cycle.theta_h,
                 "theta_r": cycle.command,

@@ -26,7 +26,8 @@ import numpy as np
 
 from app.errors import ConfigError
 from app.hands.model import HandModel, load_hand
-from app.joints import N_JOINTS
+from app.hands.profile import RobotProfile, load_robot, robot_joint_names
+from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig, MapResult
 from app.mapping.node import Cycle, CycleListeners, Engagement
 from app.transport.codec import DecodeError, EncodeError, Reject, decode_json_object, encode_json
@@ -38,7 +39,7 @@ from app.transport.session import Session, TransportError
 log = logging.getLogger("app.mapper.remote")
 
 SILENT_AFTER_S = 1.0  # no metrics for this long: the mapper counts as stale (it sends them every 0.1 s)
-_VECTORS = ("theta_h", "theta_r", "theta_mapped", "k")
+_ROBOT_VECTORS = ("theta_r", "theta_mapped", "k")  # one value per robot command joint
 _NUMBERS = ("D", "D_k1", "cycle_us", "glove_stamp", "t_received", "t_published")
 _COUNTS = ("seq", "iterations", "evaluations", "clipped")
 _COUNTERS = ("clipped_human", "velocity_limited", "map_failures", "out_of_order", "glove_restarts",
@@ -64,22 +65,26 @@ def _count(obj: dict[str, Any], key: str) -> int:
     return value
 
 
-def _vector(obj: dict[str, Any], key: str) -> np.ndarray:
+def _vector(obj: dict[str, Any], key: str, n: int) -> np.ndarray:
     value = obj.get(key)
-    if not isinstance(value, list) or len(value) != N_JOINTS or not all(type(v) in (int, float) for v in value):
-        raise _bad(f"{key} must be a list of {N_JOINTS} numbers")
+    if not isinstance(value, list) or len(value) != n or not all(type(v) in (int, float) for v in value):
+        raise _bad(f"{key} must be a list of {n} numbers")
     arr = np.array(value, dtype=np.float64)
     if not np.isfinite(arr).all():
         raise _bad(f"{key} holds a number that is not finite")
     return arr
 
 
-def decode_metrics(payload: bytes) -> tuple[dict[str, Any], dict[str, Any] | None]:
+def decode_metrics(
+    payload: bytes, robot_joints: tuple[str, ...] = JOINT_NAMES
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """A mapper/metrics payload -> (status fields, cycle fields or None); raises DecodeError.
 
     status: stale, engaged (bools), engage_reason, engaged_since, glove_rate_hz, config_version, and the counters (a
     dict of integers).
-    cycle: the fields of one cycle, numbers checked, vectors as (20,) arrays [rad].
+    cycle: the fields of one cycle, numbers checked: theta_h as a (20,) array [rad]; theta_r,
+    theta_mapped, k as (n,) arrays for the n robot_joints, which the message's `robot_joints` must name
+    in this order (a mapper driving another robot is refused).
     """
     obj = decode_json_object(payload)
     stale, engaged, reason = obj.get("stale"), obj.get("engaged"), obj.get("engage_reason")
@@ -103,7 +108,10 @@ def decode_metrics(payload: bytes) -> tuple[dict[str, Any], dict[str, Any] | Non
     }
     if "seq" not in obj:
         return status, None
-    cycle: dict[str, Any] = {key: _vector(obj, key) for key in _VECTORS}
+    if obj.get("robot_joints") != list(robot_joints):
+        raise _bad(f"robot_joints must be {', '.join(robot_joints)}, got {str(obj.get('robot_joints'))[:80]}")
+    cycle: dict[str, Any] = {"theta_h": _vector(obj, "theta_h", N_JOINTS)}
+    cycle |= {key: _vector(obj, key, len(robot_joints)) for key in _ROBOT_VECTORS}
     cycle |= {key: _finite(obj, key) for key in _NUMBERS}
     cycle |= {key: _count(obj, key) for key in _COUNTS}
     if type(obj.get("commanded")) is not bool:
@@ -120,7 +128,7 @@ class RemoteMapper:
         session: Session,
         keys: Keys,
         human: str | HandModel,
-        robot: str | HandModel,
+        robot: str | HandModel | RobotProfile,
         config: MapperConfig | None = None,
         timeout_s: float = 2.0,
     ) -> None:
@@ -128,7 +136,8 @@ class RemoteMapper:
         configuration if known (else fetched at start); timeout_s: how long a query waits."""
         self.session, self.keys, self.timeout_s = session, keys, timeout_s
         self.human = human if isinstance(human, HandModel) else load_hand(human)
-        self.robot = robot if isinstance(robot, HandModel) else load_hand(robot)
+        self.robot = load_robot(robot) if isinstance(robot, str) else robot
+        self.robot_joints = robot_joint_names(self.robot)
         self._lock = threading.Lock()
         self._config = config or MapperConfig()
         self._config_known = config is not None
@@ -268,7 +277,7 @@ class RemoteMapper:
 
     def _on_metrics(self, sample: Any) -> None:
         try:
-            status, fields = decode_metrics(sample.payload.to_bytes())
+            status, fields = decode_metrics(sample.payload.to_bytes(), self.robot_joints)
         except DecodeError as e:
             self.rejected += 1
             self._rejects.note(e.reason.value, e.detail)

@@ -3,7 +3,9 @@
 Subscribes to `<prefix>/<hand>/robot/command` through a newest-wins mailbox, steps MuJoCo paced
 to the wall clock, applies the newest command before each burst of steps, and publishes the
 measured joints on `robot/state` at `state_rate_hz` (JointState-shaped: position, velocity, plus
-`target`, `tracking_error` and the seq of the command in force). When commands stop, the hand
+`target`, `tracking_error` and the seq of the command in force). Both carry the robot's joints
+(`SimulatedHand.joint_names`): the canonical 20 for a D-H hand, a robot profile's command joints by
+name for a URDF hand; a command for other joints is rejected and counted. When commands stop, the hand
 holds the last good target; a command the codec rejects never replaces it, and one the
 simulation rejects (NaN) is counted and held over as well. A state holding NaN or infinity (a
 diverging simulation, a faulty sensor) is not published: it is counted (`states_not_finite`) and
@@ -20,7 +22,7 @@ from typing import Any
 
 from app.errors import ConfigError
 from app.robot.sim import HandState, SimulatedHand
-from app.transport.codec import EncodeError, decode_joints, encode_joints
+from app.transport.codec import EncodeError, decoder_for, encode_joints, joint_set
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
 from app.transport.node import Node
@@ -37,7 +39,7 @@ MAX_CATCH_UP_S = 0.25  # a larger lag of the physics behind the wall clock is sk
 class RobotNodeConfig:
     """Which hand to simulate and how often to report it."""
 
-    model: str = "seed_robot"  # hand model in hand_models/ or a path to an MJCF file
+    robot: str = "seed_robot"  # D-H hand or robot profile (name or path), or a path to an MJCF file
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand)
     state_rate_hz: float = 200.0  # robot/state publication rate [Hz]
 
@@ -57,8 +59,9 @@ class RobotNode(Node):
         None to open one at start (closed by stop)."""
         super().__init__(session)
         self.config = config or RobotNodeConfig()
-        self.hand = SimulatedHand(self.config.model)
-        self.commands = Mailbox(decode_joints, name=self.config.keys.robot_command)
+        self.hand = SimulatedHand(self.config.robot)
+        self._joints = joint_set(self.hand.joint_names)
+        self.commands = Mailbox(decoder_for(self.hand.joint_names), name=self.config.keys.robot_command)
         self._lock = threading.Lock()
         self._command_seq = -1
         self._published = 0
@@ -135,6 +138,7 @@ class RobotNode(Node):
                     "tracking_error": state.tracking_error.tolist(),
                     "command_seq": command_seq,
                 },
+                joints=self._joints,
             )
         except EncodeError as e:  # a NaN measurement: never on the wire, counted, the loop carries on
             with self._lock:

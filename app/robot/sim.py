@@ -1,8 +1,16 @@
 """The simulated robot hand: a MuJoCo model driven by joint position targets, stepped as fast as
 possible or paced to the wall clock, reporting measured joints and the tracking error.
 
-Joints cross this boundary by canonical name: the MJCF's hinge joints carry the 20 canonical
-names and each is driven by one position actuator whose `ctrlrange` is the joint's limits.
+Joints cross this boundary by name, in the robot's command order (`joint_names`): a D-H hand's MJCF
+(hand_models/<name>/scene.xml) has hinge joints with the 20 canonical names, each driven by one
+position actuator whose `ctrlrange` is the joint's limits. A robot profile's hand (`shadow_hand`) is
+loaded from its URDF (`urdf_model`): its joints keep their URDF names (MuJoCo orders them depth-first,
+so every index is looked up by name), each command joint gets a position actuator with the URDF
+limits as its ctrlrange, held joints are commanded like the others (the mapper sends their hold
+value), URDF `<mimic>` joints become MuJoCo joint equality constraints. The URDF hand is simulated as
+a servo hand: stiff actuators (URDF_KP), joint armature, no gravity and no contacts, so that it
+reaches every commanded pose inside its limits (fingers driven from a glove would otherwise push
+through each other's paths and stall).
 A target outside the limits is clipped (and counted); a target holding NaN or infinity is rejected
 whole (and counted) and the hand keeps its last good target. Thread-safe: a lock serializes
 targets, steps and state reads.
@@ -21,11 +29,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from app.errors import HandmapError, InputError, ModelError
-from app.hands.model import MODELS_DIR, available_models
-from app.joints import JOINT_NAMES, N_JOINTS, joint_index
+from app.errors import HandmapError, InputError, ModelError, UnknownJoint
+from app.hands.model import MODELS_DIR
+from app.hands.profile import RobotProfile, load_robot, robot_joint_names
+from app.joints import JOINT_NAMES
 
 log = logging.getLogger(__name__)
+URDF_COMPILER = '<mujoco><compiler balanceinertia="true" fusestatic="false" discardvisual="true"/></mujoco>'
+URDF_KP = 10.0  # position gain of a URDF hand's actuators [N m / rad], critically damped
+URDF_ARMATURE = 0.01  # joint armature of a URDF hand [kg m^2]: keeps its light links stable at 2 ms steps
 
 
 class SimError(HandmapError):
@@ -34,10 +46,10 @@ class SimError(HandmapError):
 
 @dataclass(frozen=True, eq=False)
 class HandState:
-    """A snapshot of the simulated hand, joints in canonical order (arrays are read-only).
+    """A snapshot of the simulated hand, joints in its command order (arrays are read-only).
 
-    time: simulated time [s]; position, velocity: (20,) measured [rad], [rad/s];
-    target: (20,) the target in force [rad]; tracking_error: (20,) target - position [rad].
+    time: simulated time [s]; position, velocity: (n,) measured [rad], [rad/s];
+    target: (n,) the target in force [rad]; tracking_error: (n,) target - position [rad].
     """
 
     time: float
@@ -47,21 +59,55 @@ class HandState:
     tracking_error: np.ndarray
 
 
-def _resolve(model: str | Path) -> Path:
-    """A model name in hand_models/ (-> its scene.xml) or a path to an MJCF file."""
+def _load(model: str | Path) -> tuple[mujoco.MjModel, Path, tuple[str, ...]]:
+    """(the MuJoCo model, the file it came from, its command joint names) for an MJCF file path, a
+    D-H hand in hand_models/ (its scene.xml) or a robot profile (its URDF); raises ModelError."""
     path = Path(model)
     if path.suffix == ".xml":
         if not path.is_file():
             raise ModelError(f"no MJCF file at {path}")
-        return path
-    scene = MODELS_DIR / str(model) / "scene.xml"
+        return _from_mjcf(path), path, JOINT_NAMES
+    robot = load_robot(model)  # names both kinds of hand when there is neither
+    if isinstance(robot, RobotProfile):
+        return urdf_model(robot), robot.tree.path, robot.command_order
+    scene = MODELS_DIR / robot.name / "scene.xml"
     if not scene.is_file():
-        raise ModelError(
-            f"no simulated hand {str(model)!r} (looked for {scene}); give a path to an MJCF file or "
-            f"one of: {', '.join(available_models()) or 'none'} (run `handmap models build` if its "
-            "scene.xml is missing)"
-        )
-    return scene
+        raise ModelError(f"no simulated hand {robot.name!r}: {scene} is missing (run `handmap models build`)")
+    return _from_mjcf(scene), scene, robot_joint_names(robot)
+
+
+def _from_mjcf(path: Path) -> mujoco.MjModel:
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as e:
+        raise ModelError(f"{path}: MuJoCo cannot load it: {e}") from None
+
+
+def urdf_model(profile: RobotProfile) -> mujoco.MjModel:
+    """A robot profile's URDF as a MuJoCo model with one position actuator per command joint (named
+    after it, ctrlrange = its URDF limits); see the module docstring for the rest. Raises ModelError."""
+    path = profile.tree.path
+    text = path.read_text()
+    try:
+        at = text.index(">", text.index("<robot")) + 1
+        spec = mujoco.MjSpec.from_string(text[:at] + URDF_COMPILER + text[at:])
+    except (ValueError, mujoco.FatalError) as e:
+        raise ModelError(f"{path}: MuJoCo cannot read this URDF: {e}") from None
+    spec.meshdir = str(path.parent)
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    for name in profile.command_order:
+        limits = profile.tree.joints[name].limits
+        lo, hi = limits if limits is not None else (-math.pi, math.pi)  # a continuous joint: one turn
+        spec.joint(name).armature = URDF_ARMATURE
+        actuator = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        actuator.set_to_position(kp=URDF_KP, dampratio=1.0)
+        actuator.ctrlrange, actuator.ctrllimited = [lo, hi], True
+    try:
+        return spec.compile()
+    except ValueError as e:
+        raise ModelError(f"{path}: MuJoCo cannot compile this URDF: {e}") from None
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -71,27 +117,24 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 
 
 class SimulatedHand:
-    """A 20-joint hand in MuJoCo, commanded by joint position targets.
+    """A robot hand in MuJoCo, commanded by joint position targets in its command order.
 
-    model: a folder name in hand_models/ (loads its scene.xml) or a path to an MJCF file.
+    model: a D-H hand in hand_models/ (loads its scene.xml), a robot profile (name or path: loads
+    its URDF) or a path to an MJCF file with the 20 canonical joints.
+    joint_names: (n,) the command joints, in order (the canonical 20 for a D-H hand).
     """
 
-    joint_names: tuple[str, ...] = JOINT_NAMES
-
     def __init__(self, model: str | Path = "seed_robot") -> None:
-        self.path = _resolve(model)
-        try:
-            self.model = mujoco.MjModel.from_xml_path(str(self.path))
-        except ValueError as e:
-            raise ModelError(f"{self.path}: MuJoCo cannot load it: {e}") from None
+        self.model, self.path, self.joint_names = _load(model)
+        self._index = {name: i for i, name in enumerate(self.joint_names)}
         self.data = mujoco.MjData(self.model)
         m = self.model
         qpos, dof, act = [], [], []
-        for name in JOINT_NAMES:
+        for name in self.joint_names:
             jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
             if jid < 0 or m.jnt_type[jid] != mujoco.mjtJoint.mjJNT_HINGE:
                 raise ModelError(
-                    f"{self.path}: no hinge joint named {name!r}; a hand needs all of {', '.join(JOINT_NAMES)}"
+                    f"{self.path}: no hinge joint named {name!r}; this hand needs all of {', '.join(self.joint_names)}"
                 )
             drivers = [
                 a
@@ -122,25 +165,25 @@ class SimulatedHand:
         return float(self.data.time)
 
     def set_target(self, position: np.ndarray | Mapping[str, float]) -> bool:
-        """Set joint targets [rad]: a (20,) array in canonical order, or {joint name: rad} for a subset.
+        """Set joint targets [rad]: an (n,) array in `joint_names` order, or {joint name: rad} for a subset.
 
         Values outside the limits are clipped (counted in `clipped_targets`); a target with any NaN
         or infinity is rejected whole (counted in `rejected_targets`, returns False) and the last good
-        target stays in force. Raises UnknownJoint for a name that is not canonical, InputError for
-        an array that is not (20,).
+        target stays in force. Raises UnknownJoint for a name not in joint_names, InputError for
+        an array that is not (n,).
         """
         try:
             if isinstance(position, Mapping):
-                indices = np.array([joint_index(name) for name in position], dtype=np.intp)
+                indices = np.array([self._joint(name) for name in position], dtype=np.intp)
                 values = np.array([float(v) for v in position.values()], dtype=np.float64)
             else:
-                indices = np.arange(N_JOINTS)
+                indices = np.arange(len(self.joint_names))
                 values = np.asarray(position, dtype=np.float64)
         except (TypeError, ValueError) as e:
             raise InputError(f"target values must be numbers [rad]: {e}") from None
         if values.shape != indices.shape:
             raise InputError(
-                f"target must be a ({N_JOINTS},) array in canonical order or a {{joint name: rad}} "
+                f"target must be a ({len(self.joint_names)},) array in command order or a {{joint name: rad}} "
                 f"mapping, got shape {values.shape}"
             )
         with self._lock:
@@ -155,6 +198,12 @@ class SimulatedHand:
             self._target[indices] = clipped
             self.data.ctrl[self._act] = self._target
         return True
+
+    def _joint(self, name: str) -> int:
+        try:
+            return self._index[name]
+        except KeyError:
+            raise UnknownJoint(name, self.joint_names) from None
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps of `timestep` seconds, as fast as possible."""
