@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import random_postures
+from deadlines import wait_until
 from node_util import KEYS, SETTLED, JointSender, mapper_setup, prime, processes, recording
-from zenoh_util import endpoint, free_port, session, wait_until
+from zenoh_util import endpoint, free_port, session
 
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES
