@@ -446,8 +446,8 @@ def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(
     dashboard = served_beyond_loopback
     url = f"http://127.0.0.1:{dashboard.server.get_port()}"  # served on 0.0.0.0, reached over loopback
     config0 = config_over_zenoh(observer, stack)
-    locked = open_dashboard(browser, url, timeout_s=60, viewport=VIEWPORT)
-    operator = open_dashboard(browser, url, timeout_s=60, viewport=VIEWPORT)
+    locked = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
+    operator = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
     try:
         for c in (locked, operator):
             assert pump(c.page, lambda c=c: c.page.get_by_text("Controls locked").count() > 0)

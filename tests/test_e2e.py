@@ -67,13 +67,15 @@ def stream_and_check(
     assert seqs == sorted(set(seqs)) and set(seqs) <= set(range(published))  # in order, none twice
     m0 = rec.count(KEYS.mapper_metrics)
     assert wait_until(lambda: any(x["stale"] for x in rec.objects(KEYS.mapper_metrics, m0)), timeout=10)
-    counts = rec.objects(KEYS.mapper_metrics)[-1]["glove"]  # the glove is gone: the mapper says stale
+    final = rec.objects(KEYS.mapper_metrics)[-1]  # the glove is gone: the mapper says stale
+    counts = final["glove"]
     # Glove samples go with congestion control DROP (newest wins) and the first ones can leave before
     # the route to the mapper exists: the mapper receives at most what was sent, and no garbage.
     assert counts["received"] <= published and counts["rejected"] == 0, counts
     # Every sample the mapper received gives one command, unless a newer one overtook it in the
-    # newest-wins mailbox (counted).
-    assert len(seqs) + counts["dropped"] == counts["received"], (len(seqs), counts, published)
+    # newest-wins mailbox, or it came while the mapper waited to hear where the robot is (both counted).
+    uncommanded = final["not_commanded"] + final["out_of_order"]
+    assert len(seqs) + counts["dropped"] + uncommanded == counts["received"], (len(seqs), counts, final)
     theta = np.stack([c.position for c in commands])
     assert np.all(theta >= robot.limits[:, 0]) and np.all(theta <= robot.limits[:, 1])
     for c in commands:

@@ -148,6 +148,7 @@ VALID = {
     "engaged": True, "engage_reason": "engaged by request", "engaged_since": 0.5,
     "glove": {"received": 3, "taken": 3, "dropped": 0, "rejected": 1, "rejected_by_reason": {"not_utf8": 1}},
     "clipped_human": 0, "velocity_limited": 0, "map_failures": 0, "out_of_order": 0, "glove_restarts": 0,
+    "not_commanded": 0,
     "config_version": 2, "config_rejected": 0, "seq": 7, "commanded": True,
     "D": 0.05, "D_k1": 0.07, "k": [1.0] * 20, "theta_h": [0.1] * 20, "theta_r": [0.1] * 20,
     "theta_mapped": [0.1] * 20, "iterations": 40, "evaluations": 212, "clipped": 0, "optimizer": "golden",

@@ -354,17 +354,20 @@ def test_flood_from_another_process_does_not_starve_the_stream(tmp_path: Path) -
         assert wait_until(lambda: rec.joints(KEYS.robot_command)[-1].seq == 100, timeout=10)
 
         def settled() -> dict | None:
-            """The mapper's glove counters once it has taken or dropped every good sample it received."""
-            m = rec.objects(KEYS.mapper_metrics)[-1]["glove"]
-            return m if m["rejected"] == len(garbage) and m["taken"] + m["dropped"] == m["received"] else None
+            """The mapper's counters once it has taken or dropped every good sample it received."""
+            metrics = rec.objects(KEYS.mapper_metrics)[-1]
+            m = metrics["glove"]
+            done = m["rejected"] == len(garbage) and m["taken"] + m["dropped"] == m["received"]
+            return {**m, "not_commanded": metrics["not_commanded"]} if done else None
 
         assert wait_until(settled, timeout=10), rec.objects(KEYS.mapper_metrics)[-1]
         counts = settled()
         seqs = [c.seq for c in rec.joints(KEYS.robot_command)]
     assert seqs == sorted(seqs) and seqs[-1] == 100  # in order, to the last one
-    # not starved: one command per sample taken, and a good sample without a command was superseded
-    # in the newest-wins mailbox (counted), not lost among the garbage
-    assert counts is not None and len(seqs) == counts["taken"]
+    # not starved: one command per sample taken (but those taken while the just started mapper waited
+    # to hear where the robot is: counted), and a good sample without a command was superseded in the
+    # newest-wins mailbox (counted), not lost among the garbage
+    assert counts is not None and len(seqs) == counts["taken"] - counts["not_commanded"]
     assert len(set(range(1, 101)) - set(seqs)) <= counts["dropped"]
 
 

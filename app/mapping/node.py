@@ -9,7 +9,7 @@ Streams (SPEC 9, keys under `<prefix>/<hand>/`):
   every glove sample the loop takes gives exactly one command; out `mapper/metrics`: one JSON per
   cycle, and every `status_period_s` while no glove sample arrives. Always: stamp, stale,
   glove_rate_hz, engaged, engage_reason, engaged_since, the counters (glove and robot_state mailboxes,
-  clipped_human, velocity_limited, map_failures, out_of_order, glove_restarts, config_version,
+  clipped_human, velocity_limited, map_failures, out_of_order, glove_restarts, not_commanded, config_version,
   config_rejected); after a cycle also seq, commanded (a command was published), theta_h, theta_r
   (the command, or where the robot holds when none was published), theta_mapped (before the motion
   limits), k (these three: one value per robot command joint, in the order that `robot_joints`
@@ -224,6 +224,7 @@ class MapperNode(Node):
         self._stale = True
         self._velocity_limited = 0
         self._out_of_order = 0
+        self._not_commanded = 0  # cycles mapped without a command: disengaged, or waiting for robot/state
         self._glove_restarts = 0
         initially = "started engaged" if self.config.engaged else "started disengaged: engage to command the robot"
         self._engagement = Engagement(self.config.engaged, initially, time.time())
@@ -389,6 +390,7 @@ class MapperNode(Node):
                 "velocity_limited": self._velocity_limited,
                 "map_failures": self._map_failures,
                 "out_of_order": self._out_of_order,
+                "not_commanded": self._not_commanded,
                 "glove_restarts": self._glove_restarts,
                 "config_version": self._config_version,
                 "config_rejected": self._config_rejected,
@@ -471,6 +473,7 @@ class MapperNode(Node):
                 self._last = cycle
                 self._clipped_human += result.clipped
                 self._velocity_limited += limited
+                self._not_commanded += not commanded
                 self._arrivals.append(t_published)
             self._publish_metrics(cycle, t_published)
             self._listeners.call(cycle)

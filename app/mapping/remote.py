@@ -42,7 +42,7 @@ SILENT_AFTER_S = 1.0  # no metrics for this long: the mapper counts as stale (it
 _ROBOT_VECTORS = ("theta_r", "theta_mapped", "k")  # one value per robot command joint
 _NUMBERS = ("D", "D_k1", "cycle_us", "glove_stamp", "t_received", "t_published")
 _COUNTS = ("seq", "iterations", "evaluations", "clipped")
-_COUNTERS = ("clipped_human", "velocity_limited", "map_failures", "out_of_order", "glove_restarts",
+_COUNTERS = ("clipped_human", "velocity_limited", "map_failures", "out_of_order", "glove_restarts", "not_commanded",
              "config_version", "config_rejected")  # fmt: skip
 _GLOVE_COUNTS = ("received", "taken", "dropped", "rejected")
 
