@@ -78,7 +78,7 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (GloveConfig, "human", "", "non-empty string"),
     (GloveConfig, "keys", None, "Keys"),
     (GloveConfig, "with_names", 0, "true or false"),
-    (RobotNodeConfig, "model", "", "non-empty string"),
+    (RobotNodeConfig, "robot", "", "non-empty string"),
     (RobotNodeConfig, "keys", {"prefix": "handmap"}, "Keys"),
     (RobotNodeConfig, "state_rate_hz", True, "finite number"),
     (RobotNodeConfig, "state_rate_hz", math.inf, "finite number"),
