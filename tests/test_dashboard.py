@@ -31,6 +31,7 @@ from app.glove.node import BLEND_S, GloveConfig
 from app.hands.kinematics import feature_points, link_transforms
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig
+from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import normalization
 from app.trajectory import read_trajectory
 from app.transport.codec import decode_joints
@@ -38,7 +39,7 @@ from app.transport.query import ask
 from app.transport.session import Session, SessionConfig, open_session
 
 pytest.importorskip("playwright.sync_api")
-PAGE_TIMEOUT_S = deadline_s(60.0)  # loading a page and every action on it (Playwright's default timeout)
+PAGE_TIMEOUT_S = deadline_s(120.0)  # loading a page and every action on it (Playwright's default timeout)
 VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faster pages
 
 
@@ -62,6 +63,9 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
     config = StackConfig(
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
         fallback_listen=False,
+        # engaged as the demo starts; no stale disengage (tests/test_engagement.py has its own tests): a
+        # starved test process can pause its own glove thread for seconds
+        mapper=MapperNodeConfig(engaged=True, disengage_after_s=None),
         glove=GloveConfig(motion="pinch_power", seed=0),
         dashboard=DashboardConfig(
             server=ServerConfig(port=free_tcp_port()), recordings=tmp_path_factory.mktemp("recordings")
@@ -446,8 +450,9 @@ def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(
     dashboard = served_beyond_loopback
     url = f"http://127.0.0.1:{dashboard.server.get_port()}"  # served on 0.0.0.0, reached over loopback
     config0 = config_over_zenoh(observer, stack)
-    locked = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
-    operator = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
+    small = {"width": 900, "height": 560}  # two more software-WebGL pages: fewer pixels to draw
+    locked = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=small)
+    operator = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=small)
     try:
         for c in (locked, operator):
             assert pump(c.page, lambda c=c: c.page.get_by_text("Controls locked").count() > 0)

@@ -173,7 +173,8 @@ def test_robot_holds_while_disengaged_and_no_command_jumps(tmp_path: Path, human
     that resumes far away, and the first command of a restarted mapper each step at most one glove
     period's worth of the limit (20 % margin) from the command (or robot position) before."""
     port = free_port()
-    mapper_args = ["mapper", "--listen", endpoint(port), "--max-velocity", "2", "--max-step-time", "0.01"]
+    mapper_args = ["mapper", "--listen", endpoint(port), "--max-velocity", "2", "--max-step-time", "0.01",
+                   "--disengage-after", "0"]  # fmt: skip  # a starved test (the glove) must not disengage it
     with (
         session(SessionConfig(connect=(endpoint(port),))) as hub,
         recording(hub, KEYS.robot_command, KEYS.robot_state, KEYS.mapper_metrics) as rec,

@@ -52,7 +52,7 @@ from app.transport.session import COMMAND, Session, SessionConfig, TransportErro
 
 log = logging.getLogger("app.bench.latency")
 
-STARTUP_S = 60.0  # longest wait for a child to come up [s]
+STARTUP_S = 240.0  # longest wait for a child to come up [s] (a cold start compiles the kernels: minutes under load)
 TAIL_S = 3.0  # longest wait for the last messages after the glove has ended [s]
 PATHS = ("raw", "pipeline")
 TARGET = (
