@@ -43,14 +43,28 @@ PAGE_TIMEOUT_S = deadline_s(120.0)  # loading a page and every action on it (Pla
 VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faster pages
 
 
+def fair_browsers() -> None:
+    """Chromium run as root puts its display threads at nice -8: on a loaded 2-core machine its
+    software-WebGL pages then starve this process, which serves them (the demo stack, the dashboards).
+    Back to nice 0, everyone gets a fair share. Called before a page opens and while polling (Chromium
+    starts threads as it goes)."""
+    from app.dashboard.browser import renice_browsers
+
+    renice_browsers(0)
+
+
 def pump(page, predicate: Callable[[], object], timeout: float = 60.0) -> bool:
     """Poll until deadline_s(timeout) while letting the browser run (Playwright needs its calls to
     process events). The page usually reflects a change within 1-2 s here, also under load, but a
     starved software-WebGL page has taken over 30 s."""
     deadline = time.monotonic() + deadline_s(timeout)
+    polls = 0
     while time.monotonic() < deadline:
         if predicate():
             return True
+        if polls % 20 == 0:
+            fair_browsers()
+        polls += 1
         page.wait_for_timeout(100)
     return bool(predicate())
 
@@ -101,6 +115,7 @@ def client(stack: Stack, browser):
     from app.dashboard.browser import open_dashboard
 
     assert stack.dashboard is not None
+    fair_browsers()
     c = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
     yield c
     c.close()
@@ -311,6 +326,7 @@ def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(
     observer.put(stack.config.keys.mapper_config, json.dumps({"lo": 0.6}).encode())
     assert wait_until(lambda: stack.mapper.mapper_config.lo == (0.6,) * N_JOINTS, timeout=30)
     assert pump(client.page, lambda: lower_bound_thumb(client.page).get_attribute("aria-valuenow") == "0.6")
+    fair_browsers()
     second = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
     stack.glove.resume()
     try:
@@ -451,7 +467,9 @@ def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(
     url = f"http://127.0.0.1:{dashboard.server.get_port()}"  # served on 0.0.0.0, reached over loopback
     config0 = config_over_zenoh(observer, stack)
     small = {"width": 900, "height": 560}  # two more software-WebGL pages: fewer pixels to draw
+    fair_browsers()
     locked = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=small)
+    fair_browsers()
     operator = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=small)
     try:
         for c in (locked, operator):
