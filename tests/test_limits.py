@@ -76,3 +76,18 @@ def test_hold_brings_the_velocity_to_rest() -> None:
     limiter.hold()  # a pause: the robot stood still at the last command
     after, _ = limiter.step(np.array([10.0]), dt=h)
     assert moving[0] > 1.5 and (after - command)[0] / h == pytest.approx(a * h)  # speeds up again from rest
+
+
+def test_a_start_outside_the_joint_limits_never_gives_a_command_outside_them() -> None:
+    """A robot/state from the network (valid JSON, finite) far outside the limits: the ramp starts at the
+    nearest limit; a joint that the acceleration limit carries past a reversed target stops at its limit."""
+    bounds = np.array([[-1.0, 1.0], [-0.5, 0.5]])
+    limiter = MotionLimiter(MotionLimits(max_velocity=2.0, max_acceleration=50.0), bounds)
+    limiter.reset(np.array([100.0, -100.0]))
+    assert np.array_equal(limiter.position, [1.0, -0.5])
+    commands = [limiter.step(np.array([0.0, 0.5]), dt=0.01)[0] for _ in range(20)]
+    commands += [limiter.step(np.array([1.0, -0.5]), dt=0.01)[0] for _ in range(200)]
+    commands += [limiter.step(np.array([-1.0, 0.5]), dt=0.01)[0] for _ in range(200)]
+    theta = np.stack(commands)
+    assert np.all(theta >= bounds[:, 0]) and np.all(theta <= bounds[:, 1])
+    assert np.abs(np.diff(theta, axis=0)).max() <= 2.0 * 0.01 * (1 + 1e-9)

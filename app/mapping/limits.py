@@ -50,8 +50,11 @@ class MotionLimits:
 class MotionLimiter:
     """The commanded position and velocity of every joint, moved towards each target within the limits."""
 
-    def __init__(self, limits: MotionLimits) -> None:
+    def __init__(self, limits: MotionLimits, bounds: np.ndarray | None = None) -> None:
+        """bounds: (n, 2) joint limits [rad] that every command stays inside, whatever position it
+        starts from (a robot/state from the network may lie outside them); None: no such bounds."""
         self.limits = limits
+        self._bounds = None if bounds is None else np.asarray(bounds, dtype=np.float64)
         self._position: np.ndarray | None = None
         self._velocity: np.ndarray | None = None
 
@@ -62,8 +65,11 @@ class MotionLimiter:
 
     def reset(self, position: np.ndarray | None) -> None:
         """Start from position (n,) [rad] at rest; None: no known position (the next step goes to its target)."""
-        self._position = None if position is None else np.array(position, dtype=np.float64)
+        self._position = None if position is None else self._inside(np.array(position, dtype=np.float64))
         self._velocity = None if position is None else np.zeros_like(self._position)
+
+    def _inside(self, position: np.ndarray) -> np.ndarray:
+        return position if self._bounds is None else np.clip(position, self._bounds[:, 0], self._bounds[:, 1])
 
     def hold(self) -> None:
         """The robot has held its position (a pause): keep it, at rest."""
@@ -96,6 +102,7 @@ class MotionLimiter:
         # an acceleration-bounded joint that would pass its target stops on it.
         reached = (v == wanted) | ((target - command) * error < 0.0)
         command[reached] = target[reached]
+        command = self._inside(command)  # a joint still moving away from a new target stops at its limit
         self._velocity = (command - p) / h
         self._position = command
         return command.copy(), bool(np.any(command != target))

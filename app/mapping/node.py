@@ -401,7 +401,7 @@ class MapperNode(Node):
     def _loop(self) -> None:
         cfg = self.config
         raise_thread_priority(cfg.realtime_priority, log)
-        limiter = MotionLimiter(cfg.limits)
+        limiter = MotionLimiter(cfg.limits, self._mapper.target.limits)
         last_status = time.time()
         last_sample: float | None = None  # time.time() of the last sample mapped
         t_previous = 0.0  # time.perf_counter() of the last command

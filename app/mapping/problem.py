@@ -67,6 +67,15 @@ class RobotTarget:
                 kb[finger.command_index] = finger.k_bounds
         return kb
 
+    @property
+    def limits(self) -> np.ndarray:
+        """(n_command, 2) the joint limits every command stays inside [rad]; held joints at their value."""
+        lim = np.repeat(self.hold[:, None], 2, axis=1)
+        for finger in self.fingers:
+            if finger is not None:
+                lim[finger.command_index] = finger.limits
+        return lim
+
     def rows(self, scale_r: np.ndarray, offset_r: np.ndarray) -> np.ndarray:
         """(5, ROW) kernel rows of the five fingers with the robot normalization scale_r, offset_r (26, 3)."""
         width = kernels.KIN + max(len(f.kinematics) for f in self.fingers if f is not None)
