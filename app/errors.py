@@ -22,10 +22,8 @@ class TrajectoryFileError(HandmapError):
 
 
 class UnknownJoint(HandmapError):
-    """A joint name that is not one of the valid ones (default: the 20 canonical names)."""
+    """A joint name that is not one of the valid ones (names them)."""
 
-    def __init__(self, name: str, valid: tuple[str, ...] | None = None) -> None:
-        from app.joints import JOINT_NAMES
-
-        super().__init__(f"unknown joint {name!r}; valid: {', '.join(valid or JOINT_NAMES)}")
+    def __init__(self, name: str, valid: tuple[str, ...]) -> None:
+        super().__init__(f"unknown joint {name!r}; valid: {', '.join(valid)}")
         self.name = name

@@ -1,4 +1,4 @@
-"""Canonical names and order of the 20 hand joints (SPEC section 1); all reindexing lives here."""
+"""Canonical names and order of the 20 hand joints (REFERENCE.md section 1); all reindexing lives here."""
 
 from collections.abc import Sequence
 
@@ -19,7 +19,7 @@ def joint_index(name: str) -> int:
     try:
         return _INDEX[name]
     except KeyError:
-        raise UnknownJoint(name) from None
+        raise UnknownJoint(name, JOINT_NAMES) from None
 
 
 def reorder(names: Sequence[str], values: Sequence[float]) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Trajectory CSV files (SPEC section 8): `t` [s], then the 20 canonical joints [deg], extra columns allowed.
+"""Trajectory CSV files (REFERENCE.md section 8): `t` [s], then the 20 canonical joints [deg], extra columns allowed.
 
 Files are UTF-8 (a byte order mark is allowed); each column name appears once. Readers take
 the 20 canonical joint columns (in any order) and ignore other columns (`k_*`, `D`,

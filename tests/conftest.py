@@ -1,7 +1,8 @@
-"""Shared fixtures: the two default hand models and a mapper-ready random posture generator."""
+"""Shared fixtures: the two default hand models, a headless Chromium per module, a random posture generator."""
 
 import os
 import tempfile
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -21,6 +22,16 @@ def human() -> HandModel:
 @pytest.fixture(scope="session")
 def robot() -> HandModel:
     return load_hand("seed_robot")
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    """One headless Chromium for the module (each page gets its own context); skips without Playwright."""
+    pytest.importorskip("playwright.sync_api")
+    from app.dashboard.browser import headless_browser
+
+    with headless_browser() as b:
+        yield b
 
 
 def random_postures(hand: HandModel, n: int, seed: int, margin: float = 0.0) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The SPEC 9 joint message: exact round trips, every rejection reason, and fuzzing.
+"""The REFERENCE.md section 9 joint message: exact round trips, every rejection reason, and fuzzing.
 
 Property: whatever bytes arrive, decode_joints returns a valid JointMessage or raises
 DecodeError with a Reject reason; nothing else escapes.

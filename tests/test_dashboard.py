@@ -12,19 +12,28 @@ import json
 import re
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from deadlines import browser_timeout_ms, deadline_s, wait_until
+from dashboard_util import (
+    PAGE_TIMEOUT_S,
+    VIEWPORT,
+    body_text,
+    config_over_zenoh,
+    fair_browsers,
+    lower_bound_thumb,
+    pump,
+)
+from deadlines import browser_timeout_ms, wait_until
 
-from app.dashboard.app import Dashboard, DashboardConfig
+from app.dashboard.app import DashboardConfig
 from app.dashboard.controls import global_bound_change, global_bounds
 from app.dashboard.plots import PlotHistory, Row, reduction_percent
 from app.dashboard.recorder import COLUMNS
 from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
 from app.dashboard.server import ServerConfig
-from app.dashboard.stack import Stack, StackConfig, free_tcp_port
+from app.dashboard.stack import Stack, StackConfig
 from app.dashboard.status import StatusInputs, Thresholds, render_status
 from app.glove.motions import make_motion
 from app.glove.node import BLEND_S, GloveConfig
@@ -35,38 +44,9 @@ from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import normalization
 from app.trajectory import read_trajectory
 from app.transport.codec import decode_joints
-from app.transport.query import ask
-from app.transport.session import Session, SessionConfig, open_session
+from app.transport.session import Session, SessionConfig, free_tcp_port, open_session
 
 pytest.importorskip("playwright.sync_api")
-PAGE_TIMEOUT_S = deadline_s(120.0)  # loading a page and every action on it (Playwright's default timeout)
-VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faster pages
-
-
-def fair_browsers() -> None:
-    """Chromium run as root puts its display threads at nice -8: on a loaded 2-core machine its
-    software-WebGL pages then starve this process, which serves them (the demo stack, the dashboards).
-    Back to nice 0, everyone gets a fair share. Called before a page opens and while polling (Chromium
-    starts threads as it goes)."""
-    from app.dashboard.browser import renice_browsers
-
-    renice_browsers(0)
-
-
-def pump(page, predicate: Callable[[], object], timeout: float = 60.0) -> bool:
-    """Poll until deadline_s(timeout) while letting the browser run (Playwright needs its calls to
-    process events). The page usually reflects a change within 1-2 s here, also under load, but a
-    starved software-WebGL page has taken over 30 s."""
-    deadline = time.monotonic() + deadline_s(timeout)
-    polls = 0
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        if polls % 20 == 0:
-            fair_browsers()
-        polls += 1
-        page.wait_for_timeout(100)
-    return bool(predicate())
 
 
 # ------------------------------------------------------------------------------ fixtures
@@ -103,14 +83,6 @@ def observer(stack: Stack) -> Iterator[Session]:
 
 
 @pytest.fixture(scope="module")
-def browser() -> Iterator[object]:
-    from app.dashboard.browser import headless_browser
-
-    with headless_browser() as b:
-        yield b
-
-
-@pytest.fixture(scope="module")
 def client(stack: Stack, browser):
     from app.dashboard.browser import open_dashboard
 
@@ -119,25 +91,6 @@ def client(stack: Stack, browser):
     c = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
     yield c
     c.close()
-
-
-def config_over_zenoh(observer: Session, stack: Stack) -> dict:
-    ok, body = ask(observer, stack.config.keys.mapper_config, timeout=deadline_s(5.0))
-    assert ok, body
-    return json.loads(body)
-
-
-def lower_bound_thumb(page):
-    return page.locator('[role="slider"][aria-valuemin="0.05"][aria-valuemax="2"]')
-
-
-def input_for(page, label: str):
-    """The input in the row viser labels with `label`."""
-    return page.locator("label", has_text=label).first.locator("xpath=ancestor::*[.//input][1]//input").first
-
-
-def body_text(page) -> str:
-    return page.inner_text("body")
 
 
 def write_trajectory(path, rows: int = 3):
@@ -444,72 +397,6 @@ def test_an_upload_is_replayed_from_the_server_s_own_temporary_directory(client,
         stack.glove.set_motion("pinch_power")
         stack.glove.pause()
         page.get_by_role("tab", name="Mapping").click()
-
-
-PASSCODE = "lab-passcode-7"
-
-
-@pytest.fixture
-def served_beyond_loopback(stack: Stack, tmp_path) -> Iterator[Dashboard]:
-    """A second dashboard on the module's stack, on every interface (0.0.0.0) with a passcode."""
-    config = DashboardConfig(server=ServerConfig(host="0.0.0.0", port=free_tcp_port(), passcode=PASSCODE),
-                             recordings=tmp_path / "recordings")  # fmt: skip
-    with Dashboard(config, stack.mapper, stack.session, glove=stack.glove) as dashboard:
-        yield dashboard
-
-
-def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(
-    served_beyond_loopback, stack, browser, observer
-):
-    from app.dashboard.browser import open_dashboard
-
-    dashboard = served_beyond_loopback
-    url = f"http://127.0.0.1:{dashboard.server.get_port()}"  # served on 0.0.0.0, reached over loopback
-    config0 = config_over_zenoh(observer, stack)
-    small = {"width": 900, "height": 560}  # two more software-WebGL pages: fewer pixels to draw
-    fair_browsers()
-    locked = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=small)
-    fair_browsers()
-    operator = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=small)
-    try:
-        for c in (locked, operator):
-            assert pump(c.page, lambda c=c: c.page.get_by_text("Controls locked").count() > 0)
-            assert pump(c.page, lambda c=c: lower_bound_thumb(c.page).get_attribute("data-disabled") == "true")
-        # the locked client sends what its widgets would (they are disabled) and what a crafted client would
-        locked.send_gui_update("k lower bound", {"value": 0.9})
-        locked.send_gui_update("Reset mapping to defaults", {"value": True})
-        locked.send_gui_update("Record", {"value": True})
-        locked.send_gui_update("motion", {"value": "wave"})
-        assert pump(locked.page, lambda: locked.page.get_by_text("locked: enter the passcode first").count() > 0)
-        locked.page.wait_for_timeout(1000)  # room for a change to travel, if one had been made
-        assert config_over_zenoh(observer, stack) == config0
-        assert not dashboard.recorder.recording and stack.glove.status().source == "pinch_power"
-        # the locked page is shown the real value again
-        assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.5")
-        # the operator: a wrong passcode is refused, the right one unlocks this client only
-        box = input_for(operator.page, "passcode")
-        box.fill("not-the-passcode")
-        operator.page.get_by_role("button", name="Unlock").click()
-        assert pump(operator.page, lambda: operator.page.get_by_text("wrong passcode").count() > 0)
-        box.fill(PASSCODE)
-        operator.page.get_by_role("button", name="Unlock").click()
-        assert pump(operator.page, lambda: operator.page.get_by_text("unlocked").count() > 0)
-        assert pump(operator.page, lambda: lower_bound_thumb(operator.page).get_attribute("data-disabled") is None)
-        assert dashboard.shared.passcode.failures == 1
-        thumb = lower_bound_thumb(operator.page)
-        thumb.focus()
-        thumb.press("ArrowRight")  # 0.5 -> 0.55
-        assert pump(operator.page, lambda: config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.55] * N_JOINTS))
-        # the other client stays locked
-        assert lower_bound_thumb(locked.page).get_attribute("data-disabled") == "true"
-        assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.55")
-        locked.send_gui_update("k lower bound", {"value": 0.9})
-        locked.page.wait_for_timeout(1000)
-        assert config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.55] * N_JOINTS)
-    finally:
-        locked.close()
-        operator.close()
-        stack.mapper.update_config({"lo": 0.5})
 
 
 # ------------------------------------------------------------------------------ without a browser

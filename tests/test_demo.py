@@ -25,12 +25,12 @@ from pathlib import Path
 import pytest
 from deadlines import deadline_s, wait_until
 
-from app.dashboard.stack import free_tcp_port, open_listening_session
+from app.dashboard.stack import open_listening_session
 from app.glove.node import GloveConfig, GloveNode
 from app.transport.codec import decode_joints
 from app.transport.keys import Keys
 from app.transport.query import ask
-from app.transport.session import SessionConfig, open_session
+from app.transport.session import SessionConfig, free_tcp_port, open_session
 
 REPO = Path(__file__).resolve().parents[1]
 STARTUP_S = deadline_s(60.0)  # for `handmap demo` to serve its page (cold caches included)

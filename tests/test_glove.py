@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from deadlines import deadline_s, wait_until
+from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
 from zenoh_util import child, endpoint, free_port, session
 
 from app.errors import HandmapError
@@ -32,7 +33,6 @@ from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
 from app.transport.session import SessionConfig
 
-KEYPOINTS = Path("/work/shared/data/mediapipe_right_hand/keypoints.npy")
 SEEDED = [m for m in MOTIONS if m != "rom_sweep"]
 MAX_SPEED = 4.0  # rad/s: brisk but human; the motions peak near 3
 
@@ -358,13 +358,14 @@ def test_handmap_glove_stops_cleanly_on_sigterm() -> None:
         assert "stopped after" in err
 
 
+@needs_recorded_hand
 def test_keypoints_mode_publishes_the_adapter_angles() -> None:
     human = load_hand("human_default")
-    keypoints = np.load(KEYPOINTS)
+    keypoints = np.load(RECORDED_KEYPOINTS)
     fps = 30.0
     angles = KeypointAdapter(human, keypoints[most_open_frame(human, keypoints)])(keypoints)
     with Listener() as listener:
-        node = GloveNode(GloveConfig(keypoints=KEYPOINTS, keypoints_fps=fps, rate_hz=100.0), listener.config())
+        node = GloveNode(GloveConfig(keypoints=RECORDED_KEYPOINTS, keypoints_fps=fps, rate_hz=100.0), listener.config())
         with node:
             assert wait_until(lambda: len(listener.snapshot()) > 60, timeout=10)
         got = listener.snapshot()

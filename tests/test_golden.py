@@ -1,4 +1,4 @@
-"""Golden-section search: against a dense grid, the exact counts of SPEC section 6, the tie rule."""
+"""Golden-section search: against a dense grid, the exact counts of REFERENCE.md section 6, the tie rule."""
 
 import numpy as np
 import pytest

@@ -19,7 +19,7 @@ def dh(a: float, alpha: float, theta: float) -> np.ndarray:
 
 
 def chain_points(hand: HandModel, theta: np.ndarray) -> np.ndarray:
-    """(20,) -> (26, 3) by multiplying the D-H table of SPEC section 2, frame by frame."""
+    """(20,) -> (26, 3) by multiplying the D-H table of REFERENCE.md section 2, frame by frame."""
     out = [np.zeros(3)]
     for f, finger in enumerate(hand.fingers):
         t1, t2, t3, t4 = theta[4 * f : 4 * f + 4]

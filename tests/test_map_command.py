@@ -1,4 +1,4 @@
-"""`handmap map` end to end through the console script, and the trajectory CSV format (SPEC 8)."""
+"""`handmap map` end to end through the console script, and the trajectory CSV format (REFERENCE.md section 8)."""
 
 import os
 import subprocess

@@ -1,4 +1,4 @@
-"""The Mapper: the mapping of SPEC section 6, optimizer ordering, limits, state and bad input."""
+"""The Mapper: the mapping of REFERENCE.md section 6, optimizer ordering, limits, state and bad input."""
 
 import dataclasses
 
@@ -13,7 +13,7 @@ from tests.conftest import random_postures
 
 
 def generic_distance(human, robot, grouping, theta_h, theta_r):
-    """SPEC section 5 from scratch over all 26 points: numpy kinematics, normalization, RMS."""
+    """REFERENCE.md section 5 from scratch over all 26 points: numpy kinematics, normalization, RMS."""
     norm = normalization(human, robot, grouping)
     hat_h = norm.human(feature_points(human, theta_h))
     hat_r = norm.robot(feature_points(robot, theta_r))

@@ -1,4 +1,4 @@
-"""Normalization bounds are the true extremes over the human range of motion (SPEC section 4)."""
+"""Normalization bounds are the true extremes over the human range of motion (REFERENCE.md section 4)."""
 
 import numpy as np
 import pytest

@@ -11,13 +11,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
 
+from app.bench.mapping import recorded_motion
 from app.glove.motions import make_motion
 from app.hands.chain import chain_feature_points
 from app.hands.kinematics import feature_points
 from app.hands.profile import RobotProfile
 from app.joints import JOINT_NAMES
-from app.mapping.bench import DEFAULT_KEYPOINTS, recorded_motion
 from app.mapping.mapper import REALTIME_OPTIMIZERS, Mapper, MapperConfig
 from app.trajectory import joint_columns, write_trajectory
 from tests.conftest import random_postures
@@ -61,9 +62,9 @@ def test_seed_profile_gives_the_d_h_distance(human, robot, optimizer):
     assert prof.D.mean() < prof.D_k1.mean() or optimizer == "fixed"
 
 
-@pytest.mark.skipif(not DEFAULT_KEYPOINTS.is_file(), reason=f"no recorded hand at {DEFAULT_KEYPOINTS}")
+@needs_recorded_hand
 def test_seed_profile_gives_the_d_h_distance_on_the_recorded_hand(human, robot):
-    theta = recorded_motion(human)[:400]
+    theta = recorded_motion(human, RECORDED_KEYPOINTS)[:400]
     dh = Mapper(human, robot).map_trajectory(theta)
     prof = Mapper(human, _profile("seed_robot")).map_trajectory(theta)
     np.testing.assert_allclose(prof.D, dh.D, rtol=0, atol=1e-12)

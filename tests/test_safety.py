@@ -1,4 +1,4 @@
-"""Nothing the network sends can crash a node or displace its last good state (SPEC 9, issues 4 and 9).
+"""Nothing the network sends can crash a node or displace its last good state (REFERENCE.md section 9, issues 4 and 9).
 
 Garbage on every key a node subscribes to (the mapper: glove/joints and mapper/config, as puts and
 as queries; the robot: robot/command): random bytes, broken and wrong JSON, NaN/Infinity literals,

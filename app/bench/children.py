@@ -6,19 +6,12 @@ block ends, also on an error.
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 from app.child import Child, ChildError
+from app.transport.session import free_tcp_port as free_port
 
 __all__ = ["Child", "ChildError", "Children", "free_port"]
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class Children:

@@ -9,8 +9,8 @@ import os
 import platform
 from pathlib import Path
 
-from app.dashboard import bench as dashboard_bench
-from app.mapping.bench import DEFAULT_KEYPOINTS, format_comparison, format_mapping, mapping_benchmark, robot_comparison
+from app.bench import dashboard as dashboard_bench
+from app.bench.mapping import DEMO_MOTIONS, format_comparison, format_mapping, mapping_benchmark, robot_comparison
 
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
 
@@ -18,7 +18,15 @@ PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trim
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="measure cycle time, evaluations, batch rate and quality", description=__doc__)
     p.add_argument("--json", type=Path, help="also write the figures to this JSON file")
-    p.add_argument("--keypoints", type=Path, default=DEFAULT_KEYPOINTS, help="recorded 21-keypoint motion (.npy)")
+    motion = p.add_mutually_exclusive_group()
+    motion.add_argument(
+        "--keypoints",
+        type=Path,
+        metavar="FILE.npy",
+        help=f"map recorded (T, 21, 3) hand keypoints (MediaPipe order) instead of the demo motions "
+        f"({', '.join(DEMO_MOTIONS)})",
+    )
+    motion.add_argument("--trajectory", type=Path, metavar="FILE.csv", help="map a trajectory CSV instead")
     p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")
     p.add_argument(
         "--robot", metavar="NAME", help="instead: golden on this robot (a D-H model or a profile) next to seed_robot"
@@ -79,17 +87,17 @@ def run(args: argparse.Namespace) -> int:
     if args.robot:
         result = {
             "machine": info,
-            "robots": robot_comparison(args.robot, args.keypoints, cycles=min(args.cycles, 5000)),
+            "robots": robot_comparison(args.robot, args.keypoints, args.trajectory, cycles=min(args.cycles, 5000)),
         }
         print(format_comparison(result["robots"]))
         if args.json:
             args.json.write_text(json.dumps(result, indent=2))
             print(f"wrote {args.json}")
         return 0
-    result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, cycles=args.cycles)}
+    result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, args.trajectory, cycles=args.cycles)}
     print(format_mapping(result["mapping"]))
     if args.sim_seconds > 0:
-        from app.robot.bench import sim_benchmark
+        from app.bench.robot import sim_benchmark
 
         sim = result["simulation"] = sim_benchmark(args.sim_seconds)
         print(

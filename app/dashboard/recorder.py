@@ -1,6 +1,6 @@
 """Recording a session: every mapper cycle as one CSV row that `handmap map` and `--replay` read back.
 
-Columns (SPEC 8 plus extras, which the trajectory reader ignores):
+Columns (REFERENCE.md section 8 plus extras, which the trajectory reader ignores):
 `t` [s] from the first recorded glove sample (its glove stamp), the 20 canonical joints = the
 human angles as received [deg], `robot_<joint>` = the command published [deg], `k_<joint>`, `D`,
 `D_k1`, then `seq`, `stamp` (the glove's time.time() [s]), `cycle_us`, `latency_us`,

@@ -24,7 +24,7 @@ link's shell and its joint axle are one mesh, the ghost goes without axles.
 Three hands are drawn: the human (skin), the robot as commanded (its materials) and the robot as
 measured (from `robot/state`, a see-through ghost in the commanded robot's place).
 
-World frame: z up (viser's default). Each hand's palm frame {P} (SPEC 2: x distal, z palmar) is
+World frame: z up (viser's default). Each hand's palm frame {P} (REFERENCE.md section 2: x distal, z palmar) is
 turned so that the fingers point up and the palm faces the default camera (-y).
 
 Threading: only the dashboard thread calls this module (the scene handles are not thread-safe).
@@ -148,7 +148,7 @@ def relative_rotations(T_palm_link: np.ndarray) -> np.ndarray:
 
 
 def points_from_links(T_palm_link: np.ndarray) -> np.ndarray:
-    """(..., 5, 5, 4, 4) link poses -> (..., 26, 3) feature points in the palm frame [m] (SPEC 3 order:
+    """(..., 5, 5, 4, 4) link poses -> (..., 26, 3) feature points in the palm frame [m] (REFERENCE.md section 3 order:
     the palm origin, then each finger's p1..p5 = the origins of its knuckle..tip links)."""
     batch = T_palm_link.shape[:-4]
     out = np.zeros((*batch, N_POINTS, 3))

@@ -64,9 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     from app.dashboard.app import DashboardConfig
     from app.dashboard.browser import headless_browser, open_dashboard
     from app.dashboard.server import ServerConfig
-    from app.dashboard.stack import Stack, StackConfig, free_tcp_port
+    from app.dashboard.stack import Stack, StackConfig
     from app.glove.node import GloveConfig
-    from app.transport.session import SessionConfig
+    from app.transport.session import SessionConfig, free_tcp_port
 
     config = StackConfig(
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),

@@ -15,7 +15,6 @@ says so. Stop order is the reverse of start: dashboard, glove, mapper, robot, se
 from __future__ import annotations
 
 import logging
-import socket
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -27,16 +26,16 @@ from app.mapping.process import MapperProcess
 from app.mapping.remote import RemoteMapper
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.transport.keys import Keys
-from app.transport.session import DEFAULT_ENDPOINT, Session, SessionConfig, TransportError, open_session
+from app.transport.session import (
+    DEFAULT_ENDPOINT,
+    Session,
+    SessionConfig,
+    TransportError,
+    free_tcp_port,
+    open_session,
+)
 
 log = logging.getLogger("app.dashboard")
-
-
-def free_tcp_port(host: str = "127.0.0.1") -> int:
-    """A TCP port on host that was free a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
 
 
 @dataclass(frozen=True)

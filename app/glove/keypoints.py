@@ -1,4 +1,4 @@
-"""21-keypoint hand tracking (MediaPipe / MANO order) -> the 20 human joint angles of SPEC section 1.
+"""21-keypoint hand tracking (MediaPipe / MANO order) -> the 20 human joint angles of REFERENCE.md section 1.
 
 Method: per frame, a palm frame {P} from the keypoints (x: wrist -> middle MCP, y: towards the
 little MCP, z = x × y, palmar for a right hand). Each finger's bone directions, expressed in that

@@ -46,7 +46,7 @@ def _pose(rows: list[list[float]]) -> np.ndarray:
     return np.radians(np.array(rows, dtype=np.float64).ravel())
 
 
-# Key poses of an adult right hand [deg]; rows thumb, index, middle, ring, little (SPEC section 1).
+# Key poses of an adult right hand [deg]; rows thumb, index, middle, ring, little (REFERENCE.md section 1).
 OPEN = _pose([[5, 0, -7, -5], [-5, -5, -7, -3], [0, -5, -7, -3], [4, -6, -7, -4], [8, -8, -7, -4]])
 PINCH = _pose(
     [

@@ -1,6 +1,6 @@
 """The glove node: publishes human joint angles on `<prefix>/<hand>/glove/joints` at a fixed rate.
 
-Sources: a synthetic motion (`app/glove/motions.py`), a trajectory CSV replay (SPEC section 8)
+Sources: a synthetic motion (`app/glove/motions.py`), a trajectory CSV replay (REFERENCE.md section 8)
 or a 21-keypoint hand-tracking recording (`app/glove/keypoints.py`), all seen as a `Source`:
 angles as a function of *source time*. Source time advances with wall time times `speed` and
 stands still while paused (the node keeps publishing the held pose, as a real glove keeps
@@ -8,10 +8,10 @@ streaming; stopping the stream is what `stop()` is for). Switching the source at
 blends from the last published pose into the new source over 0.5 s (minimum jerk), so the hand
 never jumps.
 
-Each message is the SPEC 9 JSON with `stamp` = time.time() at publication, `seq` 0, 1, 2, ...
+Each message is the REFERENCE.md section 9 JSON with `stamp` = time.time() at publication, `seq` 0, 1, 2, ...
 and the extra field `t_source` [s] (where in the motion or file the angles come from).
 Synthetic motions stay inside the human range of motion; replayed and tracked angles are
-published as measured (the mapper clips and counts, SPEC 6).
+published as measured (the mapper clips and counts, REFERENCE.md section 6).
 
 Threading: one publishing thread owns the loop; `set_*`, `pause`, `resume`, `status` may be
 called from any thread (a lock guards the few fields they touch). Usable in-process (the demo)
@@ -116,7 +116,7 @@ class TrajectorySource:
 
 
 def replay_source(path: str | Path, *, loop: bool = False) -> TrajectorySource:
-    """A trajectory CSV (SPEC section 8) as a source."""
+    """A trajectory CSV (REFERENCE.md section 8) as a source."""
     t, theta = read_trajectory(path)
     return TrajectorySource(t, theta, loop=loop, name=f"replay:{Path(path).name}")
 

@@ -1,7 +1,7 @@
 """The physical body plan of a hand, derived from its HandModel: links, joints, meshes, materials,
 inertials, collision shapes and joint servos. The URDF and MJCF writers only serialize this plan.
 
-Frames follow SPEC section 2 exactly. Per finger `f` the chain is
+Frames follow REFERENCE.md section 2 exactly. Per finger `f` the chain is
 `palm -f_abd-> f_knuckle -f_mcp-> f_proximal -f_pip-> f_medial -f_dip-> f_distal -fixed-> f_tip`;
 every link frame is its parent joint's frame (a URDF link frame), so feature points p1..p5 are the
 origins of knuckle, proximal, medial, distal and tip (for the thumb the same chain stands for CMC

@@ -1,4 +1,4 @@
-"""Forward kinematics of the D-H finger family (SPEC section 2) and the Feature Points Set (section 3).
+"""Forward kinematics of the D-H finger family (REFERENCE.md section 2) and the Feature Points Set (section 3).
 
 The compiled `finger_points_into` is the single implementation: the vectorized public
 `feature_points` and the mapper's kernels both call it.

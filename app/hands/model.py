@@ -1,4 +1,4 @@
-"""Hand model files (SPEC section 7): load and validate `hand_models/<name>/hand.toml`."""
+"""Hand model files (REFERENCE.md section 7): load and validate `hand_models/<name>/hand.toml`."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ _KINDS = ("robot", "human")
 
 @dataclass(frozen=True, eq=False)
 class Finger:
-    """One finger of the D-H family (SPEC section 2), in SI units.
+    """One finger of the D-H family (REFERENCE.md section 2), in SI units.
 
     R_palm_base: (3, 3) rotation of the base frame {0} in the palm frame {P}.
     p_palm_base: (3,) origin of {0} in {P} [m].

@@ -1,4 +1,4 @@
-"""Golden-section search exactly as SPEC section 6, as an ask/tell state machine.
+"""Golden-section search exactly as REFERENCE.md section 6, as an ask/tell state machine.
 
 The compiled kernels and plain Python drive the same two functions, so the search the mapper runs
 is the search the tests check. State `st` (9,): a, b, x1, x2, f1, f2, phase, iterations, evaluations.

@@ -1,4 +1,4 @@
-"""The Mapper: configuration, state between cycles, and the online and batch mapping paths (SPEC 6).
+"""The Mapper: configuration, state between cycles, and the online and batch mapping paths (REFERENCE.md section 6).
 
 The robot is a D-H HandModel (the closed-form fast path; theta_r and k in the 20 canonical joints)
 or a RobotProfile (URDF chains; theta_r and k in the profile's command order, `Mapper.joint_names`).

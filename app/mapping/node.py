@@ -4,7 +4,7 @@ Threads (CONVENTIONS: threading rule): the Zenoh callback only decodes into a ne
 the node's own loop thread is the only owner of the Mapper. Configuration changes from any thread
 (the queryable, a dashboard) are validated at once and applied by the loop before its next cycle.
 
-Streams (SPEC 9, keys under `<prefix>/<hand>/`):
+Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
 - in `glove/joints`: human angles; out `robot/command`: set-points with the glove sample's seq, so
   every glove sample the loop takes gives exactly one command; out `mapper/metrics`: one JSON per
   cycle, and every `status_period_s` while no glove sample arrives. Always: stamp, stale,

@@ -1,4 +1,4 @@
-"""Min-max normalization of feature points over the human range of motion (SPEC section 4).
+"""Min-max normalization of feature points over the human range of motion (REFERENCE.md section 4).
 
 Bounds are the true extremes of every coordinate of every feature point over the box of the human
 model's range of motion, for the human and for the robot kinematics alike: a grid per finger over

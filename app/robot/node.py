@@ -1,4 +1,4 @@
-"""The robot node: the simulated hand as a robot on the network (SPEC 9).
+"""The robot node: the simulated hand as a robot on the network (REFERENCE.md section 9).
 
 Subscribes to `<prefix>/<hand>/robot/command` through a newest-wins mailbox, steps MuJoCo paced
 to the wall clock, applies the newest command before each burst of steps, and publishes the

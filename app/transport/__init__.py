@@ -1,4 +1,4 @@
-"""The Zenoh transport of handmap (SPEC section 9); the only package that imports zenoh.
+"""The Zenoh transport of handmap (REFERENCE.md section 9); the only package that imports zenoh.
 
 - `keys`: the key expressions under a prefix and a hand id (`Keys`).
 - `codec`: the JSON JointState-shaped message, `encode_joints` / `decode_joints` (typed `Reject`s).

@@ -1,11 +1,11 @@
-"""The JSON message of SPEC section 9: JointState-shaped angles, encoded fast, decoded strictly.
+"""The JSON message of REFERENCE.md section 9: JointState-shaped angles, encoded fast, decoded strictly.
 
 Wire shape (UTF-8 JSON object, Zenoh encoding `application/json`):
 
     {"stamp": <float s>, "seq": <int >= 0>, "name": [<20 names>]?, "position": [<20 rad>],
      "velocity": [<20 rad/s>]?, <extra>...}
 
-- `name` may be omitted when `position` is in canonical order (SPEC section 1); when present it
+- `name` may be omitted when `position` is in canonical order (REFERENCE.md section 1); when present it
   must name each of the 20 canonical joints once, in any order, and `position` / `velocity`
   follow it. Decoding always returns canonical order.
 - A robot profile's `robot/command` and `robot/state` carry the robot's own joints instead
@@ -100,7 +100,7 @@ class JointMessage:
 @dataclass(frozen=True, eq=False)
 class JointSet:
     """The joints a message carries, in the order the program uses: names (n,), their index, and
-    whether `name` may be left out (only for the canonical 20, whose order SPEC 1 fixes)."""
+    whether `name` may be left out (only for the canonical 20, whose order REFERENCE.md section 1 fixes)."""
 
     names: tuple[str, ...]
     name_optional: bool
@@ -115,7 +115,7 @@ class JointSet:
 
     def describe(self) -> str:
         if self.name_optional:
-            return "<finger>_<abd|mcp|pip|dip> for thumb, index, middle, ring, little (SPEC 1)"
+            return "<finger>_<abd|mcp|pip|dip> for thumb, index, middle, ring, little (REFERENCE.md section 1)"
         return ", ".join(self.names)
 
 
@@ -194,7 +194,7 @@ def encode_joints(
     with_names: bool = False,
     joints: JointSet = CANONICAL,
 ) -> bytes:
-    """(n,) angles [rad] in `joints` order (default: the canonical 20) -> UTF-8 JSON bytes of SPEC 9.
+    """(n,) angles [rad] in `joints` order (default: the canonical 20) -> UTF-8 JSON bytes of REFERENCE.md section 9.
 
     stamp [s] (usually time.time()), seq >= 0. velocity: (n,) [rad/s] or None. extra: more
     top-level fields (names other than stamp, seq, name, position, velocity). with_names adds the

@@ -1,4 +1,4 @@
-"""Key expressions of the wire protocol (SPEC section 9) under a prefix and a hand id.
+"""Key expressions of the wire protocol (REFERENCE.md section 9) under a prefix and a hand id.
 
 Every node builds its keys from one `Keys(prefix, hand)`, so a prefix or hand change reaches all
 streams at once. Defaults: prefix `handmap`, hand `right` -> `handmap/right/glove/joints`, ...
@@ -15,7 +15,7 @@ _RESERVED = set("*$?#")
 
 
 class KeyExprError(HandmapError):
-    """A prefix or hand id that cannot form the key expressions of SPEC section 9."""
+    """A prefix or hand id that cannot form the key expressions of REFERENCE.md section 9."""
 
 
 def _check_chunks(value: str, what: str, *, allow_slash: bool) -> None:

@@ -24,6 +24,7 @@ glove would only add latency), metrics DROP at a low priority.
 from __future__ import annotations
 
 import json
+import socket
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -51,6 +52,13 @@ _RETRY = "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}"
 
 class TransportError(HandmapError):
     """A Zenoh session that cannot be configured or opened (names the setting or endpoint)."""
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port on host that was free a moment ago (for a listen endpoint or a server)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
 
 
 def _endpoints(value: Sequence[str] | None, what: str) -> tuple[str, ...] | None:

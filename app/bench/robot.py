@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import time
 
-import mujoco
 import numpy as np
 
 from app.robot.sim import SimulatedHand
@@ -45,7 +45,7 @@ def sim_benchmark(seconds: float = 5.0, model: str = "seed_robot") -> dict[str, 
     sim_s = steps * hand.timestep
     return {
         "model": model,
-        "mujoco": mujoco.__version__,
+        "mujoco": importlib.metadata.version("mujoco"),
         "timestep": hand.timestep,
         "steps": steps,
         "wall_s": wall,

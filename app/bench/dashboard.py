@@ -1,7 +1,7 @@
 """Benchmark of the dashboard: scene update rate with browser clients, the mapper's p99 with and without it, memory.
 
 Each phase runs the demo stack (robot, glove at 100 Hz, the mapper in its own process as in the
-demo, and in "with" phases the dashboard) in a fresh child process (`python -m app.dashboard.bench
+demo, and in "with" phases the dashboard) in a fresh child process (`python -m app.bench.dashboard
 --phase ...`), so the phases share no threads or interpreter state; this process only drives the
 headless browsers. Phases alternate
 (without, with, without, with, ...) so that a slow spell of the machine hits both alike.
@@ -36,7 +36,9 @@ from typing import Any
 
 import numpy as np
 
-log = logging.getLogger("app.dashboard.bench")
+from app.bench.stats import percentiles_us
+
+log = logging.getLogger("app.bench.dashboard")
 
 MAX_CYCLE_HZ = 200  # room for the mapper's cycles per second (the demo glove sends 100 Hz)
 READY = "BENCH_URL "
@@ -54,23 +56,12 @@ def rss_mb(pid: int | str = "self") -> float:
     return float("nan")
 
 
-def _percentiles_us(seconds: np.ndarray) -> dict[str, float]:
-    us = 1e6 * seconds if len(seconds) else np.zeros(1)
-    return {
-        "cycles": len(seconds),
-        "median_us": float(np.median(us)),
-        "p90_us": float(np.percentile(us, 90)),
-        "p99_us": float(np.percentile(us, 99)),
-        "max_us": float(us.max()),
-    }
-
-
 def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: float, client_timeout_s: float) -> dict:
     """One phase in this process (the child): start the stack, wait for clients, measure, stop."""
     from app.dashboard.app import DashboardConfig
     from app.dashboard.server import ServerConfig
-    from app.dashboard.stack import Stack, StackConfig, free_tcp_port
-    from app.transport.session import SessionConfig
+    from app.dashboard.stack import Stack, StackConfig
+    from app.transport.session import SessionConfig, free_tcp_port
 
     config = StackConfig(
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
@@ -119,7 +110,7 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
         result: dict[str, Any] = {
             "dashboard": with_dashboard,
             "seconds": elapsed,
-            "mapper": _percentiles_us(cycle_s[:n_cycles]),
+            "mapper": percentiles_us(cycle_s[:n_cycles]),
             "glove_dropped": stack.mapper.counters()["glove"]["dropped"],
         }
         if dashboard is not None and s0 is not None:
@@ -149,7 +140,7 @@ def _phase_process(
     cmd = [
         sys.executable,
         "-m",
-        "app.dashboard.bench",
+        "app.bench.dashboard",
         "--phase",
         "with" if with_dashboard else "without",
         "--seconds",

@@ -1,18 +1,29 @@
-"""Benchmarks of the mapping engine on real recorded motion: cycle time, evaluations, batch rate, quality."""
+"""Benchmarks of the mapping engine: cycle time, evaluations, batch rate, quality.
+
+The motion is the project's own by default (`demo_motion`: the demo motions, one period each, and
+the range-of-motion sweep), so the benchmark runs on any machine; recorded 21-keypoint motion (.npy,
+as MediaPipe gives it) or a trajectory CSV can be given instead (`BenchMotion.load`).
+"""
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from app.bench.stats import percentiles_us
+from app.errors import InputError
 from app.glove.keypoints import KeypointAdapter, most_open_frame
-from app.hands.model import MODELS_DIR, HandModel, load_hand
+from app.glove.motions import make_motion
+from app.hands.model import HandModel, load_hand
 from app.hands.profile import load_robot
 from app.mapping.mapper import Mapper, MapperConfig
+from app.trajectory import read_trajectory
 
-DEFAULT_KEYPOINTS = MODELS_DIR.parent.parent / "shared" / "data" / "mediapipe_right_hand" / "keypoints.npy"
+DEMO_MOTIONS = ("pinch_power", "open_close", "wave", "rom_sweep")
+DEMO_RATE_HZ = 10.0  # frames per second sampled from the demo motions (585 frames in all)
 VARIANTS: tuple[tuple[str, MapperConfig], ...] = (
     ("fixed", MapperConfig(optimizer="fixed")),
     ("golden", MapperConfig(optimizer="golden")),
@@ -23,21 +34,41 @@ VARIANTS: tuple[tuple[str, MapperConfig], ...] = (
 )
 
 
-def recorded_motion(human: HandModel, keypoints_path: Path = DEFAULT_KEYPOINTS) -> np.ndarray:
-    """(T, 20) human angles [rad] from recorded keypoints, calibrated on the most open frame."""
-    keypoints = np.load(keypoints_path)
+@dataclass(frozen=True, eq=False)
+class BenchMotion:
+    """What a benchmark maps: theta (T, 20) human angles [rad] and a description of where it came from."""
+
+    theta: np.ndarray
+    source: str
+
+    @classmethod
+    def load(cls, human: HandModel, keypoints: Path | None = None, trajectory: Path | None = None) -> BenchMotion:
+        """Recorded keypoints (.npy), else a trajectory CSV, else the demo motion."""
+        if keypoints is not None:
+            return cls(recorded_motion(human, keypoints), f"{keypoints.name} (recorded keypoints)")
+        if trajectory is not None:
+            return cls(read_trajectory(trajectory)[1], f"{trajectory.name} (trajectory)")
+        return cls(demo_motion(human), f"demo motions {', '.join(DEMO_MOTIONS)} at {DEMO_RATE_HZ:g} Hz")
+
+
+def recorded_motion(human: HandModel, keypoints_path: Path) -> np.ndarray:
+    """(T, 20) human angles [rad] from recorded (T, 21, 3) keypoints, calibrated on the most open frame."""
+    try:
+        keypoints = np.load(keypoints_path)
+    except (OSError, ValueError) as e:
+        raise InputError(f"{keypoints_path}: cannot read recorded keypoints, a (T, 21, 3) .npy array: {e}") from None
     adapter = KeypointAdapter(human, keypoints[most_open_frame(human, keypoints)])
     return adapter(keypoints)
 
 
-def _percentiles_us(seconds: np.ndarray) -> dict[str, float]:
-    us = 1e6 * np.asarray(seconds)
-    return {
-        "median_us": float(np.median(us)),
-        "p90_us": float(np.percentile(us, 90)),
-        "p99_us": float(np.percentile(us, 99)),
-        "max_us": float(us.max()),
-    }
+def demo_motion(human: HandModel) -> np.ndarray:
+    """(T, 20) [rad]: one period of each of DEMO_MOTIONS in `human`'s range of motion, at DEMO_RATE_HZ."""
+    parts = []
+    for name in DEMO_MOTIONS:
+        motion = make_motion(name, seed=0, limits=human.limits)
+        assert motion.period is not None
+        parts.append(motion(np.arange(0.0, motion.period, 1.0 / DEMO_RATE_HZ)))
+    return np.concatenate(parts)
 
 
 def cycle_times(mapper: Mapper, theta: np.ndarray, cycles: int) -> tuple[np.ndarray, list]:
@@ -57,7 +88,8 @@ def cycle_times(mapper: Mapper, theta: np.ndarray, cycles: int) -> tuple[np.ndar
 
 
 def mapping_benchmark(
-    keypoints_path: Path = DEFAULT_KEYPOINTS,
+    keypoints: Path | None = None,
+    trajectory: Path | None = None,
     human: str = "human_default",
     robot: str = "seed_robot",
     cycles: int = 20000,
@@ -67,8 +99,10 @@ def mapping_benchmark(
     t0 = time.perf_counter()
     mapper = Mapper(h, r)
     setup_s = time.perf_counter() - t0
-    theta = recorded_motion(h, keypoints_path)
-    out: dict = {"human": human, "robot": robot, "frames": len(theta), "mapper_setup_s": setup_s, "optimizers": {}}
+    motion = BenchMotion.load(h, keypoints, trajectory)
+    theta = motion.theta
+    out: dict = {"human": human, "robot": robot, "motion": motion.source, "frames": len(theta),
+                 "mapper_setup_s": setup_s, "optimizers": {}}  # fmt: skip
     for name, config in VARIANTS:
         mapper.set_config(config)
         n = len(theta) if name == "exhaustive" else max(cycles, len(theta))
@@ -80,7 +114,7 @@ def mapping_benchmark(
             "mean_D": float(D.mean()),
             "mean_D_k1": float(D_k1.mean()),
             "evaluations_per_cycle": float(np.mean([res.evaluations for res in results])),
-            **_percentiles_us(times),
+            **percentiles_us(times),
         }
         if name == "golden":
             evals = np.array([res.evaluations for res in results])
@@ -103,7 +137,7 @@ def mapping_benchmark(
 def format_mapping(result: dict) -> str:
     """Human-readable table of mapping_benchmark's result."""
     lines = [
-        f"mapping {result['human']} -> {result['robot']} on {result['frames']} recorded frames "
+        f"mapping {result['human']} -> {result['robot']} on {result['frames']} frames of {result['motion']} "
         f"(mapper setup {result['mapper_setup_s']:.2f} s)",
         f"{'optimizer':16s} {'mean D':>8s} {'vs fixed':>9s} {'vs exh.':>8s} {'evals':>7s} "
         f"{'median':>9s} {'p99':>9s} {'max':>9s}",
@@ -123,13 +157,18 @@ def format_mapping(result: dict) -> str:
 
 
 def robot_comparison(
-    robot: str, keypoints_path: Path = DEFAULT_KEYPOINTS, human: str = "human_default", cycles: int = 5000
+    robot: str,
+    keypoints: Path | None = None,
+    trajectory: Path | None = None,
+    human: str = "human_default",
+    cycles: int = 5000,
 ) -> dict:
     """golden on `robot` next to seed_robot in the same run: cycle median/p99, batch frames/s, D against k = 1."""
     h = load_hand(human)
-    theta = recorded_motion(h, keypoints_path)
+    motion = BenchMotion.load(h, keypoints, trajectory)
+    theta = motion.theta
     tiled = np.tile(theta, (int(np.ceil(20000 / len(theta))), 1))
-    out: dict = {"human": human, "frames": len(theta), "robots": {}}
+    out: dict = {"human": human, "motion": motion.source, "frames": len(theta), "robots": {}}
     for name in dict.fromkeys(("seed_robot", robot)):
         mapper = Mapper(h, load_robot(name))
         times, _ = cycle_times(mapper, theta, max(cycles, len(theta)))
@@ -137,7 +176,7 @@ def robot_comparison(
         batch = mapper.map_trajectory(tiled)
         out["robots"][name] = {
             "joints": len(mapper.joint_names),
-            **_percentiles_us(times),
+            **percentiles_us(times),
             "batch_frames_per_s": len(tiled) / batch.elapsed_s,
             "mean_D": float(batch.D.mean()),
             "mean_D_k1": float(batch.D_k1.mean()),
@@ -150,7 +189,8 @@ def format_comparison(result: dict) -> str:
     """Table of robot_comparison's result, each robot's times also as a ratio to seed_robot's."""
     seed = result["robots"]["seed_robot"]
     lines = [
-        f"golden on {result['frames']} recorded frames, {result['human']} -> each robot (ratio to seed_robot)",
+        f"golden on {result['frames']} frames of {result['motion']}, {result['human']} -> each robot "
+        "(ratio to seed_robot)",
         f"{'robot':14s} {'joints':>6s} {'median':>16s} {'p99':>16s} {'batch frames/s':>22s} {'D':>7s} {'D_k1':>7s} "
         f"{'reduction':>9s}",
     ]

@@ -1,0 +1,65 @@
+"""Helpers of the browser tests: timeouts, fair scheduling of Chromium, polling, locating viser widgets
+(the `browser` fixture is in conftest.py)."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+
+from deadlines import deadline_s
+
+from app.dashboard.stack import Stack
+from app.transport.query import ask
+from app.transport.session import Session
+
+PAGE_TIMEOUT_S = deadline_s(120.0)  # loading a page and every action on it (Playwright's default timeout)
+VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faster pages
+
+
+def fair_browsers() -> None:
+    """Chromium run as root puts its display threads at nice -8: on a loaded 2-core machine its
+    software-WebGL pages then starve this process, which serves them (the demo stack, the dashboards).
+    Back to nice 0, everyone gets a fair share. Called before a page opens and while polling (Chromium
+    starts threads as it goes)."""
+    from app.dashboard.browser import renice_browsers
+
+    renice_browsers(0)
+
+
+def pump(page, predicate: Callable[[], object], timeout: float = 60.0) -> bool:
+    """Poll until deadline_s(timeout) while letting the browser run (Playwright needs its calls to
+    process events). The page usually reflects a change within 1-2 s here, also under load, but a
+    starved software-WebGL page has taken over 30 s."""
+    deadline = time.monotonic() + deadline_s(timeout)
+    polls = 0
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        if polls % 20 == 0:
+            fair_browsers()
+        polls += 1
+        page.wait_for_timeout(100)
+    return bool(predicate())
+
+
+def config_over_zenoh(observer: Session, stack: Stack) -> dict:
+    """The mapper configuration as an external node reads it (the mapper/config queryable)."""
+    ok, body = ask(observer, stack.config.keys.mapper_config, timeout=deadline_s(5.0))
+    assert ok, body
+    return json.loads(body)
+
+
+def lower_bound_thumb(page):
+    """The thumb of the "k lower bound" slider."""
+    return page.locator('[role="slider"][aria-valuemin="0.05"][aria-valuemax="2"]')
+
+
+def input_for(page, label: str):
+    """The input in the row viser labels with `label`."""
+    return page.locator("label", has_text=label).first.locator("xpath=ancestor::*[.//input][1]//input").first
+
+
+def body_text(page) -> str:
+    """The text of the whole page."""
+    return page.inner_text("body")

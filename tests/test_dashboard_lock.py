@@ -1,0 +1,111 @@
+"""The dashboard off localhost: every client is locked until it enters the passcode, in a real
+headless Chromium on a real stack (Zenoh, the mapper process, the demo glove, viser on 0.0.0.0).
+
+A module of its own, with a light stack (no MuJoCo robot; slow scene and plot updates): its two pages
+load on a loaded 2-core machine, where next to test_dashboard.py's page and stack they did not.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+from dashboard_util import PAGE_TIMEOUT_S, config_over_zenoh, fair_browsers, input_for, lower_bound_thumb, pump
+from deadlines import wait_until
+
+from app.dashboard.app import DashboardConfig
+from app.dashboard.server import ServerConfig
+from app.dashboard.stack import Stack, StackConfig
+from app.glove.node import GloveConfig
+from app.joints import N_JOINTS
+from app.mapping.node import MapperNodeConfig
+from app.transport.session import Session, SessionConfig, free_tcp_port, open_session
+
+pytest.importorskip("playwright.sync_api")
+PASSCODE = "lab-passcode-7"
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory) -> Iterator[Stack]:
+    """Glove (pinch_power, 30 Hz) and mapper, no robot; the dashboard on every interface with a passcode."""
+    config = StackConfig(
+        session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
+        fallback_listen=False,
+        robot=None,
+        mapper=MapperNodeConfig(engaged=True, disengage_after_s=None),
+        glove=GloveConfig(motion="pinch_power", rate_hz=30.0, seed=0),
+        dashboard=DashboardConfig(
+            server=ServerConfig(host="0.0.0.0", port=free_tcp_port(), passcode=PASSCODE),
+            scene_rate_hz=5.0,
+            trail_rate_hz=5.0,
+            plot_rate_hz=1.0,
+            recordings=tmp_path_factory.mktemp("recordings"),
+        ),
+    )
+    with Stack(config) as s:
+        assert s.mapper is not None
+        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=120), "the mapper maps no glove samples"
+        yield s
+
+
+@pytest.fixture(scope="module")
+def observer(stack: Stack) -> Iterator[Session]:
+    """A second Zenoh peer, as an external node would connect."""
+    session = open_session(SessionConfig(connect=(stack.endpoint,)))
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(stack, browser, observer):
+    from app.dashboard.browser import open_dashboard
+
+    dashboard = stack.dashboard
+    assert dashboard is not None
+    url = f"http://127.0.0.1:{dashboard.server.get_port()}"  # served on 0.0.0.0, reached over loopback
+    config0 = config_over_zenoh(observer, stack)
+    small = {"width": 900, "height": 560}  # two software-WebGL pages: fewer pixels to draw
+    fair_browsers()
+    locked = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=small)
+    fair_browsers()
+    operator = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=small)
+    try:
+        for c in (locked, operator):
+            assert pump(c.page, lambda c=c: c.page.get_by_text("Controls locked").count() > 0)
+            assert pump(c.page, lambda c=c: lower_bound_thumb(c.page).get_attribute("data-disabled") == "true")
+        # the locked client sends what its widgets would (they are disabled) and what a crafted client would
+        locked.send_gui_update("k lower bound", {"value": 0.9})
+        locked.send_gui_update("Reset mapping to defaults", {"value": True})
+        locked.send_gui_update("Record", {"value": True})
+        locked.send_gui_update("motion", {"value": "wave"})
+        assert pump(locked.page, lambda: locked.page.get_by_text("locked: enter the passcode first").count() > 0)
+        locked.page.wait_for_timeout(1000)  # room for a change to travel, if one had been made
+        assert config_over_zenoh(observer, stack) == config0
+        assert not dashboard.recorder.recording and stack.glove.status().source == "pinch_power"
+        # the locked page is shown the real value again
+        assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.5")
+        # the operator: a wrong passcode is refused, the right one unlocks this client only
+        box = input_for(operator.page, "passcode")
+        box.fill("not-the-passcode")
+        operator.page.get_by_role("button", name="Unlock").click()
+        assert pump(operator.page, lambda: operator.page.get_by_text("wrong passcode").count() > 0)
+        box.fill(PASSCODE)
+        operator.page.get_by_role("button", name="Unlock").click()
+        assert pump(operator.page, lambda: operator.page.get_by_text("unlocked").count() > 0)
+        assert pump(operator.page, lambda: lower_bound_thumb(operator.page).get_attribute("data-disabled") is None)
+        assert dashboard.shared.passcode.failures == 1
+        thumb = lower_bound_thumb(operator.page)
+        thumb.focus()
+        thumb.press("ArrowRight")  # 0.5 -> 0.55
+        assert pump(operator.page, lambda: config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.55] * N_JOINTS))
+        # the other client stays locked
+        assert lower_bound_thumb(locked.page).get_attribute("data-disabled") == "true"
+        assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.55")
+        locked.send_gui_update("k lower bound", {"value": 0.9})
+        locked.page.wait_for_timeout(1000)
+        assert config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.55] * N_JOINTS)
+    finally:
+        locked.close()
+        operator.close()
+        stack.mapper.update_config({"lo": 0.5})
