@@ -22,6 +22,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO
 
+import psutil
+
 from app.errors import HandmapError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -100,14 +102,11 @@ class Child:
             raise ChildError(f"{self.name} did not end within {timeout:g} s: {self.tail()}") from None
 
     def rss_bytes(self) -> int:
-        """Resident set size of the process [bytes] (Linux /proc), 0 once it has exited."""
+        """Resident set size of the process [bytes], 0 once it has exited."""
         try:
-            for line in Path(f"/proc/{self.pid}/status").read_text().splitlines():
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1]) * 1024
-        except (OSError, ValueError, IndexError):
-            pass
-        return 0
+            return int(psutil.Process(self.pid).memory_info().rss)
+        except psutil.Error:
+            return 0
 
     def tail(self, lines: int = 8) -> str:
         """The last lines of the log, for error messages."""

@@ -1,20 +1,55 @@
-"""Helpers of the browser tests: timeouts, fair scheduling of Chromium, polling, locating viser widgets
-(the `browser` fixture is in conftest.py)."""
+"""Helpers of the dashboard tests: a demo stack and an observer on it, timeouts, fair scheduling of
+Chromium, polling, locating viser widgets (the `browser` fixture is in conftest.py)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import replace
+from typing import Any
 
-from deadlines import deadline_s
+from deadlines import deadline_s, wait_until
 
-from app.dashboard.stack import Stack
+from app.dashboard.app import DashboardConfig
+from app.dashboard.stack import Stack, StackConfig
+from app.glove.node import GloveConfig
+from app.mapping.node import MapperNodeConfig
 from app.transport.query import ask
-from app.transport.session import Session
+from app.transport.session import Session, SessionConfig, free_tcp_port, open_session
 
 PAGE_TIMEOUT_S = deadline_s(120.0)  # loading a page and every action on it (Playwright's default timeout)
 VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faster pages
+
+
+@contextlib.contextmanager
+def demo_stack(dashboard: DashboardConfig, **fields: Any) -> Iterator[Stack]:
+    """A demo stack on free ports, returned once its mapper maps: engaged as the demo starts, without
+    the stale disengage (a starved test process can pause its own glove thread for seconds; the
+    engagement tests have their own), glove pinch_power seed 0; `fields` replace StackConfig's."""
+    config = StackConfig(
+        session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
+        fallback_listen=False,
+        mapper=MapperNodeConfig(engaged=True, disengage_after_s=None),
+        glove=GloveConfig(motion="pinch_power", seed=0),
+        dashboard=dashboard,
+    )
+    with Stack(replace(config, **fields)) as s:
+        assert s.mapper is not None
+        # a cold start (a fresh normalization cache, numba compiling in the mapper process) takes a while
+        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=120), "the mapper maps no glove samples"
+        yield s
+
+
+@contextlib.contextmanager
+def observer_of(stack: Stack) -> Iterator[Session]:
+    """A second Zenoh peer, connected to the stack like an external glove or monitor would be."""
+    session = open_session(SessionConfig(connect=(stack.endpoint,)))
+    try:
+        yield session
+    finally:
+        session.close()
 
 
 def fair_browsers() -> None:

@@ -21,8 +21,10 @@ from dashboard_util import (
     VIEWPORT,
     body_text,
     config_over_zenoh,
+    demo_stack,
     fair_browsers,
     lower_bound_thumb,
+    observer_of,
     pump,
 )
 from deadlines import browser_timeout_ms, wait_until
@@ -33,18 +35,17 @@ from app.dashboard.plots import PlotHistory, Row, reduction_percent
 from app.dashboard.recorder import COLUMNS
 from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
 from app.dashboard.server import ServerConfig
-from app.dashboard.stack import Stack, StackConfig
+from app.dashboard.stack import Stack
 from app.dashboard.status import StatusInputs, Thresholds, render_status
 from app.glove.motions import make_motion
-from app.glove.node import BLEND_S, GloveConfig
+from app.glove.node import BLEND_S
 from app.hands.kinematics import feature_points, link_transforms
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig
-from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import normalization
 from app.trajectory import read_trajectory
 from app.transport.codec import decode_joints
-from app.transport.session import Session, SessionConfig, free_tcp_port, open_session
+from app.transport.session import Session, free_tcp_port
 
 pytest.importorskip("playwright.sync_api")
 
@@ -54,32 +55,16 @@ pytest.importorskip("playwright.sync_api")
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory) -> Iterator[Stack]:
-    config = StackConfig(
-        session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
-        fallback_listen=False,
-        # engaged as the demo starts; no stale disengage (tests/test_engagement.py has its own tests): a
-        # starved test process can pause its own glove thread for seconds
-        mapper=MapperNodeConfig(engaged=True, disengage_after_s=None),
-        glove=GloveConfig(motion="pinch_power", seed=0),
-        dashboard=DashboardConfig(
-            server=ServerConfig(port=free_tcp_port()), recordings=tmp_path_factory.mktemp("recordings")
-        ),
-    )
-    with Stack(config) as s:
-        assert s.mapper is not None
-        # a cold start (a fresh normalization cache, numba compiling in the mapper process) takes a while
-        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=120), "the mapper maps no glove samples"
+    """Glove at 100 Hz, mapper, MuJoCo robot, dashboard on loopback."""
+    recordings = tmp_path_factory.mktemp("recordings")
+    with demo_stack(DashboardConfig(server=ServerConfig(port=free_tcp_port()), recordings=recordings)) as s:
         yield s
 
 
 @pytest.fixture(scope="module")
 def observer(stack: Stack) -> Iterator[Session]:
-    """A second Zenoh peer, connected to the stack like an external glove or monitor would be."""
-    session = open_session(SessionConfig(connect=(stack.endpoint,)))
-    try:
+    with observer_of(stack) as session:
         yield session
-    finally:
-        session.close()
 
 
 @pytest.fixture(scope="module")

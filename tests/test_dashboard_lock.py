@@ -10,16 +10,23 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import pytest
-from dashboard_util import PAGE_TIMEOUT_S, config_over_zenoh, fair_browsers, input_for, lower_bound_thumb, pump
-from deadlines import wait_until
+from dashboard_util import (
+    PAGE_TIMEOUT_S,
+    config_over_zenoh,
+    demo_stack,
+    fair_browsers,
+    input_for,
+    lower_bound_thumb,
+    observer_of,
+    pump,
+)
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.server import ServerConfig
-from app.dashboard.stack import Stack, StackConfig
+from app.dashboard.stack import Stack
 from app.glove.node import GloveConfig
 from app.joints import N_JOINTS
-from app.mapping.node import MapperNodeConfig
-from app.transport.session import Session, SessionConfig, free_tcp_port, open_session
+from app.transport.session import Session, free_tcp_port
 
 pytest.importorskip("playwright.sync_api")
 PASSCODE = "lab-passcode-7"
@@ -28,34 +35,19 @@ PASSCODE = "lab-passcode-7"
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory) -> Iterator[Stack]:
     """Glove (pinch_power, 30 Hz) and mapper, no robot; the dashboard on every interface with a passcode."""
-    config = StackConfig(
-        session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
-        fallback_listen=False,
-        robot=None,
-        mapper=MapperNodeConfig(engaged=True, disengage_after_s=None),
-        glove=GloveConfig(motion="pinch_power", rate_hz=30.0, seed=0),
-        dashboard=DashboardConfig(
-            server=ServerConfig(host="0.0.0.0", port=free_tcp_port(), passcode=PASSCODE),
-            scene_rate_hz=5.0,
-            trail_rate_hz=5.0,
-            plot_rate_hz=1.0,
-            recordings=tmp_path_factory.mktemp("recordings"),
-        ),
-    )
-    with Stack(config) as s:
-        assert s.mapper is not None
-        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=120), "the mapper maps no glove samples"
+    dashboard = DashboardConfig(
+        server=ServerConfig(host="0.0.0.0", port=free_tcp_port(), passcode=PASSCODE),
+        scene_rate_hz=5.0, trail_rate_hz=5.0, plot_rate_hz=1.0,
+        recordings=tmp_path_factory.mktemp("recordings"),
+    )  # fmt: skip
+    with demo_stack(dashboard, robot=None, glove=GloveConfig(motion="pinch_power", rate_hz=30.0, seed=0)) as s:
         yield s
 
 
 @pytest.fixture(scope="module")
 def observer(stack: Stack) -> Iterator[Session]:
-    """A second Zenoh peer, as an external node would connect."""
-    session = open_session(SessionConfig(connect=(stack.endpoint,)))
-    try:
+    with observer_of(stack) as session:
         yield session
-    finally:
-        session.close()
 
 
 def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(stack, browser, observer):

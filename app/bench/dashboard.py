@@ -31,10 +31,10 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+import psutil
 
 from app.bench.stats import percentiles_us
 
@@ -45,15 +45,12 @@ READY = "BENCH_URL "
 RESULT = "BENCH_RESULT "
 
 
-def rss_mb(pid: int | str = "self") -> float:
-    """Resident memory of a process [MB] (Linux /proc); NaN when it is gone."""
+def rss_mb(pid: int | None = None) -> float:
+    """Resident memory of a process (default: this one) [MB]; NaN when it is gone."""
     try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return float("nan")
+        return psutil.Process(pid).memory_info().rss / 2**20
+    except psutil.Error:
+        return float("nan")
 
 
 def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: float, client_timeout_s: float) -> dict:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import psutil
+
 from app.dashboard.assets import DashboardError
 
 CHROMIUM = os.environ.get("HANDMAP_CHROMIUM", "/usr/bin/chromium")
@@ -45,31 +47,17 @@ def renice_browsers(niceness: int, root_pid: int | None = None, cpus: set[int] |
     Chromium sets its own thread priorities: run as root, its display-critical threads get nice -8,
     above a nice-0 control loop. Call again now and then: Chromium starts threads as it goes.
     """
-    root = os.getpid() if root_pid is None else root_pid
-    parents: dict[int, int] = {}
-    names: dict[int, str] = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue
-        name = stat[stat.index("(") + 1 : stat.rindex(")")]
-        ppid = int(stat[stat.rindex(")") + 2 :].split()[1])
-        parents[int(entry.name)], names[int(entry.name)] = ppid, name
     changed = 0
-    for pid in parents:
-        if "chrom" not in names[pid]:
-            continue
-        p = pid
-        while p > 1 and p != root:
-            p = parents.get(p, 1)
-        if p != root:
-            continue
+    try:
+        descendants = psutil.Process(root_pid).children(recursive=True)
+    except psutil.Error:
+        return 0
+    for process in descendants:
         try:
-            tasks = [int(t.name) for t in Path(f"/proc/{pid}/task").iterdir()]
-        except OSError:
+            if "chrom" not in process.name():
+                continue
+            tasks = [thread.id for thread in process.threads()]
+        except psutil.Error:  # it ended
             continue
         for tid in tasks:
             try:
