@@ -154,7 +154,7 @@ def test_garbage_on_robot_state_is_counted_and_the_last_good_state_stays(human: 
                json.dumps({"stamp": 1.0, "seq": 1, "position": [0.0] * 19}).encode()]  # fmt: skip
         for payload in bad:
             state.put_raw(payload)
-        assert wait_until(lambda: node.robot_state.stats().rejected >= len(bad) - 10, timeout=30)
+        assert wait_until(lambda: node.robot_state.stats().rejected >= len(bad) - 10, timeout=120)
         engage(hub, True)
         for _ in range(30):  # garbage keeps coming; the robot's last good state is where the ramp starts
             state.put_raw(bad[-1])

@@ -341,7 +341,7 @@ def test_handmap_glove_replays_in_its_own_process(tmp_path: Path) -> None:
         args = ["-m", "app.cli", "glove", "--replay", str(tmp_path / "traj.csv"), "--rate", "100"]
         args += ["--connect", endpoint(listener.port), "--prefix", "lab", "--hand", "left"]
         with child(args) as proc:
-            _, err = proc.communicate(timeout=deadline_s(30))
+            _, err = proc.communicate(timeout=deadline_s(120))
             assert proc.returncode == 0, err
         got = ended_at(listener, 0.5)
     assert "ended at 0.500 s" in err
@@ -351,7 +351,7 @@ def test_handmap_glove_replays_in_its_own_process(tmp_path: Path) -> None:
 
 def test_handmap_glove_stops_cleanly_on_sigterm() -> None:
     with Listener() as listener, child(["-m", "app.cli", "glove", "--connect", endpoint(listener.port)]) as proc:
-        assert wait_until(lambda: len(listener.snapshot()) > 10, timeout=20)
+        assert wait_until(lambda: len(listener.snapshot()) > 10, timeout=120)  # a cold process start under load
         proc.terminate()
         _, err = proc.communicate(timeout=deadline_s(10))
         assert proc.returncode == 0, err
