@@ -11,6 +11,11 @@ Shape choices the model file does not fix (not measured, chosen to look right; s
 READMEs): finger radius = `_RADIUS_PER_L1` x L1, tapering along the finger; palm half-thickness =
 1.2 x the index radius; palm outline through the four finger bases and two wrist corners
 1.3 x the knuckle line's distance behind the palm origin; thenar and hypothenar bulges.
+
+A left hand (a mirrored HandModel) gets the mirror image of its right twin's body from its own bases:
+every link mesh is symmetric about its link's x-y and x-z planes, so the mirrored link frames carry
+the same meshes, and the palm is the hull of mirrored points. Hulls wind their triangles outward, so
+no mesh is inside out (a reflected mesh's triangles would wind inward and need flipping).
 """
 
 from __future__ import annotations
@@ -167,7 +172,8 @@ def body_plan(hand: HandModel) -> HandBody:
         Link("palm", _inertial(palm_mesh, rho), "palm", shell, mesh_collision=True),
     ]
     joints: list[Joint] = []
-    rot_mcp = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # Rx(-90 deg)
+    twist = hand.twist  # Rx(alpha1): -90 deg on a right hand, +90 deg on a left one
+    rot_mcp = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -twist], [0.0, twist, 0.0]])
     eye = np.eye(3)
     for finger in hand.fingers:
         f = finger.name

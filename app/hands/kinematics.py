@@ -16,7 +16,8 @@ from app.joints import N_JOINTS, N_POINTS
 
 @njit(cache=True, fastmath=False, nogil=True)
 def finger_points_into(pf: np.ndarray, th: np.ndarray, out: np.ndarray) -> None:
-    """Points p1..p5 of one finger in the palm frame.
+    """Points p1..p5 of one finger in the palm frame (a right finger's chain, mapped by the packed base
+    map: the same code serves a left hand, whose map is a reflection; HandModel.base_maps).
 
     pf: (16,) packed finger parameters (HandModel.params row); th: (4,) abd, mcp, pip, dip [rad];
     out: (5, 3) written with p1..p5 [m].
@@ -71,7 +72,8 @@ def link_transforms(hand: HandModel, theta: np.ndarray) -> np.ndarray:
     """Poses of every finger link in the palm frame: theta (..., 20) [rad] -> (..., 5, 5, 4, 4).
 
     [..., f, i] is T_palm_link of finger f's link LINKS[i] (the D-H frame after joint i+1, the tip
-    frame last), so link meshes drawn in their own frames can be posed without a URDF solver.
+    frame last), so link meshes drawn in their own frames can be posed without a URDF solver. Proper
+    frames on either side: a left hand's are its right twin's as MIRROR @ T @ diag(1, 1, -1).
     """
     theta = np.asarray(theta, dtype=np.float64)
     if theta.shape[-1:] != (N_JOINTS,):
@@ -81,7 +83,8 @@ def link_transforms(hand: HandModel, theta: np.ndarray) -> np.ndarray:
     for f, finger in enumerate(hand.fingers):
         T = np.zeros((*batch, 4, 4))
         T[..., :3, :3], T[..., :3, 3], T[..., 3, 3] = finger.R_palm_base, finger.p_palm_base, 1.0
-        steps = ((0.0, 0.0), (finger.a1, -np.pi / 2), (finger.lengths[0], 0.0), (finger.lengths[1], 0.0))
+        alpha1 = hand.twist * np.pi / 2
+        steps = ((0.0, 0.0), (finger.a1, alpha1), (finger.lengths[0], 0.0), (finger.lengths[1], 0.0))
         for i, (a, alpha) in enumerate(steps):
             T = T @ _dh(a, alpha, theta[..., 4 * f + i])
             out[..., f, i, :, :] = T

@@ -1,9 +1,21 @@
-"""Hand model files (SPEC section 7): load and validate `hand_models/<name>/hand.toml`."""
+"""Hand model files (SPEC section 7): load and validate `hand_models/<name>/hand.toml`; left hands.
+
+A hand.toml gives a right hand in SPEC section 2's frames. A left hand is the mirror image of a right
+one and its file says only that: `mirror_of = "<right model>"` (with its own name and description).
+`mirrored` builds it: the reflection MIRROR across the palm's x-z plane (y, the index-to-little axis,
+changes sign) turns every frame T of the right hand into MIRROR @ T @ diag(1, 1, -1), a proper
+frame again whose z (joint) axis is the reflected axis turned over. In D-H terms every joint angle keeps
+its value and sign (a positive abduction still moves a finger towards the little finger) and only the
+twist alpha1 from the abduction to the flexion axis changes sign (-90 -> +90 deg); the bases become
+R' = MIRROR R diag(1, 1, -1), p' = MIRROR p. So the same canonical angles give the mirror image:
+points_left(theta) = MIRROR @ points_right(theta). The left palm frame: x distal, z palmar, y from the
+little finger towards the index.
+"""
 
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -15,8 +27,11 @@ from app.joints import FINGERS, JOINTS
 MODELS_DIR = Path(__file__).resolve().parents[2] / "hand_models"
 
 _TOP_KEYS = {"name", "kind", "description", "source", "finger"}
+_MIRROR_KEYS = {"name", "description", "mirror_of"}
 _FINGER_KEYS = {"name", "base_xyz_mm", "base_rpy_deg", "a1_mm", "lengths_mm", "limits_deg"}
 _KINDS = ("robot", "human")
+MIRROR = np.diag([1.0, -1.0, 1.0])  # reflection of the palm frame across its x-z (sagittal) plane
+_FLIP_Z = np.diag([1.0, 1.0, -1.0])  # turns a reflected frame's z axis over: a proper frame again
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,7 +54,11 @@ class Finger:
 
 @dataclass(frozen=True, eq=False)
 class HandModel:
-    """A five-finger, 20-joint hand; `limits` is the robot's joint limits or the human's range of motion."""
+    """A five-finger, 20-joint hand; `limits` is the robot's joint limits or the human's range of motion.
+
+    side: "right", or "left" for the mirror image of a right model (module docstring);
+    mirror_of: the name of the model this one mirrors (None for a model written out in full).
+    """
 
     name: str
     kind: str
@@ -47,17 +66,51 @@ class HandModel:
     source: str
     fingers: tuple[Finger, ...]
     path: Path | None = None
+    side: str = "right"
+    mirror_of: str | None = None
 
     @property
     def limits(self) -> np.ndarray:
         """(20, 2) [lo, hi] per canonical joint [rad]."""
         return np.concatenate([f.limits for f in self.fingers])
 
+    @property
+    def twist(self) -> float:
+        """sin(alpha1) of the twist from the abduction to the flexion axis: -1 right (-90 deg), +1 left."""
+        return -1.0 if self.side == "right" else 1.0
+
+    def base_maps(self) -> np.ndarray:
+        """(5, 3, 3) per finger the map from a right finger's chain coordinates (alpha1 = -90 deg) into the
+        palm frame: R_palm_base, times diag(1, 1, -1) on a left hand (a reflection, whose chain is the
+        right one mirrored), so that the closed-form kinematics serve both sides unchanged."""
+        flip = np.eye(3) if self.side == "right" else _FLIP_Z
+        return np.array([f.R_palm_base @ flip for f in self.fingers])
+
     def params(self) -> np.ndarray:
-        """(5, 16) packed kinematic parameters per finger: R (9, row-major), p (3), a1, L1, L2, L3 [m]."""
+        """(5, 16) packed kinematic parameters per finger: the base map (9, row-major; `base_maps`), p (3),
+        a1, L1, L2, L3 [m]."""
+        maps = self.base_maps()
         return np.array(
-            [np.concatenate([f.R_palm_base.ravel(), f.p_palm_base, [f.a1], f.lengths]) for f in self.fingers]
+            [np.concatenate([A.ravel(), f.p_palm_base, [f.a1], f.lengths]) for A, f in zip(maps, self.fingers, strict=True)]
         )
+
+
+def mirrored(hand: HandModel, name: str | None = None, description: str | None = None) -> HandModel:
+    """The mirror image of `hand` across the palm's x-z plane (module docstring): a left hand from a right
+    one and back; every joint keeps its limits. name, description: the new model's (default: derived)."""
+    fingers = tuple(
+        replace(f, R_palm_base=MIRROR @ f.R_palm_base @ _FLIP_Z, p_palm_base=MIRROR @ f.p_palm_base)
+        for f in hand.fingers
+    )
+    side = "left" if hand.side == "right" else "right"
+    return replace(
+        hand,
+        name=name or f"{hand.name} (mirrored)",
+        description=description or f"{hand.description}, mirrored into a {side} hand",
+        fingers=fingers,
+        side=side,
+        mirror_of=hand.name,
+    )
 
 
 def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -87,6 +140,16 @@ def load_hand(name_or_path: str | Path) -> HandModel:
     return parse_hand(read_toml(path), path)
 
 
+def mirror_files() -> dict[str, str]:
+    """Model name -> the model it mirrors, for every hand.toml in `hand_models/` that is a mirror file."""
+    out = {}
+    for path in MODELS_DIR.glob("*/hand.toml"):
+        twin = read_toml(path).get("mirror_of")
+        if isinstance(twin, str):
+            out[path.parent.name] = twin
+    return out
+
+
 def read_toml(path: Path) -> dict[str, Any]:
     """The parsed TOML file at path; raises ModelError naming the file if it cannot be read or parsed."""
     try:
@@ -103,6 +166,8 @@ def parse_hand(data: dict[str, Any], path: Path) -> HandModel:
     def fail(key: str, message: str) -> ModelError:
         return ModelError(f"{path}: {key}: {message}")
 
+    if "mirror_of" in data:
+        return _parse_mirror(data, path, fail)
     for key in data:
         if key not in _TOP_KEYS:
             raise fail(key, f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
@@ -128,6 +193,25 @@ def parse_hand(data: dict[str, Any], path: Path) -> HandModel:
         raise fail("finger", f"expected fingers {', '.join(FINGERS)} in this order; {detail}")
     fingers = tuple(_parse_finger(t, lambda k, m, n=t["name"]: fail(f"finger.{n}.{k}", m)) for t in tables)
     return HandModel(data["name"], data["kind"], data["description"], data["source"], fingers, path)
+
+
+def _parse_mirror(data: dict[str, Any], path: Path, fail: Any) -> HandModel:
+    """A mirror file: name, description and `mirror_of`, the right model (a sibling folder) it mirrors."""
+    for key in data:
+        if key not in _MIRROR_KEYS:
+            raise fail(key, f"unknown key in a mirror file; valid keys: {', '.join(sorted(_MIRROR_KEYS))}")
+    for key in sorted(_MIRROR_KEYS):
+        if not isinstance(data.get(key), str):
+            raise fail(key, "missing or not a string")
+    twin_path = path.parent.parent / data["mirror_of"] / "hand.toml"
+    if not twin_path.is_file() or twin_path.resolve() == path.resolve():
+        raise fail("mirror_of", f"no other hand model {data['mirror_of']!r} beside this one (looked for {twin_path})")
+    twin_data = read_toml(twin_path)
+    if "mirror_of" in twin_data:
+        raise fail("mirror_of", f"{data['mirror_of']!r} is itself a mirror of {twin_data['mirror_of']!r}: "
+                                f"name {twin_data['mirror_of']!r}, the model written out in full")  # fmt: skip
+    twin = parse_hand(twin_data, twin_path)
+    return replace(mirrored(twin, data["name"], data["description"]), path=path)
 
 
 def _kind(value: Any) -> str:
