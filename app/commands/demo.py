@@ -14,6 +14,7 @@ from app.commands.mapper_options import (
     add_mapper_node_arguments,
     mapper_config_from_args,
     mapper_node_config_from_args,
+    models_from_args,
 )
 from app.dashboard.stack import StackConfig
 from app.glove.motions import MOTIONS
@@ -47,6 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run everything until Ctrl-C / SIGTERM (or --duration)."""
     keys = keys_from_args(args)
+    human, robot = models_from_args(args)
     config = StackConfig(
         session=session_config_from_args(args),
         fallback_listen=args.listen is None and args.zenoh_config is None,
@@ -54,9 +56,9 @@ def run(args: argparse.Namespace) -> int:
         mapper=mapper_node_config_from_args(args, keys),
         mapper_config=mapper_config_from_args(args),
         glove=GloveConfig(
-            motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=args.human, keys=keys
+            motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=human, keys=keys
         ),
-        robot=RobotNodeConfig(robot=args.robot, keys=keys, state_rate_hz=args.state_rate),
+        robot=RobotNodeConfig(robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror),
         dashboard=dashboard_config_from_args(args),
     )
     return run_stack(config, "demo", log, args.duration)

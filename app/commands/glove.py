@@ -9,6 +9,7 @@ from pathlib import Path
 from app.commands.running import run_node
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig, GloveNode
+from app.hands.sides import DEFAULT_HUMAN
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
@@ -41,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="S",
         help="stop after S seconds (default: run until Ctrl-C)",
     )
-    p.add_argument("--human", default="human_default", help="human hand model (default: human_default)")
+    p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
     p.add_argument("--with-names", action="store_true", help="send the joint names in every message")
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
     p.set_defaults(func=run)
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         loop=args.loop,
         speed=args.speed,
         duration_s=args.duration,
-        human=args.human,
+        human=args.human or DEFAULT_HUMAN[args.hand],
         keys=keys_from_args(args),
         with_names=args.with_names,
     )

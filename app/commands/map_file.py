@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args
-from app.hands.model import HandModel, load_hand
-from app.hands.profile import load_robot
+from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args, models_from_args
+from app.hands.model import SIDES, HandModel
+from app.hands.sides import mapping_pair
 from app.mapping.mapper import Mapper
 from app.trajectory import check_writable, joint_columns, read_trajectory, write_trajectory
 
@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("map", help="map a trajectory CSV of human angles to robot angles", description=__doc__)
     p.add_argument("input", type=Path, help="trajectory CSV: t, then the 20 joints in degrees")
     p.add_argument("-o", "--output", type=Path, required=True, help="CSV to write: t, robot joints, k_*, D, D_k1")
+    p.add_argument("--hand", choices=SIDES, default="right", help="the side of the recorded hand (default: right)")
     add_mapper_arguments(p)
     p.set_defaults(func=run)
 
@@ -30,8 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     t, theta_h = read_trajectory(args.input)
     check_writable(args.output)  # before the mapping, which can take minutes
-    robot = load_robot(args.robot)
-    mapper = Mapper(load_hand(args.human), robot, mapper_config_from_args(args))
+    human, robot = mapping_pair(args.hand, *models_from_args(args), args.allow_mirror)
+    mapper = Mapper(human, robot, mapper_config_from_args(args))
     parts = []
     t0 = time.perf_counter()
     show = len(theta_h) > 4 * CHUNK or args.optimizer == "exhaustive"

@@ -1,11 +1,12 @@
 """The mapper options the commands share: models and MapperConfig settings (`map`, `mapper`, `demo`,
 `serve`), and the mapper node's guards and scheduling (`mapper`, `demo`, `serve`). A 0 turns a limit
-or a timeout off (argparse has no None)."""
+or a timeout off (argparse has no None). The models default to those of `--hand`'s side."""
 
 from __future__ import annotations
 
 import argparse
 
+from app.hands.sides import DEFAULT_HUMAN, DEFAULT_ROBOT
 from app.mapping.limits import MotionLimits
 from app.mapping.mapper import OPTIMIZERS, MapperConfig
 from app.mapping.node import MapperNodeConfig
@@ -14,15 +15,26 @@ from app.transport.keys import Keys
 
 
 def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
-    """--human, --robot, --optimizer, --bounds, --eps, --sweeps, --grouping (defaults: MapperConfig's)."""
+    """--human, --robot, --allow-mirror, --optimizer, --bounds, --eps, --sweeps, --grouping (defaults:
+    MapperConfig's)."""
     d = MapperConfig()
-    p.add_argument("--human", default="human_default", help="human hand model (default: human_default)")
-    p.add_argument("--robot", default="seed_robot", help="robot hand model (default: seed_robot)")
+    p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
+    p.add_argument("--robot", help="robot hand model (default: seed_robot, seed_robot_left for --hand left)")
+    p.add_argument(
+        "--allow-mirror",
+        action="store_true",
+        help="drive a robot of the other side than --hand: it makes the mirror image of the operator's hand",
+    )
     p.add_argument("--optimizer", default=d.optimizer, choices=OPTIMIZERS, help="default: golden (the seed's)")
     p.add_argument("--bounds", nargs=2, type=float, default=(d.lo[0], d.hi[0]), metavar=("LO", "HI"), help="k bounds")
     p.add_argument("--eps", type=float, default=d.eps, help=f"golden-section tolerance (default {d.eps})")
     p.add_argument("--sweeps", type=int, default=d.sweeps, help=f"coordinate-wise passes (default {d.sweeps})")
     p.add_argument("--grouping", default=d.grouping, choices=GROUPINGS, help="normalization grouping")
+
+
+def models_from_args(args: argparse.Namespace) -> tuple[str, str]:
+    """(human, robot) model names: the ones given, else the defaults of `--hand`'s side."""
+    return args.human or DEFAULT_HUMAN[args.hand], args.robot or DEFAULT_ROBOT[args.hand]
 
 
 def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
@@ -67,10 +79,12 @@ def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> Mapper
         max_acceleration=args.max_acceleration or None,
         max_step_s=args.max_step_time,
     )
+    human, robot = models_from_args(args)
     return MapperNodeConfig(
-        human=args.human,
-        robot=args.robot,
+        human=human,
+        robot=robot,
         keys=keys,
+        allow_mirror=args.allow_mirror,
         stale_after_s=args.stale_after,
         limits=limits,
         engaged=args.engaged,

@@ -6,6 +6,7 @@ import argparse
 import logging
 
 from app.commands.running import run_node
+from app.hands.sides import DEFAULT_ROBOT
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
@@ -24,9 +25,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--robot",
         "--model",  # its name until the robot profiles came; deprecated
         dest="robot",
-        default="seed_robot",
         help="robot hand: a D-H model, a robot profile (e.g. shadow_hand, allegro_hand; loads its URDF) or an "
-        "MJCF file (default: seed_robot); --model is a deprecated alias",
+        "MJCF file (default: seed_robot, seed_robot_left for --hand left); --model is a deprecated alias",
+    )
+    p.add_argument(
+        "--allow-mirror", action="store_true", help="serve the keys of a glove of the other side than the robot's"
     )
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
@@ -35,7 +38,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate until SIGINT/SIGTERM, logging a status line every few seconds."""
-    config = RobotNodeConfig(robot=args.robot, keys=keys_from_args(args), state_rate_hz=args.state_rate)
+    config = RobotNodeConfig(
+        robot=args.robot or DEFAULT_ROBOT[args.hand],
+        keys=keys_from_args(args),
+        state_rate_hz=args.state_rate,
+        allow_mirror=args.allow_mirror,
+    )
     session = session_config_from_args(args)
     log.info("robot: Zenoh %s", session.describe())
     node = RobotNode(config, session)

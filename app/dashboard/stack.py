@@ -21,6 +21,7 @@ from typing import Any
 
 from app.dashboard.app import Dashboard, DashboardConfig
 from app.glove.node import GloveConfig, GloveNode
+from app.hands.sides import mapping_pair
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.mapping.process import MapperProcess
@@ -95,7 +96,8 @@ class Stack:
             if cfg.robot is not None:
                 self.robot = RobotNode(replace(cfg.robot, keys=keys), self.session).start()
             node = replace(cfg.mapper, keys=keys)
-            self.mapper = RemoteMapper(self.session, keys, node.human, node.robot, cfg.mapper_config).start()
+            human, robot = mapping_pair(keys.hand, node.human, node.robot, node.allow_mirror)  # as the mapper's
+            self.mapper = RemoteMapper(self.session, keys, human, robot, cfg.mapper_config).start()
             self.mapper_process = MapperProcess(node, lambda: self._mapper_config(), self.session_config).start()
             if cfg.glove is not None:
                 self.glove = GloveNode(replace(cfg.glove, keys=keys), self.session).start()

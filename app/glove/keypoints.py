@@ -1,8 +1,10 @@
 """21-keypoint hand tracking (MediaPipe / MANO order) -> the 20 human joint angles of SPEC section 1.
 
 Method: per frame, a palm frame {P} from the keypoints (x: wrist -> middle MCP, y: towards the
-little MCP, z = x × y, palmar for a right hand). Each finger's bone directions, expressed in that
-finger's base frame of the human model, are inverted through the model's own D-H chain:
+little MCP on a right hand and towards the index MCP on a left one, z = x × y: palmar on either).
+Each finger's bone directions, mapped into the chain coordinates of that finger of the human model
+(its base map, HandModel.base_maps: a left hand's is a reflection), are inverted through the
+model's own D-H chain:
 b1 ~ (c1 c2, s1 c2, -s2) gives abd and mcp, b2 and b3 give mcp+pip and mcp+pip+dip. Thumb keypoints
 CMC, MCP, IP, tip take the places of a finger's MCP, PIP, DIP, tip. A calibration pose (the operator's
 open, flat hand) is subtracted, so it maps to all-zero angles.
@@ -19,11 +21,13 @@ WRIST, INDEX_MCP, MIDDLE_MCP, LITTLE_MCP = 0, 5, 9, 17
 CHAINS = np.array([[1, 2, 3, 4], [5, 6, 7, 8], [9, 10, 11, 12], [13, 14, 15, 16], [17, 18, 19, 20]])
 
 
-def palm_frames(keypoints: np.ndarray) -> np.ndarray:
-    """(..., 21, 3) keypoints -> (..., 3, 3) rotations whose columns are the palm axes x, y, z."""
+def palm_frames(keypoints: np.ndarray, side: str) -> np.ndarray:
+    """(..., 21, 3) keypoints of a `side` hand -> (..., 3, 3) rotations whose columns are the palm axes x, y, z."""
     x = keypoints[..., MIDDLE_MCP, :] - keypoints[..., WRIST, :]
     x /= np.linalg.norm(x, axis=-1, keepdims=True)
     y = keypoints[..., LITTLE_MCP, :] - keypoints[..., INDEX_MCP, :]
+    if side == "left":
+        y = -y
     y -= np.sum(y * x, axis=-1, keepdims=True) * x
     y /= np.linalg.norm(y, axis=-1, keepdims=True)
     return np.stack([x, y, np.cross(x, y)], axis=-1)
@@ -36,13 +40,13 @@ def raw_angles(human: HandModel, keypoints: np.ndarray) -> np.ndarray:
         raise InputError(f"keypoints must have shape (..., 21, 3), got {keypoints.shape}")
     if not np.isfinite(keypoints).all():
         raise InputError("keypoints must be finite")
-    R_world_palm = palm_frames(keypoints)
+    R_world_palm = palm_frames(keypoints, human.side)
     out = np.empty((*keypoints.shape[:-2], 20))
-    for f, chain in enumerate(CHAINS):
+    for f, (chain, A_palm_chain) in enumerate(zip(CHAINS, human.base_maps(), strict=True)):
         pts = keypoints[..., chain, :]  # (..., 4, 3): base joint, then three more joints/tip
         bones = np.diff(pts, axis=-2)  # (..., 3, 3)
-        R_world_base = R_world_palm @ human.fingers[f].R_palm_base
-        d = np.einsum("...ji,...bj->...bi", R_world_base, bones)  # bones in the finger base frame
+        A_world_chain = R_world_palm @ A_palm_chain  # orthogonal: its transpose maps back
+        d = np.einsum("...ji,...bj->...bi", A_world_chain, bones)  # bones in the finger's chain coordinates
         abd = _abduction(d)
         planar = d[..., :, 0] * np.cos(abd)[..., None] + d[..., :, 1] * np.sin(abd)[..., None]
         cumulative = np.arctan2(-d[..., :, 2], planar)  # q2, q2+q3, q2+q3+q4

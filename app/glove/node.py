@@ -34,6 +34,7 @@ from app.errors import HandmapError, InputError
 from app.glove.keypoints import KeypointAdapter, most_open_frame
 from app.glove.motions import MOTIONS, Motion, make_motion, minimum_jerk
 from app.hands.model import load_hand
+from app.hands.sides import check_human
 from app.joints import N_JOINTS
 from app.trajectory import read_trajectory
 from app.transport.codec import encode_joints
@@ -172,8 +173,8 @@ class GloveConfig:
     loop: bool = False  # repeat a replay / keypoint recording instead of stopping at its end
     speed: float = 1.0  # source seconds per wall second (0.5: half speed)
     duration_s: float | None = None  # stop after this many wall seconds (None: until stopped)
-    human: str = "human_default"  # human hand model: range of motion, keypoint kinematics
-    keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand)
+    human: str = "human_default"  # human hand model: range of motion, keypoint kinematics; of keys.hand's side
+    keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the glove's side, left or right)
     with_names: bool = False  # send the `name` list in every message (not needed: canonical order)
 
     def __post_init__(self) -> None:
@@ -229,6 +230,7 @@ class GloveNode(Node):
         """session: an open Zenoh session to borrow (not closed by stop), or a SessionConfig /
         None to open one at start (closed by stop)."""
         super().__init__(session)
+        check_human(config.keys.hand, load_hand(config.human))
         self.config = config
         self._publisher: Publisher | None = None
         self._lock = threading.Lock()

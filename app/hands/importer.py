@@ -15,7 +15,9 @@
   held at 0. A thumb's last two joints drive pip and dip, of its first two the one
   that moves the tip more along y drives mcp (opposition sweeps across the palm), the other abd.
 - signs: +1 if a positive robot angle moves the tip the same way (along y for abduction and the
-  thumb's mcp, along z otherwise) as a positive angle of the human joint on `human_default`.
+  thumb's mcp, along z otherwise) as a positive angle of the human joint on the default human model
+  of the robot's side (`human_default`, or `human_default_left` for a left hand: on a left hand y
+  runs from the little finger towards the index, and the palm frame is the mirror image).
 - mimic joints come from the URDF and take no command; joints on no finger chain are held at 0.
 Anything it cannot decide is written as "UNDECIDED: ..." (refused at load until a person edits it).
 """
@@ -33,11 +35,11 @@ from app.errors import ModelError
 from app.hands.kinematics import feature_points
 from app.hands.model import load_hand
 from app.hands.profile import UNDECIDED, robot_search_path
+from app.hands.sides import DEFAULT_HUMAN
 from app.hands.urdf_tree import UrdfJoint, UrdfTree, load_urdf_tree
 from app.hands.xmltext import rpy_from_matrix
 from app.joints import FINGERS, joint_index
 
-HUMAN_REFERENCE = "human_default"
 STEP = 1e-4  # finite-difference step of a joint [rad]
 
 
@@ -186,9 +188,10 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / max(float(np.linalg.norm(v)), 1e-15)
 
 
-def _human_tip_motion() -> np.ndarray:
-    """(20, 3): how a positive step of each human joint moves its finger's tip, at the part-flexed pose."""
-    hand = load_hand(HUMAN_REFERENCE)
+def _human_tip_motion(side: str) -> np.ndarray:
+    """(20, 3): how a positive step of each human joint of a `side` hand moves its finger's tip, at the
+    part-flexed pose."""
+    hand = load_hand(DEFAULT_HUMAN[side])
     theta = hand.limits.mean(axis=1)
     base = feature_points(hand, theta)
     out = np.zeros((20, 3))
@@ -232,7 +235,7 @@ def import_urdf(urdf: Path, name: str | None = None) -> ImportedProfile:
     if len(fingers) > 4:
         raise ModelError(f"{urdf}: found {len(fingers) + 1} finger chains; a profile drives at most five")
     result = ImportedProfile(urdf.resolve(), name or tree.path.stem, palm, side, R_link_palm, list(own))
-    human = _human_tip_motion()
+    human = _human_tip_motion(side)
 
     def motion(joint: UrdfJoint, leaf: str) -> np.ndarray:
         stepped = dict(flexed)

@@ -30,6 +30,7 @@ _TOP_KEYS = {"name", "kind", "description", "source", "finger"}
 _MIRROR_KEYS = {"name", "description", "mirror_of"}
 _FINGER_KEYS = {"name", "base_xyz_mm", "base_rpy_deg", "a1_mm", "lengths_mm", "limits_deg"}
 _KINDS = ("robot", "human")
+SIDES = ("left", "right")
 MIRROR = np.diag([1.0, -1.0, 1.0])  # reflection of the palm frame across its x-z (sagittal) plane
 _FLIP_Z = np.diag([1.0, 1.0, -1.0])  # turns a reflected frame's z axis over: a proper frame again
 
@@ -89,10 +90,8 @@ class HandModel:
     def params(self) -> np.ndarray:
         """(5, 16) packed kinematic parameters per finger: the base map (9, row-major; `base_maps`), p (3),
         a1, L1, L2, L3 [m]."""
-        maps = self.base_maps()
-        return np.array(
-            [np.concatenate([A.ravel(), f.p_palm_base, [f.a1], f.lengths]) for A, f in zip(maps, self.fingers, strict=True)]
-        )
+        rows = zip(self.base_maps(), self.fingers, strict=True)
+        return np.array([np.concatenate([A.ravel(), f.p_palm_base, [f.a1], f.lengths]) for A, f in rows])
 
 
 def mirrored(hand: HandModel, name: str | None = None, description: str | None = None) -> HandModel:

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from app.errors import ModelError
-from app.hands.model import MODELS_DIR, HandModel, available_models, load_hand, read_toml, rotation_rpy
+from app.hands.model import MODELS_DIR, SIDES, HandModel, available_models, load_hand, read_toml, rotation_rpy
 from app.hands.urdf_tree import UrdfTree, load_urdf_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
 
@@ -59,7 +59,6 @@ SHARED_ROBOTS = MODELS_DIR.parents[1] / "shared" / "robots"  # ../shared/robots 
 POINTS = ("base", "mcp", "pip", "dip", "tip")  # the five feature points of a finger
 UNDECIDED = "UNDECIDED"
 DEFAULT_K_BOUNDS = (0.5, 1.5)
-SIDES = ("left", "right")
 
 _TOP_KEYS = {"name", "description", "urdf", "palm_link", "palm_rpy_deg", "side", "command_order", "hold_deg"}
 _TOP_KEYS |= {"finger", "joint"}

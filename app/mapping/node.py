@@ -62,8 +62,7 @@ from typing import Any
 import numpy as np
 
 from app.errors import ConfigError, HandmapError
-from app.hands.model import load_hand
-from app.hands.profile import load_robot
+from app.hands.sides import mapping_pair
 from app.joints import N_JOINTS
 from app.mapping.limits import MotionLimiter, MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig, MapResult
@@ -96,9 +95,10 @@ ROBOT_STATE_WAIT_S = 1.0  # an engaged mapper with no robot/state and no last co
 class MapperNodeConfig:
     """What the mapper node maps and how it guards the robot."""
 
-    human: str = "human_default"  # human hand model (range of motion, kinematics)
+    human: str = "human_default"  # human hand model (range of motion, kinematics), of the side keys.hand names
     robot: str = "seed_robot"  # robot hand: a D-H model or a robot profile (name or path; limits, kinematics)
-    keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand)
+    keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the glove's side, left or right)
+    allow_mirror: bool = False  # drive a robot of the other side with the human model's mirror image
     stale_after_s: float = 0.25  # no glove sample for this long: hold the last command, report stale
     limits: MotionLimits = field(default_factory=MotionLimits)  # velocity/acceleration limits on commands
     engaged: bool = False  # start engaged (publishing commands); False: wait for an engage request
@@ -204,7 +204,8 @@ class MapperNode(Node):
         None to open one at start (closed by stop)."""
         super().__init__(session)
         self.config = config or MapperNodeConfig()
-        self.human, self.robot = load_hand(self.config.human), load_robot(self.config.robot)
+        c = self.config
+        self.human, self.robot = mapping_pair(c.keys.hand, c.human, c.robot, c.allow_mirror)
         self._mapper = Mapper(self.human, self.robot, mapper_config or MapperConfig())
         self.robot_joints: tuple[str, ...] = self._mapper.joint_names  # the command's joints, in order
         self._robot_joints = joint_set(self.robot_joints)

@@ -64,6 +64,8 @@ def mapper_arguments(node: MapperNodeConfig, config: MapperConfig, session: Sess
     ]
     args += ["--max-step-time", repr(limits.max_step_s), "--disengage-after", repr(node.disengage_after_s or 0.0)]
     args.append("--engaged" if node.engaged else "--no-engaged")
+    if node.allow_mirror:
+        args.append("--allow-mirror")
     return args + child_session_arguments(session)
 
 

@@ -18,9 +18,12 @@ import logging
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from app.errors import ConfigError
+from app.hands.profile import load_robot
+from app.hands.sides import check_robot
 from app.robot.sim import HandState, SimulatedHand
 from app.transport.codec import EncodeError, decoder_for, encode_joints, joint_set
 from app.transport.keys import Keys
@@ -39,8 +42,9 @@ MAX_CATCH_UP_S = 0.25  # a larger lag of the physics behind the wall clock is sk
 class RobotNodeConfig:
     """Which hand to simulate and how often to report it."""
 
-    robot: str = "seed_robot"  # D-H hand or robot profile (name or path), or a path to an MJCF file
-    keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand)
+    robot: str = "seed_robot"  # D-H hand or robot profile (name or path), or a path to an MJCF file (no side)
+    keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the side of the robot's glove)
+    allow_mirror: bool = False  # serve the keys of a glove of the other side than the robot's
     state_rate_hz: float = 200.0  # robot/state publication rate [Hz]
 
     def __post_init__(self) -> None:
@@ -59,6 +63,8 @@ class RobotNode(Node):
         None to open one at start (closed by stop)."""
         super().__init__(session)
         self.config = config or RobotNodeConfig()
+        if Path(self.config.robot).suffix != ".xml":
+            check_robot(self.config.keys.hand, load_robot(self.config.robot), self.config.allow_mirror)
         self.hand = SimulatedHand(self.config.robot)
         self._joints = joint_set(self.hand.joint_names)
         self.commands = Mailbox(decoder_for(self.hand.joint_names), name=self.config.keys.robot_command)

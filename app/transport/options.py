@@ -20,6 +20,7 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+from app.hands.model import SIDES
 from app.transport.keys import Keys
 from app.transport.session import DEFAULT_ENDPOINT, MODES, SessionConfig
 
@@ -76,7 +77,12 @@ def add_session_arguments(
         default="handmap",
         help="first chunk(s) of every key expression (default: handmap)",
     )
-    group.add_argument("--hand", default="right", help="hand id in the key expressions (default: right)")
+    group.add_argument(
+        "--hand",
+        choices=SIDES,
+        default="right",
+        help="the glove's side, the hand id in the key expressions: <prefix>/<hand>/... (default: right)",
+    )
     parser.set_defaults(**{_DEFAULTS: (tuple(listen), tuple(connect))})
 
 
