@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from deadlines import deadline_s, wait_until
 from node_util import Recorder, processes, recording
+from test_demo import child, stop_with_sigterm, wait_for_line
 from zenoh_util import endpoint, free_port, session
 
 from app.cli import main
@@ -337,3 +338,26 @@ def _check_cycles(rec: Recorder) -> None:
         assert abs(m["D"] - expected.D) < 1e-12 and abs(m["D_k1"] - expected.D_k1) < 1e-12
         np.testing.assert_array_equal(m["theta_mapped"], expected.theta_r)
         np.testing.assert_array_equal(m["k"], expected.k)
+
+
+def test_the_demo_runs_a_left_hand(tmp_path):
+    """`handmap demo --hand left`: the page is served (its scene holds the left pair) and the left
+    robot follows the mapper process's commands on handmap/left; nothing goes to handmap/right."""
+    zenoh = endpoint(free_port())
+    args = ["demo", "--hand", "left", "--port", str(free_port()), "--listen", zenoh]
+    with child(args, tmp_path) as (proc, lines):
+        wait_for_line(proc, lines, "dashboard at http://", deadline_s(STARTUP_S))
+        everything_right = Keys(hand="right").everything
+        with (
+            session(SessionConfig(connect=(zenoh,))) as observer,
+            recording(observer, LEFT.robot_state, everything_right) as rec,
+        ):
+
+            def followed() -> bool:
+                states = rec.joints(LEFT.robot_state, max(0, rec.count(LEFT.robot_state) - 1))
+                return bool(states) and states[-1].extra["command_seq"] >= 0
+
+            assert wait_until(followed, timeout=30), "".join(lines[-30:])
+            assert rec.count(everything_right) == 0
+        stop_with_sigterm(proc, lines)
+    assert not any("Traceback" in line for line in lines)

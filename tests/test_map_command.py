@@ -114,7 +114,8 @@ def test_columns_in_any_order_and_extra_columns(tmp_path, human):
 def test_unknown_model_error_names_the_options(tmp_path, trajectory_csv):
     path, _ = trajectory_csv
     run = handmap("map", str(path), "-o", str(tmp_path / "o.csv"), "--robot", "allegro")
-    assert run.returncode == 2 and "D-H models: human_default, seed_robot; robot profiles: allegro_hand" in run.stderr
+    models = "D-H models: human_default, human_default_left, seed_robot, seed_robot_left"
+    assert run.returncode == 2 and f"{models}; robot profiles: allegro_hand" in run.stderr
 
 
 # ------------------------------------------------------------------ files that cannot be read or written (issue 9)

@@ -10,8 +10,9 @@ import`). Angles in the file are in degrees, lengths come from the URDF (metres)
     palm_link = "base_link"        # feature points are given in this link's frame ...
     palm_rpy_deg = [0, -90, 180]   # ... turned by this rotation (roll, pitch, yaw of handmap's palm
                                    # frame in the palm link: x towards the fingers, y across the palm
-                                   # from the index to the little finger, z out of the palm's front)
-    side = "right"
+                                   # from the index to the little finger, z out of the palm's front;
+                                   # on a left hand y runs from the little finger to the index)
+    side = "right"                 # or "left": a glove of the same side drives it (app/hands/sides.py)
     command_order = ["joint_0.0", "joint_1.0", ...]  # every movable, non-mimic URDF joint, once
     hold_deg = { }                 # joints held at a fixed value [deg], e.g. { WRJ1 = 0.0 }
 

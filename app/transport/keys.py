@@ -38,7 +38,7 @@ class Keys:
     """The key expressions of one hand. Properties return plain strings for Zenoh."""
 
     prefix: str = "handmap"  # first chunk(s) of every key; may hold '/' (e.g. "lab1/handmap")
-    hand: str = "right"  # hand id: one chunk (e.g. "right", "left", "hand2")
+    hand: str = "right"  # hand id: one chunk; the nodes run as "right" or "left", the glove's side
 
     def __post_init__(self) -> None:
         _check_chunks(self.prefix, "prefix", allow_slash=True)
