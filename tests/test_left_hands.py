@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from deadlines import deadline_s, wait_until
 from node_util import Recorder, processes, recording
+from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
 from test_demo import child, stop_with_sigterm, wait_for_line
 from zenoh_util import endpoint, free_port, session
 
@@ -26,7 +27,6 @@ from app.hands.model import MIRROR, MODELS_DIR, HandModel, load_hand, mirrored
 from app.hands.profile import PROFILE_FILE, load_profile
 from app.hands.sides import mapping_pair
 from app.joints import JOINT_NAMES, N_JOINTS
-from app.mapping.bench import DEFAULT_KEYPOINTS
 from app.mapping.mapper import Mapper, MapperConfig
 from app.trajectory import joint_columns, read_trajectory, write_trajectory
 from app.transport.keys import Keys
@@ -202,12 +202,12 @@ def test_the_left_urdf_as_a_robot_profile_gives_the_same_distance(pairs, tmp_pat
     np.testing.assert_allclose(left.theta_r, right.theta_r, rtol=0, atol=1e-12)
 
 
-@pytest.mark.skipif(not DEFAULT_KEYPOINTS.is_file(), reason=f"no recorded hand at {DEFAULT_KEYPOINTS}")
+@needs_recorded_hand
 def test_a_mirrored_recorded_hand_gives_the_same_angles_and_the_same_distance(pairs):
     """The filmed right hand's keypoints, mirrored (x -> -x in the camera frame), are a left hand: the
     left model reads the same canonical angles from them, and the left pair maps them to the same D."""
     (human_r, robot_r), (human_l, robot_l) = pairs
-    keypoints = np.load(DEFAULT_KEYPOINTS)[:300]
+    keypoints = np.load(RECORDED_KEYPOINTS)[:300]
     mirrored_keypoints = keypoints * np.array([-1.0, 1.0, 1.0])
     frame = most_open_frame(human_r, keypoints)
     assert most_open_frame(human_l, mirrored_keypoints) == frame
