@@ -10,8 +10,9 @@ import`). Angles in the file are in degrees, lengths come from the URDF (metres)
     palm_link = "base_link"        # feature points are given in this link's frame ...
     palm_rpy_deg = [0, -90, 180]   # ... turned by this rotation (roll, pitch, yaw of handmap's palm
                                    # frame in the palm link: x towards the fingers, y across the palm
-                                   # from the index to the little finger, z out of the palm's front)
-    side = "right"
+                                   # from the index to the little finger, z out of the palm's front;
+                                   # on a left hand y runs from the little finger to the index)
+    side = "right"                 # or "left": a glove of the same side drives it (app/hands/sides.py)
     command_order = ["joint_0.0", "joint_1.0", ...]  # every movable, non-mimic URDF joint, once
     hold_deg = { }                 # joints held at a fixed value [deg], e.g. { WRJ1 = 0.0 }
 
@@ -49,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from app.errors import ModelError
-from app.hands.model import MODELS_DIR, HandModel, available_models, load_hand, read_toml, rotation_rpy
+from app.hands.model import MODELS_DIR, SIDES, HandModel, available_models, load_hand, read_toml, rotation_rpy
 from app.hands.urdf_tree import UrdfTree, load_urdf_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
 
@@ -59,7 +60,6 @@ SHARED_ROBOTS = MODELS_DIR.parents[1] / "shared" / "robots"  # ../shared/robots 
 POINTS = ("base", "mcp", "pip", "dip", "tip")  # the five feature points of a finger
 UNDECIDED = "UNDECIDED"
 DEFAULT_K_BOUNDS = (0.5, 1.5)
-SIDES = ("left", "right")
 
 _TOP_KEYS = {"name", "description", "urdf", "palm_link", "palm_rpy_deg", "side", "command_order", "hold_deg"}
 _TOP_KEYS |= {"finger", "joint"}
