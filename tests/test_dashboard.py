@@ -21,7 +21,7 @@ from deadlines import browser_timeout_ms, deadline_s, wait_until
 from app.dashboard.app import Dashboard, DashboardConfig
 from app.dashboard.controls import global_bound_change, global_bounds
 from app.dashboard.plots import PlotHistory, Row, reduction_percent
-from app.dashboard.recorder import COLUMNS
+from app.dashboard.recorder import recording_columns
 from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
 from app.dashboard.server import ServerConfig
 from app.dashboard.stack import Stack, StackConfig, free_tcp_port
@@ -376,7 +376,7 @@ def test_record_downloads_the_csv_that_map_reads_and_the_replay_list_offers(clie
     download.value.save_as(downloaded)
     assert downloaded.read_bytes() == saved.read_bytes()
     header = downloaded.read_text().splitlines()[0].split(",")
-    assert tuple(header) == COLUMNS
+    assert tuple(header) == recording_columns(JOINT_NAMES)
     t, theta = read_trajectory(downloaded)
     assert len(t) >= 100 and np.all(np.diff(t) > 0)
     assert np.all(theta >= stack.mapper.human.limits[:, 0] - 1e-6) and np.all(
@@ -556,7 +556,7 @@ def test_global_bounds_keep_per_joint_overrides():
 
 
 def test_plot_history_is_a_bounded_window_and_the_reduction_is_relative():
-    history = PlotHistory(capacity=50)
+    history = PlotHistory(capacity=50, n_joints=N_JOINTS)
     for i in range(120):
         history.append(Row(t=100.0 + 0.1 * i, D=0.2 if i % 2 else None, D_k1=0.4, glove_hz=100.0))
     rows = history.window(now=112.0, seconds=3.0)
@@ -566,9 +566,9 @@ def test_plot_history_is_a_bounded_window_and_the_reduction_is_relative():
 
 
 def test_plot_decimation_keeps_the_peaks():
-    from app.dashboard.plots import CYCLE_MS, N_COLUMNS, D, decimate
+    from app.dashboard.plots import CYCLE_MS, D, decimate
 
-    rows = np.zeros((1000, N_COLUMNS))
+    rows = np.zeros((1000, PlotHistory(1, N_JOINTS).columns))
     rows[:, 0] = np.arange(1000)
     rows[:, D] = np.arange(1000)
     rows[537, CYCLE_MS] = 9.0  # one slow cycle

@@ -193,7 +193,7 @@ def test_config_replaced_between_cycles(human, robot):
     ("change", "message"),
     [
         ({"lo": 1.5, "hi": 0.5}, "lo must be below hi"),
-        ({"lo": (0.5,) * 19}, "expected one number or 20"),
+        ({"lo": (0.5,) * 19, "hi": (1.5,) * 20}, "one per robot command joint; got lo 19, hi 20"),
         ({"eps": 0.0}, "eps"),
         ({"eps": float("nan")}, "eps"),
         ({"sweeps": 0}, "sweeps"),

@@ -152,7 +152,7 @@ def test_config_queryable_round_trips_and_is_used(human: HandModel) -> None:
     with mapper_setup() as (node, hub, glove, rec):
         prime(node, glove, rec, np.zeros(20))
         ok, config = settings(hub)
-        assert ok and config == MapperConfig().to_dict()
+        assert ok and config == MapperConfig(lo=[0.5] * 20, hi=[1.5] * 20, offsets=[0.0] * 20).to_dict()
         ok, config = settings(hub, b'{"lo": 0.9, "hi": 1.1, "optimizer": "refined", "eps": 0.02}')
         assert ok and (config["lo"], config["hi"]) == ([0.9] * 20, [1.1] * 20)
         assert (config["optimizer"], config["eps"]) == ("refined", 0.02)

@@ -12,9 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.errors import ConfigError
 from app.glove.motions import make_motion
 from app.hands.chain import chain_feature_points
 from app.hands.kinematics import feature_points
+from app.hands.model import load_hand
 from app.hands.profile import RobotProfile
 from app.joints import JOINT_NAMES
 from app.mapping.bench import DEFAULT_KEYPOINTS, recorded_motion
@@ -78,6 +80,36 @@ def test_kernel_distance_matches_an_independent_one(human, name):
         assert abs(result.D - D) < 1e-12
         assert distance(mapper, theta_h, np.ones(len(q)))[0] == pytest.approx(result.D_k1, abs=1e-12)
         np.testing.assert_allclose(result.theta_r, q, rtol=0, atol=1e-12)
+
+
+def test_operator_settings_override_a_profile_s_k_bounds_and_offsets_per_command_joint(human):
+    """MapperConfig's lo, hi and offsets are per robot command joint for a profile as for the D-H hand:
+    one number sets every joint, n numbers each one; left empty they are the profile's own."""
+    profile = _profile("shadow_hand")
+    names, n = profile.command_order, len(profile.command_order)
+    mapper = Mapper(human, profile, MapperConfig(warm_start=False))
+    own = [profile.joints[j].k_bounds if j in profile.joints else (0.5, 1.5) for j in names]
+    assert list(zip(mapper.config.lo, mapper.config.hi, strict=True)) == own and mapper.config.offsets == (0.0,) * n
+    ff, mf = names.index("FFJ3"), names.index("MFJ3")
+    lo, hi, offsets = [0.6] * n, [1.4] * n, [0.0] * n
+    lo[ff], hi[ff], offsets[mf] = 1.3, 1.4, np.radians(10.0)
+    mapper.set_config(MapperConfig(lo=lo, hi=hi, offsets=offsets, warm_start=False))
+    assert mapper.config.lo == tuple(lo) and mapper.config.offsets == tuple(offsets)
+    driven = mapper.target.driven
+    for theta_h in _motion(1.0)[::10]:
+        result = mapper.step(theta_h)
+        assert 1.3 <= result.k[ff] <= 1.4 and np.all((result.k[driven] >= 0.6) & (result.k[driven] <= 1.4))
+        D, q = distance(mapper, theta_h, result.k)  # the independent distance, offsets included
+        assert abs(result.D - D) < 1e-12
+        np.testing.assert_allclose(result.theta_r, q, rtol=0, atol=1e-12)
+        source = profile.joints["MFJ3"].source @ np.clip(theta_h, *human.limits.T)
+        limits = profile.joints["MFJ3"].limits
+        assert result.theta_r[mf] == pytest.approx(np.clip(result.k[mf] * source + offsets[mf], *limits), abs=1e-12)
+    assert mapper.fit(MapperConfig(lo=0.7)).lo == (0.7,) * n
+    with pytest.raises(ConfigError, match=rf"lo: expected one number or {n} \(one per robot command joint: WRJ2,"):
+        mapper.fit(MapperConfig(lo=[0.5] * 20))
+    with pytest.raises(ConfigError, match=r"offsets: expected one number or 20 .*thumb_abd.*, got 21"):
+        Mapper(human, load_hand("seed_robot")).fit(MapperConfig(offsets=[0.0] * 21))
 
 
 @pytest.mark.parametrize("name", URDF_ROBOTS)

@@ -19,7 +19,13 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--human", default="human_default", help="human hand model (default: human_default)")
     p.add_argument("--robot", default="seed_robot", help="robot hand model (default: seed_robot)")
     p.add_argument("--optimizer", default=d.optimizer, choices=OPTIMIZERS, help="default: golden (the seed's)")
-    p.add_argument("--bounds", nargs=2, type=float, default=(d.lo[0], d.hi[0]), metavar=("LO", "HI"), help="k bounds")
+    p.add_argument(
+        "--bounds",
+        nargs=2,
+        type=float,
+        metavar=("LO", "HI"),
+        help="k bounds of every joint (default: the robot's own: 0.5 1.5 for a D-H hand, a profile's k_bounds)",
+    )
     p.add_argument("--eps", type=float, default=d.eps, help=f"golden-section tolerance (default {d.eps})")
     p.add_argument("--sweeps", type=int, default=d.sweeps, help=f"coordinate-wise passes (default {d.sweeps})")
     p.add_argument("--grouping", default=d.grouping, choices=GROUPINGS, help="normalization grouping")
@@ -27,7 +33,7 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
 
 def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
     """The MapperConfig the options describe; raises ConfigError naming the bad one."""
-    lo, hi = args.bounds
+    lo, hi = args.bounds or ((), ())
     return MapperConfig(
         lo=lo, hi=hi, eps=args.eps, sweeps=args.sweeps, optimizer=args.optimizer, grouping=args.grouping
     )

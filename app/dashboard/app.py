@@ -39,7 +39,6 @@ from app.dashboard.scene import HandScene, SceneFrame, ViewOptions
 from app.dashboard.server import ServerConfig, start_server, url
 from app.dashboard.status import StatusInputs, Thresholds, render_status
 from app.glove.node import GloveNode
-from app.hands.model import HandModel
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
@@ -105,18 +104,12 @@ class Dashboard:
     ) -> None:
         """mapper: the mapper as seen over Zenoh (its cycles and configuration); session: an open Zenoh
         session to read robot/state on; glove: the demo glove to control (None: external)."""
-        if not isinstance(mapper.robot, HandModel):
-            name = mapper.robot.name
-            raise DashboardError(
-                f"the dashboard draws D-H robots only so far (seed_robot), not the robot profile {name!r}; "
-                f"drive it without the dashboard: handmap mapper --robot {name} and handmap robot --robot {name}"
-            )
-        self.robot: HandModel = mapper.robot
+        self.robot = mapper.robot  # a D-H hand or a robot profile
         self.config = config
         self.mapper, self.session, self.glove = mapper, session, glove
         self.keys = keys or mapper.keys
         self.theme = theme or load_theme()
-        self.recorder = Recorder(config.recordings)
+        self.recorder = Recorder(config.recordings, mapper.robot_joints)
         self.shared = Shared(
             mapper=mapper,
             glove=glove,
@@ -158,7 +151,7 @@ class Dashboard:
             )
             panel = server.gui.add_panel()
             with panel.add_tab("Plots"):
-                self.plots = Plots(server, self.theme, cfg.window_s)
+                self.plots = Plots(server, self.theme, cfg.window_s, self.mapper.own_target)
             panel.dock_left()
             panel.set_width(430)
             with server.gui.add_folder("Status"):
@@ -167,7 +160,8 @@ class Dashboard:
         except Exception:
             server.stop()
             raise
-        self.history = PlotHistory(capacity=int(cfg.window_s * cfg.scene_rate_hz * 1.5) + 16)
+        capacity = int(cfg.window_s * cfg.scene_rate_hz * 1.5) + 16
+        self.history = PlotHistory(capacity, len(self.mapper.robot_joints))
         self.feed = Feed(self.mapper, self.session, self.keys)
         self.feed.start()
         self.mapper.add_listener(self.recorder.on_cycle)
@@ -265,7 +259,7 @@ class Dashboard:
     def _norm(self, grouping: str) -> Normalization:
         norm = self._norms.get(grouping)
         if norm is None:
-            norm = self._norms[grouping] = normalization(self.mapper.human, self.robot, grouping)
+            norm = self._norms[grouping] = normalization(self.mapper.human, self.mapper.own_target, grouping)
         return norm
 
     def _tick(self, slow_tick: bool, plot_tick: bool, status_tick: bool) -> None:
@@ -284,7 +278,7 @@ class Dashboard:
         track = None
         if letter is not None:
             err = letter.value.extra.get("tracking_error")
-            if isinstance(err, list) and len(err) == 20:
+            if isinstance(err, list) and len(err) == len(self.mapper.robot_joints):
                 track = np.degrees(np.abs(np.asarray(err, dtype=float)))
         row = Row(t=now, glove_hz=self.mapper.glove_rate_hz(), state_hz=state_hz)
         if cycles:
@@ -356,6 +350,7 @@ class Dashboard:
             zid, peers, routers = "closed", 0, 0
         recording = self.recorder.status()
         r = None if cycle is None else cycle.result
+        joints = self.mapper.robot_joints
         engagement = self.mapper.engagement()
         inputs = StatusInputs(
             zid=zid,
@@ -392,6 +387,8 @@ class Dashboard:
             recording=None if recording is None else f"{recording.path.name} ({recording.rows} rows)",
             extra=[] if self.mapper.connected else [f"no metrics from the mapper on {self.keys.mapper_metrics}: "
                                                     "is its process (`handmap mapper`) running?"],
+            robot=f"{self.robot.name}, {len(joints)} joints",
+            tracking_joint="" if track is None else joints[int(np.argmax(track))],
         )  # fmt: skip
         text, _ = render_status(inputs, self.config.thresholds)
         if self.status_md.content != text:

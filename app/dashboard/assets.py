@@ -46,6 +46,7 @@ class Theme:
     fingers: tuple[RGB, ...] = ((221, 72, 56), (240, 151, 31), (77, 164, 77), (52, 125, 214), (152, 86, 196))
     palm_point: RGB = (60, 60, 60)  # colour of the palm origin feature point
     ghost: RGB = (70, 150, 255)  # the measured robot
+    robot: RGB = (104, 116, 142)  # a URDF robot's meshes (the D-H robot keeps its model's materials)
     ghost_opacity: float = 0.22
     error_line: RGB = (200, 20, 20)
     cube: RGB = (150, 150, 150)  # edges of the normalized [-1, 1] cube
@@ -83,7 +84,7 @@ def theme_from_dict(data: dict[str, Any]) -> Theme:
             kwargs[key] = gui[key]
     if "fingers" in scene:
         kwargs["fingers"] = tuple(_rgb(c, f"scene.fingers[{i}]") for i, c in enumerate(scene["fingers"]))
-    for key in ("palm_point", "ghost", "error_line", "cube", "grid"):
+    for key in ("palm_point", "ghost", "robot", "error_line", "cube", "grid"):
         if key in scene:
             kwargs[key] = _rgb(scene[key], f"scene.{key}")
     if "ghost_opacity" in scene:

@@ -18,9 +18,13 @@ Files: no path crosses the websocket. Record writes <recordings>/handmap-<time>.
 that stops it gets the file as a download); replay takes a name from the list of CSVs in the
 recordings directory, re-checked on the server (files.py), or an upload.
 
-Bounds: the "global" pair is the (lo, hi) most joints share; a joint whose pair differs is an
-override. Moving a global slider changes every joint that is not overridden; "Apply override"
-sets one joint; "Clear overrides" gives every joint the global pair.
+Bounds and offsets are per robot command joint, named as the robot names them (the canonical 20
+for a D-H hand, a robot profile's URDF joints, whose own k bounds and offsets they override: the
+mapper's configuration holds one value per command joint); the per-joint dropdowns offer the joints
+the mapper drives (a held joint, e.g. the Shadow hand's wrist, has no k). The "global" pair is the
+(lo, hi) most joints share; a joint whose pair differs is an override. Moving a global slider
+changes every joint that is not overridden; "Apply override" sets one joint; "Clear overrides"
+gives every joint the global pair.
 
 Server-side assignments (`sync`, on the dashboard thread, when the configuration changed from
 anywhere, e.g. a Zenoh put) also fire the callbacks, with `event.client` None: they are ignored.
@@ -46,7 +50,6 @@ from app.dashboard.scene import TRAIL_MODES, ViewOptions
 from app.errors import ConfigError, HandmapError
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveNode, replay_source
-from app.joints import FINGERS, JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import OPTIMIZERS, REALTIME_OPTIMIZERS, MapperConfig
 from app.mapping.node import Engagement
 from app.mapping.normalization import GROUPINGS
@@ -72,7 +75,7 @@ def global_bound_change(config: MapperConfig, lo: float | None = None, hi: float
     """The changes that set the global lo and/or hi on every joint that is not overridden."""
     overrides = global_bounds(config)[2]
     new_lo, new_hi = list(config.lo), list(config.hi)
-    for i in range(N_JOINTS):
+    for i in range(len(new_lo)):
         if i in overrides:
             continue
         if lo is not None:
@@ -176,6 +179,9 @@ class Controls:
         gui = client.gui
         config = self.mapper.mapper_config
         g_lo, g_hi, _ = global_bounds(config)
+        self.names = self.mapper.robot_joints  # the robot's command joints, as the configuration orders them
+        driven = tuple(n for n, d in zip(self.names, self.mapper.own_target.driven, strict=True) if d)
+        self._driven = self.mapper.own_target.driven
         # ------------------------------------------------------------- lock (off localhost)
         self.lock_notice = gui.add_markdown("")
         if shared.passcode.required:
@@ -200,7 +206,7 @@ class Controls:
                 "k upper bound", *HI_RANGE, BOUND_STEP, g_hi, hint="upper bound of every k (joints without an override)"
             )
             with gui.add_folder("Per-joint bounds", expand_by_default=False):
-                self.joint = gui.add_dropdown("joint", JOINT_NAMES, initial_value="index_pip")
+                self.joint = gui.add_dropdown("joint", driven, initial_value=_pick("index_pip", driven))
                 self.joint_lo = gui.add_number("joint lo", g_lo, step=0.01)
                 self.joint_hi = gui.add_number("joint hi", g_hi, step=0.01)
                 self.apply_override = gui.add_button("Apply override")
@@ -224,7 +230,7 @@ class Controls:
             )
             self.warm_start = gui.add_checkbox("warm start", config.warm_start, hint="start from the previous k*")
             with gui.add_folder("Offsets b [deg]", expand_by_default=False):
-                self.offset_joint = gui.add_dropdown("offset joint", JOINT_NAMES, initial_value="thumb_abd")
+                self.offset_joint = gui.add_dropdown("offset joint", driven, initial_value=_pick("thumb_abd", driven))
                 self.offset = gui.add_number("offset [deg]", 0.0, min=-90.0, max=90.0, step=0.5)
                 self.apply_offset = gui.add_button("Apply offset")
                 self.zero_offsets = gui.add_button("Zero all offsets")
@@ -270,7 +276,8 @@ class Controls:
             self.ghost = gui.add_checkbox("measured robot (ghost)", v.ghost)
             self.normalized = gui.add_checkbox("normalized view", v.normalized)
             self.trails = gui.add_dropdown("trails", TRAIL_MODES, initial_value=v.trails)
-            self.finger = gui.add_dropdown("k plot finger", FINGERS, initial_value=finger)
+            fingers = tuple(self.mapper.own_target.finger_joints)  # the fingers that drive a robot joint
+            self.finger = gui.add_dropdown("k plot finger", fingers, initial_value=_pick(finger, fingers))
         with tabs.add_tab("Help", viser.Icon.HELP):
             gui.add_markdown(help_markdown())
         self._wire()
@@ -328,7 +335,7 @@ class Controls:
 
         def apply_override(event: Any) -> None:
             cfg = self.mapper.mapper_config
-            i = JOINT_NAMES.index(self.joint.value)
+            i = self.names.index(self.joint.value)
             lo, hi = list(cfg.lo), list(cfg.hi)
             lo[i], hi[i] = float(self.joint_lo.value), float(self.joint_hi.value)
             self._change(f"{self.joint.value} bounds [{lo[i]:g}, {hi[i]:g}]", {"lo": lo, "hi": hi})
@@ -339,7 +346,7 @@ class Controls:
 
         def apply_offset(event: Any) -> None:
             offsets = list(self.mapper.mapper_config.offsets)
-            i = JOINT_NAMES.index(self.offset_joint.value)
+            i = self.names.index(self.offset_joint.value)
             offsets[i] = float(np.radians(self.offset.value))
             self._change(f"offset {self.offset_joint.value} {self.offset.value:g}°", {"offsets": offsets})
 
@@ -475,7 +482,8 @@ class Controls:
 
     def sync(self, config: MapperConfig) -> None:
         """Show an accepted configuration in the inputs."""
-        g_lo, g_hi, overrides = global_bounds(config)
+        g_lo, g_hi, all_overrides = global_bounds(config)
+        overrides = [i for i in all_overrides if self._driven[i]]  # a held joint's pair is never used
         _show(self.lo, g_lo)
         _show(self.hi, g_hi)
         _show(self.eps, config.eps)
@@ -485,13 +493,13 @@ class Controls:
         _show(self.grouping, config.grouping)
         _show(self.warm_start, config.warm_start)
         self.overrides.content = (
-            "overrides: " + ", ".join(f"{JOINT_NAMES[i]} [{config.lo[i]:g}, {config.hi[i]:g}]" for i in overrides)
+            "overrides: " + ", ".join(f"{self.names[i]} [{config.lo[i]:g}, {config.hi[i]:g}]" for i in overrides)
             if overrides
             else f"no overrides: every joint in [{g_lo:g}, {g_hi:g}]"
         )
-        nonzero = [i for i, b in enumerate(config.offsets) if b != 0.0]
+        nonzero = [i for i, b in enumerate(config.offsets) if b != 0.0 and self._driven[i]]
         self.offsets.content = (
-            ", ".join(f"{JOINT_NAMES[i]} {np.degrees(config.offsets[i]):+.1f}°" for i in nonzero)
+            ", ".join(f"{self.names[i]} {np.degrees(config.offsets[i]):+.1f}°" for i in nonzero)
             if nonzero
             else "all offsets 0"
         )
@@ -534,6 +542,11 @@ def engagement_markdown(engagement: Engagement | None) -> str:
 def _show(handle: Any, value: Any) -> None:
     """Assign an input's value from the server (viser's typed property has no setter for mypy)."""
     handle.value = value
+
+
+def _pick(preferred: str, options: tuple[str, ...]) -> str:
+    """preferred if it is one of the options (a D-H hand's joint or finger), else the first option."""
+    return preferred if preferred in options else options[0]
 
 
 def _realtime(config: MapperConfig) -> str:

@@ -2,8 +2,8 @@
 
 The robot state comes from `<prefix>/<hand>/robot/state` through a newest-wins mailbox, not from
 an in-process RobotNode, so a real robot on the network shows up the same way as the simulation.
-It is decoded strictly (`decode_robot_state`): garbage, NaN, wrong lengths and floods are counted
-(shown in the status panel) and the ghost keeps the last good state.
+It is decoded strictly, for the robot's own joints by name (`decoder_for`): garbage, NaN, wrong
+lengths and floods are counted (shown in the status panel) and the ghost keeps the last good state.
 The cycle listener runs on a Zenoh thread (RemoteMapper): it only appends to a bounded deque
 that the dashboard thread drains every tick.
 """
@@ -17,7 +17,7 @@ from typing import Any
 
 from app.mapping.node import Cycle
 from app.mapping.remote import RemoteMapper
-from app.transport.codec import JointMessage, decode_robot_state
+from app.transport.codec import JointMessage, decoder_for
 from app.transport.keys import Keys
 from app.transport.mailbox import Letter, Mailbox
 from app.transport.session import Session
@@ -31,7 +31,8 @@ class Feed:
     def __init__(self, mapper: RemoteMapper, session: Session, keys: Keys) -> None:
         self.mapper, self.session, self.keys = mapper, session, keys
         self._inbox: deque[Cycle] = deque(maxlen=INBOX)
-        self.robot_state: Mailbox[JointMessage] = Mailbox(decode_robot_state, name=keys.robot_state)
+        decode = decoder_for(mapper.robot_joints, robot_state=True)  # the robot's joints, by name
+        self.robot_state: Mailbox[JointMessage] = Mailbox(decode, name=keys.robot_state)
         self._subscriber: Any = None
         self._state_counts: deque[tuple[float, int]] = deque()
 

@@ -3,12 +3,12 @@
 Plots, x = seconds before now:
 - D (optimized k) against D_k1 (fixed mapping k = 1), the title giving the running reduction in
   percent over the window: 100 (1 - mean D / mean D_k1);
-- the k of a chosen finger's four joints with its search bounds (the finger's lowest lo and
-  highest hi, dashed);
+- the k of the joints a chosen finger drives (a D-H hand's abd, mcp, pip, dip; a robot profile's
+  joints under their names) with its search bounds (the finger's lowest lo and highest hi, dashed);
 - the mapper's cycle time (the longest cycle of each tick) and the glove-to-command latency [ms];
 - the glove rate taken by the mapper and the robot state rate [Hz];
-- the robot's tracking error, the largest and the RMS over the 20 joints [deg] (measured from
-  `robot/state`, so a real robot shows its own).
+- the robot's tracking error, the largest and the RMS over its command joints [deg] (measured
+  from `robot/state`, so a real robot shows its own).
 
 The history is a fixed-size ring (memory stays flat); a whole plot's data is resent at the plot
 rate (a few Hz), as uPlot replaces its data on every update.
@@ -23,14 +23,11 @@ import viser
 from viser.uplot import Scale, Series
 
 from app.dashboard.assets import Theme
-from app.joints import FINGERS, JOINTS, N_JOINTS
+from app.mapping.problem import RobotTarget
 
-# columns of a history row
+# columns of a history row: these, then k, lo and hi of every robot command joint (n each)
 T, D, D_K1, CYCLE_MS, LATENCY_MS, GLOVE_HZ, STATE_HZ, TRACK_MAX, TRACK_RMS = range(9)
-K0 = 9  # k (20), then lo (20), then hi (20)
-LO0 = K0 + N_JOINTS
-HI0 = LO0 + N_JOINTS
-N_COLUMNS = HI0 + N_JOINTS
+K0 = 9
 
 
 @dataclass
@@ -40,8 +37,8 @@ class Row:
     t: float  # time.time() [s]
     D: float | None = None
     D_k1: float | None = None
-    k: np.ndarray | None = None  # (20,)
-    lo: np.ndarray | None = None  # (20,) the bounds the cycle used
+    k: np.ndarray | None = None  # (n_command,)
+    lo: np.ndarray | None = None  # (n_command,) the bounds the cycle used
     hi: np.ndarray | None = None
     cycle_ms: float | None = None  # the longest mapper cycle since the previous tick
     latency_ms: float | None = None  # the largest glove-to-command latency since the previous tick
@@ -52,14 +49,21 @@ class Row:
 
 
 class PlotHistory:
-    """A ring of the last `capacity` rows (one per dashboard tick)."""
+    """A ring of the last `capacity` rows (one per dashboard tick) of a robot with n_joints command joints."""
 
-    def __init__(self, capacity: int) -> None:
-        self.capacity = capacity
-        self._data = np.zeros((capacity, N_COLUMNS))
+    def __init__(self, capacity: int, n_joints: int) -> None:
+        self.capacity, self.n_joints = capacity, n_joints
+        self.columns = K0 + 3 * n_joints  # ... k, lo, hi
+        self._data = np.zeros((capacity, self.columns))
         self._n = 0  # rows written in total
-        self._last = np.zeros(N_COLUMNS)
-        self._last[K0:LO0] = 1.0
+        self._last = np.zeros(self.columns)
+        self._last[K0 : K0 + n_joints] = 1.0
+
+    def k_lo_hi(self, rows: np.ndarray, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """From window rows: k (n_rows, len(joints)) of those command joints, their lowest lo and highest hi."""
+        n = self.n_joints
+        k, lo, hi = (rows[:, K0 + i * n : K0 + (i + 1) * n][:, joints] for i in range(3))
+        return k, lo.min(axis=1), hi.max(axis=1)
 
     def __len__(self) -> int:
         return min(self._n, self.capacity)
@@ -78,15 +82,16 @@ class PlotHistory:
         ):
             if value is not None:
                 v[col] = value
-        for start, joints in ((K0, row.k), (LO0, row.lo), (HI0, row.hi)):
+        n = self.n_joints
+        for i, joints in enumerate((row.k, row.lo, row.hi)):
             if joints is not None:
-                v[start : start + N_JOINTS] = joints
+                v[K0 + i * n : K0 + (i + 1) * n] = joints
         self._data[self._n % self.capacity] = v
         self._last = v
         self._n += 1
 
     def window(self, now: float, seconds: float) -> np.ndarray:
-        """(n, N_COLUMNS) rows of the last `seconds`, oldest first, with T made relative to now [s]."""
+        """(n, columns) rows of the last `seconds`, oldest first, with T made relative to now [s]."""
         n = len(self)
         if self._n <= self.capacity:
             rows = self._data[:n]
@@ -136,8 +141,15 @@ def reduction_percent(rows: np.ndarray) -> float | None:
 class Plots:
     """The uPlot widgets, created once in the current GUI container; `update` resends their data."""
 
-    def __init__(self, server: viser.ViserServer, theme: Theme, window_s: float) -> None:
+    def __init__(self, server: viser.ViserServer, theme: Theme, window_s: float, robot: RobotTarget) -> None:
+        """robot: whose joints the k plot shows, per finger (its finger_joints, named by joint_names)."""
         self.window_s = window_s
+        self.finger_joints = robot.finger_joints
+        self.labels = {  # a joint's name, less its finger's (a D-H hand's index_mcp is "mcp")
+            finger: [robot.joint_names[j].removeprefix(f"{finger}_") for j in joints]
+            for finger, joints in self.finger_joints.items()
+        }
+        self._n_k = max(len(j) for j in self.finger_joints.values())  # k series (a finger with fewer: NaN)
         c = theme.plot
         gui = server.gui
         x: Series = {"label": "t [s]"}
@@ -158,18 +170,8 @@ class Plots:
             "Generalized Distance D vs D(k=1)",
             [{"label": "D", "stroke": c["D"], "width": 2}, {"label": "D (k=1)", "stroke": c["D_k1"], "width": 2}],
         )
-        joints = c["joints"]
-        k_series: list[Series] = [
-            {"label": j, "stroke": joints[i % len(joints)], "width": 2} for i, j in enumerate(JOINTS)
-        ]
-        self.k_plot = plot(
-            "k of the index finger",
-            [
-                *k_series,
-                {"label": "lo", "stroke": "#555555", "width": 1, "dash": (6, 4)},
-                {"label": "hi", "stroke": "#555555", "width": 1, "dash": (6, 4)},
-            ],
-        )
+        self._finger = "index" if "index" in self.finger_joints else next(iter(self.finger_joints))
+        self.k_plot = plot(f"k of the {self._finger} finger", self._k_series(self._finger, c["joints"]))
         self.timing = plot(
             "Mapper cycle and glove-to-command latency [ms]",
             [
@@ -193,8 +195,17 @@ class Plots:
             ],
             height=140,
         )
-        self._finger = "index"
+        self._colours = c["joints"]
         self.last_reduction: float | None = None
+
+    def _k_series(self, finger: str, colours: list[str]) -> list[Series]:
+        labels = self.labels[finger] + ["-"] * (self._n_k - len(self.labels[finger]))
+        k: list[Series] = [{"label": j, "stroke": colours[i % len(colours)], "width": 2} for i, j in enumerate(labels)]
+        return [
+            *k,
+            {"label": "lo", "stroke": "#555555", "width": 1, "dash": (6, 4)},
+            {"label": "hi", "stroke": "#555555", "width": 1, "dash": (6, 4)},
+        ]
 
     def update(self, history: PlotHistory, now: float, finger: str) -> None:
         """Resend every plot's data for the window ending now; finger: whose k to show."""
@@ -210,15 +221,13 @@ class Plots:
         if self.distance.title != title:
             self.distance.title = title
         self.distance.data = (t, rows[:, D], rows[:, D_K1])
-        f = FINGERS.index(finger)
-        if finger != self._finger:
+        if finger != self._finger and finger in self.finger_joints:
             self._finger = finger
             self.k_plot.title = f"k of the {finger} finger"
-        j = slice(4 * f, 4 * f + 4)
-        k = rows[:, K0:LO0][:, j]
-        lo = rows[:, LO0:HI0][:, j].min(axis=1)
-        hi = rows[:, HI0:][:, j].max(axis=1)
-        self.k_plot.data = (t, k[:, 0], k[:, 1], k[:, 2], k[:, 3], lo, hi)
+            self.k_plot.series = (self.k_plot.series[0], *self._k_series(finger, self._colours))
+        k, lo, hi = history.k_lo_hi(rows, self.finger_joints[self._finger])
+        missing = [np.full(len(t), np.nan)] * (self._n_k - k.shape[1])  # uPlot draws nothing for NaN
+        self.k_plot.data = (t, *k.T, *missing, lo, hi)
         self.timing.data = (t, rows[:, CYCLE_MS], rows[:, LATENCY_MS])
         self.rates.data = (t, rows[:, GLOVE_HZ], rows[:, STATE_HZ])
         self.tracking.data = (t, rows[:, TRACK_MAX], rows[:, TRACK_RMS])

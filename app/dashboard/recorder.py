@@ -2,9 +2,10 @@
 
 Columns (SPEC 8 plus extras, which the trajectory reader ignores):
 `t` [s] from the first recorded glove sample (its glove stamp), the 20 canonical joints = the
-human angles as received [deg], `robot_<joint>` = the command published [deg], `k_<joint>`, `D`,
-`D_k1`, then `seq`, `stamp` (the glove's time.time() [s]), `cycle_us`, `latency_us`,
-`iterations`, `evaluations`, `clipped`.
+human angles as received [deg], `robot_<joint>` = the command published [deg] and `k_<joint>` for
+each robot command joint under its own name, in the robot's command order (the canonical 20 for a
+D-H hand, e.g. `robot_FFJ3` for the Shadow hand), `D`, `D_k1`, then `seq`, `stamp` (the glove's
+time.time() [s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`.
 
 Threading: `on_cycle` is a mapper listener (loop thread): it only appends to a deque. `flush`
 (the dashboard thread, every tick) writes the pending rows; `start`/`stop` may be called from
@@ -19,6 +20,7 @@ import logging
 import threading
 import time
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -32,16 +34,20 @@ from app.mapping.node import Cycle
 log = logging.getLogger("app.dashboard")
 
 EXTRA_COLUMNS = ("seq", "stamp", "cycle_us", "latency_us", "iterations", "evaluations", "clipped")
-COLUMNS = (
-    "t",
-    *JOINT_NAMES,
-    *(f"robot_{n}" for n in JOINT_NAMES),
-    *(f"k_{n}" for n in JOINT_NAMES),
-    "D",
-    "D_k1",
-    *EXTRA_COLUMNS,
-)
 MAX_PENDING = 100_000  # cycles held between flushes before the oldest are dropped (and counted)
+
+
+def recording_columns(robot_joints: Sequence[str]) -> tuple[str, ...]:
+    """The header of a recording of a robot with these command joints (in command order)."""
+    return (
+        "t",
+        *JOINT_NAMES,
+        *(f"robot_{n}" for n in robot_joints),
+        *(f"k_{n}" for n in robot_joints),
+        "D",
+        "D_k1",
+        *EXTRA_COLUMNS,
+    )
 
 
 @dataclass(frozen=True)
@@ -57,8 +63,10 @@ class Recording:
 class Recorder:
     """Writes mapper cycles to a CSV file between start() and stop()."""
 
-    def __init__(self, directory: Path | str = "recordings") -> None:
+    def __init__(self, directory: Path | str, robot_joints: Sequence[str]) -> None:
+        """robot_joints: the robot's command joints, in command order (RemoteMapper.robot_joints)."""
         self.directory = Path(directory)
+        self.columns = recording_columns(robot_joints)
         self._lock = threading.Lock()
         self._pending: deque[Cycle] = deque(maxlen=MAX_PENDING)
         self._active = False
@@ -97,7 +105,7 @@ class Recorder:
                 ) from None
             self._file, self._path = fh, target
             self._writer = csv.writer(fh)
-            self._writer.writerow(COLUMNS)
+            self._writer.writerow(self.columns)
             self._t0, self._last_t = None, -np.inf
             self._rows = self._skipped = 0
             self._pending.clear()

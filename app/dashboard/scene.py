@@ -9,9 +9,15 @@ one `server.atomic()` (CONVENTIONS example 10):
   revolute link's position relative to its parent is constant, so at most one orientation per link
   and tick travels (20 per hand), and only for links that turned by more than MIN_TURN_RAD since
   they were last sent: every message costs Python time next to the mapper, and client time;
+- a robot given by a robot profile (a URDF) is drawn the same way from its own visual meshes: one
+  node per rigid body below its palm link (app/hands/bodies.py, posed by our kinematics of the
+  profile, the palm frame as the mapper uses it), one mesh per body, decimated to a triangle budget
+  (app/hands/visuals.py), all in the theme's `robot` colour (URDFs give no colours, or black ones);
 - one point cloud per hand (the 26 feature points) and one line-segments node for all 26 error
   lines, from each robot point to the corresponding human point in the palm frame (drawn at the
-  robot hand; with the overlay switch on the two hands share one palm frame);
+  robot hand; with the overlay switch on the two hands share one palm frame). A finger the robot
+  does not have (Allegro's little finger) has no robot points and no error lines, and neither
+  hand's points of it are drawn in the normalized view (they are not part of D);
 - the normalized view: both hands' normalized feature points in the [-1, 1] cube where D is
   measured, with their own error lines (what the optimizer sees);
 - trails: the fingertip (or every joint centre) paths of the human and the commanded robot over
@@ -40,9 +46,13 @@ import trimesh
 import viser
 
 from app.dashboard.assets import RGB, DashboardError, Theme
+from app.hands.bodies import ProfileBodies, profile_bodies
 from app.hands.body import body_plan
+from app.hands.chain import chain_feature_points, pack_chains
 from app.hands.kinematics import feature_points, link_transforms
 from app.hands.model import HandModel
+from app.hands.profile import RobotProfile
+from app.hands.visuals import body_meshes
 from app.joints import N_JOINTS, N_POINTS
 from app.mapping.normalization import Normalization
 
@@ -81,12 +91,12 @@ class ViewOptions:
 
 @dataclass(frozen=True)
 class SceneFrame:
-    """What one scene update shows; angles in canonical order [rad]."""
+    """What one scene update shows: human angles in canonical order, robot joints in its command order [rad]."""
 
     theta_h: np.ndarray  # (20,) human angles as received
-    theta_cmd: np.ndarray  # (20,) robot command published
-    theta_opt: np.ndarray  # (20,) the optimizer's theta_r (before any velocity limit)
-    theta_meas: np.ndarray | None  # (20,) measured robot, None before the first robot/state
+    theta_cmd: np.ndarray  # (n_command,) robot command published
+    theta_opt: np.ndarray  # (n_command,) the optimizer's theta_r (before any velocity limit)
+    theta_meas: np.ndarray | None  # (n_command,) measured robot, None before the first robot/state
     norm: Normalization  # the normalization the cycle used (its grouping)
     human_rom: np.ndarray  # (20, 2) the human range of motion [rad] (the mapper clips to it)
 
@@ -180,8 +190,49 @@ def _cube_edges(half: float) -> np.ndarray:
     return np.array([[corners[a], corners[b]] for a, b in edges])
 
 
-class _PosedHand:
-    """One hand as a kinematic tree of scene nodes under `root`, posed by orientations only."""
+class _PosedTree:
+    """A hand as a tree of scene frames under `root` (its palm frame, turned into the world), posed by
+    the orientations of its links relative to their parents only."""
+
+    def __init__(self, server: viser.ViserServer, root: str, position: np.ndarray) -> None:
+        self.scene = server.scene
+        self.root = self.scene.add_frame(root, show_axes=False, position=position, wxyz=quat_wxyz(R_WORLD_PALM))
+        self.links: list[viser.FrameHandle] = []  # the posed links, in the order of the rotations
+        self.meshes: list[viser.MeshHandle] = []  # simple meshes (their opacity can change)
+        self._wxyz = np.zeros((0, 4))  # the orientations last sent
+
+    def _mesh(self, name: str, tm: trimesh.Trimesh, rgb: RGB, opacity: float | None) -> None:
+        self.meshes.append(
+            self.scene.add_mesh_simple(
+                name,
+                np.asarray(tm.vertices, dtype=np.float32),
+                np.asarray(tm.faces, dtype=np.uint32),
+                color=rgb,
+                opacity=opacity,
+                cast_shadow=False,
+                receive_shadow=False,
+            )
+        )
+
+    def _turn(self, R_rel: np.ndarray) -> bool:
+        """Assign the orientations R_rel (L, 3, 3) of the links that turned by more than MIN_TURN_RAD
+        since they were last sent (finer changes are invisible and would only cost messages).
+        Returns whether anything was sent."""
+        wxyz = quat_wxyz(R_rel)
+        dot = np.abs(np.sum(wxyz * self._wxyz, axis=1))
+        moved = np.flatnonzero(dot < _MIN_TURN_DOT)
+        for i in moved:
+            self.links[i].wxyz = wxyz[i]
+        self._wxyz[moved] = wxyz[moved]
+        return len(moved) > 0
+
+    def set_opacity(self, opacity: float | None) -> None:
+        for m in self.meshes:
+            m.opacity = opacity
+
+
+class _PosedHand(_PosedTree):
+    """A D-H hand: its body plan's meshes on the 20 links, posed by `link_transforms`."""
 
     def __init__(
         self,
@@ -195,26 +246,15 @@ class _PosedHand:
     ) -> None:
         """colour/opacity: one colour and opacity for every mesh (a ghost); None: the model's materials.
         axles: draw the joint axles of a robot (the ghost goes without)."""
+        super().__init__(server, root, position)
         self.model = model
-        scene = server.scene
-        self.root = scene.add_frame(root, show_axes=False, position=position, wxyz=quat_wxyz(R_WORLD_PALM))
+        scene = self.scene
         body = body_plan(model)
         materials = {m.name: _rgb255(m.rgba) for m in body.materials}
-        self.meshes: list[viser.MeshHandle] = []  # simple meshes (their opacity can change)
 
         def mesh(name: str, tm: trimesh.Trimesh, material: str | None) -> None:
-            rgb = colour if colour is not None else materials.get(material or "", (180, 180, 180))
-            self.meshes.append(
-                scene.add_mesh_simple(
-                    name,
-                    np.asarray(tm.vertices, dtype=np.float32),
-                    np.asarray(tm.faces, dtype=np.uint32),
-                    color=rgb,
-                    opacity=opacity,
-                    cast_shadow=False,
-                    receive_shadow=False,
-                )
-            )
+            self._mesh(name, tm, colour if colour is not None else materials.get(material or "", (180, 180, 180)),
+                       opacity)  # fmt: skip
 
         def mesh_with_axle(name: str, tm: trimesh.Trimesh, material: str | None, axle: Any) -> None:
             """A link shell and its joint axle as one coloured mesh: one draw call instead of two."""
@@ -234,7 +274,6 @@ class _PosedHand:
             mesh(f"{root}/palm", body.meshes[palm.mesh], palm.material)
         T0 = link_transforms(model, np.zeros(N_JOINTS))
         rel_R = relative_rotations(T0)
-        self.links: list[viser.FrameHandle] = []  # finger-major, MESH_LINKS order (20)
         for f, finger in enumerate(model.fingers):
             parent, T_parent = root, np.eye(4)
             for i, suffix in enumerate(MESH_LINKS):
@@ -242,7 +281,7 @@ class _PosedHand:
                 T = T0[f, i]
                 p_rel = (np.linalg.inv(T_parent) @ T)[:3, 3]  # constant for a revolute link
                 handle = scene.add_frame(name, show_axes=False, position=p_rel, wxyz=quat_wxyz(rel_R[f, i]))
-                self.links.append(handle)
+                self.links.append(handle)  # finger-major, MESH_LINKS order (20)
                 link = body.link(f"{finger.name}_{suffix}")
                 if link.mesh is not None:
                     if axles and link.axle is not None and colour is None:
@@ -252,32 +291,61 @@ class _PosedHand:
                 parent, T_parent = name, T
         self._wxyz = quat_wxyz(rel_R).reshape(N_JOINTS, 4)
 
-    def pose(self, T_palm_link: np.ndarray) -> bool:
-        """Assign the orientations of the links that turned by more than MIN_TURN_RAD since they were
-        last sent (finer changes are invisible and would only cost messages). T_palm_link: (5, 5, 4, 4).
-        Returns whether anything was sent."""
-        wxyz = quat_wxyz(relative_rotations(T_palm_link)).reshape(N_JOINTS, 4)
-        dot = np.abs(np.sum(wxyz * self._wxyz, axis=1))
-        moved = np.flatnonzero(dot < _MIN_TURN_DOT)
-        for i in moved:
-            self.links[i].wxyz = wxyz[i]
-        self._wxyz[moved] = wxyz[moved]
-        return len(moved) > 0
+    def pose(self, theta: np.ndarray) -> tuple[bool, np.ndarray]:
+        """Pose the links for theta (20,) [rad]; returns (whether anything was sent, the 26 feature
+        points (26, 3) [m] in the palm frame)."""
+        T = link_transforms(self.model, theta)
+        return self._turn(relative_rotations(T).reshape(N_JOINTS, 3, 3)), points_from_links(T)
 
-    def set_opacity(self, opacity: float | None) -> None:
-        for m in self.meshes:
-            m.opacity = opacity
+
+class _UrdfHand(_PosedTree):
+    """A robot profile's hand: one node per rigid body (bodies.py) with its URDF visuals as one mesh."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        root: str,
+        bodies: ProfileBodies,
+        meshes: list[trimesh.Trimesh | None],
+        position: np.ndarray,
+        colour: RGB,
+        opacity: float | None = None,
+    ) -> None:
+        """meshes: one per body (visuals.body_meshes, None: nothing to draw), all in `colour`."""
+        super().__init__(server, root, position)
+        self.bodies = bodies
+        R0 = bodies.rotations(np.zeros(bodies.n_command))
+        for i, body in enumerate(bodies.bodies):
+            parent = root if body.parent < 0 else self.links[body.parent].name
+            handle = self.scene.add_frame(
+                f"{parent}/{body.name}", show_axes=False, position=body.p_parent, wxyz=quat_wxyz(R0[i])
+            )
+            self.links.append(handle)
+            mesh = meshes[i]
+            if mesh is not None:
+                self._mesh(f"{handle.name}/mesh", mesh, colour, opacity)
+        self._wxyz = quat_wxyz(R0)
+
+    def pose(self, q: np.ndarray) -> tuple[bool, np.ndarray]:
+        """Pose the bodies for the command q (n_command,) [rad]; returns (whether anything was sent,
+        the feature points (26, 3) [m] in the palm frame, NaN for absent fingers)."""
+        R_rel = self.bodies.rotations(q)
+        return self._turn(R_rel), self.bodies.feature_points(self.bodies.poses(R_rel))
 
 
 class _Trails:
     """Paths of some feature points over the last `samples` trail ticks, one line-segments node each mode."""
 
-    def __init__(self, server: viser.ViserServer, root: str, samples: int, theme: Theme, strength: float) -> None:
+    def __init__(
+        self, server: viser.ViserServer, root: str, samples: int, theme: Theme, strength: float, present: np.ndarray
+    ) -> None:
+        """present: (26,) bool, the feature points the hand has (no trail for the others)."""
         self.samples = samples
         self.history = np.zeros((samples, N_POINTS, 3))
         self.filled = 0
         self.nodes: dict[str, tuple[viser.LineSegmentsHandle, np.ndarray]] = {}
-        for mode, idx in (("fingertips", TIP_POINTS), ("all joints", np.concatenate([JOINT_POINTS, TIP_POINTS]))):
+        for mode, all_idx in (("fingertips", TIP_POINTS), ("all joints", np.concatenate([JOINT_POINTS, TIP_POINTS]))):
+            idx = all_idx[present[all_idx]]
             fade = np.linspace(0.15, 1.0, samples - 1)  # old segments fade towards white
             colours = np.empty((len(idx), samples - 1, 2, 3), dtype=np.uint8)
             for n, j in enumerate(idx):
@@ -323,10 +391,11 @@ class HandScene:
         self,
         server: viser.ViserServer,
         human: HandModel,
-        robot: HandModel,
+        robot: HandModel | RobotProfile,
         theme: Theme,
         trail_samples: int = 30,
     ) -> None:
+        """robot: a D-H hand (drawn from its body plan) or a robot profile (drawn from its URDF's visuals)."""
         self.server, self.human, self.robot, self.theme = server, human, robot, theme
         scene = server.scene
         scene.set_up_direction("+z")
@@ -348,8 +417,21 @@ class HandScene:
         }
         p_h, p_r = self._positions["side"]
         self.human_hand = _PosedHand(server, "/human", human, p_h)
-        self.robot_hand = _PosedHand(server, "/robot", robot, p_r)
-        self.ghost = _PosedHand(server, "/robot_measured", robot, p_r, theme.ghost, theme.ghost_opacity, axles=False)
+        self.robot_hand: _PosedHand | _UrdfHand
+        self.ghost: _PosedHand | _UrdfHand
+        if isinstance(robot, HandModel):
+            self.robot_hand = _PosedHand(server, "/robot", robot, p_r)
+            ghost, opacity = theme.ghost, theme.ghost_opacity
+            self.ghost = _PosedHand(server, "/robot_measured", robot, p_r, ghost, opacity, axles=False)
+            self.present = np.ones(N_POINTS, dtype=bool)  # the feature points the robot has
+        else:
+            bodies = profile_bodies(robot)
+            meshes = body_meshes(robot, bodies)
+            self.robot_hand = _UrdfHand(server, "/robot", bodies, meshes, p_r, theme.robot)
+            self.ghost = _UrdfHand(server, "/robot_measured", bodies, meshes, p_r, theme.ghost, theme.ghost_opacity)
+            self.present = bodies.present
+            self._chains = pack_chains(robot)
+        m = self.present
         zeros = np.zeros((N_POINTS, 3), dtype=np.float32)
         self.human_points = scene.add_point_cloud(
             "/human/points",
@@ -361,13 +443,13 @@ class HandScene:
         )
         self.robot_points = scene.add_point_cloud(
             "/robot/points",
-            zeros,
-            _point_colours(theme, 1.0),
+            zeros[m],
+            _point_colours(theme, 1.0)[m],
             point_size=POINT_SIZE,
             point_shape="diamond",
             precision="float32",
         )
-        no_lines = np.zeros((N_POINTS, 2, 3), dtype=np.float32)
+        no_lines = np.zeros((int(m.sum()), 2, 3), dtype=np.float32)
         self.errors = scene.add_line_segments(
             "/robot/errors", no_lines, theme.error_line, thickness=2.0, thickness_units="screen"
         )
@@ -391,16 +473,16 @@ class HandScene:
         )
         self.norm_human = scene.add_point_cloud(
             "/normalized/human",
-            zeros,
-            _point_colours(theme, 0.55),
+            zeros[m],
+            _point_colours(theme, 0.55)[m],
             point_size=0.6 * POINT_SIZE,
             point_shape="circle",
             precision="float32",
         )
         self.norm_robot = scene.add_point_cloud(
             "/normalized/robot",
-            zeros,
-            _point_colours(theme, 1.0),
+            zeros[m],
+            _point_colours(theme, 1.0)[m],
             point_size=0.6 * POINT_SIZE,
             point_shape="diamond",
             precision="float32",
@@ -409,8 +491,8 @@ class HandScene:
             "/normalized/errors", no_lines, theme.error_line, thickness=1.5, thickness_units="screen"
         )
         self.trails = {
-            "human": _Trails(server, "/human", trail_samples, theme, 0.55),
-            "robot": _Trails(server, "/robot", trail_samples, theme, 1.0),
+            "human": _Trails(server, "/human", trail_samples, theme, 0.55, np.ones(N_POINTS, dtype=bool)),
+            "robot": _Trails(server, "/robot", trail_samples, theme, 1.0, m),
         }
         self.options = ViewOptions()
         self._refresh = True
@@ -443,40 +525,41 @@ class HandScene:
 
     # ----------------------------------------------------------------- per tick (dashboard thread)
 
+    def robot_feature_points(self, theta_r: np.ndarray) -> np.ndarray:
+        """The robot's feature points (26, 3) [m] for its joints theta_r (n_command,) [rad]; NaN for absent fingers."""
+        if isinstance(self.robot, HandModel):
+            return feature_points(self.robot, theta_r)
+        return chain_feature_points(self._chains, theta_r)
+
     def normalized_points(self, frame: SceneFrame) -> tuple[np.ndarray, np.ndarray]:
         """Both hands' normalized feature points (26, 3) as the mapper compares them: the human angles
-        clipped to the range of motion, the robot's theta_r."""
+        clipped to the range of motion, the robot's theta_r (rows outside `present` are not part of D)."""
         th_h = np.clip(frame.theta_h, frame.human_rom[:, 0], frame.human_rom[:, 1])
         return (
             frame.norm.human(feature_points(self.human, th_h)),
-            frame.norm.robot(feature_points(self.robot, frame.theta_opt)),
+            frame.norm.robot(self.robot_feature_points(frame.theta_opt)),
         )
 
     def update(self, frame: SceneFrame, slow_tick: bool) -> None:
         """Pose everything for one frame; call inside server.atomic(). slow_tick: also update the
         measured ghost and the trails (they run at the trail rate, half the scene rate by default)."""
-        o = self.options
-        T_h = link_transforms(self.human, frame.theta_h)
+        o, m = self.options, self.present
         measured = frame.theta_meas if slow_tick and o.ghost else None
-        thetas = frame.theta_cmd if measured is None else np.stack([frame.theta_cmd, measured])
-        T_r = link_transforms(self.robot, thetas)
-        ghost = measured is not None
-        T_cmd = T_r[0] if ghost else T_r
-        moved = self.human_hand.pose(T_h)
-        moved = self.robot_hand.pose(T_cmd) or moved
-        if ghost:
-            self.ghost.pose(T_r[1])
+        moved, p_h = self.human_hand.pose(frame.theta_h)
+        moved_robot, p_r = self.robot_hand.pose(frame.theta_cmd)
+        moved = moved_robot or moved
+        if measured is not None:
+            self.ghost.pose(measured)
             if not self._have_ghost:
                 self._have_ghost = True
                 self.ghost.root.visible = o.ghost
-        p_h, p_r = points_from_links(T_h), points_from_links(T_cmd)
         if moved or self._refresh:
             if o.points:
                 self.human_points.points = p_h.astype(np.float32)
-                self.robot_points.points = p_r.astype(np.float32)
+                self.robot_points.points = p_r[m].astype(np.float32)
             if o.errors:
-                self.errors.points = np.stack([p_r, p_h], axis=1).astype(np.float32)
-        n_h, n_r = self.normalized_points(frame)
+                self.errors.points = np.stack([p_r[m], p_h[m]], axis=1).astype(np.float32)
+        n_h, n_r = (n[m] for n in self.normalized_points(frame))
         self.last_D_view = float(np.sqrt(np.mean(np.sum((n_h - n_r) ** 2, axis=1))))
         if (moved or self._refresh) and o.normalized:
             self.norm_human.points = (CUBE_HALF * n_h).astype(np.float32)

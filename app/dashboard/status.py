@@ -64,6 +64,8 @@ class StatusInputs:
     clients: int  # browser clients connected
     recording: str | None  # "file (rows)" while recording
     extra: list[str] = field(default_factory=list)  # more warnings from the caller
+    robot: str = ""  # the robot's name and command joint count, e.g. "shadow_hand, 24 joints"
+    tracking_joint: str = ""  # the joint with the largest tracking error
 
 
 def _fmt(value: float | None, spec: str, unit: str = "") -> str:
@@ -106,7 +108,8 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
         f"**Mapper** {s.optimizer}: cycle {_fmt(s.cycle_ms, '.3f', ' ms')} (max {_fmt(s.cycle_max_ms, '.2f', ' ms')}),"
         f" latency {_fmt(s.latency_ms, '.2f', ' ms')}",
         f"**D** {_fmt(s.D, '.4f')}, k=1: {_fmt(s.D_k1, '.4f')}{reduction}",
-        f"**Robot state** {state}, tracking error max {_fmt(s.tracking_max_deg, '.2f', '°')}",
+        f"**Robot** {s.robot + ': ' if s.robot else ''}state {state}, tracking error max "
+        f"{_fmt(s.tracking_max_deg, '.2f', '°')}{f' ({s.tracking_joint})' if s.tracking_joint else ''}",
         f"**Counters** rejected {rejected}, dropped {s.dropped}, out of order {s.out_of_order}, "
         f"human angles clipped {s.clipped_human}",
         f"**Clients** {s.clients}" + (f" · recording {s.recording}" if s.recording else ""),

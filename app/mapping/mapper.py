@@ -2,12 +2,19 @@
 
 The robot is a D-H HandModel (the closed-form fast path; theta_r and k in the 20 canonical joints)
 or a RobotProfile (URDF chains; theta_r and k in the profile's command order, `Mapper.joint_names`).
-For a profile, theta_r = clip(k * (S @ theta_h) + b) per driven robot joint with the profile's S, b
-and k bounds and its URDF limits (app/mapping/problem.py); held joints keep their value (k = 1,
-unused), mimic joints follow their leader after the clip; MapperConfig's lo, hi and offsets apply
-to the D-H hand only, its eps, sweeps, optimizer, grouping and warm_start to both. D runs over the
-palm origin and the fingers the robot has: a human finger without a robot finger (the little finger
-on a four-finger hand) is left out of D and of the normalization, and its angles drive nothing.
+For a profile, theta_r = clip(k * (S @ theta_h) + b) per driven robot joint with the profile's S
+and its URDF limits (app/mapping/problem.py); held joints keep their value (k = 1, unused), mimic
+joints follow their leader after the clip. D runs over the palm origin and the fingers the robot
+has: a human finger without a robot finger (the little finger on a four-finger hand) is left out of
+D and of the normalization, and its angles drive nothing.
+
+MapperConfig's lo, hi and offsets are one value per robot command joint, in the command order
+(`Mapper.joint_names`), for either kind of robot: left empty they are the robot's own (a profile's
+k_bounds and offset_deg; 0.5, 1.5 and 0 for the D-H hand), one number is that value for every joint,
+and the Mapper fits them to its robot (`Mapper.fit`: the configuration it serves has all n values).
+Held joints ignore theirs. The offsets move the commands, not the normalization: as for the D-H
+hand, a profile's normalization keeps its own offsets, so an operator's offset never shifts the
+yardstick D is measured with (nor costs a new normalization sweep in the loop).
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from app.hands.profile import RobotProfile, robot_joint_names
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping import kernels
 from app.mapping.normalization import GROUPINGS, Normalization, normalization
-from app.mapping.problem import RobotTarget, dh_target, profile_target
+from app.mapping.problem import RobotTarget, robot_target
 from app.validate import check_fields
 
 OPTIMIZERS = tuple(kernels.METHODS)
@@ -38,45 +45,65 @@ K_LIMIT = 100.0  # |k| bound: k = 100 turns 1 deg into 100 deg; at +-1.7e308 the
 OFFSET_LIMIT = math.pi  # |b| bound [rad]: half a turn either way
 
 
+PER_JOINT = ("lo", "hi", "offsets")  # the MapperConfig fields with one value per robot command joint
+
+
 def _per_joint(value: Any) -> Any:
-    """One number -> that number for every joint; anything else as given (check_fields checks it)."""
-    return (value,) * N_JOINTS if isinstance(value, int | float) and not isinstance(value, bool) else value
+    """One number -> a 1-tuple (that number for every joint); anything else as given (check_fields checks it)."""
+    return (value,) if isinstance(value, int | float) and not isinstance(value, bool) else value
+
+
+def _joint_label(i: int, n: int) -> str:
+    """Joint i of n per-joint values: its canonical name for 20 (the D-H hand), else its position."""
+    return JOINT_NAMES[i] if n == N_JOINTS else f"joint {i}"
+
+
+def _check_bounds(lo: tuple[float, ...], hi: tuple[float, ...]) -> None:
+    """Every k's lower bound below its upper one (a 1-tuple stands for every joint); raises ConfigError."""
+    lo_n, hi_n = np.broadcast_arrays(np.array(lo), np.array(hi))
+    n = len(lo_n)
+    pairs = enumerate(zip(lo_n, hi_n, strict=True))
+    wrong = [f"{_joint_label(i, n)} [{a:g}, {b:g}]" for i, (a, b) in pairs if not a < b]
+    if len(wrong) == n and len(set(lo)) == 1 and len(set(hi)) == 1:
+        raise ConfigError(f"bounds: lo must be below hi, got lo {lo[0]}, hi {hi[0]} for every joint")
+    if wrong:
+        raise ConfigError(f"bounds: lo must be below hi; not for {', '.join(wrong)}")
 
 
 @dataclass(frozen=True)
 class MapperConfig:
-    """Settings of the mapping; validated on construction, replaceable between cycles."""
+    """Settings of the mapping; validated on construction, replaceable between cycles.
 
-    lo: tuple[float, ...] = (0.5,) * N_JOINTS  # lower bound of each k (canonical order; D-H robot), within +-K_LIMIT
-    hi: tuple[float, ...] = (1.5,) * N_JOINTS  # upper bound of each k (D-H robot; a profile has its own)
+    lo, hi, offsets: one value per robot command joint (command order), one value for all, or empty
+    for the robot's own (module docstring); `Mapper.fit` makes them n values for its robot.
+    """
+
+    lo: tuple[float, ...] = ()  # lower bound of each k, within +-K_LIMIT (empty: the robot's own, 0.5 for D-H)
+    hi: tuple[float, ...] = ()  # upper bound of each k (empty: the robot's own, 1.5 for D-H)
     eps: float = 0.01  # golden section stops when the bracket is narrower than this
     sweeps: int = 1  # coordinate-wise passes over abd, mcp, pip, dip per cycle
     optimizer: str = "golden"  # golden (the seed's), refined, nelder_mead, exhaustive, fixed
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
-    offsets: tuple[float, ...] = (0.0,) * N_JOINTS  # b of theta_r = k theta_h + b [rad], within +-pi (D-H robot)
+    offsets: tuple[float, ...] = ()  # b of theta_r = k theta_h + b [rad], within +-pi (empty: the robot's own)
     warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)
 
     def __post_init__(self) -> None:
-        for name in ("lo", "hi", "offsets"):
+        for name in PER_JOINT:
             object.__setattr__(self, name, _per_joint(getattr(self, name)))
         check_fields(self)
         for name, limit, what in (("lo", K_LIMIT, "100"), ("hi", K_LIMIT, "100"), ("offsets", OFFSET_LIMIT, "pi rad")):
             values = getattr(self, name)
-            if len(values) != N_JOINTS:
-                raise ConfigError(f"{name}: expected one number or {N_JOINTS} (one per joint), got {len(values)}")
-            bad = [f"{v:g} for {JOINT_NAMES[i]}" for i, v in enumerate(values) if not -limit <= v <= limit]
+            n = len(values)
+            bad = [f"{v:g} for {_joint_label(i, n)}" for i, v in enumerate(values) if not -limit <= v <= limit]
             if bad:
                 got = f"{values[0]:g} for every joint" if len(set(values)) == 1 else ", ".join(bad)
                 raise ConfigError(f"{name}: values must be within +-{what}; got {got}")
-        wrong = [
-            f"{JOINT_NAMES[i]} [{lo}, {hi}]"
-            for i, (lo, hi) in enumerate(zip(self.lo, self.hi, strict=True))
-            if not lo < hi
-        ]
-        if len(wrong) == N_JOINTS and len(set(self.lo)) == 1 and len(set(self.hi)) == 1:
-            raise ConfigError(f"bounds: lo must be below hi, got lo {self.lo[0]}, hi {self.hi[0]} for every joint")
-        if wrong:
-            raise ConfigError(f"bounds: lo must be below hi; not for {', '.join(wrong)}")
+        sizes = {len(getattr(self, name)) for name in PER_JOINT} - {0, 1}
+        if len(sizes) > 1:
+            got = ", ".join(f"{name} {len(getattr(self, name))}" for name in PER_JOINT)
+            raise ConfigError(f"lo, hi, offsets: one number each or one per robot command joint; got {got} values")
+        if self.lo and self.hi:
+            _check_bounds(self.lo, self.hi)
         if not self.eps > 0:
             raise ConfigError(f"eps: must be a positive number, got {self.eps!r}")
         if not 1 <= self.sweeps <= 100:
@@ -100,6 +127,22 @@ class MapperConfig:
         if unknown:
             raise ConfigError(f"unknown setting {', '.join(unknown)}; valid: {', '.join(sorted(fields))}")
         return dataclasses.replace(base or cls(), **dict(data))
+
+
+def fit_config(config: MapperConfig, target: RobotTarget) -> MapperConfig:
+    """config with lo, hi and offsets as n values for the n command joints of target, a robot with
+    its own settings (empty: those; one value: every joint); raises ConfigError naming the joints."""
+    own = dict(zip(PER_JOINT, target.settings(), strict=True))
+    n, fitted = len(target.joint_names), dict[str, Any]()
+    for name in PER_JOINT:
+        values = getattr(config, name)
+        if len(values) not in (0, 1, n):
+            raise ConfigError(
+                f"{name}: expected one number or {n} (one per robot command joint: "
+                f"{', '.join(target.joint_names)}), got {len(values)}"
+            )
+        fitted[name] = tuple(float(v) for v in np.broadcast_to(values, n)) if values else tuple(own[name])
+    return dataclasses.replace(config, **fitted)
 
 
 @dataclass(frozen=True)
@@ -151,8 +194,7 @@ class Mapper:
     config: MapperConfig = field(default_factory=MapperConfig)
 
     def __post_init__(self) -> None:
-        if isinstance(self.robot, RobotProfile):
-            self._profile_target = profile_target(self.robot)
+        self.own_target = robot_target(self.robot)  # the robot with its own k bounds and offsets
         self.joint_names: tuple[str, ...] = robot_joint_names(self.robot)
         self._k = np.ones(len(self.joint_names))
         self._th_h = np.empty(N_JOINTS)
@@ -161,16 +203,17 @@ class Mapper:
         self._hp = self.human.params()
         self.set_config(self.config)
 
+    def fit(self, config: MapperConfig) -> MapperConfig:
+        """config fitted to this robot (fit_config); raises ConfigError. Any thread."""
+        return fit_config(config, self.own_target)
+
     def set_config(self, config: MapperConfig) -> None:
-        """Replace the configuration; takes effect on the next cycle. k* is kept, clipped into the new bounds."""
-        self.config = config
-        if isinstance(self.robot, HandModel):
-            lo, hi, offsets = np.array(config.lo), np.array(config.hi), np.array(config.offsets)
-            self.target: RobotTarget = dh_target(self.robot, lo, hi, offsets)
-        else:
-            self.target = self._profile_target
-        robot = self.robot if isinstance(self.robot, HandModel) else self.target
-        self.norm: Normalization = normalization(self.human, robot, config.grouping)
+        """Replace the configuration (fitted to the robot, see fit; raises ConfigError); takes effect
+        on the next cycle. k* is kept, clipped into the new bounds."""
+        config = self.config = self.fit(config)
+        lo, hi, offsets = (np.array(getattr(config, name)) for name in PER_JOINT)
+        self.target: RobotTarget = self.own_target.with_settings(lo, hi, offsets)
+        self.norm: Normalization = normalization(self.human, self.own_target, config.grouping)
         n = self.norm
         self._palm = float(np.sum((n.offset_h[0] - n.offset_r[0]) ** 2))  # palm origin is (0, 0, 0)
         self._P = self.target.rows(n.scale_r, n.offset_r)

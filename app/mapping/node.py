@@ -269,20 +269,21 @@ class MapperNode(Node):
         with self._lock:
             return self._mapper_config
 
-    def set_config(self, config: MapperConfig) -> None:
-        """Replace the configuration (already validated by MapperConfig); applied before the next cycle."""
+    def set_config(self, config: MapperConfig) -> MapperConfig:
+        """Replace the configuration (validated by MapperConfig, fitted to the robot here: raises
+        ConfigError, nothing applied); applied before the next cycle. Returns it as fitted."""
+        config = self._mapper.fit(config)
         with self._lock:
             self._pending_config = self._mapper_config = config
             self._config_version += 1
         log.info("mapper: configuration %d: %s", self._config_version, json.dumps(config.to_dict()))
+        return config
 
     def update_config(self, changes: dict[str, Any]) -> MapperConfig:
         """Change some settings; raises ConfigError (nothing applied) when the result is invalid."""
         with self._lock:
             base = self._mapper_config
-        config = MapperConfig.from_dict(changes, base=base)
-        self.set_config(config)
-        return config
+        return self.set_config(MapperConfig.from_dict(changes, base=base))
 
     def _apply_payload(self, payload: bytes) -> MapperConfig:
         try:  # the codec's checks: size cap, strict UTF-8, no NaN/Infinity, no nesting deep enough to recurse

@@ -236,12 +236,19 @@ def _refine(
 def normalization(human: HandModel, robot: HandModel | RobotTarget, grouping: str = "per_point") -> Normalization:
     """Normalization of both hands over the human range of motion, grouped as `grouping`.
 
-    robot: the D-H hand, or a robot profile's target (its absent fingers come out degenerate).
+    robot: the D-H hand, or a robot's target: a D-H one (its fingers' D-H parameters, the same bounds),
+    or a robot profile's (its absent fingers come out degenerate).
     """
     if grouping not in GROUPINGS:
         raise ConfigError(f"grouping {grouping!r} is not one of {', '.join(GROUPINGS)}")
     bh = extreme_bounds(human, human.limits)
-    br = extreme_bounds(robot, human.limits) if isinstance(robot, HandModel) else mapped_bounds(robot, human.limits)
+    if isinstance(robot, HandModel):
+        br = extreme_bounds(robot, human.limits)
+    elif robot.chains is None:
+        params = np.stack([f.kinematics for f in robot.fingers if f is not None])
+        br = _cached_bounds(params.tobytes(), np.ascontiguousarray(human.limits, dtype=float).tobytes())
+    else:
+        br = mapped_bounds(robot, human.limits)
     lo_h, hi_h = _grouped(bh, grouping)
     lo_r, hi_r = _grouped(br, grouping)
     degenerate = (hi_h - lo_h < DEGENERATE_RANGE) | (hi_r - lo_r < DEGENERATE_RANGE)

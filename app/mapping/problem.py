@@ -7,22 +7,23 @@ Everything after this module (normalization, kernels, Mapper) works on targets a
 robot's name. Joints are reindexed here, once: finger problem i of a finger writes command joint
 `command_index[i]`.
 
-What applies to a profile: its own k bounds, offsets b and source rows (S @ theta_h), its URDF
-limits, narrowed so that every URDF mimic joint following a driven joint stays inside its own
-limits too (the leader is clipped, the follower takes multiplier * leader + offset); MapperConfig's
-lo, hi and offsets apply to the D-H hand only.
+What applies to a profile: its source rows (S @ theta_h), its URDF limits, narrowed so that every
+URDF mimic joint following a driven joint stays inside its own limits too (the leader is clipped,
+the follower takes multiplier * leader + offset), and its own k bounds and offsets b, which the
+operator may override per command joint (`with_settings`, from MapperConfig's lo, hi, offsets), as
+for the D-H hand, whose own are DEFAULT_K_BOUNDS and 0.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from app.errors import ModelError
 from app.hands.chain import PackedChains, pack_chains
 from app.hands.model import HandModel
-from app.hands.profile import RobotProfile
+from app.hands.profile import DEFAULT_K_BOUNDS, RobotProfile
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS
 from app.mapping import kernels
 
@@ -68,6 +69,42 @@ class RobotTarget:
         return kb
 
     @property
+    def driven(self) -> np.ndarray:
+        """(n_command,) bool: the joints a finger problem sets (the others are held)."""
+        mask = np.zeros(len(self.joint_names), dtype=bool)
+        for finger in self.fingers:
+            if finger is not None:
+                mask[finger.command_index] = True
+        return mask
+
+    @property
+    def finger_joints(self) -> dict[str, np.ndarray]:
+        """Per human finger that drives any (FINGERS order): the command indices of its driven joints."""
+        return {FINGERS[f]: finger.command_index for f, finger in enumerate(self.fingers) if finger is not None}
+
+    def settings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The robot's own k bounds lo, hi and offsets b [rad], (n_command,) each; held joints get
+        DEFAULT_K_BOUNDS and 0, which they never use."""
+        n = len(self.joint_names)
+        lo, hi, offsets = np.full(n, DEFAULT_K_BOUNDS[0]), np.full(n, DEFAULT_K_BOUNDS[1]), np.zeros(n)
+        for finger in self.fingers:
+            if finger is not None:
+                j = finger.command_index
+                lo[j], hi[j], offsets[j] = finger.k_bounds[:, 0], finger.k_bounds[:, 1], finger.offsets
+        return lo, hi, offsets
+
+    def with_settings(self, lo: np.ndarray, hi: np.ndarray, offsets: np.ndarray) -> RobotTarget:
+        """This robot with every driven joint's k bounds and offset b [rad] from lo, hi, offsets (n_command,)."""
+        fingers = tuple(
+            None
+            if f is None
+            else replace(f, k_bounds=np.column_stack([lo[f.command_index], hi[f.command_index]]),
+                         offsets=offsets[f.command_index])
+            for f in self.fingers
+        )  # fmt: skip
+        return replace(self, fingers=fingers)
+
+    @property
     def limits(self) -> np.ndarray:
         """(n_command, 2) the joint limits every command stays inside [rad]; held joints at their value."""
         lim = np.repeat(self.hold[:, None], 2, axis=1)
@@ -91,14 +128,19 @@ class RobotTarget:
         return P
 
 
-def dh_target(robot: HandModel, lo: np.ndarray, hi: np.ndarray, offsets: np.ndarray) -> RobotTarget:
-    """The D-H hand: finger f drives canonical joints 4f..4f+3 with k in [lo, hi] (20,) and offsets (20,) [rad]."""
+def robot_target(robot: HandModel | RobotProfile) -> RobotTarget:
+    """A robot as the mapper sees it, with its own k bounds and offsets; raises ModelError."""
+    return dh_target(robot) if isinstance(robot, HandModel) else profile_target(robot)
+
+
+def dh_target(robot: HandModel) -> RobotTarget:
+    """The D-H hand: finger f drives canonical joints 4f..4f+3, k in DEFAULT_K_BOUNDS, offsets 0."""
     params, limits, eye = robot.params(), robot.limits, np.eye(N_JOINTS)
     fingers = []
     for f in range(len(FINGERS)):
         j = np.arange(4 * f, 4 * f + 4)
-        bounds = np.column_stack([lo[j], hi[j]])
-        fingers.append(FingerProblem(kernels.DH, params[f], eye[j], j, offsets[j], limits[j], bounds))
+        bounds = np.tile(DEFAULT_K_BOUNDS, (4, 1))
+        fingers.append(FingerProblem(kernels.DH, params[f], eye[j], j, np.zeros(4), limits[j], bounds))
     return RobotTarget(JOINT_NAMES, np.zeros(N_JOINTS), tuple(fingers), None)
 
 

@@ -28,8 +28,9 @@ from app.errors import ConfigError
 from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile, load_robot, robot_joint_names
 from app.joints import JOINT_NAMES, N_JOINTS
-from app.mapping.mapper import MapperConfig, MapResult
+from app.mapping.mapper import MapperConfig, MapResult, fit_config
 from app.mapping.node import Cycle, CycleListeners, Engagement
+from app.mapping.problem import robot_target
 from app.transport.codec import DecodeError, EncodeError, Reject, decode_json_object, encode_json
 from app.transport.keys import Keys
 from app.transport.query import ask, ask_later
@@ -138,8 +139,9 @@ class RemoteMapper:
         self.human = human if isinstance(human, HandModel) else load_hand(human)
         self.robot = load_robot(robot) if isinstance(robot, str) else robot
         self.robot_joints = robot_joint_names(self.robot)
+        self.own_target = robot_target(self.robot)  # its own k bounds and offsets, the joints it drives
         self._lock = threading.Lock()
-        self._config = config or MapperConfig()
+        self._config = fit_config(config or MapperConfig(), self.own_target)
         self._config_known = config is not None
         self._version: int | None = None  # the config_version self._config belongs to
         self._fetching = False
@@ -217,7 +219,7 @@ class RemoteMapper:
 
     def _take_config(self, body: bytes, version: int | None) -> MapperConfig | None:
         try:
-            config = MapperConfig.from_dict(decode_json_object(body))
+            config = fit_config(MapperConfig.from_dict(decode_json_object(body)), self.own_target)
         except (DecodeError, ConfigError) as e:
             log.warning("remote mapper: the configuration on %s does not parse: %s", self.keys.mapper_config, e)
             return None
