@@ -47,6 +47,7 @@ class Theme:
     palm_point: RGB = (60, 60, 60)  # colour of the palm origin feature point
     ghost: RGB = (70, 150, 255)  # the measured robot
     robot: RGB = (104, 116, 142)  # a URDF robot's meshes (the D-H robot keeps its model's materials)
+    robot_opacity: float = 0.7  # a URDF robot's meshes: its link frames (the feature points) sit inside them
     ghost_opacity: float = 0.22
     error_line: RGB = (200, 20, 20)
     cube: RGB = (150, 150, 150)  # edges of the normalized [-1, 1] cube
@@ -68,8 +69,9 @@ class Theme:
             raise DashboardError(f"theme control_width: expected small, medium or large, got {self.control_width!r}")
         if len(self.fingers) != 5:
             raise DashboardError(f"theme fingers: expected 5 colours (thumb..little), got {len(self.fingers)}")
-        if not 0.0 < self.ghost_opacity <= 1.0:
-            raise DashboardError(f"theme ghost_opacity: expected 0 < opacity <= 1, got {self.ghost_opacity}")
+        for name in ("ghost_opacity", "robot_opacity"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise DashboardError(f"theme {name}: expected 0 < opacity <= 1, got {getattr(self, name)}")
 
 
 def theme_from_dict(data: dict[str, Any]) -> Theme:
@@ -87,8 +89,9 @@ def theme_from_dict(data: dict[str, Any]) -> Theme:
     for key in ("palm_point", "ghost", "robot", "error_line", "cube", "grid"):
         if key in scene:
             kwargs[key] = _rgb(scene[key], f"scene.{key}")
-    if "ghost_opacity" in scene:
-        kwargs["ghost_opacity"] = float(scene["ghost_opacity"])
+    for key in ("ghost_opacity", "robot_opacity"):
+        if key in scene:
+            kwargs[key] = float(scene[key])
     kwargs["plot"] = {**d.plot, **plots}
     return Theme(**kwargs)
 

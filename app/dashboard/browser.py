@@ -120,7 +120,8 @@ def headless_browser(nice: int | None = None) -> Iterator[Any]:
 
 
 # Counts, inside the page, the message batches viser's websocket worker hands to the page, their
-# messages, and the updates of the robot's feature points (one per scene update that moved the hand).
+# messages, and the updates of the robot's feature points (one per scene update that moved the hand),
+# and keeps the names of the meshes the page was sent.
 # Listening from Playwright instead ("framereceived") would copy every frame to this process.
 # It also keeps the worker and the uuid of every GUI element by label, so that a test can put a
 # message on the page's own websocket that the page's widgets would never send (`send_gui_update`).
@@ -128,6 +129,7 @@ _INSTRUMENT = """
 (() => {
   const Native = window.Worker;
   window.__handmap = { batches: 0, messages: 0, scene: 0 };
+  window.__handmapMeshes = [];
   window.__handmapGui = { worker: null, uuids: {} };
   window.Worker = class extends Native {
     constructor(...args) {
@@ -140,6 +142,7 @@ _INSTRUMENT = """
         window.__handmap.messages += d.messages.length;
         for (const m of d.messages) {
           if (m.type === "SceneNodeUpdateMessage" && m.name === "/robot/points") window.__handmap.scene += 1;
+          if (m.type === "MeshMessage") window.__handmapMeshes.push(m.name);
           if (m.uuid && m.props && typeof m.props.label === "string") window.__handmapGui.uuids[m.props.label] = m.uuid;
         }
       });
@@ -177,6 +180,10 @@ class DashboardPage:
         """What the page has received so far: message batches (websocket frames), messages, and
         scene updates (updates of the robot's feature points)."""
         return {k: int(v) for k, v in self.page.evaluate("window.__handmap").items()}
+
+    def mesh_names(self) -> set[str]:
+        """The scene names of the meshes the page was sent (e.g. /robot/palm/ffknuckle/mesh)."""
+        return set(self.page.evaluate("window.__handmapMeshes"))
 
     def send_gui_update(self, label: str, updates: dict[str, Any]) -> None:
         """Send, on this page's websocket, the message a client sends when the GUI element labelled

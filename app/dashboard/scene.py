@@ -12,7 +12,9 @@ one `server.atomic()` (CONVENTIONS example 10):
 - a robot given by a robot profile (a URDF) is drawn the same way from its own visual meshes: one
   node per rigid body below its palm link (app/hands/bodies.py, posed by our kinematics of the
   profile, the palm frame as the mapper uses it), one mesh per body, decimated to a triangle budget
-  (app/hands/visuals.py), all in the theme's `robot` colour (URDFs give no colours, or black ones);
+  (app/hands/visuals.py), all in the theme's `robot` colour (URDFs give no colours, or black ones)
+  and a little see-through (`robot_opacity`): a URDF's link frames, where the feature points are,
+  lie inside its meshes, fingertip frames too, where the D-H robot's end at its fingertips;
 - one point cloud per hand (the 26 feature points) and one line-segments node for all 26 error
   lines, from each robot point to the corresponding human point in the palm frame (drawn at the
   robot hand; with the overlay switch on the two hands share one palm frame). A finger the robot
@@ -427,7 +429,7 @@ class HandScene:
         else:
             bodies = profile_bodies(robot)
             meshes = body_meshes(robot, bodies)
-            self.robot_hand = _UrdfHand(server, "/robot", bodies, meshes, p_r, theme.robot)
+            self.robot_hand = _UrdfHand(server, "/robot", bodies, meshes, p_r, theme.robot, theme.robot_opacity)
             self.ghost = _UrdfHand(server, "/robot_measured", bodies, meshes, p_r, theme.ghost, theme.ghost_opacity)
             self.present = bodies.present
             self._chains = pack_chains(robot)

@@ -75,9 +75,10 @@ def _visual_mesh(visual: yourdfpy.Visual, profile: RobotProfile, link: str) -> t
         return trimesh.creation.icosphere(subdivisions=2, radius=geometry.sphere.radius)
     if geometry.mesh is None:
         return None
-    urdf_dir = str(profile.tree.path.parent)
-    path = Path(yourdfpy.filename_handler_magic(geometry.mesh.filename, dir=urdf_dir))
+    path = _mesh_path(geometry.mesh.filename, profile.tree.path.parent)
     try:
+        if not path.is_file():
+            raise FileNotFoundError("no such file")
         mesh = trimesh.load(path, force="mesh", process=False)  # decimate() merges its vertices once
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise ValueError("no triangles in it")
@@ -90,6 +91,14 @@ def _visual_mesh(visual: yourdfpy.Visual, profile: RobotProfile, link: str) -> t
     if geometry.mesh.scale is not None:
         mesh.apply_scale(geometry.mesh.scale)
     return mesh
+
+
+def _mesh_path(filename: str, urdf_dir: Path) -> Path:
+    """A visual's mesh file: relative to the URDF's folder or absolute; `package://` and `file://` names
+    as yourdfpy resolves them (the package looked up in the URDF's folder and above)."""
+    if "://" in filename:
+        return Path(yourdfpy.filename_handler_magic(filename, dir=str(urdf_dir)))
+    return urdf_dir / filename
 
 
 def stand_in(profile: RobotProfile, link: str) -> trimesh.Trimesh:
