@@ -128,6 +128,43 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
         taken.close()
 
 
+def test_handmap_demo_runs_a_urdf_robot(tmp_path):
+    """`handmap demo --robot allegro_hand`: the robot node, the mapper process and the dashboard all take
+    the profile: robot/state names its joints, mapper/config has one k bound per command joint."""
+    from tests.test_chain import _profile
+
+    names = _profile("allegro_hand").command_order  # skips, saying so, without the URDF
+    zenoh_port = free_tcp_port()
+    args = [
+        "demo",
+        "--robot",
+        "allegro_hand",
+        "--port",
+        str(free_tcp_port()),
+        "--listen",
+        f"tcp/127.0.0.1:{zenoh_port}",
+    ]
+    with child(args, tmp_path) as (proc, lines):
+        url = url_in(wait_for_line(proc, lines, "dashboard at http://", STARTUP_S))
+        with urllib.request.urlopen(url, timeout=deadline_s(10)) as response:
+            assert response.status == 200
+        session = open_session(SessionConfig(connect=(f"tcp/127.0.0.1:{zenoh_port}",)))
+        try:
+            states: list = []
+            sub = session.declare_subscriber(
+                Keys().robot_state, lambda s: states.append(json.loads(s.payload.to_bytes()))
+            )
+            assert wait_until(lambda: len(states) >= 5, timeout=30), "no robot/state from the demo"
+            assert states[-1]["name"] == list(names)
+            ok, body = ask(session, Keys().mapper_config, timeout=deadline_s(240))  # a cold mapper process
+            assert ok and json.loads(body)["lo"] == [0.5] * len(names)
+            sub.undeclare()
+        finally:
+            session.close()
+        stop_with_sigterm(proc, lines)
+    assert not [line for line in lines if "Traceback" in line], "".join(lines[-30:])
+
+
 def test_handmap_serve_maps_an_external_glove(tmp_path):
     zenoh_port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"

@@ -17,7 +17,12 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
     """--human, --robot, --optimizer, --bounds, --eps, --sweeps, --grouping (defaults: MapperConfig's)."""
     d = MapperConfig()
     p.add_argument("--human", default="human_default", help="human hand model (default: human_default)")
-    p.add_argument("--robot", default="seed_robot", help="robot hand model (default: seed_robot)")
+    p.add_argument(
+        "--robot",
+        default="seed_robot",
+        help="robot hand: a D-H model or a robot profile (URDF), by name (seed_robot, shadow_hand, allegro_hand) "
+        "or path (default: seed_robot)",
+    )
     p.add_argument("--optimizer", default=d.optimizer, choices=OPTIMIZERS, help="default: golden (the seed's)")
     p.add_argument(
         "--bounds",
