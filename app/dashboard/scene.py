@@ -13,8 +13,8 @@ one `server.atomic()` (CONVENTIONS example 10):
   node per rigid body below its palm link (app/hands/bodies.py, posed by our kinematics of the
   profile, the palm frame as the mapper uses it), one mesh per body, decimated to a triangle budget
   (app/hands/visuals.py), all in the theme's `robot` colour (URDFs give no colours, or black ones)
-  and a little see-through (`robot_opacity`): a URDF's link frames, where the feature points are,
-  lie inside its meshes, fingertip frames too, where the D-H robot's end at its fingertips;
+  and a little see-through (`robot_opacity`): a URDF's link frames, where its feature points sit,
+  lie inside its meshes, even at the fingertips (the D-H robot's links end at theirs);
 - one point cloud per hand (the 26 feature points) and one line-segments node for all 26 error
   lines, from each robot point to the corresponding human point in the palm frame (drawn at the
   robot hand; with the overlay switch on the two hands share one palm frame). A finger the robot
