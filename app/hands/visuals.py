@@ -9,12 +9,13 @@ STAND_IN_RADIUS spheres at the link's origin and at the origins of its child lin
 names the file and why; nothing is raised.
 
 Budget: the dashboard renders in browsers without a GPU too (software WebGL), and draws the robot
-twice (commanded and measured). The Shadow hand's visuals hold 47k triangles, its palm alone 11.7k;
-a body above MAX_FACES is decimated to at most MAX_FACES triangles, which keeps the Shadow hand at
-~13k and the Allegro hand at ~10k per drawing (the D-H hands: ~6k), and a body mesh's detail at
-about 1-2 mm, finer than what a 1 m view shows. Decimation clusters vertices on a grid (the cell
-chosen by bisection to meet the budget; deterministic, no dependency beyond numpy): coarser than
-quadric decimation, but these shapes are drawn one colour, so only the silhouette matters.
+twice (commanded and measured). The Shadow hand's visuals hold 49.6k triangles, its palm alone
+11.7k; a body above MAX_FACES is decimated to at most MAX_FACES triangles, which keeps the Shadow
+hand at 14.0k and the Allegro hand at 12.9k (from 27.3k) per drawing, near the D-H hands' 6-9k,
+with a body mesh's detail at about 1-2 mm, finer than what the default view shows. Decimation
+clusters vertices on a grid (the cell chosen by bisection to meet the budget; deterministic, no
+dependency beyond numpy): coarser than quadric decimation, but these shapes are drawn in one
+colour, so only the silhouette matters.
 """
 
 from __future__ import annotations
