@@ -24,10 +24,11 @@ VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faste
 
 
 @contextlib.contextmanager
-def demo_stack(dashboard: DashboardConfig, **fields: Any) -> Iterator[Stack]:
-    """A demo stack on free ports, returned once its mapper maps: engaged as the demo starts, without
-    the stale disengage (a starved test process can pause its own glove thread for seconds; the
-    engagement tests have their own), glove pinch_power seed 0; `fields` replace StackConfig's."""
+def demo_stack(dashboard: DashboardConfig, startup_s: float = 120.0, **fields: Any) -> Iterator[Stack]:
+    """A demo stack on free ports, returned once its mapper maps (within startup_s x scale [s]): engaged
+    as the demo starts, without the stale disengage (a starved test process can pause its own glove
+    thread for seconds; the engagement tests have their own), glove pinch_power seed 0; `fields`
+    replace StackConfig's."""
     config = StackConfig(
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
         fallback_listen=False,
@@ -38,7 +39,9 @@ def demo_stack(dashboard: DashboardConfig, **fields: Any) -> Iterator[Stack]:
     with Stack(replace(config, **fields)) as s:
         assert s.mapper is not None
         # a cold start (a fresh normalization cache, numba compiling in the mapper process) takes a while
-        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=120), "the mapper maps no glove samples"
+        assert wait_until(lambda: s.mapper.last_cycle() is not None, timeout=startup_s), (
+            "the mapper maps no glove samples"
+        )
         yield s
 
 
@@ -50,6 +53,13 @@ def observer_of(stack: Stack) -> Iterator[Session]:
         yield session
     finally:
         session.close()
+
+
+def controls_of(stack: Stack):
+    """The controls of the stack dashboard's one browser client (the server's side of its GUI)."""
+    assert stack.dashboard is not None
+    assert wait_until(lambda: len(stack.dashboard.controls) == 1), stack.dashboard.controls
+    return next(iter(stack.dashboard.controls.values()))
 
 
 def fair_browsers() -> None:

@@ -19,14 +19,24 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
     MapperConfig's)."""
     d = MapperConfig()
     p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
-    p.add_argument("--robot", help="robot hand model (default: seed_robot, seed_robot_left for --hand left)")
+    p.add_argument(
+        "--robot",
+        help="robot hand: a D-H model or a robot profile (URDF), by name (seed_robot, shadow_hand, allegro_hand) "
+        "or path (default: seed_robot, seed_robot_left for --hand left)",
+    )
     p.add_argument(
         "--allow-mirror",
         action="store_true",
         help="drive a robot of the other side than --hand: it makes the mirror image of the operator's hand",
     )
     p.add_argument("--optimizer", default=d.optimizer, choices=OPTIMIZERS, help="default: golden (the seed's)")
-    p.add_argument("--bounds", nargs=2, type=float, default=(d.lo[0], d.hi[0]), metavar=("LO", "HI"), help="k bounds")
+    p.add_argument(
+        "--bounds",
+        nargs=2,
+        type=float,
+        metavar=("LO", "HI"),
+        help="k bounds of every joint (default: the robot's own: 0.5 1.5 for a D-H hand, a profile's k_bounds)",
+    )
     p.add_argument("--eps", type=float, default=d.eps, help=f"golden-section tolerance (default {d.eps})")
     p.add_argument("--sweeps", type=int, default=d.sweeps, help=f"coordinate-wise passes (default {d.sweeps})")
     p.add_argument("--grouping", default=d.grouping, choices=GROUPINGS, help="normalization grouping")
@@ -39,7 +49,7 @@ def models_from_args(args: argparse.Namespace) -> tuple[str, str]:
 
 def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
     """The MapperConfig the options describe; raises ConfigError naming the bad one."""
-    lo, hi = args.bounds
+    lo, hi = args.bounds or ((), ())
     return MapperConfig(
         lo=lo, hi=hi, eps=args.eps, sweeps=args.sweeps, optimizer=args.optimizer, grouping=args.grouping
     )
