@@ -4,6 +4,10 @@
     child = Child("app.cli", [...], log_path=Path("mapper.log"))               # output: a file
     child.stop()                                                               # SIGTERM, then SIGKILL
 
+A child imports the same `app` as this process, installed or in a checkout: the folder holding it
+goes first on the child's PYTHONPATH, and `-P` keeps the working directory (which the child shares
+with this process) off its import path, so an unrelated `app/` folder there is never imported.
+
 A child runs in a session of its own (Ctrl-C in the terminal reaches only the parent, which stops
 its children in order) and gets SIGTERM from the kernel if the parent dies (Linux
 PR_SET_PDEATHSIG), so no child outlives a killed parent.
@@ -23,8 +27,8 @@ from pathlib import Path
 from typing import IO
 
 from app.errors import HandmapError
+from app.paths import PACKAGE
 
-REPO = Path(__file__).resolve().parents[1]
 _PR_SET_PDEATHSIG = 1
 
 
@@ -46,10 +50,9 @@ class Child:
         self.log_path = log_path
         self._log: IO[str] | None = None if log_path is None else open(log_path, "w")  # noqa: SIM115 (closed in stop)
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), env.get("PYTHONPATH", "")) if p)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PACKAGE.parent), env.get("PYTHONPATH", "")) if p)
         self.popen = subprocess.Popen(
-            [sys.executable, "-m", module, *args],
-            cwd=REPO,
+            [sys.executable, "-P", "-m", module, *args],
             env=env,
             stdout=self._log,
             stderr=None if self._log is None else subprocess.STDOUT,

@@ -23,12 +23,11 @@ COPY app ./app
 COPY hand_models ./hand_models
 COPY web_assets ./web_assets
 
-# Editable install: the code reads hand_models/ and web_assets/ from next to the package
-# (app/hands/model.py, app/dashboard/assets.py), so the source tree stays where it is.
-RUN pip install -e .
+# A real install: hand_models/ and web_assets/ ship inside the package (app/paths.py).
+RUN pip install . && rm -rf app hand_models web_assets
 
-# Pay the one-time costs in the image, not at every start: compile the numba kernels (cached next
-# to the code) and compute the normalization bounds of the default hands (HANDMAP_CACHE_DIR).
+# Pay the one-time costs in the image, not at every start: compile the numba kernels and compute
+# the normalization bounds of the default hands (both kept in HANDMAP_CACHE_DIR).
 RUN python -c "from app.mapping.node import MapperNode; MapperNode()"
 
 RUN useradd --create-home --uid 1000 handmap && chown -R handmap /opt/handmap

@@ -8,21 +8,13 @@ robot state and gets the mapper's configuration), and stop cleanly on SIGTERM.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import shutil
-import signal
 import socket
-import subprocess
-import sys
-import threading
 import time
 import urllib.request
-from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
+from cli_util import running, script, stop_with_sigterm, url_in, wait_for_line
 from deadlines import deadline_s, wait_until
 
 from app.dashboard.stack import free_tcp_port, open_listening_session
@@ -32,61 +24,7 @@ from app.transport.keys import Keys
 from app.transport.query import ask
 from app.transport.session import SessionConfig, open_session
 
-REPO = Path(__file__).resolve().parents[1]
 STARTUP_S = deadline_s(60.0)  # for `handmap demo` to serve its page (cold caches included)
-STOP_S = deadline_s(10.0)  # for a clean exit after SIGTERM
-
-
-def handmap_command() -> list[str]:
-    """The installed console script (the README's command), or the module when it is not on PATH."""
-    script = shutil.which("handmap")
-    return [script] if script else [sys.executable, "-m", "app.cli"]
-
-
-@contextlib.contextmanager
-def child(args: list[str], cwd: Path) -> Iterator[tuple[subprocess.Popen, list[str]]]:
-    """Run `handmap <args>`; yields the process and its output lines (read on a thread). Always ended."""
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(
-        [*handmap_command(), *args], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)  # type: ignore[union-attr]
-    reader.start()
-    try:
-        yield proc, lines
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait(10)
-        reader.join(5)
-        if proc.stdout:
-            proc.stdout.close()
-
-
-def wait_for_line(proc: subprocess.Popen, lines: list[str], needle: str, timeout: float) -> str:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        for line in list(lines):
-            if needle in line:
-                return line
-        if proc.poll() is not None:
-            break
-        time.sleep(0.05)
-    raise AssertionError(f"no line with {needle!r} within {timeout:g} s (exit {proc.poll()}):\n" + "".join(lines[-40:]))
-
-
-def url_in(line: str) -> str:
-    return next(word for word in line.split() if word.startswith("http://")).rstrip(";,")
-
-
-def stop_with_sigterm(proc: subprocess.Popen, lines: list[str]) -> None:
-    proc.send_signal(signal.SIGTERM)
-    try:
-        code = proc.wait(STOP_S)
-    except subprocess.TimeoutExpired:
-        raise AssertionError(f"did not stop within {STOP_S:g} s of SIGTERM:\n" + "".join(lines[-30:])) from None
-    assert code == 0, "".join(lines[-30:])
 
 
 def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path):
@@ -96,7 +34,8 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
     port = taken.getsockname()[1]  # the requested dashboard port is taken: the demo says so and moves on
     zenoh_port = free_tcp_port()
     try:
-        with child(["demo", "--port", str(port), "--listen", f"tcp/127.0.0.1:{zenoh_port}"], tmp_path) as (proc, lines):
+        demo = [script("handmap"), "demo", "--port", str(port), "--listen", f"tcp/127.0.0.1:{zenoh_port}"]
+        with running(demo, tmp_path) as (proc, lines):
             line = wait_for_line(proc, lines, "dashboard at http://", STARTUP_S)
             url = url_in(line)
             assert f":{port}" not in url and f"port {port} is taken" in line
@@ -131,7 +70,8 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
 def test_handmap_serve_maps_an_external_glove(tmp_path):
     zenoh_port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
-    with child(["serve", "--port", str(free_tcp_port()), "--listen", endpoint], tmp_path) as (proc, lines):
+    serve = [script("handmap"), "serve", "--port", str(free_tcp_port()), "--listen", endpoint]
+    with running(serve, tmp_path) as (proc, lines):
         url = url_in(wait_for_line(proc, lines, "dashboard at http://", STARTUP_S))
         with urllib.request.urlopen(url, timeout=deadline_s(10)) as response:
             assert response.status == 200

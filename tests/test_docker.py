@@ -109,7 +109,7 @@ def test_dockerfile_installs_the_project_and_runs_handmap() -> None:
     assert entrypoint == ["handmap"] and "handmap" in scripts
     cmd = json.loads(next(line for line in lines if line.startswith("CMD")).split(None, 1)[1])
     assert cmd == ["--help"]
-    assert any(line.startswith("RUN pip install") and "-e ." in line for line in lines)
+    assert any(line.startswith("RUN pip install .") for line in lines)  # a real install, not an editable one
     ignored = (DOCKER / "Dockerfile.dockerignore").read_text().split()
     for line in lines:
         if line.startswith("COPY"):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_util import script
 from deadlines import deadline_s
 
 from app.errors import TrajectoryFileError
@@ -17,7 +18,7 @@ from tests.zenoh_util import endpoint, free_port
 
 
 def handmap(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["handmap", *args], capture_output=True, text=True, timeout=deadline_s(120))
+    return subprocess.run([script("handmap"), *args], capture_output=True, text=True, timeout=deadline_s(120))
 
 
 @pytest.fixture

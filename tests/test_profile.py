@@ -117,6 +117,18 @@ def test_urdf_is_found_through_the_search_path(tmp_path: Path, monkeypatch: pyte
     assert parse_profile(data, profile_path).tree.path == (elsewhere / "seed.urdf").resolve()
 
 
+def test_shared_robots_are_found_from_the_current_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    shared = tmp_path / "shared" / "robots" / "seed"  # a checkout in tmp_path/handmap beside ../shared
+    shared.mkdir(parents=True)
+    (shared / "seed.urdf").write_bytes((MODELS_DIR / "seed_robot" / "seed_robot.urdf").read_bytes())
+    (tmp_path / "handmap").mkdir()
+    monkeypatch.chdir(tmp_path / "handmap")
+    monkeypatch.delenv(ROBOTS_ENV, raising=False)
+    data = seed_data()
+    data["urdf"] = "seed/seed.urdf"
+    assert parse_profile(data, tmp_path / "mine" / PROFILE_FILE).tree.path == (shared / "seed.urdf").resolve()
+
+
 def test_unknown_profile_names_the_available_ones() -> None:
     with pytest.raises(ModelError, match=r"no robot profile 'nope'.*available: .*seed_robot"):
         load_profile("nope")

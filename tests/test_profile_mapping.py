@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_util import script
 
 from app.glove.motions import make_motion
 from app.hands.chain import chain_feature_points
@@ -155,7 +156,8 @@ def test_map_command_writes_the_robot_joints_under_their_urdf_names(human, tmp_p
     t = 0.02 * np.arange(len(theta))
     path, out = tmp_path / "in.csv", tmp_path / "out.csv"
     write_trajectory(path, t, joint_columns(theta))
-    run = subprocess.run(["handmap", "map", str(path), "-o", str(out), "--robot", name], capture_output=True, text=True)
+    command = [script("handmap"), "map", str(path), "-o", str(out), "--robot", name]
+    run = subprocess.run(command, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     header = out.read_text().splitlines()[0].split(",")
     robot_columns = [c for c in header if c.startswith("robot_")]

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_util import script
 from deadlines import deadline_s
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -13,8 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize(
     "command",
     [
-        ["ruff", "check", "app", "tests"],
-        ["ruff", "format", "--check", "app", "tests"],
+        [script("ruff"), "check", "app", "tests"],
+        [script("ruff"), "format", "--check", "app", "tests"],
         [sys.executable, "-m", "mypy"],
     ],
     ids=["ruff-check", "ruff-format", "mypy"],

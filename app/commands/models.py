@@ -1,4 +1,8 @@
-"""`handmap models build [NAME ...]`: generate URDF, MJCF, scene and meshes from each hand.toml."""
+"""`handmap models build [NAME ...]`: generate URDF, MJCF, scene and meshes from each hand.toml.
+
+They are written into `hand_models/<name>/` of a checkout; an installed package is never written
+(its models come built): there they go to `<cache>/hand_models/<name>/` (app/paths.py).
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,8 @@ import sys
 from pathlib import Path
 
 from app.hands.generate import out_of_date, write_generated
-from app.hands.model import MODELS_DIR, available_models, load_hand
+from app.hands.model import available_models, load_hand
+from app.paths import output_dir
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=Path,
         default=None,
         metavar="DIR",
-        help="write into DIR/<name>/ instead of hand_models/<name>/",
+        help=f"write into DIR/<name>/ (default: {output_dir('hand_models')}/<name>/)",
     )
     build.set_defaults(func=run_build)
 
@@ -46,7 +51,7 @@ def run_build(args: argparse.Namespace) -> int:
     """Build (or with --check, verify) the named models; prints one line per file."""
     names = args.names or available_models()
     hands = [load_hand(name) for name in names]  # fail before writing anything if a name is wrong
-    root = args.out if args.out is not None else MODELS_DIR
+    root = args.out if args.out is not None else output_dir("hand_models")
     if args.check:
         stale = [p for hand in hands for p in out_of_date(hand, root / hand.name)]
         for path in stale:

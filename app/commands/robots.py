@@ -7,8 +7,8 @@ from pathlib import Path
 
 from app.errors import ModelError
 from app.hands.importer import import_urdf
-from app.hands.model import MODELS_DIR
 from app.hands.profile import PROFILE_FILE, UNDECIDED
+from app.paths import output_dir
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -23,7 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "before the profile loads.",
     )
     p.add_argument("urdf", type=Path, metavar="URDF", help="the hand's URDF file")
-    p.add_argument("-o", "--out", type=Path, default=None, metavar="DIR", help="default: hand_models/<URDF name>/")
+    p.add_argument(
+        "-o", "--out", type=Path, default=None, metavar="DIR", help=f"default: {output_dir('hand_models')}/<URDF name>/"
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing DIR/profile.toml")
     p.set_defaults(func=run_import)
 
@@ -31,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_import(args: argparse.Namespace) -> int:
     """Import, print the decisions as a table, write the profile."""
     result = import_urdf(args.urdf)
-    folder = args.out if args.out is not None else MODELS_DIR / result.name
+    folder = args.out if args.out is not None else output_dir("hand_models") / result.name
     path = folder / PROFILE_FILE
     if path.exists() and not args.force:
         raise ModelError(f"{path} exists; pass --force to overwrite it, or -o another folder")

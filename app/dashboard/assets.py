@@ -1,8 +1,8 @@
 """What the browser gets beyond viser's own client: the logo, the theme colours and the help text.
 
-They live in `web_assets/` at the top of the repository (CONVENTIONS: layout): `logo.svg`,
-`theme.toml` and `help.md`. A missing or broken file never stops the dashboard: the defaults
-below are used and a warning says which file to fix.
+They live in `web_assets/` at the top of the repository (CONVENTIONS: layout; shipped inside the
+package, app/paths.py): `logo.svg`, `theme.toml` and `help.md`. A missing or broken file never
+stops the dashboard: the defaults below are used and a warning says which file to fix.
 """
 
 from __future__ import annotations
@@ -15,10 +15,11 @@ from pathlib import Path
 from typing import Any
 
 from app.errors import HandmapError
+from app.paths import shipped
 
 log = logging.getLogger("app.dashboard")
 
-WEB_ASSETS = Path(__file__).resolve().parents[2] / "web_assets"
+WEB_ASSETS = shipped("web_assets")
 
 RGB = tuple[int, int, int]
 

@@ -3,7 +3,9 @@
 WebGL (viser's 3D view) needs `--enable-unsafe-swiftshader` in headless Chromium. Playwright
 launches every browser with a fresh temporary profile of its own (it refuses `--user-data-dir`
 with `launch`) and removes it when the browser closes. Playwright is a development dependency
-(`pip install -e '.[dev]'`) and drives `/usr/bin/chromium`: never `playwright install`.
+(`pip install -e '.[dev]'`) and drives `/usr/bin/chromium` (Debian's apt package), or where that is
+missing the Chromium of `python3 -m playwright install --with-deps chromium` (Ubuntu; it downloads
+a browser, which fails on machines without internet access).
 
     with headless_browser() as browser:
         client = open_dashboard(browser, "http://127.0.0.1:8080")
@@ -83,6 +85,21 @@ def renice_browsers(niceness: int, root_pid: int | None = None, cpus: set[int] |
     return changed
 
 
+def chromium_executable(playwright: Any) -> str:
+    """The browser to drive: CHROMIUM (`$HANDMAP_CHROMIUM`, default Debian's /usr/bin/chromium), else,
+    with HANDMAP_CHROMIUM unset, the Chromium that `python -m playwright install --with-deps chromium`
+    put in Playwright's own folder (what works on Ubuntu, whose apt chromium is a snap stub)."""
+    if Path(CHROMIUM).exists():
+        return CHROMIUM
+    own = str(playwright.chromium.executable_path)
+    if "HANDMAP_CHROMIUM" not in os.environ and Path(own).exists():
+        return own
+    raise DashboardError(
+        f"no browser at {CHROMIUM}: apt-get install -y chromium (Debian), python3 -m playwright install "
+        "--with-deps chromium (Ubuntu), or set HANDMAP_CHROMIUM to a Chromium"
+    )
+
+
 @contextlib.contextmanager
 def headless_browser(nice: int | None = None) -> Iterator[Any]:
     """A Playwright Chromium browser; closed on exit. Pages: `open_dashboard`.
@@ -94,18 +111,15 @@ def headless_browser(nice: int | None = None) -> Iterator[Any]:
         from playwright.sync_api import sync_playwright
     except ImportError:
         raise DashboardError("playwright is not installed: python3 -m pip install -e '.[dev]'") from None
-    if not Path(CHROMIUM).exists():
-        raise DashboardError(f"no browser at {CHROMIUM}: apt-get install -y chromium (or set HANDMAP_CHROMIUM)")
     profile = tempfile.mkdtemp(prefix="handmap-chromium-")  # holds the `nice` wrapper
-    executable = CHROMIUM
-    wrapper = None
-    if nice is not None:
-        wrapper = Path(profile) / "chromium-nice.sh"
-        wrapper.write_text(f'#!/bin/sh\nexec nice -n {int(nice)} "{CHROMIUM}" "$@"\n')
-        wrapper.chmod(0o755)
-        executable = str(wrapper)
     try:
         with sync_playwright() as p:
+            executable = chromium_executable(p)
+            if nice is not None:
+                wrapper = Path(profile) / "chromium-nice.sh"
+                wrapper.write_text(f'#!/bin/sh\nexec nice -n {int(nice)} "{executable}" "$@"\n')
+                wrapper.chmod(0o755)
+                executable = str(wrapper)
             browser = p.chromium.launch(
                 executable_path=executable,
                 headless=True,

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from app.dashboard.assets import WEB_ASSETS, DashboardError
+from app.dashboard.assets import DashboardError
+from app.paths import output_dir
 
 log = logging.getLogger("app.dashboard")
 
@@ -56,7 +57,7 @@ def save_screenshot(page: Any, path: Path) -> bytes:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("-o", "--output", type=Path, default=WEB_ASSETS / "screenshot.png")
+    p.add_argument("-o", "--output", type=Path, default=output_dir("web_assets") / "screenshot.png")
     p.add_argument("--wait", type=float, default=8.0, help="seconds of demo motion before the shot (default 8)")
     p.add_argument("--motion", default="wave", help="demo motion during the shot (default: wave)")
     args = p.parse_args(argv)

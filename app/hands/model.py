@@ -11,8 +11,9 @@ import numpy as np
 
 from app.errors import ModelError
 from app.joints import FINGERS, JOINTS
+from app.paths import shipped
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "hand_models"
+MODELS_DIR = shipped("hand_models")
 
 _TOP_KEYS = {"name", "kind", "description", "source", "finger"}
 _FINGER_KEYS = {"name", "base_xyz_mm", "base_rpy_deg", "a1_mm", "lengths_mm", "limits_deg"}

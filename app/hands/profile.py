@@ -35,8 +35,9 @@ finger's chain, so the mapping problem still splits per finger. A value that sta
 (left by the importer) is refused with its key until a person replaces it.
 
 The URDF is never copied into the repository: a relative `urdf` is looked up beside the profile,
-then in each folder of `$HANDMAP_ROBOTS` (colon-separated), then in `../shared/robots` beside the
-checkout.
+then in each folder of `$HANDMAP_ROBOTS` (colon-separated), then in `../shared/robots` seen from the
+current directory (where a checkout run from its own folder has it; an installed package has no
+checkout beside it).
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
 
 PROFILE_FILE = "profile.toml"
 ROBOTS_ENV = "HANDMAP_ROBOTS"
-SHARED_ROBOTS = MODELS_DIR.parents[1] / "shared" / "robots"  # ../shared/robots beside the checkout
+SHARED_ROBOTS = Path("..", "shared", "robots")  # seen from the current directory
 POINTS = ("base", "mcp", "pip", "dip", "tip")  # the five feature points of a finger
 UNDECIDED = "UNDECIDED"
 DEFAULT_K_BOUNDS = (0.5, 1.5)
@@ -151,7 +152,7 @@ class RobotProfile:
 def robot_search_path() -> list[Path]:
     """Folders where a relative `urdf` is looked up after the profile's own folder, in order."""
     env = [Path(p) for p in os.environ.get(ROBOTS_ENV, "").split(":") if p]
-    return [*env, SHARED_ROBOTS]
+    return [*env, Path.cwd() / SHARED_ROBOTS]
 
 
 def available_profiles() -> list[str]:

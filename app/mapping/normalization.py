@@ -9,7 +9,7 @@ q = S @ theta_h + b (its own offsets b, held joints at their value, mimic joints
 robot joint with fewer or more joints than the human finger is swept over exactly the human
 motions that drive it, and seed_robot's profile gets the D-H hand's bounds. A finger the robot does
 not have gets zero range (degenerate, left out). That takes a second or a few per hand, so results
-are cached in memory and on disk (`$HANDMAP_CACHE_DIR`, default `~/.cache/handmap`), keyed by the
+are cached in memory and on disk (handmap's cache directory, app/paths.py), keyed by the
 kinematics, the mapping, the range and the source of this module and of the kinematics.
 """
 
@@ -33,6 +33,7 @@ from app.hands.kinematics import feature_points, finger_points_into
 from app.hands.model import HandModel
 from app.joints import N_JOINTS, N_POINTS
 from app.mapping.problem import RobotTarget
+from app.paths import cache_dir
 
 GROUPINGS = ("per_point", "per_finger", "per_hand")
 DEGENERATE_RANGE = 1e-9  # [m]: a coordinate that moves less than this carries no shape information
@@ -91,11 +92,6 @@ def mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
         if finger is not None:
             key.update(finger.source.tobytes() + finger.command_index.tobytes() + finger.offsets.tobytes())
     return _disk_cached(key, lambda: _compute_mapped_bounds(target, rom))
-
-
-def cache_dir() -> Path:
-    """Where computed bounds are kept between processes."""
-    return Path(os.environ.get("HANDMAP_CACHE_DIR") or Path.home() / ".cache" / "handmap")
 
 
 def _key(kinematics_file: str, *parts: bytes) -> hashlib._Hash:
