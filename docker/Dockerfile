@@ -23,7 +23,8 @@ COPY app ./app
 COPY hand_models ./hand_models
 COPY web_assets ./web_assets
 
-# A real install: hand_models/ and web_assets/ ship inside the package (app/paths.py).
+# A real install: hand_models/ and web_assets/ ship inside the package (app/paths.py). The copies
+# are removed so that everything below runs the installed package, not the sources in this folder.
 RUN pip install . && rm -rf app hand_models web_assets
 
 # Pay the one-time costs in the image, not at every start: compile the numba kernels and compute
