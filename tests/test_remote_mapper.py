@@ -303,9 +303,9 @@ def test_the_loop_thread_runs_at_real_time_priority_and_only_it() -> None:
 def test_a_refused_priority_says_what_would_work() -> None:
     script = textwrap.dedent("""
         import logging, os
+        from app.realtime import raise_thread_priority   # (nobody may not read this Python's files, e.g. under /root)
         logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
         os.setgid(65534); os.setuid(65534)   # nobody: no CAP_SYS_NICE, rtprio limit 0
-        from app.realtime import raise_thread_priority
         print("RESULT", raise_thread_priority(50, logging.getLogger("t")), os.sched_getscheduler(0) == os.SCHED_OTHER)
     """)
     env = {**os.environ, "PYTHONPATH": str(REPO)}
