@@ -23,8 +23,9 @@ import numpy as np
 
 from app.errors import ModelError
 from app.joints import FINGERS, JOINTS
+from app.paths import shipped
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "hand_models"
+MODELS_DIR = shipped("hand_models")
 
 _TOP_KEYS = {"name", "kind", "description", "source", "finger"}
 _MIRROR_KEYS = {"name", "description", "mirror_of"}
