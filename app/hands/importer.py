@@ -15,7 +15,8 @@
   held at 0. A thumb's last two joints drive pip and dip, of its first two the one
   that moves the tip more along y drives mcp (opposition sweeps across the palm), the other abd.
 - signs: +1 if a positive robot angle moves the tip the same way (along y for abduction and the
-  thumb's mcp, along z otherwise) as a positive angle of the human joint on the default human model
+  thumb's mcp, along z otherwise; the whole direction for the thumb's abduction, which moves the
+  tip out of the palm and across it at once) as a positive angle of the human joint on the default human model
   of the robot's side (`human_default`, or `human_default_left` for a left hand: on a left hand y
   runs from the little finger towards the index, and the palm frame is the mirror image).
 - mimic joints come from the URDF and take no command; joints on no finger chain are held at 0.
@@ -281,8 +282,12 @@ def _decide(
             out.append(JointDecision(finger, joint.name, kind, note, 0))
             continue
         human_joint = f"{finger}_{role}"
-        axis = 1 if role == "abd" or (finger == "thumb" and role == "mcp") else 2
-        sign = int(np.sign(d[i][axis]) * np.sign(human[joint_index(human_joint)][axis])) or 1
+        h = human[joint_index(human_joint)]
+        if finger == "thumb" and role == "abd":  # it moves the tip out of the palm and across it at once
+            sign = int(np.sign(d[i] @ h)) or 1
+        else:
+            axis = 1 if role == "abd" or (finger == "thumb" and role == "mcp") else 2
+            sign = int(np.sign(d[i][axis]) * np.sign(h[axis])) or 1
         kind = "abduction" if role == "abd" else "flexion"
         out.append(JointDecision(finger, joint.name, kind, human_joint, sign))
     return out
