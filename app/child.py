@@ -18,7 +18,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import IO
 
@@ -38,19 +38,22 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
 
 
 class Child:
-    """One child process; stdout and stderr go to `log_path`, or to this process's when None."""
+    """One child process; stdout and stderr go to `log_path`, or to this process's when None; `env`:
+    variables set for it over this process's environment."""
 
-    def __init__(self, module: str, args: Sequence[str], log_path: Path | None = None) -> None:
+    def __init__(
+        self, module: str, args: Sequence[str], log_path: Path | None = None, env: Mapping[str, str] | None = None
+    ) -> None:
         self.args = [module, *args]
         self.name = module if log_path is None else log_path.stem
         self.log_path = log_path
         self._log: IO[str] | None = None if log_path is None else open(log_path, "w")  # noqa: SIM115 (closed in stop)
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), env.get("PYTHONPATH", "")) if p)
+        child_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+        child_env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), child_env.get("PYTHONPATH", "")) if p)
         self.popen = subprocess.Popen(
             [sys.executable, "-m", module, *args],
             cwd=REPO,
-            env=env,
+            env=child_env,
             stdout=self._log,
             stderr=None if self._log is None else subprocess.STDOUT,
             start_new_session=True,

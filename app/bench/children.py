@@ -7,6 +7,7 @@ block ends, also on an error.
 from __future__ import annotations
 
 import socket
+from collections.abc import Mapping
 from pathlib import Path
 
 from app.child import Child, ChildError
@@ -29,14 +30,15 @@ class Children:
         log_dir.mkdir(parents=True, exist_ok=True)
         self._started: list[Child] = []
 
-    def start(self, name: str, module: str, *args: str) -> Child:
-        child = Child(module, args, self.log_dir / f"{len(self._started):02d}-{name}.log")
+    def start(self, name: str, module: str, *args: str, env: Mapping[str, str] | None = None) -> Child:
+        """`python -m module args` with `env` over this process's environment."""
+        child = Child(module, args, self.log_dir / f"{len(self._started):02d}-{name}.log", env)
         self._started.append(child)
         return child
 
-    def handmap(self, name: str, *args: str) -> Child:
+    def handmap(self, name: str, *args: str, env: Mapping[str, str] | None = None) -> Child:
         """A `handmap <args>` command (the real command line)."""
-        return self.start(name, "app.cli", *args)
+        return self.start(name, "app.cli", *args, env=env)
 
     def __enter__(self) -> Children:
         return self

@@ -36,6 +36,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--soak", type=float, metavar="SECONDS", help="instead: the mapper's memory over a 1000 Hz run")
     p.add_argument("--dashboard", action="store_true", help="instead: the dashboard with headless browsers")
     dashboard_bench.add_bench_arguments(p)
+    p.add_argument(
+        "--startup",
+        action="store_true",
+        help="instead: seconds from `handmap demo` to the page and to the first robot command, cold and warm cache",
+    )
+    p.add_argument("--startup-repeats", type=int, default=1, metavar="N", help="cold + warm pairs (default 1)")
+    p.add_argument("--startup-timeout", type=float, default=300.0, metavar="S", help="longest start [s] (default 300)")
     p.set_defaults(func=run)
 
 
@@ -74,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.dashboard:
         return dashboard_bench.run_from_args(args, info)
+    if args.startup:
+        return _startup(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
     if args.robot:
@@ -115,6 +124,19 @@ def _running_system(args: argparse.Namespace, info: dict) -> int:
     if args.soak:
         result["soak"] = soak_benchmark(SoakConfig(seconds=args.soak))
         print(format_soak(result["soak"]))
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _startup(args: argparse.Namespace, info: dict) -> int:
+    """--startup: `handmap demo` from a cold and a warm cache (app/bench/startup.py)."""
+    from app.bench.startup import StartupConfig, format_startup, startup_benchmark
+
+    config = StartupConfig(repeats=args.startup_repeats, timeout_s=args.startup_timeout)
+    result = {"machine": info, "startup": startup_benchmark(config)}
+    print(format_startup(result["startup"]))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
         print(f"wrote {args.json}")
