@@ -1,44 +1,75 @@
-"""The `handmap` command line: one subcommand per job, errors as one clear line (no traceback)."""
+"""The `handmap` command line: one subcommand per job, errors as one clear line (no traceback).
+
+Only the module of the command being run is imported (its libraries with it): `handmap --help`
+lists every command from the table below without importing any, and `handmap glove` does not load
+the mapper's compiler (numba), scipy, MuJoCo or the dashboard (viser).
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 
 from app.errors import HandmapError
 
-# Each entry: module path whose `register(subparsers)` adds its subcommand(s) and sets `func`.
-SUBCOMMANDS: tuple[str, ...] = (
-    "app.commands.map_file",
-    "app.commands.bench",
-    "app.commands.models",
-    "app.commands.robots",
-    "app.commands.glove",
-    "app.commands.mapper",
-    "app.commands.robot",
-    "app.commands.router",
-    "app.commands.demo",
-    "app.commands.serve",
-)
+# name -> (module whose `register(parser)` adds the command's options and sets `func`, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "map": ("app.commands.map_file", "map a trajectory CSV of human angles to robot angles"),
+    "bench": ("app.commands.bench", "measure cycle time, evaluations, batch rate and quality"),
+    "models": ("app.commands.models", "hand model assets (URDF, MJCF, meshes)"),
+    "robots": ("app.commands.robots", "robot profiles of real hands (URDF)"),
+    "glove": (
+        "app.commands.glove",
+        "publish human joint angles: synthetic motion, CSV replay or hand-tracking keypoints",
+    ),
+    "mapper": (
+        "app.commands.mapper",
+        "map glove samples to robot commands (Feature Points Set), serve mapper/config",
+    ),
+    "robot": (
+        "app.commands.robot",
+        "simulate the robot hand in MuJoCo: subscribe to robot/command, publish robot/state",
+    ),
+    "router": (
+        "app.commands.router",
+        "run a Zenoh router (no zenohd needed): nodes connect to it with --mode client --connect",
+    ),
+    "demo": (
+        "app.commands.demo",
+        "glove (demo motion) + mapper (own process) + MuJoCo robot + dashboard; prints the URL",
+    ),
+    "serve": ("app.commands.serve", "dashboard + mapper for an external glove and robot; prints the URL"),
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand registered."""
-    import importlib
-
-    parser = argparse.ArgumentParser(prog="handmap", description=__doc__)
+def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser. commands: the subcommands whose modules are imported and whose options are
+    registered (None: all); the others are listed by name and help line only."""
+    parser = argparse.ArgumentParser(prog="handmap", description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in SUBCOMMANDS:
-        importlib.import_module(module).register(sub)
+    for name, (module_name, help_line) in COMMANDS.items():
+        if commands is not None and name not in commands:
+            sub.add_parser(name, help=help_line)
+            continue
+        module = importlib.import_module(module_name)
+        module.register(sub.add_parser(name, help=help_line, description=module.__doc__))
     return parser
+
+
+def command_named(argv: Sequence[str]) -> str | None:
+    """The subcommand argv names: its first word that is not an option (None: only options, e.g. --help)."""
+    return next((arg for arg in argv if not arg.startswith("-")), None)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    command = command_named(argv)
+    parser = build_parser(() if command is None else (command,))
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,

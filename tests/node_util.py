@@ -101,7 +101,7 @@ class JointSender:
 
 @contextlib.contextmanager
 def mapper_setup(**node_options: Any) -> Iterator[tuple[MapperNode, Session, JointSender, Recorder]]:
-    """(node, hub, glove sender, recorder of command + metrics): the node on its own session; engaged and
+    """(node, hub, glove sender, recorder of command + metrics): the node on its own session, warmed up; engaged and
     without motion limits (so every command is the Mapper's own result) unless node_options say otherwise."""
     node_options = {"engaged": True, "limits": NO_LIMITS, **node_options}
     port = free_port()
@@ -112,6 +112,7 @@ def mapper_setup(**node_options: Any) -> Iterator[tuple[MapperNode, Session, Joi
         node = MapperNode(MapperNodeConfig(**node_options), session=SessionConfig(connect=(endpoint(port),)))
         glove = JointSender(hub, KEYS.glove_joints)
         with node:
+            assert wait_until(lambda: node.phase in ("waiting", "mapping"), timeout=600), f"still {node.phase}"
             yield node, hub, glove, rec
 
 

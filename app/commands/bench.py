@@ -15,8 +15,8 @@ from app.mapping.bench import DEFAULT_KEYPOINTS, format_comparison, format_mappi
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="measure cycle time, evaluations, batch rate and quality", description=__doc__)
+def register(p: argparse.ArgumentParser) -> None:
+    """The `bench` options."""
     p.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     p.add_argument("--keypoints", type=Path, default=DEFAULT_KEYPOINTS, help="recorded 21-keypoint motion (.npy)")
     p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")

@@ -95,8 +95,11 @@ def run_stack(config: StackConfig, name: str, log: logging.Logger, duration: flo
             wait = STATUS_EVERY_S if deadline is None else min(STATUS_EVERY_S, deadline - time.monotonic())
             if wait <= 0 or stop.wait(wait):
                 break
-            s, cycle = dashboard.stats(), stack.mapper.last_cycle()
-            d = "no glove samples yet" if cycle is None else f"D {cycle.result.D:.4f} (k=1: {cycle.result.D_k1:.4f})"
+            s, cycle, starting = dashboard.stats(), stack.mapper.last_cycle(), stack.mapper.starting()
+            if starting is not None or cycle is None:
+                d = f"mapper not mapping yet: {starting or 'no cycle seen'}"
+            else:
+                d = f"D {cycle.result.D:.4f} (k=1: {cycle.result.D_k1:.4f})"
             log.info(
                 "%s: %s, %.0f Hz glove, scene %.0f updates/s, %d client(s)",
                 name,

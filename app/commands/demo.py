@@ -25,13 +25,8 @@ from app.transport.session import DEFAULT_ENDPOINT
 log = logging.getLogger("app.commands.demo")
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `demo` subcommand."""
-    p = subparsers.add_parser(
-        "demo",
-        help="glove (demo motion) + mapper (own process) + MuJoCo robot + dashboard; prints the URL",
-        description=__doc__,
-    )
+def register(p: argparse.ArgumentParser) -> None:
+    """The `demo` options."""
     p.add_argument("--motion", choices=MOTIONS, default="pinch_power", help="demo motion (default: pinch_power)")
     p.add_argument("--rate", type=float, default=100.0, help="glove rate [Hz] (default: 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of the demo motion (default: 0)")

@@ -15,13 +15,9 @@ from app.transport.session import DEFAULT_ENDPOINT
 log = logging.getLogger("app.commands.glove")
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `glove` subcommand."""
-    p = subparsers.add_parser(
-        "glove",
-        help="publish human joint angles: synthetic motion, CSV replay or hand-tracking keypoints",
-        description=__doc__ + f" Connects to {DEFAULT_ENDPOINT} by default (where the mapper listens).",
-    )
+def register(p: argparse.ArgumentParser) -> None:
+    """The `glove` options."""
+    p.description = __doc__ + f" Connects to {DEFAULT_ENDPOINT} by default (where the mapper listens)."
     p.add_argument(
         "--motion",
         choices=MOTIONS,

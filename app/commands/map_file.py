@@ -19,8 +19,8 @@ from app.trajectory import check_writable, joint_columns, read_trajectory, write
 CHUNK = 2000  # frames per batch call; the progress bar advances per chunk
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("map", help="map a trajectory CSV of human angles to robot angles", description=__doc__)
+def register(p: argparse.ArgumentParser) -> None:
+    """The `map` options."""
     p.add_argument("input", type=Path, help="trajectory CSV: t, then the 20 joints in degrees")
     p.add_argument("-o", "--output", type=Path, required=True, help="CSV to write: t, robot joints, k_*, D, D_k1")
     add_mapper_arguments(p)

@@ -14,7 +14,7 @@ from app.commands.mapper_options import (
 )
 from app.commands.running import run_node
 from app.mapping.mapper import MapperConfig
-from app.mapping.node import MapperNode
+from app.mapping.node import PHASES, MapperNode
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
@@ -32,13 +32,9 @@ def json_object(text: str) -> dict:
     return value
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `mapper` subcommand."""
-    p = subparsers.add_parser(
-        "mapper",
-        help="map glove samples to robot commands (Feature Points Set), serve mapper/config",
-        description=__doc__ + f" Listens on {DEFAULT_ENDPOINT} by default (the glove and robot connect there).",
-    )
+def register(p: argparse.ArgumentParser) -> None:
+    """The `mapper` options."""
+    p.description = __doc__ + f" Listens on {DEFAULT_ENDPOINT} by default (the glove and robot connect there)."
     add_mapper_arguments(p)
     add_mapper_node_arguments(p)
     p.add_argument(
@@ -64,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
 
     def status() -> str:
         cycle, glove = node.last_cycle(), node.counters()["glove"]
+        if node.phase in ("normalization", "compiling"):
+            return f"mapper: {PHASES[node.phase]}"
         if cycle is None or node.stale:
             return f"mapper: waiting for glove samples on {node_config.keys.glove_joints} (stale)"
         r = cycle.result

@@ -10,9 +10,8 @@ from app.hands.generate import out_of_date, write_generated
 from app.hands.model import MODELS_DIR, available_models, load_hand
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `models` with its `build` subcommand."""
-    models = subparsers.add_parser("models", help="hand model assets (URDF, MJCF, meshes)")
+def register(models: argparse.ArgumentParser) -> None:
+    """The `models` options: its `build` subcommand."""
     actions = models.add_subparsers(dest="action", required=True, metavar="ACTION")
     build = actions.add_parser(
         "build",

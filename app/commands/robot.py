@@ -13,13 +13,9 @@ from app.transport.session import DEFAULT_ENDPOINT
 log = logging.getLogger("app.commands.robot")
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `robot` subcommand."""
-    p = subparsers.add_parser(
-        "robot",
-        help="simulate the robot hand in MuJoCo: subscribe to robot/command, publish robot/state",
-        description=__doc__ + f" Connects to {DEFAULT_ENDPOINT} by default (where the mapper listens).",
-    )
+def register(p: argparse.ArgumentParser) -> None:
+    """The `robot` options."""
+    p.description = __doc__ + f" Connects to {DEFAULT_ENDPOINT} by default (where the mapper listens)."
     p.add_argument(
         "--robot",
         "--model",  # its name until the robot profiles came; deprecated

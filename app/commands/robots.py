@@ -11,9 +11,8 @@ from app.hands.model import MODELS_DIR
 from app.hands.profile import PROFILE_FILE, UNDECIDED
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `robots` with its `import` subcommand."""
-    robots = subparsers.add_parser("robots", help="robot profiles of real hands (URDF)")
+def register(robots: argparse.ArgumentParser) -> None:
+    """The `robots` options: its `import` subcommand."""
     actions = robots.add_subparsers(dest="action", required=True, metavar="ACTION")
     p = actions.add_parser(
         "import",

@@ -27,13 +27,8 @@ class RouterError(HandmapError):
     """A router option that cannot work (names what would)."""
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `router` subcommand."""
-    p = subparsers.add_parser(
-        "router",
-        help="run a Zenoh router (no zenohd needed): nodes connect to it with --mode client --connect",
-        description=__doc__,
-    )
+def register(p: argparse.ArgumentParser) -> None:
+    """The `router` options."""
     p.add_argument(
         "--listen",
         action="append",

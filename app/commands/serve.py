@@ -20,13 +20,8 @@ from app.transport.session import DEFAULT_ENDPOINT
 log = logging.getLogger("app.commands.serve")
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `serve` subcommand."""
-    p = subparsers.add_parser(
-        "serve",
-        help="dashboard + mapper for an external glove and robot; prints the URL",
-        description=__doc__,
-    )
+def register(p: argparse.ArgumentParser) -> None:
+    """The `serve` options."""
     add_mapper_arguments(p)
     add_mapper_node_arguments(p)
     add_dashboard_arguments(p)

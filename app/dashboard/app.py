@@ -390,8 +390,10 @@ class Dashboard:
             reduction=self.plots.last_reduction,
             clients=len(self._server.get_clients()),
             recording=None if recording is None else f"{recording.path.name} ({recording.rows} rows)",
-            extra=[] if self.mapper.connected else [f"no metrics from the mapper on {self.keys.mapper_metrics}: "
-                                                    "is its process (`handmap mapper`) running?"],
+            extra=[] if self.mapper.connected or not self.mapper.heard else [
+                f"no metrics from the mapper on {self.keys.mapper_metrics}: is its process (`handmap mapper`) "
+                "running?"],
+            starting=self.mapper.starting(),
         )  # fmt: skip
         text, _ = render_status(inputs, self.config.thresholds)
         if self.status_md.content != text:

@@ -1,6 +1,6 @@
 """The nodes of `handmap demo` and `handmap serve`, started and stopped in order.
 
-    demo:  session (peer, listening) + robot (MuJoCo) + mapper process + glove (demo motion) + dashboard
+    demo:  session (peer, listening) + mapper process + robot (MuJoCo) + glove (demo motion) + dashboard
     serve: session (peer, listening) + mapper process + dashboard; glove and robot are external
 
 The mapper runs in a child process (app/mapping/process.py) that joins this process's session,
@@ -9,7 +9,8 @@ metrics and its config queryable), exactly as it would see a mapper on another m
 other nodes share this process's session. Every message travels through Zenoh, so an external
 glove or robot can join the same key expressions. When the listen endpoint is the default
 (tcp/127.0.0.1:7447) and that port is taken, the session listens on a free port instead and
-says so. Stop order is the reverse of start: dashboard, glove, mapper, robot, session.
+says so. The mapper process starts first: its first start takes longest (app/mapping/node.py). Stop
+order is the reverse of start: dashboard, glove, robot, mapper, session.
 """
 
 from __future__ import annotations
@@ -92,11 +93,11 @@ class Stack:
         try:
             self.session, self.session_config = open_listening_session(cfg.session, cfg.fallback_listen)
             keys = cfg.keys
-            if cfg.robot is not None:
-                self.robot = RobotNode(replace(cfg.robot, keys=keys), self.session).start()
             node = replace(cfg.mapper, keys=keys)
             self.mapper = RemoteMapper(self.session, keys, node.human, node.robot, cfg.mapper_config).start()
             self.mapper_process = MapperProcess(node, lambda: self._mapper_config(), self.session_config).start()
+            if cfg.robot is not None:
+                self.robot = RobotNode(replace(cfg.robot, keys=keys), self.session).start()
             if cfg.glove is not None:
                 self.glove = GloveNode(replace(cfg.glove, keys=keys), self.session).start()
             if cfg.dashboard is not None:
@@ -117,7 +118,7 @@ class Stack:
 
     def stop(self) -> None:
         """Stop everything that runs, in reverse order, then close the session. Idempotent."""
-        nodes: list[Any] = [self.dashboard, self.glove, self.mapper, self.mapper_process, self.robot]
+        nodes: list[Any] = [self.dashboard, self.glove, self.robot, self.mapper, self.mapper_process]
         for node in nodes:
             if node is None:
                 continue

@@ -1,5 +1,5 @@
-"""The status panel: engagement, connection, glove rate, stale input, rejected messages, cycle time,
-latency, warnings.
+"""The status panel: engagement, what the mapper waits for before it maps, connection, glove rate,
+stale input, rejected messages, cycle time, latency, warnings.
 
 `render_status` turns a snapshot (`StatusInputs`, gathered by the dashboard thread) into the
 markdown of the panel plus the list of warnings, each raised when a value leaves its bound in
@@ -64,6 +64,7 @@ class StatusInputs:
     clients: int  # browser clients connected
     recording: str | None  # "file (rows)" while recording
     extra: list[str] = field(default_factory=list)  # more warnings from the caller
+    starting: str | None = None  # what the mapper does before it maps, e.g. "computing normalization bounds"
 
 
 def _fmt(value: float | None, spec: str, unit: str = "") -> str:
@@ -75,7 +76,9 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
     warnings = list(s.extra)
     if s.engaged is False:
         warnings.append(f"disengaged ({s.engage_reason}): the robot holds; press Engage to command it")
-    if s.stale:
+    if s.starting is not None:
+        warnings.append(f"the mapper is not mapping yet ({s.starting}): the robot hand moves once it maps")
+    elif s.stale:
         warnings.append("glove input is stale: the robot holds its last command")
     elif s.glove_hz < limits.min_glove_hz:
         warnings.append(f"glove rate {s.glove_hz:.0f} Hz is below {limits.min_glove_hz:g} Hz")
@@ -101,6 +104,7 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
     engagement = {None: "–", True: "🟢 **ENGAGED**", False: "🔴 **DISENGAGED**"}[s.engaged]
     lines = [
         f"{engagement} {s.engage_reason}",
+        *([] if s.starting is None else [f"⏳ **Mapper not mapping yet**: {s.starting}"]),
         f"**Zenoh** {s.zid[:8]}, {s.peers} peer(s), {s.routers} router(s), `{s.endpoint}`",
         f"**Glove** {glove}: {s.glove_hz:.0f} Hz{' — **stale**' if s.stale else ''}, seq {_fmt(s.seq, 'd')}",
         f"**Mapper** {s.optimizer}: cycle {_fmt(s.cycle_ms, '.3f', ' ms')} (max {_fmt(s.cycle_max_ms, '.2f', ' ms')}),"

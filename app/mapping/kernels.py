@@ -24,7 +24,7 @@ delete app/mapping/__pycache__/kernels.*) or the old callees keep running.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from app.hands.chain import chain_points_into
 from app.hands.kinematics import finger_points_into
@@ -109,6 +109,14 @@ def golden_sweeps(k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, 
 
 
 @njit(cache=True, nogil=True)
+def _copy(dst, src) -> None:
+    """dst[:] = src for two 1-D arrays of one length, element by element: an array assignment would
+    compile numba's shape-mismatch error path too, seconds of a first start."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@njit(cache=True, nogil=True)
 def _clip_box(x, kb) -> None:
     for i in range(x.shape[0]):
         x[i] = min(max(x[i], kb[i, 0]), kb[i, 1])
@@ -120,14 +128,14 @@ def _sort_simplex(simplex, fs) -> None:
     row = np.empty(simplex.shape[1])
     for v in range(1, simplex.shape[0]):
         f = fs[v]
-        row[:] = simplex[v]
+        _copy(row, simplex[v])
         u = v - 1
         while u >= 0 and fs[u] > f:
             fs[u + 1] = fs[u]
-            simplex[u + 1] = simplex[u]
+            _copy(simplex[u + 1], simplex[u])
             u -= 1
         fs[u + 1] = f
-        simplex[u + 1] = row
+        _copy(simplex[u + 1], row)
 
 
 @njit(cache=True, nogil=True)
@@ -141,7 +149,7 @@ def nelder_mead(k, kb, step: float, xtol: float, F, work, th, q) -> tuple[float,
     simplex = np.empty((n + 1, n))
     fs = np.empty(n + 1)
     for v in range(n + 1):
-        simplex[v] = k
+        _copy(simplex[v], k)
         if v > 0:
             i = v - 1
             width = step * (kb[i, 1] - kb[i, 0])
@@ -175,11 +183,14 @@ def nelder_mead(k, kb, step: float, xtol: float, F, work, th, q) -> tuple[float,
             fe = mapped_cost(xe, F, work, th, q)
             evals += 1
             if fe < fr:
-                simplex[n], fs[n] = xe, fe
+                _copy(simplex[n], xe)
+                fs[n] = fe
             else:
-                simplex[n], fs[n] = xr, fr
+                _copy(simplex[n], xr)
+                fs[n] = fr
         elif fr < fs[n - 1]:
-            simplex[n], fs[n] = xr, fr
+            _copy(simplex[n], xr)
+            fs[n] = fr
         else:
             outside = fr < fs[n]
             for i in range(n):
@@ -188,7 +199,8 @@ def nelder_mead(k, kb, step: float, xtol: float, F, work, th, q) -> tuple[float,
             fc = mapped_cost(xc, F, work, th, q)
             evals += 1
             if fc < min(fr, fs[n]):
-                simplex[n], fs[n] = xc, fc
+                _copy(simplex[n], xc)
+                fs[n] = fc
             else:
                 for v in range(1, n + 1):
                     for i in range(n):
@@ -196,7 +208,7 @@ def nelder_mead(k, kb, step: float, xtol: float, F, work, th, q) -> tuple[float,
                     fs[v] = mapped_cost(simplex[v], F, work, th, q)
                 evals += n
     best = np.argmin(fs)
-    k[:] = simplex[best]
+    _copy(k, simplex[best])
     return fs[best], iters, evals
 
 
@@ -204,7 +216,8 @@ def nelder_mead(k, kb, step: float, xtol: float, F, work, th, q) -> tuple[float,
 def grid_search(k, kb, per_axis: int, best_k, best_f, F, work, th, q) -> int:
     """Evaluate the per_axis^n grid over the box kb (n, 2); best_k (M, n) / best_f (M,) receive the M lowest.
 
-    k (n,) is scratch. Returns the number of evaluations.
+    k (n,) is scratch. Returns the number of evaluations. Callers pass per_axis through int(): a literal
+    constant would compile this function once per grid size.
     """
     n = k.shape[0]
     M = best_f.shape[0]
@@ -220,10 +233,10 @@ def grid_search(k, kb, per_axis: int, best_k, best_f, F, work, th, q) -> int:
             pos = M - 1
             while pos > 0 and best_f[pos - 1] > f:
                 best_f[pos] = best_f[pos - 1]
-                best_k[pos] = best_k[pos - 1]
+                _copy(best_k[pos], best_k[pos - 1])
                 pos -= 1
             best_f[pos] = f
-            best_k[pos] = k
+            _copy(best_k[pos], k)
     return total
 
 
@@ -232,17 +245,17 @@ def polish_best(k, kb, starts, start_f, step: float, xtol: float, F, work, th, q
     """Nelder-Mead from each row of starts (M, n) with cost start_f (M,); k (n,) receives the best point seen."""
     best = np.argmin(start_f)
     best_f = start_f[best]
-    k[:] = starts[best]
+    _copy(k, starts[best])
     iters, evals = 0, 0
     trial = np.empty(k.shape[0])
     for m in range(starts.shape[0]):
-        trial[:] = starts[m]
+        _copy(trial, starts[m])
         f, it, ev = nelder_mead(trial, kb, step, xtol, F, work, th, q)
         iters += it
         evals += ev
         if f < best_f:
             best_f = f
-            k[:] = trial
+            _copy(k, trial)
     return iters, evals
 
 
@@ -262,17 +275,17 @@ def optimize_finger(method: int, k, kb, eps: float, sweeps: int, F, work, th, q)
     if method == REFINED:  # golden from the warm start or the best coarse grid point, then Nelder-Mead
         it0, ev0 = golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
         grid_k, grid_f = np.empty((1, n)), np.empty(1)
-        ev0 += grid_search(np.empty(n), kb, REFINED_GRID, grid_k, grid_f, F, work, th, q)
+        ev0 += grid_search(np.empty(n), kb, int(REFINED_GRID), grid_k, grid_f, F, work, th, q)
         if grid_f[0] < mapped_cost(k, F, work, th, q):
-            k[:] = grid_k[0]
+            _copy(k, grid_k[0])
         _, it, ev = nelder_mead(k, kb, REFINED_STEP, NM_XTOL, F, work, th, q)
         return it0 + it, ev0 + 1 + ev
     # exhaustive: the best grid points and the seed's own result, each refined by Nelder-Mead
     starts, start_f = np.empty((EXHAUSTIVE_STARTS + 1, n)), np.empty(EXHAUSTIVE_STARTS + 1)
     it0, ev0 = golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
-    starts[-1] = k
+    _copy(starts[-1], k)
     start_f[-1] = mapped_cost(k, F, work, th, q)
-    ev0 += 1 + grid_search(k, kb, EXHAUSTIVE_GRID, starts[:-1], start_f[:-1], F, work, th, q)
+    ev0 += 1 + grid_search(k, kb, int(EXHAUSTIVE_GRID), starts[:-1], start_f[:-1], F, work, th, q)
     step = 1.0 / (EXHAUSTIVE_GRID - 1)
     it, ev = polish_best(k, kb, starts, start_f, step, NM_XTOL_EXHAUSTIVE, F, work, th, q)
     return it0 + it, ev0 + ev
@@ -333,6 +346,19 @@ def map_frame(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, method, k, q, stats) 
     return clipped
 
 
+_V, _M = types.float64[::1], types.float64[:, ::1]  # a C-contiguous vector, matrix
+# map_frame's argument types, as Mapper.step passes them (one compiled specialization: compile_map_frame)
+MAP_FRAME_SIGNATURE = types.int64(
+    _V, _M, _M, _M, _M, _M, types.float64, types.float64, types.int64, types.int64, _V, _V, _V
+)
+
+
+def compile_map_frame() -> None:
+    """Compile map_frame for MAP_FRAME_SIGNATURE, or load it from numba's cache: the wait of a first
+    cycle (tens of seconds on a first start, then well under a second), paid ahead."""
+    map_frame.compile(MAP_FRAME_SIGNATURE)
+
+
 @njit(cache=True, nogil=True)
 def map_frames(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, method, warm, k0, k, q, stats) -> int:
     """map_frame over a trajectory th_h (T, 20) in order; k (T, n_command), q (T, n_command), stats (T, 4).
@@ -342,6 +368,6 @@ def map_frames(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, method, warm, k0, k,
     """
     clipped = 0
     for t in range(th_h.shape[0]):
-        k[t] = k[t - 1] if warm and t > 0 else k0
+        _copy(k[t], k[t - 1] if warm and t > 0 else k0)
         clipped += map_frame(th_h[t], hp, sh, oh, rom, P, palm, eps, sweeps, method, k[t], q[t], stats[t])
     return clipped

@@ -7,7 +7,7 @@ the node's own loop thread is the only owner of the Mapper. Configuration change
 Streams (SPEC 9, keys under `<prefix>/<hand>/`):
 - in `glove/joints`: human angles; out `robot/command`: set-points with the glove sample's seq, so
   every glove sample the loop takes gives exactly one command; out `mapper/metrics`: one JSON per
-  cycle, and every `status_period_s` while no glove sample arrives. Always: stamp, stale,
+  cycle, and every `status_period_s` while no glove sample arrives. Always: stamp, phase, stale,
   glove_rate_hz, engaged, engage_reason, engaged_since, the counters (glove and robot_state mailboxes,
   clipped_human, velocity_limited, map_failures, out_of_order, glove_restarts, not_commanded, config_version,
   config_rejected); after a cycle also seq, commanded (a command was published), theta_h, theta_r
@@ -44,8 +44,17 @@ a restarted glove (counted, mapped). A command or metrics message holding NaN or
 sent (nor fed to the limiter): it counts in `map_failures`, is logged at a limited rate, and the
 robot holds the last command.
 
-Timing: the loop thread asks for SCHED_FIFO `realtime_priority` (app/realtime.py), so a browser
-or dashboard on the same machine does not preempt a cycle; refused, it runs normally and says so.
+Start-up (`phase` in every metrics message, PHASES): the node joins Zenoh and serves its keys at
+once, then gets its Mapper ready on a worker thread (app/mapping/warmup.py): "compiling" (the numba
+kernels: tens of seconds on a first start, then loaded from numba's cache) and "normalization" (the
+normalization bounds: computed meanwhile by a spawned process on a first start, then read from the
+disk cache), while the loop thread publishes metrics with the phase every `status_period_s`; then
+"waiting" until the first glove sample and "mapping" from the first cycle on. Glove samples that
+arrive meanwhile are superseded (counted as dropped) by newer ones.
+
+Timing: the loop thread asks for SCHED_FIFO `realtime_priority` (app/realtime.py) once the Mapper is
+built, so a browser or dashboard on the same machine does not preempt a cycle; refused, it runs
+normally and says so.
 """
 
 from __future__ import annotations
@@ -56,6 +65,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -63,10 +73,10 @@ import numpy as np
 
 from app.errors import ConfigError, HandmapError
 from app.hands.model import load_hand
-from app.hands.profile import load_robot
-from app.joints import N_JOINTS
+from app.hands.profile import load_robot, robot_joint_names
 from app.mapping.limits import MotionLimiter, MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig, MapResult
+from app.mapping.warmup import ready_mapper
 from app.realtime import MAX_PRIORITY, raise_thread_priority
 from app.transport.codec import (
     DecodeError,
@@ -90,6 +100,12 @@ from app.validate import check_fields
 log = logging.getLogger("app.mapper")
 ROBOT_STATE_FRESH_S = 0.5  # a robot/state older than this is not where an engaged mapper starts from [s]
 ROBOT_STATE_WAIT_S = 1.0  # an engaged mapper with no robot/state and no last command waits this long for one [s]
+PHASES = {  # the node's start-up phase (metrics `phase`) -> what it is doing, as the dashboard says it
+    "compiling": "compiling the mapping kernels (first start only)",
+    "normalization": "computing normalization bounds",
+    "waiting": "waiting for glove samples",
+    "mapping": "mapping",
+}
 
 
 @dataclass(frozen=True)
@@ -205,16 +221,14 @@ class MapperNode(Node):
         super().__init__(session)
         self.config = config or MapperNodeConfig()
         self.human, self.robot = load_hand(self.config.human), load_robot(self.config.robot)
-        self._mapper = Mapper(self.human, self.robot, mapper_config or MapperConfig())
-        self.robot_joints: tuple[str, ...] = self._mapper.joint_names  # the command's joints, in order
+        self.robot_joints: tuple[str, ...] = robot_joint_names(self.robot)  # the command's joints, in order
         self._robot_joints = joint_set(self.robot_joints)
-        # The first cycle loads the compiled kernels (~0.4 s): pay it here, not on the first glove
-        # sample (whose successors would pile up and be dropped meanwhile); then forget that cycle.
-        self._mapper.step(np.zeros(N_JOINTS))
-        self._mapper.reset()
+        self._mapper: Mapper | None = None  # built by the warm-up, then the loop thread's alone (tests peek)
+        self._phase = "compiling"
+        self._t_ready = 0.0  # time.time() when the warm-up ended (the loop thread's)
         self._lock = threading.Lock()
         self._pending_config: MapperConfig | None = None
-        self._mapper_config = self._mapper.config  # the newest accepted configuration
+        self._mapper_config = mapper_config or MapperConfig()  # the newest accepted configuration
         self._config_version = 0
         self._config_rejected = 0
         self._config_log = RejectLog(log, f"{self.config.keys.mapper_config} puts")
@@ -364,6 +378,17 @@ class MapperNode(Node):
         self._listeners.remove(callback)
 
     @property
+    def phase(self) -> str:
+        """Where the node is in its start-up: a key of PHASES ("mapping" once it has mapped a sample)."""
+        with self._lock:
+            return self._phase
+
+    def _enter(self, phase: str) -> None:
+        with self._lock:
+            self._phase = phase
+        log.info("mapper: %s", PHASES[phase])
+
+    @property
     def stale(self) -> bool:
         """True while no glove sample has arrived for stale_after_s (and before the first one)."""
         with self._lock:
@@ -398,10 +423,40 @@ class MapperNode(Node):
 
     # ----------------------------------------------------------------- the loop
 
+    def _warm_up(self) -> Mapper | None:
+        """Build the Mapper and compile its kernels on a worker thread, while this thread publishes the
+        phase every status_period_s; the Mapper, or None when the node is stopped first."""
+        built: Future[Mapper] = Future()
+
+        def build() -> None:
+            t0 = time.perf_counter()
+            try:
+                mapper = ready_mapper(self.human, self.robot, self.mapper_config, self._enter)
+            except Exception as e:  # raised again on the loop thread, which logs it
+                built.set_exception(e)
+                return
+            log.info("mapper: ready to map after %.1f s", time.perf_counter() - t0)
+            built.set_result(mapper)
+
+        threading.Thread(target=build, name="mapper-warm-up", daemon=True).start()
+        while not self._stop.is_set():
+            try:
+                mapper = built.result(timeout=self.config.status_period_s)
+            except TimeoutError:
+                self._publish_metrics(None, time.time())
+                continue
+            self._enter("waiting")
+            return mapper
+        return None
+
     def _loop(self) -> None:
         cfg = self.config
+        mapper = self._warm_up()  # at normal priority: the worker thread it starts must not run as real-time
+        if mapper is None:
+            return
+        self._mapper, self._t_ready = mapper, time.time()
         raise_thread_priority(cfg.realtime_priority, log)
-        limiter = MotionLimiter(cfg.limits, self._mapper.target.limits)
+        limiter = MotionLimiter(cfg.limits, mapper.target.limits)
         last_status = time.time()
         last_sample: float | None = None  # time.time() of the last sample mapped
         t_previous = 0.0  # time.perf_counter() of the last command
@@ -411,7 +466,7 @@ class MapperNode(Node):
             with self._lock:
                 pending, self._pending_config = self._pending_config, None
             if pending is not None:
-                self._mapper.set_config(pending)
+                mapper.set_config(pending)
             now = time.time()
             if letter is None:
                 self._idle(now, last_sample, limiter)
@@ -432,7 +487,7 @@ class MapperNode(Node):
                             last_seq, message.seq)  # fmt: skip
             last_stamp, last_seq = message.stamp, message.seq
             try:
-                result = self._mapper.step(message.position)
+                result = mapper.step(message.position)
             except HandmapError as e:  # the codec admits only finite 20-vectors; count anything else
                 with self._lock:
                     self._map_failures += 1
@@ -467,8 +522,9 @@ class MapperNode(Node):
                 command = result.theta_r if held is None else held
             last_sample = last_status = t_published
             cycle = Cycle(message.seq, message.position, result, command, message.stamp, letter.t_received,
-                          t_published, self._mapper.config, commanded)  # fmt: skip
+                          t_published, mapper.config, commanded)  # fmt: skip
             with self._lock:
+                self._phase = "mapping"
                 self._stale = False
                 self._last = cycle
                 self._clipped_human += result.clipped
@@ -512,7 +568,8 @@ class MapperNode(Node):
         if starting:
             start = self._robot_position()
             if start is None and self.config.limits.active:
-                if limiter.position is None and time.time() - engagement.since < ROBOT_STATE_WAIT_S:
+                waited = time.time() - max(engagement.since, self._t_ready)  # (a node started engaged: since ready)
+                if limiter.position is None and waited < ROBOT_STATE_WAIT_S:
                     return None, False  # where is the robot? wait a little for its state before moving it
                 log.warning(
                     "mapper: no robot/state on %s: %s", self.config.keys.robot_state,
@@ -527,9 +584,10 @@ class MapperNode(Node):
     def _publish_metrics(self, cycle: Cycle | None, now: float) -> None:
         counters = self.counters()
         with self._lock:
-            stale, rate = self._stale, self._rate_locked(now)
+            phase, stale, rate = self._phase, self._stale, self._rate_locked(now)
         engagement = self.engagement
-        body: dict[str, Any] = {"stamp": now, "stale": stale, "glove_rate_hz": rate, "engaged": engagement.engaged,
+        body: dict[str, Any] = {"stamp": now, "phase": phase, "stale": stale, "glove_rate_hz": rate,
+                                "engaged": engagement.engaged,
                                 "engage_reason": engagement.reason, "engaged_since": engagement.since,
                                 **counters}  # fmt: skip
         if cycle is not None:

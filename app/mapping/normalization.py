@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import minimize
 
 from app.errors import ConfigError
 from app.hands import chain, kinematics
@@ -86,11 +85,18 @@ def mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
     if target.chains is None:
         raise ValueError("mapped_bounds takes a robot profile's target; for the D-H hand use extreme_bounds")
     rom = np.ascontiguousarray(rom, dtype=float)
-    key = _key(chain.__file__, target.chains.rows.tobytes(), target.hold.tobytes(), rom.tobytes())
-    for finger in target.fingers:
-        if finger is not None:
-            key.update(finger.source.tobytes() + finger.command_index.tobytes() + finger.offsets.tobytes())
-    return _disk_cached(key, lambda: _compute_mapped_bounds(target, rom))
+    return _disk_cached(_mapped_key(target, rom), lambda: _compute_mapped_bounds(target, rom))
+
+
+def bounds_on_disk(human: HandModel, robot: HandModel | RobotTarget) -> bool:
+    """True when every bound that normalization(human, robot) needs is in the disk cache (none to compute)."""
+    rom = np.ascontiguousarray(human.limits, dtype=float)
+    keys = [_extreme_key(human.params().tobytes(), rom.tobytes())]
+    if isinstance(robot, HandModel):
+        keys.append(_extreme_key(robot.params().tobytes(), rom.tobytes()))
+    else:
+        keys.append(_mapped_key(robot, rom))
+    return all(_cache_path(key).is_file() for key in keys)
 
 
 def cache_dir() -> Path:
@@ -105,15 +111,33 @@ def _key(kinematics_file: str, *parts: bytes) -> hashlib._Hash:
     return key
 
 
+def _extreme_key(params_bytes: bytes, rom_bytes: bytes) -> hashlib._Hash:
+    return _key(kinematics.__file__, params_bytes, rom_bytes)
+
+
+def _mapped_key(target: RobotTarget, rom: np.ndarray) -> hashlib._Hash:
+    assert target.chains is not None
+    key = _key(chain.__file__, target.chains.rows.tobytes(), target.hold.tobytes(), rom.tobytes())
+    for finger in target.fingers:
+        if finger is not None:
+            key.update(finger.source.tobytes() + finger.command_index.tobytes() + finger.offsets.tobytes())
+    return key
+
+
+def _cache_path(key: hashlib._Hash) -> Path:
+    return cache_dir() / f"bounds-{key.hexdigest()[:32]}.npz"
+
+
 @functools.lru_cache(maxsize=32)
 def _cached_bounds(params_bytes: bytes, rom_bytes: bytes) -> Bounds:
-    params, rom = np.frombuffer(params_bytes).reshape(5, 16), np.frombuffer(rom_bytes).reshape(20, 2)
-    return _disk_cached(_key(kinematics.__file__, params_bytes, rom_bytes), lambda: _compute_bounds(params, rom))
+    # copies: a read-only buffer would compile the kinematics once more, for read-only arrays
+    params, rom = np.frombuffer(params_bytes).reshape(5, 16).copy(), np.frombuffer(rom_bytes).reshape(20, 2).copy()
+    return _disk_cached(_extreme_key(params_bytes, rom_bytes), lambda: _compute_bounds(params, rom))
 
 
 def _disk_cached(key: hashlib._Hash, compute: Callable[[], Bounds]) -> Bounds:
     """The bounds stored under key in cache_dir(), else compute() stored there (a failed write is logged)."""
-    path = cache_dir() / f"bounds-{key.hexdigest()[:32]}.npz"
+    path = _cache_path(key)
     try:
         with np.load(path) as z:
             return Bounds(z["lo"], z["hi"], z["argmin"], z["argmax"])
@@ -210,6 +234,8 @@ def _refine(
     one: Points, joints: np.ndarray, box: np.ndarray, grid: np.ndarray, signed: np.ndarray, i: int, c: int, sign: float
 ) -> tuple[float, np.ndarray]:
     """Minimize sign * coordinate c of point i from the best distinct grid points; (value, posture (20,))."""
+    from scipy.optimize import minimize  # here: a start that finds its bounds in the cache never loads scipy
+
     posture = np.zeros(N_JOINTS)
 
     def objective(th: np.ndarray) -> float:

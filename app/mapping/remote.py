@@ -29,7 +29,7 @@ from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile, load_robot, robot_joint_names
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig, MapResult
-from app.mapping.node import Cycle, CycleListeners, Engagement
+from app.mapping.node import PHASES, Cycle, CycleListeners, Engagement
 from app.transport.codec import DecodeError, EncodeError, Reject, decode_json_object, encode_json
 from app.transport.keys import Keys
 from app.transport.query import ask, ask_later
@@ -80,8 +80,8 @@ def decode_metrics(
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """A mapper/metrics payload -> (status fields, cycle fields or None); raises DecodeError.
 
-    status: stale, engaged (bools), engage_reason, engaged_since, glove_rate_hz, config_version, and the counters (a
-    dict of integers).
+    status: stale, engaged (bools), engage_reason, engaged_since, glove_rate_hz, config_version, phase (a key
+    of PHASES; None from a mapper that does not say), and the counters (a dict of integers).
     cycle: the fields of one cycle, numbers checked: theta_h as a (20,) array [rad]; theta_r,
     theta_mapped, k as (n,) arrays for the n robot_joints, which the message's `robot_joints` must name
     in this order (a mapper driving another robot is refused).
@@ -92,6 +92,9 @@ def decode_metrics(
         raise _bad("stale and engaged must be true or false")
     if not isinstance(reason, str) or len(reason) > 200:
         raise _bad("engage_reason must be a string of at most 200 characters")
+    phase = obj.get("phase")
+    if phase is not None and phase not in PHASES:
+        raise _bad(f"phase must be one of {', '.join(PHASES)}, got {str(phase)[:40]}")
     glove = obj.get("glove")
     if not isinstance(glove, dict) or not all(type(glove.get(k)) is int for k in _GLOVE_COUNTS):
         raise _bad(f"glove must be the mailbox counters {{{', '.join(_GLOVE_COUNTS)}, ...}}")
@@ -104,6 +107,7 @@ def decode_metrics(
         "glove_rate_hz": _finite(obj, "glove_rate_hz"),
         "engaged_since": _finite(obj, "engaged_since"),
         "config_version": counters["config_version"],
+        "phase": phase,
         "counters": counters,
     }
     if "seq" not in obj:
@@ -171,7 +175,8 @@ class RemoteMapper:
         self._rejects.flush()
 
     def wait_ready(self, timeout: float) -> bool:
-        """Wait until the mapper answers its config queryable (it is up and connected); True if it did."""
+        """Wait until the mapper answers its config queryable (it is up and connected, and may still be
+        warming up: see phase()); True if it did."""
         deadline = time.monotonic() + timeout
         while True:
             try:
@@ -318,6 +323,25 @@ class RemoteMapper:
         """The newest cycle reported, or None before the first."""
         with self._lock:
             return self._last
+
+    def phase(self) -> str | None:
+        """The mapper's start-up phase (a key of PHASES) as of its newest metrics; None before the first,
+        or from a mapper that does not say."""
+        with self._lock:
+            return None if self._status is None else self._status["phase"]
+
+    def starting(self) -> str | None:
+        """What the mapper does before it maps, in words (PHASES); None once it maps, or when it went silent."""
+        if not self.heard:
+            return "its process is starting (no word from it yet)"
+        phase = self.phase()
+        return None if phase in (None, "mapping") or not self.connected else PHASES[phase]
+
+    @property
+    def heard(self) -> bool:
+        """True once a metrics message has arrived (the mapper process is up)."""
+        with self._lock:
+            return self._status is not None
 
     @property
     def connected(self) -> bool:
