@@ -617,6 +617,12 @@ def test_status_warns_when_values_leave_their_bounds():
     for word in ("stale", "5.00 ms", "no robot state", "glove 3", "tracking error", "disengaged (glove stale for 3 s)"):
         assert word in joined, word
     assert "stale" in text and "**DISENGAGED** glove stale for 3 s" in text and "out of order 4" in text
+    # a starting mapper: the panel says what it waits for, not that the glove is stale
+    starting = base | dict(stale=True, seq=None, starting="compiling the mapping kernels (first start only)")
+    text, warnings = render_status(StatusInputs(**starting), Thresholds())
+    assert "**Mapper not mapping yet**: compiling the mapping kernels (first start only)" in text
+    assert warnings == ["the mapper is not mapping yet (compiling the mapping kernels (first start only)): "
+                        "the robot hand moves once it maps"]  # fmt: skip
 
 
 def test_dashboard_settings_are_checked():

@@ -213,3 +213,23 @@ def test_config_dict_round_trip_and_unknown_keys():
     assert MapperConfig.from_dict({"eps": 0.05}, base=config).optimizer == "refined"
     with pytest.raises(ConfigError, match=r"unknown setting bound; valid: .*eps"):
         MapperConfig.from_dict({"bound": 1})
+
+
+def test_every_cycle_runs_the_one_map_frame_compiled_ahead(human, robot):
+    """A first start compiles map_frame once, for MAP_FRAME_SIGNATURE (compile_map_frame, before any cycle):
+    the D-H robot and a robot profile, with every optimizer, run that one specialization; and the two
+    grid sizes share one grid_search (a literal grid size compiled it twice: seconds of a first start)."""
+    from numba import types
+
+    from app.hands.profile import load_robot
+    from app.mapping import kernels
+
+    kernels.compile_map_frame()
+    compiled = list(kernels.map_frame.signatures)
+    assert kernels.MAP_FRAME_SIGNATURE.args in compiled
+    theta = random_postures(human, 2, seed=3)
+    for target in (robot, load_robot("allegro_hand")):
+        for optimizer in OPTIMIZERS:
+            Mapper(human, target, MapperConfig(optimizer=optimizer)).step(theta[0])
+    assert kernels.map_frame.signatures == compiled
+    assert not any(isinstance(arg, types.Literal) for sig in kernels.grid_search.signatures for arg in sig)

@@ -1,5 +1,7 @@
 """The mapper as the dashboard sees it, over real Zenoh: RemoteMapper, the mapper child process, real-time priority.
 
+- A starting mapper says what it waits for (its start-up phase) until it maps, and commands nothing
+  before; RemoteMapper puts that in words for the dashboard.
 - RemoteMapper rebuilds every cycle of a real MapperNode from its metrics (the same seq, k, D,
   angles and config), changes the configuration through the queryable (a refusal raises with the
   mapper's reason), follows changes made by others, and counts garbage on the metrics key
@@ -11,6 +13,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -25,14 +28,15 @@ from conftest import random_postures
 from deadlines import deadline_s, wait_until
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from node_util import KEYS, mapper_setup, prime
+from node_util import KEYS, NO_LIMITS, JointSender, mapper_setup, prime, recording
 from zenoh_util import REPO, endpoint, free_port, session
 
 from app.errors import ConfigError
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES
 from app.mapping.mapper import MapperConfig
-from app.mapping.node import MapperNodeConfig
+from app.mapping.node import PHASES, MapperNode, MapperNodeConfig
+from app.mapping.normalization import bounds_on_disk
 from app.mapping.process import MapperProcess, child_session_arguments
 from app.mapping.remote import RemoteMapper, decode_metrics
 from app.realtime import raise_thread_priority
@@ -144,7 +148,7 @@ def test_garbage_on_the_metrics_key_is_counted_and_keeps_the_last_cycle(human: H
 
 
 VALID = {
-    "stamp": 1.0, "stale": False, "glove_rate_hz": 100.0,
+    "stamp": 1.0, "phase": "mapping", "stale": False, "glove_rate_hz": 100.0,
     "engaged": True, "engage_reason": "engaged by request", "engaged_since": 0.5,
     "glove": {"received": 3, "taken": 3, "dropped": 0, "rejected": 1, "rejected_by_reason": {"not_utf8": 1}},
     "clipped_human": 0, "velocity_limited": 0, "map_failures": 0, "out_of_order": 0, "glove_restarts": 0,
@@ -166,6 +170,13 @@ def test_a_valid_metrics_message_decodes() -> None:
     assert cycle is not None and cycle["seq"] == 7 and cycle["k"].shape == (20,)
     status, cycle = decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "seq"}))
     assert cycle is None and status["glove_rate_hz"] == 100.0
+
+
+def test_the_phase_is_one_the_mapper_can_be_in_or_absent() -> None:
+    assert decode_metrics(encode_json({**VALID, "phase": "compiling"}))[0]["phase"] == "compiling"
+    assert decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "phase"}))[0]["phase"] is None
+    with pytest.raises(DecodeError, match="phase must be one of compiling, normalization"):
+        decode_metrics(encode_json({**VALID, "phase": "napping"}))
 
 
 def test_robot_vectors_decode_for_the_robot_the_mapper_drives() -> None:
@@ -196,6 +207,54 @@ def test_a_field_replaced_by_junk_decodes_checked_or_raises_decode_error(key: st
     if cycle is not None:
         assert all(np.isfinite(cycle[k]).all() and cycle[k].shape == (20,) for k in ("k", "theta_h", "theta_r"))
         assert all(type(cycle[k]) is int and cycle[k] >= 0 for k in ("seq", "iterations", "evaluations", "clipped"))
+
+
+# ---------------------------------------------------------------------------------- start-up
+
+
+def test_a_starting_mapper_says_what_it_waits_for_and_commands_only_once_it_maps(
+    human: HandModel, robot: HandModel, tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A first start: no normalization bounds on disk, so a spawned process computes them while the node
+    compiles (or loads) its kernels. Meanwhile every metrics message carries the phase, the remote says
+    it in words (what the dashboard shows), and the glove samples streaming in give no command; then
+    the mapper maps by itself, and the bounds are on disk for the next start."""
+    monkeypatch.setenv("HANDMAP_CACHE_DIR", str(tmp_path))  # an empty cache: the bounds must be computed
+    assert not bounds_on_disk(human, robot)
+    port = free_port()
+    config = MapperNodeConfig(engaged=True, limits=NO_LIMITS)
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_command, KEYS.mapper_metrics) as rec,
+    ):
+        remote = RemoteMapper(hub, KEYS, human, robot, MapperConfig()).start()
+        glove = JointSender(hub, KEYS.glove_joints)
+        said: list[str | None] = [remote.starting()]
+        try:
+            with MapperNode(config, session=SessionConfig(connect=(endpoint(port),))) as node:
+                seq = iter(range(10**9))
+
+                def commanded() -> bool:
+                    said.append(remote.starting())
+                    glove.send(np.zeros(20), seq=next(seq))  # a demo glove streams from the start
+                    return rec.count(KEYS.robot_command) > 0
+
+                assert wait_until(commanded, timeout=600, step=0.02), f"no command; the mapper said {said[-1]!r}"
+                assert wait_until(lambda: remote.starting() is None, timeout=10), remote.starting()
+                assert node.phase == "mapping"
+        finally:
+            remote.stop()
+    assert said[0] == "its process is starting (no word from it yet)"
+    assert PHASES["normalization"] == "computing normalization bounds" and PHASES["normalization"] in said
+    phases = [json.loads(p)["phase"] for _, p in rec.raw(KEYS.mapper_metrics)]
+    seen = [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]]
+    assert seen[-1] == "mapping" and "normalization" in seen
+    order = list(PHASES)
+    assert [order.index(p) for p in seen] == sorted(order.index(p) for p in seen), seen  # forward only
+    first_command = rec.raw(KEYS.robot_command)[0][0]
+    last_waiting = max(t for t, p in rec.raw(KEYS.mapper_metrics) if json.loads(p)["phase"] != "mapping")
+    assert last_waiting <= first_command  # nothing commanded before it mapped
+    assert bounds_on_disk(human, robot)  # the spawned process stored them
 
 
 # ---------------------------------------------------------------------------------- the child process

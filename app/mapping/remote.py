@@ -93,7 +93,7 @@ def decode_metrics(
     if not isinstance(reason, str) or len(reason) > 200:
         raise _bad("engage_reason must be a string of at most 200 characters")
     phase = obj.get("phase")
-    if phase is not None and phase not in PHASES:
+    if phase is not None and (not isinstance(phase, str) or phase not in PHASES):
         raise _bad(f"phase must be one of {', '.join(PHASES)}, got {str(phase)[:40]}")
     glove = obj.get("glove")
     if not isinstance(glove, dict) or not all(type(glove.get(k)) is int for k in _GLOVE_COUNTS):

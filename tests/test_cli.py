@@ -1,0 +1,65 @@
+"""The command line loads only what the command it runs uses: `handmap --help` and `handmap glove`
+import neither numba, scipy, MuJoCo nor viser (before, both imported all of them: 1,763 modules).
+
+Each case runs the real command line in a fresh interpreter and lists the modules it imported.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from deadlines import deadline_s
+from zenoh_util import REPO, endpoint, free_port
+
+from app.cli import COMMANDS, build_parser
+
+HEAVY = ("numba", "scipy", "mujoco", "viser")  # the mapper's compiler, its optimizer, the simulator, the dashboard
+MARK = "IMPORTED "
+PROBE = f"""
+import json, runpy, sys
+sys.argv = ["handmap", *sys.argv[1:]]
+code = 0
+try:
+    runpy.run_module("app.cli", run_name="__main__")
+except SystemExit as e:
+    code = e.code
+print({MARK!r} + json.dumps({{"code": code, "modules": sorted(sys.modules)}}))
+"""
+
+
+def imported(*args: str, cwd: Path) -> tuple[int, set[str], str]:
+    """Run `handmap args` in a new interpreter: (exit code, top-level packages imported, its stdout)."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run(
+        [sys.executable, "-c", PROBE, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=deadline_s(120)
+    )
+    line = next((x for x in proc.stdout.splitlines() if x.startswith(MARK)), None)
+    assert line is not None, proc.stdout[-2000:] + proc.stderr[-2000:]
+    report = json.loads(line[len(MARK) :])
+    return report["code"], {name.split(".")[0] for name in report["modules"]}, proc.stdout
+
+
+def test_help_lists_every_command_and_imports_no_library_of_theirs(tmp_path):
+    code, packages, out = imported("--help", cwd=tmp_path)
+    assert code == 0
+    assert not packages & {*HEAVY, "zenoh"}, sorted(packages & {*HEAVY, "zenoh"})
+    for name, (_, help_line) in COMMANDS.items():
+        assert name in out and help_line.split()[0] in out, name
+
+
+def test_glove_publishes_without_the_mapper_the_robot_or_the_dashboard_libraries(tmp_path):
+    nobody = endpoint(free_port())  # a peer opens anyway and publishes to no one
+    code, packages, _ = imported("glove", "--connect", nobody, "--rate", "50", "--duration", "0.3", cwd=tmp_path)
+    assert code == 0
+    assert "zenoh" in packages  # it did run and publish
+    assert not packages & set(HEAVY), sorted(packages & set(HEAVY))
+
+
+def test_the_parser_of_one_command_reads_its_options_as_the_full_parser_does():
+    argv = ["glove", "--rate", "50", "--motion", "wave"]
+    alone, full = build_parser(("glove",)).parse_args(argv), build_parser().parse_args(argv)
+    assert vars(alone) == vars(full) and (alone.rate, alone.motion) == (50.0, "wave")
