@@ -1,12 +1,20 @@
 """The Mapper: the mapping of SPEC section 6, optimizer ordering, limits, state and bad input."""
 
 import dataclasses
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from deadlines import deadline_s
+from numba import types
+from zenoh_util import REPO
 
 from app.errors import ConfigError, InputError
 from app.hands.kinematics import feature_points
+from app.hands.profile import load_robot
+from app.mapping import kernels
 from app.mapping.mapper import OPTIMIZERS, Mapper, MapperConfig
 from app.mapping.normalization import normalization
 from tests.conftest import random_postures
@@ -215,21 +223,30 @@ def test_config_dict_round_trip_and_unknown_keys():
         MapperConfig.from_dict({"bound": 1})
 
 
-def test_every_cycle_runs_the_one_map_frame_compiled_ahead(human, robot):
-    """A first start compiles map_frame once, for MAP_FRAME_SIGNATURE (compile_map_frame, before any cycle):
-    the D-H robot and a robot profile, with every optimizer, run that one specialization; and the two
-    grid sizes share one grid_search (a literal grid size compiled it twice: seconds of a first start)."""
-    from numba import types
-
-    from app.hands.profile import load_robot
-    from app.mapping import kernels
-
-    kernels.compile_map_frame()
-    compiled = list(kernels.map_frame.signatures)
-    assert kernels.MAP_FRAME_SIGNATURE.args in compiled
-    theta = random_postures(human, 2, seed=3)
-    for target in (robot, load_robot("allegro_hand")):
-        for optimizer in OPTIMIZERS:
-            Mapper(human, target, MapperConfig(optimizer=optimizer)).step(theta[0])
-    assert kernels.map_frame.signatures == compiled
+def test_each_optimizer_runs_its_one_kernel_compiled_ahead(human, robot):
+    """A start compiles the configured optimizer's kernel (compile_kernel) for MAP_FRAMES_SIGNATURE: online
+    and batch, on the D-H robot and on a robot profile, every optimizer runs that one specialization of
+    its kernel; and the two grid sizes share one grid_search (a literal grid size compiled it twice)."""
+    theta = random_postures(human, 3, seed=3)
+    for optimizer in OPTIMIZERS:
+        kernels.compile_kernel(kernels.METHODS[optimizer])
+        for target in (robot, load_robot("allegro_hand")):
+            mapper = Mapper(human, target, MapperConfig(optimizer=optimizer))
+            mapper.step(theta[0])
+            mapper.map_trajectory(theta)
+        assert kernels.MAP_FRAMES[kernels.METHODS[optimizer]].signatures == [kernels.MAP_FRAMES_SIGNATURE.args]
     assert not any(isinstance(arg, types.Literal) for sig in kernels.grid_search.signatures for arg in sig)
+
+
+def test_the_golden_kernel_holds_no_other_optimizer(tmp_path):
+    """What a first start compiles: the default optimizer's kernel, without Nelder-Mead, the grids or the
+    reference's polish (all five in one kernel took 2-3 times as long to compile)."""
+    script = (
+        "from app.mapping import kernels as K; K.compile_kernel(K.GOLDEN); "
+        "print('OTHERS', [f.__name__ for f in (K.nelder_mead, K.grid_search, K.polish_best) if f.signatures])"
+    )
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    out = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=deadline_s(300)
+    )
+    assert "OTHERS []" in out.stdout, out.stdout + out.stderr[-2000:]

@@ -1,13 +1,16 @@
 """Compiled (numba) kernels of one mapping cycle: the objective and the optimizers that minimize it.
 
-A whole cycle runs inside one compiled call (`map_frame`), so the online path pays the Python call
-overhead once. Each finger is one per-finger problem, a packed row F (see `pack_finger`); the
+A whole cycle (or a whole trajectory) runs inside one compiled call, so the online path pays the
+Python call overhead once. There is one such kernel per optimizer (`MAP_FRAMES[METHODS[name]]`),
+each compiled with that optimizer's code alone and for one signature (`MAP_FRAMES_SIGNATURE`,
+`compile_kernel`): a first start compiles the optimizer it runs (seconds), not all five. Each
+finger is one per-finger problem, a packed row F (see `pack_finger`); the
 kernels never know which robot it is, only which kinematics family its row holds:
   F[KIND]          DH (closed-form D-H finger, app/hands/kinematics.py) or CHAIN (URDF chain, app/hands/chain.py)
   F[N]             n, the finger's driven robot joints (1..MAX_JOINTS; 0: no robot finger, left out of D)
   F[SR:SR+15]      robot normalization scale (5, 3);  F[OR:OR+15] robot normalization offset (5, 3)
-  F[HH:HH+15]      normalized human points of this cycle (5, 3)          (written by map_frame)
-  F[SV:SV+n]       source values s_i = S_i @ theta_h of this cycle [rad]  (written by map_frame)
+  F[HH:HH+15]      normalized human points of this cycle (5, 3)          (written per cycle)
+  F[SV:SV+n]       source values s_i = S_i @ theta_h of this cycle [rad]  (written per cycle)
   F[OFS:OFS+n]     offsets b [rad];  F[LIM:LIM+2n] robot limits lo0, hi0, lo1, ... [rad]
   F[KB:KB+2n]      bounds of k lo0, hi0, lo1, ...;  F[IDX:IDX+n] each joint's index in the command vector
   F[SM:SM+20n]     source rows S_i (20,) over the canonical human joints
@@ -260,27 +263,33 @@ def polish_best(k, kb, starts, start_f, step: float, xtol: float, F, work, th, q
 
 
 @njit(cache=True, nogil=True)
-def optimize_finger(method: int, k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
-    """Run `method` on one finger; k (n,) holds the start and receives k*. (iterations, evaluations)."""
+def nelder_mead_from(k, kb, F, work, th, q) -> tuple[int, int]:
+    """The real-time Nelder-Mead on one finger, from k (n,) clipped into kb (n, 2); k receives k*.
+    (iterations, evaluations)."""
+    _clip_box(k, kb)
+    _, it, ev = nelder_mead(k, kb, 0.1, NM_XTOL, F, work, th, q)
+    return it, ev
+
+
+@njit(cache=True, nogil=True)
+def refined(k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
+    """Golden from the warm start k (n,) or the best coarse grid point, whichever is lower, then
+    Nelder-Mead; k receives k*. (iterations, evaluations)."""
     n = k.shape[0]
-    if method == FIXED:
-        k[:] = 1.0
-        return 0, 0
-    if method == GOLDEN:
-        return golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
-    if method == NELDER_MEAD:
-        _clip_box(k, kb)
-        _, it, ev = nelder_mead(k, kb, 0.1, NM_XTOL, F, work, th, q)
-        return it, ev
-    if method == REFINED:  # golden from the warm start or the best coarse grid point, then Nelder-Mead
-        it0, ev0 = golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
-        grid_k, grid_f = np.empty((1, n)), np.empty(1)
-        ev0 += grid_search(np.empty(n), kb, int(REFINED_GRID), grid_k, grid_f, F, work, th, q)
-        if grid_f[0] < mapped_cost(k, F, work, th, q):
-            _copy(k, grid_k[0])
-        _, it, ev = nelder_mead(k, kb, REFINED_STEP, NM_XTOL, F, work, th, q)
-        return it0 + it, ev0 + 1 + ev
-    # exhaustive: the best grid points and the seed's own result, each refined by Nelder-Mead
+    it0, ev0 = golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
+    grid_k, grid_f = np.empty((1, n)), np.empty(1)
+    ev0 += grid_search(np.empty(n), kb, int(REFINED_GRID), grid_k, grid_f, F, work, th, q)
+    if grid_f[0] < mapped_cost(k, F, work, th, q):
+        _copy(k, grid_k[0])
+    _, it, ev = nelder_mead(k, kb, REFINED_STEP, NM_XTOL, F, work, th, q)
+    return it0 + it, ev0 + 1 + ev
+
+
+@njit(cache=True, nogil=True)
+def exhaustive(k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
+    """The offline reference: the best grid points and the seed's own result (golden from k (n,)), each
+    refined by Nelder-Mead; k receives the best point. (iterations, evaluations)."""
+    n = k.shape[0]
     starts, start_f = np.empty((EXHAUSTIVE_STARTS + 1, n)), np.empty(EXHAUSTIVE_STARTS + 1)
     it0, ev0 = golden_sweeps(k, kb, eps, sweeps, F, work, th, q)
     _copy(starts[-1], k)
@@ -292,82 +301,109 @@ def optimize_finger(method: int, k, kb, eps: float, sweeps: int, F, work, th, q)
 
 
 @njit(cache=True, nogil=True)
-def map_frame(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, method, k, q, stats) -> int:
-    """One mapping cycle of the whole hand.
-
-    th_h (20,) human angles [rad], clipped to rom (20, 2) in place; hp (5, 16) human parameters;
-    sh, oh (26, 3) human normalization; P (5, ROW) finger problems (pack_finger), their per-cycle
-    part is written here; palm: the constant squared distance of the palm origin; k (n_command,)
-    start, receives k*; q (n_command,) holds the held joints' values and receives the robot command
-    [rad]; stats (4,) receives D, D_k1, iterations, evaluations. D runs over the palm origin and the
-    points of the fingers with n > 0. Returns how many human angles were clipped.
-    """
+def _clip_human(th_h, rom) -> int:
+    """Clip the human angles th_h (20,) [rad] into rom (20, 2) in place; how many were outside."""
     clipped = 0
     for i in range(20):
         v = min(max(th_h[i], rom[i, 0]), rom[i, 1])
         if v != th_h[i]:
             clipped += 1
             th_h[i] = v
-    work = np.empty((5, 3))
-    ones = np.ones(MAX_JOINTS)
-    th = np.empty(MAX_JOINTS)
-    kf = np.empty(MAX_JOINTS)
-    kbf = np.empty((MAX_JOINTS, 2))
-    cost, cost_k1, iters, evals, points = palm, palm, 0, 0, 1
-    for f in range(5):
-        F = P[f]
-        n = int(F[N])
-        if n == 0:
-            continue
-        points += 5
-        finger_points_into(hp[f], th_h[4 * f : 4 * f + 4], work)
-        for i in range(5):
-            for c in range(3):
-                F[HH + 3 * i + c] = work[i, c] * sh[1 + 5 * f + i, c] + oh[1 + 5 * f + i, c]
-        for i in range(n):
-            s = 0.0
-            for j in range(20):
-                s += F[SM + 20 * i + j] * th_h[j]
-            F[SV + i] = s
-            kf[i] = k[int(F[IDX + i])]
-            kbf[i, 0], kbf[i, 1] = F[KB + 2 * i], F[KB + 2 * i + 1]
-        it, ev = optimize_finger(method, kf[:n], kbf[:n], eps, sweeps, F, work, th[:n], q)
-        iters += it
-        evals += ev
-        cost_k1 += mapped_cost(ones[:n], F, work, th[:n], q)
-        cost += mapped_cost(kf[:n], F, work, th[:n], q)
-        for i in range(n):
-            k[int(F[IDX + i])] = kf[i]
-            q[int(F[IDX + i])] = th[i]
-    stats[0] = np.sqrt(cost / points)
-    stats[1] = np.sqrt(cost_k1 / points)
-    stats[2] = iters
-    stats[3] = evals
     return clipped
-
-
-_V, _M = types.float64[::1], types.float64[:, ::1]  # a C-contiguous vector, matrix
-# map_frame's argument types, as Mapper.step passes them (one compiled specialization: compile_map_frame)
-MAP_FRAME_SIGNATURE = types.int64(
-    _V, _M, _M, _M, _M, _M, types.float64, types.float64, types.int64, types.int64, _V, _V, _V
-)
-
-
-def compile_map_frame() -> None:
-    """Compile map_frame for MAP_FRAME_SIGNATURE, or load it from numba's cache: the wait of a first
-    cycle (tens of seconds on a first start, then well under a second), paid ahead."""
-    map_frame.compile(MAP_FRAME_SIGNATURE)
 
 
 @njit(cache=True, nogil=True)
-def map_frames(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, method, warm, k0, k, q, stats) -> int:
-    """map_frame over a trajectory th_h (T, 20) in order; k (T, n_command), q (T, n_command), stats (T, 4).
+def _begin_finger(F, f: int, hp, th_h, sh, oh, k, kf, kbf, work) -> int:
+    """Write this cycle's part of finger f's row F (its normalized human points, its source values)
+    from th_h (20,) [rad]; kf (MAX_JOINTS,) receives its start from k (n_command,), kbf
+    (MAX_JOINTS, 2) its k bounds. Returns n, its driven joints (0: no robot finger, left out of D)."""
+    n = int(F[N])
+    if n == 0:
+        return 0
+    finger_points_into(hp[f], th_h[4 * f : 4 * f + 4], work)
+    for i in range(5):
+        for c in range(3):
+            F[HH + 3 * i + c] = work[i, c] * sh[1 + 5 * f + i, c] + oh[1 + 5 * f + i, c]
+    for i in range(n):
+        s = 0.0
+        for j in range(20):
+            s += F[SM + 20 * i + j] * th_h[j]
+        F[SV + i] = s
+        kf[i] = k[int(F[IDX + i])]
+        kbf[i, 0], kbf[i, 1] = F[KB + 2 * i], F[KB + 2 * i + 1]
+    return n
 
-    Frame 0 starts from k0 (n_command,); with warm, frame t starts from frame t-1's k*, else from k0;
-    q enters holding the held joints' values in every frame. Returns how many human angles were clipped.
-    """
-    clipped = 0
-    for t in range(th_h.shape[0]):
-        _copy(k[t], k[t - 1] if warm and t > 0 else k0)
-        clipped += map_frame(th_h[t], hp, sh, oh, rom, P, palm, eps, sweeps, method, k[t], q[t], stats[t])
-    return clipped
+
+def _kernel(method: int):
+    """map_frames for one optimizer. `method` is a constant of this closure, so numba compiles that
+    optimizer's code and no other: a first start compiles the configured optimizer only."""
+
+    @njit(cache=True, nogil=True)
+    def map_frames(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, warm, k0, k, q, stats) -> int:
+        """Map the trajectory th_h (T, 20) of human angles [rad] in order (clipped to rom (20, 2) in
+        place); one online cycle is T = 1. hp (5, 16) human parameters; sh, oh (26, 3) human
+        normalization; P (5, ROW) finger problems (pack_finger), their per-cycle part is written here;
+        palm: the constant squared distance of the palm origin. Frame 0 starts from k0 (n_command,);
+        with warm, frame t starts from frame t-1's k*, else from k0; k (T, n_command) receives k*;
+        q (T, n_command) enters holding the held joints' values and receives the robot commands [rad];
+        stats (T, 4) receives D, D_k1, iterations, evaluations. D runs over the palm origin and the
+        points of the fingers with n > 0. Returns how many human angles were clipped.
+        """
+        work, ones, th = np.empty((5, 3)), np.ones(MAX_JOINTS), np.empty(MAX_JOINTS)
+        kf, kbf = np.empty(MAX_JOINTS), np.empty((MAX_JOINTS, 2))
+        clipped = 0
+        for t in range(th_h.shape[0]):
+            _copy(k[t], k[t - 1] if warm and t > 0 else k0)
+            clipped += _clip_human(th_h[t], rom)
+            cost, cost_k1, iters, evals, points = palm, palm, 0, 0, 1
+            for f in range(5):
+                F = P[f]
+                n = _begin_finger(F, f, hp, th_h[t], sh, oh, k[t], kf, kbf, work)
+                if n == 0:
+                    continue
+                points += 5
+                x, xb, y = kf[:n], kbf[:n], th[:n]
+                if method == FIXED:
+                    x[:] = 1.0
+                    it, ev = 0, 0
+                elif method == GOLDEN:
+                    it, ev = golden_sweeps(x, xb, eps, sweeps, F, work, y, q[t])
+                elif method == NELDER_MEAD:
+                    it, ev = nelder_mead_from(x, xb, F, work, y, q[t])
+                elif method == REFINED:
+                    it, ev = refined(x, xb, eps, sweeps, F, work, y, q[t])
+                else:
+                    it, ev = exhaustive(x, xb, eps, sweeps, F, work, y, q[t])
+                iters += it
+                evals += ev
+                cost_k1 += mapped_cost(ones[:n], F, work, y, q[t])
+                cost += mapped_cost(x, F, work, y, q[t])
+                for i in range(n):
+                    k[t, int(F[IDX + i])] = kf[i]
+                    q[t, int(F[IDX + i])] = th[i]
+            stats[t, 0] = np.sqrt(cost / points)
+            stats[t, 1] = np.sqrt(cost_k1 / points)
+            stats[t, 2] = iters
+            stats[t, 3] = evals
+        return clipped
+
+    return map_frames
+
+
+MAP_FRAMES = tuple(_kernel(method) for method in range(len(METHODS)))  # the kernel of each METHODS code
+_V, _M = types.float64[::1], types.float64[:, ::1]  # a C-contiguous vector, matrix
+# the argument types of a kernel as the Mapper passes them (online and batch): its one compiled specialization
+MAP_FRAMES_SIGNATURE = types.int64(
+    _M, _M, _M, _M, _M, _M, types.float64, types.float64, types.int64, types.boolean, _V, _M, _M, _M
+)
+
+
+def compile_kernel(method: int) -> None:
+    """Compile the kernel of one optimizer (a METHODS code) for MAP_FRAMES_SIGNATURE, or load it from
+    numba's cache: the wait of its first cycle (seconds on a first start, then well under one), paid ahead."""
+    MAP_FRAMES[method].compile(MAP_FRAMES_SIGNATURE)
+
+
+def kernel_loaded(method: int) -> bool:
+    """True once the kernel of this optimizer is compiled or loaded in this process."""
+    return bool(MAP_FRAMES[method].signatures)

@@ -198,9 +198,9 @@ class Mapper:
             self._k[:] = 1.0
         th_r = self.target.hold.copy()
         n, c = self.norm, self.config
-        clipped = kernels.map_frame(
-            self._th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm,
-            c.eps, c.sweeps, self._method, self._k, th_r, self._stats,
+        clipped = kernels.MAP_FRAMES[self._method](  # a trajectory of one frame, starting from k*
+            self._th_h[None], self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm,
+            c.eps, c.sweeps, False, self._k, self._k[None], th_r[None], self._stats[None],
         )  # fmt: skip
         s = self._stats
         return MapResult(th_r, self._k.copy(), s[0], s[1], int(s[2]), int(s[3]), time.perf_counter() - t0, clipped)
@@ -217,9 +217,9 @@ class Mapper:
         th_r = np.tile(self.target.hold, (T, 1))
         n, c = self.norm, self.config
         k0 = self._k.copy() if c.warm_start else np.ones(len(self.joint_names))
-        clipped = kernels.map_frames(
+        clipped = kernels.MAP_FRAMES[self._method](
             th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm,
-            c.eps, c.sweeps, self._method, c.warm_start, k0, k, th_r, stats,
+            c.eps, c.sweeps, c.warm_start, k0, k, th_r, stats,
         )  # fmt: skip
         if T:
             self._k[:] = k[-1]

@@ -50,7 +50,9 @@ kernels: tens of seconds on a first start, then loaded from numba's cache) and "
 normalization bounds: computed meanwhile by a spawned process on a first start, then read from the
 disk cache), while the loop thread publishes metrics with the phase every `status_period_s`; then
 "waiting" until the first glove sample and "mapping" from the first cycle on. Glove samples that
-arrive meanwhile are superseded (counted as dropped) by newer ones.
+arrive meanwhile are superseded (counted as dropped) by newer ones. Each optimizer has a kernel of
+its own (only the configured one is compiled at start): the first switch to another one says
+"compiling" again until its kernel is compiled (seconds) or loaded from the cache, then maps with it.
 
 Timing: the loop thread asks for SCHED_FIFO `realtime_priority` (app/realtime.py) once the Mapper is
 built, so a browser or dashboard on the same machine does not preempt a cycle; refused, it runs
@@ -67,13 +69,14 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from app.errors import ConfigError, HandmapError
 from app.hands.model import load_hand
 from app.hands.profile import load_robot, robot_joint_names
+from app.mapping import kernels
 from app.mapping.limits import MotionLimiter, MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig, MapResult
 from app.mapping.warmup import ready_mapper
@@ -98,6 +101,7 @@ from app.transport.session import COMMAND, METRICS, Session, SessionConfig, decl
 from app.validate import check_fields
 
 log = logging.getLogger("app.mapper")
+T = TypeVar("T")
 ROBOT_STATE_FRESH_S = 0.5  # a robot/state older than this is not where an engaged mapper starts from [s]
 ROBOT_STATE_WAIT_S = 1.0  # an engaged mapper with no robot/state and no last command waits this long for one [s]
 PHASES = {  # the node's start-up phase (metrics `phase`) -> what it is doing, as the dashboard says it
@@ -423,31 +427,45 @@ class MapperNode(Node):
 
     # ----------------------------------------------------------------- the loop
 
-    def _warm_up(self) -> Mapper | None:
-        """Build the Mapper and compile its kernels on a worker thread, while this thread publishes the
-        phase every status_period_s; the Mapper, or None when the node is stopped first."""
-        built: Future[Mapper] = Future()
+    def _aside(self, work: Callable[[], T]) -> T | None:
+        """work() on a worker thread while this (the loop) thread publishes metrics with the phase every
+        status_period_s; its result (its exception is raised here), or None when the node is stopped first."""
+        done: Future[T] = Future()
 
-        def build() -> None:
-            t0 = time.perf_counter()
+        def run() -> None:
             try:
-                mapper = ready_mapper(self.human, self.robot, self.mapper_config, self._enter)
+                done.set_result(work())
             except Exception as e:  # raised again on the loop thread, which logs it
-                built.set_exception(e)
-                return
-            log.info("mapper: ready to map after %.1f s", time.perf_counter() - t0)
-            built.set_result(mapper)
+                done.set_exception(e)
 
-        threading.Thread(target=build, name="mapper-warm-up", daemon=True).start()
+        threading.Thread(target=run, name="mapper-aside", daemon=True).start()
         while not self._stop.is_set():
             try:
-                mapper = built.result(timeout=self.config.status_period_s)
+                return done.result(timeout=self.config.status_period_s)
             except TimeoutError:
                 self._publish_metrics(None, time.time())
-                continue
-            self._enter("waiting")
-            return mapper
         return None
+
+    def _warm_up(self) -> Mapper | None:
+        """The Mapper, its kernel compiled and its bounds computed (app/mapping/warmup.py), or None when
+        the node is stopped first."""
+        t0 = time.perf_counter()
+        mapper = self._aside(lambda: ready_mapper(self.human, self.robot, self.mapper_config, self._enter))
+        if mapper is not None:
+            log.info("mapper: ready to map after %.1f s", time.perf_counter() - t0)
+            self._enter("waiting")
+        return mapper
+
+    def _compile_for(self, config: MapperConfig) -> None:
+        """Compile (or load) the kernel of config's optimizer if this process has not yet: the first switch
+        to an optimizer waits for it, saying "compiling" meanwhile; the next cycle then uses it."""
+        method = kernels.METHODS[config.optimizer]
+        if kernels.kernel_loaded(method):
+            return
+        previous = self.phase
+        self._enter("compiling")
+        self._aside(lambda: kernels.compile_kernel(method))
+        self._enter(previous)
 
     def _loop(self) -> None:
         cfg = self.config
@@ -466,6 +484,9 @@ class MapperNode(Node):
             with self._lock:
                 pending, self._pending_config = self._pending_config, None
             if pending is not None:
+                self._compile_for(pending)
+                if self._stop.is_set():
+                    break
                 mapper.set_config(pending)
             now = time.time()
             if letter is None:

@@ -39,6 +39,7 @@ from app.transport.session import Session, TransportError
 log = logging.getLogger("app.mapper.remote")
 
 SILENT_AFTER_S = 1.0  # no metrics for this long: the mapper counts as stale (it sends them every 0.1 s)
+STARTING_SILENT_AFTER_S = 5.0  # ... while it compiles or waits for bounds: the compiler can hold its interpreter
 _ROBOT_VECTORS = ("theta_r", "theta_mapped", "k")  # one value per robot command joint
 _NUMBERS = ("D", "D_k1", "cycle_us", "glove_stamp", "t_received", "t_published")
 _COUNTS = ("seq", "iterations", "evaluations", "clipped")
@@ -343,24 +344,29 @@ class RemoteMapper:
         with self._lock:
             return self._status is not None
 
+    def _silent_locked(self) -> bool:
+        """No metrics yet, or none for SILENT_AFTER_S (STARTING_SILENT_AFTER_S while it warms up)."""
+        if self._status is None:
+            return True
+        warming_up = self._status["phase"] in ("compiling", "normalization")
+        return time.monotonic() - self._t_metrics >= (STARTING_SILENT_AFTER_S if warming_up else SILENT_AFTER_S)
+
     @property
     def connected(self) -> bool:
         """True while metrics arrive (the mapper sends them at least every 0.1 s)."""
         with self._lock:
-            return self._status is not None and time.monotonic() - self._t_metrics < SILENT_AFTER_S
+            return not self._silent_locked()
 
     @property
     def stale(self) -> bool:
         """True when the mapper reports stale input, or when it has gone silent."""
         with self._lock:
-            silent = self._status is None or time.monotonic() - self._t_metrics >= SILENT_AFTER_S
-            return silent or bool(self._status and self._status["stale"])
+            return self._silent_locked() or bool(self._status and self._status["stale"])
 
     def glove_rate_hz(self) -> float:
         """Glove samples the mapper took per second (0 while it is silent)."""
         with self._lock:
-            silent = self._status is None or time.monotonic() - self._t_metrics >= SILENT_AFTER_S
-            return 0.0 if silent or self._status is None else self._status["glove_rate_hz"]
+            return 0.0 if self._silent_locked() or self._status is None else self._status["glove_rate_hz"]
 
     def counters(self) -> dict[str, Any]:
         """The mapper's counters as of its newest metrics (zeros before the first)."""

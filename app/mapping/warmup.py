@@ -40,7 +40,7 @@ def ready_mapper(
         )
         helper.start()
     on_phase("compiling")
-    kernels.compile_map_frame()
+    kernels.compile_kernel(kernels.METHODS[config.optimizer])
     on_phase("normalization")
     if helper is not None:
         helper.join()
