@@ -385,8 +385,10 @@ class Dashboard:
             reduction=self.plots.last_reduction,
             clients=len(self._server.get_clients()),
             recording=None if recording is None else f"{recording.path.name} ({recording.rows} rows)",
-            extra=[] if self.mapper.connected else [f"no metrics from the mapper on {self.keys.mapper_metrics}: "
-                                                    "is its process (`handmap mapper`) running?"],
+            extra=[] if self.mapper.connected or not self.mapper.heard else [
+                f"no metrics from the mapper on {self.keys.mapper_metrics}: is its process (`handmap mapper`) "
+                "running?"],
+            starting=self.mapper.starting(),
             robot=f"{self.robot.name}, {len(joints)} joints",
             tracking_joint="" if track is None else joints[int(np.argmax(track))],
         )  # fmt: skip
