@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_util import running, script, stop_with_sigterm, wait_for_line
 from deadlines import deadline_s, wait_until
 from node_util import Recorder, processes, recording
 from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
-from test_demo import child, stop_with_sigterm, wait_for_line
 from zenoh_util import endpoint, free_port, session
 
 from app.cli import main
@@ -344,8 +344,8 @@ def test_the_demo_runs_a_left_hand(tmp_path):
     """`handmap demo --hand left`: the page is served (its scene holds the left pair) and the left
     robot follows the mapper process's commands on handmap/left; nothing goes to handmap/right."""
     zenoh = endpoint(free_port())
-    args = ["demo", "--hand", "left", "--port", str(free_port()), "--listen", zenoh]
-    with child(args, tmp_path) as (proc, lines):
+    args = [script("handmap"), "demo", "--hand", "left", "--port", str(free_port()), "--listen", zenoh]
+    with running(args, tmp_path) as (proc, lines):
         wait_for_line(proc, lines, "dashboard at http://", deadline_s(STARTUP_S))
         everything_right = Keys(hand="right").everything
         with (
