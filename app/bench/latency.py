@@ -45,7 +45,8 @@ import numpy as np
 
 from app.bench.children import Child, ChildError, Children, free_port
 from app.errors import HandmapError
-from app.transport.codec import DecodeError, decode_joints, encode_joints
+from app.mapping.node import READY_PHASES
+from app.transport.codec import DecodeError, decode_joints, decode_json_object, encode_joints
 from app.transport.keys import Keys
 from app.transport.query import ask
 from app.transport.session import COMMAND, Session, SessionConfig, TransportError, open_session, put
@@ -157,6 +158,37 @@ def _glove_counts(text: str) -> tuple[int, int, int]:
     return int(m.group(1)), int(m.group(2)), int(m.group(3))
 
 
+def wait_ready_to_map(session: Session, keys: Keys, mapper: Child) -> None:
+    """Wait until a `handmap mapper` child answers its config queryable and its metrics say it maps what it
+    gets (READY_PHASES: its kernel compiled, its bounds at hand); raises ChildError after STARTUP_S."""
+    ready = threading.Event()
+
+    def on_metrics(sample: Any) -> None:
+        try:
+            if decode_json_object(sample.payload.to_bytes()).get("phase") in READY_PHASES:
+                ready.set()
+        except DecodeError:
+            pass
+
+    subscriber = session.declare_subscriber(keys.mapper_metrics, on_metrics)
+    try:
+        deadline = time.monotonic() + STARTUP_S
+        while not (ready.is_set() and _answers(session, keys)):
+            if not mapper.alive() or time.monotonic() > deadline:
+                raise ChildError(f"the mapper was not ready to map within {STARTUP_S:g} s: {mapper.tail()}")
+            time.sleep(0.05)
+    finally:
+        subscriber.undeclare()
+
+
+def _answers(session: Session, keys: Keys) -> bool:
+    try:
+        ask(session, keys.mapper_config, timeout=0.5)
+        return True
+    except TransportError:
+        return False
+
+
 def _last_metrics(raw: list[tuple[float, bytes]]) -> dict[str, Any] | None:
     for _, payload in reversed(raw):
         try:
@@ -189,17 +221,10 @@ class LatencyBench:
             "relay", "app.bench.relay", "--listen", _endpoint(self.listen["raw"]), *sink,
             "--in-key", raw.glove_joints, "--out-key", raw.robot_command, "--pad", str(self.config.pad_bytes),
         )  # fmt: skip
-        self._wait_for(lambda: self._answers(pipe), self.mapper, "the mapper's config queryable")
+        wait_ready_to_map(self.session, pipe, self.mapper)
         probe = encode_joints(np.zeros(20), stamp=time.time(), seq=0)
         self._wait_for(lambda: self._echoes(raw, probe), self.relay, "the relay's echo")
         self.sink.clear()
-
-    def _answers(self, keys: Keys) -> bool:
-        try:
-            ask(self.session, keys.mapper_config, timeout=0.5)
-            return True
-        except TransportError:
-            return False
 
     def _echoes(self, keys: Keys, probe: bytes) -> bool:
         put(self.session, keys.glove_joints, probe, COMMAND)

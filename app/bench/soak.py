@@ -22,12 +22,11 @@ from typing import Any
 import numpy as np
 
 from app.bench.children import ChildError, Children, free_port
-from app.bench.latency import STARTUP_S, json_ready
+from app.bench.latency import json_ready, wait_ready_to_map
 from app.errors import HandmapError
 from app.transport.codec import DecodeError, decode_joints
 from app.transport.keys import Keys
-from app.transport.query import ask
-from app.transport.session import SessionConfig, TransportError, open_session
+from app.transport.session import SessionConfig, open_session
 
 log = logging.getLogger("app.bench.soak")
 MB = 1024.0 * 1024.0
@@ -85,14 +84,7 @@ def soak_benchmark(config: SoakConfig | None = None, log_dir: Path | None = None
                 mapper = children.handmap(
                     "mapper", "mapper", "--engaged", "--listen", endpoint, "--prefix", keys.prefix, "--hand", keys.hand
                 )
-                deadline = time.monotonic() + STARTUP_S
-                while True:
-                    try:
-                        ask(session, keys.mapper_config, timeout=0.5)
-                        break
-                    except TransportError:
-                        if time.monotonic() > deadline or not mapper.alive():
-                            raise ChildError(f"the mapper did not come up: {mapper.tail()}") from None
+                wait_ready_to_map(session, keys, mapper)
                 glove = children.handmap(
                     "glove", "glove", "--connect", endpoint, "--prefix", keys.prefix, "--hand", keys.hand,
                     "--rate", f"{config.rate_hz:g}", "--duration", f"{config.seconds:g}", "--motion", "random",

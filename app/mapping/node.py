@@ -110,6 +110,7 @@ PHASES = {  # the node's start-up phase (metrics `phase`) -> what it is doing, a
     "waiting": "waiting for glove samples",
     "mapping": "mapping",
 }
+READY_PHASES = ("waiting", "mapping")  # the phases of a node that maps the glove samples it gets
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile, load_robot, robot_joint_names
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig, MapResult
-from app.mapping.node import PHASES, Cycle, CycleListeners, Engagement
+from app.mapping.node import PHASES, READY_PHASES, Cycle, CycleListeners, Engagement
 from app.transport.codec import DecodeError, EncodeError, Reject, decode_json_object, encode_json
 from app.transport.keys import Keys
 from app.transport.query import ask, ask_later
@@ -176,8 +176,8 @@ class RemoteMapper:
         self._rejects.flush()
 
     def wait_ready(self, timeout: float) -> bool:
-        """Wait until the mapper answers its config queryable (it is up and connected, and may still be
-        warming up: see phase()); True if it did."""
+        """Wait until the mapper answers its config queryable and its metrics say it maps what it gets
+        (READY_PHASES; a mapper that names no phase counts as ready); True if both within timeout [s]."""
         deadline = time.monotonic() + timeout
         while True:
             try:
@@ -187,9 +187,15 @@ class RemoteMapper:
                     return False
                 time.sleep(0.1)
                 continue
-            if ok:
-                self._take_config(body, None)
-            return ok
+            if not ok:
+                return False
+            self._take_config(body, None)
+            break
+        while not (self.heard and self.phase() in (None, *READY_PHASES)):
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
 
     # ----------------------------------------------------------------- configuration
 
@@ -348,7 +354,7 @@ class RemoteMapper:
         """No metrics yet, or none for SILENT_AFTER_S (STARTING_SILENT_AFTER_S while it warms up)."""
         if self._status is None:
             return True
-        warming_up = self._status["phase"] in ("compiling", "normalization")
+        warming_up = self._status["phase"] not in (None, *READY_PHASES)
         return time.monotonic() - self._t_metrics >= (STARTING_SILENT_AFTER_S if warming_up else SILENT_AFTER_S)
 
     @property
