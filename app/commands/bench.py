@@ -91,7 +91,10 @@ def run(args: argparse.Namespace) -> int:
             "robots": robot_comparison(args.robot, args.keypoints, cycles=min(args.cycles, 5000)),
         }
         print(format_comparison(result["robots"]))
-        return _written(args, result)
+        if args.json:
+            args.json.write_text(json.dumps(result, indent=2))
+            print(f"wrote {args.json}")
+        return 0
     result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, cycles=args.cycles)}
     print(format_mapping(result["mapping"]))
     if args.sim_seconds > 0:
@@ -102,7 +105,10 @@ def run(args: argparse.Namespace) -> int:
             f"simulation {sim['model']} (MuJoCo {sim['mujoco']}, {1e3 * float(sim['timestep']):g} ms step): "
             f"{float(sim['steps_per_s']):,.0f} steps/s, {float(sim['realtime_factor']):.1f}x real time"
         )
-    return _written(args, result)
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+        print(f"wrote {args.json}")
+    return 0
 
 
 def _running_system(args: argparse.Namespace, info: dict) -> int:
@@ -118,7 +124,10 @@ def _running_system(args: argparse.Namespace, info: dict) -> int:
     if args.soak:
         result["soak"] = soak_benchmark(SoakConfig(seconds=args.soak))
         print(format_soak(result["soak"]))
-    return _written(args, result)
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+        print(f"wrote {args.json}")
+    return 0
 
 
 def _startup(args: argparse.Namespace, info: dict) -> int:
@@ -128,11 +137,6 @@ def _startup(args: argparse.Namespace, info: dict) -> int:
     config = StartupConfig(repeats=args.startup_repeats, timeout_s=args.startup_timeout)
     result = {"machine": info, "startup": startup_benchmark(config)}
     print(format_startup(result["startup"]))
-    return _written(args, result)
-
-
-def _written(args: argparse.Namespace, result: dict) -> int:
-    """Write result to --json (if given, saying so); the exit status 0."""
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
         print(f"wrote {args.json}")
