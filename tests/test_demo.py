@@ -9,16 +9,18 @@ robot state and gets the mapper's configuration), and stop cleanly on SIGTERM.
 from __future__ import annotations
 
 import json
+import os
 import socket
 import time
 import urllib.request
 
 import pytest
-from cli_util import running, script, stop_with_sigterm, url_in, wait_for_line
+from cli_util import REPO, running, script, stop_with_sigterm, url_in, wait_for_line
 from deadlines import deadline_s, wait_until
 
 from app.dashboard.stack import open_listening_session
 from app.glove.node import GloveConfig, GloveNode
+from app.hands.profile import ROBOTS_ENV, robot_search_path
 from app.transport.codec import decode_joints
 from app.transport.keys import Keys
 from app.transport.query import ask
@@ -84,7 +86,14 @@ def test_handmap_demo_runs_a_urdf_robot(tmp_path):
         "--listen",
         f"tcp/127.0.0.1:{zenoh_port}",
     ]
-    with running(args, tmp_path) as (proc, lines):
+    # the child runs in tmp_path: it finds the URDF where this process did (../shared/robots is seen
+    # from the current directory)
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(REPO),
+        ROBOTS_ENV: os.pathsep.join(str(p.resolve()) for p in robot_search_path()),
+    }
+    with running(args, tmp_path, env) as (proc, lines):
         url = url_in(wait_for_line(proc, lines, "dashboard at http://", STARTUP_S))
         with urllib.request.urlopen(url, timeout=deadline_s(10)) as response:
             assert response.status == 200

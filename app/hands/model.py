@@ -114,10 +114,13 @@ def mirrored(hand: HandModel, name: str | None = None, description: str | None =
 
 
 def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) @ Ry(pitch) @ Rx(roll), angles in radians -> (3, 3) (URDF's rpy)."""
-    from scipy.spatial.transform import Rotation  # here: loading a model needs no scipy otherwise
-
-    return Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
+    """R = Rz(yaw) @ Ry(pitch) @ Rx(roll), angles in radians -> (3, 3) (URDF's rpy). In numpy, not
+    scipy's Rotation: loading a model (the glove does) must not import scipy (tests/test_cli.py)."""
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
 
 
 def available_models() -> list[str]:

@@ -43,7 +43,7 @@
       <geom class="visual" mesh="palm" material="skin" />
       <geom class="collision" type="mesh" mesh="palm" />
       <site name="palm_origin" />
-      <body name="thumb_knuckle" pos="-0.028 -0.022 0.012" quat="0.79925205809303 -0.5067703673777382 0.04125940105679169 -0.32043346299399333" gravcomp="1">
+      <body name="thumb_knuckle" pos="-0.028 -0.022 0.012" quat="0.79925205809303 -0.5067703673777381 0.04125940105679168 -0.3204334629939933" gravcomp="1">
         <inertial pos="0.0 0.0 0.0" mass="0.000420714" fullinertia="3.41233e-09 3.41233e-09 3.41233e-09 0.0 0.0 0.0" />
         <joint name="thumb_abd" range="-0.5235987755982988 0.5235987755982988" />
         <site name="thumb_p1" />

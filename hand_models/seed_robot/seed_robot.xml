@@ -49,7 +49,7 @@
       <geom class="visual" mesh="palm" material="metal" />
       <geom class="collision" type="mesh" mesh="palm" />
       <site name="palm_origin" />
-      <body name="thumb_knuckle" pos="-0.02 -0.032 0.015" quat="0.7957964256664973 -0.49387377158963564 0.09943218534647828 -0.33602081356588476" gravcomp="1">
+      <body name="thumb_knuckle" pos="-0.02 -0.032 0.015" quat="0.7957964256664973 -0.4938737715896355 0.09943218534647828 -0.3360208135658847" gravcomp="1">
         <inertial pos="0.005 0.0 0.0" mass="0.00493689" fullinertia="1.8227e-07 1.98001e-07 1.97992e-07 0.0 0.0 0.0" />
         <joint name="thumb_abd" range="-0.3490658503988659 0.3490658503988659" />
         <geom class="axle" size="0.00693 0.01134" material="dark" />

@@ -28,7 +28,7 @@
     </collision>
   </link>
   <joint name="thumb_abd" type="revolute">
-    <origin xyz="-0.02 0.032 0.015" rpy="-2.0943951023931957 -0.17453292519943298 0.6981317007977317" />
+    <origin xyz="-0.02 0.032 0.015" rpy="-2.0943951023931957 -0.17453292519943295 0.6981317007977318" />
     <parent link="palm" />
     <child link="thumb_knuckle" />
     <axis xyz="0 0 1" />
