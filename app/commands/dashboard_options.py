@@ -1,4 +1,5 @@
-"""What `handmap demo` and `handmap serve` share: the dashboard options and running the stack until a signal."""
+"""What `handmap demo` and `handmap serve` share: their options, the stack they describe, and running it
+until a signal."""
 
 from __future__ import annotations
 
@@ -10,13 +11,46 @@ import time
 from pathlib import Path
 from types import FrameType
 
+from app.commands.mapper_options import (
+    add_mapper_arguments,
+    add_mapper_node_arguments,
+    mapper_config_from_args,
+    mapper_node_config_from_args,
+)
 from app.commands.running import freeze_startup_objects
 from app.dashboard.app import DashboardConfig
 from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
 from app.dashboard.stack import Stack, StackConfig
+from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.session import DEFAULT_ENDPOINT
 
 STATUS_EVERY_S = 10.0
+
+
+def add_stack_arguments(p: argparse.ArgumentParser, engaged: bool = False) -> None:
+    """The options of a stack command: the mapper's, its node's (starting engaged or not), the
+    dashboard's and the Zenoh session's (listening on DEFAULT_ENDPOINT)."""
+    add_mapper_arguments(p)
+    add_mapper_node_arguments(p, engaged=engaged)
+    add_dashboard_arguments(p)
+    add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
+
+
+def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> StackConfig:
+    """The session, mapper and dashboard of the options; no glove and no robot (a command adds its own).
+    fallback_listen: may the session listen on a free port when the endpoint is taken."""
+    keys = keys_from_args(args)
+    return StackConfig(
+        session=session_config_from_args(args),
+        fallback_listen=fallback_listen,
+        keys=keys,
+        mapper=mapper_node_config_from_args(args, keys),
+        mapper_config=mapper_config_from_args(args),
+        glove=None,
+        robot=None,
+        dashboard=dashboard_config_from_args(args),
+    )
 
 
 def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:

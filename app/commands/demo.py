@@ -7,21 +7,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+from dataclasses import replace
 
-from app.commands.dashboard_options import add_dashboard_arguments, dashboard_config_from_args, run_stack
-from app.commands.mapper_options import (
-    add_mapper_arguments,
-    add_mapper_node_arguments,
-    mapper_config_from_args,
-    mapper_node_config_from_args,
-    models_from_args,
-)
-from app.dashboard.stack import StackConfig
+from app.commands.dashboard_options import add_stack_arguments, run_stack, stack_config_from_args
+from app.commands.mapper_options import models_from_args
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig
 from app.robot.node import RobotNodeConfig
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
-from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.demo")
 
@@ -33,27 +25,15 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the demo motion (default: 0)")
     p.add_argument("--speed", type=float, default=1.0, help="motion speed, 1 = real time (default: 1)")
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
-    add_mapper_arguments(p)
-    add_mapper_node_arguments(p, engaged=True)
-    add_dashboard_arguments(p)
-    add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
+    add_stack_arguments(p, engaged=True)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run everything until Ctrl-C / SIGTERM (or --duration)."""
-    keys = keys_from_args(args)
+    config = stack_config_from_args(args, fallback_listen=args.listen is None and args.zenoh_config is None)
+    keys = config.keys
     human, robot = models_from_args(args)
-    config = StackConfig(
-        session=session_config_from_args(args),
-        fallback_listen=args.listen is None and args.zenoh_config is None,
-        keys=keys,
-        mapper=mapper_node_config_from_args(args, keys),
-        mapper_config=mapper_config_from_args(args),
-        glove=GloveConfig(
-            motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=human, keys=keys
-        ),
-        robot=RobotNodeConfig(robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror),
-        dashboard=dashboard_config_from_args(args),
-    )
-    return run_stack(config, "demo", log, args.duration)
+    glove = GloveConfig(motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=human, keys=keys)
+    robot_node = RobotNodeConfig(robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror)
+    return run_stack(replace(config, glove=glove, robot=robot_node), "demo", log, args.duration)
