@@ -78,8 +78,8 @@ def test_chain_points_agree_with_yourdfpy(name: str) -> None:
 
 @pytest.mark.parametrize("name", PROFILES)
 def test_chain_points_agree_with_mujoco(name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    profile = _profile(name)  # before the chdir: ../shared/robots is seen from the current directory
     monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT (mesh warnings) into the working folder
-    profile = _profile(name)
     model = mujoco_model(profile.tree.path, tmp_path)
     data = mujoco.MjData(model)
     q = random_commands(profile, N_SAMPLES, seed=11)
