@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import psutil
 
-from app.bench.stats import percentiles_us
+from app.bench.stats import percentiles_us, write_json
 
 log = logging.getLogger("app.bench.dashboard")
 
@@ -347,9 +347,7 @@ def run_from_args(args: argparse.Namespace, info: dict) -> int:
             f"memory over {memory['minutes']:g} min with {clients} clients: {memory['rss_mb_start']:.0f} -> "
             f"{memory['rss_mb_end']:.0f} MB (second half {memory['rss_mb_slope_per_min']:+.2f} MB/min)"
         )
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=2))
-        print(f"wrote {args.json}")
+    write_json(args.json, results)
     return 0
 
 

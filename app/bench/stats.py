@@ -1,6 +1,9 @@
-"""Summary figures of timings."""
+"""Summary figures of timings, and writing a benchmark's figures as JSON."""
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import numpy as np
 
@@ -18,3 +21,10 @@ def percentiles_us(seconds: np.ndarray) -> dict[str, float]:
         "p99_us": float(np.percentile(us, 99)),
         "max_us": float(us.max()),
     }
+
+
+def write_json(path: Path | None, result: dict) -> None:
+    """Write result to path as indented JSON and say so (nothing when path is None: no --json)."""
+    if path is not None:
+        path.write_text(json.dumps(result, indent=2))
+        print(f"wrote {path}")

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import importlib.metadata
-import json
 import os
 import platform
 from pathlib import Path
 
 from app.bench import dashboard as dashboard_bench
 from app.bench.mapping import DEMO_MOTIONS, format_comparison, format_mapping, mapping_benchmark, robot_comparison
+from app.bench.stats import write_json
 
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
 
@@ -99,9 +99,7 @@ def run(args: argparse.Namespace) -> int:
             "robots": robot_comparison(args.robot, args.keypoints, args.trajectory, cycles=min(args.cycles, 5000)),
         }
         print(format_comparison(result["robots"]))
-        if args.json:
-            args.json.write_text(json.dumps(result, indent=2))
-            print(f"wrote {args.json}")
+        write_json(args.json, result)
         return 0
     result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, args.trajectory, cycles=args.cycles)}
     print(format_mapping(result["mapping"]))
@@ -113,9 +111,7 @@ def run(args: argparse.Namespace) -> int:
             f"simulation {sim['model']} (MuJoCo {sim['mujoco']}, {1e3 * float(sim['timestep']):g} ms step): "
             f"{float(sim['steps_per_s']):,.0f} steps/s, {float(sim['realtime_factor']):.1f}x real time"
         )
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=2))
-        print(f"wrote {args.json}")
+    write_json(args.json, result)
     return 0
 
 
@@ -132,9 +128,7 @@ def _running_system(args: argparse.Namespace, info: dict) -> int:
     if args.soak:
         result["soak"] = soak_benchmark(SoakConfig(seconds=args.soak))
         print(format_soak(result["soak"]))
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=2))
-        print(f"wrote {args.json}")
+    write_json(args.json, result)
     return 0
 
 
@@ -145,7 +139,5 @@ def _startup(args: argparse.Namespace, info: dict) -> int:
     config = StartupConfig(repeats=args.startup_repeats, timeout_s=args.startup_timeout)
     result = {"machine": info, "startup": startup_benchmark(config)}
     print(format_startup(result["startup"]))
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=2))
-        print(f"wrote {args.json}")
+    write_json(args.json, result)
     return 0
