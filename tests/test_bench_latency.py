@@ -20,7 +20,7 @@ WARMUP_S = 0.1  # the benchmark leaves out the first WARMUP_S * rate seqs of eac
 
 def sane(stats: dict, at_most: int) -> None:
     assert 0 < stats["n"] <= at_most, stats
-    assert 0 < stats["p50_us"] <= stats["p99_us"] <= stats["max_us"], stats
+    assert 0 < stats["median_us"] <= stats["p99_us"] <= stats["max_us"], stats
 
 
 @pytest.fixture(scope="module")
@@ -46,11 +46,12 @@ def test_latency_figures_are_sane(latency: dict) -> None:
         assert abs(raw["bytes"]["out"] - pipe["bytes"]["out"]) < 0.1 * pipe["bytes"]["out"]  # same sizes
         stages = pipe["stages"]
         for name in ("glove_to_mapper", "hand_over", "mapper_to_sink"):
-            assert stages[name]["n"] == pipe["pipeline"]["n"] and stages[name]["p50_us"] > 0
+            assert stages[name]["n"] == pipe["pipeline"]["n"] and stages[name]["median_us"] > 0
         assert (
-            0 < stages["map"]["p50_us"] <= stages["map"]["p99_us"] and 0 < stages["map"]["n"] <= pipe["pipeline"]["n"]
+            0 < stages["map"]["median_us"] <= stages["map"]["p99_us"]
+            and 0 < stages["map"]["n"] <= pipe["pipeline"]["n"]
         )
-        assert stages["glove_to_mapper"]["p50_us"] < pipe["pipeline"]["p50_us"]
+        assert stages["glove_to_mapper"]["median_us"] < pipe["pipeline"]["median_us"]
         counters = pipe["pipeline"]["mapper"]
         assert counters["rejected"] == 0 and counters["received"] >= pipe["counted"] - pipe["pipeline"]["lost"]
         assert counters["taken"] + counters["dropped"] == counters["received"]

@@ -282,7 +282,7 @@ def format_dashboard(result: dict) -> str:
         m = p["mapper"]
         line = (
             f"  {'with   ' if p['dashboard'] else 'without'}: mapper cycle median {m['median_us']:.0f} us, "
-            f"p99 {m['p99_us']:.0f} us, max {m['max_us']:.0f} us ({m['cycles']} cycles)"
+            f"p99 {m['p99_us']:.0f} us, max {m['max_us']:.0f} us ({m['n']} cycles)"
         )
         if p["dashboard"]:
             frames = ", ".join(f"{f:.0f}" for f in p["client_frames_per_s"])

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from app.bench.children import Child, ChildError, Children, free_port
+from app.bench.stats import percentiles_us
 from app.errors import HandmapError
 from app.mapping.node import READY_PHASES
 from app.transport.codec import DecodeError, decode_joints, decode_json_object, encode_joints
@@ -81,21 +82,6 @@ class LatencyConfig:
 
 def _endpoint(port: int) -> str:
     return f"tcp/127.0.0.1:{port}"
-
-
-def stats_us(seconds: Any) -> dict[str, float]:
-    """n, p50, p99, max and mean of latencies given in seconds, in microseconds (NaN when empty)."""
-    us = 1e6 * np.asarray(seconds, dtype=np.float64)
-    if us.size == 0:
-        nan = math.nan
-        return {"n": 0, "p50_us": nan, "p99_us": nan, "max_us": nan, "mean_us": nan}
-    return {
-        "n": int(us.size),
-        "p50_us": float(np.percentile(us, 50)),
-        "p99_us": float(np.percentile(us, 99)),
-        "max_us": float(us.max()),
-        "mean_us": float(us.mean()),
-    }
 
 
 class Sink:
@@ -298,7 +284,8 @@ class LatencyBench:
             "counted": counted,
             "achieved_hz": counted / cfg.seconds,
             "glove_overruns": overruns,
-            "one_way": stats_us(one_way) | {"lost": counted - len({m.seq for _, m, _ in direct if m.seq >= first})},
+            "one_way": percentiles_us(one_way)
+            | {"lost": counted - len({m.seq for _, m, _ in direct if m.seq >= first})},
             "bytes": {
                 "glove": float(np.mean([n for _, _, n in direct])) if direct else math.nan,
                 "out": float(np.mean([n for _, _, n in out])) if out else math.nan,
@@ -309,7 +296,7 @@ class LatencyBench:
         lost = counted - len(set(seqs))
         duplicates = len(seqs) - len(set(seqs))
         if path == "raw":
-            result["relay"] = stats_us([t - m.stamp for t, m in mine]) | {"lost": lost, "duplicates": duplicates}
+            result["relay"] = percentiles_us([t - m.stamp for t, m in mine]) | {"lost": lost, "duplicates": duplicates}
             return result
         cycle_us: dict[int, float] = {}
         for _, payload in metrics_raw:
@@ -332,17 +319,17 @@ class LatencyBench:
             failures = int(after["map_failures"]) - int((before or {}).get("map_failures", 0))
             published_commands = counters["taken"] - failures
             commands = {"published": published_commands, "received": len(out), "lost": published_commands - len(out)}
-        result["pipeline"] = stats_us(total) | {
+        result["pipeline"] = percentiles_us(total) | {
             "lost": lost,  # counted glove seqs without a command at the sink
             "duplicates": duplicates,
             "mapper": counters,  # received / taken / dropped (superseded: newest wins) / rejected glove samples
             "commands": commands,  # every command the mapper published, and how many reached the sink
         }
         result["stages"] = {
-            "glove_to_mapper": stats_us(hop1),
-            "hand_over": stats_us(hand_over),
-            "map": stats_us(mapped),
-            "mapper_to_sink": stats_us(hop2),
+            "glove_to_mapper": percentiles_us(hop1),
+            "hand_over": percentiles_us(hand_over),
+            "map": percentiles_us(mapped),
+            "mapper_to_sink": percentiles_us(hop2),
         }
         return result
 
@@ -440,16 +427,16 @@ def format_latency(result: dict[str, Any]) -> str:
         for i, (name, st) in enumerate(rows):
             load = (raw if i < 2 else pipe)["load_average_1min"]
             lines.append(
-                f"{rate if i == 0 else '':>6s} {name:22s} {st['n']:8d} {_us(st['p50_us'])} {_us(st['p99_us'])} "
+                f"{rate if i == 0 else '':>6s} {name:22s} {st['n']:8d} {_us(st['median_us'])} {_us(st['p99_us'])} "
                 f"{_us(st['max_us'])} {st['lost']:5d} {load:5.1f}"
             )
         stages = pipe["stages"]
         lines.append(
-            f"{'':6s}   stages p50/p99: glove->mapper {_us(stages['glove_to_mapper']['p50_us']).strip()}/"
+            f"{'':6s}   stages p50/p99: glove->mapper {_us(stages['glove_to_mapper']['median_us']).strip()}/"
             f"{_us(stages['glove_to_mapper']['p99_us']).strip()}, hand-over "
-            f"{_us(stages['hand_over']['p50_us']).strip()}/{_us(stages['hand_over']['p99_us']).strip()}, map "
-            f"{_us(stages['map']['p50_us']).strip()}/{_us(stages['map']['p99_us']).strip()}, mapper->sink "
-            f"{_us(stages['mapper_to_sink']['p50_us']).strip()}/{_us(stages['mapper_to_sink']['p99_us']).strip()}"
+            f"{_us(stages['hand_over']['median_us']).strip()}/{_us(stages['hand_over']['p99_us']).strip()}, map "
+            f"{_us(stages['map']['median_us']).strip()}/{_us(stages['map']['p99_us']).strip()}, mapper->sink "
+            f"{_us(stages['mapper_to_sink']['median_us']).strip()}/{_us(stages['mapper_to_sink']['p99_us']).strip()}"
         )
         mapper = pipe["pipeline"].get("mapper", {})
         lines.append(

@@ -3,20 +3,22 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 
-def percentiles_us(seconds: np.ndarray) -> dict[str, float]:
-    """(n,) durations [s] -> their count and median, p90, p99 and max [us] (all 0 for none)."""
-    us = 1e6 * np.asarray(seconds, dtype=float)
-    n = len(us)
-    if not n:
-        us = np.zeros(1)
+def percentiles_us(seconds: Any) -> dict[str, float]:
+    """(n,) durations [s] -> their count n and median, mean, p90, p99 and max [us] (NaN for none)."""
+    us = 1e6 * np.asarray(seconds, dtype=np.float64)
+    if us.size == 0:
+        return {"n": 0} | dict.fromkeys(("median_us", "mean_us", "p90_us", "p99_us", "max_us"), math.nan)
     return {
-        "cycles": n,
+        "n": int(us.size),
         "median_us": float(np.median(us)),
+        "mean_us": float(us.mean()),
         "p90_us": float(np.percentile(us, 90)),
         "p99_us": float(np.percentile(us, 99)),
         "max_us": float(us.max()),
