@@ -22,6 +22,7 @@ import sys
 import textwrap
 import threading
 
+import msgspec
 import numpy as np
 import pytest
 from conftest import random_postures
@@ -35,12 +36,13 @@ from app.errors import ConfigError
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES
 from app.mapping.mapper import MapperConfig
-from app.mapping.node import PHASES, MapperNode, MapperNodeConfig
+from app.mapping.metrics import PHASES, MetricsCycle, decode_metrics, encode_metrics, status_of
+from app.mapping.node import MapperNode, MapperNodeConfig
 from app.mapping.normalization import bounds_on_disk
 from app.mapping.process import MapperProcess, child_session_arguments
-from app.mapping.remote import RemoteMapper, decode_metrics
+from app.mapping.remote import RemoteMapper
 from app.realtime import raise_thread_priority
-from app.transport.codec import DecodeError, encode_json
+from app.transport.codec import DecodeError, EncodeError, encode_json
 from app.transport.session import COMMAND, SessionConfig, put
 
 
@@ -165,16 +167,26 @@ JUNK = st.one_of(
 
 
 def test_a_valid_metrics_message_decodes() -> None:
-    status, cycle = decode_metrics(encode_json(VALID))
+    message = decode_metrics(encode_json(VALID))
+    assert isinstance(message, MetricsCycle) and message.seq == 7 and len(message.k) == 20
+    status = status_of(message)
     assert status["config_version"] == 2 and status["counters"]["glove"]["rejected"] == 1
-    assert cycle is not None and cycle["seq"] == 7 and cycle["k"].shape == (20,)
-    status, cycle = decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "seq"}))
-    assert cycle is None and status["glove_rate_hz"] == 100.0
+    message = decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "seq"}))
+    assert not isinstance(message, MetricsCycle) and status_of(message)["glove_rate_hz"] == 100.0
+
+
+def test_the_node_encodes_the_schema_the_observers_decode() -> None:
+    sent = decode_metrics(encode_json(VALID))
+    assert decode_metrics(encode_metrics(sent)) == sent
+    with pytest.raises(DecodeError, match="Object missing required field `D`"):  # a cycle, all of it
+        decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "D"}))
+    with pytest.raises(EncodeError, match="D: NaN or infinity cannot go on the wire"):
+        encode_metrics(msgspec.structs.replace(sent, D=float("nan")))
 
 
 def test_the_phase_is_one_the_mapper_can_be_in_or_absent() -> None:
-    assert decode_metrics(encode_json({**VALID, "phase": "compiling"}))[0]["phase"] == "compiling"
-    assert decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "phase"}))[0]["phase"] is None
+    assert decode_metrics(encode_json({**VALID, "phase": "compiling"})).phase == "compiling"
+    assert decode_metrics(encode_json({k: v for k, v in VALID.items() if k != "phase"})).phase is None
     with pytest.raises(DecodeError, match="phase must be one of compiling, normalization"):
         decode_metrics(encode_json({**VALID, "phase": "napping"}))
 
@@ -182,8 +194,8 @@ def test_the_phase_is_one_the_mapper_can_be_in_or_absent() -> None:
 def test_robot_vectors_decode_for_the_robot_the_mapper_drives() -> None:
     robot = tuple(f"joint_{i}.0" for i in range(16))
     message = {**VALID, "robot_joints": list(robot), "k": [1.0] * 16, "theta_r": [0.1] * 16, "theta_mapped": [0.1] * 16}
-    _, cycle = decode_metrics(encode_json(message), robot)
-    assert cycle is not None and cycle["theta_r"].shape == (16,) and cycle["theta_h"].shape == (20,)
+    cycle = decode_metrics(encode_json(message), robot)
+    assert isinstance(cycle, MetricsCycle) and len(cycle.theta_r) == 16 and len(cycle.theta_h) == 20
     with pytest.raises(DecodeError, match="robot_joints must be thumb_abd"):  # a seed_robot view of a 16-joint mapper
         decode_metrics(encode_json(message))
     with pytest.raises(DecodeError, match="k must be a list of 16 numbers"):
@@ -199,14 +211,17 @@ def test_a_field_replaced_by_junk_decodes_checked_or_raises_decode_error(key: st
     except Exception:
         return  # not encodable (NaN is refused on the way out too)
     try:
-        status, cycle = decode_metrics(payload)
+        decoded = decode_metrics(payload)
     except DecodeError:
         return
+    status = status_of(decoded)
     assert type(status["stale"]) is bool and np.isfinite(status["glove_rate_hz"])
     assert all(type(v) is int for k, v in status["counters"].items() if k != "glove")
-    if cycle is not None:
-        assert all(np.isfinite(cycle[k]).all() and cycle[k].shape == (20,) for k in ("k", "theta_h", "theta_r"))
-        assert all(type(cycle[k]) is int and cycle[k] >= 0 for k in ("seq", "iterations", "evaluations", "clipped"))
+    if isinstance(decoded, MetricsCycle):
+        assert all(np.isfinite(getattr(decoded, k)).all() and len(getattr(decoded, k)) == 20
+                   for k in ("k", "theta_h", "theta_r"))  # fmt: skip
+        assert all(type(getattr(decoded, k)) is int and getattr(decoded, k) >= 0
+                   for k in ("seq", "iterations", "evaluations", "clipped"))  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------- start-up

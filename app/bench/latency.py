@@ -46,8 +46,8 @@ import numpy as np
 from app.bench.children import Child, ChildError, Children, free_port
 from app.bench.stats import percentiles_us
 from app.errors import HandmapError
-from app.mapping.node import READY_PHASES
-from app.transport.codec import DecodeError, decode_joints, decode_json_object, encode_joints
+from app.mapping.metrics import READY_PHASES, decode_metrics
+from app.transport.codec import DecodeError, decode_joints, encode_joints
 from app.transport.keys import Keys
 from app.transport.query import ask
 from app.transport.session import COMMAND, Session, SessionConfig, TransportError, open_session, put
@@ -151,7 +151,7 @@ def wait_ready_to_map(session: Session, keys: Keys, mapper: Child) -> None:
 
     def on_metrics(sample: Any) -> None:
         try:
-            if decode_json_object(sample.payload.to_bytes()).get("phase") in READY_PHASES:
+            if decode_metrics(sample.payload.to_bytes()).phase in READY_PHASES:
                 ready.set()
         except DecodeError:
             pass

@@ -24,7 +24,8 @@ from typing import Any
 
 from app.bench.children import Children, free_port
 from app.errors import HandmapError
-from app.transport.codec import DecodeError, decode_json_object
+from app.mapping.metrics import decode_metrics
+from app.transport.codec import DecodeError
 from app.transport.keys import Keys
 from app.transport.session import SessionConfig, open_session
 
@@ -60,11 +61,11 @@ class _FirstSeen:
 
     def on_metrics(self, sample: Any) -> None:
         try:
-            phase = decode_json_object(sample.payload.to_bytes()).get("phase")
+            phase = decode_metrics(sample.payload.to_bytes()).phase
         except DecodeError:
             return
         with self.lock:
-            if isinstance(phase, str) and phase not in self.phases:
+            if phase is not None and phase not in self.phases:
                 self.phases[phase] = time.monotonic() - self.t0
 
 

@@ -14,7 +14,8 @@ from app.commands.mapper_options import (
 )
 from app.commands.running import run_node
 from app.mapping.mapper import MapperConfig
-from app.mapping.node import PHASES, MapperNode
+from app.mapping.metrics import PHASES
+from app.mapping.node import MapperNode
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 

@@ -78,6 +78,7 @@ from app.hands.sides import mapping_pair
 from app.mapping import kernels
 from app.mapping.limits import MotionLimiter, MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig, MapResult, fit_config
+from app.mapping.metrics import PHASES, MailboxCounters, MetricsCycle, MetricsStatus, encode_metrics
 from app.mapping.problem import robot_target
 from app.mapping.warmup import ready_mapper
 from app.realtime import MAX_PRIORITY, raise_thread_priority
@@ -104,13 +105,6 @@ log = logging.getLogger("app.mapper")
 T = TypeVar("T")
 ROBOT_STATE_FRESH_S = 0.5  # a robot/state older than this is not where an engaged mapper starts from [s]
 ROBOT_STATE_WAIT_S = 1.0  # an engaged mapper with no robot/state and no last command waits this long for one [s]
-PHASES = {  # the node's start-up phase (metrics `phase`) -> what it is doing, as the dashboard says it
-    "compiling": "compiling the mapping kernels (first start only)",
-    "normalization": "computing normalization bounds",
-    "waiting": "waiting for glove samples",
-    "mapping": "mapping",
-}
-READY_PHASES = ("waiting", "mapping")  # the phases of a node that maps the glove samples it gets
 
 
 @dataclass(frozen=True)
@@ -609,37 +603,25 @@ class MapperNode(Node):
 
     def _publish_metrics(self, cycle: Cycle | None, now: float) -> None:
         counters = self.counters()
+        counters |= {name: MailboxCounters(**counters[name]) for name in ("glove", "robot_state")}
         with self._lock:
             phase, stale, rate = self._phase, self._stale, self._rate_locked(now)
         engagement = self.engagement
-        body: dict[str, Any] = {"stamp": now, "phase": phase, "stale": stale, "glove_rate_hz": rate,
-                                "engaged": engagement.engaged,
-                                "engage_reason": engagement.reason, "engaged_since": engagement.since,
-                                **counters}  # fmt: skip
+        status = {"stamp": now, "phase": phase, "stale": stale, "glove_rate_hz": rate, "engaged": engagement.engaged,
+                  "engage_reason": engagement.reason, "engaged_since": engagement.since, **counters}  # fmt: skip
+        message = MetricsStatus(**status)
         if cycle is not None:
             r = cycle.result
-            body |= {
-                "seq": cycle.seq,
-                "commanded": cycle.commanded,
-                "D": float(r.D),
-                "D_k1": float(r.D_k1),
-                "robot_joints": self._robot_joints.listed,
-                "k": r.k,
-                "theta_h": cycle.theta_h,
-                "theta_r": cycle.command,
-                "theta_mapped": r.theta_r,
-                "iterations": r.iterations,
-                "evaluations": r.evaluations,
-                "clipped": r.clipped,
-                "optimizer": cycle.config.optimizer,
-                "cycle_us": 1e6 * r.elapsed_s,
-                "glove_stamp": cycle.glove_stamp,
-                "t_received": cycle.t_received,
-                "t_published": cycle.t_published,
-                "latency_us": 1e6 * cycle.latency_s,
-            }
+            message = MetricsCycle(
+                **status, seq=cycle.seq, commanded=cycle.commanded, D=float(r.D), D_k1=float(r.D_k1),
+                robot_joints=self._robot_joints.listed, k=r.k.tolist(), theta_h=cycle.theta_h.tolist(),
+                theta_r=cycle.command.tolist(),
+                theta_mapped=r.theta_r.tolist(), iterations=r.iterations, evaluations=r.evaluations, clipped=r.clipped,
+                optimizer=cycle.config.optimizer, cycle_us=1e6 * r.elapsed_s, glove_stamp=cycle.glove_stamp,
+                t_received=cycle.t_received, t_published=cycle.t_published, latency_us=1e6 * cycle.latency_s,
+            )  # fmt: skip
         try:
-            self._metrics.put(encode_json(body))
+            self._metrics.put(encode_metrics(message))
         except EncodeError as e:  # counted with the map failures; the loop carries on
             with self._lock:
                 self._map_failures += 1

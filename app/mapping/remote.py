@@ -16,7 +16,6 @@ Zenoh thread) whenever the metrics show a new `config_version`, so changes made 
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -27,11 +26,11 @@ import numpy as np
 from app.errors import ConfigError
 from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile, load_robot, robot_joint_names
-from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig, MapResult, fit_config
-from app.mapping.node import PHASES, READY_PHASES, Cycle, CycleListeners, Engagement
+from app.mapping.metrics import COUNTERS, MAILBOX_COUNTS, PHASES, READY_PHASES, MetricsCycle, decode_metrics, status_of
+from app.mapping.node import Cycle, CycleListeners, Engagement
 from app.mapping.problem import robot_target
-from app.transport.codec import DecodeError, EncodeError, Reject, decode_json_object, encode_json
+from app.transport.codec import DecodeError, EncodeError, decode_json_object, encode_json
 from app.transport.keys import Keys
 from app.transport.query import ask, ask_later
 from app.transport.ratelimit import RejectLog
@@ -41,89 +40,6 @@ log = logging.getLogger("app.mapper.remote")
 
 SILENT_AFTER_S = 1.0  # no metrics for this long: the mapper counts as stale (it sends them every 0.1 s)
 STARTING_SILENT_AFTER_S = 5.0  # ... while it compiles or waits for bounds: the compiler can hold its interpreter
-_ROBOT_VECTORS = ("theta_r", "theta_mapped", "k")  # one value per robot command joint
-_NUMBERS = ("D", "D_k1", "cycle_us", "glove_stamp", "t_received", "t_published")
-_COUNTS = ("seq", "iterations", "evaluations", "clipped")
-_COUNTERS = ("clipped_human", "velocity_limited", "map_failures", "out_of_order", "glove_restarts", "not_commanded",
-             "config_version", "config_rejected")  # fmt: skip
-_GLOVE_COUNTS = ("received", "taken", "dropped", "rejected")
-
-
-def _bad(detail: str) -> DecodeError:
-    return DecodeError(Reject.BAD_TYPE, detail)
-
-
-def _finite(obj: dict[str, Any], key: str) -> float:
-    value: Any = obj.get(key)
-    if type(value) not in (int, float) or not math.isfinite(value):
-        raise _bad(f"{key} must be a finite number, got {str(value)[:40]}")
-    return float(value)
-
-
-def _count(obj: dict[str, Any], key: str) -> int:
-    value = obj.get(key)
-    if type(value) is not int or value < 0:
-        raise _bad(f"{key} must be a non-negative integer, got {str(value)[:40]}")
-    return value
-
-
-def _vector(obj: dict[str, Any], key: str, n: int) -> np.ndarray:
-    value = obj.get(key)
-    if not isinstance(value, list) or len(value) != n or not all(type(v) in (int, float) for v in value):
-        raise _bad(f"{key} must be a list of {n} numbers")
-    arr = np.array(value, dtype=np.float64)
-    if not np.isfinite(arr).all():
-        raise _bad(f"{key} holds a number that is not finite")
-    return arr
-
-
-def decode_metrics(
-    payload: bytes, robot_joints: tuple[str, ...] = JOINT_NAMES
-) -> tuple[dict[str, Any], dict[str, Any] | None]:
-    """A mapper/metrics payload -> (status fields, cycle fields or None); raises DecodeError.
-
-    status: stale, engaged (bools), engage_reason, engaged_since, glove_rate_hz, config_version, phase (a key
-    of PHASES; None from a mapper that does not say), and the counters (a dict of integers).
-    cycle: the fields of one cycle, numbers checked: theta_h as a (20,) array [rad]; theta_r,
-    theta_mapped, k as (n,) arrays for the n robot_joints, which the message's `robot_joints` must name
-    in this order (a mapper driving another robot is refused).
-    """
-    obj = decode_json_object(payload)
-    stale, engaged, reason = obj.get("stale"), obj.get("engaged"), obj.get("engage_reason")
-    if type(stale) is not bool or type(engaged) is not bool:
-        raise _bad("stale and engaged must be true or false")
-    if not isinstance(reason, str) or len(reason) > 200:
-        raise _bad("engage_reason must be a string of at most 200 characters")
-    phase = obj.get("phase")
-    if phase is not None and (not isinstance(phase, str) or phase not in PHASES):
-        raise _bad(f"phase must be one of {', '.join(PHASES)}, got {str(phase)[:40]}")
-    glove = obj.get("glove")
-    if not isinstance(glove, dict) or not all(type(glove.get(k)) is int for k in _GLOVE_COUNTS):
-        raise _bad(f"glove must be the mailbox counters {{{', '.join(_GLOVE_COUNTS)}, ...}}")
-    counters: dict[str, Any] = {key: _count(obj, key) for key in _COUNTERS}
-    counters["glove"] = {key: glove[key] for key in _GLOVE_COUNTS}
-    status = {
-        "stale": stale,
-        "engaged": engaged,
-        "engage_reason": reason,
-        "glove_rate_hz": _finite(obj, "glove_rate_hz"),
-        "engaged_since": _finite(obj, "engaged_since"),
-        "config_version": counters["config_version"],
-        "phase": phase,
-        "counters": counters,
-    }
-    if "seq" not in obj:
-        return status, None
-    if obj.get("robot_joints") != list(robot_joints):
-        raise _bad(f"robot_joints must be {', '.join(robot_joints)}, got {str(obj.get('robot_joints'))[:80]}")
-    cycle: dict[str, Any] = {"theta_h": _vector(obj, "theta_h", N_JOINTS)}
-    cycle |= {key: _vector(obj, key, len(robot_joints)) for key in _ROBOT_VECTORS}
-    cycle |= {key: _finite(obj, key) for key in _NUMBERS}
-    cycle |= {key: _count(obj, key) for key in _COUNTS}
-    if type(obj.get("commanded")) is not bool:
-        raise _bad("commanded must be true or false")
-    cycle["commanded"] = obj["commanded"]
-    return status, cycle
 
 
 class RemoteMapper:
@@ -291,7 +207,7 @@ class RemoteMapper:
 
     def _on_metrics(self, sample: Any) -> None:
         try:
-            status, fields = decode_metrics(sample.payload.to_bytes(), self.robot_joints)
+            message = decode_metrics(sample.payload.to_bytes(), self.robot_joints)
         except DecodeError as e:
             self.rejected += 1
             self._rejects.note(e.reason.value, e.detail)
@@ -300,21 +216,21 @@ class RemoteMapper:
             self.rejected += 1
             self._rejects.note("internal", repr(e))
             return
-        version = status["config_version"]
+        status = status_of(message)
+        version = message.config_version
         with self._lock:
             self._status, self._t_metrics = status, time.monotonic()
             refetch = version != self._version
             config = self._config
         if refetch:
             self._fetch_config(version)
-        if fields is None:
+        if not isinstance(message, MetricsCycle):
             return
-        result = MapResult(
-            fields["theta_mapped"], fields["k"], fields["D"], fields["D_k1"], fields["iterations"],
-            fields["evaluations"], 1e-6 * fields["cycle_us"], fields["clipped"],
-        )  # fmt: skip
-        cycle = Cycle(fields["seq"], fields["theta_h"], result, fields["theta_r"], fields["glove_stamp"],
-                      fields["t_received"], fields["t_published"], config, fields["commanded"])  # fmt: skip
+        m = message
+        result = MapResult(np.array(m.theta_mapped), np.array(m.k), m.D, m.D_k1, m.iterations, m.evaluations,
+                           1e-6 * m.cycle_us, m.clipped)  # fmt: skip
+        cycle = Cycle(m.seq, np.array(m.theta_h), result, np.array(m.theta_r), m.glove_stamp, m.t_received,
+                      m.t_published, config, m.commanded)  # fmt: skip
         with self._lock:
             self._last = cycle
         self._listeners.call(cycle)
@@ -381,5 +297,5 @@ class RemoteMapper:
         with self._lock:
             status = self._status
         if status is None:
-            return {"glove": dict.fromkeys(_GLOVE_COUNTS, 0), **dict.fromkeys(_COUNTERS, 0)}
+            return {"glove": dict.fromkeys(MAILBOX_COUNTS, 0), **dict.fromkeys(COUNTERS, 0)}
         return dict(status["counters"])
