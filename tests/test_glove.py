@@ -235,6 +235,23 @@ def test_node_publishes_at_the_requested_rate(rate: float) -> None:
     assert node.status().published >= len(got) and node.status().seq >= seqs[-1]
 
 
+def test_a_stream_that_ends_sends_its_last_pose_once_more_never_dropped() -> None:
+    """The glove's publisher drops the newest sample on a full queue (a starved link); a stream that ends
+    on its own repeats its last pose through a blocking publisher, so the robot ends where the stream does."""
+    with Listener() as listener:
+        node = GloveNode(GloveConfig(motion="open_close", rate_hz=100.0, duration_s=0.3), listener.config())
+        with node:
+            assert node.wait(deadline_s(10)), "the glove did not stop after its duration"
+        final = node.status()
+        assert wait_until(lambda: listener.snapshot() and listener.snapshot()[-1].seq == final.seq, timeout=10)
+        got = listener.snapshot()
+    closing, before = got[-1], got[-2]
+    assert final.published == final.seq + 1 and closing.seq == final.seq
+    assert before.seq == closing.seq - 1  # (a loaded link may drop `before`, never `closing`)
+    assert np.array_equal(closing.position, before.position)
+    assert closing.extra["t_source"] == before.extra["t_source"]
+
+
 def test_node_run_time_control() -> None:
     limits = load_hand("human_default").limits
     with Listener() as listener:
@@ -312,9 +329,10 @@ def ended_at(listener: Listener, t_end: float) -> list[JointMessage]:
 
 
 def assert_replays(got: list[JointMessage], t: np.ndarray, theta: np.ndarray) -> None:
-    """In order, to the end of the file, every sample the file's interpolation at its source time."""
+    """In order, to the end of the file, every sample the file's interpolation at its source time (the
+    closing sample, the last, may repeat the one before it)."""
     ts = np.array([m.extra["t_source"] for m in got])
-    assert np.all(np.diff([m.seq for m in got]) > 0) and np.all(np.diff(ts) > 0)
+    assert np.all(np.diff([m.seq for m in got]) > 0) and np.all(np.diff(ts[:-1]) > 0) and ts[-1] >= ts[-2]
     assert ts[-1] == pytest.approx(t[-1])
     expected = np.stack([[np.interp(x, t, theta[:, j]) for j in range(20)] for x in ts])
     assert np.allclose(np.stack([m.position for m in got]), expected, atol=1e-6)

@@ -137,8 +137,8 @@ def test_garbage_on_the_metrics_key_is_counted_and_keeps_the_last_cycle(human: H
         remote = RemoteMapper(hub, KEYS, human, robot).start()
         try:
             prime(node, glove, rec, np.zeros(20))
-            assert wait_until(lambda: remote.last_cycle() is not None, timeout=5)
-            last = remote.last_cycle()
+            assert wait_until(lambda: remote.last_cycle() is not None and rec.count(KEYS.mapper_metrics), timeout=5)
+            last = remote.last_cycle()  # (both subscribers have heard the mapper)
             good = rec.objects(KEYS.mapper_metrics)[-1]
             bad_cycle = {**good, "seq": 99, "k": [1.0] * 19}  # one short
             for payload in [*GARBAGE, encode_json(bad_cycle), b"x" * 100_000]:

@@ -41,7 +41,7 @@ from app.transport.codec import encode_joints
 from app.transport.keys import Keys
 from app.transport.node import Node
 from app.transport.ratelimit import RejectLog
-from app.transport.session import GLOVE, Publisher, Session, SessionConfig, declare_publisher
+from app.transport.session import GLOVE, GLOVE_CLOSING, Publisher, Session, SessionConfig, declare_publisher
 from app.validate import check_fields
 
 log = logging.getLogger(__name__)
@@ -233,6 +233,7 @@ class GloveNode(Node):
         check_human(config.keys.hand, load_hand(config.human))
         self.config = config
         self._publisher: Publisher | None = None
+        self._closing: Publisher | None = None  # the same key, blocking: the last pose of a stream that ends
         self._lock = threading.Lock()
         # control state (under _lock)
         self._source: Source = config.source()
@@ -254,11 +255,12 @@ class GloveNode(Node):
 
     def _declare(self, session: Session) -> list[Publisher]:
         self._publisher = declare_publisher(session, self.config.keys.glove_joints, GLOVE)
+        self._closing = declare_publisher(session, self.config.keys.glove_joints, GLOVE_CLOSING)
         log.info(
             "glove: publishing %s at %g Hz on %s",
             self._source.name, self._rate_hz, self.config.keys.glove_joints,
         )  # fmt: skip
-        return [self._publisher]
+        return [self._publisher, self._closing]
 
     # ----------------------------------------------------------------- control (any thread)
 
@@ -344,14 +346,33 @@ class GloveNode(Node):
                 theta = blend_from + float(minimum_jerk(np.asarray(s))) * (theta - blend_from)
         return theta, t, ended
 
+    def _publish(self, publisher: Publisher, theta: np.ndarray, t_source: float, seq: int, now: float) -> bool:
+        """Put one sample; False (counted, logged at a limited rate) when it cannot be encoded."""
+        try:
+            payload = encode_joints(
+                theta, stamp=time.time(), seq=seq, extra={"t_source": t_source}, with_names=self.config.with_names
+            )
+        except HandmapError as e:
+            with self._lock:
+                self._errors += 1
+            self._error_log.note("not_sent", f"source time {t_source:.3f} s: {e}")
+            return False
+        publisher.put(payload)
+        with self._lock:
+            self._seq, self._published, self._position = seq, self._published + 1, theta
+            self._rate_window.append(now)
+            while now - self._rate_window[0] > 1.0:
+                self._rate_window.popleft()
+        return True
+
     def _loop(self) -> None:
-        publisher = self._publisher
-        assert publisher is not None
-        with_names = self.config.with_names
+        publisher, closing = self._publisher, self._closing
+        assert publisher is not None and closing is not None
         t_start = last = time.perf_counter()
         deadline = t_start
         end = None if self.config.duration_s is None else t_start + self.config.duration_s
         seq = 0
+        theta, t_source = None, 0.0
         while not self._stop.is_set():
             now = time.perf_counter()
             if now < deadline:
@@ -362,26 +383,7 @@ class GloveNode(Node):
                 break
             theta, t_source, ended = self._angles(now - last)
             last = now
-            try:
-                payload = encode_joints(
-                    theta,
-                    stamp=time.time(),
-                    seq=seq,
-                    extra={"t_source": t_source},
-                    with_names=with_names,
-                )
-            except HandmapError as e:
-                with self._lock:
-                    self._errors += 1
-                self._error_log.note("not_sent", f"source time {t_source:.3f} s: {e}")
-                payload = None
-            if payload is not None:
-                publisher.put(payload)
-                with self._lock:
-                    self._seq, self._published, self._position = seq, self._published + 1, theta
-                    self._rate_window.append(now)
-                    while now - self._rate_window[0] > 1.0:
-                        self._rate_window.popleft()
+            if self._publish(publisher, theta, t_source, seq, now):
                 seq += 1
             if ended:
                 log.info("glove: %s ended at %.3f s", self._source.name, t_source)
@@ -392,3 +394,8 @@ class GloveNode(Node):
             if overrun:
                 with self._lock:
                     self._overruns += 1
+        if theta is not None and not self._stop.is_set():
+            # A stream that ends on its own (its duration, the end of a replay) sends its last pose once
+            # more through the blocking publisher: the dropping one may lose the newest sample on a
+            # starved link, and no later sample would correct it.
+            self._publish(closing, theta, t_source, seq, time.perf_counter())

@@ -193,6 +193,7 @@ class StreamQoS:
 
 
 GLOVE = StreamQoS("drop", "interactive_high", express=True)  # newest wins; the next sample is 1-10 ms away
+GLOVE_CLOSING = StreamQoS("block", "interactive_high", express=True)  # a finite stream's last pose: never dropped
 COMMAND = StreamQoS("block", "real_time", express=True)  # never silently dropped
 STATE = StreamQoS("drop", "data_high", express=True)  # measured robot joints, newest wins
 METRICS = StreamQoS("drop", "data", express=False)  # for dashboards and the bench; batching is fine
