@@ -27,3 +27,7 @@ class UnknownJoint(HandmapError):
     def __init__(self, name: str, valid: tuple[str, ...]) -> None:
         super().__init__(f"unknown joint {name!r}; valid: {', '.join(valid)}")
         self.name = name
+
+
+class GloveProfileError(HandmapError):
+    """A glove profile, calibration or raw recording that does not fit (names the file, the key and what would fit)."""

@@ -26,6 +26,21 @@ def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     Raises TrajectoryFileError naming the file, the row (1 = header) and the column.
     """
     path = Path(path)
+    header, rows = read_table(path)
+    missing = [n for n in JOINT_NAMES if n not in header]
+    if missing:
+        raise TrajectoryFileError(f"{path}: row 1: missing joint columns {', '.join(missing)}")
+    data = numeric_columns(path, header, rows, ("t", *JOINT_NAMES))
+    return data[:, 0], np.radians(data[:, 1:])
+
+
+def read_table(path: Path) -> tuple[list[str], list[list[str]]]:
+    """A CSV file whose first column is `t` [s] -> (header, data rows as text).
+
+    Checks what every handmap CSV shares: UTF-8 (a byte order mark is allowed), a header starting
+    with `t`, each column name once, every row as long as the header, at least one data row.
+    Raises TrajectoryFileError naming the file and the row (1 = header).
+    """
     try:
         raw = path.read_bytes()
     except OSError as e:
@@ -50,15 +65,22 @@ def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     if duplicates:
         where = "; ".join(f"{h} in columns {', '.join(map(str, at))}" for h, at in duplicates.items())
         raise TrajectoryFileError(f"{path}: row 1: duplicate columns ({where}); each column name must appear once")
-    missing = [n for n in JOINT_NAMES if n not in header]
-    if missing:
-        raise TrajectoryFileError(f"{path}: row 1: missing joint columns {', '.join(missing)}")
-    columns = [0] + [header.index(n) for n in JOINT_NAMES]
-    names = ["t", *JOINT_NAMES]
-    data = np.empty((len(rows) - 1, 21))
     for r, row in enumerate(rows[1:]):
         if len(row) != len(header):
             raise TrajectoryFileError(f"{path}: row {r + 2}: {len(row)} fields, the header has {len(header)}")
+    if len(rows) == 1:
+        raise TrajectoryFileError(f"{path}: no data rows after the header")
+    return header, rows[1:]
+
+
+def numeric_columns(path: Path, header: list[str], rows: list[list[str]], names: tuple[str, ...]) -> np.ndarray:
+    """The columns `names` (the first must be `t`, which must increase) of read_table's rows -> (T, len(names)).
+
+    Raises TrajectoryFileError naming the row and the column of a cell that is not a finite number.
+    """
+    columns = [header.index(n) for n in names]
+    data = np.empty((len(rows), len(names)))
+    for r, row in enumerate(rows):
         for c, (col, name) in enumerate(zip(columns, names, strict=True)):
             text = row[col]
             try:
@@ -68,14 +90,12 @@ def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             if not math.isfinite(value):
                 raise TrajectoryFileError(f"{path}: row {r + 2}, column {name}: {text!r} is not finite")
             data[r, c] = value
-    if len(data) == 0:
-        raise TrajectoryFileError(f"{path}: no data rows after the header")
     t = data[:, 0]
     backwards = np.flatnonzero(np.diff(t) <= 0)
     if len(backwards):
         r = int(backwards[0]) + 3
         raise TrajectoryFileError(f"{path}: row {r}, column t: time must increase ({t[r - 3]} then {t[r - 2]})")
-    return t, np.radians(data[:, 1:])
+    return data
 
 
 def check_writable(path: str | Path) -> Path:

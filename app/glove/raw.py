@@ -1,0 +1,124 @@
+"""Raw glove channels (REFERENCE.md section 10): recordings as CSV, live samples as JSON over Zenoh.
+
+Raw CSV: `t` [s], then one column per channel under the profile's names (extra columns are
+ignored; every channel the profile reads must be there), optionally a text column labelling the
+calibration poses. Raw JSON, one sample per message, in either of two shapes:
+
+    {"t": 12.25, "channels": {"IndexMPJ": 131.0, "IndexPIJ": 96.5, ...}}
+    {"t": 12.25, "names": ["IndexMPJ", "IndexPIJ", ...], "values": [131.0, 96.5, ...]}
+
+`t` is the sender's time [s]; every channel the profile reads must be given, names it does not
+know are refused (with the valid ones), values must be finite numbers. A bad message is counted and
+logged at a limited rate by the mailbox that decodes it; it never stops the node.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import orjson
+
+from app.errors import GloveProfileError, TrajectoryFileError
+from app.glove.profile import GloveProfile
+from app.trajectory import numeric_columns, read_table
+from app.transport.codec import DecodeError, Reject
+
+
+@dataclass(frozen=True, eq=False)
+class RawRecording:
+    """t (T,) [s]; values (T, n) in the order of `channels` (the profile's used ones); labels (T,) or None."""
+
+    t: np.ndarray
+    channels: tuple[str, ...]
+    values: np.ndarray
+    labels: list[str] | None
+
+
+def read_raw(path: str | Path, profile: GloveProfile, label_column: str | None = None) -> RawRecording:
+    """Read a raw CSV for `profile`; raises GloveProfileError (columns that do not match the profile)
+    or TrajectoryFileError (the CSV itself: row and column)."""
+    path = Path(path)
+    header, rows = read_table(path)
+    used = profile.used
+    missing = [c for c in used if c not in header]
+    if missing:
+        raise GloveProfileError(
+            f"{path}: row 1: missing channel columns {', '.join(missing)} of glove profile {profile.name!r}; "
+            f"expected t, {', '.join(used)} (got {', '.join(header)})"
+        )
+    labels = None
+    if label_column is not None:
+        if label_column not in header:
+            raise GloveProfileError(
+                f"{path}: row 1: no label column {label_column!r}; the columns are {', '.join(header)}"
+            )
+        at = header.index(label_column)
+        labels = [row[at].strip() for row in rows]
+    try:
+        data = numeric_columns(path, header, rows, ("t", *used))
+    except TrajectoryFileError as e:
+        raise GloveProfileError(str(e)) from None
+    return RawRecording(data[:, 0], used, data[:, 1:], labels)
+
+
+@dataclass(frozen=True, slots=True)
+class RawSample:
+    """One live sample: t [s] (the sender's time), values (n,) in the profile's used order."""
+
+    t: float
+    values: np.ndarray
+
+
+def raw_decoder(profile: GloveProfile) -> Callable[[bytes], RawSample]:
+    """payload -> RawSample for `profile`, raising only DecodeError (the mailbox counts its reason)."""
+    used = profile.used
+    known = set(profile.channels)
+    valid = ", ".join(profile.channels)
+
+    def number(value: object, what: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise DecodeError(Reject.BAD_TYPE, f"{what}: expected a number, got {type(value).__name__}")
+        if not math.isfinite(value):
+            raise DecodeError(Reject.NOT_FINITE, f"{what}: {value} is not finite")
+        return float(value)
+
+    def decode(payload: bytes) -> RawSample:
+        try:
+            msg = orjson.loads(payload)
+        except orjson.JSONDecodeError as e:
+            raise DecodeError(Reject.MALFORMED_JSON, str(e)) from None
+        if not isinstance(msg, dict):
+            raise DecodeError(Reject.NOT_OBJECT, f"expected a JSON object, got {type(msg).__name__}")
+        if "t" not in msg:
+            raise DecodeError(Reject.MISSING_FIELD, 'no "t" (the sample time [s])')
+        if "channels" in msg:
+            channels = msg["channels"]
+            if not isinstance(channels, dict):
+                raise DecodeError(Reject.BAD_TYPE, '"channels": expected an object {name: value}')
+        elif "names" in msg and "values" in msg:
+            names, values = msg["names"], msg["values"]
+            if not isinstance(names, list) or not isinstance(values, list):
+                raise DecodeError(Reject.BAD_TYPE, '"names" and "values": expected two lists')
+            if len(names) != len(values):
+                raise DecodeError(Reject.WRONG_LENGTH, f"{len(names)} names but {len(values)} values")
+            if not all(isinstance(n, str) for n in names):
+                raise DecodeError(Reject.BAD_TYPE, '"names": expected strings')
+            if len(set(names)) != len(names):
+                raise DecodeError(Reject.DUPLICATE_NAME, "a channel is named twice")
+            channels = dict(zip(names, values, strict=True))
+        else:
+            raise DecodeError(Reject.MISSING_FIELD, 'expected "channels": {name: value} or "names" + "values"')
+        unknown = [n for n in channels if n not in known]
+        if unknown:
+            raise DecodeError(Reject.UNKNOWN_NAME, f"unknown channel {unknown[0]!r}; valid: {valid}")
+        missing = [c for c in used if c not in channels]
+        if missing:
+            raise DecodeError(Reject.MISSING_FIELD, f"missing channels {', '.join(missing)}")
+        values = np.array([number(channels[c], c) for c in used])
+        return RawSample(number(msg["t"], "t"), values)
+
+    return decode
