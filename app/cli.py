@@ -23,7 +23,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "robots": ("app.commands.robots", "robot profiles of real hands (URDF)"),
     "glove": (
         "app.commands.glove",
-        "publish human joint angles: synthetic motion, CSV replay or hand-tracking keypoints",
+        "publish human joint angles: synthetic motion, CSV replay, keypoints or a data glove's raw channels",
+    ),
+    "calibrate": (
+        "app.commands.calibrate",
+        "fit a data glove's profile to a labelled raw recording: gains, offsets, couplings",
     ),
     "mapper": (
         "app.commands.mapper",

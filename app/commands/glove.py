@@ -1,4 +1,10 @@
-"""`handmap glove`: publish human joint angles (synthetic motion, CSV replay or keypoints)."""
+"""`handmap glove`: publish human joint angles (synthetic motion, CSV replay, keypoints or a data glove's raw channels).
+
+A data glove goes through a glove profile (`--profile`, REFERENCE.md section 10) and its calibration
+(`--calibration`, from `handmap calibrate`): `--raw FILE.csv` replays a raw recording (or, with
+`--to-csv OUT.csv`, writes its angles as a trajectory CSV instead of publishing), `--listen-raw KEY`
+converts raw samples arriving on a Zenoh key as they come.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +13,13 @@ import logging
 from pathlib import Path
 
 from app.commands.running import run_node
+from app.glove.listen import RawGloveNode
 from app.glove.motions import MOTIONS
-from app.glove.node import GloveConfig, GloveNode
+from app.glove.node import GloveConfig, GloveError, GloveNode
+from app.glove.profile import load_calibration, load_profile
+from app.glove.raw import raw_angles, raw_decoder
 from app.hands.sides import DEFAULT_HUMAN
+from app.trajectory import check_writable, joint_columns, write_trajectory
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
@@ -30,6 +40,11 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--replay", type=Path, metavar="FILE.csv", help="replay a trajectory CSV (REFERENCE.md section 8)")
     p.add_argument("--keypoints", type=Path, metavar="FILE.npy", help="(T, 21, 3) MediaPipe keypoints [m]")
     p.add_argument("--keypoints-fps", type=float, default=30.0, help="frame rate of --keypoints (default: 30)")
+    p.add_argument("--profile", metavar="P", help="glove profile of --raw / --listen-raw: shipped name or .toml path")
+    p.add_argument("--calibration", type=Path, metavar="C", help="calibration file of that profile (handmap calibrate)")
+    p.add_argument("--raw", type=Path, metavar="FILE.csv", help="replay a raw glove recording through --profile")
+    p.add_argument("--listen-raw", metavar="KEY", help="convert raw glove samples arriving on this Zenoh key (JSON)")
+    p.add_argument("--to-csv", type=Path, metavar="OUT.csv", help="with --raw: write the angles as a trajectory CSV")
     p.add_argument("--loop", action="store_true", help="repeat the replay or keypoints instead of stopping")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")
     p.add_argument(
@@ -46,6 +61,10 @@ def register(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Publish until the duration is reached, the replay ends, or SIGINT/SIGTERM."""
+    if args.to_csv is not None:
+        return write_csv(args)
+    if args.listen_raw is not None:
+        return listen(args)
     config = GloveConfig(
         motion=args.motion,
         rate_hz=args.rate,
@@ -53,6 +72,9 @@ def run(args: argparse.Namespace) -> int:
         replay=args.replay,
         keypoints=args.keypoints,
         keypoints_fps=args.keypoints_fps,
+        raw=args.raw,
+        profile=args.profile,
+        calibration=args.calibration,
         loop=args.loop,
         speed=args.speed,
         duration_s=args.duration,
@@ -80,4 +102,46 @@ def run(args: argparse.Namespace) -> int:
         s.seq,
         s.overruns,
     )
+    return 0
+
+
+def write_csv(args: argparse.Namespace) -> int:
+    """--raw FILE.csv --to-csv OUT.csv: the recording's angles as a trajectory CSV (REFERENCE.md section 8)."""
+    if args.raw is None or args.profile is None or args.listen_raw is not None:
+        raise GloveError(
+            "--to-csv OUT.csv converts a raw recording: give --raw FILE.csv and --profile P (not --listen-raw)"
+        )
+    t, theta = raw_angles(args.raw, args.profile, args.calibration)
+    write_trajectory(check_writable(args.to_csv), t, joint_columns(theta))
+    log.info("glove: wrote %d samples (%.3f s) to %s", len(t), t[-1] - t[0], args.to_csv)
+    return 0
+
+
+def listen(args: argparse.Namespace) -> int:
+    """--listen-raw KEY: raw samples on KEY -> canonical angles on glove/joints, until the duration or a signal."""
+    if args.profile is None or args.raw is not None or args.replay is not None or args.keypoints is not None:
+        raise GloveError(
+            "--listen-raw KEY goes with --profile P (and optionally --calibration C), without a file to replay"
+        )
+    profile = load_profile(args.profile)
+    calibration = None if args.calibration is None else load_calibration(args.calibration, profile)
+    session = session_config_from_args(args)
+    log.info("glove: Zenoh %s", session.describe())
+    node = RawGloveNode(
+        profile.channel_map(calibration),
+        raw_decoder(profile),
+        args.listen_raw,
+        keys_from_args(args),
+        session,
+        args.duration,
+    )
+
+    def status() -> str:
+        s = node.status()
+        return (
+            f"glove: {s.published} published (seq {s.seq}); raw: {s.raw.received} received, {s.raw.rejected} rejected"
+        )
+
+    run_node(node, status, log)
+    log.info("glove: stopped after %d messages (last seq %d)", node.status().published, node.status().seq)
     return 0

@@ -21,14 +21,12 @@ fix it, and `fit_calibration` refuses unless `partial` (then it keeps the profil
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from app.errors import GloveProfileError, UnknownJoint
+from app.errors import GloveProfileError
 from app.glove.profile import Calibration, GloveProfile
 from app.glove.raw import RawRecording
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
@@ -344,45 +342,3 @@ def write_calibration(path: str | Path, profile: GloveProfile, report: Calibrati
         Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     except OSError as e:
         raise GloveProfileError(f"{path}: cannot write: {e.strerror}") from None
-
-
-def load_calibration(path: str | Path, profile: GloveProfile) -> Calibration:
-    """Read a calibration file written for `profile`; raises GloveProfileError naming the file and the key."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise GloveProfileError(f"{path}: cannot read: {e.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise GloveProfileError(f"{path}: not a TOML file: {e}") from None
-    if data.get("profile") != profile.name:
-        raise GloveProfileError(
-            f"{path}: profile: this calibration is for glove profile {data.get('profile')!r}, not {profile.name!r}; "
-            f"calibrate {profile.name} with handmap calibrate"
-        )
-
-    def number(where: str, value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise GloveProfileError(f"{path}: {where}: expected a finite number, got {value!r}")
-        return float(value)
-
-    gains, offsets = {}, {}
-    for ch, entry in data.get("channels", {}).items():
-        if ch not in profile.channels:
-            raise GloveProfileError(f"{path}: channels.{ch}: unknown channel; valid: {', '.join(profile.channels)}")
-        if isinstance(entry, dict) and "gain" in entry:
-            gains[ch] = number(f"channels.{ch}.gain", entry["gain"])
-            offsets[ch] = number(f"channels.{ch}.offset", entry.get("offset", 0.0))
-    coupling: dict[str, dict[str, float]] = {}
-    for joint, weights in data.get("coupling", {}).items():
-        if joint not in JOINT_NAMES:
-            raise GloveProfileError(f"{path}: coupling.{joint}: {UnknownJoint(joint, JOINT_NAMES)}")
-        allowed = profile.joints[joint].coupling
-        for ch, w in weights.items():
-            if ch not in allowed:
-                couples = ", ".join(allowed) or "nothing"
-                raise GloveProfileError(
-                    f"{path}: coupling.{joint}.{ch}: the profile couples {joint} only with {couples}"
-                )
-            coupling.setdefault(joint, {})[ch] = number(f"coupling.{joint}.{ch}", w)
-    return Calibration(gains, offsets, coupling)

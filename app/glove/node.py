@@ -1,7 +1,8 @@
 """The glove node: publishes human joint angles on `<prefix>/<hand>/glove/joints` at a fixed rate.
 
-Sources: a synthetic motion (`app/glove/motions.py`), a trajectory CSV replay (REFERENCE.md section 8)
-or a 21-keypoint hand-tracking recording (`app/glove/keypoints.py`), all seen as a `Source`:
+Sources: a synthetic motion (`app/glove/motions.py`), a trajectory CSV replay (REFERENCE.md section 8),
+a 21-keypoint hand-tracking recording (`app/glove/keypoints.py`) or a raw data-glove recording read
+through a glove profile and its calibration (`app/glove/profile.py`, REFERENCE.md section 10), all seen as a `Source`:
 angles as a function of *source time*. Source time advances with wall time times `speed` and
 stands still while paused (the node keeps publishing the held pose, as a real glove keeps
 streaming; stopping the stream is what `stop()` is for). Switching the source at run time
@@ -33,6 +34,7 @@ import numpy as np
 from app.errors import HandmapError, InputError
 from app.glove.keypoints import KeypointAdapter, most_open_frame
 from app.glove.motions import MOTIONS, Motion, make_motion, minimum_jerk
+from app.glove.raw import raw_angles
 from app.hands.model import load_hand
 from app.hands.sides import check_human
 from app.joints import N_JOINTS
@@ -148,6 +150,15 @@ def keypoint_source(
     return TrajectorySource(t, theta, loop=loop, name=f"keypoints:{path.name}")
 
 
+def raw_source(
+    path: Path, profile: str | Path, calibration: Path | None = None, *, loop: bool = False
+) -> TrajectorySource:
+    """A raw glove recording (REFERENCE.md section 10) as a source: its channels through the profile
+    (and the calibration file, if given) as canonical angles."""
+    t, theta = raw_angles(path, profile, calibration)
+    return TrajectorySource(t, theta, loop=loop, name=f"raw:{path.name}")
+
+
 def next_deadline(deadline: float, now: float, period: float) -> tuple[float, bool]:
     """The glove's pacing: a tick due at `deadline` ran at `now` (both [s], now >= deadline); ->
     (when the next tick is due, whether this one was an overrun: it ran when the next tick was
@@ -169,6 +180,9 @@ class GloveConfig:
     seed: int = 0  # seed of the synthetic motions (repeatable runs)
     replay: Path | None = None  # trajectory CSV to replay instead of a motion
     keypoints: Path | None = None  # (T, 21, 3) .npy keypoint recording instead of a motion
+    raw: Path | None = None  # raw data-glove CSV (read through `profile`) instead of a motion
+    profile: str | None = None  # glove profile of `raw`: a shipped name or a .toml path
+    calibration: Path | None = None  # calibration file of that profile (`handmap calibrate`); None: the profile's own
     keypoints_fps: float = 30.0  # frame rate of the keypoint recording [Hz]
     loop: bool = False  # repeat a replay / keypoint recording instead of stopping at its end
     speed: float = 1.0  # source seconds per wall second (0.5: half speed)
@@ -185,8 +199,10 @@ class GloveConfig:
             raise GloveError(f"rate {self.rate_hz} Hz: expected 0 < rate <= {MAX_RATE_HZ:g}")
         if not 0 < self.speed <= 100:
             raise GloveError(f"speed {self.speed}: expected 0 < speed <= 100 (use pause to stop time)")
-        if self.replay is not None and self.keypoints is not None:
-            raise GloveError("give either --replay or --keypoints, not both")
+        if sum(x is not None for x in (self.replay, self.keypoints, self.raw)) > 1:
+            raise GloveError("give one of --replay, --keypoints and --raw, not several")
+        if (self.raw is None) != (self.profile is None) or (self.calibration is not None and self.profile is None):
+            raise GloveError("--raw FILE.csv goes with --profile P (and optionally --calibration C), and they with it")
         if self.duration_s is not None and not self.duration_s > 0:
             raise GloveError(f"duration {self.duration_s} s: expected a positive number of seconds")
         if self.seed < 0:
@@ -198,6 +214,8 @@ class GloveConfig:
         """The source this configuration describes (reads the files)."""
         if self.replay is not None:
             return replay_source(self.replay, loop=self.loop)
+        if self.raw is not None and self.profile is not None:
+            return raw_source(self.raw, self.profile, self.calibration, loop=self.loop)
         if self.keypoints is not None:
             return keypoint_source(self.keypoints, fps=self.keypoints_fps, loop=self.loop, human=self.human)
         return MotionSource(make_motion(self.motion, seed=self.seed, limits=load_hand(self.human).limits))

@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from app.errors import GloveProfileError
+from app.errors import GloveProfileError, UnknownJoint
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.paths import shipped
 
@@ -184,9 +185,7 @@ def _joint_source(entry: Any, key: str, channels: list[str], factor: float, fail
         raise fail(f"{key}.{unknown[0]}", f"unknown key; valid: {', '.join(sorted(_JOINT_KEYS))}")
 
     def number(k: str, value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise fail(f"{key}.{k}", f"expected a finite number, got {value!r}")
-        return float(value)
+        return finite(value, fail, f"{key}.{k}")
 
     def weights(k: str) -> dict[str, float]:
         table = entry.get(k, {})
@@ -218,3 +217,53 @@ def _joint_source(entry: Any, key: str, channels: list[str], factor: float, fail
     if both:
         raise fail(f"{key}.coupling.{both[0]}", "is also a term of this joint; a channel is one or the other")
     return JointSource(terms, coupling, number("offset_deg", entry.get("offset_deg", 0.0)))
+
+
+def load_calibration(path: str | Path, profile: GloveProfile) -> Calibration:
+    """Read a calibration file written for `profile`; raises GloveProfileError naming the file and the key."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise GloveProfileError(f"{path}: cannot read: {e.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise GloveProfileError(f"{path}: not a TOML file: {e}") from None
+    if data.get("profile") != profile.name:
+        raise GloveProfileError(
+            f"{path}: profile: this calibration is for glove profile {data.get('profile')!r}, not {profile.name!r}; "
+            f"calibrate {profile.name} with handmap calibrate"
+        )
+
+    def fail(key: str, why: str) -> GloveProfileError:
+        return GloveProfileError(f"{path}: {key}: {why}")
+
+    def number(where: str, value: Any) -> float:
+        return finite(value, fail, where)
+
+    gains, offsets = {}, {}
+    for ch, entry in data.get("channels", {}).items():
+        if ch not in profile.channels:
+            raise GloveProfileError(f"{path}: channels.{ch}: unknown channel; valid: {', '.join(profile.channels)}")
+        if isinstance(entry, dict) and "gain" in entry:
+            gains[ch] = number(f"channels.{ch}.gain", entry["gain"])
+            offsets[ch] = number(f"channels.{ch}.offset", entry.get("offset", 0.0))
+    coupling: dict[str, dict[str, float]] = {}
+    for joint, weights in data.get("coupling", {}).items():
+        if joint not in JOINT_NAMES:
+            raise GloveProfileError(f"{path}: coupling.{joint}: {UnknownJoint(joint, JOINT_NAMES)}")
+        allowed = profile.joints[joint].coupling
+        for ch, w in weights.items():
+            if ch not in allowed:
+                couples = ", ".join(allowed) or "nothing"
+                raise GloveProfileError(
+                    f"{path}: coupling.{joint}.{ch}: the profile couples {joint} only with {couples}"
+                )
+            coupling.setdefault(joint, {})[ch] = number(f"coupling.{joint}.{ch}", w)
+    return Calibration(gains, offsets, coupling)
+
+
+def finite(value: Any, fail: Callable[[str, str], GloveProfileError], key: str) -> float:
+    """A TOML value that must be a finite number (a bool is not one); else fail(key, why) is raised."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise fail(key, f"expected a finite number, got {value!r}")
+    return float(value)

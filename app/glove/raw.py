@@ -23,7 +23,7 @@ import numpy as np
 import orjson
 
 from app.errors import GloveProfileError, TrajectoryFileError
-from app.glove.profile import GloveProfile
+from app.glove.profile import GloveProfile, load_calibration, load_profile
 from app.trajectory import numeric_columns, read_table
 from app.transport.codec import DecodeError, Reject
 
@@ -122,3 +122,13 @@ def raw_decoder(profile: GloveProfile) -> Callable[[bytes], RawSample]:
         return RawSample(number(msg["t"], "t"), values)
 
     return decode
+
+
+def raw_angles(
+    path: str | Path, profile: str | Path | GloveProfile, calibration: str | Path | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """A raw CSV through a glove profile (and its calibration file) -> t (T,) [s], theta (T, 20) [rad]."""
+    glove = profile if isinstance(profile, GloveProfile) else load_profile(profile)
+    recording = read_raw(path, glove)
+    fitted = None if calibration is None else load_calibration(calibration, glove)
+    return recording.t, glove.channel_map(fitted)(recording.values)
