@@ -38,7 +38,10 @@ SENSORS: dict[str, dict[str, float]] = {
         for joint, ours in (("MPJ", "mcp"), ("PIJ", "pip"), ("DIJ", "dip"))
     },
 }
-FREE_THUMB = {"fist": (-10.0, -40.0, -35.0, -20.0), "spread": (-20.0, 0.0, 0.0, 0.0)}  # the thumb where a pose leaves it
+FREE_THUMB = {
+    "fist": (-10.0, -40.0, -35.0, -20.0),
+    "spread": (-20.0, 0.0, 0.0, 0.0),
+}  # the thumb where a pose leaves it
 
 
 @dataclass(frozen=True, eq=False)
