@@ -200,7 +200,7 @@ class GloveConfig:
         if not 0 < self.speed <= 100:
             raise GloveError(f"speed {self.speed}: expected 0 < speed <= 100 (use pause to stop time)")
         if sum(x is not None for x in (self.replay, self.keypoints, self.raw)) > 1:
-            raise GloveError("give one of --replay, --keypoints and --raw, not several")
+            raise GloveError("give either --replay, --keypoints or --raw, not several")
         if (self.raw is None) != (self.profile is None) or (self.calibration is not None and self.profile is None):
             raise GloveError("--raw FILE.csv goes with --profile P (and optionally --calibration C), and they with it")
         if self.duration_s is not None and not self.duration_s > 0:

@@ -20,12 +20,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import orjson
 
 from app.errors import GloveProfileError, TrajectoryFileError
 from app.glove.profile import GloveProfile, load_calibration, load_profile
 from app.trajectory import numeric_columns, read_table
-from app.transport.codec import DecodeError, Reject
+from app.transport.codec import DecodeError, Reject, decode_json_object
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,12 +86,7 @@ def raw_decoder(profile: GloveProfile) -> Callable[[bytes], RawSample]:
         return float(value)
 
     def decode(payload: bytes) -> RawSample:
-        try:
-            msg = orjson.loads(payload)
-        except orjson.JSONDecodeError as e:
-            raise DecodeError(Reject.MALFORMED_JSON, str(e)) from None
-        if not isinstance(msg, dict):
-            raise DecodeError(Reject.NOT_OBJECT, f"expected a JSON object, got {type(msg).__name__}")
+        msg = decode_json_object(payload)
         if "t" not in msg:
             raise DecodeError(Reject.MISSING_FIELD, 'no "t" (the sample time [s])')
         if "channels" in msg:
