@@ -1,7 +1,7 @@
 """Where handmap finds the files it ships and where it writes its own.
 
-Shipped: `hand_models/` and `web_assets/` sit at the top of the repository; a wheel (or `pip
-install .`) carries them inside the package, as `app/hand_models` and `app/web_assets`
+Shipped: `hand_models/`, `glove_profiles/` and `web_assets/` sit at the top of the repository; a wheel
+(or `pip install .`) carries them inside the package, as `app/hand_models`, `app/glove_profiles` and `app/web_assets`
 (pyproject.toml's force-include), found through importlib.resources. A checkout that runs without a
 built package (an editable install, or PYTHONPATH) has them beside `app/`.
 
@@ -23,7 +23,7 @@ CACHE_ENV = "HANDMAP_CACHE_DIR"
 
 
 def shipped(name: str) -> Path:
-    """The shipped folder `name` ("hand_models" or "web_assets")."""
+    """The shipped folder `name` ("hand_models", "glove_profiles" or "web_assets")."""
     return (PACKAGE if INSTALLED else PACKAGE.parent) / name
 
 

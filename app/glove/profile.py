@@ -121,13 +121,7 @@ def load_profile(name_or_path: str | Path) -> GloveProfile:
                 f"no glove profile {str(name_or_path)!r} (looked for {path}); shipped: "
                 f"{', '.join(available_profiles()) or 'none'}, or give the path of a .toml file"
             )
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise GloveProfileError(f"{path}: cannot read: {e.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise GloveProfileError(f"{path}: not a TOML file: {e}") from None
-    return parse_profile(data, path)
+    return parse_profile(read_toml(path), path)
 
 
 def parse_profile(data: dict[str, Any], path: Path) -> GloveProfile:
@@ -222,12 +216,7 @@ def _joint_source(entry: Any, key: str, channels: list[str], factor: float, fail
 def load_calibration(path: str | Path, profile: GloveProfile) -> Calibration:
     """Read a calibration file written for `profile`; raises GloveProfileError naming the file and the key."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise GloveProfileError(f"{path}: cannot read: {e.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise GloveProfileError(f"{path}: not a TOML file: {e}") from None
+    data = read_toml(path)
     if data.get("profile") != profile.name:
         raise GloveProfileError(
             f"{path}: profile: this calibration is for glove profile {data.get('profile')!r}, not {profile.name!r}; "
@@ -267,3 +256,13 @@ def finite(value: Any, fail: Callable[[str, str], GloveProfileError], key: str) 
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise fail(key, f"expected a finite number, got {value!r}")
     return float(value)
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """A TOML file's table; raises GloveProfileError naming the file when it cannot be read or parsed."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise GloveProfileError(f"{path}: cannot read: {e.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise GloveProfileError(f"{path}: not a TOML file: {e}") from None

@@ -1,4 +1,4 @@
-"""Raw glove channels (REFERENCE.md section 10): recordings as CSV, live samples as JSON over Zenoh.
+"""Raw glove channels: recordings as CSV (REFERENCE.md section 10), live samples as JSON over Zenoh (section 9).
 
 Raw CSV: `t` [s], then one column per channel under the profile's names (extra columns are
 ignored; every channel the profile reads must be there), optionally a text column labelling the
