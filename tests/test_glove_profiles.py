@@ -24,6 +24,7 @@ from test_e2e import STARTUP_S
 from zenoh_util import REPO, endpoint, free_port, session
 
 from app.errors import GloveProfileError
+from app.glove.listen import RawGloveNode
 from app.glove.node import GloveConfig, GloveError
 from app.glove.profile import available_profiles, load_profile
 from app.glove.raw import raw_decoder, read_raw
@@ -175,6 +176,30 @@ def test_raw_samples_decode_in_both_shapes_and_bad_ones_are_refused() -> None:
         with pytest.raises(DecodeError) as caught:
             decode(payload)
         assert caught.value.reason == reason and detail in str(caught.value), payload
+
+
+def test_the_listen_node_counts_bad_samples_and_keeps_the_good_ones() -> None:
+    port = free_port()
+    values = {c: float(i) for i, c in enumerate(PROFILE.channels)}
+    with session(SessionConfig(listen=(endpoint(port),))) as hub, recording(hub, KEYS.glove_joints) as out:
+        node = RawGloveNode(PROFILE, None, RAW_KEY, KEYS, SessionConfig(connect=(endpoint(port),)))
+        with node:
+            publisher = declare_publisher(hub, RAW_KEY, COMMAND)
+
+            def through() -> bool:  # a good sample reached the node and came back as angles
+                publisher.put(orjson.dumps({"t": 1.0, "channels": values}))
+                return wait_until(lambda: out.count(KEYS.glove_joints) > 0, timeout=0.2)
+
+            assert wait_until(through, timeout=30)
+            for bad in (b"{", orjson.dumps({"t": 2.0, "channels": {**values, "Wrist": 1.0}}), b'{"t": 2.0}'):
+                publisher.put(bad)
+            publisher.put(orjson.dumps({"t": 3.0, "channels": {**values, "IndexMPJ": 50.0}}))
+            assert wait_until(lambda: any(m.extra["t_source"] == 3.0 for m in out.joints(KEYS.glove_joints)), 20)
+            stats = node.status().raw
+        got = out.joints(KEYS.glove_joints)
+    assert stats.rejected == 3 and set(stats.rejected_by_reason) == {"malformed_json", "unknown_name", "missing_field"}
+    assert {m.extra["t_source"] for m in got} == {1.0, 3.0} and node.status().published == len(got)
+    assert got[-1].position[joint_index("index_mcp")] == pytest.approx(np.radians(-50.0))
 
 
 def test_raw_samples_on_a_key_are_mapped_by_a_real_mapper(tmp_path: Path, human: HandModel, robot: HandModel) -> None:

@@ -17,7 +17,7 @@ from app.glove.listen import RawGloveNode
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig, GloveError, GloveNode
 from app.glove.profile import load_calibration, load_profile
-from app.glove.raw import raw_angles, raw_decoder
+from app.glove.raw import raw_angles
 from app.hands.sides import DEFAULT_HUMAN
 from app.trajectory import check_writable, joint_columns, write_trajectory
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
@@ -127,14 +127,7 @@ def listen(args: argparse.Namespace) -> int:
     calibration = None if args.calibration is None else load_calibration(args.calibration, profile)
     session = session_config_from_args(args)
     log.info("glove: Zenoh %s", session.describe())
-    node = RawGloveNode(
-        profile.channel_map(calibration),
-        raw_decoder(profile),
-        args.listen_raw,
-        keys_from_args(args),
-        session,
-        args.duration,
-    )
+    node = RawGloveNode(profile, calibration, args.listen_raw, keys_from_args(args), session, args.duration)
 
     def status() -> str:
         s = node.status()

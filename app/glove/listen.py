@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from app.errors import HandmapError
-from app.glove.profile import ChannelMap
-from app.glove.raw import RawSample
+from app.glove.profile import Calibration, GloveProfile
+from app.glove.raw import RawSample, raw_decoder
 from app.transport.codec import encode_joints
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox, MailboxStats
@@ -46,18 +46,19 @@ class RawGloveNode(Node):
 
     def __init__(
         self,
-        channel_map: ChannelMap,
-        decode: Any,
+        profile: GloveProfile,
+        calibration: Calibration | None,
         raw_key: str,
         keys: Keys,
         session: Session | SessionConfig | None = None,
         duration_s: float | None = None,
     ) -> None:
-        """channel_map: the profile with its calibration; decode: raw_decoder(profile); duration_s: stop
-        after this many seconds (None: until stopped)."""
+        """calibration: the profile's (None: its own weights); duration_s: stop after this many seconds
+        (None: until stopped)."""
         super().__init__(session)
-        self.map, self.raw_key, self.keys, self.duration_s = channel_map, raw_key, keys, duration_s
-        self.mailbox: Mailbox[RawSample] = Mailbox(decode, name=raw_key)
+        self.map = profile.channel_map(calibration)
+        self.raw_key, self.keys, self.duration_s = raw_key, keys, duration_s
+        self.mailbox: Mailbox[RawSample] = Mailbox(raw_decoder(profile), name=raw_key)
         self._publisher: Publisher | None = None
         self._error_log = RejectLog(log, f"{keys.glove_joints} (angles not sent)")
         self._published = self._errors = 0
