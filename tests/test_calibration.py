@@ -99,9 +99,7 @@ def test_too_few_poses_names_the_joints_that_stay_undetermined(recording: Record
     message = str(caught.value)
     for joint in ("thumb_abd", "thumb_mcp", "index_abd", "ring_abd", "little_abd"):
         assert joint in message
-    assert (
-        "index_abd (determined by: spread)" in message and "thumb_abd (determined by: thumb_abd, thumb_add)" in message
-    )
+    assert "index_abd (add: spread)" in message and "thumb_abd (add: thumb_abd, thumb_add)" in message
     assert "index_mcp" not in message  # rest and fist determine the flexions of the four fingers
     report = fit_calibration(PROFILE, part(recording, rows), limits_deg, partial=True)
     assert set(report.undetermined) == {
@@ -117,6 +115,14 @@ def test_too_few_poses_names_the_joints_that_stay_undetermined(recording: Record
     assert set(report.never_moved) == {"MiddleIndexAb", "RingMiddleAb", "PinkieRingAb"}
 
 
+def test_repetitions_of_one_pose_do_not_determine_more(limits_deg: np.ndarray) -> None:
+    """Two thumb poses repeated twice: four observations, but two directions for the thumb's abduction sensor
+    (gain, offset, coupling: three unknowns); its scatter must not be fitted as if it were information."""
+    rec = synthesize(limits_deg, reps=2, seed=5, poses=("fist", "spread", "thumb_abd", "thumb_flex"))
+    report = fit_calibration(PROFILE, part(rec, rec.rep >= 0), limits_deg, partial=True)
+    assert report.undetermined == {"thumb_abd": "add: thumb_add", "thumb_mcp": "add: thumb_ext"}
+
+
 def test_a_sensor_that_never_moves_is_warned_about(recording: Recording, limits_deg: np.ndarray) -> None:
     stuck = part(recording, recording.rep < 2)
     k = PROFILE.used.index("RingPIJ")
@@ -128,7 +134,7 @@ def test_a_sensor_that_never_moves_is_warned_about(recording: Recording, limits_
     assert report.never_moved == ("RingPIJ",)
     assert list(report.undetermined) == ["ring_pip"]
     assert "warning: channel RingPIJ never moved in the recording" in report.lines()
-    assert "undetermined: ring_pip (determined by: fist, ring_flex)" in report.lines()
+    assert "undetermined: ring_pip (its channels did not move enough in fist, ring_flex)" in report.lines()
 
 
 def test_pose_angles_come_from_the_range_of_motion(limits_deg: np.ndarray) -> None:
@@ -194,7 +200,7 @@ def test_handmap_calibrate_with_too_few_poses_fails_naming_them(tmp_path: Path, 
     args = ["calibrate", str(tmp_path / "calib.csv"), "--profile", "cyberglove2", "--labels", "pose"]
     done = handmap(*args, "-o", str(tmp_path / "cal.toml"))
     assert done.returncode == 2 and "Traceback" not in done.stderr
-    assert "too few poses" in done.stderr and "thumb_abd (determined by: thumb_abd, thumb_add)" in done.stderr
+    assert "too few poses" in done.stderr and "thumb_abd (add: thumb_abd, thumb_add)" in done.stderr
     assert not (tmp_path / "cal.toml").exists()
     done = handmap(*args, "-o", str(tmp_path / "cal.toml"), "--partial")
     assert done.returncode == 0 and "undetermined: thumb_abd" in done.stdout

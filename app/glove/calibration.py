@@ -172,11 +172,15 @@ def fit_calibration(
     col = {c: k for k, c in enumerate(channels)}
     noise = np.median(np.abs(np.diff(values, axis=0)), axis=0) / (0.6745 * math.sqrt(2)) if len(values) > 2 else 0.0
     floor = np.maximum(MOVED_NOISE * noise, 1e-9 * np.maximum(1.0, np.abs(values).max(axis=0)))
-    fit = _Design(profile, obs, col)
+    ref = np.median(obs.values, axis=0)
+    # fitted on one observation per pose (the mean of its repetitions): repetitions of one pose add no
+    # independent direction, and a direction only they would fix is open, not a fit to their scatter
+    means = per_pose(obs)
+    fit, every = _Design(profile, means, col, ref), _Design(profile, obs, col, ref)
 
     def moves(ch: str, joints: list[str]) -> bool:
         """Whether channel ch varies beyond its noise across the equations of these joints."""
-        seen = obs.values[fit.row_obs[np.isin(fit.row_joint, joints)], col[ch]]
+        seen = means.values[fit.row_obs[np.isin(fit.row_joint, joints)], col[ch]]
         return len(seen) > 0 and float(np.ptp(seen)) > floor[col[ch]]
 
     free = np.array([not ch or moves(ch, joints) for ch, joints in fit.moved_by])
@@ -193,7 +197,7 @@ def fit_calibration(
         rank = int(np.sum(s > RCOND * s[0])) if len(s) and s[0] > 0 else 0
         null = Vt[rank:]
     undetermined = {
-        name: "determined by: " + ", ".join(_poses_moving(name, limits_deg))
+        name: _missing_poses(name, means.poses, limits_deg)
         for name in JOINT_NAMES
         if fit.is_open(name, free, scale, null)
     }
@@ -204,17 +208,17 @@ def fit_calibration(
             + f"; poses given: {', '.join(dict.fromkeys(obs.poses))} (or accept a partial calibration)"
         )
     u = fit.u_nom + delta
-    residual = fit.D @ u - fit.r
+    residual = every.D @ u - every.r  # over every repetition
 
     def rms(joints: list[str]) -> float:
-        sel = np.isin(fit.row_joint, joints)
+        sel = np.isin(every.row_joint, joints)
         return float(np.sqrt(np.mean(residual[sel] ** 2))) if sel.any() else float("nan")
 
     span = np.ptp(values, axis=0)
     return CalibrationReport(
         calibration=fit.calibration(u),
         poses={p: obs.poses.count(p) for p in dict.fromkeys(obs.poses)},
-        residual_joint_deg={j: rms([j]) for j in JOINT_NAMES if j in fit.row_joint},
+        residual_joint_deg={j: rms([j]) for j in JOINT_NAMES if j in every.row_joint},
         residual_channel_deg={c: rms(fit.drives[c]) for c in channels},
         never_moved=tuple(c for c in channels if span[col[c]] <= floor[col[c]]),
         undetermined=undetermined,
@@ -229,9 +233,8 @@ class _Design:
     calibrated value about the median reading ref: gain * (c - ref) + level), `coupling:<joint>:<ch>`.
     """
 
-    def __init__(self, profile: GloveProfile, obs: Observations, col: dict[str, int]) -> None:
-        self.profile, self.col = profile, col
-        self.ref = np.median(obs.values, axis=0)
+    def __init__(self, profile: GloveProfile, obs: Observations, col: dict[str, int], ref: np.ndarray) -> None:
+        self.profile, self.col, self.ref = profile, col, ref
         joints = profile.joints
         self.terms = [c for c in col if any(c in s.terms for s in joints.values())]
         couplings = [(j, c) for j in JOINT_NAMES for c in joints[j].coupling]
@@ -303,10 +306,22 @@ class _Design:
         return Calibration(gains, offsets, coupling)
 
 
-def _poses_moving(joint: str, limits_deg: np.ndarray) -> list[str]:
-    """The poses that move `joint` away from rest (what would determine it)."""
+def per_pose(obs: Observations) -> Observations:
+    """One observation per pose: the mean of its repetitions."""
+    poses = list(dict.fromkeys(obs.poses))
+    at = np.array(obs.poses)
+    values = np.stack([obs.values[at == p].mean(axis=0) for p in poses])
+    return Observations(poses, values, np.stack([obs.targets[obs.poses.index(p)] for p in poses]))
+
+
+def _missing_poses(joint: str, given: list[str], limits_deg: np.ndarray) -> str:
+    """What would determine `joint`: the poses that move it and were not given (or why those given do not)."""
     j = joint_index(joint)
-    return [p for p in POSES if abs(np.nan_to_num(pose_angles(p, limits_deg)[j])) > 0]
+    moving = [p for p in POSES if abs(np.nan_to_num(pose_angles(p, limits_deg)[j])) > 0]
+    missing = [p for p in moving if p not in given]
+    if missing:
+        return "add: " + ", ".join(missing)
+    return f"its channels did not move enough in {', '.join(moving)}"
 
 
 def write_calibration(path: str | Path, profile: GloveProfile, report: CalibrationReport, recording: str) -> None:
