@@ -12,10 +12,12 @@ Nominal angles of the poses come from the human model's range of motion [lo, hi]
 a joint a pose does not fix (the thumb in a fist or a spread) is left out of that pose's equations.
 The fit: every channel's gain and offset and every coupling weight of the profile (app/glove/profile.py)
 at once, by linear least squares (numpy.linalg.lstsq, minimum norm about the profile's own values)
-over all observations and joints. A channel that does not move across the observations of its
-joints keeps the profile's gain; a joint whose parameters the observations leave open (a null
-direction of the fit touches it) is *undetermined*: the report names it and the poses that would
-fix it, and `fit_calibration` refuses unless `partial` (then it keeps the profile's values there).
+over one observation per pose (the mean of its repetitions: repeating a pose adds no independent
+direction) and every joint the pose fixes; the residuals are over every repetition. A channel that
+does not move across the poses of its joints keeps the profile's gain; a joint whose parameters the
+poses leave open (a null direction of the fit touches it) is *undetermined*: the report names it and
+the poses to add, and `fit_calibration` refuses unless `partial` (then the open directions keep the
+profile's values).
 """
 
 from __future__ import annotations
