@@ -10,6 +10,7 @@ reason. End to end over real Zenoh: raw samples put on a key become canonical an
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -200,6 +201,39 @@ def test_the_listen_node_counts_bad_samples_and_keeps_the_good_ones() -> None:
     assert stats.rejected == 3 and set(stats.rejected_by_reason) == {"malformed_json", "unknown_name", "missing_field"}
     assert {m.extra["t_source"] for m in got} == {1.0, 3.0} and node.status().published == len(got)
     assert got[-1].position[joint_index("index_mcp")] == pytest.approx(np.radians(-50.0))
+
+
+def test_handmap_glove_records_raw_samples_on_a_key_to_a_trajectory_csv(tmp_path: Path) -> None:
+    """`--listen-raw KEY --to-csv OUT.csv`: the samples that arrive, as angles, written when it stops (SIGTERM)."""
+    port = free_port()
+    out = tmp_path / "live.csv"
+    with processes(tmp_path) as start, session(SessionConfig(connect=(endpoint(port),))) as hub:
+        glove = start("glove", "glove", "--profile", "manus", "--listen-raw", RAW_KEY, "--to-csv", str(out),
+                      "--listen", endpoint(port))  # fmt: skip
+        glove.wait_log(r"recording raw samples on", timeout=deadline_s(120))
+        publisher = declare_publisher(hub, RAW_KEY, COMMAND)
+        names = list(load_profile("manus").channels)
+        sent = 0
+
+        def received_enough() -> bool:  # stream samples until its status line says 20 arrived
+            nonlocal sent
+            values = [float(sent + i) for i in range(len(names))]
+            publisher.put(orjson.dumps({"t": 0.01 * sent, "names": names, "values": values}))
+            sent += 1
+            counts = [int(n) for n in re.findall(r"raw: (\d+) received", glove.log())]
+            return bool(counts) and counts[-1] >= 20
+
+        assert wait_until(received_enough, timeout=60, step=0.01), glove.log()
+        assert glove.stop() == 0, glove.log()
+    from app.trajectory import read_trajectory
+
+    t, theta = read_trajectory(out)
+    assert len(t) >= 20 and np.all(np.diff(t) > 0)
+    k = np.rint(t / 0.01)  # the sample number each row names
+    assert np.allclose(t, 0.01 * k) and k.max() < sent
+    index_mcp = names.index("IndexMCPStretch")
+    assert np.allclose(np.degrees(theta[:, joint_index("index_mcp")]), -(k + index_mcp), atol=1e-6)  # -stretch
+    assert "wrote" in glove.log() and "Traceback" not in glove.log()
 
 
 def test_raw_samples_on_a_key_are_mapped_by_a_real_mapper(tmp_path: Path, human: HandModel, robot: HandModel) -> None:

@@ -3,7 +3,7 @@
 A data glove goes through a glove profile (`--profile`, REFERENCE.md section 10) and its calibration
 (`--calibration`, from `handmap calibrate`): `--raw FILE.csv` replays a raw recording (or, with
 `--to-csv OUT.csv`, writes its angles as a trajectory CSV instead of publishing), `--listen-raw KEY`
-converts raw samples arriving on a Zenoh key as they come.
+converts raw samples arriving on a Zenoh key as they come (with `--to-csv`, records them until it stops).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", type=Path, metavar="C", help="calibration file of that profile (handmap calibrate)")
     p.add_argument("--raw", type=Path, metavar="FILE.csv", help="replay a raw glove recording through --profile")
     p.add_argument("--listen-raw", metavar="KEY", help="convert raw glove samples arriving on this Zenoh key (JSON)")
-    p.add_argument("--to-csv", type=Path, metavar="OUT.csv", help="with --raw: write the angles as a trajectory CSV")
+    p.add_argument("--to-csv", type=Path, metavar="OUT.csv", help="write the angles as a trajectory CSV instead of publishing")
     p.add_argument("--loop", action="store_true", help="repeat the replay or keypoints instead of stopping")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")
     p.add_argument(
@@ -61,10 +61,10 @@ def register(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Publish until the duration is reached, the replay ends, or SIGINT/SIGTERM."""
-    if args.to_csv is not None:
-        return write_csv(args)
     if args.listen_raw is not None:
         return listen(args)
+    if args.to_csv is not None:
+        return write_csv(args)
     config = GloveConfig(
         motion=args.motion,
         rate_hz=args.rate,
@@ -107,9 +107,9 @@ def run(args: argparse.Namespace) -> int:
 
 def write_csv(args: argparse.Namespace) -> int:
     """--raw FILE.csv --to-csv OUT.csv: the recording's angles as a trajectory CSV (REFERENCE.md section 8)."""
-    if args.raw is None or args.profile is None or args.listen_raw is not None:
+    if args.raw is None or args.profile is None:
         raise GloveError(
-            "--to-csv OUT.csv converts a raw recording: give --raw FILE.csv and --profile P (not --listen-raw)"
+            "--to-csv OUT.csv converts raw channels: give --profile P and --raw FILE.csv or --listen-raw KEY"
         )
     t, theta = raw_angles(args.raw, args.profile, args.calibration)
     write_trajectory(check_writable(args.to_csv), t, joint_columns(theta))
@@ -127,14 +127,21 @@ def listen(args: argparse.Namespace) -> int:
     calibration = None if args.calibration is None else load_calibration(args.calibration, profile)
     session = session_config_from_args(args)
     log.info("glove: Zenoh %s", session.describe())
-    node = RawGloveNode(profile, calibration, args.listen_raw, keys_from_args(args), session, args.duration)
+    out = None if args.to_csv is None else check_writable(args.to_csv)
+    keys = keys_from_args(args)
+    node = RawGloveNode(profile, calibration, args.listen_raw, keys, session, args.duration, record=out is not None)
+    done = "recorded" if out is not None else "published"
 
     def status() -> str:
         s = node.status()
-        return (
-            f"glove: {s.published} published (seq {s.seq}); raw: {s.raw.received} received, {s.raw.rejected} rejected"
-        )
+        return f"glove: {s.published} {done} (seq {s.seq}); raw: {s.raw.received} received, {s.raw.rejected} rejected"
 
     run_node(node, status, log)
     log.info("glove: stopped after %d messages (last seq %d)", node.status().published, node.status().seq)
+    if out is not None:
+        t, theta = node.recorded()
+        if not len(t):
+            raise GloveError(f"no raw samples arrived on {args.listen_raw}; nothing written to {out}")
+        write_trajectory(out, t, joint_columns(theta))
+        log.info("glove: wrote %d samples to %s (%d out of order left out)", len(t), out, node.status().out_of_order)
     return 0

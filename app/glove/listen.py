@@ -6,7 +6,9 @@ and the last good pose stays the last one published), converts it through the gl
 calibration on its own thread, and publishes it on `<prefix>/<hand>/glove/joints` as the glove node
 does (REFERENCE.md section 9): `stamp` = time.time() at publication, `seq` 0, 1, 2, ... and
 `t_source` = the sample's own `t`. It publishes one message per sample it takes, at the device's
-rate; a sample overtaken by a newer one before the thread took it is dropped (counted).
+rate; a sample overtaken by a newer one before the thread took it is dropped (counted). With
+`record`, it publishes nothing and keeps the angles instead (`recorded()`, for `--to-csv`); a sample
+whose `t` is not after the last one kept is left out (counted as out of order).
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import logging
 import time
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from app.errors import HandmapError
 from app.glove.profile import Calibration, GloveProfile
@@ -33,9 +37,10 @@ log = logging.getLogger(__name__)
 class ListenStatus:
     """A snapshot of the node: published messages, the last seq, and the raw mailbox's counters."""
 
-    published: int
+    published: int  # messages published (recording: samples kept)
     seq: int  # -1: none yet
     errors: int  # samples whose angles could not be encoded (logged)
+    out_of_order: int  # recording: samples whose t was not after the last one kept
     raw: MailboxStats
 
 
@@ -52,21 +57,28 @@ class RawGloveNode(Node):
         keys: Keys,
         session: Session | SessionConfig | None = None,
         duration_s: float | None = None,
+        record: bool = False,
     ) -> None:
         """calibration: the profile's (None: its own weights); duration_s: stop after this many seconds
-        (None: until stopped)."""
+        (None: until stopped); record: keep the angles instead of publishing them."""
         super().__init__(session)
         self.map = profile.channel_map(calibration)
         self.raw_key, self.keys, self.duration_s = raw_key, keys, duration_s
         self.mailbox: Mailbox[RawSample] = Mailbox(raw_decoder(profile), name=raw_key)
         self._publisher: Publisher | None = None
         self._error_log = RejectLog(log, f"{keys.glove_joints} (angles not sent)")
-        self._published = self._errors = 0
+        self._published = self._errors = self._out_of_order = 0
         self._seq = -1
+        self.record = record
+        self._t: list[float] = []
+        self._theta: list[np.ndarray] = []
 
     def _declare(self, session: Session) -> list[Any]:
-        self._publisher = declare_publisher(session, self.keys.glove_joints, GLOVE)
         subscriber = self.mailbox.subscribe(session, self.raw_key)
+        if self.record:
+            log.info("glove: recording raw samples on %s", self.raw_key)
+            return [subscriber]
+        self._publisher = declare_publisher(session, self.keys.glove_joints, GLOVE)
         log.info("glove: raw samples on %s -> %s", self.raw_key, self.keys.glove_joints)
         return [self._publisher, subscriber]
 
@@ -74,11 +86,14 @@ class RawGloveNode(Node):
         self.mailbox.close()
 
     def status(self) -> ListenStatus:
-        return ListenStatus(self._published, self._seq, self._errors, self.mailbox.stats())
+        return ListenStatus(self._published, self._seq, self._errors, self._out_of_order, self.mailbox.stats())
+
+    def recorded(self) -> tuple[np.ndarray, np.ndarray]:
+        """With `record`, once stopped: t (T,) [s, the samples' own], theta (T, 20) [rad]."""
+        return np.array(self._t), np.array(self._theta).reshape(-1, 20)
 
     def _loop(self) -> None:
         publisher = self._publisher
-        assert publisher is not None
         end = None if self.duration_s is None else time.monotonic() + self.duration_s
         seq = 0
         while not self._stop.is_set() and (end is None or time.monotonic() < end):
@@ -86,6 +101,10 @@ class RawGloveNode(Node):
             if letter is None:
                 continue
             sample = letter.value
+            if self.record:
+                self._keep(sample)
+                continue
+            assert publisher is not None
             try:
                 payload = encode_joints(
                     self.map(sample.values), stamp=time.time(), seq=seq, extra={"t_source": sample.t}
@@ -98,3 +117,11 @@ class RawGloveNode(Node):
             self._seq, self._published = seq, self._published + 1
             seq += 1
         self._error_log.flush()
+
+    def _keep(self, sample: RawSample) -> None:
+        if self._t and sample.t <= self._t[-1]:
+            self._out_of_order += 1
+            return
+        self._t.append(sample.t)
+        self._theta.append(self.map(sample.values))
+        self._published += 1
