@@ -44,7 +44,9 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", type=Path, metavar="C", help="calibration file of that profile (handmap calibrate)")
     p.add_argument("--raw", type=Path, metavar="FILE.csv", help="replay a raw glove recording through --profile")
     p.add_argument("--listen-raw", metavar="KEY", help="convert raw glove samples arriving on this Zenoh key (JSON)")
-    p.add_argument("--to-csv", type=Path, metavar="OUT.csv", help="write the angles as a trajectory CSV instead of publishing")
+    p.add_argument(
+        "--to-csv", type=Path, metavar="OUT.csv", help="write the angles as a trajectory CSV instead of publishing"
+    )
     p.add_argument("--loop", action="store_true", help="repeat the replay or keypoints instead of stopping")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")
     p.add_argument(
