@@ -1,7 +1,8 @@
 """Where handmap finds the files it ships and where it writes its own.
 
-Shipped: `hand_models/` and `web_assets/` sit at the top of the repository; a wheel (or `pip
-install .`) carries them inside the package, as `app/hand_models` and `app/web_assets`
+Shipped: `hand_models/` (hand models, robot profiles, glove profiles in `hand_models/gloves/`) and
+`web_assets/` sit at the top of the repository; a wheel (or `pip install .`) carries them inside the
+package, as `app/hand_models` and `app/web_assets`
 (pyproject.toml's force-include), found through importlib.resources. A checkout that runs without a
 built package (an editable install, or PYTHONPATH) has them beside `app/`.
 
