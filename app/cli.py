@@ -25,6 +25,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "app.commands.glove",
         "publish human joint angles: synthetic motion, CSV replay or hand-tracking keypoints",
     ),
+    "camera": (
+        "app.commands.camera",
+        "track the hand in a camera or video (MediaPipe) and publish its angles as a glove",
+    ),
     "mapper": (
         "app.commands.mapper",
         "map glove samples to robot commands (Feature Points Set), serve mapper/config",

@@ -7,7 +7,8 @@ Each finger's bone directions, mapped into the chain coordinates of that finger 
 model's own D-H chain:
 b1 ~ (c1 c2, s1 c2, -s2) gives abd and mcp, b2 and b3 give mcp+pip and mcp+pip+dip. Thumb keypoints
 CMC, MCP, IP, tip take the places of a finger's MCP, PIP, DIP, tip. A calibration pose (the operator's
-open, flat hand) is subtracted, so it maps to all-zero angles.
+open, flat hand: one frame, or several whose median angles count) is subtracted, so it maps to
+all-zero angles.
 """
 
 from __future__ import annotations
@@ -77,9 +78,13 @@ class KeypointAdapter:
     """Keypoints -> calibrated joint angles; the calibration pose maps to zero angles."""
 
     def __init__(self, human: HandModel, calibration: np.ndarray | None = None) -> None:
-        """calibration: (21, 3) keypoints of the open, flat hand, or None for no calibration."""
+        """calibration: (21, 3) keypoints of the open, flat hand, or (N, 21, 3) frames of it (their
+        per-joint median angles are zero: a tracker's jitter averages out), or None for no calibration."""
         self.human = human
-        self.zero = np.zeros(20) if calibration is None else raw_angles(human, calibration)
+        if calibration is None:
+            self.zero = np.zeros(20)
+        else:
+            self.zero = np.median(raw_angles(human, calibration).reshape(-1, 20), axis=0)
 
     def __call__(self, keypoints: np.ndarray) -> np.ndarray:
         """(..., 21, 3) keypoints [m] -> (..., 20) joint angles [rad] in canonical order."""

@@ -80,6 +80,11 @@ class Keys:
         return f"{self.base}/mapper/engage"
 
     @property
+    def camera_image(self) -> str:
+        """The camera's picture with the tracked hand drawn (JPEG), camera -> dashboard."""
+        return f"{self.base}/camera/image"
+
+    @property
     def everything(self) -> str:
         """`<prefix>/<hand>/**`: every stream of this hand (for monitors and recorders)."""
         return f"{self.base}/**"

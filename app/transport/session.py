@@ -197,6 +197,7 @@ COMMAND = StreamQoS("block", "real_time", express=True)  # never silently droppe
 STATE = StreamQoS("drop", "data_high", express=True)  # measured robot joints, newest wins
 METRICS = StreamQoS("drop", "data", express=False)  # for dashboards and the bench; batching is fine
 CONFIG = StreamQoS("block", "interactive_low", express=True)  # rare puts that must arrive
+IMAGE = StreamQoS("drop", "data_low", express=False)  # camera pictures for a dashboard, below every control stream
 
 _CONGESTION = {"block": zenoh.CongestionControl.BLOCK, "drop": zenoh.CongestionControl.DROP}
 _PRIORITY = {
