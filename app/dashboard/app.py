@@ -7,7 +7,7 @@
 
 One thread of its own (`dashboard`) owns every scene and GUI handle: each tick (default 40 Hz)
 it drains the mapper's cycles, reads the newest robot/state, poses the hands inside one
-`server.atomic()`, and at lower rates resends the plots (5 Hz), the status panel (4 Hz) and the
+`server.atomic()`, shows the newest camera picture if one came (camera.py), and at lower rates resends the plots (5 Hz), the status panel (4 Hz) and the
 trails (20 Hz). GUI callbacks only write into thread-safe setters (see controls.py). The mapper
 keeps its own rate: the dashboard never runs the mapper, and a slow tick is skipped, not caught
 up. Late clients get the current scene from viser's own replay; each client's controls are
@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from app.dashboard.assets import DashboardError, Theme, load_theme
+from app.dashboard.camera import CameraPanel
 from app.dashboard.controls import Controls, ControlState, Shared
 from app.dashboard.feed import Feed
 from app.dashboard.files import RecordingFiles, UploadDir
@@ -154,6 +155,7 @@ class Dashboard:
                 self.plots = Plots(server, self.theme, cfg.window_s, self.mapper.own_target)
             panel.dock_left()
             panel.set_width(430)
+            self.camera = CameraPanel(server, self.keys)
             with server.gui.add_folder("Status"):
                 self.status_md = server.gui.add_markdown("starting…")
             server.gui.main_panel.dock_right()
@@ -164,6 +166,7 @@ class Dashboard:
         self.history = PlotHistory(capacity, len(self.mapper.robot_joints))
         self.feed = Feed(self.mapper, self.session, self.keys)
         self.feed.start()
+        self.camera.start(self.session)
         self.mapper.add_listener(self.recorder.on_cycle)
         self._thread = threading.Thread(target=self._run, name="dashboard", daemon=True)
         self._thread.start()
@@ -181,6 +184,7 @@ class Dashboard:
         with contextlib.suppress(ValueError):  # not added
             self.mapper.remove_listener(self.recorder.on_cycle)
         self.feed.stop()
+        self.camera.stop()
         if self.recorder.recording:
             self.recorder.stop()
         self._server.stop()
@@ -315,7 +319,8 @@ class Dashboard:
             with server.atomic():
                 self.scene.apply_options(view)
             self._view = view
-        # ----------------------------------------------------------- plots, status, notices
+        # ----------------------------------------------------------- camera, plots, status, notices
+        self.camera.update()
         if plot_tick:
             self.plots.update(self.history, now, finger)
         if status_tick:
@@ -352,6 +357,7 @@ class Dashboard:
         r = None if cycle is None else cycle.result
         joints = self.mapper.robot_joints
         engagement = self.mapper.engagement()
+        camera, camera_warnings = self.camera.status(now)
         inputs = StatusInputs(
             zid=zid,
             peers=peers,
@@ -369,6 +375,7 @@ class Dashboard:
                 "robot state": self.feed.robot_state.stats().rejected,
                 "config": counters["config_rejected"],
                 "metrics": self.mapper.rejected,
+                "camera image": self.camera.pictures.stats().rejected,
             },
             dropped=counters["glove"]["dropped"],
             out_of_order=counters["out_of_order"],
@@ -385,9 +392,10 @@ class Dashboard:
             reduction=self.plots.last_reduction,
             clients=len(self._server.get_clients()),
             recording=None if recording is None else f"{recording.path.name} ({recording.rows} rows)",
-            extra=[] if self.mapper.connected or not self.mapper.heard else [
+            extra=camera_warnings + ([] if self.mapper.connected or not self.mapper.heard else [
                 f"no metrics from the mapper on {self.keys.mapper_metrics}: is its process (`handmap mapper`) "
-                "running?"],
+                "running?"]),
+            camera=camera,
             starting=self.mapper.starting(),
             robot=f"{self.robot.name}, {len(joints)} joints",
             tracking_joint="" if track is None else joints[int(np.argmax(track))],

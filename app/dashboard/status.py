@@ -67,6 +67,7 @@ class StatusInputs:
     robot: str = ""  # the robot's name and command joint count, e.g. "shadow_hand, 24 joints"
     tracking_joint: str = ""  # the joint with the largest tracking error
     starting: str | None = None  # what the mapper does before it maps, e.g. "computing normalization bounds"
+    camera: str | None = None  # the camera's line (app/dashboard/camera.py), None: no camera heard
 
 
 def _fmt(value: float | None, spec: str, unit: str = "") -> str:
@@ -109,6 +110,7 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
         *([] if s.starting is None else [f"⏳ **Mapper not mapping yet**: {s.starting}"]),
         f"**Zenoh** {s.zid[:8]}, {s.peers} peer(s), {s.routers} router(s), `{s.endpoint}`",
         f"**Glove** {glove}: {s.glove_hz:.0f} Hz{' — **stale**' if s.stale else ''}, seq {_fmt(s.seq, 'd')}",
+        *([] if s.camera is None else [s.camera]),
         f"**Mapper** {s.optimizer}: cycle {_fmt(s.cycle_ms, '.3f', ' ms')} (max {_fmt(s.cycle_max_ms, '.2f', ' ms')}),"
         f" latency {_fmt(s.latency_ms, '.2f', ' ms')}",
         f"**D** {_fmt(s.D, '.4f')}, k=1: {_fmt(s.D_k1, '.4f')}{reduction}",
