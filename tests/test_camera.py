@@ -77,6 +77,11 @@ def test_camera_command_gives_angles_that_follow_the_filmed_hand(tmp_path):
     assert pictures and pictures[-1].frame == count - 1 and pictures[-1].frames == count
     assert pictures[-1].no_hand == 0 and pictures[-1].calibrating == 0 and pictures[-1].tracked
     assert [p.seq for p in pictures] == list(range(len(pictures)))
+    # a picture of a tracked frame has the landmarks drawn on it (orange points, app/camera/picture.py)
+    rgb = iio.imread(pictures[-1].jpeg, extension=".jpg", mode="RGB").astype(int)
+    assert rgb.shape == (180, 320, 3)  # the filmed 1280 x 720, downscaled
+    orange = np.abs(rgb - (255, 140, 0)).max(axis=-1) < 50
+    assert orange.sum() > 80, orange.sum()  # 162 with the landmarks, 16 without (the yellow duck)
 
 
 @needs_recorded_video

@@ -17,7 +17,8 @@ from zenoh_util import REPO, endpoint, free_port
 
 from app.cli import COMMANDS, build_parser
 
-HEAVY = ("numba", "scipy", "mujoco", "viser")  # the mapper's compiler, its optimizer, the simulator, the dashboard
+HEAVY = ("numba", "scipy", "mujoco", "viser", "cv2", "mediapipe")  # the mapper's compiler, its optimizer, the
+# simulator, the dashboard, the camera's tracker
 MARK = "IMPORTED "
 PROBE = f"""
 import json, runpy, sys
