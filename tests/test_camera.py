@@ -135,6 +135,33 @@ def test_a_video_that_cannot_be_opened_is_refused_naming_it_and_the_formats_that
         assert ".mp4" in error and ".avi (MJPG" in error and "Traceback" not in proc.stderr, error
 
 
+def test_a_camera_that_cannot_be_opened_is_refused_naming_the_devices_there_are():
+    camera_util()
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "camera", "--device", "57", "--connect", endpoint(free_port())],
+        cwd=REPO, capture_output=True, text=True, timeout=deadline_s(120),
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    error = proc.stderr.strip().splitlines()[-1]
+    assert re.match(
+        r"handmap camera: error: camera device 57 cannot be opened \((video devices here: |no /dev/vi)", error
+    )
+    assert error.endswith("or give --video FILE"), error
+
+
+def test_without_mediapipe_the_camera_command_says_what_to_install(tmp_path):
+    probe = "import sys; sys.modules['mediapipe'] = None; from app.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run(
+        [sys.executable, "-c", probe, "camera", "--video", str(tmp_path / "v.mp4")],
+        cwd=REPO, capture_output=True, text=True, timeout=deadline_s(120),
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert proc.stderr.strip() == (
+        "handmap camera: error: handmap camera needs mediapipe and OpenCV (mediapipe is not installed): "
+        "pip install 'handmap[camera]'"
+    )
+
+
 def test_the_picture_message_round_trips_and_garbage_is_refused_by_name():
     jpeg = iio.imwrite("<bytes>", np.full((4, 6, 3), 128, np.uint8), extension=".jpg")
     image = CameraImage(stamp=1.5, seq=3, source="v.mp4", frame=7, t_source=0.25, tracked=False, frames=8,

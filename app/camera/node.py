@@ -99,6 +99,7 @@ class CameraNode(Node):
         check_human(config.keys.hand, self.human)
         self.video: Video = open_video(config.video) if config.video is not None else open_camera(config.device or 0)
         self.tracker = HandTracker()
+        log.info("camera: tracking %s (%g fps)", self.video.name, self.video.fps)
         self._lock = threading.Lock()
         self._calibration: list[np.ndarray] = []  # (21, 3) keypoints of the open hand's first frames
         self._adapter: KeypointAdapter | None = None
@@ -113,10 +114,7 @@ class CameraNode(Node):
         keys = self.config.keys
         self._joints = declare_publisher(session, keys.glove_joints, GLOVE)
         self._pictures = declare_publisher(session, keys.camera_image, IMAGE)
-        log.info(
-            "camera: tracking %s (%g fps) -> %s; pictures on %s",
-            self.video.name, self.video.fps, keys.glove_joints, keys.camera_image,
-        )  # fmt: skip
+        log.info("camera: angles on %s, pictures on %s", keys.glove_joints, keys.camera_image)
         return [self._joints, self._pictures]
 
     def stop(self, timeout: float = 5.0) -> None:

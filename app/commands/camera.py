@@ -7,10 +7,9 @@ import argparse
 import logging
 from pathlib import Path
 
+from app.commands.glove_options import add_glove_arguments, glove_fields, glove_session
 from app.commands.running import run_node
 from app.errors import HandmapError
-from app.hands.sides import DEFAULT_HUMAN
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.camera")
@@ -29,11 +28,12 @@ def register(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="the first N frames with a hand show the open, flat hand: their angles are zero (default: 10)",
     )
-    p.add_argument("--image-rate", type=float, default=10.0, help="pictures to the dashboard per second (default: 10)")
-    p.add_argument("--image-width", type=int, default=320, help="width of those pictures [px] (default: 320)")
-    p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
-    p.add_argument("--with-names", action="store_true", help="send the joint names in every message")
-    add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
+    p.add_argument(
+        "--image-rate", type=float, default=10.0, dest="image_rate_hz", metavar="HZ",
+        help="pictures to the dashboard per second (default: 10)",
+    )  # fmt: skip
+    p.add_argument("--image-width", type=int, default=320, metavar="PX", help="width of those pictures (default: 320)")
+    add_glove_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -45,19 +45,9 @@ def run(args: argparse.Namespace) -> int:
         raise HandmapError(
             f"handmap camera needs mediapipe and OpenCV ({e.name} is not installed): pip install 'handmap[camera]'"
         ) from None
-    config = CameraConfig(
-        video=args.video,
-        device=args.device,
-        calibration_frames=args.calibration_frames,
-        image_rate_hz=args.image_rate,
-        image_width=args.image_width,
-        human=args.human or DEFAULT_HUMAN[args.hand],
-        keys=keys_from_args(args),
-        with_names=args.with_names,
-    )
-    session = session_config_from_args(args)
-    log.info("camera: Zenoh %s", session.describe())
-    node = CameraNode(config, session)
+    options = ("video", "device", "calibration_frames", "image_rate_hz", "image_width")  # named as CameraConfig's
+    config = CameraConfig(**{name: getattr(args, name) for name in options}, **glove_fields(args))
+    node = CameraNode(config, glove_session(args, log))
 
     def status() -> str:
         s = node.status()

@@ -6,11 +6,10 @@ import argparse
 import logging
 from pathlib import Path
 
+from app.commands.glove_options import add_glove_arguments, glove_fields, glove_session
 from app.commands.running import run_node
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig, GloveNode
-from app.hands.sides import DEFAULT_HUMAN
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.glove")
@@ -38,9 +37,7 @@ def register(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="stop after S seconds (default: run until Ctrl-C)",
     )
-    p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
-    p.add_argument("--with-names", action="store_true", help="send the joint names in every message")
-    add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
+    add_glove_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -56,13 +53,9 @@ def run(args: argparse.Namespace) -> int:
         loop=args.loop,
         speed=args.speed,
         duration_s=args.duration,
-        human=args.human or DEFAULT_HUMAN[args.hand],
-        keys=keys_from_args(args),
-        with_names=args.with_names,
+        **glove_fields(args),
     )
-    session = session_config_from_args(args)
-    log.info("glove: Zenoh %s", session.describe())
-    node = GloveNode(config, session)
+    node = GloveNode(config, glove_session(args, log))
 
     def status() -> str:
         s = node.status()

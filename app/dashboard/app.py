@@ -5,14 +5,15 @@
     ...
     dashboard.stop()
 
-One thread of its own (`dashboard`) owns every scene and GUI handle: each tick (default 40 Hz)
-it drains the mapper's cycles, reads the newest robot/state, poses the hands inside one
-`server.atomic()`, shows the newest camera picture if one came (camera.py), and at lower rates resends the plots (5 Hz), the status panel (4 Hz) and the
-trails (20 Hz). GUI callbacks only write into thread-safe setters (see controls.py). The mapper
-keeps its own rate: the dashboard never runs the mapper, and a slow tick is skipped, not caught
-up. Late clients get the current scene from viser's own replay; each client's controls are
-built by this thread on the tick after it connects (and dropped when it leaves), with the
-current state, locked until it enters the passcode when the server has one (lock.py).
+One thread of its own (`dashboard`) owns every scene and GUI handle: each tick (default 40 Hz) it
+drains the mapper's cycles, reads the newest robot/state, poses the hands inside one
+`server.atomic()`, shows the newest camera picture if one came (camera.py), and at lower rates
+resends the plots (5 Hz), the status panel (4 Hz) and the trails (20 Hz). GUI callbacks only write
+into thread-safe setters (see controls.py). The mapper keeps its own rate: the dashboard never runs
+the mapper, and a slow tick is skipped, not caught up. Late clients get the current scene from
+viser's own replay; each client's controls are built by this thread on the tick after it connects
+(and dropped when it leaves), with the current state, locked until it enters the passcode when the
+server has one (lock.py).
 """
 
 from __future__ import annotations
