@@ -20,7 +20,7 @@ from shared_data import RECORDED_KEYPOINTS, needs_recorded_video
 from zenoh_util import REPO, endpoint, free_port, session
 
 from app.dashboard.camera import decode_picture
-from app.glove.keypoints import KeypointAdapter
+from app.glove.keypoints import KeypointAdapter, raw_angles
 from app.hands.model import load_hand
 from app.transport.camera_image import CameraImage, decode_camera_image, encode_camera_image
 from app.transport.codec import DecodeError
@@ -192,5 +192,6 @@ def test_an_open_hand_over_several_frames_calibrates_to_their_median():
     keypoints = np.load(RECORDED_KEYPOINTS)[:10]
     human = load_hand("human_default")
     adapter = KeypointAdapter(human, keypoints)
+    assert adapter.zero.shape == (20,) and adapter(keypoints[0]).shape == (20,)
+    np.testing.assert_allclose(adapter.zero, np.median(raw_angles(human, keypoints), axis=0))
     np.testing.assert_allclose(np.median(adapter(keypoints), axis=0), 0.0, atol=1e-12)
-    np.testing.assert_allclose(KeypointAdapter(human, keypoints[3]).zero, adapter(keypoints[3]) + adapter.zero)
