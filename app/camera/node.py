@@ -71,6 +71,13 @@ class CameraConfig:
         if not 32 <= self.image_width <= 1920:
             raise VideoError(f"image_width {self.image_width}: expected 32..1920 px")
 
+    def open(self) -> Video:
+        """The video file or camera this configuration names (raises VideoError)."""
+        if self.video is not None:
+            return open_video(self.video)
+        assert self.device is not None  # __post_init__: one of the two
+        return open_camera(self.device)
+
 
 @dataclass(frozen=True)
 class CameraStatus:
@@ -97,7 +104,7 @@ class CameraNode(Node):
         self.config = config
         self.human = load_hand(config.human)
         check_human(config.keys.hand, self.human)
-        self.video: Video = open_video(config.video) if config.video is not None else open_camera(config.device or 0)
+        self.video = config.open()
         self.tracker = HandTracker()
         log.info("camera: tracking %s (%g fps)", self.video.name, self.video.fps)
         self._lock = threading.Lock()
@@ -208,7 +215,7 @@ class CameraNode(Node):
             if theta is not None:
                 with self._lock:
                     self._position = theta
-            held = self.status().position
+            held = self._position  # this thread is its only writer
             if held is not None:
                 extra = {"t_source": t, "frame": frame, "tracked": theta is not None}
                 joints.put(encode_joints(held, stamp=time.time(), seq=seq, extra=extra,
