@@ -29,6 +29,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "app.commands.calibrate",
         "fit a data glove's profile to a labelled raw recording: gains, offsets, couplings",
     ),
+    "camera": (
+        "app.commands.camera",
+        "track the hand in a camera or video (MediaPipe) and publish its angles as a glove",
+    ),
     "mapper": (
         "app.commands.mapper",
         "map glove samples to robot commands (Feature Points Set), serve mapper/config",

@@ -12,15 +12,15 @@ import argparse
 import logging
 from pathlib import Path
 
+from app.commands.glove_options import add_glove_arguments, glove_fields, glove_session
 from app.commands.running import run_node
 from app.glove.listen import RawGloveNode
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig, GloveError, GloveNode
 from app.glove.profile import load_calibration, load_profile
 from app.glove.raw import raw_angles
-from app.hands.sides import DEFAULT_HUMAN
 from app.trajectory import check_writable, joint_columns, write_trajectory
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.options import keys_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.glove")
@@ -55,9 +55,7 @@ def register(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="stop after S seconds (default: run until Ctrl-C)",
     )
-    p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
-    p.add_argument("--with-names", action="store_true", help="send the joint names in every message")
-    add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
+    add_glove_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -80,13 +78,9 @@ def run(args: argparse.Namespace) -> int:
         loop=args.loop,
         speed=args.speed,
         duration_s=args.duration,
-        human=args.human or DEFAULT_HUMAN[args.hand],
-        keys=keys_from_args(args),
-        with_names=args.with_names,
+        **glove_fields(args),
     )
-    session = session_config_from_args(args)
-    log.info("glove: Zenoh %s", session.describe())
-    node = GloveNode(config, session)
+    node = GloveNode(config, glove_session(args, log))
 
     def status() -> str:
         s = node.status()
@@ -127,8 +121,7 @@ def listen(args: argparse.Namespace) -> int:
         )
     profile = load_profile(args.profile)
     calibration = None if args.calibration is None else load_calibration(args.calibration, profile)
-    session = session_config_from_args(args)
-    log.info("glove: Zenoh %s", session.describe())
+    session = glove_session(args, log)
     out = None if args.to_csv is None else check_writable(args.to_csv)
     keys = keys_from_args(args)
     node = RawGloveNode(profile, calibration, args.listen_raw, keys, session, args.duration, record=out is not None)
