@@ -1,5 +1,9 @@
 """Trajectory CSV files (REFERENCE.md section 8): `t` [s], then the 20 canonical joints [deg], extra columns allowed.
 
+A trajectory is read from a CSV file or from a handmap MCAP recording (app/recording/mcap_file.py);
+`trajectory_format` tells them apart by the extension. Numbers are written as the shortest text that
+reads back to the same float, so a written trajectory reads back exactly.
+
 Files are UTF-8 (a byte order mark is allowed); each column name appears once. Readers take
 the 20 canonical joint columns (in any order) and ignore other columns (`k_*`, `D`,
 `robot_*`, ...), so a recorded session or a `handmap map` output reads back as a trajectory.
@@ -18,6 +22,25 @@ import numpy as np
 
 from app.errors import TrajectoryFileError
 from app.joints import JOINT_NAMES
+
+FORMATS = {".csv": "csv", ".mcap": "mcap"}  # extension (any case) -> format
+
+
+def trajectory_format(path: str | Path) -> str:
+    """'csv' or 'mcap', by the file's extension; TrajectoryFileError naming both for any other."""
+    kind = FORMATS.get(Path(path).suffix.lower())
+    if kind is None:
+        raise TrajectoryFileError(
+            f"{path}: unknown trajectory format {Path(path).suffix or '(no extension)'!r}; give a trajectory "
+            "CSV (.csv: t, then the 20 joints in degrees) or a handmap MCAP recording (.mcap)"
+        )
+    return kind
+
+
+def number_text(value: float) -> str:
+    """The shortest text that reads back as the same float ('12' for 12.0)."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
 
 
 def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -103,7 +126,7 @@ def write_trajectory(path: str | Path, t: np.ndarray, columns: Mapping[str, np.n
         with Path(path).open("w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(names)
-            writer.writerows([f"{v:.9g}" for v in row] for row in table)
+            writer.writerows([number_text(v) for v in row] for row in table)
     except OSError as e:
         raise TrajectoryFileError(f"{path}: cannot write: {e.strerror}") from None
 

@@ -1,4 +1,10 @@
-"""`handmap map`: map a recorded human trajectory (CSV) to robot joint angles offline."""
+"""`handmap map`: map a recorded human trajectory (CSV, or an MCAP recording) to robot joint angles offline.
+
+An MCAP recording (app/recording/mcap_file.py) is mapped as its mapper mapped it: the glove samples
+of its mapper cycles after the first, warm-started from the first cycle's k, so that the same
+settings give the live run's k; the output then has a `seq` column (the glove sample's). A recording
+without mapper cycles is mapped sample by sample from k = 1, as a CSV is.
+"""
 
 from __future__ import annotations
 
@@ -11,17 +17,20 @@ import numpy as np
 from tqdm import tqdm
 
 from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args, models_from_args
+from app.errors import TrajectoryFileError
 from app.hands.model import SIDES, HandModel
 from app.hands.sides import mapping_pair
 from app.mapping.mapper import Mapper
-from app.trajectory import check_writable, joint_columns, read_trajectory, write_trajectory
+from app.trajectory import check_writable, joint_columns, read_trajectory, trajectory_format, write_trajectory
 
 CHUNK = 2000  # frames per batch call; the progress bar advances per chunk
 
 
 def register(p: argparse.ArgumentParser) -> None:
     """The `map` options."""
-    p.add_argument("input", type=Path, help="trajectory CSV: t, then the 20 joints in degrees")
+    p.add_argument(
+        "input", type=Path, help="trajectory CSV (t, then the 20 joints in degrees) or a handmap MCAP recording"
+    )
     p.add_argument("-o", "--output", type=Path, required=True, help="CSV to write: t, robot joints, k_*, D, D_k1")
     p.add_argument("--hand", choices=SIDES, default="right", help="the side of the recorded hand (default: right)")
     add_mapper_arguments(p)
@@ -29,10 +38,31 @@ def register(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    t, theta_h = read_trajectory(args.input)
+    seq: np.ndarray | None = None
+    k0: np.ndarray | None = None
+    recorded_joints: tuple[str, ...] = ()  # the robot joints of k0
+    note = ""
+    if trajectory_format(args.input) == "mcap":
+        from app.recording.mcap_file import mapped_trajectory
+
+        recorded = mapped_trajectory(args.input)
+        t, theta_h, seq, k0 = recorded.t, recorded.theta, recorded.seq, recorded.k0
+        recorded_joints = recorded.robot_joints or ()
+        if k0 is not None:
+            note = ", warm-started from the first recorded mapper cycle"
+            note += f"; {recorded.missing} cycles without their glove sample left out" if recorded.missing else ""
+    else:
+        t, theta_h = read_trajectory(args.input)
     check_writable(args.output)  # before the mapping, which can take minutes
     human, robot = mapping_pair(args.hand, *models_from_args(args), args.allow_mirror)
     mapper = Mapper(human, robot, mapper_config_from_args(args))
+    if k0 is not None:
+        if recorded_joints != mapper.joint_names:
+            raise TrajectoryFileError(
+                f"{args.input}: recorded with a mapper driving {', '.join(recorded_joints)}; "
+                f"{robot.name} has {', '.join(mapper.joint_names)}: pass the recording's --robot (and --hand)"
+            )
+        mapper.start_from(k0)
     parts = []
     t0 = time.perf_counter()
     show = len(theta_h) > 4 * CHUNK or args.optimizer == "exhaustive"
@@ -48,12 +78,14 @@ def run(args: argparse.Namespace) -> int:
     prefix = "" if isinstance(robot, HandModel) else "robot_"  # a profile's joints under their URDF names
     columns = joint_columns(theta_r, prefix, names) | {f"k_{n}": k[:, i] for i, n in enumerate(names)}
     columns |= {"D": D, "D_k1": D_k1}
+    if seq is not None:
+        columns["seq"] = seq
     write_trajectory(args.output, t, columns)
     clipped = sum(p.clipped for p in parts)
     reduction = 100.0 * (1.0 - D.mean() / D_k1.mean()) if D_k1.mean() > 0 else 0.0
     print(
         f"{len(D)} frames -> {args.output}: mean D {D.mean():.4f}, mean D_k1 {D_k1.mean():.4f} "
         f"(reduction {reduction:.1f}%), {1e6 * elapsed / len(D):.1f} us/frame with {args.optimizer}, "
-        f"{clipped} human angles clipped to the range of motion"
+        f"{clipped} human angles clipped to the range of motion{note}"
     )
     return 0

@@ -225,6 +225,14 @@ class Mapper:
         """Forget the warm start: the next cycle starts from k = 1."""
         self._k[:] = 1.0
 
+    def start_from(self, k: np.ndarray) -> None:
+        """Warm-start the next cycle from k (n_command,), clipped into the k bounds (a recorded run's k)."""
+        k = np.asarray(k, dtype=np.float64)
+        if k.shape != self._k.shape or not np.isfinite(k).all():
+            raise InputError(f"start_from() takes {len(self.joint_names)} finite k values, got shape {k.shape}")
+        kb = self.target.k_bounds
+        self._k[:] = np.clip(k, kb[:, 0], kb[:, 1])
+
     @property
     def k(self) -> np.ndarray:
         """(n_command,) the coefficients of the last cycle (a copy)."""
