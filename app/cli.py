@@ -42,6 +42,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "glove (demo motion) + mapper (own process) + MuJoCo robot + dashboard; prints the URL",
     ),
     "serve": ("app.commands.serve", "dashboard + mapper for an external glove and robot; prints the URL"),
+    "record": ("app.commands.record", "record one hand's Zenoh streams into an MCAP file (JointState, metrics)"),
 }
 
 

@@ -27,7 +27,12 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--rate", type=float, default=100.0, help="publication rate [Hz] (default: 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic motion (default: 0)")
-    p.add_argument("--replay", type=Path, metavar="FILE.csv", help="replay a trajectory CSV (REFERENCE.md section 8)")
+    p.add_argument(
+        "--replay",
+        type=Path,
+        metavar="FILE",
+        help="replay a trajectory CSV (REFERENCE.md section 8) or the glove samples of an MCAP recording",
+    )
     p.add_argument("--keypoints", type=Path, metavar="FILE.npy", help="(T, 21, 3) MediaPipe keypoints [m]")
     p.add_argument("--keypoints-fps", type=float, default=30.0, help="frame rate of --keypoints (default: 30)")
     p.add_argument("--loop", action="store_true", help="repeat the replay or keypoints instead of stopping")

@@ -1,24 +1,26 @@
-"""Recording a session: every mapper cycle as one CSV row that `handmap map` and `--replay` read back.
+"""Recording a session, as MCAP (the default) or CSV; `handmap map` and `--replay` read both back.
 
-Columns (REFERENCE.md section 8 plus extras, which the trajectory reader ignores):
+MCAP (`start("mcap")`): the hand's Zenoh streams as they arrive on the dashboard's session, glove
+samples, commands, robot states and the mapper's metrics (app/recording/streams.py; layout in
+app/recording/mcap_file.py). CSV (`start("csv")`): every mapper cycle as one row.
+
+CSV columns (REFERENCE.md section 8 plus extras, which the trajectory reader ignores):
 `t` [s] from the first recorded glove sample (its glove stamp), the 20 canonical joints = the
 human angles as received [deg], `robot_<joint>` = the command published [deg] and `k_<joint>` for
 each robot command joint under its own name, in the robot's command order (the canonical 20 for a
 D-H hand, e.g. `robot_FFJ3` for the Shadow hand), `D`, `D_k1`, then `seq`, `stamp` (the glove's
 time.time() [s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`.
 
-Threading: `on_cycle` is a mapper listener (loop thread): it only appends to a deque. `flush`
-(the dashboard thread, every tick) writes the pending rows; `start`/`stop` may be called from
-any thread (GUI callbacks). One lock guards the file.
+Threading: `on_cycle` is a mapper listener (loop thread): it only appends to a deque, and the MCAP
+recorder's Zenoh callback only queues. `flush` (the dashboard thread, every tick) writes what is
+pending; `start`/`stop` may be called from any thread (GUI callbacks). One lock guards the file.
 """
 
 from __future__ import annotations
 
 import csv
-import itertools
 import logging
 import threading
-import time
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -30,11 +32,15 @@ import numpy as np
 from app.dashboard.assets import DashboardError
 from app.joints import JOINT_NAMES
 from app.mapping.node import Cycle
+from app.recording.naming import open_new_recording
+from app.recording.streams import RecordingSummary, StreamRecorder
+from app.transport.keys import Keys
 
 log = logging.getLogger("app.dashboard")
 
 EXTRA_COLUMNS = ("seq", "stamp", "cycle_us", "latency_us", "iterations", "evaluations", "clipped")
 MAX_PENDING = 100_000  # cycles held between flushes before the oldest are dropped (and counted)
+FORMATS = ("mcap", "csv")  # what Record writes; the first is the default
 
 
 def recording_columns(robot_joints: Sequence[str]) -> tuple[str, ...]:
@@ -55,18 +61,30 @@ class Recording:
     """A finished (or running) recording."""
 
     path: Path
-    rows: int  # rows written
-    seconds: float  # span of t
-    skipped: int  # cycles not written: glove stamp not after the previous one, or overflow
+    rows: int  # rows (CSV) or messages (MCAP) written
+    seconds: float  # span of t (CSV) or of the receive times (MCAP) [s]
+    skipped: int  # not written: a CSV cycle whose glove stamp is not after the previous one, an MCAP message
+    # that did not decode, or an overflow
+
+    @property
+    def unit(self) -> str:
+        """What `rows` counts: "rows" or "messages"."""
+        return "messages" if self.path.suffix == ".mcap" else "rows"
 
 
 class Recorder:
-    """Writes mapper cycles to a CSV file between start() and stop()."""
+    """Writes an MCAP or a CSV file between start() and stop()."""
 
-    def __init__(self, directory: Path | str, robot_joints: Sequence[str]) -> None:
-        """robot_joints: the robot's command joints, in command order (RemoteMapper.robot_joints)."""
+    def __init__(
+        self, directory: Path | str, robot_joints: Sequence[str], session: Any = None, keys: Keys | None = None
+    ) -> None:
+        """robot_joints: the robot's command joints, in command order (RemoteMapper.robot_joints);
+        session, keys: the Zenoh session and the hand an MCAP recording subscribes to (None: CSV only)."""
         self.directory = Path(directory)
+        self.robot_joints = tuple(robot_joints)
+        self.session, self.keys = session, keys
         self.columns = recording_columns(robot_joints)
+        self._stream: StreamRecorder | None = None  # while recording MCAP
         self._lock = threading.Lock()
         self._pending: deque[Cycle] = deque(maxlen=MAX_PENDING)
         self._active = False
@@ -83,26 +101,22 @@ class Recorder:
     def recording(self) -> bool:
         return self._active
 
-    def start(self) -> Path:
-        """Open a new file <directory>/handmap-YYYYmmdd-HHMMSS.csv (-2, -3, ... within one second) and
-        record from the next cycle on. The name is always the recorder's own: no caller picks a path."""
+    def start(self, format: str = FORMATS[0]) -> Path:
+        """Open a new file <directory>/handmap-YYYYmmdd-HHMMSS.mcap (or .csv; -2, -3, ... within one
+        second) and record from now on. The name is always the recorder's own: no caller picks a path."""
+        if format not in FORMATS:
+            raise DashboardError(f"unknown recording format {format!r}; choose {' or '.join(FORMATS)}")
+        if format == "mcap" and (self.session is None or self.keys is None):
+            raise DashboardError("MCAP recording needs the dashboard's Zenoh session; choose csv")
         with self._lock:
             if self._active:
                 raise DashboardError(f"already recording to {self._path}; stop it first")
-            stem = time.strftime("handmap-%Y%m%d-%H%M%S")
-            try:
-                self.directory.mkdir(parents=True, exist_ok=True)
-                for n in itertools.count(1):
-                    target = self.directory / (f"{stem}.csv" if n == 1 else f"{stem}-{n}.csv")
-                    try:
-                        fh = target.open("x", newline="")  # never overwrites, never follows a planted symlink
-                        break
-                    except FileExistsError:
-                        continue
-            except OSError as e:
-                raise DashboardError(
-                    f"cannot record to {self.directory}: {e.strerror}; start with --recordings DIR (writable)"
-                ) from None
+            fh, target = open_new_recording(self.directory, f".{format}", binary=format == "mcap")
+            if format == "mcap":
+                self._stream = StreamRecorder(self.session, self.keys, self.robot_joints, fh).start()
+                self._path, self._active = target, True
+                log.info("dashboard: recording to %s", target)
+                return target
             self._file, self._path = fh, target
             self._writer = csv.writer(fh)
             self._writer.writerow(self.columns)
@@ -115,16 +129,19 @@ class Recorder:
         return target
 
     def on_cycle(self, cycle: Cycle) -> None:
-        """Mapper listener: queue the cycle while recording (cheap)."""
-        if self._active:
+        """Mapper listener: queue the cycle while recording CSV (cheap)."""
+        if self._active and self._stream is None:
             if len(self._pending) == MAX_PENDING:
                 self._overflow += 1
             self._pending.append(cycle)
 
     def flush(self) -> None:
-        """Write the queued cycles (the dashboard thread calls this every tick)."""
+        """Write what is queued (the dashboard thread calls this every tick)."""
         with self._lock:
-            self._write_pending()
+            if self._stream is not None:
+                self._stream.flush()
+            else:
+                self._write_pending()
 
     def _write_pending(self) -> None:
         writer = self._writer
@@ -162,6 +179,10 @@ class Recorder:
             if not self._active or self._path is None:
                 raise DashboardError("not recording; press Record first")
             self._active = False
+            if self._stream is not None:
+                result = self._stream_recording(self._stream.stop())
+                self._stream = None
+                return result
             self._write_pending()
             if self._file is not None:
                 self._file.close()
@@ -175,4 +196,10 @@ class Recorder:
         with self._lock:
             if not self._active or self._path is None:
                 return None
+            if self._stream is not None:
+                return self._stream_recording(self._stream.status())
             return Recording(self._path, self._rows, max(0.0, float(self._last_t)), self._skipped + self._overflow)
+
+    def _stream_recording(self, summary: RecordingSummary) -> Recording:
+        skipped = summary.dropped + sum(summary.rejected.values())
+        return Recording(summary.path, summary.messages, summary.seconds, skipped)

@@ -1,6 +1,7 @@
 """The glove node: publishes human joint angles on `<prefix>/<hand>/glove/joints` at a fixed rate.
 
-Sources: a synthetic motion (`app/glove/motions.py`), a trajectory CSV replay (REFERENCE.md section 8)
+Sources: a synthetic motion (`app/glove/motions.py`), a replay of a trajectory CSV (REFERENCE.md section 8)
+or of an MCAP recording's glove samples (`app/recording/mcap_file.py`),
 or a 21-keypoint hand-tracking recording (`app/glove/keypoints.py`), all seen as a `Source`:
 angles as a function of *source time*. Source time advances with wall time times `speed` and
 stands still while paused (the node keeps publishing the held pose, as a real glove keeps
@@ -36,7 +37,7 @@ from app.glove.motions import MOTIONS, Motion, make_motion, minimum_jerk
 from app.hands.model import load_hand
 from app.hands.sides import check_human
 from app.joints import N_JOINTS
-from app.trajectory import read_trajectory
+from app.trajectory import read_trajectory, trajectory_format
 from app.transport.codec import encode_joints
 from app.transport.keys import Keys
 from app.transport.node import Node
@@ -117,8 +118,13 @@ class TrajectorySource:
 
 
 def replay_source(path: str | Path, *, loop: bool = False) -> TrajectorySource:
-    """A trajectory CSV (REFERENCE.md section 8) as a source."""
-    t, theta = read_trajectory(path)
+    """A trajectory CSV (REFERENCE.md section 8) or the glove samples of an MCAP recording as a source."""
+    if trajectory_format(path) == "mcap":
+        from app.recording.mcap_file import glove_trajectory
+
+        t, theta = glove_trajectory(path)
+    else:
+        t, theta = read_trajectory(path)
     return TrajectorySource(t, theta, loop=loop, name=f"replay:{Path(path).name}")
 
 
@@ -167,7 +173,7 @@ class GloveConfig:
     motion: str = "pinch_power"  # synthetic motion (one of MOTIONS) unless replay/keypoints given
     rate_hz: float = 100.0  # publication rate [Hz]
     seed: int = 0  # seed of the synthetic motions (repeatable runs)
-    replay: Path | None = None  # trajectory CSV to replay instead of a motion
+    replay: Path | None = None  # trajectory CSV or MCAP recording to replay instead of a motion
     keypoints: Path | None = None  # (T, 21, 3) .npy keypoint recording instead of a motion
     keypoints_fps: float = 30.0  # frame rate of the keypoint recording [Hz]
     loop: bool = False  # repeat a replay / keypoint recording instead of stopping at its end

@@ -287,7 +287,7 @@ class MappedTrajectory:
     seq: np.ndarray
     k0: np.ndarray | None
     robot_joints: tuple[str, ...] | None
-    missing: int = 0  # mapper cycles whose glove sample is not in the file (left out)
+    missing: int = 0  # mapper cycles after the first mapped whose glove sample is not in the file (left out)
 
 
 def _cycle(path: Path, i: int, obj: Any) -> tuple[int, int, np.ndarray, tuple[str, ...]] | None:
@@ -314,8 +314,11 @@ def _cycle(path: Path, i: int, obj: Any) -> tuple[int, int, np.ndarray, tuple[st
 
 
 def mapped_trajectory(path: str | Path) -> MappedTrajectory:
-    """The glove samples the recorded mapper mapped (matched by seq and stamp), after its first recorded
-    cycle, whose k is their warm start; all glove samples (no warm start) when the file has no cycles."""
+    """The glove samples the recorded mapper mapped (matched by seq and stamp), from the first cycle whose
+    sample the file holds and that follows a recorded cycle, whose k is their warm start (the first
+    cycles' samples may precede the recording); all glove samples (no warm start) when the file has no
+    cycles. A cycle without its sample later on is left out and counted (the re-map's warm start then
+    differs from the live one's)."""
     recording = read_recording(path)
     glove = recording.glove()
     if not len(glove.stamp_ns):
@@ -329,18 +332,19 @@ def mapped_trajectory(path: str | Path) -> MappedTrajectory:
     joints = cycles[0][3]
     if any(c[3] != joints for c in cycles):
         raise TrajectoryFileError(f"{path}: the mapper's robot_joints change within the recording; map one robot")
-    rows = [index.get((seq % _SEQUENCE_MOD, stamp)) for seq, stamp, _, _ in cycles[1:]]
-    found = [(r, c[0]) for r, c in zip(rows, cycles[1:], strict=True) if r is not None]
-    if not found:
+    rows = [index.get((seq % _SEQUENCE_MOD, stamp)) for seq, stamp, _, _ in cycles]
+    first = next((i for i in range(1, len(cycles)) if rows[i] is not None), None)  # its warm start: cycle first - 1
+    if first is None:
         raise TrajectoryFileError(
             f"{path}: none of the {len(cycles) - 1} mapper cycles after the first has its glove sample in the file"
         )
+    found = [(r, c[0]) for r, c in zip(rows[first:], cycles[first:], strict=True) if r is not None]
     at = np.array([r for r, _ in found])
     return MappedTrajectory(
         (glove.stamp_ns[at] - t0) / _NS,
         glove.position[at],
         np.array([q for _, q in found], dtype=np.int64),
-        cycles[0][2],
+        cycles[first - 1][2],
         joints,
-        len(rows) - len(found),
+        len(cycles) - first - len(found),
     )

@@ -1,0 +1,230 @@
+"""MCAP recordings (app/recording/): a real demo stack over real Zenoh recorded to MCAP, read back by
+independent readers (the `mcap` reader with mcap-ros2-support's decoder; rosbags parsing the schema
+text), re-mapped by `handmap map` to the live run's k, and bad files refused with one clear line."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_util import script
+from dashboard_util import demo_stack, observer_of
+from deadlines import deadline_s, wait_until
+from node_util import JointSender, recording
+from zenoh_util import endpoint, free_port, session_pair
+
+from app.cli import main
+from app.glove.node import replay_source
+from app.joints import JOINT_NAMES
+from app.recording.mcap_file import METRICS_SCHEMA, glove_trajectory, topic_of
+from app.recording.streams import StreamRecorder
+from app.ros2.messages import JOINT_STATE, message_definition, type_hash
+from app.transport.codec import decode_joints, decoder_for
+from app.transport.keys import Keys
+
+KEYS = Keys()
+STREAMS = {  # key -> how the live messages decode
+    KEYS.glove_joints: decode_joints,
+    KEYS.robot_command: decoder_for(JOINT_NAMES),
+    KEYS.robot_state: decoder_for(JOINT_NAMES, robot_state=True),
+}
+CYCLES = 150  # mapper cycles to record
+
+
+@pytest.fixture(scope="module")
+def stack():
+    with demo_stack(None) as s:
+        yield s
+
+
+def _handmap(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([script("handmap"), *args], capture_output=True, text=True, timeout=deadline_s(120))
+
+
+def _decoded(path: Path) -> dict[str, list]:
+    """topic -> [(schema, channel, message, decoded)]: the JointState topics through mcap's reader and
+    mcap-ros2-support's decoder, the metrics as JSON."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out: dict[str, list] = {}
+    with path.open("rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        ros = [topic_of(k) for k in STREAMS]
+        for schema, channel, message, state in reader.iter_decoded_messages(topics=ros, log_time_order=False):
+            out.setdefault(channel.topic, []).append((schema, channel, message, state))
+        metrics = [topic_of(KEYS.mapper_metrics)]
+        for schema, channel, message in reader.iter_messages(topics=metrics, log_time_order=False):
+            out.setdefault(channel.topic, []).append((schema, channel, message, json.loads(message.data)))
+    return out
+
+
+def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(stack, tmp_path):
+    path = tmp_path / "demo.mcap"
+    with observer_of(stack) as observer, recording(observer, *STREAMS, KEYS.mapper_metrics) as live:
+        recorder = StreamRecorder(observer, KEYS, JOINT_NAMES, path.open("xb")).start()
+        metrics_topic = topic_of(KEYS.mapper_metrics)
+
+        def recorded_enough() -> bool:
+            recorder.flush()
+            return recorder.status().counts[metrics_topic] >= CYCLES
+
+        assert wait_until(recorded_enough, timeout=120, step=0.05), recorder.status()
+        summary = recorder.stop()
+    assert summary.dropped == 0 and not any(summary.rejected.values()), summary
+    read = _decoded(path)
+    for key, decode in STREAMS.items():
+        topic = topic_of(key)
+        rows = read[topic]
+        assert len(rows) == summary.counts[topic] > 0, topic
+        sent = {m.seq: m for m in (decode(p) for _, p in live.raw(key))}
+        seqs = [m.sequence for _, _, m, _ in rows]
+        assert seqs == sorted(seqs) and set(seqs) <= set(sent), topic  # nothing reordered, nothing made up
+        assert [s for s in sent if seqs[0] <= s <= seqs[-1]] == seqs, f"{topic}: messages lost"
+        schema, channel = rows[0][0], rows[0][1]
+        assert (schema.name, schema.encoding, channel.message_encoding) == (JOINT_STATE, "ros2msg", "cdr")
+        assert schema.data.decode() == message_definition(JOINT_STATE)
+        assert channel.metadata["topic_type_hash"] == type_hash(JOINT_STATE)
+        assert "history: keep_last" in channel.metadata["offered_qos_profiles"]
+        for _, _, message, state in rows:
+            m = sent[message.sequence]
+            assert tuple(state.name) == JOINT_NAMES  # seed_robot: the canonical 20 on robot/* too
+            np.testing.assert_array_equal(state.position, m.position)
+            assert state.header.stamp.sec * 10**9 + state.header.stamp.nanosec == round(m.stamp * 1e9)
+            assert message.publish_time == round(m.stamp * 1e9) and message.log_time >= message.publish_time - 10**9
+    metrics = read[metrics_topic]
+    assert metrics[0][0].name == METRICS_SCHEMA and metrics[0][0].encoding == "jsonschema"
+    assert "k" in json.loads(metrics[0][0].data)["properties"] and metrics[0][1].message_encoding == "json"
+    sent_metrics = [p for _, p in live.raw(KEYS.mapper_metrics)]
+    first = sent_metrics.index(metrics[0][2].data)
+    assert [m.data for _, _, m, _ in metrics] == sent_metrics[first : first + len(metrics)]  # verbatim, in order
+
+    # rosbags reads the JointState definition out of the file and decodes the same bytes
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    glove_rows = read[topic_of(KEYS.glove_joints)]
+    store.register(get_types_from_msg(glove_rows[0][0].data.decode(), JOINT_STATE))
+    again = store.deserialize_cdr(glove_rows[-1][2].data, JOINT_STATE)
+    np.testing.assert_array_equal(again.position, glove_rows[-1][3].position)
+
+    # the replay source sends the glove samples again
+    t, theta = glove_trajectory(path)
+    assert len(t) == len(glove_rows) and np.all(np.diff(t) > 0)
+    np.testing.assert_array_equal(theta, np.array([r[3].position for r in glove_rows]))
+    assert replay_source(path).theta.shape == (len(glove_rows), 20)
+
+    # handmap map maps the cycles after the first, from its k, to the live k
+    out = tmp_path / "again.csv"
+    assert main(["map", str(path), "-o", str(out)]) == 0
+    header = out.read_text().splitlines()[0].split(",")
+    table = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
+    live_cycles = {c["seq"]: c for c in (d for _, _, _, d in metrics) if "seq" in c}
+    cycle_seqs = [d["seq"] for _, _, _, d in metrics if "seq" in d]
+    glove_seqs = {m.sequence for _, _, m, _ in glove_rows}
+    mapped = [q for q in cycle_seqs[1:] if q in glove_seqs]  # the first cycles' samples may precede the recording
+    assert mapped[0] <= cycle_seqs[1] + 5 and mapped == [q for q in cycle_seqs if q >= mapped[0]]
+    assert table[:, header.index("seq")].astype(int).tolist() == mapped
+    k_at = [header.index(f"k_{n}") for n in JOINT_NAMES]
+    r_at = [header.index(n) for n in JOINT_NAMES]
+    for row in table:
+        cycle = live_cycles[int(row[header.index("seq")])]
+        np.testing.assert_allclose(row[k_at], cycle["k"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(np.radians(row[r_at]), cycle["theta_mapped"], rtol=0, atol=1e-9)
+
+
+def test_handmap_record_writes_and_prints_what_it_recorded(stack, tmp_path):
+    path = tmp_path / "cli.mcap"
+    run = _handmap("record", "--connect", stack.endpoint, "-o", str(path), "--duration", "3")
+    assert run.returncode == 0, run.stderr
+    read = _decoded(path)
+    for key in (*STREAMS, KEYS.mapper_metrics):
+        topic = topic_of(key)
+        n = len(read.get(topic, []))
+        assert f"{topic}: {n} messages" in run.stdout, run.stdout
+    assert len(read[topic_of(KEYS.glove_joints)]) > 0, run.stdout
+    again = _handmap("record", "--connect", stack.endpoint, "-o", str(path), "--duration", "1")
+    assert again.returncode == 2 and "exists; recordings are never overwritten" in again.stderr
+
+
+def test_garbage_on_a_recorded_key_is_counted_not_written(tmp_path):
+    path = tmp_path / "garbage.mcap"
+    with session_pair() as (a, b, _):
+        recorder = StreamRecorder(b, KEYS, JOINT_NAMES, path.open("xb")).start()
+        sender = JointSender(a, KEYS.glove_joints)
+        posture = np.linspace(-0.2, 0.2, 20)
+
+        def sent_and_seen(seq: int, n_good: int) -> bool:
+            sender.send(posture, seq)
+            sender.put_raw(b"{not json")
+            recorder.flush()
+            s = recorder.status()
+            return s.counts[topic_of(KEYS.glove_joints)] >= n_good and s.rejected[topic_of(KEYS.glove_joints)] >= 1
+
+        seqs = itertools.count()
+        assert wait_until(lambda: sent_and_seen(next(seqs), 3), timeout=30, step=0.05)
+        summary = recorder.stop()
+    rows = _decoded(path)[topic_of(KEYS.glove_joints)]
+    assert len(rows) == summary.counts[topic_of(KEYS.glove_joints)]
+    assert all(np.array_equal(r[3].position, posture) for r in rows)
+
+
+def _no_glove_file(path: Path) -> None:
+    from mcap.writer import Writer
+
+    with path.open("wb") as fh:
+        writer = Writer(fh)
+        writer.start(profile="ros2")
+        schema = writer.register_schema(JOINT_STATE, "ros2msg", message_definition(JOINT_STATE).encode())
+        writer.register_channel("/joint_states", "cdr", schema)
+        writer.finish()
+
+
+def _truncated(source: Path, path: Path) -> None:
+    data = source.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+
+
+BAD_FILES = [
+    ("no-glove.mcap", "no glove topic; a handmap recording has one, /<prefix>/<hand>/glove/joints"),
+    ("truncated.mcap", "not a complete MCAP recording"),
+    ("trajectory.txt", "unknown trajectory format '.txt'; give a trajectory CSV (.csv"),
+]
+
+
+@pytest.mark.parametrize(("name", "expected"), BAD_FILES)
+@pytest.mark.parametrize("command", ["map", "glove --replay"])
+def test_bad_recordings_get_one_clear_line(stack, tmp_path, name, expected, command):
+    path = tmp_path / name
+    if name == "no-glove.mcap":
+        _no_glove_file(path)
+    elif name == "truncated.mcap":
+        whole = tmp_path / "whole.mcap"
+        with observer_of(stack) as observer:
+            recorder = StreamRecorder(observer, KEYS, JOINT_NAMES, whole.open("xb")).start()
+
+            def some() -> bool:
+                recorder.flush()
+                return recorder.status().messages >= 200
+
+            assert wait_until(some, timeout=60, step=0.05)
+            recorder.stop()
+        _truncated(whole, path)
+    else:
+        path.write_text("t," + ",".join(JOINT_NAMES) + "\n0" + ",0" * 20 + "\n")
+    if command == "map":
+        run = _handmap("map", str(path), "-o", str(tmp_path / "out.csv"))
+    else:
+        run = _handmap("glove", "--replay", str(path), "--connect", endpoint(free_port()))
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert "Traceback" not in run.stderr and expected in run.stderr and str(path) in run.stderr, run.stderr
+    assert len([line for line in run.stderr.splitlines() if "error" in line]) == 1, run.stderr
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([__file__, "-q"]))
