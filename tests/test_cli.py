@@ -59,6 +59,15 @@ def test_glove_publishes_without_the_mapper_the_robot_or_the_dashboard_libraries
     assert not packages & set(HEAVY), sorted(packages & set(HEAVY))
 
 
+def test_record_writes_without_the_mapper_the_robot_or_the_dashboard_libraries(tmp_path):
+    nobody = endpoint(free_port())  # nothing to record: an empty recording, its summary printed
+    code, packages, out = imported("record", "--connect", nobody, "--duration", "0.3", cwd=tmp_path)
+    assert code == 0 and "recorded 0 messages" in out, out
+    assert "zenoh" in packages and "mcap" in packages
+    assert not packages & set(HEAVY), sorted(packages & set(HEAVY))
+    assert len(list((tmp_path / "recordings").glob("handmap-*.mcap"))) == 1
+
+
 def test_the_parser_of_one_command_reads_its_options_as_the_full_parser_does():
     argv = ["glove", "--rate", "50", "--motion", "wave"]
     alone, full = build_parser(("glove",)).parse_args(argv), build_parser().parse_args(argv)

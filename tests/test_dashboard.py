@@ -13,6 +13,7 @@ import re
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from dashboard_util import (
     controls_of,
     demo_stack,
     fair_browsers,
+    input_for,
     lower_bound_thumb,
     observer_of,
     pump,
@@ -287,14 +289,11 @@ def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(
         stack.mapper.update_config({"lo": 0.5})
 
 
-def test_record_downloads_the_csv_that_map_reads_and_the_replay_list_offers(client, stack, tmp_path):
-    from app.cli import main
-
-    page = client.page
+def _record_and_save(page, stack, suffix: str, tmp_path) -> Path:
+    """Record until 100 rows or messages are written, stop; the saved file (named by the server, in the
+    recordings directory), checked against the download the browser got."""
     recordings = stack.dashboard.config.recordings
-    before = set(recordings.glob("*.csv"))
-    stack.glove.resume()
-    page.get_by_role("tab", name="Record").click()
+    before = set(recordings.glob(f"*{suffix}"))
     page.get_by_role("button", name="Record", exact=True).click()
     assert pump(page, lambda: (s := stack.dashboard.recorder.status()) is not None and s.rows >= 100), (
         "nothing is being recorded"
@@ -302,21 +301,38 @@ def test_record_downloads_the_csv_that_map_reads_and_the_replay_list_offers(clie
     with page.expect_download(timeout=browser_timeout_ms(60)) as download:
         page.get_by_role("button", name="Stop and save").click()
     assert pump(page, lambda: page.get_by_text("saved", exact=False).count() > 0)
-    (saved,) = set(recordings.glob("*.csv")) - before  # the server named it, in the recordings directory
-    assert re.fullmatch(r"handmap-\d{8}-\d{6}(-\d+)?\.csv", saved.name), saved.name
+    (saved,) = set(recordings.glob(f"*{suffix}")) - before
+    assert re.fullmatch(rf"handmap-\d{{8}}-\d{{6}}(-\d+)?{re.escape(suffix)}", saved.name), saved.name
     assert download.value.suggested_filename == saved.name
-    downloaded = tmp_path / "downloaded.csv"
+    downloaded = tmp_path / f"downloaded{suffix}"
     download.value.save_as(downloaded)
     assert downloaded.read_bytes() == saved.read_bytes()
-    header = downloaded.read_text().splitlines()[0].split(",")
+    return saved
+
+
+def test_record_saves_mcap_or_the_chosen_csv_which_map_reads_and_the_replay_list_offers(client, stack, tmp_path):
+    from app.cli import main
+    from app.recording.mcap_file import glove_trajectory
+
+    page = client.page
+    stack.glove.resume()
+    page.get_by_role("tab", name="Record").click()
+    saved = _record_and_save(page, stack, ".mcap", tmp_path)  # MCAP is the default
+    t, theta = glove_trajectory(saved)
+    assert len(t) > 0 and np.all(np.diff(t) > 0) and theta.shape == (len(t), N_JOINTS)
+    assert main(["map", str(saved), "-o", str(tmp_path / "from-mcap.csv")]) == 0
+    input_for(page, "file format").click()
+    page.get_by_role("option", name="CSV", exact=True).click()
+    csv_file = _record_and_save(page, stack, ".csv", tmp_path)
+    header = csv_file.read_text().splitlines()[0].split(",")
     assert tuple(header) == recording_columns(JOINT_NAMES)
-    t, theta = read_trajectory(downloaded)
+    t, theta = read_trajectory(csv_file)
     assert len(t) >= 100 and np.all(np.diff(t) > 0)
     assert np.all(theta >= stack.mapper.human.limits[:, 0] - 1e-6) and np.all(
         theta <= stack.mapper.human.limits[:, 1] + 1e-6
     )
     out = tmp_path / "robot.csv"
-    assert main(["map", str(downloaded), "-o", str(out)]) == 0
+    assert main(["map", str(csv_file), "-o", str(out)]) == 0
     assert len(out.read_text().splitlines()) == len(t) + 1
     # replay it from the list the Demo tab offers
     try:

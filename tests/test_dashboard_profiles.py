@@ -140,7 +140,7 @@ def test_a_recording_names_the_robot_s_joints_and_map_reads_it_back(human: HandM
     names, n = profile.command_order, len(profile.command_order)
     mapper = Mapper(human, profile)
     recorder = Recorder(tmp_path, names)
-    path = recorder.start()
+    path = recorder.start("csv")
     postures = random_postures(human, 30, seed=4)
     commands = []
     for seq, theta_h in enumerate(postures):

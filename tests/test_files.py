@@ -36,6 +36,12 @@ def test_the_list_holds_the_csv_files_that_resolve_newest_first(recordings):
     assert RecordingFiles(recordings.directory / "not-there").names() == []
 
 
+def test_mcap_recordings_are_offered_and_resolve_too(recordings):
+    (recordings.directory / "handmap-20260101-130000.mcap").write_bytes(b"")
+    assert "handmap-20260101-130000.mcap" in recordings.names()
+    assert recordings.resolve("handmap-20260101-130000.mcap").suffix == ".mcap"
+
+
 @pytest.mark.parametrize(
     ("name", "reason"),
     [
@@ -47,7 +53,7 @@ def test_the_list_holds_the_csv_files_that_resolve_newest_first(recordings):
         ("C:\\secret.csv", "is an absolute path"),
         ("outside-link.csv", "symlink pointing out of"),
         ("b.csv\0.txt", "contains a NUL byte"),
-        ("notes.txt", "is not a .csv file"),
+        ("notes.txt", "is not a .csv or .mcap file"),
         ("dangling.csv", "is not a file in"),
         ("missing.csv", "is not a file in"),
         ("", "no recording chosen"),

@@ -109,7 +109,7 @@ class Dashboard:
         self.mapper, self.session, self.glove = mapper, session, glove
         self.keys = keys or mapper.keys
         self.theme = theme or load_theme()
-        self.recorder = Recorder(config.recordings, mapper.robot_joints)
+        self.recorder = Recorder(config.recordings, mapper.robot_joints, session, self.keys)
         self.shared = Shared(
             mapper=mapper,
             glove=glove,

@@ -14,9 +14,10 @@ applied: the same path as the Zenoh config queryable), `RemoteMapper.set_engaged
 `resume`, the recorder, the lock-protected `ControlState` (view switches) and the client's
 `Notices`, which the dashboard thread renders (`Controls.render`). They never touch scene handles.
 
-Files: no path crosses the websocket. Record writes <recordings>/handmap-<time>.csv (the browser
-that stops it gets the file as a download); replay takes a name from the list of CSVs in the
-recordings directory, re-checked on the server (files.py), or an upload.
+Files: no path crosses the websocket. Record writes <recordings>/handmap-<time>.mcap, or .csv as the
+format dropdown beside it says (the browser that stops it gets the file as a download); replay takes
+a name from the list of recordings (CSV and MCAP) in the recordings directory, re-checked on the
+server (files.py), or an upload.
 
 Bounds and offsets are per robot command joint, named as the robot names them (the canonical 20
 for a D-H hand, a robot profile's URDF joints, whose own k bounds and offsets they override: the
@@ -61,6 +62,7 @@ log = logging.getLogger("app.dashboard")
 LO_RANGE = (0.05, 2.0)  # global lower-bound slider [k]
 HI_RANGE = (0.1, 3.0)  # global upper-bound slider [k]
 BOUND_STEP = 0.05
+RECORD_FORMATS = ("MCAP", "CSV")  # the Record tab's format dropdown, the default first
 NO_RECORDINGS = "(no recordings yet)"  # the replay list's only entry when the directory has no CSV
 
 
@@ -254,7 +256,7 @@ class Controls:
                 )  # a button group cannot be disabled
                 self.resume = gui.add_button("Resume")
                 self.replay_name = gui.add_dropdown(
-                    "recording", (NO_RECORDINGS,), hint=f"the CSV files in {shared.files.directory}"
+                    "recording", (NO_RECORDINGS,), hint=f"the CSV and MCAP files in {shared.files.directory}"
                 )
                 self.replay = gui.add_button("Replay recording (loop)")
                 self.upload = gui.add_upload_button("Upload CSV and replay", mime_type="text/csv")
@@ -262,8 +264,12 @@ class Controls:
         with tabs.add_tab("Record", viser.Icon.PLAYER_RECORD):
             self.record_notice = gui.add_markdown("")
             gui.add_markdown(
-                f"Saves every cycle to `{shared.files.directory}/handmap-<time>.csv`; "
-                "Stop also downloads the file to this browser."
+                f"Saves to `{shared.files.directory}/handmap-<time>.mcap`: glove, commands and robot state as "
+                "ROS 2 JointState and the mapper's metrics (Foxglove, `ros2 bag`), or `.csv`: one row per "
+                "cycle. Stop also downloads the file to this browser."
+            )
+            self.record_format = gui.add_dropdown(
+                "file format", RECORD_FORMATS, initial_value=RECORD_FORMATS[0], hint="MCAP (default) or CSV"
             )
             self.record = gui.add_button("Record", color="red")
             self.stop_record = gui.add_button("Stop and save")
@@ -416,7 +422,7 @@ class Controls:
     def _wire_record(self) -> None:
         def record(event: Any) -> None:
             try:
-                path = self.recorder.start()
+                path = self.recorder.start(str(self.record_format.value).lower())  # checked by the recorder
             except HandmapError as e:
                 self.notices.note("record", str(e), error=True)
                 return
@@ -428,7 +434,7 @@ class Controls:
             except HandmapError as e:
                 self.notices.note("record", str(e), error=True)
                 return
-            text = f"saved {rec.rows} rows ({rec.seconds:.1f} s) to {rec.path.name}; it is in the replay list"
+            text = f"saved {rec.rows} {rec.unit} ({rec.seconds:.1f} s) to {rec.path.name}; it is in the replay list"
             try:
                 check_size(rec.path.stat().st_size, rec.path.name)
                 event.client.send_file_download(rec.path.name, rec.path.read_bytes(), save_immediately=True)
@@ -436,6 +442,7 @@ class Controls:
                 text += f"; no download: {e}"
             self.notices.note("record", text)
 
+        self.lock.register(self.record_format)
         self.lock.on(self.record, record)
         self.lock.on(self.stop_record, stop)
 

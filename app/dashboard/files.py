@@ -1,8 +1,9 @@
-"""The only files a browser can reach: CSVs in the recordings directory, chosen by name, and uploads.
+"""The only files a browser can reach: recordings (CSV, MCAP) in the recordings directory, chosen by name,
+and uploads.
 
 A browser never sends a path. It picks a name from the list the server offers
 (`RecordingFiles.names`), and because a client can put any string on the websocket, the server
-resolves that name again (`RecordingFiles.resolve`): a plain `*.csv` name directly inside the
+resolves that name again (`RecordingFiles.resolve`): a plain `*.csv` or `*.mcap` name directly inside the
 directory, a regular file (a symlink only if it stays inside), at most `MAX_FILE_BYTES`. Anything
 else is refused with a `FileRefused` that says why and what would have worked. Uploads are
 written under names the server makes into one temporary directory per server (`UploadDir`),
@@ -20,6 +21,7 @@ from pathlib import Path
 from app.dashboard.assets import DashboardError
 
 MAX_FILE_BYTES = 64 * 2**20  # largest upload, replayed recording or download [bytes]
+SUFFIXES = (".csv", ".mcap")  # the recordings offered for replay
 KEEP_UPLOADS = 4  # uploads kept in the temporary directory (older ones are removed)
 _SHOWN_CHARS = 60
 
@@ -41,7 +43,7 @@ def check_size(n_bytes: int, what: str) -> None:
 
 
 class RecordingFiles:
-    """The CSV files directly in one directory, offered and resolved by name."""
+    """The recordings (SUFFIXES) directly in one directory, offered and resolved by name."""
 
     def __init__(self, directory: Path | str) -> None:
         self.directory = Path(directory)
@@ -49,7 +51,7 @@ class RecordingFiles:
     def names(self) -> list[str]:
         """The names `resolve` accepts, newest first (by modification time)."""
         try:
-            entries = [p for p in self.directory.iterdir() if p.suffix == ".csv"]
+            entries = [p for p in self.directory.iterdir() if p.suffix in SUFFIXES]
         except OSError:  # not created yet
             return []
         usable = []
@@ -71,8 +73,8 @@ class RecordingFiles:
             raise FileRefused(f"{shown(name)} is an absolute path; paths are refused, {hint}")
         if "/" in name or "\\" in name or name in (".", ".."):
             raise FileRefused(f"{shown(name)} names a directory or '..'; only names in {self.directory}: {hint}")
-        if not name.endswith(".csv"):
-            raise FileRefused(f"{shown(name)} is not a .csv file; {hint}")
+        if not name.endswith(SUFFIXES):
+            raise FileRefused(f"{shown(name)} is not a .csv or .mcap file; {hint}")
         candidate = self.directory / name
         if not candidate.is_file():
             raise FileRefused(f"{shown(name)} is not a file in {self.directory}; {hint}")

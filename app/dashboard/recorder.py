@@ -106,14 +106,15 @@ class Recorder:
         second) and record from now on. The name is always the recorder's own: no caller picks a path."""
         if format not in FORMATS:
             raise DashboardError(f"unknown recording format {format!r}; choose {' or '.join(FORMATS)}")
-        if format == "mcap" and (self.session is None or self.keys is None):
+        keys = self.keys
+        if format == "mcap" and (self.session is None or keys is None):
             raise DashboardError("MCAP recording needs the dashboard's Zenoh session; choose csv")
         with self._lock:
             if self._active:
                 raise DashboardError(f"already recording to {self._path}; stop it first")
             fh, target = open_new_recording(self.directory, f".{format}", binary=format == "mcap")
-            if format == "mcap":
-                self._stream = StreamRecorder(self.session, self.keys, self.robot_joints, fh).start()
+            if keys is not None and format == "mcap":
+                self._stream = StreamRecorder(self.session, keys, self.robot_joints, fh).start()
                 self._path, self._active = target, True
                 log.info("dashboard: recording to %s", target)
                 return target

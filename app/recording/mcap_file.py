@@ -294,7 +294,10 @@ def _cycle(path: Path, i: int, obj: Any) -> tuple[int, int, np.ndarray, tuple[st
     """(seq, glove stamp [ns], k, robot joints) of a metrics message that reports a cycle, else None."""
     if not isinstance(obj, dict) or "seq" not in obj:
         return None
-    seq, stamp, k, joints = obj.get("seq"), obj.get("glove_stamp"), obj.get("k"), obj.get("robot_joints")
+    seq: Any = obj["seq"]
+    stamp: Any = obj.get("glove_stamp")
+    k: Any = obj.get("k")
+    joints: Any = obj.get("robot_joints")
     ok = (
         type(seq) is int
         and type(stamp) in (int, float)

@@ -15,6 +15,7 @@ never written; a full queue (flushes stopped for MAX_PENDING messages) drops the
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -123,7 +124,8 @@ class StreamRecorder:
     def _write(self, key: str, payload: bytes, log_ns: int) -> None:
         if key == self._metrics_key:
             obj = decode_json_object(payload)
-            stamp, seq = obj.get("stamp"), obj.get("seq")
+            stamp: Any = obj.get("stamp")
+            seq: Any = obj.get("seq")
             good_stamp = type(stamp) in (int, float) and math.isfinite(stamp)
             good_seq = type(seq) is int and seq >= 0
             self._writer.metrics(payload, stamp if good_stamp else None, seq if good_seq else None, log_ns)
@@ -146,10 +148,8 @@ class StreamRecorder:
         """Unsubscribe, write what is queued and the file's summary, close it; returns what was recorded.
         Idempotent."""
         if self._subscriber is not None:
-            try:
+            with contextlib.suppress(Exception):  # the session may be closed already
                 self._subscriber.undeclare()
-            except Exception as e:  # the session may be closed already
-                log.debug("recorder: undeclare failed: %s", e)
             self._subscriber = None
         with self._lock:
             if not self._closed:
