@@ -226,24 +226,33 @@ def read_recording(path: str | Path) -> McapRecording:
     states: dict[str, list[tuple[int, int, np.ndarray]]] = {}
     names: dict[str, tuple[str, ...]] = {}
     metrics: list[dict[str, Any]] = []
+    seen: dict[str, int] = {}  # messages read per topic
     try:
         with path.open("rb") as fh:
             reader = make_reader(fh)
             for schema, channel, message in reader.iter_messages(log_time_order=False):
                 topic = channel.topic
-                if schema is not None and schema.name == JOINT_STATE and channel.message_encoding == "cdr":
+                kind = (schema.name if schema is not None else "", channel.message_encoding)
+                if kind not in ((JOINT_STATE, "cdr"), (METRICS_SCHEMA, "json")):
+                    continue  # another program's channel
+                seen[topic] = seen.get(topic, 0) + 1
+                where = f"{path}: {topic}: message {seen[topic]}"
+                try:
+                    if kind[0] == METRICS_SCHEMA:
+                        metrics.append(json.loads(message.data))
+                        continue
                     sample = messages.decode_joint_state(message.data)
-                    if names.setdefault(topic, sample.names) != sample.names:
-                        raise TrajectoryFileError(
-                            f"{path}: {topic}: message {len(states[topic]) + 1} names other joints "
-                            f"({', '.join(sample.names[:3])}, ...) than the first ({', '.join(names[topic][:3])}, ...)"
-                        )
-                    states.setdefault(topic, []).append((sample.stamp_ns, message.sequence, sample.positions))
-                elif schema is not None and schema.name == METRICS_SCHEMA and channel.message_encoding == "json":
-                    metrics.append(json.loads(message.data))
+                except (RosPayloadError, ValueError) as e:
+                    raise TrajectoryFileError(f"{where} does not decode: {e}") from None
+                if names.setdefault(topic, sample.names) != sample.names:
+                    raise TrajectoryFileError(
+                        f"{where} names other joints ({', '.join(sample.names[:3])}, ...) than the first "
+                        f"({', '.join(names[topic][:3])}, ...); one joint list per topic"
+                    )
+                states.setdefault(topic, []).append((sample.stamp_ns, message.sequence, sample.positions))
     except OSError as e:
         raise TrajectoryFileError(f"{path}: cannot read: {e.strerror}") from None
-    except (McapError, EOFError, ValueError, KeyError, RosPayloadError) as e:  # the mcap reader's and rosbags' errors
+    except (McapError, EOFError, ValueError, KeyError) as e:  # what the mcap reader raises on a broken file
         raise TrajectoryFileError(
             f"{path}: not a complete MCAP recording ({type(e).__name__}: {e}); a recording whose recorder was "
             "killed ends early: `mcap recover` (the MCAP command line) rescues its complete chunks"
