@@ -1,8 +1,8 @@
 """Trajectory CSV files (REFERENCE.md section 8): `t` [s], then the 20 canonical joints [deg], extra columns allowed.
 
 A trajectory is read from a CSV file or from a handmap MCAP recording (app/recording/mcap_file.py);
-`trajectory_format` tells them apart by the extension. Numbers are written as the shortest text that
-reads back to the same float, so a written trajectory reads back exactly.
+`trajectory_format` tells them apart by the extension. Numbers are written with 12 significant digits
+(an angle of 100 deg to 1e-10 deg, a k of 1 to 1e-12).
 
 Files are UTF-8 (a byte order mark is allowed); each column name appears once. Readers take
 the 20 canonical joint columns (in any order) and ignore other columns (`k_*`, `D`,
@@ -35,12 +35,6 @@ def trajectory_format(path: str | Path) -> str:
             "CSV (.csv: t, then the 20 joints in degrees) or a handmap MCAP recording (.mcap)"
         )
     return kind
-
-
-def number_text(value: float) -> str:
-    """The shortest text that reads back as the same float ('12' for 12.0)."""
-    text = repr(float(value))
-    return text[:-2] if text.endswith(".0") else text
 
 
 def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -126,7 +120,7 @@ def write_trajectory(path: str | Path, t: np.ndarray, columns: Mapping[str, np.n
         with Path(path).open("w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(names)
-            writer.writerows([number_text(v) for v in row] for row in table)
+            writer.writerows([f"{v:.12g}" for v in row] for row in table)
     except OSError as e:
         raise TrajectoryFileError(f"{path}: cannot write: {e.strerror}") from None
 

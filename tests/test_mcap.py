@@ -23,7 +23,7 @@ from app.glove.node import replay_source
 from app.joints import JOINT_NAMES
 from app.recording.mcap_file import METRICS_SCHEMA, glove_trajectory, topic_of
 from app.recording.streams import StreamRecorder
-from app.ros2.messages import JOINT_STATE, message_definition, type_hash
+from app.ros2.messages import JOINT_STATE, encode_joint_state, message_definition, type_hash
 from app.transport.codec import decode_joints, decoder_for
 from app.transport.keys import Keys
 
@@ -174,14 +174,17 @@ def test_garbage_on_a_recorded_key_is_counted_not_written(tmp_path):
     assert all(np.array_equal(r[3].position, posture) for r in rows)
 
 
-def _no_glove_file(path: Path) -> None:
+def _joint_state_file(path: Path, topic: str, names: tuple[str, ...]) -> None:
+    """An MCAP file of one JointState message on topic, written by the mcap package alone."""
     from mcap.writer import Writer
 
     with path.open("wb") as fh:
         writer = Writer(fh)
         writer.start(profile="ros2")
         schema = writer.register_schema(JOINT_STATE, "ros2msg", message_definition(JOINT_STATE).encode())
-        writer.register_channel("/joint_states", "cdr", schema)
+        channel = writer.register_channel(topic, "cdr", schema)
+        payload = encode_joint_state(names, np.zeros(len(names)), 10**18)
+        writer.add_message(channel, 10**18, payload, 10**18)
         writer.finish()
 
 
@@ -192,6 +195,7 @@ def _truncated(source: Path, path: Path) -> None:
 
 BAD_FILES = [
     ("no-glove.mcap", "no glove topic; a handmap recording has one, /<prefix>/<hand>/glove/joints"),
+    ("other-joints.mcap", "joints a, b are not the 20 canonical ones, each once (thumb_abd, thumb_mcp, ..."),
     ("truncated.mcap", "not a complete MCAP recording"),
     ("trajectory.txt", "unknown trajectory format '.txt'; give a trajectory CSV (.csv"),
 ]
@@ -202,7 +206,9 @@ BAD_FILES = [
 def test_bad_recordings_get_one_clear_line(stack, tmp_path, name, expected, command):
     path = tmp_path / name
     if name == "no-glove.mcap":
-        _no_glove_file(path)
+        _joint_state_file(path, "/joint_states", JOINT_NAMES)  # a ROS 2 driver's topic, not handmap's
+    elif name == "other-joints.mcap":
+        _joint_state_file(path, "/handmap/right/glove/joints", ("a", "b"))
     elif name == "truncated.mcap":
         whole = tmp_path / "whole.mcap"
         with observer_of(stack) as observer:

@@ -82,7 +82,8 @@ def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
         "--recordings",
         type=Path,
         default=Path("recordings"),
-        help="where Record saves handmap-<time>.csv and the CSVs the page can replay (default: ./recordings)",
+        help="where Record saves handmap-<time>.mcap (or .csv) and the recordings the page can replay "
+        "(default: ./recordings)",
     )
     group.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until Ctrl-C)")
 

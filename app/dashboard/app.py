@@ -62,7 +62,7 @@ class DashboardConfig:
     trail_rate_hz: float = 20.0  # trail samples and measured-robot (ghost) poses per second
     trail_s: float = 2.0  # trail length [s]
     window_s: float = 20.0  # plot window [s] (10-30 s makes sense)
-    recordings: Path = Path("recordings")  # where Record saves, and the CSVs offered for replay
+    recordings: Path = Path("recordings")  # where Record saves, and the recordings (CSV, MCAP) offered for replay
     endpoint: str = ""  # the Zenoh endpoint to show in the status panel
     thresholds: Thresholds = field(default_factory=Thresholds)
 
