@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_util import script
+from cli_util import running, script, wait_for_line
 from dashboard_util import demo_stack, observer_of
 from deadlines import deadline_s, wait_until
 from node_util import JointSender, recording
@@ -150,6 +152,19 @@ def test_handmap_record_writes_and_prints_what_it_recorded(stack, tmp_path):
     assert len(read[topic_of(KEYS.glove_joints)]) > 0, run.stdout
     again = _handmap("record", "--connect", stack.endpoint, "-o", str(path), "--duration", "1")
     assert again.returncode == 2 and "exists; recordings are never overwritten" in again.stderr
+
+
+def test_handmap_record_stops_on_ctrl_c_and_finishes_the_file(stack, tmp_path):
+    path = tmp_path / "ctrl-c.mcap"
+    argv = [script("handmap"), "record", "--connect", stack.endpoint, "-o", str(path)]
+    with running(argv, cwd=tmp_path) as (proc, lines):
+        line = wait_for_line(proc, lines, " messages (", timeout=deadline_s(60))  # its status, every 5 s
+        assert int(re.search(r"record: (\d+) messages", line)[1]) > 0, line
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(deadline_s(30)) == 0, "".join(lines[-20:])
+    summary = next(x for x in lines if x.startswith("recorded "))
+    read = _decoded(path)  # complete: its summary and indexes written after Ctrl-C
+    assert summary.startswith(f"recorded {sum(len(v) for v in read.values())} messages"), summary
 
 
 def test_garbage_on_a_recorded_key_is_counted_not_written(tmp_path):
