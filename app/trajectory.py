@@ -1,5 +1,9 @@
 """Trajectory CSV files (REFERENCE.md section 8): `t` [s], then the 20 canonical joints [deg], extra columns allowed.
 
+A trajectory is read from a CSV file or from a handmap MCAP recording (app/recording/mcap_file.py);
+`trajectory_format` tells them apart by the extension. Numbers are written with 12 significant digits
+(an angle of 100 deg to 1e-10 deg, a k of 1 to 1e-12).
+
 Files are UTF-8 (a byte order mark is allowed); each column name appears once. Readers take
 the 20 canonical joint columns (in any order) and ignore other columns (`k_*`, `D`,
 `robot_*`, ...), so a recorded session or a `handmap map` output reads back as a trajectory.
@@ -18,6 +22,19 @@ import numpy as np
 
 from app.errors import TrajectoryFileError
 from app.joints import JOINT_NAMES
+
+FORMATS = {".csv": "csv", ".mcap": "mcap"}  # extension (any case) -> format
+
+
+def trajectory_format(path: str | Path) -> str:
+    """'csv' or 'mcap', by the file's extension; TrajectoryFileError naming both for any other."""
+    kind = FORMATS.get(Path(path).suffix.lower())
+    if kind is None:
+        raise TrajectoryFileError(
+            f"{path}: unknown trajectory format {Path(path).suffix or '(no extension)'!r}; give a trajectory "
+            "CSV (.csv: t, then the 20 joints in degrees) or a handmap MCAP recording (.mcap)"
+        )
+    return kind
 
 
 def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -123,7 +140,7 @@ def write_trajectory(path: str | Path, t: np.ndarray, columns: Mapping[str, np.n
         with Path(path).open("w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(names)
-            writer.writerows([f"{v:.9g}" for v in row] for row in table)
+            writer.writerows([f"{v:.12g}" for v in row] for row in table)
     except OSError as e:
         raise TrajectoryFileError(f"{path}: cannot write: {e.strerror}") from None
 

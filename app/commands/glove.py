@@ -37,7 +37,12 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--rate", type=float, default=100.0, help="publication rate [Hz] (default: 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of the synthetic motion (default: 0)")
-    p.add_argument("--replay", type=Path, metavar="FILE.csv", help="replay a trajectory CSV (REFERENCE.md section 8)")
+    p.add_argument(
+        "--replay",
+        type=Path,
+        metavar="FILE",
+        help="replay a trajectory CSV (REFERENCE.md section 8) or the glove samples of an MCAP recording",
+    )
     p.add_argument("--keypoints", type=Path, metavar="FILE.npy", help="(T, 21, 3) MediaPipe keypoints [m]")
     p.add_argument("--keypoints-fps", type=float, default=30.0, help="frame rate of --keypoints (default: 30)")
     p.add_argument("--profile", metavar="P", help="glove profile of --raw / --listen-raw: shipped name or .toml path")
