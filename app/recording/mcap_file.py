@@ -26,16 +26,17 @@ maps, so that the same settings reproduce the live run's k). A file that is not 
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+import msgspec
 import numpy as np
 
 from app.errors import TrajectoryFileError
 from app.joints import JOINT_NAMES
+from app.mapping.metrics import MetricsCycle, MetricsStatus
 from app.ros2 import messages
 from app.ros2.messages import JOINT_STATE, RosPayloadError
 from app.transport.keys import Keys
@@ -67,34 +68,14 @@ _QOS_YAML = """- history: keep_last
 # what the Zenoh publishers offer (app/transport/session.py): commands never drop, the rest newest-wins
 _RELIABILITY = {GLOVE: "best_effort", COMMAND: "reliable", STATE: "best_effort"}
 
-_NUMBER = {"type": "number"}
-_NUMBERS = {"type": "array", "items": _NUMBER}
-METRICS_JSON_SCHEMA: dict[str, Any] = {  # the fields of app/mapping/node.py's metrics that plots want
-    "title": METRICS_SCHEMA,
-    "description": "handmap mapper/metrics: one per cycle (with seq) and a status every 0.1 s without input",
-    "type": "object",
-    "properties": {
-        "stamp": {**_NUMBER, "description": "when the mapper sent it [s since the epoch]"},
-        "phase": {"type": "string", "description": "compiling, normalization, waiting or mapping"},
-        "stale": {"type": "boolean"},
-        "engaged": {"type": "boolean"},
-        "glove_rate_hz": _NUMBER,
-        "seq": {"type": "integer", "description": "the glove sample's seq, = the command's"},
-        "D": {**_NUMBER, "description": "Generalized Distance with the optimized k [m^2, normalized]"},
-        "D_k1": {**_NUMBER, "description": "D with k = 1"},
-        "robot_joints": {"type": "array", "items": {"type": "string"}, "description": "names of k, theta_r"},
-        "k": {**_NUMBERS, "description": "k per robot command joint"},
-        "theta_h": {**_NUMBERS, "description": "the 20 human angles mapped [rad]"},
-        "theta_r": {**_NUMBERS, "description": "the command [rad]"},
-        "theta_mapped": {**_NUMBERS, "description": "the mapped angles before the motion limits [rad]"},
-        "cycle_us": _NUMBER,
-        "latency_us": {**_NUMBER, "description": "glove stamp to command [us]"},
-        "iterations": {"type": "integer"},
-        "evaluations": {"type": "integer"},
-        "clipped": {"type": "integer"},
-        "glove_stamp": _NUMBER,
-    },
-}
+
+def metrics_json_schema() -> dict[str, Any]:
+    """The metrics channel's JSON schema, made from the message's own schema (app/mapping/metrics.py): a
+    cycle's fields, of which only the status fields are required (a status message has no cycle)."""
+    _, defs = msgspec.json.schema_components([MetricsCycle], ref_template="#/$defs/{name}")
+    schema = defs.pop("MetricsCycle")
+    schema["required"] = [name for name in schema["required"] if name in MetricsStatus.__struct_fields__]
+    return {**schema, "title": METRICS_SCHEMA, "$defs": defs}
 
 
 def topic_of(key: str) -> str:
@@ -131,7 +112,7 @@ class McapRecordingWriter:
         definition = messages.message_definition(JOINT_STATE).encode()
         joint_schema = self._writer.register_schema(JOINT_STATE, "ros2msg", definition)
         metrics_schema = self._writer.register_schema(
-            METRICS_SCHEMA, "jsonschema", json.dumps(METRICS_JSON_SCHEMA).encode()
+            METRICS_SCHEMA, "jsonschema", json.dumps(metrics_json_schema()).encode()
         )
         type_hash = messages.type_hash(JOINT_STATE)
         self._channels = {
@@ -303,26 +284,13 @@ def _cycle(path: Path, i: int, obj: Any) -> tuple[int, int, np.ndarray, tuple[st
     """(seq, glove stamp [ns], k, robot joints) of a metrics message that reports a cycle, else None."""
     if not isinstance(obj, dict) or "seq" not in obj:
         return None
-    seq: Any = obj["seq"]
-    stamp: Any = obj.get("glove_stamp")
-    k: Any = obj.get("k")
-    joints: Any = obj.get("robot_joints")
-    ok = (
-        type(seq) is int
-        and type(stamp) in (int, float)
-        and math.isfinite(stamp)
-        and isinstance(joints, list)
-        and all(isinstance(j, str) for j in joints)
-        and isinstance(k, list)
-        and len(k) == len(joints)
-        and all(type(v) in (int, float) and math.isfinite(v) for v in k)
-    )
-    if not ok:
-        raise TrajectoryFileError(
-            f"{path}: metrics message {i + 1} is not a mapper cycle: it needs seq (integer), glove_stamp [s], "
-            "robot_joints (names) and k (one finite number per joint)"
-        )
-    return seq, to_ns(stamp), np.array(k, dtype=np.float64), tuple(joints)
+    try:
+        cycle = msgspec.convert(obj, MetricsCycle)
+    except msgspec.ValidationError as e:
+        raise TrajectoryFileError(f"{path}: metrics message {i + 1} is not a mapper cycle: {e}") from None
+    if len(cycle.k) != len(cycle.robot_joints):
+        raise TrajectoryFileError(f"{path}: metrics message {i + 1}: k needs one number per robot joint")
+    return cycle.seq, to_ns(cycle.glove_stamp), np.array(cycle.k, dtype=np.float64), tuple(cycle.robot_joints)
 
 
 def mapped_trajectory(path: str | Path) -> MappedTrajectory:
