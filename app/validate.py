@@ -11,8 +11,9 @@ type that would have worked and the default, e.g. `rate_hz: expected a finite nu
 got True (bool)`. The rules: a bool is not a number; an int is fine for a float (stored as a
 float); every float must be finite; a `str` must not be empty (unless the field is listed in
 `may_be_empty`); a `Path` also takes a non-empty string (stored as a Path); `tuple[X, ...]` takes
-a list or tuple of X (stored as a tuple); `X | None` takes None; `Literal[...]` takes one of its
-values; a dataclass field takes an instance of that class. Range checks stay with each config.
+a list or tuple of X (stored as a tuple); `X | None` takes None; `X | Y` takes what X takes, else
+what Y takes; `Literal[...]` takes one of its values; a dataclass field takes an instance of that
+class. Range checks stay with each config.
 """
 
 from __future__ import annotations
@@ -52,11 +53,13 @@ def _conform(value: Any, hint: Any, may_be_empty: bool) -> Any:
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
-        (inner,) = (a for a in args if a is not type(None))
-        try:
-            return _conform(value, inner, may_be_empty)
-        except _Refused as e:
-            raise _Refused(f"{e.args[0]} or None") from None
+        refused = []
+        for inner in (a for a in args if a is not type(None)):
+            try:
+                return _conform(value, inner, may_be_empty)
+            except _Refused as e:
+                refused.append(e.args[0])
+        raise _Refused(" or ".join(refused + ["None"] * (type(None) in args))) from None
     if origin is typing.Literal:
         if isinstance(value, str) and value in args:
             return value

@@ -45,6 +45,8 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (MapperConfig, "optimizer", ["golden"], "string"),
     (MapperConfig, "grouping", 1, "string"),
     (MapperConfig, "warm_start", 1, "true or false"),
+    (MapperConfig, "weights", 2.0, "a non-empty string or a list of numbers"),
+    (MapperConfig, "weights", [1, 1, 1, 1, -1], "must not be negative; got -1 at tip"),
     (MapperNodeConfig, "human", "", "non-empty string"),
     (MapperNodeConfig, "robot", None, "non-empty string"),
     (MapperNodeConfig, "keys", "handmap/right", "Keys"),

@@ -13,6 +13,7 @@ kernels never know which robot it is, only which kinematics family its row holds
   F[SV:SV+n]       source values s_i = S_i @ theta_h of this cycle [rad]  (written per cycle)
   F[OFS:OFS+n]     offsets b [rad];  F[LIM:LIM+2n] robot limits lo0, hi0, lo1, ... [rad]
   F[KB:KB+2n]      bounds of k lo0, hi0, lo1, ...;  F[IDX:IDX+n] each joint's index in the command vector
+  F[W:W+5]         the weights w of the finger's 5 points in D_w (app/mapping/weights.py)  (rewritten by `auto`)
   F[SM:SM+20n]     source rows S_i (20,) over the canonical human joints
   F[KIN:]          D-H finger parameters (16,) or the packed chain row (chain.py)
 theta_r_i = clip(k_i * s_i + b_i, lo_i, hi_i) goes to q[IDX_i]; a chain reads the whole command
@@ -36,10 +37,11 @@ from app.mapping.golden import STATE_SIZE, golden_begin, golden_result, golden_t
 
 MAX_JOINTS = 5  # driven robot joints per finger
 KIND, N, SR, OR, HH = 0, 1, 2, 17, 32
-SV, OFS, LIM, KB, IDX = 47, 52, 57, 67, 77
-SM = 82
+SV, OFS, LIM, KB, IDX, W = 47, 52, 57, 67, 77, 82
+SM = 87
 KIN = SM + N_JOINTS * MAX_JOINTS
 DH, CHAIN = 0.0, 1.0
+STATS = 6  # per frame: D, D_k1 (weighted), iterations, evaluations, D, D_k1 (unweighted)
 
 FIXED, GOLDEN, REFINED, NELDER_MEAD, EXHAUSTIVE = 0, 1, 2, 3, 4
 METHODS = {"fixed": FIXED, "golden": GOLDEN, "refined": REFINED, "nelder_mead": NELDER_MEAD, "exhaustive": EXHAUSTIVE}
@@ -53,9 +55,10 @@ NM_XTOL_EXHAUSTIVE = 1e-6  # ... the reference's refinement when it spans less t
 NM_MAX_EVALS = 2000  # ... or after this many evaluations
 
 
-def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, width):
+def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, weights, width):
     """One finger's problem row (width,): kinematics (16,) D-H parameters or a packed chain row;
-    source (n, 20); command_index (n,); offsets (n,) [rad]; limits, k_bounds (n, 2); scale_r, offset_r (5, 3).
+    source (n, 20); command_index (n,); offsets (n,) [rad]; limits, k_bounds (n, 2); scale_r, offset_r (5, 3);
+    weights (5,) of its points.
     """
     n = len(command_index)
     F = np.zeros(width)
@@ -63,6 +66,7 @@ def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_boun
     F[SR : SR + 15], F[OR : OR + 15] = np.ravel(scale_r), np.ravel(offset_r)
     F[OFS : OFS + n], F[IDX : IDX + n] = offsets, command_index
     F[LIM : LIM + 2 * n], F[KB : KB + 2 * n] = np.ravel(limits), np.ravel(k_bounds)
+    F[W : W + 5] = weights
     F[SM : SM + N_JOINTS * n] = np.ravel(source)
     F[KIN : KIN + len(kinematics)] = kinematics
     return F
@@ -70,7 +74,8 @@ def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_boun
 
 @njit(cache=True, nogil=True)
 def mapped_cost(k, F, work, th, q) -> float:
-    """Squared normalized distance of one finger's 5 points for coefficients k (n,), clipping included.
+    """Weighted squared normalized distance sum_i w_i d_i^2 of one finger's 5 points for coefficients
+    k (n,), clipping included; work then holds the robot points (`plain_cost` reads them).
 
     work (5, 3) scratch; th (n,) receives the finger's robot angles theta_r = clip(k s + b) [rad];
     q (n_command,) the command vector a chain reads (its driven entries are written here).
@@ -85,9 +90,26 @@ def mapped_cost(k, F, work, th, q) -> float:
         chain_points_into(F[KIN:], q, work)
     s = 0.0
     for i in range(5):
-        for c in range(3):
-            d = work[i, c] * F[SR + 3 * i + c] + F[OR + 3 * i + c] - F[HH + 3 * i + c]
-            s += d * d
+        s += F[W + i] * _point_error(F, work, i)
+    return s
+
+
+@njit(cache=True, nogil=True)
+def _point_error(F, work, i: int) -> float:
+    """Squared normalized distance of the finger's point i, the robot's in work (5, 3) [m]."""
+    s = 0.0
+    for c in range(3):
+        d = work[i, c] * F[SR + 3 * i + c] + F[OR + 3 * i + c] - F[HH + 3 * i + c]
+        s += d * d
+    return s
+
+
+@njit(cache=True, nogil=True)
+def plain_cost(F, work) -> float:
+    """Unweighted squared distance of the finger's 5 points that the last mapped_cost left in work (5, 3)."""
+    s = 0.0
+    for i in range(5):
+        s += _point_error(F, work, i)
     return s
 
 
@@ -339,15 +361,16 @@ def _kernel(method: int):
     optimizer's code and no other: a first start compiles the configured optimizer only."""
 
     @njit(cache=True, nogil=True)
-    def map_frames(th_h, hp, sh, oh, rom, P, palm, eps, sweeps, warm, k0, k, q, stats) -> int:
+    def map_frames(th_h, hp, sh, oh, rom, P, palm, palm_w, eps, sweeps, warm, k0, k, q, stats) -> int:
         """Map the trajectory th_h (T, 20) of human angles [rad] in order (clipped to rom (20, 2) in
         place); one online cycle is T = 1. hp (5, 16) human parameters; sh, oh (26, 3) human
         normalization; P (5, ROW) finger problems (pack_finger), their per-cycle part is written here;
-        palm: the constant squared distance of the palm origin. Frame 0 starts from k0 (n_command,);
+        palm: the constant squared distance of the palm origin, palm_w its weight. Frame 0 starts from k0 (n_command,);
         with warm, frame t starts from frame t-1's k*, else from k0; k (T, n_command) receives k*;
         q (T, n_command) enters holding the held joints' values and receives the robot commands [rad];
-        stats (T, 4) receives D, D_k1, iterations, evaluations. D runs over the palm origin and the
-        points of the fingers with n > 0. Returns how many human angles were clipped.
+        stats (T, 6) receives D, D_k1 (weighted by the rows' W and palm_w), iterations, evaluations,
+        and D, D_k1 unweighted. D runs over the palm origin and the points of the fingers with n > 0.
+        Returns how many human angles were clipped.
         """
         work, ones, th = np.empty((5, 3)), np.ones(MAX_JOINTS), np.empty(MAX_JOINTS)
         kf, kbf = np.empty(MAX_JOINTS), np.empty((MAX_JOINTS, 2))
@@ -355,13 +378,16 @@ def _kernel(method: int):
         for t in range(th_h.shape[0]):
             _copy(k[t], k[t - 1] if warm and t > 0 else k0)
             clipped += _clip_human(th_h[t], rom)
-            cost, cost_k1, iters, evals, points = palm, palm, 0, 0, 1
+            cost, cost_k1, iters, evals = palm_w * palm, palm_w * palm, 0, 0
+            plain, plain_k1, weight, points = palm, palm, palm_w, 1
             for f in range(5):
                 F = P[f]
                 n = _begin_finger(F, f, hp, th_h[t], sh, oh, k[t], kf, kbf, work)
                 if n == 0:
                     continue
                 points += 5
+                for i in range(5):
+                    weight += F[W + i]
                 x, xb, y = kf[:n], kbf[:n], th[:n]
                 if method == FIXED:
                     x[:] = 1.0
@@ -377,14 +403,18 @@ def _kernel(method: int):
                 iters += it
                 evals += ev
                 cost_k1 += mapped_cost(ones[:n], F, work, y, q[t])
+                plain_k1 += plain_cost(F, work)
                 cost += mapped_cost(x, F, work, y, q[t])
+                plain += plain_cost(F, work)
                 for i in range(n):
                     k[t, int(F[IDX + i])] = kf[i]
                     q[t, int(F[IDX + i])] = th[i]
-            stats[t, 0] = np.sqrt(cost / points)
-            stats[t, 1] = np.sqrt(cost_k1 / points)
+            stats[t, 0] = np.sqrt(cost / weight)
+            stats[t, 1] = np.sqrt(cost_k1 / weight)
             stats[t, 2] = iters
             stats[t, 3] = evals
+            stats[t, 4] = np.sqrt(plain / points)
+            stats[t, 5] = np.sqrt(plain_k1 / points)
         return clipped
 
     return map_frames
@@ -394,7 +424,7 @@ MAP_FRAMES = tuple(_kernel(method) for method in range(len(METHODS)))  # the ker
 _V, _M = types.float64[::1], types.float64[:, ::1]  # a C-contiguous vector, matrix
 # the argument types of a kernel as the Mapper passes them (online and batch): its one compiled specialization
 MAP_FRAMES_SIGNATURE = types.int64(
-    _M, _M, _M, _M, _M, _M, types.float64, types.float64, types.int64, types.boolean, _V, _M, _M, _M
+    _M, _M, _M, _M, _M, _M, types.float64, types.float64, types.float64, types.int64, types.boolean, _V, _M, _M, _M
 )
 
 

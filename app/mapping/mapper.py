@@ -15,6 +15,12 @@ and the Mapper fits them to its robot (`Mapper.fit`: the configuration it serves
 Held joints ignore theirs. The offsets move the commands, not the normalization: as for the D-H
 hand, a profile's normalization keeps its own offsets, so an operator's offset never shifts the
 yardstick D is measured with (nor costs a new normalization sweep in the loop).
+
+MapperConfig's `weights` weigh the feature points in D (app/mapping/weights.py: a preset by name,
+or 5 or 26 numbers); `auto` picks a preset every cycle from the human posture (app/mapping/grasp.py),
+in the batch path too. D and D_k1 of a result are the weighted ones (what the optimizer minimizes,
+and the same weights at k = 1), D_uniform and D_k1_uniform the plain ones (REFERENCE.md section 5),
+which stay comparable whatever the weights; with the default `power` the two pairs are equal.
 """
 
 from __future__ import annotations
@@ -31,10 +37,12 @@ import numpy as np
 from app.errors import ConfigError, InputError
 from app.hands.model import HandModel
 from app.hands.profile import RobotProfile, robot_joint_names
-from app.joints import JOINT_NAMES, N_JOINTS
+from app.joints import JOINT_NAMES, N_JOINTS, N_POINTS
 from app.mapping import kernels
+from app.mapping.grasp import GraspSelector
 from app.mapping.normalization import GROUPINGS, Normalization, normalization
 from app.mapping.problem import RobotTarget, robot_target
+from app.mapping.weights import AUTO, check_weights, point_weights, weights_label
 from app.validate import check_fields
 
 OPTIMIZERS = tuple(kernels.METHODS)
@@ -86,6 +94,7 @@ class MapperConfig:
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
     offsets: tuple[float, ...] = ()  # b of theta_r = k theta_h + b [rad], within +-pi (empty: the robot's own)
     warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)
+    weights: str | tuple[float, ...] = "power"  # point weights of D: power, precision, pinch, auto, or 5 or 26 numbers
 
     def __post_init__(self) -> None:
         for name in PER_JOINT:
@@ -112,6 +121,7 @@ class MapperConfig:
             raise ConfigError(f"optimizer: {self.optimizer!r} is not one of {', '.join(OPTIMIZERS)}")
         if self.grouping not in GROUPINGS:
             raise ConfigError(f"grouping: {self.grouping!r} is not one of {', '.join(GROUPINGS)}")
+        check_weights(self.weights)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready form (lists for the per-joint tuples)."""
@@ -142,21 +152,32 @@ def fit_config(config: MapperConfig, target: RobotTarget) -> MapperConfig:
                 f"{', '.join(target.joint_names)}), got {len(values)}"
             )
         fitted[name] = tuple(float(v) for v in np.broadcast_to(values, n)) if values else tuple(own[name])
+    if config.weights != AUTO:
+        w, present = point_weights(config.weights), np.ones(N_POINTS, dtype=bool)
+        for f, finger in enumerate(target.fingers):
+            present[1 + 5 * f : 6 + 5 * f] = finger is not None
+        if not w[present].any():
+            raise ConfigError(
+                f"weights: every point this robot has weighs 0 (it has {', '.join(target.finger_joints)}); e.g. 'power'"
+            )
     return dataclasses.replace(config, **fitted)
 
 
 @dataclass(frozen=True)
 class MapResult:
-    """One cycle's result; robot angles in the command order (Mapper.joint_names) [rad], D and D_k1 dimensionless."""
+    """One cycle's result; robot angles in the command order (Mapper.joint_names) [rad], the D dimensionless."""
 
     theta_r: np.ndarray  # (n_command,) robot joint set-points, inside the robot limits (20 for the D-H hand)
     k: np.ndarray  # (n_command,) the coefficients used (1 for held joints)
-    D: float  # Generalized Distance with k
-    D_k1: float  # Generalized Distance with k = 1 (the fixed mapping), clipping included
+    D: float  # Generalized Distance with k, weighted (the optimizer's objective)
+    D_k1: float  # the same with k = 1 (the fixed mapping), clipping included
     iterations: int  # optimizer iterations (golden: bracket reductions) over the whole hand
     evaluations: int  # objective evaluations of one finger's points inside the optimizer
     elapsed_s: float  # wall time of the cycle [s]
     clipped: int  # human angles that were outside the range of motion and were clipped
+    D_uniform: float  # Generalized Distance with k, every point weighing 1 (REFERENCE.md section 5)
+    D_k1_uniform: float  # the same with k = 1
+    weights: str  # the weights in force: a preset's name (auto: the one it chose) or "custom"
 
 
 @dataclass(frozen=True)
@@ -165,12 +186,15 @@ class TrajectoryResult:
 
     theta_r: np.ndarray  # (T, n_command) [rad]
     k: np.ndarray  # (T, n_command)
-    D: np.ndarray  # (T,)
-    D_k1: np.ndarray  # (T,)
+    D: np.ndarray  # (T,) weighted
+    D_k1: np.ndarray  # (T,) weighted
     iterations: np.ndarray  # (T,)
     evaluations: np.ndarray  # (T,)
     elapsed_s: float  # wall time of the whole batch [s]
     clipped: int  # human angles clipped in all frames
+    D_uniform: np.ndarray  # (T,) unweighted
+    D_k1_uniform: np.ndarray  # (T,) unweighted
+    weights: tuple[str, ...]  # (T,) the weights in force per frame (MapResult.weights)
 
 
 def check_angles(theta: np.ndarray) -> np.ndarray:
@@ -198,7 +222,8 @@ class Mapper:
         self.joint_names: tuple[str, ...] = robot_joint_names(self.robot)
         self._k = np.ones(len(self.joint_names))
         self._th_h = np.empty(N_JOINTS)
-        self._stats = np.empty(4)
+        self._stats = np.empty(kernels.STATS)
+        self._grasp: GraspSelector | None = None
         self._rom = np.ascontiguousarray(self.human.limits)
         self._hp = self.human.params()
         self.set_config(self.config)
@@ -216,7 +241,13 @@ class Mapper:
         self.norm: Normalization = normalization(self.human, self.own_target, config.grouping)
         n = self.norm
         self._palm = float(np.sum((n.offset_h[0] - n.offset_r[0]) ** 2))  # palm origin is (0, 0, 0)
-        self._P = self.target.rows(n.scale_r, n.offset_r)
+        if config.weights != AUTO:
+            self._grasp = None
+        elif self._grasp is None:
+            self._grasp = GraspSelector(self.human)
+        self._weights = weights_label(self._grasp.preset if self._grasp else config.weights)
+        w = point_weights(self._weights if self._grasp else config.weights)
+        self._P, self._palm_w = self.target.rows(n.scale_r, n.offset_r, w), float(w[0])
         self._method = kernels.METHODS[config.optimizer]
         kb = self.target.k_bounds
         np.clip(self._k, kb[:, 0], kb[:, 1], out=self._k)
@@ -230,6 +261,23 @@ class Mapper:
         """(n_command,) the coefficients of the last cycle (a copy)."""
         return self._k.copy()
 
+    def _use_weights(self, preset: str) -> None:
+        """Weigh the points by a preset from the next kernel call on (auto's choice)."""
+        if preset != self._weights:
+            w, self._weights = point_weights(preset), preset
+            self._P[:, kernels.W : kernels.W + 5] = w[1:].reshape(5, 5)
+            self._palm_w = float(w[0])
+
+    def _run(
+        self, th_h: np.ndarray, warm: bool, k0: np.ndarray, k: np.ndarray, th_r: np.ndarray, stats: np.ndarray
+    ) -> int:
+        """The kernel over th_h (T, 20) [rad] (map_frames); returns the human angles clipped."""
+        n, c = self.norm, self.config
+        return int(kernels.MAP_FRAMES[self._method](
+            th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm, self._palm_w,
+            c.eps, c.sweeps, warm, k0, k, th_r, stats,
+        ))  # fmt: skip
+
     def step(self, theta_h: np.ndarray) -> MapResult:
         """One online cycle: theta_h (20,) human angles [rad] -> MapResult. Bad input leaves the state as it was."""
         t0 = time.perf_counter()
@@ -237,43 +285,42 @@ class Mapper:
         if theta_h.shape != (N_JOINTS,):
             raise InputError(f"step() takes one posture of shape ({N_JOINTS},), got {theta_h.shape}")
         self._th_h[:] = theta_h
+        if self._grasp is not None:
+            self._use_weights(self._grasp.update(self._th_h))
         if not self.config.warm_start:
             self._k[:] = 1.0
         th_r = self.target.hold.copy()
-        n, c = self.norm, self.config
-        clipped = kernels.MAP_FRAMES[self._method](  # a trajectory of one frame, starting from k*
-            self._th_h[None], self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm,
-            c.eps, c.sweeps, False, self._k, self._k[None], th_r[None], self._stats[None],
-        )  # fmt: skip
+        # a trajectory of one frame, starting from k*
+        clipped = self._run(self._th_h[None], False, self._k, self._k[None], th_r[None], self._stats[None])
         s = self._stats
-        return MapResult(th_r, self._k.copy(), s[0], s[1], int(s[2]), int(s[3]), time.perf_counter() - t0, clipped)
+        return MapResult(th_r, self._k.copy(), s[0], s[1], int(s[2]), int(s[3]), time.perf_counter() - t0, clipped,
+                         s[4], s[5], self._weights)  # fmt: skip
 
     def map_trajectory(self, theta_h: np.ndarray) -> TrajectoryResult:
-        """Batch path: theta_h (T, 20) [rad] mapped in order, warm-started like step(); updates k*."""
+        """Batch path: theta_h (T, 20) [rad] mapped in order, warm-started like step(); updates k*.
+        With auto weights, each run of frames with one preset is one kernel call."""
         t0 = time.perf_counter()
         theta_h = check_angles(theta_h)
         if theta_h.ndim != 2:
             raise InputError(f"map_trajectory() takes shape (T, {N_JOINTS}), got {theta_h.shape}")
         th_h = np.array(theta_h, dtype=np.float64, order="C")
-        T = len(th_h)
-        k, stats = np.empty((T, len(self.joint_names))), np.empty((T, 4))
+        T, warm = len(th_h), self.config.warm_start
+        k, stats = np.empty((T, len(self.joint_names))), np.empty((T, kernels.STATS))
         th_r = np.tile(self.target.hold, (T, 1))
-        n, c = self.norm, self.config
-        k0 = self._k.copy() if c.warm_start else np.ones(len(self.joint_names))
-        clipped = kernels.MAP_FRAMES[self._method](
-            th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm,
-            c.eps, c.sweeps, c.warm_start, k0, k, th_r, stats,
-        )  # fmt: skip
+        labels = self._grasp.along(th_h) if self._grasp is not None else [self._weights] * T
+        k0, clipped, start = self._k.copy() if warm else np.ones(len(self.joint_names)), 0, 0
+        while start < T:
+            stop = start + 1
+            while stop < T and labels[stop] == labels[start]:
+                stop += 1
+            self._use_weights(labels[start])
+            part = slice(start, stop)
+            clipped += self._run(th_h[part], warm, k0, k[part], th_r[part], stats[part])
+            if warm:
+                k0 = k[stop - 1].copy()
+            start = stop
         if T:
             self._k[:] = k[-1]
-        elapsed = time.perf_counter() - t0
-        return TrajectoryResult(
-            th_r,
-            k,
-            stats[:, 0].copy(),
-            stats[:, 1].copy(),
-            stats[:, 2].astype(int),
-            stats[:, 3].astype(int),
-            elapsed,
-            clipped,
-        )
+        s = stats.T.copy()
+        return TrajectoryResult(th_r, k, s[0], s[1], s[2].astype(int), s[3].astype(int), time.perf_counter() - t0,
+                                clipped, s[4], s[5], tuple(labels))  # fmt: skip

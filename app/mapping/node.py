@@ -13,7 +13,9 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   config_rejected); after a cycle also seq, commanded (a command was published), theta_h, theta_r
   (the command, or where the robot holds when none was published), theta_mapped (before the motion
   limits), k (these three: one value per robot command joint, in the order that `robot_joints`
-  names), D, D_k1, iterations, evaluations, clipped, optimizer, cycle_us and the stage stamps
+  names), D, D_k1 (weighted by the configuration's `weights`), D_uniform, D_k1_uniform (every point
+  weighing 1: comparable whatever the weights), weights (the preset in force: its name, the one `auto`
+  chose, or "custom" for numbers), iterations, evaluations, clipped, optimizer, cycle_us and the stage stamps
   glove_stamp, t_received, t_published [s], latency_us.
   app/mapping/remote.py reads it back into a Cycle (the dashboard's view of a mapper process).
 - `mapper/config` queryable: a get returns the configuration as JSON; a get with a JSON object as
@@ -623,6 +625,9 @@ class MapperNode(Node):
                 "commanded": cycle.commanded,
                 "D": float(r.D),
                 "D_k1": float(r.D_k1),
+                "D_uniform": float(r.D_uniform),
+                "D_k1_uniform": float(r.D_k1_uniform),
+                "weights": r.weights,
                 "robot_joints": self._robot_joints.listed,
                 "k": r.k,
                 "theta_h": cycle.theta_h,

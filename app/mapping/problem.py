@@ -113,8 +113,9 @@ class RobotTarget:
                 lim[finger.command_index] = finger.limits
         return lim
 
-    def rows(self, scale_r: np.ndarray, offset_r: np.ndarray) -> np.ndarray:
-        """(5, ROW) kernel rows of the five fingers with the robot normalization scale_r, offset_r (26, 3)."""
+    def rows(self, scale_r: np.ndarray, offset_r: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """(5, ROW) kernel rows of the five fingers with the robot normalization scale_r, offset_r (26, 3)
+        and the points' weights (26,) in D."""
         width = kernels.KIN + max(len(f.kinematics) for f in self.fingers if f is not None)
         P = np.zeros((len(FINGERS), width))
         for f, finger in enumerate(self.fingers):
@@ -123,7 +124,7 @@ class RobotTarget:
             pts = slice(1 + 5 * f, 6 + 5 * f)
             P[f] = kernels.pack_finger(
                 finger.kind, finger.kinematics, finger.source, finger.command_index, finger.offsets,
-                finger.limits, finger.k_bounds, scale_r[pts], offset_r[pts], width,
+                finger.limits, finger.k_bounds, scale_r[pts], offset_r[pts], weights[pts], width,
             )  # fmt: skip
         return P
 

@@ -31,6 +31,7 @@ from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig, MapResult, fit_config
 from app.mapping.node import PHASES, READY_PHASES, Cycle, CycleListeners, Engagement
 from app.mapping.problem import robot_target
+from app.mapping.weights import CUSTOM, PRESETS
 from app.transport.codec import DecodeError, EncodeError, Reject, decode_json_object, encode_json
 from app.transport.keys import Keys
 from app.transport.query import ask, ask_later
@@ -42,7 +43,8 @@ log = logging.getLogger("app.mapper.remote")
 SILENT_AFTER_S = 1.0  # no metrics for this long: the mapper counts as stale (it sends them every 0.1 s)
 STARTING_SILENT_AFTER_S = 5.0  # ... while it compiles or waits for bounds: the compiler can hold its interpreter
 _ROBOT_VECTORS = ("theta_r", "theta_mapped", "k")  # one value per robot command joint
-_NUMBERS = ("D", "D_k1", "cycle_us", "glove_stamp", "t_received", "t_published")
+_NUMBERS = ("D", "D_k1", "D_uniform", "D_k1_uniform", "cycle_us", "glove_stamp", "t_received", "t_published")
+_WEIGHTS = (*PRESETS, CUSTOM)  # what a cycle's `weights` says (auto reports the preset it chose)
 _COUNTS = ("seq", "iterations", "evaluations", "clipped")
 _COUNTERS = ("clipped_human", "velocity_limited", "map_failures", "out_of_order", "glove_restarts", "not_commanded",
              "config_version", "config_rejected")  # fmt: skip
@@ -84,7 +86,7 @@ def decode_metrics(
 
     status: stale, engaged (bools), engage_reason, engaged_since, glove_rate_hz, config_version, phase (a key
     of PHASES; None from a mapper that does not say), and the counters (a dict of integers).
-    cycle: the fields of one cycle, numbers checked: theta_h as a (20,) array [rad]; theta_r,
+    cycle: the fields of one cycle, numbers checked, `weights` a preset's name or "custom": theta_h as a (20,) array [rad]; theta_r,
     theta_mapped, k as (n,) arrays for the n robot_joints, which the message's `robot_joints` must name
     in this order (a mapper driving another robot is refused).
     """
@@ -123,6 +125,9 @@ def decode_metrics(
     if type(obj.get("commanded")) is not bool:
         raise _bad("commanded must be true or false")
     cycle["commanded"] = obj["commanded"]
+    if obj.get("weights") not in _WEIGHTS:
+        raise _bad(f"weights must be one of {', '.join(_WEIGHTS)}, got {str(obj.get('weights'))[:40]}")
+    cycle["weights"] = obj["weights"]
     return status, cycle
 
 
@@ -311,7 +316,8 @@ class RemoteMapper:
             return
         result = MapResult(
             fields["theta_mapped"], fields["k"], fields["D"], fields["D_k1"], fields["iterations"],
-            fields["evaluations"], 1e-6 * fields["cycle_us"], fields["clipped"],
+            fields["evaluations"], 1e-6 * fields["cycle_us"], fields["clipped"], fields["D_uniform"],
+            fields["D_k1_uniform"], fields["weights"],
         )  # fmt: skip
         cycle = Cycle(fields["seq"], fields["theta_h"], result, fields["theta_r"], fields["glove_stamp"],
                       fields["t_received"], fields["t_published"], config, fields["commanded"])  # fmt: skip
