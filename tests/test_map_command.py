@@ -11,7 +11,7 @@ from deadlines import deadline_s
 
 from app.errors import TrajectoryFileError
 from app.joints import JOINT_NAMES
-from app.mapping.mapper import Mapper
+from app.mapping.mapper import Mapper, MapperConfig
 from app.trajectory import joint_columns, read_trajectory, write_trajectory
 from tests.conftest import random_postures
 from tests.zenoh_util import endpoint, free_port
@@ -36,13 +36,13 @@ def test_map_writes_robot_angles_k_and_distances(tmp_path, trajectory_csv, human
     assert run.returncode == 0, run.stderr
     assert "50 frames" in run.stdout and "reduction" in run.stdout and "us/frame" in run.stdout
     header = out.read_text().splitlines()[0].split(",")
-    assert header == ["t", *JOINT_NAMES, *(f"k_{n}" for n in JOINT_NAMES), "D", "D_k1"]
+    assert header == ["t", *JOINT_NAMES, *(f"k_{n}" for n in JOINT_NAMES), "D", "D_k1", "D_uniform", "D_k1_uniform"]
     t, theta_r = read_trajectory(out)  # the output reads back as a trajectory
     np.testing.assert_allclose(t, np.arange(50) / 100.0)
     expected = Mapper(human, robot).map_trajectory(np.radians(np.degrees(theta)))
     np.testing.assert_allclose(theta_r, expected.theta_r, atol=1e-8)
     table = np.loadtxt(out, delimiter=",", skiprows=1)
-    np.testing.assert_allclose(table[:, -2], expected.D, rtol=1e-8)
+    np.testing.assert_allclose(table[:, -4], expected.D, rtol=1e-8)
     assert np.all(theta_r >= robot.limits[:, 0] - 1e-8) and np.all(theta_r <= robot.limits[:, 1] + 1e-8)
 
 
@@ -53,10 +53,29 @@ def test_map_options_reach_the_mapper(tmp_path, trajectory_csv):
     assert run.returncode == 0
     table = np.loadtxt(out, delimiter=",", skiprows=1)
     np.testing.assert_array_equal(table[:, 21:41], 1.0)
-    np.testing.assert_allclose(table[:, -2], table[:, -1])
+    np.testing.assert_allclose(table[:, -4], table[:, -3])
     run = handmap("map", str(path), "-o", str(out), "--bounds", "0.9", "1.1")
     table = np.loadtxt(out, delimiter=",", skiprows=1)
     assert table[:, 21:41].min() >= 0.9 and table[:, 21:41].max() <= 1.1
+
+
+def test_map_weights_by_name_and_by_numbers(tmp_path, trajectory_csv, human, robot):
+    path, theta = trajectory_csv
+    out = tmp_path / "robot.csv"
+    for weights, config in (("pinch", "pinch"), ("1,1,1,2,4", (1.0, 1.0, 1.0, 2.0, 4.0))):
+        run = handmap("map", str(path), "-o", str(out), "--weights", weights)
+        assert run.returncode == 0, run.stderr
+        assert f"weights {'custom' if weights[0] == '1' else weights}" in run.stdout
+        table = np.loadtxt(out, delimiter=",", skiprows=1)
+        expected = Mapper(human, robot, MapperConfig(weights=config)).map_trajectory(np.radians(np.degrees(theta)))
+        np.testing.assert_allclose(table[:, 1:21], np.degrees(expected.theta_r), atol=1e-6)
+        np.testing.assert_allclose(table[:, -4:-2], np.column_stack([expected.D, expected.D_k1]), rtol=1e-8)
+        np.testing.assert_allclose(table[:, -2], expected.D_uniform, rtol=1e-8)
+        assert np.all(table[:, -4] != table[:, -2])  # weighted and plain D differ
+    run = handmap("map", str(path), "-o", str(out), "--weights", "1,2")
+    assert run.returncode != 0 and "weights: expected a preset (power, precision, pinch, auto), 5 numbers" in run.stderr
+    run = handmap("map", str(path), "-o", str(out), "--weights", "tip,heavy")
+    assert run.returncode != 0 and "'tip,heavy' is neither a preset nor comma-separated numbers" in run.stderr
 
 
 @pytest.mark.parametrize(

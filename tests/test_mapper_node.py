@@ -134,8 +134,23 @@ def _answers(hub: Session) -> bool:
         (b"eps=0.02", "not a JSON object of settings"),
         (b"[0.02]", "not a JSON object of settings"),
         (b'{"eps": NaN}', "not a JSON object of settings"),
+        (b'{"weights": [1, 2]}', "weights: expected a preset (power, precision, pinch, auto), 5 numbers"),
+        (b'{"weights": "grip"}', "weights: 'grip' is not a preset"),
     ],
-    ids=["lo>hi", "lo=hi", "eps=0", "eps<0", "optimizer", "unknown", "sweeps", "not-json", "list", "nan"],
+    ids=[
+        "lo>hi",
+        "lo=hi",
+        "eps=0",
+        "eps<0",
+        "optimizer",
+        "unknown",
+        "sweeps",
+        "not-json",
+        "list",
+        "nan",
+        "weights",
+        "preset",
+    ],  # fmt: skip
 )
 def test_config_refuses_bad_values_and_keeps_the_old(
     change: bytes, reason: str, mapper: tuple[MapperNode, Session]
@@ -170,6 +185,32 @@ def test_config_queryable_round_trips_and_is_used(human: HandModel) -> None:
         put(hub, KEYS.mapper_config, b'{"eps": -1}', COMMAND)  # ... and a bad one is counted, not applied
         assert wait_until(lambda: node.counters()["config_rejected"] == rejected + 1)
         assert settings(hub)[1]["eps"] == 0.03 and node.counters()["config_version"] == 2
+
+
+def test_weights_put_on_mapper_config_change_the_commands(human: HandModel, robot: HandModel) -> None:
+    """The thumb and index commands follow the pinch weights from the next cycle; the other fingers, whose
+    weights stay uniform, keep theirs; metrics report the weighted D next to the plain one."""
+    posture = random_postures(human, 1, seed=21)[0]
+    with mapper_setup() as (node, hub, glove, rec):
+        put(hub, KEYS.mapper_config, b'{"warm_start": false}', COMMAND)  # each cycle from k = 1: comparable
+        assert wait_until(lambda: not settings(hub)[1]["warm_start"])
+        prime(node, glove, rec, posture)
+        n0, m0 = rec.count(KEYS.robot_command), rec.count(KEYS.mapper_metrics)
+        glove.send(posture, seq=1)
+        wait_command(rec, n0)
+        put(hub, KEYS.mapper_config, b'{"weights": "pinch"}', COMMAND)
+        assert wait_until(lambda: settings(hub)[1]["weights"] == "pinch")
+        glove.send(posture, seq=2)
+        wait_command(rec, n0 + 1)
+        assert wait_until(lambda: any(m.get("seq") == 2 for m in rec.objects(KEYS.mapper_metrics, m0)))
+        uniform, pinch = (c.position for c in rec.joints(KEYS.robot_command, n0)[:2])
+        cycle = next(m for m in rec.objects(KEYS.mapper_metrics, m0) if m.get("seq") == 2)
+    expected = Mapper(human, robot, MapperConfig(warm_start=False, weights="pinch")).step(posture)
+    np.testing.assert_allclose(pinch, expected.theta_r, atol=1e-12)
+    assert np.abs(pinch[:8] - uniform[:8]).max() > 1e-3  # thumb and index moved
+    np.testing.assert_allclose(pinch[8:], uniform[8:], atol=1e-12)
+    assert cycle["weights"] == "pinch" and cycle["D"] == pytest.approx(expected.D, abs=1e-12)
+    assert cycle["D_uniform"] == pytest.approx(expected.D_uniform, abs=1e-12) and cycle["D"] != cycle["D_uniform"]
 
 
 def test_stale_input_holds_the_last_command_and_says_so(human: HandModel) -> None:

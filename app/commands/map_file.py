@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,7 @@ from tqdm import tqdm
 from app.commands.mapper_options import add_mapper_arguments, mapper_config_from_args, models_from_args
 from app.hands.model import SIDES, HandModel
 from app.hands.sides import mapping_pair
-from app.mapping.mapper import Mapper
+from app.mapping.mapper import Mapper, TrajectoryResult
 from app.trajectory import check_writable, joint_columns, read_trajectory, write_trajectory
 
 CHUNK = 2000  # frames per batch call; the progress bar advances per chunk
@@ -22,7 +23,13 @@ CHUNK = 2000  # frames per batch call; the progress bar advances per chunk
 def register(p: argparse.ArgumentParser) -> None:
     """The `map` options."""
     p.add_argument("input", type=Path, help="trajectory CSV: t, then the 20 joints in degrees")
-    p.add_argument("-o", "--output", type=Path, required=True, help="CSV to write: t, robot joints, k_*, D, D_k1")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        help="CSV to write: t, robot joints, k_*, D, D_k1, D_uniform, D_k1_uniform",
+    )
     p.add_argument("--hand", choices=SIDES, default="right", help="the side of the recorded hand (default: right)")
     add_mapper_arguments(p)
     p.set_defaults(func=run)
@@ -43,17 +50,29 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - t0
     theta_r = np.concatenate([p.theta_r for p in parts])
     k = np.concatenate([p.k for p in parts])
-    D, D_k1 = np.concatenate([p.D for p in parts]), np.concatenate([p.D_k1 for p in parts])
+    D, D_k1, D_uniform, D_k1_uniform = (
+        np.concatenate([getattr(p, name) for p in parts]) for name in ("D", "D_k1", "D_uniform", "D_k1_uniform")
+    )
     names = mapper.joint_names
     prefix = "" if isinstance(robot, HandModel) else "robot_"  # a profile's joints under their URDF names
     columns = joint_columns(theta_r, prefix, names) | {f"k_{n}": k[:, i] for i, n in enumerate(names)}
-    columns |= {"D": D, "D_k1": D_k1}
+    columns |= {"D": D, "D_k1": D_k1, "D_uniform": D_uniform, "D_k1_uniform": D_k1_uniform}
     write_trajectory(args.output, t, columns)
     clipped = sum(p.clipped for p in parts)
     reduction = 100.0 * (1.0 - D.mean() / D_k1.mean()) if D_k1.mean() > 0 else 0.0
     print(
         f"{len(D)} frames -> {args.output}: mean D {D.mean():.4f}, mean D_k1 {D_k1.mean():.4f} "
         f"(reduction {reduction:.1f}%), {1e6 * elapsed / len(D):.1f} us/frame with {args.optimizer}, "
+        f"{_weights_used(parts)}, mean D_uniform {D_uniform.mean():.4f}, "
         f"{clipped} human angles clipped to the range of motion"
     )
     return 0
+
+
+def _weights_used(parts: list[TrajectoryResult]) -> str:
+    """The weights the frames were mapped with, e.g. `weights power` or, for auto, `weights pinch 12%, ...`."""
+    used = Counter(w for p in parts for w in p.weights)
+    if len(used) == 1:
+        return f"weights {next(iter(used))}"
+    total = sum(used.values())
+    return "weights " + ", ".join(f"{w} {100 * n / total:.0f}%" for w, n in sorted(used.items()))

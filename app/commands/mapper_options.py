@@ -6,17 +6,19 @@ from __future__ import annotations
 
 import argparse
 
+from app.errors import ConfigError
 from app.hands.sides import DEFAULT_HUMAN, DEFAULT_ROBOT
 from app.mapping.limits import MotionLimits
 from app.mapping.mapper import OPTIMIZERS, MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import GROUPINGS
+from app.mapping.weights import SHAPES, WEIGHT_NAMES
 from app.transport.keys import Keys
 
 
 def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
-    """--human, --robot, --allow-mirror, --optimizer, --bounds, --eps, --sweeps, --grouping (defaults:
-    MapperConfig's)."""
+    """--human, --robot, --allow-mirror, --optimizer, --bounds, --eps, --sweeps, --grouping, --weights
+    (defaults: MapperConfig's)."""
     d = MapperConfig()
     p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
     p.add_argument(
@@ -40,6 +42,14 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eps", type=float, default=d.eps, help=f"golden-section tolerance (default {d.eps})")
     p.add_argument("--sweeps", type=int, default=d.sweeps, help=f"coordinate-wise passes (default {d.sweeps})")
     p.add_argument("--grouping", default=d.grouping, choices=GROUPINGS, help="normalization grouping")
+    p.add_argument(
+        "--weights",
+        default=d.weights,
+        metavar="NAME|W,W,...",
+        help=f"point weights of D: a preset ({', '.join(WEIGHT_NAMES)}; default {d.weights}: uniform) or "
+        f"5 comma-separated numbers (base, MCP, PIP, DIP, tip of every finger) or 26 (the palm origin, then "
+        f"those of each finger from the thumb)",
+    )
 
 
 def models_from_args(args: argparse.Namespace) -> tuple[str, str]:
@@ -51,8 +61,21 @@ def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
     """The MapperConfig the options describe; raises ConfigError naming the bad one."""
     lo, hi = args.bounds or ((), ())
     return MapperConfig(
-        lo=lo, hi=hi, eps=args.eps, sweeps=args.sweeps, optimizer=args.optimizer, grouping=args.grouping
-    )
+        lo=lo, hi=hi, eps=args.eps, sweeps=args.sweeps, optimizer=args.optimizer, grouping=args.grouping,
+        weights=weights_from_text(args.weights),
+    )  # fmt: skip
+
+
+def weights_from_text(text: str) -> str | tuple[float, ...]:
+    """--weights: a preset's name, or comma-separated numbers; raises ConfigError (MapperConfig checks the rest)."""
+    if "," not in text and text.strip().isidentifier():
+        return text.strip()
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(
+            f"--weights: {text!r} is neither a preset nor comma-separated numbers; expected {SHAPES}"
+        ) from None
 
 
 def add_mapper_node_arguments(p: argparse.ArgumentParser, *, engaged: bool = False) -> None:

@@ -4,8 +4,10 @@ Columns (REFERENCE.md section 8 plus extras, which the trajectory reader ignores
 `t` [s] from the first recorded glove sample (its glove stamp), the 20 canonical joints = the
 human angles as received [deg], `robot_<joint>` = the command published [deg] and `k_<joint>` for
 each robot command joint under its own name, in the robot's command order (the canonical 20 for a
-D-H hand, e.g. `robot_FFJ3` for the Shadow hand), `D`, `D_k1`, then `seq`, `stamp` (the glove's
-time.time() [s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`.
+D-H hand, e.g. `robot_FFJ3` for the Shadow hand), `D`, `D_k1` (weighted by the mapper's weights),
+`D_uniform`, `D_k1_uniform` (every point weighing 1), then `seq`, `stamp` (the glove's time.time()
+[s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`, `weights` (the preset in
+force: auto's choice, or custom).
 
 Threading: `on_cycle` is a mapper listener (loop thread): it only appends to a deque. `flush`
 (the dashboard thread, every tick) writes the pending rows; `start`/`stop` may be called from
@@ -33,7 +35,7 @@ from app.mapping.node import Cycle
 
 log = logging.getLogger("app.dashboard")
 
-EXTRA_COLUMNS = ("seq", "stamp", "cycle_us", "latency_us", "iterations", "evaluations", "clipped")
+EXTRA_COLUMNS = ("seq", "stamp", "cycle_us", "latency_us", "iterations", "evaluations", "clipped", "weights")
 MAX_PENDING = 100_000  # cycles held between flushes before the oldest are dropped (and counted)
 
 
@@ -46,6 +48,8 @@ def recording_columns(robot_joints: Sequence[str]) -> tuple[str, ...]:
         *(f"k_{n}" for n in robot_joints),
         "D",
         "D_k1",
+        "D_uniform",
+        "D_k1_uniform",
         *EXTRA_COLUMNS,
     )
 
@@ -142,7 +146,9 @@ class Recorder:
                 continue
             self._last_t = t
             r = c.result
-            values = np.concatenate([[t], np.degrees(c.theta_h), np.degrees(c.command), r.k, [r.D, r.D_k1]])
+            values = np.concatenate(
+                [[t], np.degrees(c.theta_h), np.degrees(c.command), r.k, [r.D, r.D_k1, r.D_uniform, r.D_k1_uniform]]
+            )
             extra = (
                 c.seq,
                 f"{c.glove_stamp:.6f}",
@@ -151,6 +157,7 @@ class Recorder:
                 r.iterations,
                 r.evaluations,
                 r.clipped,
+                r.weights,
             )
             rows.append([f"{v:.9g}" for v in values] + [str(v) for v in extra])
         writer.writerows(rows)
