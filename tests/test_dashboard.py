@@ -207,6 +207,33 @@ def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, 
     assert pump(page, lambda: lower_bound_thumb(page).get_attribute("aria-valuenow") == "0.5")
 
 
+def test_the_weights_dropdown_and_a_finger_slider_reach_the_mapper(client, stack, observer):
+    """A preset picked in the page goes to mapper/config, the status line names the weights in force;
+    a finger's slider makes the weights custom (1 - focus on the finger's base..DIP points)."""
+    page = client.page
+    try:
+        page.locator("input[value='power']").first.click()
+        page.get_by_role("option", name="pinch", exact=True).click()
+        assert pump(page, lambda: config_over_zenoh(observer, stack)["weights"] == "pinch"), "pinch not applied"
+        assert pump(page, lambda: "weights pinch: weighted D" in body_text(page)), "the status does not say pinch"
+        page.get_by_text("Weights per finger", exact=True).click()
+        index = page.locator('[role="slider"][aria-valuemin="0"][aria-valuemax="1"]').nth(1)
+        assert pump(page, lambda: index.get_attribute("aria-valuenow") == "0.85"), "pinch's index focus not shown"
+        index.focus()
+        index.press("ArrowRight")
+
+        def custom() -> bool:
+            weights = config_over_zenoh(observer, stack)["weights"]
+            return isinstance(weights, list) and weights[6:11] == pytest.approx([0.1, 0.1, 0.1, 0.1, 1.0])
+
+        assert pump(page, custom), f"weights are {config_over_zenoh(observer, stack)['weights']}"
+        assert pump(page, lambda: page.locator("input[value='custom']").count() > 0), "the dropdown does not say custom"
+        assert pump(page, lambda: stack.mapper.last_cycle().result.weights == "custom")  # type: ignore[union-attr]
+    finally:
+        stack.mapper.update_config({"weights": "power"})
+    assert pump(page, lambda: page.locator("input[value='power']").count() > 0)
+
+
 def test_switching_the_demo_motion_changes_the_glove_stream(client, stack, observer):
     page = client.page
     keys = stack.config.keys

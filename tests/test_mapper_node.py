@@ -150,7 +150,7 @@ def _answers(hub: Session) -> bool:
         "nan",
         "weights",
         "preset",
-    ],  # fmt: skip
+    ],
 )
 def test_config_refuses_bad_values_and_keeps_the_old(
     change: bytes, reason: str, mapper: tuple[MapperNode, Session]

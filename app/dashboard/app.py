@@ -43,6 +43,7 @@ from app.mapping.mapper import MapperConfig
 from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
 from app.mapping.remote import RemoteMapper
+from app.mapping.weights import weights_shown
 from app.transport.keys import Keys
 from app.transport.ratelimit import RejectLog
 from app.transport.session import Session
@@ -283,7 +284,7 @@ class Dashboard:
         row = Row(t=now, glove_hz=self.mapper.glove_rate_hz(), state_hz=state_hz)
         if cycles:
             r = cycles[-1].result
-            row.D, row.D_k1, row.k = r.D, r.D_k1, r.k
+            row.D, row.D_k1, row.k = r.D_uniform, r.D_k1_uniform, r.k  # plain D: comparable whatever the weights
             row.lo, row.hi = np.array(cycles[-1].config.lo), np.array(cycles[-1].config.hi)
             row.cycle_ms = 1e3 * max(c.result.elapsed_s for c in cycles)
             row.latency_ms = 1e3 * max(c.latency_s for c in cycles)
@@ -380,8 +381,11 @@ class Dashboard:
             state_hz=state_hz,
             tracking_max_deg=None if track is None else float(track.max()),
             optimizer=self.mapper.mapper_config.optimizer,
-            D=None if r is None else r.D,
-            D_k1=None if r is None else r.D_k1,
+            D=None if r is None else r.D_uniform,
+            D_k1=None if r is None else r.D_k1_uniform,
+            weights=weights_shown(self.mapper.mapper_config.weights, None if r is None else r.weights),
+            D_weighted=None if r is None else r.D,
+            D_k1_weighted=None if r is None else r.D_k1,
             reduction=self.plots.last_reduction,
             clients=len(self._server.get_clients()),
             recording=None if recording is None else f"{recording.path.name} ({recording.rows} rows)",

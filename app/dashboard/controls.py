@@ -26,6 +26,11 @@ the mapper drives (a held joint, e.g. the Shadow hand's wrist, has no k). The "g
 changes every joint that is not overridden; "Apply override" sets one joint; "Clear overrides"
 gives every joint the global pair.
 
+Weights: the dropdown picks a preset (power, precision, pinch), auto, or custom; custom weights are
+the five per-finger sliders from "whole finger" (0) to "fingertip" (1) (app/mapping/weights.py,
+`focus_weights`); moving a slider makes the weights custom. A preset shows on the sliders as how
+much more its tips count than the rest of each finger; auto leaves them where they were.
+
 Server-side assignments (`sync`, on the dashboard thread, when the configuration changed from
 anywhere, e.g. a Zenoh put) also fire the callbacks, with `event.client` None: they are ignored.
 """
@@ -50,10 +55,12 @@ from app.dashboard.scene import TRAIL_MODES, ViewOptions
 from app.errors import ConfigError, HandmapError
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveNode, replay_source
+from app.joints import FINGERS
 from app.mapping.mapper import OPTIMIZERS, REALTIME_OPTIMIZERS, MapperConfig
 from app.mapping.node import Engagement
 from app.mapping.normalization import GROUPINGS
 from app.mapping.remote import RemoteMapper
+from app.mapping.weights import AUTO, CUSTOM, WEIGHT_NAMES, focus_weights, point_weights, tip_focus, weights_label
 from app.transport.ratelimit import RejectLog
 
 log = logging.getLogger("app.dashboard")
@@ -62,6 +69,7 @@ LO_RANGE = (0.05, 2.0)  # global lower-bound slider [k]
 HI_RANGE = (0.1, 3.0)  # global upper-bound slider [k]
 BOUND_STEP = 0.05
 NO_RECORDINGS = "(no recordings yet)"  # the replay list's only entry when the directory has no CSV
+WEIGHT_CHOICES = (*WEIGHT_NAMES, CUSTOM)  # the weights dropdown: the presets, auto, and the sliders' own
 
 
 def global_bounds(config: MapperConfig) -> tuple[float, float, list[int]]:
@@ -229,6 +237,27 @@ class Controls:
                 hint="normalization bounds per point, per finger or per hand",
             )
             self.warm_start = gui.add_checkbox("warm start", config.warm_start, hint="start from the previous k*")
+            self.weights = gui.add_dropdown(
+                "weights",
+                WEIGHT_CHOICES,
+                initial_value=weights_label(config.weights),
+                hint="which feature points D weighs most: power = uniform, precision = fingertips and DIP, "
+                "pinch = thumb and index tips, auto = chosen from the hand's posture, custom = the sliders below",
+            )
+            with gui.add_folder("Weights per finger", expand_by_default=False):
+                focus = self._focus(config)
+                self.focus = {
+                    finger: gui.add_slider(
+                        f"{finger}: whole finger … fingertip",
+                        0.0,
+                        1.0,
+                        0.05,
+                        float(focus[f]),
+                        hint="0: every point of the finger alike; 1: its fingertip alone (sets the weights to custom)",
+                    )
+                    for f, finger in enumerate(FINGERS)
+                    if finger in self.mapper.own_target.finger_joints
+                }
             with gui.add_folder("Offsets b [deg]", expand_by_default=False):
                 self.offset_joint = gui.add_dropdown("offset joint", driven, initial_value=_pick("thumb_abd", driven))
                 self.offset = gui.add_number("offset [deg]", 0.0, min=-90.0, max=90.0, step=0.5)
@@ -298,6 +327,17 @@ class Controls:
             return
         self.notices.note("mapping", f"{what}: applied from the next cycle")
 
+    def _focus(self, config: MapperConfig) -> np.ndarray:
+        """(5,) the per-finger tip focus of config's weights (0 for auto, whose choice changes by the cycle)."""
+        return np.zeros(len(FINGERS)) if config.weights == AUTO else tip_focus(point_weights(config.weights))
+
+    def _weights_change(self, custom: bool = False) -> dict[str, Any]:
+        """The configuration change the weights dropdown (or, custom, the sliders) asks for."""
+        if not custom and self.weights.value != CUSTOM:
+            return {"weights": self.weights.value}
+        focus = np.array([self.focus[f].value if f in self.focus else 0.0 for f in FINGERS])
+        return {"weights": focus_weights(focus).tolist()}
+
     def _engage(self, engaged: bool) -> None:
         """Engage or disengage the mapper; show its answer."""
         try:
@@ -364,6 +404,13 @@ class Controls:
             lambda _: self._change(f"warm start {self.warm_start.value}", {"warm_start": bool(self.warm_start.value)}),
         )
         on(self.apply_offset, apply_offset)
+        on(self.weights, lambda _: self._change(f"weights {self.weights.value}", self._weights_change()))
+        for finger, slider in self.focus.items():
+
+            def focus_changed(event: Any, finger: str = finger, slider: Any = slider) -> None:
+                self._change(f"{finger} tip focus {slider.value:g}", self._weights_change(custom=True))
+
+            on(slider, focus_changed)
         on(self.zero_offsets, lambda _: self._change("zero offsets", {"offsets": 0.0}))
         on(self.reset, lambda _: self._change("reset to defaults", self.shared.defaults.to_dict()))
         # the inputs that only pick what a button applies: disabled too, so a locked page offers nothing
@@ -492,6 +539,11 @@ class Controls:
             _show(self.optimizer, config.optimizer)
         _show(self.grouping, config.grouping)
         _show(self.warm_start, config.warm_start)
+        _show(self.weights, weights_label(config.weights))
+        focus = self._focus(config)
+        for f, finger in enumerate(FINGERS):
+            if finger in self.focus and config.weights != AUTO:
+                _show(self.focus[finger], round(float(focus[f]), 2))
         self.overrides.content = (
             "overrides: " + ", ".join(f"{self.names[i]} [{config.lo[i]:g}, {config.hi[i]:g}]" for i in overrides)
             if overrides

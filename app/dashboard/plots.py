@@ -2,7 +2,9 @@
 
 Plots, x = seconds before now:
 - D (optimized k) against D_k1 (fixed mapping k = 1), the title giving the running reduction in
-  percent over the window: 100 (1 - mean D / mean D_k1);
+  percent over the window: 100 (1 - mean D / mean D_k1); both plain (every point weighing 1:
+  `D_uniform`, `D_k1_uniform` of the metrics), so the curves stay comparable when the weights
+  change, by hand or by `auto` (the status line gives the weighted D next to them);
 - the k of the joints a chosen finger drives (a D-H hand's abd, mcp, pip, dip; a robot profile's
   joints under their names) with its search bounds (the finger's lowest lo and highest hi, dashed);
 - the mapper's cycle time (the longest cycle of each tick) and the glove-to-command latency [ms];

@@ -58,7 +58,7 @@ class StatusInputs:
     state_hz: float
     tracking_max_deg: float | None
     optimizer: str
-    D: float | None
+    D: float | None  # plain D (every point weighing 1), as the plots show it
     D_k1: float | None
     reduction: float | None  # running reduction over the plot window [%]
     clients: int  # browser clients connected
@@ -67,6 +67,9 @@ class StatusInputs:
     robot: str = ""  # the robot's name and command joint count, e.g. "shadow_hand, 24 joints"
     tracking_joint: str = ""  # the joint with the largest tracking error
     starting: str | None = None  # what the mapper does before it maps, e.g. "computing normalization bounds"
+    weights: str = "power"  # the point weights in force, e.g. "precision", "auto: pinch", "custom"
+    D_weighted: float | None = None  # D with those weights (the optimizer's objective) and with k = 1
+    D_k1_weighted: float | None = None
 
 
 def _fmt(value: float | None, spec: str, unit: str = "") -> str:
@@ -111,7 +114,12 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
         f"**Glove** {glove}: {s.glove_hz:.0f} Hz{' — **stale**' if s.stale else ''}, seq {_fmt(s.seq, 'd')}",
         f"**Mapper** {s.optimizer}: cycle {_fmt(s.cycle_ms, '.3f', ' ms')} (max {_fmt(s.cycle_max_ms, '.2f', ' ms')}),"
         f" latency {_fmt(s.latency_ms, '.2f', ' ms')}",
-        f"**D** {_fmt(s.D, '.4f')}, k=1: {_fmt(s.D_k1, '.4f')}{reduction}",
+        f"**D** {_fmt(s.D, '.4f')}, k=1: {_fmt(s.D_k1, '.4f')}{reduction} · **weights** {s.weights}"
+        + (
+            ""
+            if s.weights == "power"
+            else f": weighted D {_fmt(s.D_weighted, '.4f')}, k=1: {_fmt(s.D_k1_weighted, '.4f')}"
+        ),
         f"**Robot** {s.robot + ': ' if s.robot else ''}state {state}, tracking error max "
         f"{_fmt(s.tracking_max_deg, '.2f', '°')}{f' ({s.tracking_joint})' if s.tracking_joint else ''}",
         f"**Counters** rejected {rejected}, dropped {s.dropped}, out of order {s.out_of_order}, "

@@ -86,9 +86,9 @@ def decode_metrics(
 
     status: stale, engaged (bools), engage_reason, engaged_since, glove_rate_hz, config_version, phase (a key
     of PHASES; None from a mapper that does not say), and the counters (a dict of integers).
-    cycle: the fields of one cycle, numbers checked, `weights` a preset's name or "custom": theta_h as a (20,) array [rad]; theta_r,
+    cycle: the fields of one cycle, numbers checked: theta_h as a (20,) array [rad]; theta_r,
     theta_mapped, k as (n,) arrays for the n robot_joints, which the message's `robot_joints` must name
-    in this order (a mapper driving another robot is refused).
+    in this order (a mapper driving another robot is refused); weights a preset's name or "custom".
     """
     obj = decode_json_object(payload)
     stale, engaged, reason = obj.get("stale"), obj.get("engaged"), obj.get("engage_reason")

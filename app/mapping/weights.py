@@ -92,6 +92,14 @@ def weights_label(spec: str | tuple[float, ...]) -> str:
     return spec if isinstance(spec, str) else CUSTOM
 
 
+def weights_shown(spec: str | tuple[float, ...], active: str | None) -> str:
+    """How the dashboard names the weights in force: `auto: pinch` once auto has chosen (active, from the
+    newest cycle), else weights_label(spec)."""
+    if spec == AUTO:
+        return f"{AUTO}: {active}" if active else AUTO
+    return weights_label(spec)
+
+
 def focus_weights(focus: np.ndarray) -> np.ndarray:
     """(26,) weights of the per-finger tip focus (5,) in [0, 1]: 1 - s on base..DIP, 1 on the tip, palm 1."""
     s = np.clip(np.asarray(focus, dtype=np.float64), 0.0, 1.0)
