@@ -2,9 +2,14 @@
 
 import dataclasses
 import itertools
+import json
+import re
+import subprocess
 
 import numpy as np
 import pytest
+from cli_util import script
+from deadlines import deadline_s
 from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
 
 from app.bench.mapping import demo_motion, recorded_motion
@@ -154,3 +159,17 @@ def test_auto_follows_the_grasp_online_and_in_batch(human, robot):
     assert tuple(r.weights for r in results) == batch.weights
     np.testing.assert_allclose([r.D for r in results], batch.D, atol=1e-12)
     np.testing.assert_allclose([r.k for r in results], batch.k, atol=1e-12)
+
+
+def test_bench_prints_the_presets_against_k1(tmp_path):
+    out = tmp_path / "weights.json"
+    run = subprocess.run([script("handmap"), "bench", "--weights", "--json", str(out)], capture_output=True,
+                         text=True, timeout=deadline_s(300))  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    for row in ("k = 1", "power", "precision", "pinch", "auto"):
+        assert re.search(rf"^{row} +\d\.\d{{4}} ", run.stdout, re.MULTILINE), (row, run.stdout)
+    presets = json.loads(out.read_text())["weights"]["presets"]
+    assert presets["precision"]["tip_normalized"] < presets["power"]["tip_normalized"]
+    assert presets["pinch"]["thumb_index_tip_normalized"] < presets["power"]["thumb_index_tip_normalized"]
+    assert presets["power"]["mean_D"] < presets["k = 1"]["mean_D"]
+    assert set(presets["auto"]["weights_share"]) == {"power", "precision", "pinch"}

@@ -11,6 +11,7 @@ from pathlib import Path
 from app.bench import dashboard as dashboard_bench
 from app.bench.mapping import DEMO_MOTIONS, format_comparison, format_mapping, mapping_benchmark, robot_comparison
 from app.bench.stats import write_json
+from app.bench.weights import format_weights, weights_benchmark
 
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
 
@@ -30,6 +31,11 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")
     p.add_argument(
         "--robot", metavar="NAME", help="instead: golden on this robot (a D-H model or a profile) next to seed_robot"
+    )
+    p.add_argument(
+        "--weights",
+        action="store_true",
+        help="instead: the weight presets (power, precision, pinch, auto) against k = 1: D and fingertip distances",
     )
     p.add_argument("--sim-seconds", type=float, default=5.0, help="wall seconds of the MuJoCo speed test (0: skip)")
     p.add_argument(
@@ -93,6 +99,11 @@ def run(args: argparse.Namespace) -> int:
         return _startup(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
+    if args.weights:
+        result = {"machine": info, "weights": weights_benchmark(args.keypoints, args.trajectory)}
+        print(format_weights(result["weights"]))
+        write_json(args.json, result)
+        return 0
     if args.robot:
         result = {
             "machine": info,
