@@ -79,6 +79,6 @@ def format_weights(result: dict) -> str:
         share = ", ".join(f"{p} {100 * s:.0f}%" for p, s in r["weights_share"].items()) if name == "auto" else ""
         lines.append(
             f"{name:10s} {r['mean_D']:7.4f} {r['mean_D_weighted']:7.4f} {r['tip_normalized']:7.4f} "
-            f"{r['tip_mm']:7.1f} {r['thumb_index_tip_normalized']:8.4f} {r['thumb_index_tip_mm']:7.1f}  {share}"
+            f"{r['tip_mm']:7.1f} {r['thumb_index_tip_normalized']:8.4f} {r['thumb_index_tip_mm']:7.1f}  {share}".rstrip()
         )
     return "\n".join(lines)
