@@ -77,8 +77,9 @@ def format_weights(result: dict) -> str:
     ]
     for name, r in result["presets"].items():
         share = ", ".join(f"{p} {100 * s:.0f}%" for p, s in r["weights_share"].items()) if name == "auto" else ""
-        lines.append(
+        line = (
             f"{name:10s} {r['mean_D']:7.4f} {r['mean_D_weighted']:7.4f} {r['tip_normalized']:7.4f} "
-            f"{r['tip_mm']:7.1f} {r['thumb_index_tip_normalized']:8.4f} {r['thumb_index_tip_mm']:7.1f}  {share}".rstrip()
+            f"{r['tip_mm']:7.1f} {r['thumb_index_tip_normalized']:8.4f} {r['thumb_index_tip_mm']:7.1f}  {share}"
         )
+        lines.append(line.rstrip())
     return "\n".join(lines)
