@@ -6,8 +6,7 @@ human angles as received [deg], `robot_<joint>` = the command published [deg] an
 each robot command joint under its own name, in the robot's command order (the canonical 20 for a
 D-H hand, e.g. `robot_FFJ3` for the Shadow hand), `D`, `D_k1` (weighted by the mapper's weights),
 `D_uniform`, `D_k1_uniform` (every point weighing 1), then `seq`, `stamp` (the glove's time.time()
-[s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`, `weights` (the preset in
-force: auto's choice, or custom).
+[s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`: all numbers.
 
 Threading: `on_cycle` is a mapper listener (loop thread): it only appends to a deque. `flush`
 (the dashboard thread, every tick) writes the pending rows; `start`/`stop` may be called from
@@ -35,7 +34,7 @@ from app.mapping.node import Cycle
 
 log = logging.getLogger("app.dashboard")
 
-EXTRA_COLUMNS = ("seq", "stamp", "cycle_us", "latency_us", "iterations", "evaluations", "clipped", "weights")
+EXTRA_COLUMNS = ("seq", "stamp", "cycle_us", "latency_us", "iterations", "evaluations", "clipped")
 MAX_PENDING = 100_000  # cycles held between flushes before the oldest are dropped (and counted)
 
 
@@ -157,7 +156,6 @@ class Recorder:
                 r.iterations,
                 r.evaluations,
                 r.clipped,
-                r.weights,
             )
             rows.append([f"{v:.9g}" for v in values] + [str(v) for v in extra])
         writer.writerows(rows)
