@@ -31,7 +31,7 @@ from dashboard_util import (
 from deadlines import browser_timeout_ms, wait_until
 
 from app.dashboard.app import DashboardConfig
-from app.dashboard.controls import global_bound_change, global_bounds
+from app.dashboard.controls import FOCUS_FOLDER, global_bound_change, global_bounds
 from app.dashboard.plots import PlotHistory, Row, reduction_percent
 from app.dashboard.recorder import recording_columns
 from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
@@ -215,8 +215,8 @@ def test_the_weights_dropdown_and_a_finger_slider_reach_the_mapper(client, stack
         page.locator("input[value='power']").first.click()
         page.get_by_role("option", name="pinch", exact=True).click()
         assert pump(page, lambda: config_over_zenoh(observer, stack)["weights"] == "pinch"), "pinch not applied"
-        assert pump(page, lambda: "weights pinch: weighted D" in body_text(page)), "the status does not say pinch"
-        page.get_by_text("Weights per finger", exact=True).click()
+        assert pump(page, lambda: "weights pinch, weighted D" in body_text(page)), "the status does not say pinch"
+        page.get_by_text(FOCUS_FOLDER, exact=True).click()
         index = page.locator('[role="slider"][aria-valuemin="0"][aria-valuemax="1"]').nth(1)
         assert pump(page, lambda: index.get_attribute("aria-valuenow") == "0.85"), "pinch's index focus not shown"
         index.focus()

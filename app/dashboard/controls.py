@@ -70,6 +70,7 @@ HI_RANGE = (0.1, 3.0)  # global upper-bound slider [k]
 BOUND_STEP = 0.05
 NO_RECORDINGS = "(no recordings yet)"  # the replay list's only entry when the directory has no CSV
 WEIGHT_CHOICES = (*WEIGHT_NAMES, CUSTOM)  # the weights dropdown: the presets, auto, and the sliders' own
+FOCUS_FOLDER = "Weights per finger: 0 whole finger, 1 fingertip"  # the folder of the per-finger sliders
 
 
 def global_bounds(config: MapperConfig) -> tuple[float, float, list[int]]:
@@ -244,11 +245,11 @@ class Controls:
                 hint="which feature points D weighs most: power = uniform, precision = fingertips and DIP, "
                 "pinch = thumb and index tips, auto = chosen from the hand's posture, custom = the sliders below",
             )
-            with gui.add_folder("Weights per finger", expand_by_default=False):
+            with gui.add_folder(FOCUS_FOLDER, expand_by_default=False):
                 focus = self._focus(config)
                 self.focus = {
                     finger: gui.add_slider(
-                        f"{finger}: whole finger … fingertip",
+                        finger,
                         0.0,
                         1.0,
                         0.05,

@@ -118,7 +118,7 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
         + (
             ""
             if s.weights == "power"
-            else f": weighted D {_fmt(s.D_weighted, '.4f')}, k=1: {_fmt(s.D_k1_weighted, '.4f')}"
+            else f", weighted D {_fmt(s.D_weighted, '.4f')} (k=1: {_fmt(s.D_k1_weighted, '.4f')})"
         ),
         f"**Robot** {s.robot + ': ' if s.robot else ''}state {state}, tracking error max "
         f"{_fmt(s.tracking_max_deg, '.2f', '°')}{f' ({s.tracking_joint})' if s.tracking_joint else ''}",
