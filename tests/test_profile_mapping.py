@@ -23,6 +23,7 @@ from app.hands.model import load_hand
 from app.hands.profile import RobotProfile
 from app.joints import JOINT_NAMES
 from app.mapping.mapper import REALTIME_OPTIMIZERS, Mapper, MapperConfig
+from app.mapping.weights import PRESETS
 from app.trajectory import joint_columns, write_trajectory
 from tests.conftest import random_postures
 from tests.test_chain import _profile, with_mimic
@@ -180,6 +181,24 @@ def test_absent_little_finger_is_left_out(human):
     a, b = mapper.map_trajectory(theta), Mapper(human, _profile("allegro_hand")).map_trajectory(moved)
     np.testing.assert_array_equal(a.D, b.D)
     np.testing.assert_array_equal(a.theta_r, b.theta_r)
+
+
+def test_weights_on_a_urdf_robot_weigh_the_points_it_has(human):
+    """Allegro, pinch weights: D is the weighted mean over the points it has (an independent numpy
+    computation from its commands); weights only on its missing little finger are refused."""
+    mapper = Mapper(human, _profile("allegro_hand"), MapperConfig(weights="pinch"))
+    theta = _motion(1.0)[::20]
+    batch = mapper.map_trajectory(theta)
+    w = PRESETS["pinch"][:21]  # the palm origin and thumb..ring
+    for t in range(len(theta)):
+        hat = [mapper.norm.human(feature_points(human, np.clip(theta[t], *human.limits.T))),
+               mapper.norm.robot(chain_feature_points(mapper.robot, batch.theta_r[t]))]  # fmt: skip
+        squared = np.sum((hat[0] - hat[1]) ** 2, axis=-1)[:21]
+        assert batch.D[t] == pytest.approx(np.sqrt(np.sum(w * squared) / np.sum(w)), abs=1e-12)
+        assert batch.D_uniform[t] == pytest.approx(np.sqrt(np.mean(squared)), abs=1e-12)
+    little_only = (0.0,) * 21 + (1.0,) * 5
+    with pytest.raises(ConfigError, match=r"every point this robot has weighs 0 \(it has thumb, index, middle, ring\)"):
+        mapper.set_config(MapperConfig(weights=little_only))
 
 
 @pytest.mark.parametrize("name", URDF_ROBOTS)
