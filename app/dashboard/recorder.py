@@ -8,8 +8,9 @@ CSV columns (REFERENCE.md section 8 plus extras, which the trajectory reader ign
 `t` [s] from the first recorded glove sample (its glove stamp), the 20 canonical joints = the
 human angles as received [deg], `robot_<joint>` = the command published [deg] and `k_<joint>` for
 each robot command joint under its own name, in the robot's command order (the canonical 20 for a
-D-H hand, e.g. `robot_FFJ3` for the Shadow hand), `D`, `D_k1`, then `seq`, `stamp` (the glove's
-time.time() [s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`.
+D-H hand, e.g. `robot_FFJ3` for the Shadow hand), `D`, `D_k1` (weighted by the mapper's weights),
+`D_uniform`, `D_k1_uniform` (every point weighing 1), then `seq`, `stamp` (the glove's time.time()
+[s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`: all numbers.
 
 Threading: `on_cycle` is a mapper listener (loop thread): it only appends to a deque, and the MCAP
 recorder's Zenoh callback only queues. `flush` (the dashboard thread, every tick) writes what is
@@ -52,6 +53,8 @@ def recording_columns(robot_joints: Sequence[str]) -> tuple[str, ...]:
         *(f"k_{n}" for n in robot_joints),
         "D",
         "D_k1",
+        "D_uniform",
+        "D_k1_uniform",
         *EXTRA_COLUMNS,
     )
 
@@ -160,7 +163,9 @@ class Recorder:
                 continue
             self._last_t = t
             r = c.result
-            values = np.concatenate([[t], np.degrees(c.theta_h), np.degrees(c.command), r.k, [r.D, r.D_k1]])
+            values = np.concatenate(
+                [[t], np.degrees(c.theta_h), np.degrees(c.command), r.k, [r.D, r.D_k1, r.D_uniform, r.D_k1_uniform]]
+            )
             extra = (
                 c.seq,
                 f"{c.glove_stamp:.6f}",
