@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from deadlines import deadline_s, wait_until
-from node_util import KEYS, JointSender, mapper_setup, processes, quiet, recording, states
+from node_util import KEYS, JointSender, Recorder, mapper_setup, processes, quiet, recording, states
 from test_safety import flood
 from zenoh_util import endpoint, free_port, session
 
@@ -167,6 +167,12 @@ def test_garbage_on_robot_state_is_counted_and_the_last_good_state_stays(human: 
     assert counters["rejected"] >= len(bad) and counters["rejected_by_reason"]["wrong_length"] >= 30
 
 
+def command_range(rec: Recorder) -> float:
+    """The largest range [rad] any joint's commands have covered so far (0 without commands)."""
+    commands = rec.joints(KEYS.robot_command)
+    return float(np.ptp(np.stack([c.position for c in commands]), axis=0).max()) if commands else 0.0
+
+
 def test_robot_holds_while_disengaged_and_no_command_jumps(tmp_path: Path, human: HandModel) -> None:
     """Real `handmap robot` and `handmap mapper --max-velocity 2` processes, an independent glove (this
     test): disengaged the robot holds; the first command after engaging, the command after a 1.5 s pause
@@ -194,7 +200,10 @@ def test_robot_holds_while_disengaged_and_no_command_jumps(tmp_path: Path, human
         assert np.ptp(np.stack([s.position for s in held]), axis=0).max() < 1e-3  # the robot holds still
 
         engage(hub, True)
-        seq = stream(glove, fist(human), seq, 150)
+        deadline = time.monotonic() + deadline_s(60)
+        while command_range(rec) <= 1.0:  # toward the fist, at the limit: a starved mapper takes fewer samples
+            seq = stream(glove, fist(human), seq, 10)
+            assert time.monotonic() < deadline, mapper.log()
         seq = stream(glove, np.zeros(20), seq, 20)
         time.sleep(1.5)  # the pause (> stale_after_s 0.25 s, < disengage_after_s 3 s)
         seq = stream(glove, fist(human), seq, 60)  # resume far away
