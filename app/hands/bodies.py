@@ -81,7 +81,7 @@ class ProfileBodies:
 
     def feature_points(self, T_palm_body: np.ndarray) -> np.ndarray:
         """(..., B, 4, 4) body poses -> (..., 26, 3) feature points in the palm frame [m]; NaN for
-        absent fingers, the palm origin at zero (SPEC 3 order)."""
+        absent fingers, the palm origin at zero (the order of REFERENCE.md section 3)."""
         out = np.full((*T_palm_body.shape[:-3], N_POINTS, 3), np.nan)
         out[..., 0, :] = 0.0
         rows = np.flatnonzero(self.present)[1:]
