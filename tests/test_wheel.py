@@ -98,7 +98,12 @@ def installed(tmp_path_factory) -> Installed:
 def test_the_installed_package_runs_from_the_venv_with_its_data_inside(installed):
     assert installed.handmap == str(installed.venv / "bin" / "handmap")
     assert installed.package.is_relative_to(installed.venv), installed.package
-    for name in ("hand_models/seed_robot/hand.toml", "hand_models/seed_robot/scene.xml", "web_assets/theme.toml"):
+    for name in (
+        "hand_models/seed_robot/hand.toml",
+        "hand_models/seed_robot/scene.xml",
+        "hand_models/gloves/manus.toml",
+        "web_assets/theme.toml",
+    ):
         assert (installed.package / name).is_file(), name
     found = installed.run(
         installed.python, "-c", "from app.hands.model import MODELS_DIR; from app.dashboard.assets import WEB_ASSETS;"
