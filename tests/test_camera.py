@@ -86,9 +86,9 @@ def test_camera_command_gives_angles_that_follow_the_filmed_hand(tmp_path):
 
 @needs_recorded_video
 def test_frames_without_a_hand_are_counted_logged_and_hold_the_last_good_pose(tmp_path, caplog):
+    cu = camera_util()  # (skips without OpenCV and mediapipe, which app.camera.node imports)
     from app.camera.node import CameraConfig, CameraNode
 
-    cu = camera_util()
     hand = cu.recorded_frames(0, 15)
     clip = cu.write_clip(tmp_path / "hand-then-wall.avi", hand + cu.empty_frames(hand[0], 12))
     port = free_port()
@@ -150,14 +150,17 @@ def test_a_camera_that_cannot_be_opened_is_refused_naming_the_devices_there_are(
 
 
 def test_without_mediapipe_the_camera_command_says_what_to_install(tmp_path):
-    probe = "import sys; sys.modules['mediapipe'] = None; from app.cli import main; sys.exit(main(sys.argv[1:]))"
+    probe = (
+        "import sys; sys.modules['mediapipe'] = sys.modules['cv2'] = None; from app.cli import main; "
+        "sys.exit(main(sys.argv[1:]))"
+    )  # (as if neither were installed, whichever this machine has)
     proc = subprocess.run(
         [sys.executable, "-c", probe, "camera", "--video", str(tmp_path / "v.mp4")],
         cwd=REPO, capture_output=True, text=True, timeout=deadline_s(120),
     )  # fmt: skip
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert proc.stderr.strip() == (
-        "handmap camera: error: handmap camera needs mediapipe and OpenCV (mediapipe is not installed): "
+        "handmap camera: error: handmap camera needs mediapipe and OpenCV (cv2 is not installed): "
         "pip install 'handmap[camera]'"
     )
 
