@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import replace
 from typing import Any
 
-from deadlines import deadline_s, wait_until
+from deadlines import COLD_START_S, deadline_s, wait_until
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.stack import Stack, StackConfig
@@ -24,7 +24,7 @@ VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faste
 
 
 @contextlib.contextmanager
-def demo_stack(dashboard: DashboardConfig, startup_s: float = 120.0, **fields: Any) -> Iterator[Stack]:
+def demo_stack(dashboard: DashboardConfig, startup_s: float = COLD_START_S, **fields: Any) -> Iterator[Stack]:
     """A demo stack on free ports, returned once its mapper maps (within startup_s x scale [s]): engaged
     as the demo starts, without the stale disengage (a starved test process can pause its own glove
     thread for seconds; the engagement tests have their own), glove pinch_power seed 0; `fields`

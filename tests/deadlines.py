@@ -30,6 +30,10 @@ def _scale() -> float:
 
 
 SCALE = _scale()
+# A node's first start (its kernels compiled, its normalization bounds computed into a fresh cache):
+# 2-20 s on a quiet machine, minutes next to a loaded test process. Like every deadline, it only bounds
+# how long a broken start takes to fail.
+COLD_START_S = 300.0
 
 
 def deadline_s(seconds: float) -> float:

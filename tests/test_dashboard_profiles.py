@@ -212,7 +212,7 @@ def shadow(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Stack, Ro
     dashboard = DashboardConfig(server=ServerConfig(port=free_tcp_port()), recordings=tmp_path_factory.mktemp("rec"))
     mapper = MapperNodeConfig(robot="shadow_hand", engaged=True, disengage_after_s=None)
     # a cold start (the Shadow hand's normalization, numba compiling in the mapper process) takes a while
-    with demo_stack(dashboard, mapper=mapper, robot=RobotNodeConfig(robot="shadow_hand"), startup_s=300) as stack:
+    with demo_stack(dashboard, mapper=mapper, robot=RobotNodeConfig(robot="shadow_hand")) as stack:
         yield stack, profile
 
 

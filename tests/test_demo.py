@@ -16,7 +16,7 @@ import urllib.request
 
 import pytest
 from cli_util import REPO, running, script, stop_with_sigterm, url_in, wait_for_line
-from deadlines import deadline_s, wait_until
+from deadlines import COLD_START_S, deadline_s, wait_until
 
 from app.dashboard.stack import open_listening_session
 from app.glove.node import GloveConfig, GloveNode
@@ -26,7 +26,7 @@ from app.transport.keys import Keys
 from app.transport.query import ask
 from app.transport.session import SessionConfig, free_tcp_port, open_session
 
-STARTUP_S = deadline_s(60.0)  # for `handmap demo` to serve its page (cold caches included)
+STARTUP_S = deadline_s(COLD_START_S)  # for `handmap demo` to serve its page (cold caches included)
 
 
 def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path):

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from deadlines import deadline_s, wait_until
+from deadlines import COLD_START_S, deadline_s, wait_until
 from node_util import KEYS, SETTLED, Recorder, processes, recording, states
 from zenoh_util import endpoint, free_port, session
 
@@ -24,7 +24,7 @@ from app.hands.model import HandModel
 from app.transport.query import ask
 from app.transport.session import Session, SessionConfig
 
-STARTUP_S = 60.0  # for a process to come up, on a quiet machine (scaled by deadlines.py)
+STARTUP_S = COLD_START_S  # for a process to come up (scaled by deadlines.py)
 
 
 def answers(observer: Session) -> bool:

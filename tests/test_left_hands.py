@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_util import running, script, stop_with_sigterm, wait_for_line
-from deadlines import deadline_s, wait_until
+from deadlines import COLD_START_S, deadline_s, wait_until
 from node_util import Recorder, processes, recording
 from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
 from zenoh_util import endpoint, free_port, session
@@ -37,7 +37,7 @@ from tests.test_importer import assignment
 TWINS = [("human_default", "human_default_left"), ("seed_robot", "seed_robot_left")]
 FLIP_Z = np.diag([1.0, 1.0, -1.0])
 LEFT = Keys(hand="left")
-STARTUP_S = 60.0  # for a process to come up, cold caches included (scaled by deadlines.py)
+STARTUP_S = COLD_START_S  # for a process to come up, cold caches included (scaled by deadlines.py)
 
 
 @pytest.fixture(scope="module", params=TWINS, ids=[left for _, left in TWINS])

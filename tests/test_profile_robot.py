@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import random_postures
-from deadlines import wait_until
+from deadlines import COLD_START_S, wait_until
 from node_util import KEYS, SETTLED, JointSender, mapper_setup, prime, processes, recording
 from zenoh_util import endpoint, free_port, session
 
@@ -26,7 +26,7 @@ from tests.test_e2e import answers
 from tests.test_profile_mapping import _inside_urdf_limits
 
 URDF_ROBOTS = ("shadow_hand", "allegro_hand")
-STARTUP_S = 300.0  # generous: the machine is shared, and a first start compiles the kernels
+STARTUP_S = COLD_START_S  # a first start compiles the kernels and computes the bounds
 
 
 @pytest.mark.parametrize("name", URDF_ROBOTS)
