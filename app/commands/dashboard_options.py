@@ -22,7 +22,7 @@ from app.dashboard.app import DashboardConfig
 from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
 from app.dashboard.stack import Stack, StackConfig
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.options import add_ros2_arguments, add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 STATUS_EVERY_S = 10.0
@@ -30,11 +30,12 @@ STATUS_EVERY_S = 10.0
 
 def add_stack_arguments(p: argparse.ArgumentParser, engaged: bool = False) -> None:
     """The options of a stack command: the mapper's, its node's (starting engaged or not), the
-    dashboard's and the Zenoh session's (listening on DEFAULT_ENDPOINT)."""
+    dashboard's, the Zenoh session's (listening on DEFAULT_ENDPOINT) and ROS 2's."""
     add_mapper_arguments(p)
     add_mapper_node_arguments(p, engaged=engaged)
     add_dashboard_arguments(p)
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
+    add_ros2_arguments(p)
 
 
 def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> StackConfig:

@@ -34,6 +34,11 @@ def run(args: argparse.Namespace) -> int:
     config = stack_config_from_args(args, fallback_listen=args.listen is None and args.zenoh_config is None)
     keys = config.keys
     human, robot = models_from_args(args)
-    glove = GloveConfig(motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=human, keys=keys)
-    robot_node = RobotNodeConfig(robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror)
+    ros2 = config.mapper.ros2  # with --ros2 the demo's glove and robot speak ROS 2 as well
+    glove = GloveConfig(
+        motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=human, keys=keys, ros2=ros2
+    )
+    robot_node = RobotNodeConfig(
+        robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror, ros2=ros2
+    )
     return run_stack(replace(config, glove=glove, robot=robot_node), "demo", log, args.duration)

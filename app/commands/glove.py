@@ -10,7 +10,13 @@ from app.commands.running import run_node
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig, GloveNode
 from app.hands.sides import DEFAULT_HUMAN
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.options import (
+    add_ros2_arguments,
+    add_session_arguments,
+    keys_from_args,
+    ros2_config_from_args,
+    session_config_from_args,
+)
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.glove")
@@ -41,6 +47,7 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
     p.add_argument("--with-names", action="store_true", help="send the joint names in every message")
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
+    add_ros2_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -59,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
         human=args.human or DEFAULT_HUMAN[args.hand],
         keys=keys_from_args(args),
         with_names=args.with_names,
+        ros2=ros2_config_from_args(args),
     )
     session = session_config_from_args(args)
     log.info("glove: Zenoh %s", session.describe())

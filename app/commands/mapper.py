@@ -15,7 +15,7 @@ from app.commands.mapper_options import (
 from app.commands.running import run_node
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import PHASES, MapperNode
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.options import add_ros2_arguments, add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.mapper")
@@ -45,6 +45,7 @@ def register(p: argparse.ArgumentParser) -> None:
         "(the fields of a mapper/config get)",
     )
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
+    add_ros2_arguments(p)
     p.set_defaults(func=run)
 
 

@@ -12,6 +12,7 @@ from app.mapping.mapper import OPTIMIZERS, MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import GROUPINGS
 from app.transport.keys import Keys
+from app.transport.options import ros2_config_from_args
 
 
 def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
@@ -83,7 +84,7 @@ def add_mapper_node_arguments(p: argparse.ArgumentParser, *, engaged: bool = Fal
 
 
 def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> MapperNodeConfig:
-    """The MapperNodeConfig the options describe; raises ConfigError naming the bad one."""
+    """The MapperNodeConfig the options describe (and add_ros2_arguments'); raises ConfigError naming a bad one."""
     limits = MotionLimits(
         max_velocity=args.max_velocity or None,
         max_acceleration=args.max_acceleration or None,
@@ -100,4 +101,5 @@ def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> Mapper
         engaged=args.engaged,
         disengage_after_s=args.disengage_after or None,
         realtime_priority=args.realtime_priority,
+        ros2=ros2_config_from_args(args),
     )

@@ -8,7 +8,13 @@ import logging
 from app.commands.running import run_node
 from app.hands.sides import DEFAULT_ROBOT
 from app.robot.node import RobotNode, RobotNodeConfig
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.options import (
+    add_ros2_arguments,
+    add_session_arguments,
+    keys_from_args,
+    ros2_config_from_args,
+    session_config_from_args,
+)
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.robot")
@@ -29,6 +35,7 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
+    add_ros2_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -39,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
         keys=keys_from_args(args),
         state_rate_hz=args.state_rate,
         allow_mirror=args.allow_mirror,
+        ros2=ros2_config_from_args(args),
     )
     session = session_config_from_args(args)
     log.info("robot: Zenoh %s", session.describe())

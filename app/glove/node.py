@@ -9,7 +9,9 @@ blends from the last published pose into the new source over 0.5 s (minimum jerk
 never jumps.
 
 Each message is the REFERENCE.md section 9 JSON with `stamp` = time.time() at publication, `seq` 0, 1, 2, ...
-and the extra field `t_source` [s] (where in the motion or file the angles come from).
+and the extra field `t_source` [s] (where in the motion or file the angles come from). With `ros2`
+(app/ros2) the node is a ROS 2 node instead and publishes a JointState of the 20 canonical joints
+[rad] on the glove topic (stamp and sequence number in rmw_zenoh's attachment).
 Synthetic motions stay inside the human range of motion; replayed and tracked angles are
 published as measured (the mapper clips and counts, REFERENCE.md section 6).
 
@@ -35,7 +37,9 @@ from app.glove.keypoints import KeypointAdapter, most_open_frame
 from app.glove.motions import MOTIONS, Motion, make_motion, minimum_jerk
 from app.hands.model import load_hand
 from app.hands.sides import check_human
-from app.joints import N_JOINTS
+from app.joints import JOINT_NAMES, N_JOINTS
+from app.ros2.messages import JOINT_STATE, encode_joint_state
+from app.ros2.participant import RosConfig, RosParticipant, RosPublisher
 from app.trajectory import read_trajectory
 from app.transport.codec import encode_joints
 from app.transport.keys import Keys
@@ -176,6 +180,7 @@ class GloveConfig:
     human: str = "human_default"  # human hand model: range of motion, keypoint kinematics; of keys.hand's side
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the glove's side, left or right)
     with_names: bool = False  # send the `name` list in every message (not needed: canonical order)
+    ros2: RosConfig | None = None  # publish a ROS 2 JointState on its glove topic instead of the JSON key
 
     def __post_init__(self) -> None:
         check_fields(self, GloveError)
@@ -232,7 +237,7 @@ class GloveNode(Node):
         super().__init__(session)
         check_human(config.keys.hand, load_hand(config.human))
         self.config = config
-        self._publisher: Publisher | None = None
+        self._publisher: Publisher | RosPublisher | None = None
         self._lock = threading.Lock()
         # control state (under _lock)
         self._source: Source = config.source()
@@ -252,13 +257,28 @@ class GloveNode(Node):
 
     # ----------------------------------------------------------------- lifecycle
 
-    def _declare(self, session: Session) -> list[Publisher]:
-        self._publisher = declare_publisher(session, self.config.keys.glove_joints, GLOVE)
-        log.info(
-            "glove: publishing %s at %g Hz on %s",
-            self._source.name, self._rate_hz, self.config.keys.glove_joints,
-        )  # fmt: skip
-        return [self._publisher]
+    def _declare(self, session: Session) -> list[Publisher | RosParticipant]:
+        keys, ros = self.config.keys, self.config.ros2
+        handles: list[Publisher | RosParticipant]
+        if ros is None:
+            where = keys.glove_joints
+            self._publisher = declare_publisher(session, where, GLOVE)
+            handles = [self._publisher]
+        else:
+            where = ros.topic(ros.glove_topic, keys.hand)
+            participant = RosParticipant(session, ros.node_name("glove", keys.hand))
+            self._publisher = participant.publisher(where, JOINT_STATE, GLOVE)
+            handles = [participant]
+        log.info("glove: publishing %s at %g Hz on %s", self._source.name, self._rate_hz, where)
+        return handles
+
+    def _encode(self, theta: np.ndarray, seq: int, t_source: float) -> bytes:
+        """The message of one tick: JSON (REFERENCE.md section 9), or a ROS 2 JointState."""
+        if self.config.ros2 is not None:
+            return encode_joint_state(JOINT_NAMES, theta, time.time_ns())
+        return encode_joints(
+            theta, stamp=time.time(), seq=seq, extra={"t_source": t_source}, with_names=self.config.with_names
+        )
 
     # ----------------------------------------------------------------- control (any thread)
 
@@ -347,7 +367,6 @@ class GloveNode(Node):
     def _loop(self) -> None:
         publisher = self._publisher
         assert publisher is not None
-        with_names = self.config.with_names
         t_start = last = time.perf_counter()
         deadline = t_start
         end = None if self.config.duration_s is None else t_start + self.config.duration_s
@@ -363,13 +382,7 @@ class GloveNode(Node):
             theta, t_source, ended = self._angles(now - last)
             last = now
             try:
-                payload = encode_joints(
-                    theta,
-                    stamp=time.time(),
-                    seq=seq,
-                    extra={"t_source": t_source},
-                    with_names=with_names,
-                )
+                payload = self._encode(theta, seq, t_source)
             except HandmapError as e:
                 with self._lock:
                     self._errors += 1

@@ -81,7 +81,10 @@ from app.mapping.mapper import Mapper, MapperConfig, MapResult, fit_config
 from app.mapping.problem import robot_target
 from app.mapping.warmup import ready_mapper
 from app.realtime import MAX_PRIORITY, raise_thread_priority
+from app.ros2.messages import FLOAT64_MULTI_ARRAY, JOINT_STATE, encode_float64_array, encode_joint_state
+from app.ros2.participant import ByName, InputProfile, RosConfig, RosParticipant, RosPublisher, joint_state_reader
 from app.transport.codec import (
+    CANONICAL,
     DecodeError,
     EncodeError,
     JointMessage,
@@ -127,6 +130,7 @@ class MapperNodeConfig:
     disengage_after_s: float | None = 3.0  # stale input this long disengages [s]; None: never
     status_period_s: float = 0.1  # metrics period while no glove sample arrives [s]
     realtime_priority: int = 50  # SCHED_FIFO priority of the loop thread, 1..99 (0: normal scheduling)
+    ros2: RosConfig | None = None  # ROS 2 (app/ros2): glove input from its topic, not glove/joints; commands there too
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -257,6 +261,9 @@ class MapperNode(Node):
         self._map_failures = 0
         self._arrivals: deque[float] = deque()
         self.glove = Mailbox(decode_joints, name=self.config.keys.glove_joints)
+        self.glove_input: InputProfile = ByName(CANONICAL)  # a ROS 2 glove's JointState -> the 20 canonical joints
+        self._ros_command: RosPublisher | None = None
+        self._ros_array: RosPublisher | None = None
         self.robot_state = Mailbox(decoder_for(self.robot_joints), name=self.config.keys.robot_state)
 
     # ----------------------------------------------------------------- lifecycle
@@ -269,16 +276,36 @@ class MapperNode(Node):
             "mapper: %s -> %s on %s, optimizer %s",
             self.human.name, self.robot.name, keys.base, self.mapper_config.optimizer,
         )  # fmt: skip
+        glove = self.glove.subscribe(session, keys.glove_joints) if self.config.ros2 is None else self._ros(session)
         return [
             self._command,
             self._metrics,
-            self.glove.subscribe(session, keys.glove_joints),
+            glove,
             self.robot_state.subscribe(session, keys.robot_state),
             serve_queryable(session, keys.mapper_config, self._answer_config),
             session.declare_subscriber(keys.mapper_config, self._on_config_put),
             serve_queryable(session, keys.mapper_engage, self._answer_engage),
             session.declare_subscriber(keys.mapper_engage, self._on_engage_put),
         ]
+
+    def _ros(self, session: Session) -> RosParticipant:
+        """The node on ROS 2: glove JointState in, the command out as JointState (and Float64MultiArray)."""
+        ros, hand = self.config.ros2, self.config.keys.hand
+        assert ros is not None
+        participant = RosParticipant(session, ros.node_name("mapper", hand))
+        read = joint_state_reader(self.glove_input)
+        participant.subscribe(ros.topic(ros.glove_topic, hand), JOINT_STATE, self.glove, read)
+        self._ros_command = participant.publisher(ros.topic(ros.command_topic, hand), JOINT_STATE, COMMAND)
+        if ros.array_topic:
+            self._ros_array = participant.publisher(ros.topic(ros.array_topic, hand), FLOAT64_MULTI_ARRAY, COMMAND)
+        return participant
+
+    def _publish_ros(self, command: np.ndarray, t_published: float) -> None:
+        """The command [rad] (finite: it went out as JSON) on the ROS 2 topics, if the node speaks ROS 2."""
+        if self._ros_command is not None:
+            self._ros_command.put(encode_joint_state(self.robot_joints, command, int(t_published * 1e9)))
+        if self._ros_array is not None:
+            self._ros_array.put(encode_float64_array(command))
 
     def _wake(self) -> None:
         self.glove.close()
@@ -542,6 +569,7 @@ class MapperNode(Node):
                     self._unsent_log.note("command", f"glove sample {message.seq}: {e}")
                     continue
                 self._command.put(payload)
+                self._publish_ros(command, t_published)
                 t_previous = time.perf_counter()
             else:
                 held = self._robot_position() if limiter.position is None else limiter.position

@@ -22,6 +22,7 @@ from app.child import Child
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.transport.codec import encode_json
+from app.transport.options import ros2_arguments
 from app.transport.session import SessionConfig
 
 log = logging.getLogger("app.mapper.process")
@@ -66,7 +67,7 @@ def mapper_arguments(node: MapperNodeConfig, config: MapperConfig, session: Sess
     args.append("--engaged" if node.engaged else "--no-engaged")
     if node.allow_mirror:
         args.append("--allow-mirror")
-    return args + child_session_arguments(session)
+    return args + ros2_arguments(node.ros2) + child_session_arguments(session)
 
 
 @dataclass

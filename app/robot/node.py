@@ -25,6 +25,8 @@ from app.errors import ConfigError
 from app.hands.profile import load_robot
 from app.hands.sides import check_robot
 from app.robot.sim import HandState, SimulatedHand
+from app.ros2.messages import JOINT_STATE, encode_joint_state
+from app.ros2.participant import ByName, RosConfig, RosParticipant, RosPublisher, joint_state_reader
 from app.transport.codec import EncodeError, decoder_for, encode_joints, joint_set
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
@@ -46,6 +48,7 @@ class RobotNodeConfig:
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the side of the robot's glove)
     allow_mirror: bool = False  # serve the keys of a glove of the other side than the robot's
     state_rate_hz: float = 200.0  # robot/state publication rate [Hz]
+    ros2: RosConfig | None = None  # ROS 2 (app/ros2): commands from its topic instead of robot/command, state on it too
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -74,6 +77,7 @@ class RobotNode(Node):
         self._unsent = 0  # states not published: they held NaN or infinity
         self._unsent_log = RejectLog(log, f"{self.config.keys.robot_state} (not sent)")
         self._last_state: HandState | None = None
+        self._ros_state: RosPublisher | None = None
 
     def _declare(self, session: Session) -> list[Any]:
         keys = self.config.keys
@@ -82,7 +86,14 @@ class RobotNode(Node):
             "robot: simulating %s, commands on %s, state at %g Hz",
             self.hand.path.parent.name, keys.robot_command, self.config.state_rate_hz,
         )  # fmt: skip
-        return [self._state, self.commands.subscribe(session, keys.robot_command)]
+        ros = self.config.ros2
+        if ros is None:
+            return [self._state, self.commands.subscribe(session, keys.robot_command)]
+        participant = RosParticipant(session, ros.node_name("robot", keys.hand))
+        read = joint_state_reader(ByName(self._joints))
+        participant.subscribe(ros.topic(ros.command_topic, keys.hand), JOINT_STATE, self.commands, read)
+        self._ros_state = participant.publisher(ros.topic(ros.state_topic, keys.hand), JOINT_STATE, STATE)
+        return [self._state, participant]
 
     def _wake(self) -> None:
         self.commands.close()
@@ -152,6 +163,8 @@ class RobotNode(Node):
             self._unsent_log.note("not_finite", str(e))
             return
         self._state.put(payload)
+        if self._ros_state is not None:
+            self._ros_state.put(encode_joint_state(self.hand.joint_names, state.position, time.time_ns()))
         with self._lock:
             self._last_state = state
             self._published += 1

@@ -74,6 +74,8 @@ def encode_joint_state(names: tuple[str, ...], positions: np.ndarray, stamp_ns: 
     positions = np.asarray(positions, dtype=np.float64)
     if positions.shape != (len(names),):
         raise RosPayloadError(f"JointState: {len(names)} names but positions of shape {positions.shape}")
+    if not np.isfinite(positions).all():
+        raise RosPayloadError("JointState: positions must be finite (NaN or infinity never goes on the wire)")
     store = _store()
     types = store.types
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)

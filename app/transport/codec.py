@@ -61,6 +61,8 @@ class Reject(StrEnum):
     UNKNOWN_NAME = "unknown_name"  # a name that is not one of the expected joints
     DUPLICATE_NAME = "duplicate_name"  # a joint named twice
     NOT_FINITE = "not_finite"  # a number that overflows to infinity (1e999)
+    NOT_CDR = "not_cdr"  # a ROS 2 sample whose bytes are not a CDR message of the topic's type
+    NO_ATTACHMENT = "no_attachment"  # a ROS 2 sample without rmw_zenoh's attachment (as a ROS subscriber drops it)
 
 
 class CodecError(HandmapError):
@@ -370,6 +372,19 @@ def _joints(obj: dict[str, Any], joints: JointSet, robot_state: bool) -> JointMe
         if vel is not None:
             vel = _in_order(names, joints, vel)
     return JointMessage(float(stamp), seq, pos, vel, extra)
+
+
+def in_joint_order(names: Sequence[str], values: np.ndarray, joints: JointSet) -> np.ndarray:
+    """values (n,) given under names (each of joints once, any order) -> (n,) in joints order.
+
+    For messages that carry names of their own (a ROS 2 JointState); raises DecodeError like decode."""
+    names = _check_names(list(names), joints)
+    values = np.asarray(values, dtype=np.float64)
+    if values.shape != (len(names),):
+        raise _fail(Reject.WRONG_LENGTH, f"{len(names)} names but {values.size} positions")
+    if not np.isfinite(values).all():
+        raise _fail(Reject.NOT_FINITE, "position holds NaN or infinity")
+    return _in_order(names, joints, values)
 
 
 def _in_order(names: list[str], joints: JointSet, values: Any) -> np.ndarray:

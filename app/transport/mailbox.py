@@ -91,15 +91,19 @@ class Mailbox(Generic[T]):
     # ----------------------------------------------------------------- producer side (any thread)
 
     def on_sample(self, sample: Any) -> None:
-        """Zenoh subscriber callback: size check, decode, put or reject. Never raises."""
+        """Zenoh subscriber callback: size check, decode the payload, put or reject. Never raises."""
+        self.accept(sample, lambda s: self.decode(s.payload.to_bytes()))
+
+    def accept(self, sample: Any, read: Callable[[Any], T]) -> None:
+        """Size check, read(sample) (the payload and whatever else the sample carries, e.g. an attachment),
+        put or reject. Never raises; read raises DecodeError for a bad sample."""
         t_received = time.time()
         try:
-            payload = sample.payload
-            size = len(payload)
+            size = len(sample.payload)
             if size > self.max_payload_bytes:  # refuse before copying the bytes out of Zenoh
                 self.reject(Reject.TOO_LARGE, f"{size} bytes; at most {self.max_payload_bytes} are read")
                 return
-            value = self.decode(payload.to_bytes())
+            value = read(sample)
         except DecodeError as e:
             self.reject(e.reason, e.detail)
             return
@@ -163,12 +167,14 @@ class Mailbox(Generic[T]):
 
     # ----------------------------------------------------------------- wiring
 
-    def subscribe(self, session: Any, key_expr: str) -> Any:
-        """Declare a subscriber on `key_expr` that feeds this mailbox and return it.
+    def subscribe(self, session: Any, key_expr: str, read: Callable[[Any], T] | None = None) -> Any:
+        """Declare a subscriber on `key_expr` that feeds this mailbox and return it; read(sample): how a
+        sample becomes a value (default: `decode` of its payload, see `accept`).
 
         Zenoh undeclares a subscriber when its Python object is dropped, so the mailbox keeps a
         reference; `undeclare()` it or close the session to stop the feed.
         """
-        subscriber = session.declare_subscriber(key_expr, self.on_sample)
+        callback = self.on_sample if read is None else lambda sample: self.accept(sample, read)
+        subscriber = session.declare_subscriber(key_expr, callback)
         self._subscribers.append(subscriber)
         return subscriber

@@ -1,5 +1,5 @@
 """The Zenoh command-line options every node shares: --mode, --listen, --connect, --zenoh-config,
---multicast-scouting, --prefix, --hand.
+--multicast-scouting, --prefix, --hand; and the ROS 2 group of the nodes that speak it (--ros2, ...).
 
     add_session_arguments(parser, connect=(DEFAULT_ENDPOINT,))   # the node's defaults
     cfg = session_config_from_args(args); keys = keys_from_args(args)
@@ -17,10 +17,13 @@ Resolution, in this order:
 from __future__ import annotations
 
 import argparse
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
 from app.hands.model import SIDES
+from app.ros2.participant import HAND, RosConfig
+from app.ros2.rmw_zenoh import RosNameError
 from app.transport.keys import Keys
 from app.transport.session import DEFAULT_ENDPOINT, MODES, SessionConfig
 
@@ -105,3 +108,68 @@ def session_config_from_args(args: argparse.Namespace) -> SessionConfig:
 def keys_from_args(args: argparse.Namespace) -> Keys:
     """Keys(prefix, hand) from the parsed options."""
     return Keys(args.prefix, args.hand)
+
+
+# ------------------------------------------------------------------------------------ ROS 2
+
+
+def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add --ros2 and its domain, namespace and topic options (defaults: RosConfig's; the domain: $ROS_DOMAIN_ID)."""
+    d = RosConfig()
+    group = parser.add_argument_group("ROS 2 (rmw_zenoh, no ROS install needed)")
+    group.add_argument(
+        "--ros2",
+        action="store_true",
+        help="join the ROS 2 graph on this Zenoh network as rmw_zenoh does (README, 'With ROS 2')",
+    )
+    group.add_argument(
+        "--ros-domain-id",
+        type=int,
+        metavar="N",
+        help="ROS_DOMAIN_ID to join, 0..232 (default: $ROS_DOMAIN_ID, else 0)",
+    )
+    group.add_argument("--ros-namespace", default=d.namespace, metavar="NS", help="namespace of the nodes (default: /)")
+    topics = [  # flag, default, what
+        ("--ros-glove-topic", d.glove_topic, "glove input, JointState of the 20 canonical joints"),
+        ("--ros-command-topic", d.command_topic, "robot command, JointState of the robot's joints"),
+        ("--ros-array-topic", d.array_topic, "also the command as Float64MultiArray (forward_position_controller)"),
+        ("--ros-state-topic", d.state_topic, "measured robot joints, JointState"),
+    ]
+    for flag, default, what in topics:
+        shown = default.replace("%", "%%") or "off"
+        group.add_argument(flag, default=default, metavar="TOPIC", help=f"{what} (default: {shown}; {HAND}: --hand)")
+
+
+def ros2_config_from_args(args: argparse.Namespace) -> RosConfig | None:
+    """The RosConfig of the options, None without --ros2; raises RosNameError naming a bad value."""
+    if not args.ros2:
+        return None
+    domain = args.ros_domain_id
+    if domain is None:
+        text = os.environ.get("ROS_DOMAIN_ID", "").strip() or "0"
+        if not text.isdigit():
+            raise RosNameError(f"ROS_DOMAIN_ID={text!r}: expected a domain id 0..232, or pass --ros-domain-id")
+        domain = int(text)
+    return RosConfig(
+        domain_id=domain,
+        namespace=args.ros_namespace,
+        glove_topic=args.ros_glove_topic,
+        command_topic=args.ros_command_topic,
+        array_topic=args.ros_array_topic,
+        state_topic=args.ros_state_topic,
+    )
+
+
+def ros2_arguments(config: RosConfig | None) -> list[str]:
+    """The command-line options of a child node with this ROS 2 side (none for None)."""
+    if config is None:
+        return []
+    return [
+        "--ros2",
+        "--ros-domain-id", str(config.domain_id),
+        "--ros-namespace", config.namespace,
+        "--ros-glove-topic", config.glove_topic,
+        "--ros-command-topic", config.command_topic,
+        "--ros-array-topic", config.array_topic,
+        "--ros-state-topic", config.state_topic,
+    ]  # fmt: skip

@@ -210,15 +210,16 @@ _PRIORITY = {
 }
 
 
-def declare_publisher(session: zenoh.Session, key_expr: str, qos: StreamQoS) -> zenoh.Publisher:
-    """A publisher of JSON payloads (`application/json`) on key_expr with the stream's QoS.
+def declare_publisher(session: zenoh.Session, key_expr: str, qos: StreamQoS, *, cdr: bool = False) -> zenoh.Publisher:
+    """A publisher of JSON payloads (`application/json`) on key_expr with the stream's QoS; cdr: of ROS 2
+    CDR bytes instead, under Zenoh's default encoding (`zenoh/bytes`, as rmw_zenoh sends them).
 
-    Use `publisher.put(payload_bytes)`; undeclared when the session closes.
+    Use `publisher.put(payload_bytes)` (`attachment=` bytes rides along); undeclared when the session closes.
     """
     try:
         return session.declare_publisher(
             key_expr,
-            encoding=zenoh.Encoding.APPLICATION_JSON,
+            encoding=zenoh.Encoding.ZENOH_BYTES if cdr else zenoh.Encoding.APPLICATION_JSON,
             congestion_control=_CONGESTION[qos.congestion],
             priority=_PRIORITY[qos.priority],
             express=qos.express,

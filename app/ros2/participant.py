@@ -1,0 +1,191 @@
+"""A handmap node as a ROS 2 node on rmw_zenoh: its tokens, its publishers and subscribers, its topics.
+
+    ros = RosParticipant(session, config.node_name("mapper", "right"))       # the node's NN token
+    commands = ros.publisher(config.topic(config.command_topic, "right"), JOINT_STATE, COMMAND)  # + MP
+    commands.put(encode_joint_state(names, positions, stamp_ns))               # + the attachment
+    ros.subscribe(topic, JOINT_STATE, mailbox, joint_state_reader(ByName(CANONICAL)))  # + MS
+    ros.undeclare()                                                            # (a Node does it at stop)
+
+Wire layout: app/ros2/rmw_zenoh.py; CDR: app/ros2/messages.py. A subscriber, like rmw_zenoh's, refuses a
+sample without the attachment; it and a sample whose bytes are not CDR of the topic's type are
+counted in the mailbox (`no_attachment`, `not_cdr`) and rate-limited in the log, and the last good
+message stays in force.
+
+A received JointState becomes a JointMessage through an input profile (`InputProfile`), the one
+pluggable step from a topic's joint names to the joints the node works in: `ByName` (the default)
+takes exactly those joints by name, in any order. Its stamp is the attachment's source timestamp
+and its seq the attachment's sequence number (the publisher's clock and counter, as handmap's JSON
+carries them; many drivers leave header.stamp at zero), header.stamp rides along as `header_stamp` [s].
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from app.ros2.messages import RosPayloadError, decode_joint_state
+from app.ros2.rmw_zenoh import (
+    PUBLISHER,
+    SUBSCRIBER,
+    Attachment,
+    AttachmentError,
+    RosNameError,
+    RosNodeName,
+    fully_qualified,
+    gid,
+    topic_key,
+)
+from app.transport.codec import DecodeError, JointMessage, JointSet, Reject, in_joint_order
+from app.transport.mailbox import Mailbox
+from app.transport.session import Publisher, Session, StreamQoS, declare_publisher
+from app.validate import check_fields
+
+log = logging.getLogger("app.ros2")
+HAND = "{hand}"  # in a topic name: replaced by the node's --hand (right, left)
+
+
+@dataclass(frozen=True)
+class RosConfig:
+    """The ROS 2 side of a node: its domain, namespace and topic names (relative ones resolve in the namespace)."""
+
+    domain_id: int = 0  # ROS_DOMAIN_ID of the graph to join (the CLI defaults to $ROS_DOMAIN_ID)
+    namespace: str = "/"  # the nodes' namespace, e.g. /lab
+    glove_topic: str = "joint_states"  # JointState of the 20 canonical human joints: glove -> mapper
+    command_topic: str = f"{HAND}/joint_commands"  # JointState of the robot's joints: mapper -> robot
+    array_topic: str = ""  # the command as Float64MultiArray too ("": off), e.g. /forward_position_controller/commands
+    state_topic: str = f"{HAND}/robot/joint_states"  # JointState of the measured robot joints: robot -> anyone
+
+    def __post_init__(self) -> None:
+        check_fields(self, RosNameError, may_be_empty=("array_topic",))
+        self.node_name("mapper", "right")  # raises RosNameError for a bad domain id or namespace
+        for template in (self.glove_topic, self.command_topic, self.array_topic, self.state_topic):
+            if template:
+                self.topic(template, "right")
+
+    def node_name(self, role: str, hand: str) -> RosNodeName:
+        """The ROS node of one handmap node, e.g. /handmap_right_mapper."""
+        return RosNodeName(self.domain_id, self.namespace, f"handmap_{hand}_{role}")
+
+    def topic(self, template: str, hand: str) -> str:
+        """The fully qualified topic of a template (one of the *_topic fields) for this hand."""
+        return fully_qualified(self.namespace, template.replace(HAND, hand))
+
+
+_counters: dict[str, Iterator[int]] = {}
+_counters_lock = threading.Lock()
+
+
+def _entity_ids(zid: str) -> Iterator[int]:
+    """The one id counter of a Zenoh session (rmw_zenoh counts node and entity ids per session from 0)."""
+    with _counters_lock:
+        return _counters.setdefault(zid, itertools.count())
+
+
+class RosPublisher:
+    """Puts CDR payloads with rmw_zenoh's attachment (sequence number from 1, time.time_ns(), GID)."""
+
+    def __init__(self, publisher: Publisher, gid: bytes) -> None:
+        self.publisher, self.gid = publisher, gid
+        self._sequence = itertools.count(1)
+
+    def put(self, payload: bytes) -> None:
+        attachment = Attachment(next(self._sequence), time.time_ns(), self.gid)
+        self.publisher.put(payload, attachment=attachment.encode())
+
+
+class RosParticipant:
+    """One ROS 2 node on a Zenoh session; `undeclare()` removes its tokens, publishers and subscribers."""
+
+    def __init__(self, session: Session, name: RosNodeName) -> None:
+        self.session, self.name = session, name
+        self.zid = str(session.zid())
+        self._ids = _entity_ids(self.zid)
+        self.node_id = next(self._ids)
+        self.token = name.node_token(self.zid, self.node_id)
+        self._handles: list[Any] = [session.liveliness().declare_token(self.token)]
+        log.info("ros2: node %s in domain %d", self.token, name.domain_id)
+
+    def _endpoint(self, kind: str, topic: str, typename: str) -> tuple[str, str]:
+        """Declare the endpoint's token; -> (token, data key)."""
+        token = self.name.endpoint_token(self.zid, self.node_id, next(self._ids), kind, topic, typename)
+        self._handles.append(self.session.liveliness().declare_token(token))
+        return token, topic_key(self.name.domain_id, topic, typename)
+
+    def publisher(self, topic: str, typename: str, qos: StreamQoS) -> RosPublisher:
+        """A publisher of typename on the fully qualified topic (its Zenoh side with handmap's stream QoS)."""
+        token, key = self._endpoint(PUBLISHER, topic, typename)
+        publisher = declare_publisher(self.session, key, qos, cdr=True)
+        self._handles.append(publisher)
+        log.info("ros2: publishing %s on %s", typename, topic)
+        return RosPublisher(publisher, gid(token))
+
+    def subscribe(self, topic: str, typename: str, mailbox: Mailbox[Any], read: Callable[[Any], Any]) -> None:
+        """Feed mailbox with read(sample) of every sample on the fully qualified topic."""
+        _, key = self._endpoint(SUBSCRIBER, topic, typename)
+        self._handles.append(mailbox.subscribe(self.session, key, read))
+        log.info("ros2: subscribed to %s on %s", typename, topic)
+
+    def undeclare(self) -> None:
+        """Undeclare everything, newest first (the session may be closed already)."""
+        for handle in reversed(self._handles):
+            try:
+                handle.undeclare()
+            except Exception as e:
+                log.debug("ros2: undeclare failed: %s", e)
+        self._handles = []
+
+
+class InputProfile(Protocol):
+    """How a received JointState's named positions become the (n,) positions a node works in."""
+
+    def to_joints(self, names: tuple[str, ...], positions: np.ndarray) -> np.ndarray:
+        """(n,) positions [rad] in the node's joint order; raises DecodeError naming what did not fit."""
+        ...
+
+
+@dataclass(frozen=True)
+class ByName:
+    """The JointState names exactly these joints, each once, in any order (radians as they are)."""
+
+    joints: JointSet
+
+    def to_joints(self, names: tuple[str, ...], positions: np.ndarray) -> np.ndarray:
+        return in_joint_order(names, positions, self.joints)
+
+
+def read_attachment(sample: Any) -> Attachment:
+    """The sample's rmw_zenoh attachment; DecodeError (no_attachment) when it has none that fits."""
+    data = sample.attachment
+    try:
+        return Attachment.decode(None if data is None else data.to_bytes())
+    except AttachmentError as e:
+        raise DecodeError(Reject.NO_ATTACHMENT, str(e)) from None
+
+
+def joint_state_reader(profile: InputProfile) -> Callable[[Any], JointMessage]:
+    """read(sample) -> JointMessage of a JointState sample, for `RosParticipant.subscribe`."""
+
+    def read(sample: Any) -> JointMessage:
+        attachment = read_attachment(sample)
+        try:
+            state = decode_joint_state(sample.payload.to_bytes())
+        except RosPayloadError as e:
+            raise DecodeError(Reject.NOT_CDR, str(e)) from None
+        if attachment.sequence_number < 0:
+            raise DecodeError(Reject.BAD_TYPE, f"attachment sequence number {attachment.sequence_number} < 0")
+        position = profile.to_joints(state.names, state.positions)
+        return JointMessage(
+            attachment.source_timestamp_ns / 1e9,
+            attachment.sequence_number,
+            position,
+            extra={"header_stamp": state.stamp_ns / 1e9},
+        )
+
+    return read
