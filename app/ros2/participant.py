@@ -38,6 +38,7 @@ from app.ros2.rmw_zenoh import (
     AttachmentError,
     RosNameError,
     RosNodeName,
+    check_namespace,
     fully_qualified,
     gid,
     topic_key,
@@ -56,7 +57,7 @@ class RosConfig:
     """The ROS 2 side of a node: its domain, namespace and topic names (relative ones resolve in the namespace)."""
 
     domain_id: int = 0  # ROS_DOMAIN_ID of the graph to join (the CLI defaults to $ROS_DOMAIN_ID)
-    namespace: str = "/"  # the nodes' namespace, e.g. /lab
+    namespace: str = "/"  # the nodes' namespace, e.g. /lab (a leading '/' is added)
     glove_topic: str = "joint_states"  # JointState of the 20 canonical human joints: glove -> mapper
     command_topic: str = f"{HAND}/joint_commands"  # JointState of the robot's joints: mapper -> robot
     array_topic: str = ""  # the command as Float64MultiArray too ("": off), e.g. /forward_position_controller/commands
@@ -64,7 +65,8 @@ class RosConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, RosNameError, may_be_empty=("array_topic",))
-        self.node_name("mapper", "right")  # raises RosNameError for a bad domain id or namespace
+        object.__setattr__(self, "namespace", check_namespace(self.namespace))  # '/' or '/a/b'
+        self.node_name("mapper", "right")  # raises RosNameError for a bad domain id
         for template in (self.glove_topic, self.command_topic, self.array_topic, self.state_topic):
             if template:
                 self.topic(template, "right")
