@@ -24,6 +24,7 @@ from app.mapping.limits import MotionLimits
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.robot.node import RobotNodeConfig
+from app.ros2.participant import RosConfig
 from app.transport.keys import Keys
 from app.transport.session import SessionConfig
 
@@ -111,6 +112,15 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (SessionConfig, "zenoh_config", 5, "file path or None"),
     (Keys, "prefix", "", "non-empty string"),
     (Keys, "hand", 3, "non-empty string"),
+    (MapperNodeConfig, "ros2", {"domain_id": 1}, "RosConfig or None"),
+    (GloveConfig, "ros2", 0, "RosConfig or None"),
+    (RobotNodeConfig, "ros2", "ros", "RosConfig or None"),
+    (RosConfig, "domain_id", "0", "integer"),
+    (RosConfig, "namespace", 7, "non-empty string"),
+    (RosConfig, "glove_topic", "", "non-empty string"),
+    (RosConfig, "command_topic", None, "non-empty string"),
+    (RosConfig, "array_topic", 5, "string"),
+    (RosConfig, "state_topic", [], "non-empty string"),
 ]
 
 
