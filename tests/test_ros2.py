@@ -25,6 +25,7 @@ from node_util import NO_LIMITS
 from zenoh.ext import Int64, z_deserialize, z_serialize
 from zenoh_util import endpoint, free_port
 
+from app.bench.ros2 import Ros2BenchConfig, format_ros2, ros2_benchmark
 from app.cli import build_parser
 from app.commands.mapper_options import mapper_node_config_from_args
 from app.glove.node import GloveConfig, GloveNode
@@ -336,3 +337,11 @@ def test_tokens_keys_qos_and_attachment_as_rmw_zenoh_writes_them() -> None:
     for bad in (None, b"", ours[:32], ours[:16] + b"\x08" + ours[17:]):
         with pytest.raises(AttachmentError):
             Attachment.decode(bad)
+
+
+def test_the_bench_measures_both_paths_in_one_run() -> None:
+    result = ros2_benchmark(Ros2BenchConfig(messages=20, batches=2, samples=8, rate_hz=100.0))
+    assert result["codec"]["json_us"] > 0 and result["codec"]["cdr_us"] > 0
+    for path in ("json_path", "ros2_path"):
+        assert (result[path]["cycles"], result[path]["lost"], result[path]["rejected"]) == (8, 0, 0), result[path]
+    assert "ROS 2" in format_ros2(result)

@@ -41,6 +41,12 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--latency-rates", type=float, nargs="+", default=[100.0, 500.0, 1000.0], metavar="HZ", help="glove rates"
     )
+    p.add_argument(
+        "--ros2",
+        action="store_true",
+        help="instead: ROS 2 next to JSON: CDR encode+decode per message, glove-to-command through a mapper node",
+    )
+    p.add_argument("--ros2-samples", type=int, default=500, metavar="N", help="glove samples per path (default 500)")
     p.add_argument("--soak", type=float, metavar="SECONDS", help="instead: the mapper's memory over a 1000 Hz run")
     p.add_argument("--dashboard", action="store_true", help="instead: the dashboard with headless browsers")
     dashboard_bench.add_bench_arguments(p)
@@ -91,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
         return dashboard_bench.run_from_args(args, info)
     if args.startup:
         return _startup(args, info)
+    if args.ros2:
+        return _ros2(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
     if args.robot:
@@ -128,6 +136,16 @@ def _running_system(args: argparse.Namespace, info: dict) -> int:
     if args.soak:
         result["soak"] = soak_benchmark(SoakConfig(seconds=args.soak))
         print(format_soak(result["soak"]))
+    write_json(args.json, result)
+    return 0
+
+
+def _ros2(args: argparse.Namespace, info: dict) -> int:
+    """--ros2: CDR next to JSON, and the glove-to-command path with each (app/bench/ros2.py)."""
+    from app.bench.ros2 import Ros2BenchConfig, format_ros2, ros2_benchmark
+
+    result = {"machine": info, "ros2": ros2_benchmark(Ros2BenchConfig(samples=args.ros2_samples))}
+    print(format_ros2(result["ros2"]))
     write_json(args.json, result)
     return 0
 
