@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         if node.phase in ("normalization", "compiling"):
             return f"mapper: {PHASES[node.phase]}"
         if cycle is None or node.stale:
-            return f"mapper: waiting for glove samples on {node_config.keys.glove_joints} (stale)"
+            return f"mapper: waiting for glove samples on {node.glove_source} (stale)"
         r = cycle.result
         return (
             f"mapper: seq {cycle.seq}, {node.glove_rate_hz():.0f} Hz, D {r.D:.4f} (k=1: {r.D_k1:.4f}), "

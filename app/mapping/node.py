@@ -25,6 +25,10 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   a get with `{"engaged": true|false}` engages or disengages and answers with the new state; a plain
   put is applied the same way.
 - in `robot/state`: the measured joints, where an engaged mapper starts its ramp from.
+- With `ros2` (app/ros2, README "With ROS 2") the node is also a ROS 2 node: it takes the glove from
+  the ROS glove topic (JointState, through `glove_input`, an InputProfile) instead of `glove/joints`,
+  and puts every command it publishes on the ROS command topic too (JointState of the robot's
+  joints, and Float64MultiArray on the array topic when one is set).
 
 Joints: `glove/joints` carries the 20 canonical human joints; `robot/command` and `robot/state` carry
 the robot's joints: the canonical 20 for a D-H robot (seed_robot), a robot profile's command joints
@@ -423,6 +427,12 @@ class MapperNode(Node):
         with self._lock:
             self._phase = phase
         log.info("mapper: %s", PHASES[phase])
+
+    @property
+    def glove_source(self) -> str:
+        """Where the glove samples come from: the JSON key, or the ROS 2 glove topic."""
+        ros, hand = self.config.ros2, self.config.keys.hand
+        return self.config.keys.glove_joints if ros is None else f"ROS 2 {ros.topic(ros.glove_topic, hand)}"
 
     @property
     def stale(self) -> bool:

@@ -10,6 +10,10 @@ holds the last good target; a command the codec rejects never replaces it, and o
 simulation rejects (NaN) is counted and held over as well. A state holding NaN or infinity (a
 diverging simulation, a faulty sensor) is not published: it is counted (`states_not_finite`) and
 logged at a limited rate, and the next good state goes out as usual.
+
+With `ros2` (app/ros2) the node is also a ROS 2 node: it takes its commands from the ROS command
+topic (JointState of its joints by name) instead of `robot/command`, and puts every state on the ROS
+state topic too (JointState, positions only).
 """
 
 from __future__ import annotations
