@@ -121,6 +121,8 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (RosConfig, "command_topic", None, "non-empty string"),
     (RosConfig, "array_topic", 5, "string"),
     (RosConfig, "state_topic", [], "non-empty string"),
+    (RosConfig, "glove_profile", 3, "string"),
+    (RosConfig, "glove_calibration", 5, "file path or None"),
 ]
 
 

@@ -29,6 +29,7 @@ from app.bench.ros2 import Ros2BenchConfig, format_ros2, ros2_benchmark
 from app.cli import build_parser
 from app.commands.mapper_options import mapper_node_config_from_args
 from app.glove.node import GloveConfig, GloveNode
+from app.glove.profile import load_profile
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES
 from app.mapping.mapper import MapperConfig
@@ -301,9 +302,9 @@ def test_the_glove_publishes_a_joint_state_of_the_canonical_joints(human: HandMo
 def test_the_ros2_options_reach_the_mapper_child_and_bad_ones_are_named(monkeypatch: pytest.MonkeyPatch) -> None:
     parser = build_parser(["mapper"])
     monkeypatch.setenv("ROS_DOMAIN_ID", "5")
-    args = parser.parse_args(["mapper", "--ros2", "--ros-namespace", "lab", "--ros-array-topic", "/fpc/commands"])
-    node = mapper_node_config_from_args(args, Keys())
-    assert node.ros2 == RosConfig(domain_id=5, namespace="/lab", array_topic="/fpc/commands")
+    given = ["--ros2", "--ros-namespace", "lab", "--ros-array-topic", "/fpc/commands", "--ros-glove-profile", "manus"]
+    node = mapper_node_config_from_args(parser.parse_args(["mapper", *given]), Keys())
+    assert node.ros2 == RosConfig(domain_id=5, namespace="/lab", array_topic="/fpc/commands", glove_profile="manus")
     child = parser.parse_args(mapper_arguments(node, MapperConfig(), SessionConfig(listen=("tcp/127.0.0.1:7447",))))
     assert mapper_node_config_from_args(child, Keys()).ros2 == node.ros2
     assert mapper_node_config_from_args(parser.parse_args(["mapper"]), Keys()).ros2 is None
@@ -315,6 +316,7 @@ def test_the_ros2_options_reach_the_mapper_child_and_bad_ones_are_named(monkeypa
         ({"namespace": "/a b"}, "letters, digits"),
         ({"command_topic": "{hand}//x"}, "joint_states"),
         ({"glove_topic": "~/x"}, "absolute"),
+        ({"glove_calibration": "cal.toml"}, "goes with a glove_profile"),
     ]
     for bad, why in bad_configs:
         with pytest.raises(RosNameError, match=why):
@@ -345,3 +347,32 @@ def test_the_bench_measures_both_paths_in_one_run() -> None:
     for path in ("json_path", "ros2_path"):
         assert (result[path]["cycles"], result[path]["lost"], result[path]["rejected"]) == (8, 0, 0), result[path]
     assert "ROS 2" in format_ros2(result)
+
+
+def test_a_manus_joint_state_is_mapped_through_its_glove_profile(human: HandModel) -> None:
+    # The shipped manus profile: each canonical joint is minus one Manus ergonomics channel [deg].
+    channels = list(load_profile("manus").channels)
+    postures = random_postures(human, 2, seed=9)
+    with ros_graph(0) as (participant, node_session):
+        key = data_key(0, "/right/joint_commands")
+        participant.tap(key)
+        ros = RosConfig(glove_profile="manus")
+        node = MapperNode(MapperNodeConfig(engaged=True, limits=NO_LIMITS, ros2=ros), session=node_session)
+        with node:
+            assert wait_until(lambda: node.phase in ("waiting", "mapping"), timeout=600), node.phase
+            glove = participant.session.declare_publisher(data_key(0, "/joint_states"))
+            names = [*reversed(channels), "WristYaw"]  # another order, and a channel the profile does not read
+            seq = 0
+            for posture in postures:
+                before = len(participant.samples(key))
+                while len(participant.samples(key)) == before:
+                    seq += 1
+                    degrees = [*reversed(-np.degrees(posture)), 12.0]
+                    glove.put(joint_state(names, np.array(degrees)), attachment=attachment(seq))
+                    wait_until(lambda b=before: len(participant.samples(key)) > b, timeout=0.5)
+            cycle = node.last_cycle()
+            glove.put(joint_state(names[1:], np.zeros(20)), attachment=attachment(seq + 1))  # no PinkyDIPStretch
+            assert wait_until(lambda: node.counters()["glove"]["rejected"] == 1, timeout=10)
+            rejected = node.counters()["glove"]["rejected_by_reason"]
+    assert cycle is not None and np.allclose(cycle.theta_h, postures[-1], rtol=0, atol=1e-12)
+    assert rejected == {"missing_field": 1}

@@ -13,9 +13,11 @@ message stays in force.
 
 A received JointState becomes a JointMessage through an input profile (`InputProfile`), the one
 pluggable step from a topic's joint names to the joints the node works in: `ByName` (the default)
-takes exactly those joints by name, in any order. Its stamp is the attachment's source timestamp
-and its seq the attachment's sequence number (the publisher's clock and counter, as handmap's JSON
-carries them; many drivers leave header.stamp at zero), header.stamp rides along as `header_stamp` [s].
+takes exactly those joints by name, in any order; `ProfileInput` reads a glove profile's channels
+by name (a Manus or SenseGlove driver's JointState, app/glove/profile.py) and maps them. Its stamp
+is the attachment's source timestamp and its seq the attachment's sequence number (the publisher's
+clock and counter, as handmap's JSON carries them; many drivers leave header.stamp at zero);
+header.stamp rides along as `header_stamp` [s].
 """
 
 from __future__ import annotations
@@ -26,10 +28,12 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
+from app.glove.profile import ChannelMap, load_calibration, load_profile
 from app.ros2.messages import RosPayloadError, decode_joint_state
 from app.ros2.rmw_zenoh import (
     PUBLISHER,
@@ -43,7 +47,7 @@ from app.ros2.rmw_zenoh import (
     gid,
     topic_key,
 )
-from app.transport.codec import DecodeError, JointMessage, JointSet, Reject, in_joint_order
+from app.transport.codec import CANONICAL, DecodeError, JointMessage, JointSet, Reject, in_joint_order
 from app.transport.mailbox import Mailbox
 from app.transport.session import Publisher, Session, StreamQoS, declare_publisher
 from app.validate import check_fields
@@ -62,9 +66,13 @@ class RosConfig:
     command_topic: str = f"{HAND}/joint_commands"  # JointState of the robot's joints: mapper -> robot
     array_topic: str = ""  # the command as Float64MultiArray too ("": off), e.g. /forward_position_controller/commands
     state_topic: str = f"{HAND}/robot/joint_states"  # JointState of the measured robot joints: robot -> anyone
+    glove_profile: str = ""  # glove profile (name or path) whose channels the glove topic names; "": canonical names
+    glove_calibration: Path | None = None  # that profile's calibration file (handmap calibrate)
 
     def __post_init__(self) -> None:
-        check_fields(self, RosNameError, may_be_empty=("array_topic",))
+        check_fields(self, RosNameError, may_be_empty=("array_topic", "glove_profile"))
+        if self.glove_calibration is not None and not self.glove_profile:
+            raise RosNameError("glove_calibration: goes with a glove_profile (--ros-glove-profile NAME)")
         object.__setattr__(self, "namespace", check_namespace(self.namespace))  # '/' or '/a/b'
         self.node_name("mapper", "right")  # raises RosNameError for a bad domain id
         for template in (self.glove_topic, self.command_topic, self.array_topic, self.state_topic):
@@ -78,6 +86,14 @@ class RosConfig:
     def topic(self, template: str, hand: str) -> str:
         """The fully qualified topic of a template (one of the *_topic fields) for this hand."""
         return fully_qualified(self.namespace, template.replace(HAND, hand))
+
+    def glove_input(self) -> InputProfile:
+        """How the glove topic's JointState becomes the 20 canonical joints (reads the profile's files)."""
+        if not self.glove_profile:
+            return ByName(CANONICAL)
+        profile = load_profile(self.glove_profile)
+        calibration = None if self.glove_calibration is None else load_calibration(self.glove_calibration, profile)
+        return ProfileInput(profile.channel_map(calibration))
 
 
 _counters: dict[str, Iterator[int]] = {}
@@ -160,6 +176,29 @@ class ByName:
 
     def to_joints(self, names: tuple[str, ...], positions: np.ndarray) -> np.ndarray:
         return in_joint_order(names, positions, self.joints)
+
+
+@dataclass(frozen=True, eq=False)
+class ProfileInput:
+    """A glove profile's channels, found by name among the JointState's (others are ignored), in the
+    profile's unit, mapped to the 20 canonical joints [rad]."""
+
+    channels: ChannelMap
+
+    def to_joints(self, names: tuple[str, ...], positions: np.ndarray) -> np.ndarray:
+        index = {name: i for i, name in enumerate(names)}
+        if len(index) != len(names):
+            twice = next(name for name in names if names.count(name) > 1)
+            raise DecodeError(Reject.DUPLICATE_NAME, f"joint {twice!r} named twice")
+        wanted = self.channels.channels
+        missing = [c for c in wanted if c not in index]
+        if missing:
+            reads = ", ".join(wanted)
+            raise DecodeError(Reject.MISSING_FIELD, f"no {missing[0]!r} among the names; the profile reads {reads}")
+        raw = np.asarray(positions, dtype=np.float64)[[index[c] for c in wanted]]
+        if not np.isfinite(raw).all():
+            raise DecodeError(Reject.NOT_FINITE, "a channel the glove profile reads is NaN or infinite")
+        return self.channels(raw)
 
 
 def read_attachment(sample: Any) -> Attachment:

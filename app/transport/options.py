@@ -138,6 +138,14 @@ def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
     for flag, default, what in topics:
         shown = default.replace("%", "%%") or "off"
         group.add_argument(flag, default=default, metavar="TOPIC", help=f"{what} (default: {shown}; {HAND}: --hand)")
+    group.add_argument(
+        "--ros-glove-profile",
+        default="",
+        metavar="PROFILE",
+        help="the glove topic names this glove profile's channels (e.g. manus, senseglove_dk1; default: the "
+        "20 canonical joints)",
+    )
+    group.add_argument("--ros-glove-calibration", type=Path, metavar="FILE", help="that profile's calibration")
 
 
 def ros2_config_from_args(args: argparse.Namespace) -> RosConfig | None:
@@ -157,6 +165,8 @@ def ros2_config_from_args(args: argparse.Namespace) -> RosConfig | None:
         command_topic=args.ros_command_topic,
         array_topic=args.ros_array_topic,
         state_topic=args.ros_state_topic,
+        glove_profile=args.ros_glove_profile,
+        glove_calibration=args.ros_glove_calibration,
     )
 
 
@@ -172,4 +182,6 @@ def ros2_arguments(config: RosConfig | None) -> list[str]:
         "--ros-command-topic", config.command_topic,
         "--ros-array-topic", config.array_topic,
         "--ros-state-topic", config.state_topic,
+        "--ros-glove-profile", config.glove_profile,
+        *(["--ros-glove-calibration", str(config.glove_calibration)] if config.glove_calibration else []),
     ]  # fmt: skip
