@@ -159,6 +159,16 @@ class Participant:
         with self._lock:
             return list(self._samples[key])
 
+    def answer(self, publisher: zenoh.Publisher, payload: bytes, key: str, seq: int) -> int:
+        """Put payload (with attachments seq + 1, seq + 2, ...) until a new sample arrives on key (the first
+        puts may precede the routes); returns the last seq put."""
+        before = len(self.samples(key))
+        while len(self.samples(key)) == before:
+            seq += 1
+            publisher.put(payload, attachment=attachment(seq))
+            wait_until(lambda: len(self.samples(key)) > before, timeout=0.5)
+        return seq
+
 
 @contextlib.contextmanager
 def ros_graph(domain: int) -> Iterator[tuple[Participant, SessionConfig]]:
@@ -187,12 +197,8 @@ def test_an_rmw_zenoh_participant_sees_the_mapper_and_drives_it(human: HandModel
             names = [JOINT_NAMES[i] for i in order]
             commands_key = data_key(7, "/lab/right/joint_commands")
             seq = 0
-            for posture in postures:  # lockstep: each sample (again until the first arrives), then its command
-                before = len(participant.samples(commands_key))
-                while len(participant.samples(commands_key)) == before:
-                    seq += 1
-                    glove_pub.put(joint_state(names, posture[order]), attachment=attachment(seq))
-                    wait_until(lambda b=before: len(participant.samples(commands_key)) > b, timeout=0.5)
+            for posture in postures:  # lockstep: each sample, then its command
+                seq = participant.answer(glove_pub, joint_state(names, posture[order]), commands_key, seq)
             cycle = node.last_cycle()
             arrays_key = f"7/forward_position_controller/commands/{ARRAY_TYPE}/*"
             assert wait_until(lambda: len(participant.samples(arrays_key)) >= len(postures))
@@ -232,11 +238,7 @@ def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_c
         with node:
             assert wait_until(lambda: node.phase in ("waiting", "mapping"), timeout=600), node.phase
             glove = participant.session.declare_publisher(data_key(0, "/joint_states"))
-            seq = 0
-            while not participant.samples(key):
-                seq += 1
-                glove.put(joint_state(names, posture), attachment=attachment(seq))
-                wait_until(lambda: bool(participant.samples(key)), timeout=0.5)
+            seq = participant.answer(glove, joint_state(names, posture), key, 0)
             good = joint_state(names, posture)
             bad = {
                 "no_attachment": [(good, None), (good, attachment(seq + 1)[:20])],
@@ -364,12 +366,8 @@ def test_a_manus_joint_state_is_mapped_through_its_glove_profile(human: HandMode
             names = [*reversed(channels), "WristYaw"]  # another order, and a channel the profile does not read
             seq = 0
             for posture in postures:
-                before = len(participant.samples(key))
-                while len(participant.samples(key)) == before:
-                    seq += 1
-                    degrees = [*reversed(-np.degrees(posture)), 12.0]
-                    glove.put(joint_state(names, np.array(degrees)), attachment=attachment(seq))
-                    wait_until(lambda b=before: len(participant.samples(key)) > b, timeout=0.5)
+                degrees = np.array([*reversed(-np.degrees(posture)), 12.0])
+                seq = participant.answer(glove, joint_state(names, degrees), key, seq)
             cycle = node.last_cycle()
             glove.put(joint_state(names[1:], np.zeros(20)), attachment=attachment(seq + 1))  # no PinkyDIPStretch
             assert wait_until(lambda: node.counters()["glove"]["rejected"] == 1, timeout=10)
