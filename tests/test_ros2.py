@@ -347,7 +347,7 @@ def test_the_bench_measures_both_paths_in_one_run() -> None:
     result = ros2_benchmark(Ros2BenchConfig(messages=20, batches=2, samples=8, rate_hz=100.0))
     assert result["codec"]["json_us"] > 0 and result["codec"]["cdr_us"] > 0
     for path in ("json_path", "ros2_path"):
-        assert (result[path]["cycles"], result[path]["lost"], result[path]["rejected"]) == (8, 0, 0), result[path]
+        assert (result[path]["samples"], result[path]["lost"], result[path]["rejected"]) == (8, 0, 0), result[path]
     assert "ROS 2" in format_ros2(result)
 
 

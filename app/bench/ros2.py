@@ -126,7 +126,7 @@ def _path(ros: RosConfig | None, postures: np.ndarray, rate_hz: float) -> dict[s
         subscriber.undeclare()
         if participant is not None:
             participant.undeclare()
-    return {**percentiles_us(np.array(latencies)), "lost": lost, "rejected": rejected}
+    return {"samples": len(latencies), **percentiles_us(np.array(latencies)), "lost": lost, "rejected": rejected}
 
 
 def ros2_benchmark(config: Ros2BenchConfig) -> dict[str, Any]:
@@ -152,7 +152,7 @@ def format_ros2(result: dict[str, Any]) -> str:
     for name, key in (("JSON", "json_path"), ("ROS 2", "ros2_path")):
         p = result[key]
         lines.append(
-            f"{name:8s} {p['cycles']:8d} {p['median_us']:8.0f} {p['p90_us']:8.0f} {p['p99_us']:8.0f} "
+            f"{name:8s} {p['samples']:8d} {p['median_us']:8.0f} {p['p90_us']:8.0f} {p['p99_us']:8.0f} "
             f"{p['max_us']:8.0f} {p['lost']:5d}"
         )
     return "\n".join(lines)
