@@ -131,6 +131,8 @@ def listen(args: argparse.Namespace) -> int:
         raise GloveError(
             "--listen-raw KEY goes with --profile P (and optionally --calibration C), without a file to replay"
         )
+    if args.ros2:
+        raise GloveError("--listen-raw publishes on the JSON glove key; --ros2 goes with a motion, --replay or --raw")
     profile = load_profile(args.profile)
     calibration = None if args.calibration is None else load_calibration(args.calibration, profile)
     session = session_config_from_args(args)
