@@ -26,7 +26,7 @@ from zenoh.ext import Int64, z_deserialize, z_serialize
 from zenoh_util import endpoint, free_port
 
 from app.bench.ros2 import Ros2BenchConfig, format_ros2, ros2_benchmark
-from app.cli import build_parser
+from app.cli import build_parser, main
 from app.commands.mapper_options import mapper_node_config_from_args
 from app.glove.node import GloveConfig, GloveNode
 from app.glove.profile import load_profile
@@ -323,6 +323,7 @@ def test_the_ros2_options_reach_the_mapper_child_and_bad_ones_are_named(monkeypa
     for bad, why in bad_configs:
         with pytest.raises(RosNameError, match=why):
             RosConfig(**bad)  # type: ignore[arg-type]
+    assert main(["glove", "--listen-raw", "raw", "--profile", "manus", "--ros2"]) == 2  # it would publish JSON
 
 
 def test_tokens_keys_qos_and_attachment_as_rmw_zenoh_writes_them() -> None:
