@@ -264,7 +264,7 @@ class MapperNode(Node):
         self._clipped_human = 0
         self._map_failures = 0
         self._arrivals: deque[float] = deque()
-        self.glove = Mailbox(decode_joints, name=self.config.keys.glove_joints)
+        self.glove = Mailbox(decode_joints, name=self.glove_source)
         ros = self.config.ros2  # a ROS 2 glove's JointState -> the 20 canonical joints (reads a glove profile):
         self.glove_input: InputProfile = ByName(CANONICAL) if ros is None else ros.glove_input()
         self._ros_command: RosPublisher | None = None

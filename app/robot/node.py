@@ -74,7 +74,9 @@ class RobotNode(Node):
             check_robot(self.config.keys.hand, load_robot(self.config.robot), self.config.allow_mirror)
         self.hand = SimulatedHand(self.config.robot)
         self._joints = joint_set(self.hand.joint_names)
-        self.commands = Mailbox(decoder_for(self.hand.joint_names), name=self.config.keys.robot_command)
+        ros, keys = self.config.ros2, self.config.keys
+        source = keys.robot_command if ros is None else f"ROS 2 {ros.topic(ros.command_topic, keys.hand)}"
+        self.commands = Mailbox(decoder_for(self.hand.joint_names), name=source)
         self._lock = threading.Lock()
         self._command_seq = -1
         self._published = 0
@@ -88,7 +90,7 @@ class RobotNode(Node):
         self._state = declare_publisher(session, keys.robot_state, STATE)
         log.info(
             "robot: simulating %s, commands on %s, state at %g Hz",
-            self.hand.path.parent.name, keys.robot_command, self.config.state_rate_hz,
+            self.hand.path.parent.name, self.commands.name, self.config.state_rate_hz,
         )  # fmt: skip
         ros = self.config.ros2
         if ros is None:
