@@ -42,7 +42,7 @@ _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # one chunk of a ROS name (REP 1
 
 
 class RosNameError(HandmapError):
-    """A ROS 2 node, namespace or topic name that ROS would refuse (says what a valid one looks like)."""
+    """A ROS 2 setting that ROS would refuse: domain id, node, namespace or topic name (says what would work)."""
 
 
 class AttachmentError(HandmapError):
