@@ -13,6 +13,7 @@ import contextlib
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ import zenoh
 from conftest import random_postures
 from deadlines import wait_until
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
-from node_util import NO_LIMITS
+from node_util import NO_LIMITS, processes
 from zenoh.ext import Int64, z_deserialize, z_serialize
 from zenoh_util import endpoint, free_port
 
@@ -141,9 +142,12 @@ class Participant:
             else:
                 self._tokens.discard(str(sample.key_expr))
 
-    def tokens(self, zid: str) -> list[dict[str, str]]:
+    def tokens_of_all(self) -> list[dict[str, str]]:
         with self._lock:
-            return [t for t in map(parse_token, sorted(self._tokens)) if t["zid"] == zid]
+            return [parse_token(t) for t in sorted(self._tokens)]
+
+    def tokens(self, zid: str) -> list[dict[str, str]]:
+        return [t for t in self.tokens_of_all() if t["zid"] == zid]
 
     def tap(self, key: str) -> None:
         self._samples[key] = []
@@ -375,3 +379,28 @@ def test_a_manus_joint_state_is_mapped_through_its_glove_profile(human: HandMode
             rejected = node.counters()["glove"]["rejected_by_reason"]
     assert cycle is not None and np.allclose(cycle.theta_h, postures[-1], rtol=0, atol=1e-12)
     assert rejected == {"missing_field": 1}
+
+
+def test_handmap_demo_with_ros2_is_three_ros_nodes_that_drive_each_other(tmp_path: Path) -> None:
+    """The console script's demo (glove, mapper process, robot) connected to the router, as the README runs it."""
+    with ros_graph(0) as (participant, node_session), processes(tmp_path) as start:
+        commands, states = data_key(0, "/right/joint_commands"), data_key(0, "/right/robot/joint_states")
+        participant.tap(commands)
+        participant.tap(states)
+        router = (node_session.connect or ())[0]
+        demo = start("demo", "demo", "--ros2", "--port", str(free_port()), "--listen", endpoint(free_port()),
+                     "--connect", router)  # fmt: skip
+
+        def nodes() -> set[str]:
+            return {t["node"] for t in participant.tokens_of_all() if t["kind"] == "NN"}
+
+        assert wait_until(lambda: nodes() == {f"handmap_right_{n}" for n in ("glove", "mapper", "robot")}, 120), (
+            nodes(),
+            demo.tail(),
+        )
+        assert wait_until(lambda: len(participant.samples(commands)) > 50, timeout=120), demo.tail()
+        assert wait_until(lambda: len(participant.samples(states)) > 50, timeout=20), demo.tail()
+        assert demo.stop() == 0
+    command = decode_joint_state(participant.samples(commands)[-1][1])
+    assert list(command.name) == list(JOINT_NAMES) and all(extra for _, _, extra in participant.samples(commands))
+    assert "Traceback" not in demo.log()
