@@ -37,6 +37,7 @@ from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNode, MapperNodeConfig
 from app.mapping.process import mapper_arguments
 from app.robot.node import RobotNode, RobotNodeConfig
+from app.ros2 import messages
 from app.ros2.participant import RosConfig
 from app.ros2.rmw_zenoh import Attachment, AttachmentError, RosNameError, RosNodeName, RosQos, topic_key
 from app.transport.keys import Keys
@@ -346,6 +347,8 @@ def test_tokens_keys_qos_and_attachment_as_rmw_zenoh_writes_them() -> None:
     for bad in (None, b"", ours[:32], ours[:16] + b"\x08" + ours[17:]):
         with pytest.raises(AttachmentError):
             Attachment.decode(bad)
+    with pytest.raises(messages.RosPayloadError, match="finite"):  # never on the wire
+        messages.encode_joint_state(("a", "b"), np.array([0.0, np.nan]), 0)
 
 
 def test_the_bench_measures_both_paths_in_one_run() -> None:
