@@ -20,7 +20,7 @@ from app.glove.node import GloveConfig, GloveError, GloveNode
 from app.glove.profile import load_calibration, load_profile
 from app.glove.raw import raw_angles
 from app.trajectory import check_writable, joint_columns, write_trajectory
-from app.transport.options import keys_from_args
+from app.transport.options import add_ros2_arguments, keys_from_args, ros2_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.glove")
@@ -61,6 +61,7 @@ def register(p: argparse.ArgumentParser) -> None:
         help="stop after S seconds (default: run until Ctrl-C)",
     )
     add_glove_arguments(p)
+    add_ros2_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -84,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         speed=args.speed,
         duration_s=args.duration,
         **glove_fields(args),
+        ros2=ros2_config_from_args(args),
     )
     node = GloveNode(config, glove_session(args, log))
 
@@ -124,6 +126,8 @@ def listen(args: argparse.Namespace) -> int:
         raise GloveError(
             "--listen-raw KEY goes with --profile P (and optionally --calibration C), without a file to replay"
         )
+    if args.ros2:
+        raise GloveError("--listen-raw publishes on the JSON glove key; --ros2 goes with a motion, --replay or --raw")
     profile = load_profile(args.profile)
     calibration = None if args.calibration is None else load_calibration(args.calibration, profile)
     session = glove_session(args, log)

@@ -16,7 +16,7 @@ from app.commands.running import run_node
 from app.mapping.mapper import MapperConfig
 from app.mapping.metrics import PHASES
 from app.mapping.node import MapperNode
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.options import add_ros2_arguments, add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.mapper")
@@ -46,6 +46,7 @@ def register(p: argparse.ArgumentParser) -> None:
         "(the fields of a mapper/config get)",
     )
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
+    add_ros2_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         if node.phase in ("normalization", "compiling"):
             return f"mapper: {PHASES[node.phase]}"
         if cycle is None or node.stale:
-            return f"mapper: waiting for glove samples on {node_config.keys.glove_joints} (stale)"
+            return f"mapper: waiting for glove samples on {node.glove_source} (stale)"
         r = cycle.result
         return (
             f"mapper: seq {cycle.seq}, {node.glove_rate_hz():.0f} Hz, D {r.D:.4f} (k=1: {r.D_k1:.4f}), "

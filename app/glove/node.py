@@ -11,7 +11,9 @@ blends from the last published pose into the new source over 0.5 s (minimum jerk
 never jumps.
 
 Each message is the REFERENCE.md section 9 JSON with `stamp` = time.time() at publication, `seq` 0, 1, 2, ...
-and the extra field `t_source` [s] (where in the motion or file the angles come from).
+and the extra field `t_source` [s] (where in the motion or file the angles come from). With `ros2`
+(app/ros2) the node is a ROS 2 node instead and publishes a JointState of the 20 canonical joints
+[rad] on the glove topic (stamp and sequence number in rmw_zenoh's attachment).
 Synthetic motions stay inside the human range of motion; replayed and tracked angles are
 published as measured (the mapper clips and counts, REFERENCE.md section 6).
 
@@ -38,7 +40,9 @@ from app.glove.motions import MOTIONS, Motion, make_motion, minimum_jerk
 from app.glove.raw import raw_angles
 from app.hands.model import load_hand
 from app.hands.sides import check_human
-from app.joints import N_JOINTS
+from app.joints import JOINT_NAMES, N_JOINTS
+from app.ros2.messages import JOINT_STATE, encode_joint_state
+from app.ros2.participant import RosConfig, RosParticipant, RosPublisher
 from app.trajectory import read_trajectory, trajectory_format
 from app.transport.codec import encode_joints
 from app.transport.keys import Keys
@@ -196,6 +200,7 @@ class GloveConfig:
     human: str = "human_default"  # human hand model: range of motion, keypoint kinematics; of keys.hand's side
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the glove's side, left or right)
     with_names: bool = False  # send the `name` list in every message (not needed: canonical order)
+    ros2: RosConfig | None = None  # publish a ROS 2 JointState on its glove topic instead of the JSON key
 
     def __post_init__(self) -> None:
         check_fields(self, GloveError)
@@ -256,8 +261,8 @@ class GloveNode(Node):
         super().__init__(session)
         check_human(config.keys.hand, load_hand(config.human))
         self.config = config
-        self._publisher: Publisher | None = None
-        self._closing: Publisher | None = None  # the same key, blocking: the last pose of a stream that ends
+        self._publisher: Publisher | RosPublisher | None = None
+        self._closing: Publisher | RosPublisher | None = None  # the same stream, blocking: a stream's last pose
         self._lock = threading.Lock()
         # control state (under _lock)
         self._source: Source = config.source()
@@ -277,14 +282,30 @@ class GloveNode(Node):
 
     # ----------------------------------------------------------------- lifecycle
 
-    def _declare(self, session: Session) -> list[Publisher]:
-        self._publisher = declare_publisher(session, self.config.keys.glove_joints, GLOVE)
-        self._closing = declare_publisher(session, self.config.keys.glove_joints, GLOVE_CLOSING)
-        log.info(
-            "glove: publishing %s at %g Hz on %s",
-            self._source.name, self._rate_hz, self.config.keys.glove_joints,
-        )  # fmt: skip
-        return [self._publisher, self._closing]
+    def _declare(self, session: Session) -> list[Publisher | RosParticipant]:
+        keys, ros = self.config.keys, self.config.ros2
+        handles: list[Publisher | RosParticipant]
+        if ros is None:
+            where = keys.glove_joints
+            self._publisher = declare_publisher(session, where, GLOVE)
+            self._closing = declare_publisher(session, where, GLOVE_CLOSING)
+            handles = [self._publisher, self._closing]
+        else:
+            where = ros.topic(ros.glove_topic, keys.hand)
+            participant = RosParticipant(session, ros.node_name("glove", keys.hand))
+            self._publisher = participant.publisher(where, JOINT_STATE, GLOVE)
+            self._closing = participant.publisher(where, JOINT_STATE, GLOVE_CLOSING)
+            handles = [participant]
+        log.info("glove: publishing %s at %g Hz on %s", self._source.name, self._rate_hz, where)
+        return handles
+
+    def _encode(self, theta: np.ndarray, seq: int, t_source: float) -> bytes:
+        """The message of one tick: JSON (REFERENCE.md section 9), or a ROS 2 JointState."""
+        if self.config.ros2 is not None:
+            return encode_joint_state(JOINT_NAMES, theta, time.time_ns())
+        return encode_joints(
+            theta, stamp=time.time(), seq=seq, extra={"t_source": t_source}, with_names=self.config.with_names
+        )
 
     # ----------------------------------------------------------------- control (any thread)
 
@@ -370,12 +391,12 @@ class GloveNode(Node):
                 theta = blend_from + float(minimum_jerk(np.asarray(s))) * (theta - blend_from)
         return theta, t, ended
 
-    def _publish(self, publisher: Publisher, theta: np.ndarray, t_source: float, seq: int, now: float) -> bool:
+    def _publish(
+        self, publisher: Publisher | RosPublisher, theta: np.ndarray, t_source: float, seq: int, now: float
+    ) -> bool:
         """Put one sample; False (counted, logged at a limited rate) when it cannot be encoded."""
         try:
-            payload = encode_joints(
-                theta, stamp=time.time(), seq=seq, extra={"t_source": t_source}, with_names=self.config.with_names
-            )
+            payload = self._encode(theta, seq, t_source)
         except HandmapError as e:
             with self._lock:
                 self._errors += 1
