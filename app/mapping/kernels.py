@@ -43,8 +43,9 @@ KIN = SM + N_JOINTS * MAX_JOINTS
 DH, CHAIN = 0.0, 1.0
 STATS = 6  # per frame: D, D_k1 (weighted), iterations, evaluations, D, D_k1 (unweighted)
 
-FIXED, GOLDEN, REFINED, NELDER_MEAD, EXHAUSTIVE = 0, 1, 2, 3, 4
-METHODS = {"fixed": FIXED, "golden": GOLDEN, "refined": REFINED, "nelder_mead": NELDER_MEAD, "exhaustive": EXHAUSTIVE}
+FIXED, GOLDEN, REFINED, NELDER_MEAD, EXHAUSTIVE, LEVENBERG = 0, 1, 2, 3, 4, 5
+METHODS = {"fixed": FIXED, "golden": GOLDEN, "refined": REFINED, "nelder_mead": NELDER_MEAD, "exhaustive": EXHAUSTIVE,
+           "levenberg": LEVENBERG}  # fmt: skip
 
 EXHAUSTIVE_GRID = 11  # points per coefficient of the exhaustive grid (11^n points)
 EXHAUSTIVE_STARTS = 8  # Nelder-Mead refinements from the best grid points (and from golden's result)
@@ -53,6 +54,10 @@ REFINED_STEP = 0.05  # refined's initial simplex edge, as a fraction of the boun
 NM_XTOL = 1e-3  # real-time Nelder-Mead stops when the simplex spans less than this in every k ...
 NM_XTOL_EXHAUSTIVE = 1e-6  # ... the reference's refinement when it spans less than this ...
 NM_MAX_EVALS = 2000  # ... or after this many evaluations
+LM_MAX_EVALS = 60  # levenberg's evaluations per finger at most (golden's are 11 per joint, 44 for 4 joints)
+LM_STEP = 1e-4  # levenberg's finite-difference step, as a fraction of the bound width
+LM_XTOL = 1e-4  # levenberg stops when a step moves every k less than this fraction of its bound width
+LM_DAMPING = 1e-3  # levenberg's first damping, relative to the mean curvature
 
 
 def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, weights, width):
@@ -95,13 +100,28 @@ def mapped_cost(k, F, work, th, q) -> float:
 
 
 @njit(cache=True, nogil=True)
+def _point_delta(F, work, i: int, c: int) -> float:
+    """Coordinate c of the normalized robot point i minus the human one, the robot's in work (5, 3) [m]."""
+    return work[i, c] * F[SR + 3 * i + c] + F[OR + 3 * i + c] - F[HH + 3 * i + c]
+
+
+@njit(cache=True, nogil=True)
 def _point_error(F, work, i: int) -> float:
     """Squared normalized distance of the finger's point i, the robot's in work (5, 3) [m]."""
     s = 0.0
     for c in range(3):
-        d = work[i, c] * F[SR + 3 * i + c] + F[OR + 3 * i + c] - F[HH + 3 * i + c]
+        d = _point_delta(F, work, i, c)
         s += d * d
     return s
+
+
+@njit(cache=True, nogil=True)
+def _residuals_into(F, work, r) -> None:
+    """r (15,) = sqrt(w_i) (normalized robot point i - human point i): sum(r**2) is mapped_cost."""
+    for i in range(5):
+        sw = np.sqrt(F[W + i])
+        for c in range(3):
+            r[3 * i + c] = sw * _point_delta(F, work, i, c)
 
 
 @njit(cache=True, nogil=True)
@@ -294,6 +314,121 @@ def nelder_mead_from(k, kb, F, work, th, q) -> tuple[int, int]:
 
 
 @njit(cache=True, nogil=True)
+def _solve_damped(A, g, damping: float, L, step) -> None:
+    """step (n,) = -(A + damping I)^-1 g for the symmetric positive semi-definite A (n, n), by Cholesky
+    into the lower triangle of L (n, n)."""
+    n = g.shape[0]
+    for i in range(n):
+        for j in range(i + 1):
+            s = A[i, j] + (damping if i == j else 0.0)
+            for m in range(j):
+                s -= L[i, m] * L[j, m]
+            L[i, j] = np.sqrt(max(s, 1e-300)) if i == j else s / L[j, j]
+    for i in range(n):  # L y = -g
+        s = -g[i]
+        for m in range(i):
+            s -= L[i, m] * step[m]
+        step[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):  # L^T step = y
+        s = step[i]
+        for m in range(i + 1, n):
+            s -= L[m, i] * step[m]
+        step[i] = s / L[i, i]
+
+
+@njit(cache=True, nogil=True)
+def _descend(k, f: float, kb, max_evals: int, vec, mat, F, work, th, q) -> tuple[float, int, int]:
+    """Levenberg-Marquardt steps on one finger's 15 residuals (_residuals_into) from k (n,) inside kb
+    (n, 2) with cost f, each step projected into the box and taken only if it lowers the cost;
+    forward-difference Jacobians (n evaluations each), at most max_evals evaluations. k receives the
+    lowest point. vec (30 + 3n,), mat (15 + 2n, n) scratch. (its cost, iterations, evaluations)."""
+    n = k.shape[0]
+    r, rt, g, step, trial = vec[:15], vec[15:30], vec[30 : 30 + n], vec[30 + n : 30 + 2 * n], vec[30 + 2 * n :]
+    J, A, L = mat[:15], mat[15 : 15 + n], mat[15 + n :]
+    mapped_cost(k, F, work, th, q)
+    _residuals_into(F, work, r)
+    evals, iters, damping = 1, 0, LM_DAMPING
+    while evals + n + 1 <= max_evals:
+        for j in range(n):
+            h = LM_STEP * (kb[j, 1] - kb[j, 0])
+            if k[j] + h > kb[j, 1]:
+                h = -h
+            kj = k[j]
+            k[j] = kj + h
+            mapped_cost(k, F, work, th, q)
+            _residuals_into(F, work, rt)
+            k[j] = kj
+            for m in range(15):
+                J[m, j] = (rt[m] - r[m]) / h
+        evals += n
+        scale = 0.0
+        for i in range(n):
+            s = 0.0
+            for m in range(15):
+                s += J[m, i] * r[m]
+            g[i] = s
+            for j in range(n):
+                s = 0.0
+                for m in range(15):
+                    s += J[m, i] * J[m, j]
+                A[i, j] = s
+            scale += A[i, i] / n
+        if scale <= 0.0:
+            break  # D is flat around k in every coordinate
+        accepted, moved = False, 0.0
+        while evals < max_evals:
+            _solve_damped(A, g, damping * scale, L, step)
+            for i in range(n):
+                trial[i] = k[i] + step[i]
+            _clip_box(trial, kb)
+            ft = mapped_cost(trial, F, work, th, q)
+            evals += 1
+            if ft < f:
+                accepted = True
+                for i in range(n):
+                    moved = max(moved, abs(trial[i] - k[i]) / (kb[i, 1] - kb[i, 0]))
+                _copy(k, trial)
+                f = ft
+                _residuals_into(F, work, r)
+                damping = max(damping * 0.3, 1e-9)
+                break
+            damping *= 10.0
+        iters += 1
+        if not accepted or moved < LM_XTOL:
+            break
+    return f, iters, evals
+
+
+@njit(cache=True, nogil=True)
+def levenberg(k, kb, F, work, th, q) -> tuple[int, int]:
+    """Levenberg-Marquardt (_descend) from k (n,) clipped into kb (n, 2), then each coordinate alone
+    probed at both its bounds; a lower probe starts a second descent. k receives k*; at most
+    LM_MAX_EVALS evaluations. (iterations, evaluations)."""
+    n = k.shape[0]
+    vec, mat = np.empty(30 + 3 * n), np.empty((15 + 2 * n, n))
+    _clip_box(k, kb)
+    f = mapped_cost(k, F, work, th, q)
+    f, iters, evals = _descend(k, f, kb, LM_MAX_EVALS - 1 - 2 * n, vec, mat, F, work, th, q)
+    evals += 1
+    best_j, best_x, best_f = -1, 0.0, f
+    for j in range(n):
+        kj = k[j]
+        for side in range(2):
+            k[j] = kb[j, side]
+            fp = mapped_cost(k, F, work, th, q)
+            if fp < best_f:
+                best_j, best_x, best_f = j, k[j], fp
+        k[j] = kj
+    evals += 2 * n
+    if best_j >= 0:
+        k[best_j] = best_x
+        _, it, ev = _descend(k, best_f, kb, LM_MAX_EVALS - evals, vec, mat, F, work, th, q)
+        iters += it
+        evals += ev
+    return iters, evals
+
+
+@njit(cache=True, nogil=True)
 def refined(k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
     """Golden from the warm start k (n,) or the best coarse grid point, whichever is lower, then
     Nelder-Mead; k receives k*. (iterations, evaluations)."""
@@ -398,6 +533,8 @@ def _kernel(method: int):
                     it, ev = nelder_mead_from(x, xb, F, work, y, q[t])
                 elif method == REFINED:
                     it, ev = refined(x, xb, eps, sweeps, F, work, y, q[t])
+                elif method == LEVENBERG:
+                    it, ev = levenberg(x, xb, F, work, y, q[t])
                 else:
                     it, ev = exhaustive(x, xb, eps, sweeps, F, work, y, q[t])
                 iters += it
