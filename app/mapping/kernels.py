@@ -56,7 +56,7 @@ NM_XTOL_EXHAUSTIVE = 1e-6  # ... the reference's refinement when it spans less t
 NM_MAX_EVALS = 2000  # ... or after this many evaluations
 LM_MAX_EVALS = 60  # levenberg's evaluations per finger at most (golden's are 11 per joint, 44 for 4 joints)
 LM_STEP = 1e-4  # levenberg's finite-difference step, as a fraction of the bound width
-LM_XTOL = 1e-4  # levenberg stops when a step moves every k less than this fraction of its bound width
+LM_FTOL = 1e-6  # levenberg stops when a step lowers the cost by less than this fraction
 LM_DAMPING = 1e-3  # levenberg's first damping, relative to the mean curvature
 
 
@@ -78,12 +78,11 @@ def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_boun
 
 
 @njit(cache=True, nogil=True)
-def mapped_cost(k, F, work, th, q) -> float:
-    """Weighted squared normalized distance sum_i w_i d_i^2 of one finger's 5 points for coefficients
-    k (n,), clipping included; work then holds the robot points (`plain_cost` reads them).
+def robot_points(k, F, work, th, q) -> None:
+    """The finger's robot points into work (5, 3) [m] for coefficients k (n,), clipping included.
 
-    work (5, 3) scratch; th (n,) receives the finger's robot angles theta_r = clip(k s + b) [rad];
-    q (n_command,) the command vector a chain reads (its driven entries are written here).
+    th (n,) receives the finger's robot angles theta_r = clip(k s + b) [rad]; q (n_command,) the
+    command vector a chain reads (its driven entries are written here).
     """
     for i in range(k.shape[0]):
         th[i] = min(max(k[i] * F[SV + i] + F[OFS + i], F[LIM + 2 * i]), F[LIM + 2 * i + 1])
@@ -93,6 +92,13 @@ def mapped_cost(k, F, work, th, q) -> float:
         for i in range(k.shape[0]):
             q[int(F[IDX + i])] = th[i]
         chain_points_into(F[KIN:], q, work)
+
+
+@njit(cache=True, nogil=True)
+def mapped_cost(k, F, work, th, q) -> float:
+    """Weighted squared normalized distance sum_i w_i d_i^2 of one finger's 5 points for coefficients
+    k (n,) (robot_points: work, th and q as there; `plain_cost` reads work after)."""
+    robot_points(k, F, work, th, q)
     s = 0.0
     for i in range(5):
         s += F[W + i] * _point_error(F, work, i)
@@ -116,12 +122,18 @@ def _point_error(F, work, i: int) -> float:
 
 
 @njit(cache=True, nogil=True)
-def _residuals_into(F, work, r) -> None:
-    """r (15,) = sqrt(w_i) (normalized robot point i - human point i): sum(r**2) is mapped_cost."""
+def residuals(k, F, work, th, q, r) -> float:
+    """r (15,) = sqrt(w_i) (normalized robot point i - human point i) for coefficients k (n,)
+    (robot_points: work, th and q as there); returns sum(r**2), mapped_cost."""
+    robot_points(k, F, work, th, q)
+    s = 0.0
     for i in range(5):
         sw = np.sqrt(F[W + i])
         for c in range(3):
-            r[3 * i + c] = sw * _point_delta(F, work, i, c)
+            d = sw * _point_delta(F, work, i, c)
+            r[3 * i + c] = d
+            s += d * d
+    return s
 
 
 @njit(cache=True, nogil=True)
@@ -337,29 +349,57 @@ def _solve_damped(A, g, damping: float, L, step) -> None:
 
 
 @njit(cache=True, nogil=True)
-def _descend(k, f: float, kb, max_evals: int, vec, mat, F, work, th, q) -> tuple[float, int, int]:
-    """Levenberg-Marquardt steps on one finger's 15 residuals (_residuals_into) from k (n,) inside kb
-    (n, 2) with cost f, each step projected into the box and taken only if it lowers the cost;
-    forward-difference Jacobians (n evaluations each), at most max_evals evaluations. k receives the
-    lowest point. vec (30 + 3n,), mat (15 + 2n, n) scratch. (its cost, iterations, evaluations)."""
+def _blocked_side(k, kb, F, j: int) -> float:
+    """The direction (+1, -1; 0: neither) in which moving k_j (k (n,), box kb (n, 2)) gains nothing:
+    out of the box, or along a clipping plateau, where k_j s_j + b_j is past a robot limit. First moves
+    k_j to the plateau's edge if it is inside one: theta_r, and so the cost, stay as they were."""
+    s, b = F[SV + j], F[OFS + j]
+    lo, hi = F[LIM + 2 * j], F[LIM + 2 * j + 1]
+    if s != 0.0:
+        raw = k[j] * s + b
+        if raw > hi:
+            k[j] = min(max((hi - b) / s, kb[j, 0]), kb[j, 1])
+        elif raw < lo:
+            k[j] = min(max((lo - b) / s, kb[j, 0]), kb[j, 1])
+        raw = k[j] * s + b
+        if raw >= hi:
+            return 1.0 if s > 0.0 else -1.0
+        if raw <= lo:
+            return -1.0 if s > 0.0 else 1.0
+    if k[j] >= kb[j, 1]:
+        return 1.0
+    if k[j] <= kb[j, 0]:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True, nogil=True)
+def _descend(k, kb, max_evals: int, vec, mat, F, work, th, q) -> tuple[float, int, int]:
+    """Levenberg-Marquardt steps on one finger's 15 residuals from k (n,) inside kb (n, 2), each step
+    projected into the box and taken only if it lowers the cost; forward-difference Jacobians (n
+    evaluations each, away from a bound or a clipping plateau; a coordinate whose descent points
+    into one is held), at most max_evals evaluations. k receives the lowest point. vec (30 + 3n,),
+    mat (15 + 2n, n) scratch. (its cost, iterations, evaluations)."""
     n = k.shape[0]
     r, rt, g, step, trial = vec[:15], vec[15:30], vec[30 : 30 + n], vec[30 + n : 30 + 2 * n], vec[30 + 2 * n :]
     J, A, L = mat[:15], mat[15 : 15 + n], mat[15 + n :]
-    mapped_cost(k, F, work, th, q)
-    _residuals_into(F, work, r)
+    f = residuals(k, F, work, th, q, r)
     evals, iters, damping = 1, 0, LM_DAMPING
     while evals + n + 1 <= max_evals:
         for j in range(n):
-            h = LM_STEP * (kb[j, 1] - kb[j, 0])
-            if k[j] + h > kb[j, 1]:
-                h = -h
+            blocked = _blocked_side(k, kb, F, j)
+            h = LM_STEP * (kb[j, 1] - kb[j, 0]) * (-1.0 if blocked > 0.0 else 1.0)
             kj = k[j]
             k[j] = kj + h
-            mapped_cost(k, F, work, th, q)
-            _residuals_into(F, work, rt)
+            residuals(k, F, work, th, q, rt)
             k[j] = kj
+            s = 0.0
             for m in range(15):
                 J[m, j] = (rt[m] - r[m]) / h
+                s += J[m, j] * r[m]
+            if blocked * s < 0.0:  # the cost falls towards the blocked side: hold k_j
+                for m in range(15):
+                    J[m, j] = 0.0
         evals += n
         scale = 0.0
         for i in range(n):
@@ -374,27 +414,29 @@ def _descend(k, f: float, kb, max_evals: int, vec, mat, F, work, th, q) -> tuple
                 A[i, j] = s
             scale += A[i, i] / n
         if scale <= 0.0:
-            break  # D is flat around k in every coordinate
-        accepted, moved = False, 0.0
+            break  # no coordinate can lower the cost
+        accepted, gain = False, 0.0
         while evals < max_evals:
             _solve_damped(A, g, damping * scale, L, step)
+            promised = 0.0
             for i in range(n):
                 trial[i] = k[i] + step[i]
+                promised -= 2.0 * g[i] * step[i]  # the first-order fall of the cost
+            if promised < LM_FTOL * f:
+                break  # converged: no step worth an evaluation
             _clip_box(trial, kb)
-            ft = mapped_cost(trial, F, work, th, q)
+            ft = residuals(trial, F, work, th, q, rt)
             evals += 1
             if ft < f:
-                accepted = True
-                for i in range(n):
-                    moved = max(moved, abs(trial[i] - k[i]) / (kb[i, 1] - kb[i, 0]))
+                accepted, gain = True, (f - ft) / f
                 _copy(k, trial)
                 f = ft
-                _residuals_into(F, work, r)
+                _copy(r, rt)
                 damping = max(damping * 0.3, 1e-9)
                 break
             damping *= 10.0
         iters += 1
-        if not accepted or moved < LM_XTOL:
+        if not accepted or gain < LM_FTOL:
             break
     return f, iters, evals
 
@@ -402,27 +444,25 @@ def _descend(k, f: float, kb, max_evals: int, vec, mat, F, work, th, q) -> tuple
 @njit(cache=True, nogil=True)
 def levenberg(k, kb, F, work, th, q) -> tuple[int, int]:
     """Levenberg-Marquardt (_descend) from k (n,) clipped into kb (n, 2), then each coordinate alone
-    probed at both its bounds; a lower probe starts a second descent. k receives k*; at most
-    LM_MAX_EVALS evaluations. (iterations, evaluations)."""
+    probed at its farther bound; the lowest probe, if below, starts a second descent. k receives k*;
+    at most LM_MAX_EVALS evaluations. (iterations, evaluations)."""
     n = k.shape[0]
     vec, mat = np.empty(30 + 3 * n), np.empty((15 + 2 * n, n))
     _clip_box(k, kb)
-    f = mapped_cost(k, F, work, th, q)
-    f, iters, evals = _descend(k, f, kb, LM_MAX_EVALS - 1 - 2 * n, vec, mat, F, work, th, q)
-    evals += 1
+    f, iters, evals = _descend(k, kb, LM_MAX_EVALS - 2 * n, vec, mat, F, work, th, q)
     best_j, best_x, best_f = -1, 0.0, f
     for j in range(n):
         kj = k[j]
         for side in range(2):
             k[j] = kb[j, side]
-            fp = mapped_cost(k, F, work, th, q)
+            fp = residuals(k, F, work, th, q, vec[:15])  # the descent's own arithmetic: equal costs tie
             if fp < best_f:
                 best_j, best_x, best_f = j, k[j], fp
         k[j] = kj
     evals += 2 * n
     if best_j >= 0:
         k[best_j] = best_x
-        _, it, ev = _descend(k, best_f, kb, LM_MAX_EVALS - evals, vec, mat, F, work, th, q)
+        _, it, ev = _descend(k, kb, LM_MAX_EVALS - evals, vec, mat, F, work, th, q)
         iters += it
         evals += ev
     return iters, evals
