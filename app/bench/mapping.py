@@ -28,6 +28,7 @@ VARIANTS: tuple[tuple[str, MapperConfig], ...] = (
     ("fixed", MapperConfig(optimizer="fixed")),
     ("golden", MapperConfig(optimizer="golden")),
     ("golden_3_sweeps", MapperConfig(optimizer="golden", sweeps=3)),
+    ("levenberg", MapperConfig(optimizer="levenberg")),
     ("refined", MapperConfig(optimizer="refined")),
     ("nelder_mead", MapperConfig(optimizer="nelder_mead")),
     ("exhaustive", MapperConfig(optimizer="exhaustive")),

@@ -46,7 +46,7 @@ from app.mapping.weights import AUTO, check_weights, point_weights, weights_labe
 from app.validate import check_fields
 
 OPTIMIZERS = tuple(kernels.METHODS)
-REALTIME_OPTIMIZERS = ("golden", "refined", "nelder_mead", "fixed")
+REALTIME_OPTIMIZERS = ("golden", "levenberg", "refined", "nelder_mead", "fixed")
 
 
 K_LIMIT = 100.0  # |k| bound: k = 100 turns 1 deg into 100 deg; at +-1.7e308 the search overflowed to NaN
@@ -90,7 +90,7 @@ class MapperConfig:
     hi: tuple[float, ...] = ()  # upper bound of each k (empty: the robot's own, 1.5 for D-H)
     eps: float = 0.01  # golden section stops when the bracket is narrower than this
     sweeps: int = 1  # coordinate-wise passes over abd, mcp, pip, dip per cycle
-    optimizer: str = "golden"  # golden (the seed's), refined, nelder_mead, exhaustive, fixed
+    optimizer: str = "golden"  # golden (the seed's), levenberg, refined, nelder_mead, exhaustive, fixed
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
     offsets: tuple[float, ...] = ()  # b of theta_r = k theta_h + b [rad], within +-pi (empty: the robot's own)
     warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)
