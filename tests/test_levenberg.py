@@ -55,7 +55,7 @@ def test_levenberg_leaves_a_clipping_plateau(human, robot):
     mapper.set_config(MapperConfig(optimizer="levenberg"))  # the warm start stays deep on the plateau
     assert mapper.k[17] >= 1.3
     result = mapper.step(theta)
-    assert result.k[17] < 1.11 and result.D < result.D_k1
+    assert result.k[17] < 1.11 and result.D_k1 > result.D
 
 
 @pytest.mark.parametrize("warm_start", [True, False])
