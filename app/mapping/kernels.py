@@ -3,7 +3,7 @@
 A whole cycle (or a whole trajectory) runs inside one compiled call, so the online path pays the
 Python call overhead once. There is one such kernel per optimizer (`MAP_FRAMES[METHODS[name]]`),
 each compiled with that optimizer's code alone and for one signature (`MAP_FRAMES_SIGNATURE`,
-`compile_kernel`): a first start compiles the optimizer it runs (seconds), not all five. Each
+`compile_kernel`): a first start compiles the optimizer it runs (seconds), not all six. Each
 finger is one per-finger problem, a packed row F (see `pack_finger`); the
 kernels never know which robot it is, only which kinematics family its row holds:
   F[KIND]          DH (closed-form D-H finger, app/hands/kinematics.py) or CHAIN (URDF chain, app/hands/chain.py)
@@ -444,7 +444,7 @@ def _descend(k, kb, max_evals: int, vec, mat, F, work, th, q) -> tuple[float, in
 @njit(cache=True, nogil=True)
 def levenberg(k, kb, F, work, th, q) -> tuple[int, int]:
     """Levenberg-Marquardt (_descend) from k (n,) clipped into kb (n, 2), then each coordinate alone
-    probed at its farther bound; the lowest probe, if below, starts a second descent. k receives k*;
+    probed at both its bounds; the lowest probe, if below, starts a second descent. k receives k*;
     at most LM_MAX_EVALS evaluations. (iterations, evaluations)."""
     n = k.shape[0]
     vec, mat = np.empty(30 + 3 * n), np.empty((15 + 2 * n, n))
