@@ -234,6 +234,19 @@ def test_the_weights_dropdown_and_a_finger_slider_reach_the_mapper(client, stack
     assert pump(page, lambda: page.locator("input[value='power']").count() > 0)
 
 
+def test_levenberg_is_one_click_away_in_the_optimizer_dropdown(client, stack, observer):
+    """Picking levenberg in the page puts it on mapper/config, and the mapper's cycles run it."""
+    page = client.page
+    try:
+        page.locator("input[value='golden']").first.click()
+        page.get_by_role("option", name="levenberg", exact=True).click()
+        assert pump(page, lambda: config_over_zenoh(observer, stack)["optimizer"] == "levenberg"), "not applied"
+        assert pump(page, lambda: stack.mapper.last_cycle().config.optimizer == "levenberg")  # type: ignore[union-attr]
+    finally:
+        stack.mapper.update_config({"optimizer": "golden"})
+    assert pump(page, lambda: page.locator("input[value='golden']").count() > 0)
+
+
 def test_switching_the_demo_motion_changes_the_glove_stream(client, stack, observer):
     page = client.page
     keys = stack.config.keys
