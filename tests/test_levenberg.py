@@ -32,6 +32,17 @@ def test_levenberg_reaches_exhaustive_on_every_cold_posture(human, robot):
     assert np.all(lm.evaluations <= CAP)
 
 
+@pytest.mark.parametrize(("lo", "hi"), [(0.5, 1.5), (-3.0, 3.0), (0.1, 5.0)])
+def test_levenberg_stays_under_its_evaluation_cap_and_inside_its_bounds(human, robot, lo, hi):
+    """Postures beyond the range of motion, wide k boxes, cold starts: every cycle within the cap
+    (it ran up to 211 of 300 here), every k in its box."""
+    theta = random_postures(human, 200, seed=6, margin=0.5)
+    config = MapperConfig(optimizer="levenberg", lo=lo, hi=hi, warm_start=False)
+    batch = Mapper(human, robot, config).map_trajectory(theta)
+    assert np.all(batch.evaluations <= CAP)
+    assert np.all(batch.k >= lo) and np.all(batch.k <= hi)
+
+
 @needs_recorded_hand
 def test_levenberg_within_a_tenth_of_a_percent_of_exhaustive_on_recorded_motion(human, robot):
     """Warm-started along 200 frames of the recorded hand: mean D within 0.1% of exhaustive's, fewer

@@ -462,9 +462,10 @@ def levenberg(k, kb, F, work, th, q) -> tuple[int, int]:
     evals += 2 * n
     if best_j >= 0:
         k[best_j] = best_x
-        _, it, ev = _descend(k, kb, LM_MAX_EVALS - evals, vec, mat, F, work, th, q)
-        iters += it
-        evals += ev
+        if LM_MAX_EVALS - evals > n + 1:  # room for a Jacobian and a step
+            _, it, ev = _descend(k, kb, LM_MAX_EVALS - evals, vec, mat, F, work, th, q)
+            iters += it
+            evals += ev
     return iters, evals
 
 
