@@ -129,7 +129,7 @@ def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
     assert pump(page, lambda: stack.glove.status().paused), "Pause did not reach the glove"
     page.get_by_role("tab", name="Record").click()
     text = body_text(page)
-    for label in ("handmap-<time>.csv", "Record", "Stop and save"):
+    for label in ("handmap-<time>.mcap", "Record", "Stop and save"):
         assert label in text, label
     assert "record to" not in text  # no path box: the server names the file
     page.get_by_role("tab", name="View").click()
