@@ -57,7 +57,9 @@ def run(args: argparse.Namespace) -> int:
     def on_signal(signum: int, frame: FrameType | None) -> None:
         stop.set()
 
-    previous = signal.signal(signal.SIGTERM, on_signal)
+    # Ctrl-C as SIGTERM: it sets `stop` instead of raising KeyboardInterrupt wherever the main thread is
+    # (inside the MCAP writer, under the recorder's lock), so the file is always finished.
+    previous = {signum: signal.signal(signum, on_signal) for signum in (signal.SIGINT, signal.SIGTERM)}
     session = open_session(config)
     recorder = StreamRecorder(session, keys, joints, file).start()
     print(f"recording {keys.everything} from {config.describe()} to {path} (Ctrl-C stops)", flush=True)
@@ -70,11 +72,10 @@ def run(args: argparse.Namespace) -> int:
                 last_status = time.monotonic()
                 s = recorder.status()
                 log.info("record: %d messages (%.1f s) to %s", s.messages, s.seconds, path)
-    except KeyboardInterrupt:
-        pass
     finally:
         summary = recorder.stop()
         session.close()
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     print(f"recorded {summary.messages} messages over {summary.seconds:.1f} s to {path}:\n{summary.describe()}")
     return 0
