@@ -74,18 +74,32 @@ def demo_motion(human: HandModel) -> np.ndarray:
 
 def cycle_times(mapper: Mapper, theta: np.ndarray, cycles: int) -> tuple[np.ndarray, list]:
     """Time mapper.step (Python call included) over theta (T, 20), repeated to `cycles` calls."""
-    mapper.reset()
-    for row in theta[:20]:  # compile and warm the caches
-        mapper.step(row)
-    mapper.reset()
-    times, results = np.empty(cycles), []
-    for i in range(cycles):
-        t0 = time.perf_counter()
-        result = mapper.step(theta[i % len(theta)])
-        times[i] = time.perf_counter() - t0
-        if i < len(theta):
-            results.append(result)
+    times, results = interleaved_cycle_times({"": mapper}, theta, cycles)[""]
     return times, results
+
+
+def interleaved_cycle_times(mappers: dict[str, Mapper], theta: np.ndarray, cycles: int) -> dict[str, tuple]:
+    """Time each mapper's step on the same frames, taking turns frame by frame (the order rotating), so
+    that whatever else the machine runs slows every mapper alike: name -> ((cycles,) step times [s],
+    the results of the first len(theta) cycles)."""
+    names = list(mappers)
+    for mapper in mappers.values():  # compile and warm the caches
+        mapper.reset()
+        for row in theta[:20]:
+            mapper.step(row)
+        mapper.reset()
+    times = {name: np.empty(cycles) for name in names}
+    results: dict[str, list] = {name: [] for name in names}
+    for i in range(cycles):
+        row = theta[i % len(theta)]
+        for j in range(len(names)):
+            name = names[(i + j) % len(names)]
+            t0 = time.perf_counter()
+            result = mappers[name].step(row)
+            times[name][i] = time.perf_counter() - t0
+            if i < len(theta):
+                results[name].append(result)
+    return {name: (times[name], results[name]) for name in names}
 
 
 def mapping_benchmark(
@@ -95,7 +109,11 @@ def mapping_benchmark(
     robot: str = "seed_robot",
     cycles: int = 20000,
 ) -> dict:
-    """All mapping figures as a JSON-ready dict (cycle times per optimizer, evaluations, batch rate, quality)."""
+    """All mapping figures as a JSON-ready dict (cycle times per optimizer, evaluations, batch rate, quality).
+
+    The real-time optimizers are timed interleaved (interleaved_cycle_times), so their ratios hold on a
+    busy machine; `exhaustive`, a reference far slower than a control cycle, maps each frame once on its own.
+    """
     h, r = load_hand(human), load_hand(robot)
     t0 = time.perf_counter()
     mapper = Mapper(h, r)
@@ -103,29 +121,35 @@ def mapping_benchmark(
     motion = BenchMotion.load(h, keypoints, trajectory)
     theta = motion.theta
     out: dict = {"human": human, "robot": robot, "motion": motion.source, "frames": len(theta),
-                 "mapper_setup_s": setup_s, "optimizers": {}}  # fmt: skip
-    for name, config in VARIANTS:
-        mapper.set_config(config)
-        n = len(theta) if name == "exhaustive" else max(cycles, len(theta))
-        times, results = cycle_times(mapper, theta, n)
+                 "mapper_setup_s": setup_s, "timing": "interleaved", "optimizers": {}}  # fmt: skip
+    mappers = {name: Mapper(h, r, config) for name, config in VARIANTS if name != "exhaustive"}
+    timed = interleaved_cycle_times(mappers, theta, max(cycles, len(theta)))
+    mapper.set_config(dict(VARIANTS)["exhaustive"])
+    timed["exhaustive"] = cycle_times(mapper, theta, len(theta))
+    for name, _ in VARIANTS:
+        times, results = timed[name]
         D = np.array([res.D for res in results])
         D_k1 = np.array([res.D_k1 for res in results])
+        evals = np.array([res.evaluations for res in results])
         out["optimizers"][name] = {
-            "cycles": n,
+            "cycles": len(times),
             "mean_D": float(D.mean()),
             "mean_D_k1": float(D_k1.mean()),
-            "evaluations_per_cycle": float(np.mean([res.evaluations for res in results])),
+            "evaluations_per_cycle": float(evals.mean()),
+            "evaluations_p99": float(np.percentile(evals, 99)),
             **percentiles_us(times),
         }
         if name == "golden":
-            evals = np.array([res.evaluations for res in results])
             out["golden_evaluations_per_joint"] = float(evals.mean() / 20)
             out["golden_iterations_per_joint"] = float(np.mean([res.iterations for res in results]) / 20)
     fixed = out["optimizers"]["fixed"]["mean_D"]
     best = out["optimizers"]["exhaustive"]["mean_D"]
+    golden = out["optimizers"]["golden"]
     for stats in out["optimizers"].values():
         stats["reduction_vs_fixed_pct"] = 100.0 * (1.0 - stats["mean_D"] / fixed)
         stats["above_exhaustive_pct"] = 100.0 * (stats["mean_D"] / best - 1.0)
+        stats["median_vs_golden"] = stats["median_us"] / golden["median_us"]
+        stats["p99_vs_golden"] = stats["p99_us"] / golden["p99_us"]
     mapper.set_config(MapperConfig())
     tiled = np.tile(theta, (int(np.ceil(50000 / len(theta))), 1))
     mapper.map_trajectory(tiled[:100])
@@ -139,14 +163,15 @@ def format_mapping(result: dict) -> str:
     """Human-readable table of mapping_benchmark's result."""
     lines = [
         f"mapping {result['human']} -> {result['robot']} on {result['frames']} frames of {result['motion']} "
-        f"(mapper setup {result['mapper_setup_s']:.2f} s)",
+        f"(mapper setup {result['mapper_setup_s']:.2f} s; real-time optimizers timed interleaved, frame by frame)",
         f"{'optimizer':16s} {'mean D':>8s} {'vs fixed':>9s} {'vs exh.':>8s} {'evals':>7s} "
-        f"{'median':>9s} {'p99':>9s} {'max':>9s}",
+        f"{'median':>9s} {'p99':>9s} {'max':>9s} {'median/p99 vs golden':>21s}",
     ]
     for name, s in result["optimizers"].items():
         lines.append(
             f"{name:16s} {s['mean_D']:8.4f} {s['reduction_vs_fixed_pct']:8.1f}% {s['above_exhaustive_pct']:7.2f}% "
-            f"{s['evaluations_per_cycle']:7.0f} {s['median_us']:7.1f}us {s['p99_us']:7.1f}us {s['max_us']:7.0f}us"
+            f"{s['evaluations_per_cycle']:7.0f} {s['median_us']:7.1f}us {s['p99_us']:7.1f}us {s['max_us']:7.0f}us "
+            f"{s['median_vs_golden']:10.2f}x {s['p99_vs_golden']:5.2f}x"
         )
     lines.append(
         f"golden: {result['golden_evaluations_per_joint']:.2f} evaluations and "
