@@ -19,6 +19,8 @@ from app.commands.mapper_options import (
 )
 from app.commands.running import freeze_startup_objects
 from app.dashboard.app import DashboardConfig
+from app.dashboard.assets import DashboardError
+from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
 from app.dashboard.stack import Stack, StackConfig
@@ -55,7 +57,7 @@ def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> S
 
 
 def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
-    """--host, --port, --passcode / --no-passcode, --recordings, --duration."""
+    """--host, --port, --passcode / --no-passcode, --recordings, --duration, --calibrate-profile / -raw."""
     group = p.add_argument_group("dashboard")
     group.add_argument(
         "--host",
@@ -87,6 +89,17 @@ def add_dashboard_arguments(p: argparse.ArgumentParser) -> None:
         "(default: ./recordings)",
     )
     group.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until Ctrl-C)")
+    group.add_argument(
+        "--calibrate-profile",
+        metavar="P",
+        help="show the Calibrate tab for a raw data glove of glove profile P (shipped name or .toml path); "
+        "it saves to <recordings>/calibrations",
+    )
+    group.add_argument(
+        "--calibrate-raw",
+        metavar="KEY",
+        help="the Zenoh key of the glove's raw samples (default: <prefix>/<hand>/glove/raw)",
+    )
 
 
 def dashboard_config_from_args(args: argparse.Namespace) -> DashboardConfig:
@@ -101,7 +114,12 @@ def dashboard_config_from_args(args: argparse.Namespace) -> DashboardConfig:
             flush=True,
         )
     server = ServerConfig(host=args.host, port=args.port, passcode=passcode, no_passcode=args.no_passcode)
-    return DashboardConfig(server=server, recordings=args.recordings)
+    if args.calibrate_raw is not None and args.calibrate_profile is None:
+        raise DashboardError("--calibrate-raw KEY goes with --calibrate-profile P (the glove profile to calibrate)")
+    calibration = None
+    if args.calibrate_profile is not None:
+        calibration = CalibrationConfig(args.calibrate_profile, args.calibrate_raw or "")
+    return DashboardConfig(server=server, recordings=args.recordings, calibration=calibration)
 
 
 def run_stack(config: StackConfig, name: str, log: logging.Logger, duration: float | None = None) -> int:

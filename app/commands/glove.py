@@ -3,7 +3,8 @@
 A data glove goes through a glove profile (`--profile`, REFERENCE.md section 10) and its calibration
 (`--calibration`, from `handmap calibrate`): `--raw FILE.csv` replays a raw recording (or, with
 `--to-csv OUT.csv`, writes its angles as a trajectory CSV instead of publishing), `--listen-raw KEY`
-converts raw samples arriving on a Zenoh key as they come (with `--to-csv`, records them until it stops).
+converts raw samples arriving on a Zenoh key as they come (with `--to-csv`, records them until it stops)
+and takes a new calibration at run time on `<prefix>/<hand>/glove/calibration` (app/glove/listen.py).
 """
 
 from __future__ import annotations
@@ -133,12 +134,18 @@ def listen(args: argparse.Namespace) -> int:
     session = glove_session(args, log)
     out = None if args.to_csv is None else check_writable(args.to_csv)
     keys = keys_from_args(args)
-    node = RawGloveNode(profile, calibration, args.listen_raw, keys, session, args.duration, record=out is not None)
+    node = RawGloveNode(
+        profile, calibration, args.listen_raw, keys, session, args.duration, record=out is not None,
+        calibration_source="" if args.calibration is None else str(args.calibration),
+    )  # fmt: skip
     done = "recorded" if out is not None else "published"
 
     def status() -> str:
         s = node.status()
-        return f"glove: {s.published} {done} (seq {s.seq}); raw: {s.raw.received} received, {s.raw.rejected} rejected"
+        return (
+            f"glove: {s.published} {done} (seq {s.seq}); raw: {s.raw.received} received, {s.raw.rejected} rejected; "
+            f"calibration: {s.calibration}"
+        )
 
     run_node(node, status, log)
     log.info("glove: stopped after %d messages (last seq %d)", node.status().published, node.status().seq)

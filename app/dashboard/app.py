@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from app.dashboard.assets import DashboardError, Theme, load_theme
+from app.dashboard.calibration import CalibrationConfig, CalibrationWizard
 from app.dashboard.camera import CameraPanel
 from app.dashboard.controls import Controls, ControlState, Shared
 from app.dashboard.feed import Feed
@@ -68,6 +69,7 @@ class DashboardConfig:
     recordings: Path = Path("recordings")  # where Record saves, and the recordings (CSV, MCAP) offered for replay
     endpoint: str = ""  # the Zenoh endpoint to show in the status panel
     thresholds: Thresholds = field(default_factory=Thresholds)
+    calibration: CalibrationConfig | None = None  # the Calibrate tab's glove (calibration.py); None: no tab
 
     def __post_init__(self) -> None:
         check_fields(self, DashboardError, may_be_empty=("endpoint",))
@@ -113,6 +115,9 @@ class Dashboard:
         self.keys = keys or mapper.keys
         self.theme = theme or load_theme()
         self.recorder = Recorder(config.recordings, mapper.robot_joints, session, self.keys)
+        self.calibration = None if config.calibration is None else CalibrationWizard(
+            config.calibration, self.keys, mapper.human, config.recordings / "calibrations", session
+        )  # fmt: skip
         self.shared = Shared(
             mapper=mapper,
             glove=glove,
@@ -123,6 +128,7 @@ class Dashboard:
             defaults=mapper.mapper_config,
             passcode=Passcode(config.server.passcode),
             rejects=RejectLog(log, "dashboard controls"),
+            calibration=self.calibration,
         )
         self.state = self.shared.state
         self.controls: dict[int, Controls] = {}  # client id -> its controls (the dashboard thread's)
@@ -169,6 +175,8 @@ class Dashboard:
         self.feed = Feed(self.mapper, self.session, self.keys)
         self.feed.start()
         self.camera.start(self.session)
+        if self.calibration is not None:
+            self.calibration.start()
         self.mapper.add_listener(self.recorder.on_cycle)
         self._thread = threading.Thread(target=self._run, name="dashboard", daemon=True)
         self._thread.start()
@@ -187,6 +195,8 @@ class Dashboard:
             self.mapper.remove_listener(self.recorder.on_cycle)
         self.feed.stop()
         self.camera.stop()
+        if self.calibration is not None:
+            self.calibration.stop()
         if self.recorder.recording:
             self.recorder.stop()
         self._server.stop()

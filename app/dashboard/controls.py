@@ -43,7 +43,7 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import viser
@@ -63,6 +63,9 @@ from app.mapping.normalization import GROUPINGS
 from app.mapping.remote import RemoteMapper
 from app.mapping.weights import AUTO, CUSTOM, WEIGHT_NAMES, focus_weights, point_weights, tip_focus, weights_label
 from app.transport.ratelimit import RejectLog
+
+if TYPE_CHECKING:
+    from app.dashboard.calibration import CalibrationWizard
 
 log = logging.getLogger("app.dashboard")
 
@@ -175,6 +178,7 @@ class Shared:
     defaults: MapperConfig  # what "Reset mapping to defaults" applies
     passcode: Passcode
     rejects: RejectLog  # refused changes, over all clients
+    calibration: CalibrationWizard | None = None  # the Calibrate tab's wizard (calibration.py); None: no tab
 
 
 class Controls:
@@ -303,6 +307,10 @@ class Controls:
             )
             self.record = gui.add_button("Record", color="red")
             self.stop_record = gui.add_button("Stop and save")
+        # ------------------------------------------------------------- calibrate (a raw data glove)
+        self.calibration = (
+            None if shared.calibration is None else shared.calibration.panel(gui, tabs, self.lock, self.notices)
+        )
         # ------------------------------------------------------------- view
         with tabs.add_tab("View", viser.Icon.EYE):
             v, finger = self.state.view()
@@ -533,6 +541,8 @@ class Controls:
         notices_version = self.notices.version
         if notices_version != last_notices:
             self._show_notices(self.notices.notices())
+        if self.calibration is not None:
+            self.calibration.render()
         self._rendered = (config, view_version, notices_version, names)
 
     def sync(self, config: MapperConfig) -> None:

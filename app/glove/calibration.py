@@ -44,6 +44,21 @@ POSES: tuple[str, ...] = (
     "thumb_flex",
     "thumb_ext",
 )
+INSTRUCTIONS: dict[str, str] = {
+    "rest": "hold the hand relaxed and flat, fingers straight and together, thumb beside the index",
+    "fist": "from rest, close a full fist (thumb as it comes), hold it, open back to rest",
+    "spread": "from rest, spread the fingers as wide as they go, fingers straight, hold, back to rest",
+    **{
+        f"{f}_{m}": f"from rest, {'flex' if m == 'flex' else 'extend (bend back)'} the {f} finger alone as far as "
+        "it goes, the others at rest, hold, back to rest"
+        for f in FINGERS[1:]
+        for m in ("flex", "ext")
+    },
+    "thumb_abd": "from rest, move the thumb away from the index (palm flat), hold, back to rest",
+    "thumb_add": "from rest, press the thumb against the side of the index, hold, back to rest",
+    "thumb_flex": "from rest, bend the thumb's joints fully into the palm, hold, back to rest",
+    "thumb_ext": "from rest, stretch the thumb's joints fully back, hold, back to rest",
+}  # pose -> what the operator does (the dashboard's calibration wizard shows it)
 EXTREME_WITHIN = 0.95  # an extreme: the samples at least this fraction of the segment's largest distance
 MOVED_NOISE = 10.0  # a channel moved if its range over the observations exceeds this many noise sigmas
 RCOND = 1e-6  # relative singular value below which a direction of the (column-normalized) fit is open
@@ -328,6 +343,14 @@ def _missing_poses(joint: str, given: list[str], limits_deg: np.ndarray) -> str:
 
 def write_calibration(path: str | Path, profile: GloveProfile, report: CalibrationReport, recording: str) -> None:
     """Write the calibration file (REFERENCE.md section 10) for `profile`, with the report's residuals."""
+    try:
+        Path(path).write_text(calibration_toml(profile, report, recording), encoding="utf-8")
+    except OSError as e:
+        raise GloveProfileError(f"{path}: cannot write: {e.strerror}") from None
+
+
+def calibration_toml(profile: GloveProfile, report: CalibrationReport, recording: str) -> str:
+    """The text of the calibration file for `profile` (recording: what it was fitted on, for its first line)."""
     cal = report.calibration
 
     def key(name: str) -> str:
@@ -355,7 +378,4 @@ def write_calibration(path: str | Path, profile: GloveProfile, report: Calibrati
         lines.append(f"coupling.{joint} = {{ " + ", ".join(f"{key(c)} = {num(w)}" for c, w in weights.items()) + " }")
     lines += ["", "# per joint: rms residual over the poses that fix it [deg]"]
     lines += [f"residual_deg.{j} = {num(r)}" for j, r in report.residual_joint_deg.items()]
-    try:
-        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
-    except OSError as e:
-        raise GloveProfileError(f"{path}: cannot write: {e.strerror}") from None
+    return "\n".join(lines) + "\n"

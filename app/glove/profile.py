@@ -216,7 +216,21 @@ def _joint_source(entry: Any, key: str, channels: list[str], factor: float, fail
 def load_calibration(path: str | Path, profile: GloveProfile) -> Calibration:
     """Read a calibration file written for `profile`; raises GloveProfileError naming the file and the key."""
     path = Path(path)
-    data = read_toml(path)
+    return parse_calibration(read_toml(path), path, profile)
+
+
+def calibration_from_text(text: str, where: str, profile: GloveProfile) -> Calibration:
+    """A calibration file's text (e.g. sent over Zenoh) for `profile`, validated as `load_calibration` does;
+    `where` names its origin in the errors."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise GloveProfileError(f"{where}: not a TOML file: {e}") from None
+    return parse_calibration(data, where, profile)
+
+
+def parse_calibration(data: dict[str, Any], path: str | Path, profile: GloveProfile) -> Calibration:
+    """Validate a calibration's TOML table against `profile`; every error names path and the key."""
     if data.get("profile") != profile.name:
         raise GloveProfileError(
             f"{path}: profile: this calibration is for glove profile {data.get('profile')!r}, not {profile.name!r}; "
@@ -229,19 +243,24 @@ def load_calibration(path: str | Path, profile: GloveProfile) -> Calibration:
     def number(where: str, value: Any) -> float:
         return finite(value, fail, where)
 
+    def table(where: str, value: Any) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise fail(where, f"expected a table, got {value!r}")
+        return value
+
     gains, offsets = {}, {}
-    for ch, entry in data.get("channels", {}).items():
+    for ch, entry in table("channels", data.get("channels", {})).items():
         if ch not in profile.channels:
             raise GloveProfileError(f"{path}: channels.{ch}: unknown channel; valid: {', '.join(profile.channels)}")
         if isinstance(entry, dict) and "gain" in entry:
             gains[ch] = number(f"channels.{ch}.gain", entry["gain"])
             offsets[ch] = number(f"channels.{ch}.offset", entry.get("offset", 0.0))
     coupling: dict[str, dict[str, float]] = {}
-    for joint, weights in data.get("coupling", {}).items():
+    for joint, weights in table("coupling", data.get("coupling", {})).items():
         if joint not in JOINT_NAMES:
             raise GloveProfileError(f"{path}: coupling.{joint}: {UnknownJoint(joint, JOINT_NAMES)}")
         allowed = profile.joints[joint].coupling
-        for ch, w in weights.items():
+        for ch, w in table(f"coupling.{joint}", weights).items():
             if ch not in allowed:
                 couples = ", ".join(allowed) or "nothing"
                 raise GloveProfileError(

@@ -14,6 +14,7 @@ logged at a limited rate by the mailbox that decodes it; it never stops the node
 
 from __future__ import annotations
 
+import csv
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -62,6 +63,20 @@ def read_raw(path: str | Path, profile: GloveProfile, label_column: str | None =
     except TrajectoryFileError as e:
         raise GloveProfileError(str(e)) from None
     return RawRecording(data[:, 0], used, data[:, 1:], labels)
+
+
+def write_raw(path: str | Path, recording: RawRecording, label_column: str = "pose") -> None:
+    """Write a recording as the raw CSV `read_raw` reads: t, its channels and (if labelled) label_column,
+    numbers exactly (repr of each float, so a fit of the file repeats a fit of the recording)."""
+    try:
+        with Path(path).open("w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["t", *recording.channels, *([label_column] if recording.labels is not None else [])])
+            for i, t in enumerate(recording.t):
+                label = [] if recording.labels is None else [recording.labels[i]]
+                writer.writerow([repr(float(t)), *(repr(float(v)) for v in recording.values[i]), *label])
+    except OSError as e:
+        raise GloveProfileError(f"{path}: cannot write: {e.strerror}") from None
 
 
 @dataclass(frozen=True, slots=True)

@@ -55,6 +55,18 @@ class Keys:
         return f"{self.base}/glove/joints"
 
     @property
+    def glove_raw(self) -> str:
+        """A data glove's raw channel samples, device bridge -> raw-glove node and the calibration wizard (the
+        wizard's default; `handmap glove --listen-raw` takes any key)."""
+        return f"{self.base}/glove/raw"
+
+    @property
+    def glove_calibration(self) -> str:
+        """Queryable on the raw-glove node: a get returns its calibration, a get with a calibration file's
+        TOML text applies that one."""
+        return f"{self.base}/glove/calibration"
+
+    @property
     def robot_command(self) -> str:
         """Robot joint set-points, mapper -> robot."""
         return f"{self.base}/robot/command"
