@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import orjson
 
 from app.glove.calibration import POSES, pose_angles
 from app.glove.motions import minimum_jerk
@@ -97,3 +98,15 @@ def synthesize(limits_deg: np.ndarray, reps: int = 4, seed: int = 7, poses: tupl
 
 
 assert set(SENSORS) <= set(PROFILE.channels) and all(j in JOINT_NAMES for s in SENSORS.values() for j in s)
+
+
+def pose_rows(rec: Recording, pose: str, rep: int = 0, after: int = 10) -> np.ndarray:
+    """The rows of one performance of `pose` in repetition `rep` (rest -> pose -> rest) and `after` rest rows
+    that follow it: what an operator's take of the pose holds."""
+    idx = np.flatnonzero((np.array(rec.labels) == pose) & (rec.rep == rep))
+    return np.arange(idx[0], min(idx[-1] + 1 + after, len(rec.t)))
+
+
+def raw_message(rec: Recording, i: int) -> bytes:
+    """Row i as the device bridge sends it (app/glove/raw.py, the "channels" shape)."""
+    return orjson.dumps({"t": float(rec.t[i]), "channels": {c: float(v) for c, v in zip(PROFILE.channels, rec.raw[i])}})

@@ -7,7 +7,9 @@ take is open (`start(pose)` ... `stop()`), each good sample is also appended to 
 the pose from rest and back to rest meanwhile, so the take holds what app/glove/calibration.py observes.
 A pose has at most one take: recording it again replaces it (redo), `skip` drops it. `recording()` joins
 the takes in the order they were recorded, every sample labelled with its pose: the RawRecording that
-`fit_calibration` fits and `write_raw` writes for `handmap calibrate`.
+`fit_calibration` fits and `write_raw` writes for `handmap calibrate`. Its `t` keeps each take's own
+sample times, moved so that every take starts TAKE_GAP_S after the previous one ended (a raw CSV's time
+must increase, and a device's clock may restart between two takes; the fit does not read t).
 
 Thread-safe: samples arrive on a Zenoh thread, start / stop / skip come from GUI callbacks.
 """
@@ -28,6 +30,7 @@ from app.glove.raw import RawRecording, RawSample, raw_decoder
 from app.transport.mailbox import Mailbox, MailboxStats
 
 MIN_TAKE_SAMPLES = 5  # a take with fewer is refused (the device did not send, or Stop came too soon)
+TAKE_GAP_S = 1.0  # the time between two takes in the joined recording [s]
 MAX_TAKE_SAMPLES = 100_000  # samples kept per take (~16 min at 100 Hz); later ones are counted as overflow
 
 
@@ -135,7 +138,12 @@ class PoseRecorder:
         if not takes:
             raise GloveProfileError("no pose recorded yet: record at least rest and the poses of every joint")
         labels = [pose for pose, (t, _) in takes for _ in range(len(t))]
-        t = np.concatenate([t for _, (t, _) in takes])
+        times, end = [], -np.inf
+        for _, (t, _) in takes:  # each take's own times, moved to start TAKE_GAP_S after the previous one ended
+            start = t[0] if end == -np.inf else end + TAKE_GAP_S
+            times.append(t - t[0] + start)
+            end = times[-1][-1]
+        t = np.concatenate(times)
         values = np.concatenate([v for _, (_, v) in takes])
         return RawRecording(t, self.profile.used, values, labels)
 
