@@ -22,6 +22,7 @@ from dashboard_util import (
 )
 
 from app.dashboard.app import DashboardConfig
+from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.server import ServerConfig
 from app.dashboard.stack import Stack
 from app.glove.node import GloveConfig
@@ -39,6 +40,7 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
         server=ServerConfig(host="0.0.0.0", port=free_tcp_port(), passcode=PASSCODE),
         scene_rate_hz=5.0, trail_rate_hz=5.0, plot_rate_hz=1.0,
         recordings=tmp_path_factory.mktemp("recordings"),
+        calibration=CalibrationConfig("cyberglove2"),
     )  # fmt: skip
     with demo_stack(dashboard, robot=None, glove=GloveConfig(motion="pinch_power", rate_hz=30.0, seed=0)) as s:
         yield s
@@ -71,10 +73,14 @@ def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(sta
         locked.send_gui_update("Reset mapping to defaults", {"value": True})
         locked.send_gui_update("Record", {"value": True})
         locked.send_gui_update("motion", {"value": "wave"})
+        locked.send_gui_update("Record pose", {"value": True})
+        locked.send_gui_update("Skip pose", {"value": True})
         assert pump(locked.page, lambda: locked.page.get_by_text("locked: enter the passcode first").count() > 0)
         locked.page.wait_for_timeout(1000)  # room for a change to travel, if one had been made
         assert config_over_zenoh(observer, stack) == config0
         assert not dashboard.recorder.recording and stack.glove.status().source == "pinch_power"
+        calibration = dashboard.calibration.view()
+        assert calibration.recorder.recording is None and calibration.pose == "rest" and not calibration.recorder.skipped
         # the locked page is shown the real value again
         assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.5")
         # the operator: a wrong passcode is refused, the right one unlocks this client only
