@@ -109,4 +109,5 @@ def pose_rows(rec: Recording, pose: str, rep: int = 0, after: int = 10) -> np.nd
 
 def raw_message(rec: Recording, i: int) -> bytes:
     """Row i as the device bridge sends it (app/glove/raw.py, the "channels" shape)."""
-    return orjson.dumps({"t": float(rec.t[i]), "channels": {c: float(v) for c, v in zip(PROFILE.channels, rec.raw[i])}})
+    channels = {c: float(v) for c, v in zip(PROFILE.channels, rec.raw[i], strict=True)}
+    return orjson.dumps({"t": float(rec.t[i]), "channels": channels})

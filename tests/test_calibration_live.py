@@ -152,7 +152,11 @@ def test_the_raw_glove_node_applies_a_calibration_sent_to_it_and_refuses_bad_one
         node = RawGloveNode(PROFILE, None, RAW_KEY, KEYS, SessionConfig(connect=(endpoint(port),)))
         with node:
             ok, body = ask(hub, KEYS.glove_calibration, timeout=deadline_s(30))
-            assert ok and orjson.loads(body) == {"profile": "cyberglove2", "calibration": "profile weights", "applied": 0}
+            assert ok and orjson.loads(body) == {
+                "profile": "cyberglove2",
+                "calibration": "profile weights",
+                "applied": 0,
+            }
             before = node.map
             for bad, why in (
                 (good.replace('profile = "cyberglove2"', 'profile = "manus"'), "for glove profile 'manus'"),

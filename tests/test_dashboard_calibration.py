@@ -119,7 +119,8 @@ def test_the_wizard_records_fits_saves_and_applies_a_calibration(
                 rows = pose_rows(rec, pose)
                 for i in rows:
                     publisher.put(raw_message(rec, i))
-                assert wait_until(lambda n=len(rows): wizard.view().recorder.open_samples == n, timeout=30)
+                n_rows = len(rows)
+                assert wait_until(lambda n=n_rows: wizard.view().recorder.open_samples == n, timeout=30)
                 click("Stop pose", lambda pose=pose: pose in wizard.view().recorder.takes, "the take is not kept")
                 assert wizard.view().recorder.takes[pose] == len(rows)
                 if pose == "spread":  # too early: the thumb is not recorded yet

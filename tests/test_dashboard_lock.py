@@ -80,7 +80,9 @@ def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(sta
         assert config_over_zenoh(observer, stack) == config0
         assert not dashboard.recorder.recording and stack.glove.status().source == "pinch_power"
         calibration = dashboard.calibration.view()
-        assert calibration.recorder.recording is None and calibration.pose == "rest" and not calibration.recorder.skipped
+        assert (
+            calibration.recorder.recording is None and calibration.pose == "rest" and not calibration.recorder.skipped
+        )
         # the locked page is shown the real value again
         assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.5")
         # the operator: a wrong passcode is refused, the right one unlocks this client only
