@@ -24,6 +24,12 @@ def robot() -> HandModel:
     return load_hand("seed_robot")
 
 
+@pytest.fixture(scope="session")
+def limits_deg(human: HandModel) -> np.ndarray:
+    """(20, 2) the default human model's range of motion [deg] (the calibration poses' nominal angles)."""
+    return np.degrees(human.limits)
+
+
 @pytest.fixture(scope="module")
 def browser() -> Iterator[object]:
     """One headless Chromium for the module (each page gets its own context); skips without Playwright."""

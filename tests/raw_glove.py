@@ -39,6 +39,8 @@ SENSORS: dict[str, dict[str, float]] = {
         for joint, ours in (("MPJ", "mcp"), ("PIJ", "pip"), ("DIJ", "dip"))
     },
 }
+# poses that determine every joint of the profile (the single-finger ones left out)
+SUBSET = ("rest", "fist", "spread", "thumb_abd", "thumb_add", "thumb_flex", "thumb_ext")
 FREE_THUMB = {
     "fist": (-10.0, -40.0, -35.0, -20.0),
     "spread": (-20.0, 0.0, 0.0, 0.0),

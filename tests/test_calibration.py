@@ -24,17 +24,11 @@ from app.errors import GloveProfileError
 from app.glove.calibration import fit_calibration, observations, pose_angles, write_calibration
 from app.glove.profile import load_calibration, load_profile
 from app.glove.raw import RawRecording, raw_angles
-from app.hands.model import HandModel
 from app.joints import FINGERS, joint_index
 
 MAX_ERROR_DEG = 5.0  # the stated error: largest |recovered - true| of any joint, any sample of later repetitions
 RMS_ERROR_DEG = 1.0  # and its rms over all joints and samples
 USED = [PROFILE.channels.index(c) for c in PROFILE.used]
-
-
-@pytest.fixture(scope="module")
-def limits_deg(human: HandModel) -> np.ndarray:
-    return np.degrees(human.limits)
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ import orjson
 import pytest
 from deadlines import deadline_s, wait_until
 from node_util import KEYS, recording
-from raw_glove import PROFILE, Recording, pose_rows, raw_message, synthesize
+from raw_glove import PROFILE, SUBSET, Recording, pose_rows, raw_message, synthesize
 from test_calibration import MAX_ERROR_DEG, RMS_ERROR_DEG, USED
 from zenoh_util import endpoint, free_port, session, session_pair, wait_matched
 
@@ -28,17 +28,10 @@ from app.glove.calibration import POSES, calibration_toml, fit_calibration
 from app.glove.listen import RawGloveNode
 from app.glove.pose_recorder import MIN_TAKE_SAMPLES, PoseRecorder
 from app.glove.raw import RawSample, read_raw, write_raw
-from app.hands.model import HandModel
 from app.transport.query import ask
 from app.transport.session import COMMAND, SessionConfig, declare_publisher
 
 RAW_KEY = "lab/cyberglove/raw"
-SUBSET = ("rest", "fist", "spread", "thumb_abd", "thumb_add", "thumb_flex", "thumb_ext")  # determine every joint
-
-
-@pytest.fixture(scope="module")
-def limits_deg(human: HandModel) -> np.ndarray:
-    return np.degrees(human.limits)
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,7 @@ import pytest
 from dashboard_util import PAGE_TIMEOUT_S, body_text, fair_browsers, observer_of, pump
 from deadlines import COLD_START_S, wait_until
 from node_util import recording
-from raw_glove import PROFILE, Recording, pose_rows, raw_message, synthesize
+from raw_glove import PROFILE, SUBSET, Recording, pose_rows, raw_message, synthesize
 from test_calibration import MAX_ERROR_DEG, USED
 from zenoh_util import REPO, wait_matched
 
@@ -35,17 +35,15 @@ from app.dashboard.server import ServerConfig
 from app.dashboard.stack import Stack, StackConfig
 from app.glove.listen import RawGloveNode
 from app.glove.profile import load_calibration
-from app.hands.model import HandModel
 from app.mapping.node import MapperNodeConfig
 from app.transport.session import COMMAND, Session, SessionConfig, declare_publisher, free_tcp_port
 
 pytest.importorskip("playwright.sync_api")
-SUBSET = ("rest", "fist", "spread", "thumb_abd", "thumb_add", "thumb_flex", "thumb_ext")  # determine every joint
 
 
 @pytest.fixture(scope="module")
-def rec(human: HandModel) -> Recording:
-    return synthesize(np.degrees(human.limits), reps=4, seed=7)
+def rec(limits_deg: np.ndarray) -> Recording:
+    return synthesize(limits_deg, reps=4, seed=7)
 
 
 @pytest.fixture(scope="module")
