@@ -70,6 +70,7 @@ class CalibrationConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, DashboardError, may_be_empty=("raw_key",))
+        load_profile(self.profile)  # a GloveProfileError names the shipped profiles
 
 
 @dataclass(frozen=True)
@@ -164,7 +165,7 @@ class CalibrationWizard:
         recording = self.recorder.recording()
         report = fit_calibration(self.profile, recording, self.limits_deg, partial=True)
         with self._lock:
-            self._fit = (report, recording)
+            self._fit, self._saved, self._applied = (report, recording), None, ""  # what was saved is another fit
         return report
 
     def save(self, partial: bool) -> Saved:
