@@ -7,7 +7,8 @@ raw CSV it writes (what `handmap calibrate` reads) and recovers the angles of la
 test_calibration's bounds; a take with too few samples is refused and keeps the old one. Over real
 Zenoh: bad raw samples are counted by reason, never kept; the node applies a good calibration sent to
 its queryable and publishes the true angles, and refuses one for another profile, malformed TOML, text
-that is not UTF-8 and an unknown channel, with the reason, keeping its calibration.
+that is not UTF-8, an unknown channel and a value that is not a number, with the reason, keeping its
+calibration. The options of `handmap serve` / `demo` that show the wizard.
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ from raw_glove import PROFILE, SUBSET, Recording, pose_rows, raw_message, synthe
 from test_calibration import MAX_ERROR_DEG, RMS_ERROR_DEG, USED
 from zenoh_util import endpoint, free_port, session, session_pair, wait_matched
 
+from app.cli import build_parser
+from app.commands.dashboard_options import dashboard_config_from_args
+from app.dashboard.assets import DashboardError
+from app.dashboard.calibration import CalibrationConfig
 from app.errors import GloveProfileError
 from app.glove.calibration import POSES, calibration_toml, fit_calibration
 from app.glove.listen import RawGloveNode
@@ -177,3 +182,16 @@ def test_the_raw_glove_node_applies_a_calibration_sent_to_it_and_refuses_bad_one
     by_t = {float(rec.t[i]): i for i in later}
     error = np.array([np.degrees(m.position) - rec.theta[by_t[m.extra["t_source"]]] for m in got])
     assert np.abs(error).max() < MAX_ERROR_DEG
+
+
+def test_the_wizard_options_of_serve_and_demo() -> None:
+    parser = build_parser()
+    assert dashboard_config_from_args(parser.parse_args(["serve"])).calibration is None
+    config = dashboard_config_from_args(parser.parse_args(["demo", "--calibrate-profile", "cyberglove2"]))
+    assert config.calibration == CalibrationConfig("cyberglove2", "")  # the key: <prefix>/<hand>/glove/raw
+    args = parser.parse_args(["serve", "--calibrate-profile", "manus", "--calibrate-raw", RAW_KEY])
+    assert dashboard_config_from_args(args).calibration == CalibrationConfig("manus", RAW_KEY)
+    with pytest.raises(DashboardError, match="goes with --calibrate-profile P"):
+        dashboard_config_from_args(parser.parse_args(["serve", "--calibrate-raw", RAW_KEY]))
+    with pytest.raises(GloveProfileError, match="shipped: cyberglove2, manus, senseglove_dk1"):
+        dashboard_config_from_args(parser.parse_args(["serve", "--calibrate-profile", "cyberglove3"]))
