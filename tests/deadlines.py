@@ -47,10 +47,17 @@ def browser_timeout_ms(seconds: float = 30.0) -> float:
 
 
 def wait_until(predicate: Callable[[], object], timeout: float = 5.0, step: float = 0.005) -> bool:
-    """Poll predicate every `step` [s] until it is true or deadline_s(timeout) passes; returns its last value."""
+    """Poll predicate every `step` [s] until it is true or deadline_s(timeout) passes; returns its last value.
+
+    A predicate that raises LookupError (`received[-1]` while nothing has arrived yet, seen when a
+    starved process's first message came after the first poll) is not true yet; the last call, at
+    the deadline, lets it raise."""
     deadline = time.monotonic() + deadline_s(timeout)
     while time.monotonic() < deadline:
-        if predicate():
-            return True
+        try:
+            if predicate():
+                return True
+        except LookupError:
+            pass
         time.sleep(step)
     return bool(predicate())
