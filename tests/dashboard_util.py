@@ -55,11 +55,13 @@ def observer_of(stack: Stack) -> Iterator[Session]:
         session.close()
 
 
-def controls_of(stack: Stack):
-    """The controls of the stack dashboard's one browser client (the server's side of its GUI)."""
+def controls_of(stack: Stack, hand: int = 0):
+    """The controls of one hand (default: the first, the only one of a one-hand stack) of the stack
+    dashboard's one browser client (the server's side of its GUI)."""
     assert stack.dashboard is not None
-    assert wait_until(lambda: len(stack.dashboard.controls) == 1), stack.dashboard.controls
-    return next(iter(stack.dashboard.controls.values()))
+    controls = stack.dashboard.hands[hand].controls
+    assert wait_until(lambda: len(controls) == 1), controls
+    return next(iter(controls.values()))
 
 
 def fair_browsers() -> None:

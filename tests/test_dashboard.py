@@ -335,7 +335,7 @@ def _record_and_save(page, stack, suffix: str, tmp_path) -> Path:
     recordings = stack.dashboard.config.recordings
     before = set(recordings.glob(f"*{suffix}"))
     page.get_by_role("button", name="Record", exact=True).click()
-    assert pump(page, lambda: (s := stack.dashboard.recorder.status()) is not None and s.rows >= 100), (
+    assert pump(page, lambda: (s := stack.dashboard.hands[0].recorder.status()) is not None and s.rows >= 100), (
         "nothing is being recorded"
     )
     with page.expect_download(timeout=browser_timeout_ms(60)) as download:
@@ -413,7 +413,7 @@ def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(clie
             )
             assert page.get_by_text("not done", exact=False).count() > 0
             assert stack.glove.status().source == source, f"{name!r} was replayed"
-        assert "outside.csv" not in stack.dashboard.shared.files.names()
+        assert "outside.csv" not in stack.dashboard.files.names()
     finally:
         (recordings / "outside.csv").unlink()
         page.get_by_role("tab", name="Mapping").click()
@@ -426,7 +426,7 @@ def test_an_upload_is_replayed_from_the_server_s_own_temporary_directory(client,
     try:
         page.locator("input[type=file]").set_input_files(str(trajectory))
         assert pump(page, lambda: stack.glove.status().source == "replay:upload-1.csv"), stack.glove.status()
-        uploads = stack.dashboard.shared.uploads.path
+        uploads = stack.dashboard.uploads.path
         assert uploads is not None and (uploads / "upload-1.csv").read_bytes() == trajectory.read_bytes()
         assert pump(page, lambda: page.get_by_text("replaying the upload", exact=False).count() > 0)
     finally:
@@ -444,7 +444,7 @@ def test_the_normalized_view_shows_what_the_mapper_measures(stack):
         cycle = stack.mapper.last_cycle()
         norm = normalization(stack.mapper.human, stack.mapper.robot, cycle.config.grouping)
         frame = SceneFrame(cycle.theta_h, cycle.command, cycle.result.theta_r, None, norm, stack.mapper.human.limits)
-        n_h, n_r = stack.dashboard.scene.normalized_points(frame)
+        n_h, n_r = stack.dashboard.hands[0].scene.normalized_points(frame)
         D = np.sqrt(np.mean(np.sum((n_h - n_r) ** 2, axis=1)))
         assert pytest.approx(cycle.result.D, abs=1e-9) == D
         assert np.all(np.abs(n_h) <= 1 + 1e-9)

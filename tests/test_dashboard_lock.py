@@ -74,7 +74,7 @@ def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(sta
         assert pump(locked.page, lambda: locked.page.get_by_text("locked: enter the passcode first").count() > 0)
         locked.page.wait_for_timeout(1000)  # room for a change to travel, if one had been made
         assert config_over_zenoh(observer, stack) == config0
-        assert not dashboard.recorder.recording and stack.glove.status().source == "pinch_power"
+        assert not dashboard.hands[0].recorder.recording and stack.glove.status().source == "pinch_power"
         # the locked page is shown the real value again
         assert pump(locked.page, lambda: lower_bound_thumb(locked.page).get_attribute("aria-valuenow") == "0.5")
         # the operator: a wrong passcode is refused, the right one unlocks this client only
@@ -86,7 +86,7 @@ def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(sta
         operator.page.get_by_role("button", name="Unlock").click()
         assert pump(operator.page, lambda: operator.page.get_by_text("unlocked").count() > 0)
         assert pump(operator.page, lambda: lower_bound_thumb(operator.page).get_attribute("data-disabled") is None)
-        assert dashboard.shared.passcode.failures == 1
+        assert dashboard.passcode.failures == 1
         thumb = lower_bound_thumb(operator.page)
         thumb.focus()
         thumb.press("ArrowRight")  # 0.5 -> 0.55

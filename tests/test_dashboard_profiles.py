@@ -255,7 +255,7 @@ def test_the_page_draws_the_shadow_hand_s_meshes_and_feature_points(shadow, page
     stack, _ = shadow
     dashboard = stack.dashboard
     # the page got every mesh of the robot (commanded and ghost), under the bodies of the Shadow hand
-    meshes = {m.name for m in (*dashboard.scene.robot_hand.meshes, *dashboard.scene.ghost.meshes)}
+    meshes = {m.name for m in (*dashboard.hands[0].scene.robot_hand.meshes, *dashboard.hands[0].scene.ghost.meshes)}
     assert "/robot/palm/ffknuckle/ffproximal/ffmiddle/ffdistal/mesh" in meshes
     assert pump(page.page, lambda: meshes <= page.mesh_names()), sorted(meshes - page.mesh_names())[:5]
     # its own joints in the plots, the controls and the status
@@ -286,10 +286,10 @@ def test_the_page_draws_the_shadow_hand_s_meshes_and_feature_points(shadow, page
 
     try:
         stack.glove.pause()
-        dashboard.state.set_view(ghost=False, normalized=False, trails="off", errors=False)
+        dashboard.hands[0].state.set_view(ghost=False, normalized=False, trails="off", errors=False)
         assert pump(page.page, robot_in_its_half, timeout=90), "the robot's meshes are not drawn in its half"
         with_points = views[-1]
-        dashboard.state.set_view(points=False)
+        dashboard.hands[0].state.set_view(points=False)
 
         def points_gone() -> bool:
             png = page.view_png()
@@ -300,7 +300,7 @@ def test_the_page_draws_the_shadow_hand_s_meshes_and_feature_points(shadow, page
 
         assert pump(page.page, points_gone, timeout=90), "no feature points of the robot: nothing changed without them"
     finally:
-        dashboard.state.set_view(ghost=True, normalized=True, trails="fingertips", errors=True, points=True)
+        dashboard.hands[0].state.set_view(ghost=True, normalized=True, trails="fingertips", errors=True, points=True)
         stack.glove.resume()
 
 

@@ -12,8 +12,10 @@ from pathlib import Path
 from types import FrameType
 
 from app.commands.mapper_options import (
+    add_hands_argument,
     add_mapper_arguments,
     add_mapper_node_arguments,
+    hands_from_args,
     mapper_config_from_args,
     mapper_node_config_from_args,
 )
@@ -21,8 +23,9 @@ from app.commands.running import freeze_startup_objects
 from app.dashboard.app import DashboardConfig
 from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
-from app.dashboard.stack import Stack, StackConfig
-from app.transport.options import add_ros2_arguments, add_session_arguments, keys_from_args, session_config_from_args
+from app.dashboard.stack import HandNodes, Stack, StackConfig
+from app.transport.keys import Keys
+from app.transport.options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 STATUS_EVERY_S = 10.0
@@ -30,27 +33,32 @@ STATUS_EVERY_S = 10.0
 
 def add_stack_arguments(p: argparse.ArgumentParser, engaged: bool = False) -> None:
     """The options of a stack command: the mapper's, its node's (starting engaged or not), the
-    dashboard's, the Zenoh session's (listening on DEFAULT_ENDPOINT) and ROS 2's."""
+    dashboard's, the Zenoh session's (listening on DEFAULT_ENDPOINT), --hands and ROS 2's."""
     add_mapper_arguments(p)
     add_mapper_node_arguments(p, engaged=engaged)
     add_dashboard_arguments(p)
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
+    add_hands_argument(p)
     add_ros2_arguments(p)
 
 
 def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> StackConfig:
-    """The session, mapper and dashboard of the options; no glove and no robot (a command adds its own).
+    """The session, mapper(s) and dashboard of the options; no glove and no robot (a command adds its
+    own). One hand fills keys and mapper; --hands fills `hands`, one HandNodes per side.
     fallback_listen: may the session listen on a free port when the endpoint is taken."""
-    keys = keys_from_args(args)
+    sides = hands_from_args(args)
+    keys = Keys(args.prefix, sides[0])
+    hands = tuple(HandNodes(k, mapper_node_config_from_args(args, k)) for k in (Keys(args.prefix, s) for s in sides))
     return StackConfig(
         session=session_config_from_args(args),
         fallback_listen=fallback_listen,
         keys=keys,
-        mapper=mapper_node_config_from_args(args, keys),
+        mapper=hands[0].mapper,
         mapper_config=mapper_config_from_args(args),
         glove=None,
         robot=None,
         dashboard=dashboard_config_from_args(args),
+        hands=hands if getattr(args, "hands", None) else (),
     )
 
 
@@ -131,19 +139,22 @@ def run_stack(config: StackConfig, name: str, log: logging.Logger, duration: flo
             wait = STATUS_EVERY_S if deadline is None else min(STATUS_EVERY_S, deadline - time.monotonic())
             if wait <= 0 or stop.wait(wait):
                 break
-            s, cycle, starting = dashboard.stats(), stack.mapper.last_cycle(), stack.mapper.starting()
-            if starting is not None or cycle is None:
-                d = f"mapper not mapping yet: {starting or 'no cycle seen'}"
-            else:
-                d = f"D {cycle.result.D:.4f} (k=1: {cycle.result.D_k1:.4f})"
-            log.info(
-                "%s: %s, %.0f Hz glove, scene %.0f updates/s, %d client(s)",
-                name,
-                d,
-                stack.mapper.glove_rate_hz(),
-                s.update_rate_hz,
-                s.clients,
-            )
+            s = dashboard.stats()
+            for hand in stack.hands:
+                assert hand.mapper is not None
+                cycle, starting = hand.mapper.last_cycle(), hand.mapper.starting()
+                if starting is not None or cycle is None:
+                    d = f"mapper not mapping yet: {starting or 'no cycle seen'}"
+                else:
+                    d = f"D {cycle.result.D:.4f} (k=1: {cycle.result.D_k1:.4f})"
+                log.info(
+                    "%s: %s, %.0f Hz glove, scene %.0f updates/s, %d client(s)",
+                    name if len(stack.hands) == 1 else f"{name} {hand.keys.hand}",
+                    d,
+                    hand.mapper.glove_rate_hz(),
+                    s.update_rate_hz,
+                    s.clients,
+                )
     except KeyboardInterrupt:
         pass
     finally:

@@ -1,7 +1,13 @@
 """`handmap demo`: the whole system: a synthetic glove, the MuJoCo robot and the dashboard on one
 Zenoh peer session listening on tcp/127.0.0.1:7447 (a free port if that is taken), and the mapper in
 a child process joined to it, so an external glove, robot or monitor can join too. Open the printed
-address in a browser."""
+address in a browser.
+
+With `--hands left,right` every hand gets its glove, robot and mapper process, on its own keys.
+`--hands-motion mirrored` (the default) has both gloves play the same motion with the same seed: the 20
+canonical angles mean the same on either hand, so the robot hands move as mirror images of each
+other. `independent` gives the left glove the next seed and starts it half a motion period later
+(a seeded motion without a period, `random`, differs by the seed alone), so the hands differ."""
 
 from __future__ import annotations
 
@@ -11,9 +17,13 @@ from dataclasses import replace
 
 from app.commands.dashboard_options import add_stack_arguments, run_stack, stack_config_from_args
 from app.commands.mapper_options import models_from_args
-from app.glove.motions import MOTIONS
+from app.dashboard.stack import HandNodes
+from app.glove.motions import MOTIONS, make_motion
 from app.glove.node import GloveConfig
 from app.robot.node import RobotNodeConfig
+from app.ros2.participant import RosConfig
+
+HANDS_MOTIONS = ("mirrored", "independent")  # how the demo gloves of two hands move
 
 log = logging.getLogger("app.commands.demo")
 
@@ -25,6 +35,13 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the demo motion (default: 0)")
     p.add_argument("--speed", type=float, default=1.0, help="motion speed, 1 = real time (default: 1)")
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
+    p.add_argument(
+        "--hands-motion",
+        choices=HANDS_MOTIONS,
+        default=HANDS_MOTIONS[0],
+        help="with --hands: mirrored (default): both gloves play the same angles, the robots move as mirror "
+        "images; independent: the left glove plays the next seed, half a period later",
+    )
     add_stack_arguments(p, engaged=True)
     p.set_defaults(func=run)
 
@@ -32,13 +49,27 @@ def register(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run everything until Ctrl-C / SIGTERM (or --duration)."""
     config = stack_config_from_args(args, fallback_listen=args.listen is None and args.zenoh_config is None)
-    keys = config.keys
-    human, robot = models_from_args(args)
-    ros2 = config.mapper.ros2  # with --ros2 the demo's glove and robot speak ROS 2 as well
+    hands = tuple(with_demo_nodes(args, hand, config.mapper.ros2) for hand in config.hand_nodes())
+    if config.hands:
+        config = replace(config, hands=hands)
+    else:
+        config = replace(config, glove=hands[0].glove, robot=hands[0].robot)
+    return run_stack(config, "demo", log, args.duration)
+
+
+def with_demo_nodes(args: argparse.Namespace, hand: HandNodes, ros2: RosConfig | None) -> HandNodes:
+    """hand with its demo glove and MuJoCo robot (with --ros2 they speak ROS 2 as well)."""
+    keys = hand.keys
+    human, robot = models_from_args(args, keys.hand)
+    seed, start_s = args.seed, 0.0
+    if args.hands_motion == "independent" and keys.hand == "left":
+        period = make_motion(args.motion).period
+        seed, start_s = args.seed + 1, 0.0 if period is None else period / 2
     glove = GloveConfig(
-        motion=args.motion, rate_hz=args.rate, seed=args.seed, speed=args.speed, human=human, keys=keys, ros2=ros2
-    )
+        motion=args.motion, rate_hz=args.rate, seed=seed, speed=args.speed, start_s=start_s, human=human, keys=keys,
+        ros2=ros2,
+    )  # fmt: skip
     robot_node = RobotNodeConfig(
         robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror, ros2=ros2
     )
-    return run_stack(replace(config, glove=glove, robot=robot_node), "demo", log, args.duration)
+    return replace(hand, glove=glove, robot=robot_node)

@@ -7,8 +7,10 @@ import json
 import logging
 
 from app.commands.mapper_options import (
+    add_hands_argument,
     add_mapper_arguments,
     add_mapper_node_arguments,
+    hands_from_args,
     mapper_config_from_args,
     mapper_node_config_from_args,
 )
@@ -16,8 +18,9 @@ from app.commands.running import run_node
 from app.mapping.mapper import MapperConfig
 from app.mapping.metrics import PHASES
 from app.mapping.node import MapperNode
-from app.transport.options import add_ros2_arguments, add_session_arguments, keys_from_args, session_config_from_args
-from app.transport.session import DEFAULT_ENDPOINT
+from app.transport.keys import Keys
+from app.transport.options import add_ros2_arguments, add_session_arguments, session_config_from_args
+from app.transport.session import DEFAULT_ENDPOINT, open_session
 
 log = logging.getLogger("app.commands.mapper")
 
@@ -46,31 +49,43 @@ def register(p: argparse.ArgumentParser) -> None:
         "(the fields of a mapper/config get)",
     )
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
+    add_hands_argument(p)
     add_ros2_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Map until SIGINT/SIGTERM, logging a status line every few seconds."""
-    node_config = mapper_node_config_from_args(args, keys_from_args(args))
+    """Map until SIGINT/SIGTERM, logging a status line every few seconds. With --hands: one mapper node
+    per hand (each on its own keys and thread), on one Zenoh session."""
+    sides = hands_from_args(args)
     mapper_config = mapper_config_from_args(args)
     if args.settings is not None:
         mapper_config = MapperConfig.from_dict(args.settings, base=mapper_config)
-    session = session_config_from_args(args)
-    log.info("mapper: Zenoh %s", session.describe())
-    node = MapperNode(node_config, mapper_config, session)
+    configs = [mapper_node_config_from_args(args, Keys(args.prefix, side)) for side in sides]
+    session_config = session_config_from_args(args)
+    log.info("mapper: Zenoh %s", session_config.describe())
+    if len(configs) == 1:
+        node = MapperNode(configs[0], mapper_config, session_config)
+        return run_node(node, lambda: status(node), log)
+    session = open_session(session_config)  # the hands' nodes borrow it
+    nodes = [MapperNode(config, mapper_config, session) for config in configs]
+    try:
+        return run_node(nodes, lambda: " | ".join(status(node, node.config.keys.hand) for node in nodes), log)
+    finally:
+        session.close()
 
-    def status() -> str:
-        cycle, glove = node.last_cycle(), node.counters()["glove"]
-        if node.phase in ("normalization", "compiling"):
-            return f"mapper: {PHASES[node.phase]}"
-        if cycle is None or node.stale:
-            return f"mapper: waiting for glove samples on {node.glove_source} (stale)"
-        r = cycle.result
-        return (
-            f"mapper: seq {cycle.seq}, {node.glove_rate_hz():.0f} Hz, D {r.D:.4f} (k=1: {r.D_k1:.4f}), "
-            f"cycle {1e6 * r.elapsed_s:.0f} us, latency {1e6 * cycle.latency_s:.0f} us, "
-            f"dropped {glove['dropped']}, rejected {glove['rejected']}"
-        )
 
-    return run_node(node, status, log)
+def status(node: MapperNode, hand: str = "") -> str:
+    """The status line of one mapper node (hand: named in it, with several)."""
+    name = f"mapper {hand}".strip()
+    cycle, glove = node.last_cycle(), node.counters()["glove"]
+    if node.phase in ("normalization", "compiling"):
+        return f"{name}: {PHASES[node.phase]}"
+    if cycle is None or node.stale:
+        return f"{name}: waiting for glove samples on {node.glove_source} (stale)"
+    r = cycle.result
+    return (
+        f"{name}: seq {cycle.seq}, {node.glove_rate_hz():.0f} Hz, D {r.D:.4f} (k=1: {r.D_k1:.4f}), "
+        f"cycle {1e6 * r.elapsed_s:.0f} us, latency {1e6 * cycle.latency_s:.0f} us, "
+        f"dropped {glove['dropped']}, rejected {glove['rejected']}"
+    )

@@ -1,12 +1,17 @@
 """The mapper options the commands share: models and MapperConfig settings (`map`, `mapper`, `demo`,
 `serve`), and the mapper node's guards and scheduling (`mapper`, `demo`, `serve`). A 0 turns a limit
-or a timeout off (argparse has no None). The models default to those of `--hand`'s side."""
+or a timeout off (argparse has no None). The models default to those of `--hand`'s side.
+
+Several hands (`--hands left,right`: `mapper`, `demo`, `serve`): each side gets its side's default
+models; `--robot left=NAME` / `--human right=NAME` pick one side's. A plain `--robot NAME` with two
+hands is refused (one robot cannot be of both sides: the error names the per-side form)."""
 
 from __future__ import annotations
 
 import argparse
 
 from app.errors import ConfigError
+from app.hands.model import SIDES
 from app.hands.sides import DEFAULT_HUMAN, DEFAULT_ROBOT
 from app.mapping.limits import MotionLimits
 from app.mapping.mapper import OPTIMIZERS, MapperConfig
@@ -21,11 +26,20 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
     """--human, --robot, --allow-mirror, --optimizer, --bounds, --eps, --sweeps, --grouping, --weights
     (defaults: MapperConfig's)."""
     d = MapperConfig()
-    p.add_argument("--human", help="human hand model (default: human_default, human_default_left for --hand left)")
+    p.add_argument(
+        "--human",
+        action="append",
+        metavar="[SIDE=]NAME",
+        help="human hand model (default: human_default, human_default_left for --hand left); "
+        "with --hands, once per side: --human left=NAME",
+    )
     p.add_argument(
         "--robot",
+        action="append",
+        metavar="[SIDE=]NAME",
         help="robot hand: a D-H model or a robot profile (URDF), by name (seed_robot, shadow_hand, allegro_hand) "
-        "or path (default: seed_robot, seed_robot_left for --hand left)",
+        "or path (default: seed_robot, seed_robot_left for --hand left); with --hands, once per side: "
+        "--robot left=seed_robot_left --robot right=shadow_hand (a side not named gets its default)",
     )
     p.add_argument(
         "--allow-mirror",
@@ -53,9 +67,74 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def models_from_args(args: argparse.Namespace) -> tuple[str, str]:
-    """(human, robot) model names: the ones given, else the defaults of `--hand`'s side."""
-    return args.human or DEFAULT_HUMAN[args.hand], args.robot or DEFAULT_ROBOT[args.hand]
+def add_hands_argument(p: argparse.ArgumentParser) -> None:
+    """--hands left,right (after add_session_arguments: --hand then defaults to None, to tell it was given)."""
+    p.add_argument(
+        "--hands",
+        metavar="SIDE,SIDE",
+        help="run several hands at once, e.g. left,right: one mapper per hand id in the keys (instead of --hand)",
+    )
+    p.set_defaults(hand=None)
+
+
+def hands_from_args(args: argparse.Namespace) -> tuple[str, ...]:
+    """The sides to run: --hands (distinct sides, comma-separated, in any order), or the one of --hand
+    (default right); raises ConfigError naming what would work."""
+    text, hand = getattr(args, "hands", None), args.hand
+    if text is None:
+        return (hand or "right",)
+    if hand is not None:
+        raise ConfigError(f"--hand {hand} and --hands {text} together: give --hand for one hand or --hands for several")
+    sides = tuple(s.strip() for s in text.split(","))
+    unknown = [s for s in sides if s not in SIDES]
+    if unknown:
+        raise ConfigError(
+            f"--hands {text}: {', '.join(map(repr, unknown))} is not a side; expected sides from {', '.join(SIDES)}, "
+            "e.g. --hands left,right"
+        )
+    twice = sorted({s for s in sides if sides.count(s) > 1})
+    if twice:
+        raise ConfigError(f"--hands {text}: {', '.join(twice)} given twice: each side once, e.g. --hands left,right")
+    return sides
+
+
+def models_from_args(args: argparse.Namespace, side: str | None = None) -> tuple[str, str]:
+    """(human, robot) model names of one side (default: the only one): the ones given, else its defaults."""
+    sides = hands_from_args(args)
+    side = side or sides[0]
+    human = side_models("--human", args.human, sides)[side] or DEFAULT_HUMAN[side]
+    robot = side_models("--robot", args.robot, sides)[side] or DEFAULT_ROBOT[side]
+    return human, robot
+
+
+def side_models(flag: str, values: list[str] | None, sides: tuple[str, ...]) -> dict[str, str | None]:
+    """Each side's model of a repeatable `flag` (NAME for the one hand, SIDE=NAME per side), None where
+    it is not given; raises ConfigError naming the form that would work."""
+    per_side: dict[str, str] = {}
+    plain: list[str] = []
+    for value in values or ():
+        side, sep, name = value.partition("=")
+        if not sep or "/" in side or "." in side:  # a name or a path (a path may hold '=')
+            plain.append(value)
+            continue
+        if side not in SIDES or not name:
+            raise ConfigError(f"{flag} {value}: expected NAME, or SIDE=NAME with a side from {', '.join(SIDES)}")
+        if side not in sides:
+            raise ConfigError(f"{flag} {value}: no {side} hand runs here (the hands: {','.join(sides)})")
+        if side in per_side:
+            raise ConfigError(f"{flag} {side}=...: given twice ({per_side[side]}, {name}); name each side once")
+        per_side[side] = name
+    example = " ".join(f"{flag} {s}=NAME" for s in sides)
+    if plain and len(sides) > 1:
+        defaults = DEFAULT_HUMAN if flag == "--human" else DEFAULT_ROBOT
+        left_out = ", ".join(f"{s}: {defaults[s]}" for s in sides)
+        raise ConfigError(
+            f"{flag} {plain[0]} with --hands {','.join(sides)}: name each side's model, {example} "
+            f"(a side not named gets its default; {left_out})"
+        )
+    if len(plain) > 1 or (plain and per_side):
+        raise ConfigError(f"{flag}: given {len(values or ())} times for one hand; give it once (or {example})")
+    return {s: plain[0] if plain else per_side.get(s) for s in sides}
 
 
 def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
@@ -107,13 +186,14 @@ def add_mapper_node_arguments(p: argparse.ArgumentParser, *, engaged: bool = Fal
 
 
 def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> MapperNodeConfig:
-    """The MapperNodeConfig the options describe (and add_ros2_arguments'); raises ConfigError naming a bad one."""
+    """The MapperNodeConfig of keys.hand's side the options describe (and add_ros2_arguments'); raises
+    ConfigError naming a bad one."""
     limits = MotionLimits(
         max_velocity=args.max_velocity or None,
         max_acceleration=args.max_acceleration or None,
         max_step_s=args.max_step_time,
     )
-    human, robot = models_from_args(args)
+    human, robot = models_from_args(args, keys.hand)
     return MapperNodeConfig(
         human=human,
         robot=robot,

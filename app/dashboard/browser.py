@@ -122,7 +122,7 @@ def headless_browser(nice: int | None = None) -> Iterator[Any]:
 
 
 # Counts, inside the page, the message batches viser's websocket worker hands to the page, their
-# messages, and the updates of the robot's feature points (one per scene update that moved the hand),
+# messages, and the updates of the robots' feature points (one per scene update that moved a hand),
 # and keeps the names of the meshes the page was sent.
 # Listening from Playwright instead ("framereceived") would copy every frame to this process.
 # It also keeps the worker and the uuid of every GUI element by label, so that a test can put a
@@ -143,7 +143,7 @@ _INSTRUMENT = """
         window.__handmap.batches += 1;
         window.__handmap.messages += d.messages.length;
         for (const m of d.messages) {
-          if (m.type === "SceneNodeUpdateMessage" && m.name === "/robot/points") window.__handmap.scene += 1;
+          if (m.type === "SceneNodeUpdateMessage" && m.name.endsWith("/robot/points")) window.__handmap.scene += 1;
           if (m.type === "MeshMessage") window.__handmapMeshes.push(m.name);
           if (m.uuid && m.props && typeof m.props.label === "string") window.__handmapGui.uuids[m.props.label] = m.uuid;
         }

@@ -38,6 +38,7 @@ anywhere, e.g. a Zenoh put) also fire the callbacks, with `event.client` None: t
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -180,7 +181,9 @@ class Shared:
 class Controls:
     """One client's GUI inputs (built on the dashboard thread) and their callbacks."""
 
-    def __init__(self, client: viser.ClientHandle, shared: Shared) -> None:
+    def __init__(self, client: viser.ClientHandle, shared: Shared, title: str = "", unlock: bool = True) -> None:
+        """title: the folder the controls go in ("": none, as for the only hand); unlock: with a passcode, build
+        the box that unlocks the client (once per client, above every hand's controls: the lock is the client's)."""
         self.client, self.shared = client, shared
         self.mapper, self.glove, self.recorder, self.state = shared.mapper, shared.glove, shared.recorder, shared.state
         self.notices = Notices(shared.rejects)
@@ -195,127 +198,140 @@ class Controls:
         self._driven = self.mapper.own_target.driven
         # ------------------------------------------------------------- lock (off localhost)
         self.lock_notice = gui.add_markdown("")
-        if shared.passcode.required:
+        self.lock_folder: Any = None
+        if shared.passcode.required and unlock:
             with gui.add_folder("Controls locked") as self.lock_folder:
                 gui.add_markdown("Enter the passcode the server printed at start to change anything.")
                 self.passcode_box = gui.add_text("passcode", "", hint="printed by handmap demo / serve at start")
                 self.unlock = gui.add_button("Unlock")
-        # ------------------------------------------------------------- engagement (the dead-man switch)
-        self.engagement = gui.add_markdown("")
-        ramp, hold = "publish commands: the robot ramps to the mapping", "no more commands: the robot holds"
-        self.engage = gui.add_button("Engage", color="green", icon=viser.Icon.PLAYER_PLAY, hint=ramp)
-        self.disengage = gui.add_button("Disengage", color="red", icon=viser.Icon.PLAYER_STOP, hint=hold)
-        self.engage_notice = gui.add_markdown("")
-        tabs = gui.add_tab_group()
-        # ------------------------------------------------------------- mapping
-        with tabs.add_tab("Mapping", viser.Icon.ADJUSTMENTS):
-            self.mapping_notice = gui.add_markdown("")
-            self.lo = gui.add_slider(
-                "k lower bound", *LO_RANGE, BOUND_STEP, g_lo, hint="lower bound of every k (joints without an override)"
-            )
-            self.hi = gui.add_slider(
-                "k upper bound", *HI_RANGE, BOUND_STEP, g_hi, hint="upper bound of every k (joints without an override)"
-            )
-            with gui.add_folder("Per-joint bounds", expand_by_default=False):
-                self.joint = gui.add_dropdown("joint", driven, initial_value=_pick("index_pip", driven))
-                self.joint_lo = gui.add_number("joint lo", g_lo, step=0.01)
-                self.joint_hi = gui.add_number("joint hi", g_hi, step=0.01)
-                self.apply_override = gui.add_button("Apply override")
-                self.clear_overrides = gui.add_button("Clear overrides")
-                self.overrides = gui.add_markdown("")
-            self.eps = gui.add_number(
-                "eps",
-                config.eps,
-                min=1e-4,
-                max=0.5,
-                step=0.001,
-                hint="golden section stops when the bracket is narrower than this",
-            )
-            self.sweeps = gui.add_slider("sweeps", 1, 10, 1, config.sweeps, hint="coordinate-wise passes per cycle")
-            self.optimizer = gui.add_dropdown("optimizer", REALTIME_OPTIMIZERS, initial_value=_realtime(config))
-            self.grouping = gui.add_dropdown(
-                "grouping",
-                GROUPINGS,
-                initial_value=config.grouping,
-                hint="normalization bounds per point, per finger or per hand",
-            )
-            self.warm_start = gui.add_checkbox("warm start", config.warm_start, hint="start from the previous k*")
-            self.weights = gui.add_dropdown(
-                "weights",
-                WEIGHT_CHOICES,
-                initial_value=weights_label(config.weights),
-                hint="which feature points D weighs most: power = uniform, precision = fingertips and DIP, "
-                "pinch = thumb and index tips, auto = chosen from the hand's posture, custom = the sliders below",
-            )
-            with gui.add_folder(FOCUS_FOLDER, expand_by_default=False):
-                focus = self._focus(config)
-                self.focus = {
-                    finger: gui.add_slider(
-                        finger,
-                        0.0,
-                        1.0,
-                        0.05,
-                        float(focus[f]),
-                        hint="0: every point of the finger alike; 1: its fingertip alone (sets the weights to custom)",
+        with gui.add_folder(title) if title else contextlib.nullcontext():
+            # ------------------------------------------------------------- engagement (the dead-man switch)
+            self.engagement = gui.add_markdown("")
+            ramp, hold = "publish commands: the robot ramps to the mapping", "no more commands: the robot holds"
+            self.engage = gui.add_button("Engage", color="green", icon=viser.Icon.PLAYER_PLAY, hint=ramp)
+            self.disengage = gui.add_button("Disengage", color="red", icon=viser.Icon.PLAYER_STOP, hint=hold)
+            self.engage_notice = gui.add_markdown("")
+            tabs = gui.add_tab_group()
+            # ------------------------------------------------------------- mapping
+            with tabs.add_tab("Mapping", viser.Icon.ADJUSTMENTS):
+                self.mapping_notice = gui.add_markdown("")
+                self.lo = gui.add_slider(
+                    "k lower bound",
+                    *LO_RANGE,
+                    BOUND_STEP,
+                    g_lo,
+                    hint="lower bound of every k (joints without an override)",
+                )
+                self.hi = gui.add_slider(
+                    "k upper bound",
+                    *HI_RANGE,
+                    BOUND_STEP,
+                    g_hi,
+                    hint="upper bound of every k (joints without an override)",
+                )
+                with gui.add_folder("Per-joint bounds", expand_by_default=False):
+                    self.joint = gui.add_dropdown("joint", driven, initial_value=_pick("index_pip", driven))
+                    self.joint_lo = gui.add_number("joint lo", g_lo, step=0.01)
+                    self.joint_hi = gui.add_number("joint hi", g_hi, step=0.01)
+                    self.apply_override = gui.add_button("Apply override")
+                    self.clear_overrides = gui.add_button("Clear overrides")
+                    self.overrides = gui.add_markdown("")
+                self.eps = gui.add_number(
+                    "eps",
+                    config.eps,
+                    min=1e-4,
+                    max=0.5,
+                    step=0.001,
+                    hint="golden section stops when the bracket is narrower than this",
+                )
+                self.sweeps = gui.add_slider("sweeps", 1, 10, 1, config.sweeps, hint="coordinate-wise passes per cycle")
+                self.optimizer = gui.add_dropdown("optimizer", REALTIME_OPTIMIZERS, initial_value=_realtime(config))
+                self.grouping = gui.add_dropdown(
+                    "grouping",
+                    GROUPINGS,
+                    initial_value=config.grouping,
+                    hint="normalization bounds per point, per finger or per hand",
+                )
+                self.warm_start = gui.add_checkbox("warm start", config.warm_start, hint="start from the previous k*")
+                self.weights = gui.add_dropdown(
+                    "weights",
+                    WEIGHT_CHOICES,
+                    initial_value=weights_label(config.weights),
+                    hint="which feature points D weighs most: power = uniform, precision = fingertips and DIP, "
+                    "pinch = thumb and index tips, auto = chosen from the hand's posture, custom = the sliders below",
+                )
+                with gui.add_folder(FOCUS_FOLDER, expand_by_default=False):
+                    focus = self._focus(config)
+                    self.focus = {
+                        finger: gui.add_slider(
+                            finger,
+                            0.0,
+                            1.0,
+                            0.05,
+                            float(focus[f]),
+                            hint="0: every point of the finger alike; 1: its fingertip alone "
+                            "(sets the weights to custom)",
+                        )
+                        for f, finger in enumerate(FINGERS)
+                        if finger in self.mapper.own_target.finger_joints
+                    }
+                with gui.add_folder("Offsets b [deg]", expand_by_default=False):
+                    self.offset_joint = gui.add_dropdown(
+                        "offset joint", driven, initial_value=_pick("thumb_abd", driven)
                     )
-                    for f, finger in enumerate(FINGERS)
-                    if finger in self.mapper.own_target.finger_joints
-                }
-            with gui.add_folder("Offsets b [deg]", expand_by_default=False):
-                self.offset_joint = gui.add_dropdown("offset joint", driven, initial_value=_pick("thumb_abd", driven))
-                self.offset = gui.add_number("offset [deg]", 0.0, min=-90.0, max=90.0, step=0.5)
-                self.apply_offset = gui.add_button("Apply offset")
-                self.zero_offsets = gui.add_button("Zero all offsets")
-                self.offsets = gui.add_markdown("")
-            self.reset = gui.add_button("Reset mapping to defaults")
-        # ------------------------------------------------------------- demo glove
-        with tabs.add_tab("Demo", viser.Icon.HAND_STOP):
-            self.demo_notice = gui.add_markdown("")
-            if self.glove is None:
+                    self.offset = gui.add_number("offset [deg]", 0.0, min=-90.0, max=90.0, step=0.5)
+                    self.apply_offset = gui.add_button("Apply offset")
+                    self.zero_offsets = gui.add_button("Zero all offsets")
+                    self.offsets = gui.add_markdown("")
+                self.reset = gui.add_button("Reset mapping to defaults")
+            # ------------------------------------------------------------- demo glove
+            with tabs.add_tab("Demo", viser.Icon.HAND_STOP):
+                self.demo_notice = gui.add_markdown("")
+                if self.glove is None:
+                    gui.add_markdown(
+                        "The glove is external (`handmap serve`): its motion, speed and replay "
+                        "are controlled where it runs, e.g. `handmap glove --motion wave`."
+                    )
+                else:
+                    status = self.glove.status()
+                    current = status.source if status.source in MOTIONS else MOTIONS[0]
+                    self.motion = gui.add_dropdown("motion", MOTIONS, initial_value=current)
+                    self.speed = gui.add_slider("speed", 0.1, 3.0, 0.1, status.speed, hint="source seconds per second")
+                    self.pause = gui.add_button(
+                        "Pause", hint="the glove holds its pose"
+                    )  # a button group cannot be disabled
+                    self.resume = gui.add_button("Resume")
+                    self.replay_name = gui.add_dropdown(
+                        "recording", (NO_RECORDINGS,), hint=f"the CSV and MCAP files in {shared.files.directory}"
+                    )
+                    self.replay = gui.add_button("Replay recording (loop)")
+                    self.upload = gui.add_upload_button("Upload CSV and replay", mime_type="text/csv")
+            # ------------------------------------------------------------- record
+            with tabs.add_tab("Record", viser.Icon.PLAYER_RECORD):
+                self.record_notice = gui.add_markdown("")
                 gui.add_markdown(
-                    "The glove is external (`handmap serve`): its motion, speed and replay "
-                    "are controlled where it runs, e.g. `handmap glove --motion wave`."
+                    f"Saves to `{shared.files.directory}/handmap-<time>.mcap`: glove, commands and robot state as "
+                    "ROS 2 JointState and the mapper's metrics (Foxglove, `ros2 bag`), or `.csv`: one row per "
+                    "cycle. Stop also downloads the file to this browser."
                 )
-            else:
-                status = self.glove.status()
-                current = status.source if status.source in MOTIONS else MOTIONS[0]
-                self.motion = gui.add_dropdown("motion", MOTIONS, initial_value=current)
-                self.speed = gui.add_slider("speed", 0.1, 3.0, 0.1, status.speed, hint="source seconds per second")
-                self.pause = gui.add_button(
-                    "Pause", hint="the glove holds its pose"
-                )  # a button group cannot be disabled
-                self.resume = gui.add_button("Resume")
-                self.replay_name = gui.add_dropdown(
-                    "recording", (NO_RECORDINGS,), hint=f"the CSV and MCAP files in {shared.files.directory}"
+                self.record_format = gui.add_dropdown(
+                    "file format", RECORD_FORMATS, initial_value=RECORD_FORMATS[0], hint="MCAP (default) or CSV"
                 )
-                self.replay = gui.add_button("Replay recording (loop)")
-                self.upload = gui.add_upload_button("Upload CSV and replay", mime_type="text/csv")
-        # ------------------------------------------------------------- record
-        with tabs.add_tab("Record", viser.Icon.PLAYER_RECORD):
-            self.record_notice = gui.add_markdown("")
-            gui.add_markdown(
-                f"Saves to `{shared.files.directory}/handmap-<time>.mcap`: glove, commands and robot state as "
-                "ROS 2 JointState and the mapper's metrics (Foxglove, `ros2 bag`), or `.csv`: one row per "
-                "cycle. Stop also downloads the file to this browser."
-            )
-            self.record_format = gui.add_dropdown(
-                "file format", RECORD_FORMATS, initial_value=RECORD_FORMATS[0], hint="MCAP (default) or CSV"
-            )
-            self.record = gui.add_button("Record", color="red")
-            self.stop_record = gui.add_button("Stop and save")
-        # ------------------------------------------------------------- view
-        with tabs.add_tab("View", viser.Icon.EYE):
-            v, finger = self.state.view()
-            self.overlay = gui.add_checkbox("overlay hands", v.overlay)
-            self.points = gui.add_checkbox("feature points", v.points)
-            self.errors = gui.add_checkbox("error lines", v.errors)
-            self.ghost = gui.add_checkbox("measured robot (ghost)", v.ghost)
-            self.normalized = gui.add_checkbox("normalized view", v.normalized)
-            self.trails = gui.add_dropdown("trails", TRAIL_MODES, initial_value=v.trails)
-            fingers = tuple(self.mapper.own_target.finger_joints)  # the fingers that drive a robot joint
-            self.finger = gui.add_dropdown("k plot finger", fingers, initial_value=_pick(finger, fingers))
-        with tabs.add_tab("Help", viser.Icon.HELP):
-            gui.add_markdown(help_markdown())
+                self.record = gui.add_button("Record", color="red")
+                self.stop_record = gui.add_button("Stop and save")
+            # ------------------------------------------------------------- view
+            with tabs.add_tab("View", viser.Icon.EYE):
+                v, finger = self.state.view()
+                self.overlay = gui.add_checkbox("overlay hands", v.overlay)
+                self.points = gui.add_checkbox("feature points", v.points)
+                self.errors = gui.add_checkbox("error lines", v.errors)
+                self.ghost = gui.add_checkbox("measured robot (ghost)", v.ghost)
+                self.normalized = gui.add_checkbox("normalized view", v.normalized)
+                self.trails = gui.add_dropdown("trails", TRAIL_MODES, initial_value=v.trails)
+                fingers = tuple(self.mapper.own_target.finger_joints)  # the fingers that drive a robot joint
+                self.finger = gui.add_dropdown("k plot finger", fingers, initial_value=_pick(finger, fingers))
+            with tabs.add_tab("Help", viser.Icon.HELP):
+                gui.add_markdown(help_markdown())
         self._wire()
 
     # ----------------------------------------------------------------- callbacks (viser thread pool)
@@ -358,7 +374,7 @@ class Controls:
         on = self.lock.on
         on(self.engage, lambda _: self._engage(True))
         on(self.disengage, lambda _: self._engage(False))
-        if self.shared.passcode.required:
+        if self.lock_folder is not None:
 
             @self.unlock.on_click
             def _(event: Any) -> None:
@@ -521,7 +537,7 @@ class Controls:
             self.engagement.content = state
         last_config, last_view, last_notices, last_names = self._rendered
         resync, self._resync = self._resync, False
-        if self.lock.show() and self.shared.passcode.required and not self.lock.locked:
+        if self.lock.show() and self.lock_folder is not None and not self.lock.locked:
             self.lock_folder.remove()
         if config is not last_config or resync:
             self.sync(config)

@@ -68,6 +68,8 @@ CUBE_CENTRE = np.array([0.36, 0.0, PALM_HEIGHT + 0.03])  # [m] where the normali
 POINT_SIZE = 0.0065  # [m]
 LABEL_HUMAN = np.array([0.0, 0.0, 0.23])  # [m] label above the human palm origin
 LABEL_ROBOT = np.array([0.0, 0.0, 0.25])
+LABEL_PAIR = np.array([0.12, 0.0, 0.31])  # [m] a pair's title, above both hands
+PAIR_SPACING = 0.72  # [m] between the centres of two hand pairs (a pair and its normalized view: ~0.65 m)
 TRAIL_MODES = ("off", "fingertips", "all joints")
 MESH_LINKS = ("knuckle", "proximal", "medial", "distal")  # the posed links of a finger (tip: no mesh)
 TIP_POINTS = np.array([5 + 5 * f for f in range(5)])  # feature point indices of the fingertips p5
@@ -348,8 +350,39 @@ class _Trails:
                 handle.visible = True
 
 
+def pair_offsets(n_pairs: int) -> list[np.ndarray]:
+    """Where each hand pair sits [m], in the dashboard's order (the left hand's pair first, on the left
+    of the view as the operator sees their own hands): one pair at the origin, two side by side."""
+    if n_pairs not in (1, 2):
+        raise DashboardError(f"the scene shows 1 or 2 hand pairs, got {n_pairs}")
+    if n_pairs == 1:
+        return [np.zeros(3)]
+    return [np.array([-PAIR_SPACING / 2, 0.0, 0.0]), np.array([PAIR_SPACING / 2, 0.0, 0.0])]
+
+
+def stage(server: viser.ViserServer, theme: Theme, n_pairs: int = 1) -> None:
+    """What every pair shares: the up direction, the lights, the floor grid and the first camera, wide
+    enough for n_pairs pairs (1 or 2)."""
+    scene = server.scene
+    scene.set_up_direction("+z")
+    scene.configure_default_lights(enabled=True, cast_shadow=False)  # shadow maps cost most in software GL
+    span = PAIR_SPACING * (len(pair_offsets(n_pairs)) - 1)  # [m] between the outer pairs' centres
+    scene.add_grid(
+        "/grid",
+        width=1.2 + span,
+        height=0.5,
+        cell_size=0.05,
+        section_size=0.25,
+        cell_color=theme.grid,
+        position=(0.14, 0.0, 0.0),
+    )
+    back = 1.0 + 1.6 * span  # the camera steps back to fit both pairs
+    server.initial_camera.position = (0.18, -0.60 * back, 0.30 * back)
+    server.initial_camera.look_at = (0.13, 0.0, 0.12)
+
+
 class HandScene:
-    """The scene nodes of the dashboard and their per-tick update."""
+    """The scene nodes of one hand pair (human and robot) and their per-tick update."""
 
     def __init__(
         self,
@@ -358,47 +391,43 @@ class HandScene:
         robot: HandModel | RobotProfile,
         theme: Theme,
         trail_samples: int = 30,
+        root: str = "",
+        offset: np.ndarray | None = None,
+        title: str = "",
     ) -> None:
-        """robot: a D-H hand (drawn from its body plan) or a robot profile (drawn from its URDF's visuals)."""
+        """robot: a D-H hand (drawn from its body plan) or a robot profile (drawn from its URDF's visuals).
+        root: the scene path of the pair ("" for the only one: /human, /robot, ...; "/left": /left/human);
+        offset: (3,) where the pair sits [m] (pair_offsets); title: a label above the pair ("": none).
+        The stage (grid, lights, camera) is `stage`'s."""
         self.server, self.human, self.robot, self.theme = server, human, robot, theme
         scene = server.scene
-        scene.set_up_direction("+z")
-        scene.configure_default_lights(enabled=True, cast_shadow=False)  # shadow maps cost most in software GL
-        scene.add_grid(
-            "/grid",
-            width=1.2,
-            height=0.5,
-            cell_size=0.05,
-            section_size=0.25,
-            cell_color=theme.grid,
-            position=(0.14, 0.0, 0.0),
-        )
-        server.initial_camera.position = (0.18, -0.60, 0.30)
-        server.initial_camera.look_at = (0.13, 0.0, 0.12)
+        at = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
         self._positions = {
-            "side": (np.array([-HAND_SPACING, 0.0, PALM_HEIGHT]), np.array([HAND_SPACING, 0.0, PALM_HEIGHT])),
-            "overlay": (np.array([0.0, 0.0, PALM_HEIGHT]),) * 2,
+            "side": (at + np.array([-HAND_SPACING, 0.0, PALM_HEIGHT]), at + np.array([HAND_SPACING, 0.0, PALM_HEIGHT])),
+            "overlay": (at + np.array([0.0, 0.0, PALM_HEIGHT]),) * 2,
         }
         p_h, p_r = self._positions["side"]
-        self.human_hand = _PosedHand(server, "/human", human, p_h)
+        self.human_hand = _PosedHand(server, f"{root}/human", human, p_h)
         self.robot_hand: _PosedHand | _UrdfHand
         self.ghost: _PosedHand | _UrdfHand
         if isinstance(robot, HandModel):
-            self.robot_hand = _PosedHand(server, "/robot", robot, p_r)
+            self.robot_hand = _PosedHand(server, f"{root}/robot", robot, p_r)
             ghost, opacity = theme.ghost, theme.ghost_opacity
-            self.ghost = _PosedHand(server, "/robot_measured", robot, p_r, ghost, opacity, axles=False)
+            self.ghost = _PosedHand(server, f"{root}/robot_measured", robot, p_r, ghost, opacity, axles=False)
             self.present = np.ones(N_POINTS, dtype=bool)  # the feature points the robot has
         else:
             bodies = profile_bodies(robot)
             meshes = body_meshes(robot, bodies)
-            self.robot_hand = _UrdfHand(server, "/robot", bodies, meshes, p_r, theme.robot, theme.robot_opacity)
-            self.ghost = _UrdfHand(server, "/robot_measured", bodies, meshes, p_r, theme.ghost, theme.ghost_opacity)
+            self.robot_hand = _UrdfHand(server, f"{root}/robot", bodies, meshes, p_r, theme.robot, theme.robot_opacity)
+            self.ghost = _UrdfHand(
+                server, f"{root}/robot_measured", bodies, meshes, p_r, theme.ghost, theme.ghost_opacity
+            )
             self.present = bodies.present
             self._chains = pack_chains(robot)
         m = self.present
         zeros = np.zeros((N_POINTS, 3), dtype=np.float32)
         self.human_points = scene.add_point_cloud(
-            "/human/points",
+            f"{root}/human/points",
             zeros,
             _point_colours(theme, 0.55),
             point_size=POINT_SIZE,
@@ -406,7 +435,7 @@ class HandScene:
             precision="float32",
         )
         self.robot_points = scene.add_point_cloud(
-            "/robot/points",
+            f"{root}/robot/points",
             zeros[m],
             _point_colours(theme, 1.0)[m],
             point_size=POINT_SIZE,
@@ -415,28 +444,34 @@ class HandScene:
         )
         no_lines = np.zeros((int(m.sum()), 2, 3), dtype=np.float32)
         self.errors = scene.add_line_segments(
-            "/robot/errors", no_lines, theme.error_line, thickness=2.0, thickness_units="screen"
+            f"{root}/robot/errors", no_lines, theme.error_line, thickness=2.0, thickness_units="screen"
         )
         self.labels = {
-            "human": scene.add_label("/labels/human", "human (glove)", position=p_h + LABEL_HUMAN),
-            "robot": scene.add_label("/labels/robot", "robot: commanded, measured (ghost)", position=p_r + LABEL_ROBOT),
+            "human": scene.add_label(f"{root}/labels/human", "human (glove)", position=p_h + LABEL_HUMAN),
+            "robot": scene.add_label(
+                f"{root}/labels/robot", "robot: commanded, measured (ghost)", position=p_r + LABEL_ROBOT
+            ),
         }
+        if title:
+            scene.add_label(f"{root}/labels/pair", title, position=at + LABEL_PAIR)
         # normalized view: [-1, 1]^3 scaled by CUBE_HALF, turned like the hands
-        self.cube = scene.add_frame("/normalized", show_axes=False, position=CUBE_CENTRE, wxyz=quat_wxyz(R_WORLD_PALM))
+        self.cube = scene.add_frame(
+            f"{root}/normalized", show_axes=False, position=at + CUBE_CENTRE, wxyz=quat_wxyz(R_WORLD_PALM)
+        )
         scene.add_line_segments(
-            "/normalized/cube",
+            f"{root}/normalized/cube",
             _cube_edges(CUBE_HALF).astype(np.float32),
             theme.cube,
             thickness=1.0,
             thickness_units="screen",
         )
         scene.add_label(
-            "/labels/normalized",
+            f"{root}/labels/normalized",
             "normalized [-1, 1]³ (D)",
-            position=CUBE_CENTRE + np.array([0.0, 0.0, CUBE_HALF + 0.04]),
+            position=at + CUBE_CENTRE + np.array([0.0, 0.0, CUBE_HALF + 0.04]),
         )
         self.norm_human = scene.add_point_cloud(
-            "/normalized/human",
+            f"{root}/normalized/human",
             zeros[m],
             _point_colours(theme, 0.55)[m],
             point_size=0.6 * POINT_SIZE,
@@ -444,7 +479,7 @@ class HandScene:
             precision="float32",
         )
         self.norm_robot = scene.add_point_cloud(
-            "/normalized/robot",
+            f"{root}/normalized/robot",
             zeros[m],
             _point_colours(theme, 1.0)[m],
             point_size=0.6 * POINT_SIZE,
@@ -452,11 +487,11 @@ class HandScene:
             precision="float32",
         )
         self.norm_errors = scene.add_line_segments(
-            "/normalized/errors", no_lines, theme.error_line, thickness=1.5, thickness_units="screen"
+            f"{root}/normalized/errors", no_lines, theme.error_line, thickness=1.5, thickness_units="screen"
         )
         self.trails = {
-            "human": _Trails(server, "/human", trail_samples, theme, 0.55, np.ones(N_POINTS, dtype=bool)),
-            "robot": _Trails(server, "/robot", trail_samples, theme, 1.0, m),
+            "human": _Trails(server, f"{root}/human", trail_samples, theme, 0.55, np.ones(N_POINTS, dtype=bool)),
+            "robot": _Trails(server, f"{root}/robot", trail_samples, theme, 1.0, m),
         }
         self.options = ViewOptions()
         self._refresh = True

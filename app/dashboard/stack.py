@@ -3,6 +3,11 @@
     demo:  session (peer, listening) + mapper process + robot (MuJoCo) + glove (demo motion) + dashboard
     serve: session (peer, listening) + mapper process + dashboard; glove and robot are external
 
+With two hands (`--hands left,right`, StackConfig.hands) each hand has its own mapper process (a
+slow solve of one hand never delays the other's commands), and in the demo its own robot and
+glove, all on the one session, each on its own hand's keys (`<prefix>/<side>/...`); one dashboard
+shows both.
+
 The mapper runs in a child process (app/mapping/process.py) that joins this process's session,
 so the dashboard cannot delay its cycles; the dashboard sees it through a RemoteMapper (its
 metrics and its config queryable), exactly as it would see a mapper on another machine. The
@@ -16,10 +21,13 @@ order is the reverse of start: dashboard, glove, robot, mapper, session.
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 from app.dashboard.app import Dashboard, DashboardConfig
+from app.dashboard.hand import HandSource
+from app.errors import ConfigError
 from app.glove.node import GloveConfig, GloveNode
 from app.hands.sides import mapping_pair
 from app.mapping.mapper import MapperConfig
@@ -41,6 +49,17 @@ log = logging.getLogger("app.dashboard")
 
 
 @dataclass(frozen=True)
+class HandNodes:
+    """One hand's nodes in a stack of several: its keys (the prefix and its side) and its nodes' settings
+    (their own keys are replaced by these)."""
+
+    keys: Keys
+    mapper: MapperNodeConfig  # the hand's models, guards, engagement
+    glove: GloveConfig | None = None  # None: the glove is external
+    robot: RobotNodeConfig | None = None  # None: the robot is external
+
+
+@dataclass(frozen=True)
 class StackConfig:
     """What to run in this process."""
 
@@ -49,10 +68,32 @@ class StackConfig:
     keys: Keys = field(default_factory=Keys)
     # engaged by default, as handmap demo starts (it drives its own simulation); serve passes its own
     mapper: MapperNodeConfig = field(default_factory=lambda: MapperNodeConfig(engaged=True))
-    mapper_config: MapperConfig = field(default_factory=MapperConfig)
+    mapper_config: MapperConfig = field(default_factory=MapperConfig)  # every hand's mapper starts with it
     glove: GloveConfig | None = field(default_factory=GloveConfig)  # None: the glove is external
     robot: RobotNodeConfig | None = field(default_factory=RobotNodeConfig)  # None: the robot is external
     dashboard: DashboardConfig | None = field(default_factory=DashboardConfig)  # None: no dashboard (benchmarks)
+    # two hands (`--hands left,right`): each hand's nodes, instead of keys, mapper, glove and robot above
+    hands: tuple[HandNodes, ...] = ()
+
+    def __post_init__(self) -> None:
+        sides = [h.keys.hand for h in self.hands]
+        if len(set(sides)) != len(sides) or len({h.keys.prefix for h in self.hands}) > 1:
+            raise ConfigError(f"hands: each hand once, under one prefix; got {[h.keys.base for h in self.hands]}")
+
+    def hand_nodes(self) -> tuple[HandNodes, ...]:
+        """The hands to run: `hands`, or the one hand of keys, mapper, glove and robot."""
+        return self.hands or (HandNodes(self.keys, self.mapper, self.glove, self.robot),)
+
+
+@dataclass
+class RunningHand:
+    """One hand's running nodes: its mapper process, the mapper as seen over Zenoh, robot and glove."""
+
+    keys: Keys
+    mapper: RemoteMapper | None = None
+    mapper_process: MapperProcess | None = None
+    robot: RobotNode | None = None
+    glove: GloveNode | None = None
 
 
 def open_listening_session(config: SessionConfig, fallback: bool) -> tuple[Session, SessionConfig]:
@@ -70,17 +111,32 @@ def open_listening_session(config: SessionConfig, fallback: bool) -> tuple[Sessi
 
 
 class Stack:
-    """The nodes of the demo (or serve) on one Zenoh session, and its mapper process."""
+    """The nodes of the demo (or serve) on one Zenoh session: per hand a mapper process, and in the demo
+    a robot and a glove; one dashboard for all hands."""
 
     def __init__(self, config: StackConfig) -> None:
         self.config = config
         self.session: Session | None = None
         self.session_config: SessionConfig = config.session
-        self.robot: RobotNode | None = None
-        self.mapper_process: MapperProcess | None = None
-        self.mapper: RemoteMapper | None = None
-        self.glove: GloveNode | None = None
+        self.hands: list[RunningHand] = []  # in the order of config.hand_nodes()
         self.dashboard: Dashboard | None = None
+
+    # the first hand's nodes: the only hand's, as most callers run one
+    @property
+    def mapper(self) -> RemoteMapper | None:
+        return self.hands[0].mapper if self.hands else None
+
+    @property
+    def mapper_process(self) -> MapperProcess | None:
+        return self.hands[0].mapper_process if self.hands else None
+
+    @property
+    def robot(self) -> RobotNode | None:
+        return self.hands[0].robot if self.hands else None
+
+    @property
+    def glove(self) -> GloveNode | None:
+        return self.hands[0].glove if self.hands else None
 
     @property
     def endpoint(self) -> str:
@@ -88,38 +144,50 @@ class Stack:
         return ",".join(self.session_config.listen or ()) or self.session_config.describe()
 
     def start(self) -> Stack:
-        """Open the session and start robot, mapper, glove and dashboard (what the config has)."""
+        """Open the session and start each hand's mapper, robot and glove, then the dashboard (what the config has)."""
         cfg = self.config
         try:
             self.session, self.session_config = open_listening_session(cfg.session, cfg.fallback_listen)
-            keys = cfg.keys
-            node = replace(cfg.mapper, keys=keys)
-            human, robot = mapping_pair(keys.hand, node.human, node.robot, node.allow_mirror)  # as the mapper's
-            self.mapper = RemoteMapper(self.session, keys, human, robot, cfg.mapper_config).start()
-            self.mapper_process = MapperProcess(node, lambda: self._mapper_config(), self.session_config).start()
-            if cfg.robot is not None:
-                self.robot = RobotNode(replace(cfg.robot, keys=keys), self.session).start()
-            if cfg.glove is not None:
-                self.glove = GloveNode(replace(cfg.glove, keys=keys), self.session).start()
+            for nodes in cfg.hand_nodes():  # every mapper process first: their first start takes longest
+                self.hands.append(self._start_mapper(nodes))
+            for nodes, hand in zip(cfg.hand_nodes(), self.hands, strict=True):
+                if nodes.robot is not None:
+                    hand.robot = RobotNode(replace(nodes.robot, keys=hand.keys), self.session).start()
+                if nodes.glove is not None:
+                    hand.glove = GloveNode(replace(nodes.glove, keys=hand.keys), self.session).start()
             if cfg.dashboard is not None:
                 dashboard = replace(cfg.dashboard, endpoint=cfg.dashboard.endpoint or self.endpoint)
-                self.dashboard = Dashboard(dashboard, self.mapper, self.session, keys, self.glove).start()
+                sources = [HandSource(h.mapper, h.keys, h.glove) for h in self.hands if h.mapper is not None]
+                self.dashboard = Dashboard(dashboard, self.session, sources).start()
         except BaseException:
             self.stop()
             raise
         return self
 
-    def _mapper_config(self) -> MapperConfig:
-        """The configuration to (re)start the mapper process with: the newest the mapper accepted."""
-        return self.config.mapper_config if self.mapper is None else self.mapper.mapper_config
+    def _start_mapper(self, nodes: HandNodes) -> RunningHand:
+        """One hand's mapper process and the RemoteMapper that sees it."""
+        assert self.session is not None
+        keys, hand = nodes.keys, RunningHand(nodes.keys)
+        node = replace(nodes.mapper, keys=keys)
+        human, robot = mapping_pair(keys.hand, node.human, node.robot, node.allow_mirror)  # as the mapper's
+        hand.mapper = mapper = RemoteMapper(self.session, keys, human, robot, self.config.mapper_config).start()
+        hand.mapper_process = MapperProcess(node, lambda: mapper.mapper_config, self.session_config).start()
+        return hand
 
     def wait_mapper(self, timeout: float = 30.0) -> bool:
-        """Wait until the mapper process answers on its config queryable; True if it does."""
-        return self.mapper is not None and self.mapper.wait_ready(timeout)
+        """Wait until every hand's mapper process answers on its config queryable; True if they do."""
+        deadline = time.monotonic() + timeout
+        return bool(self.hands) and all(
+            h.mapper is not None and h.mapper.wait_ready(max(0.0, deadline - time.monotonic())) for h in self.hands
+        )
 
     def stop(self) -> None:
         """Stop everything that runs, in reverse order, then close the session. Idempotent."""
-        nodes: list[Any] = [self.dashboard, self.glove, self.robot, self.mapper, self.mapper_process]
+        nodes: list[Any] = [self.dashboard]
+        for hand in self.hands:
+            nodes += [hand.glove, hand.robot]
+        for hand in self.hands:
+            nodes += [hand.mapper, hand.mapper_process]
         for node in nodes:
             if node is None:
                 continue
@@ -127,7 +195,8 @@ class Stack:
                 node.stop()
             except Exception:
                 log.exception("stack: stopping %s failed", type(node).__name__)
-        self.dashboard = self.glove = self.mapper = self.mapper_process = self.robot = None
+        self.dashboard = None
+        self.hands = []
         if self.session is not None:
             try:
                 self.session.close()

@@ -196,6 +196,7 @@ class GloveConfig:
     keypoints_fps: float = 30.0  # frame rate of the keypoint recording [Hz]
     loop: bool = False  # repeat a replay / keypoint recording instead of stopping at its end
     speed: float = 1.0  # source seconds per wall second (0.5: half speed)
+    start_s: float = 0.0  # source time the first message plays [s] (the demo's independent second hand)
     duration_s: float | None = None  # stop after this many wall seconds (None: until stopped)
     human: str = "human_default"  # human hand model: range of motion, keypoint kinematics; of keys.hand's side
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the glove's side, left or right)
@@ -210,6 +211,8 @@ class GloveConfig:
             raise GloveError(f"rate {self.rate_hz} Hz: expected 0 < rate <= {MAX_RATE_HZ:g}")
         if not 0 < self.speed <= 100:
             raise GloveError(f"speed {self.speed}: expected 0 < speed <= 100 (use pause to stop time)")
+        if not 0 <= self.start_s < 1e6:
+            raise GloveError(f"start_s {self.start_s}: expected 0 <= start < 1e6 s of source time")
         if sum(x is not None for x in (self.replay, self.keypoints, self.raw)) > 1:
             raise GloveError("give either --replay, --keypoints or --raw, not several")
         if (self.raw is None) != (self.profile is None) or (self.calibration is not None and self.profile is None):
@@ -269,7 +272,7 @@ class GloveNode(Node):
         self._speed = config.speed
         self._paused = False
         self._rate_hz = config.rate_hz
-        self._t_source = 0.0
+        self._t_source = config.start_s
         self._blend_from: np.ndarray | None = None  # pose to blend from after a switch (source time 0)
         # loop state (published under _lock for status)
         self._seq = -1
