@@ -25,23 +25,27 @@ from app.cli import build_parser, main
 from app.commands.dashboard_options import stack_config_from_args
 from app.commands.demo import with_demo_nodes
 from app.dashboard.app import DashboardConfig
+from app.dashboard.controls import global_bounds
 from app.dashboard.server import ServerConfig
 from app.dashboard.stack import HandNodes, Stack
 from app.glove.motions import make_motion
 from app.glove.node import GloveConfig
 from app.hands.profile import load_robot, robot_joint_names
+from app.joints import JOINT_NAMES
 from app.mapping.node import MapperNodeConfig
+from app.mapping.remote import RemoteMapper
 from app.robot.node import RobotNodeConfig
 from app.transport.keys import Keys
 from app.transport.query import ask
 from app.transport.session import Session, SessionConfig, free_tcp_port
 
 SIDES = ("left", "right")
-MODELS = {"left": ("human_default_left", "seed_robot_left"), "right": ("human_default", "seed_robot")}
+# the right robot a profile (named joints in its commands), the left one the D-H seed robot (the canonical 20)
+MODELS = {"left": ("human_default_left", "seed_robot_left"), "right": ("human_default", "allegro_hand")}
 
 
 def two_hands() -> tuple[HandNodes, ...]:
-    """Both hands' nodes with their side's default models: the demo glove (30 Hz) and the MuJoCo robot."""
+    """Both hands' nodes with MODELS: the demo glove (30 Hz) and the MuJoCo robot."""
     return tuple(
         HandNodes(
             Keys(hand=side),
@@ -84,6 +88,13 @@ def page(stack: Stack, browser):
     c.close()
 
 
+def mapper_of(stack: Stack, side: str) -> RemoteMapper:
+    """One hand's mapper as the stack sees it."""
+    mapper = next(h.mapper for h in stack.hands if h.keys.hand == side)
+    assert mapper is not None
+    return mapper
+
+
 def config_of(observer: Session, side: str) -> dict:
     """One hand's mapper configuration as an external node reads it (its mapper/config queryable)."""
     ok, body = ask(observer, Keys(hand=side).mapper_config, timeout=deadline_s(5.0))
@@ -100,12 +111,9 @@ def test_the_page_shows_two_hand_pairs_and_two_sets_of_plots_and_commands_flow_o
     left, right = (h.scene.human_hand.root.position[0] for h in dashboard.hands)
     assert left < right
     # the scene: each pair's human, commanded and measured robot meshes under its side
-    for side in SIDES:
-        for part in ("human", "robot", "robot_measured"):
-            assert pump(page.page, lambda: any(n.startswith(f"/{side}/{part}/") for n in page.mesh_names())), (
-                side,
-                part,
-            )
+    parts = [f"/{side}/{part}/" for side in SIDES for part in ("human", "robot", "robot_measured")]
+    for part in parts:
+        assert pump(page.page, lambda part=part: any(n.startswith(part) for n in page.mesh_names())), part
     assert not any(n.startswith(("/human/", "/robot/")) for n in page.mesh_names())  # no pair outside a side
     # the plots: one tab per hand, each with its own plots
     for side in SIDES:
@@ -120,16 +128,19 @@ def test_the_page_shows_two_hand_pairs_and_two_sets_of_plots_and_commands_flow_o
     with recording(observer, *keys.values()) as rec:
         assert wait_until(lambda: all(rec.count(k) >= 10 for k in keys.values()), timeout=60.0)
         for side, key in keys.items():
-            messages = rec.objects(key)
             names = robot_joint_names(load_robot(MODELS[side][1]))
-            assert all(tuple(m["name"]) == tuple(names) for m in messages), side
+            assert tuple(mapper_of(stack, side).robot_joints) == names
+            assert len(rec.joints(key, names=names)) == rec.count(key)  # every command decodes for these joints
+            messages = rec.objects(key)
+            assert all(tuple(m.get("name", JOINT_NAMES)) == names for m in messages), side
             seqs = [m["seq"] for m in messages]
             assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs), (side, seqs)
 
 
 def test_a_setting_in_one_hand_s_controls_reaches_only_that_hand_s_mapper(stack, page, observer):
     before = {side: config_of(observer, side) for side in SIDES}
-    assert before["left"]["lo"] == before["right"]["lo"]
+    assert before["left"]["lo"] == [0.5] * 20
+    right_lo = global_bounds(mapper_of(stack, "right").mapper_config)[0]  # the Allegro hand's own k bounds
     thumbs = lower_bound_thumb(page.page)
     assert pump(page.page, lambda: thumbs.count() == 2)  # one per hand, the left hand's folder first
     assert page.page.get_by_text("Left hand").count() >= 1 and page.page.get_by_text("Right hand").count() >= 1
@@ -139,10 +150,10 @@ def test_a_setting_in_one_hand_s_controls_reaches_only_that_hand_s_mapper(stack,
         assert pump(page.page, lambda: config_of(observer, "left")["lo"] == pytest.approx([0.55] * 20))
         page.page.wait_for_timeout(1000)  # room for a wrong change to travel, had one been made
         assert config_of(observer, "right") == before["right"]
-        assert stack.hands[1].mapper.mapper_config.lo == tuple(before["right"]["lo"])
-        assert pump(page.page, lambda: thumbs.nth(1).get_attribute("aria-valuenow") == "0.5")
+        assert mapper_of(stack, "right").mapper_config.lo == tuple(before["right"]["lo"])
+        assert pump(page.page, lambda: thumbs.nth(1).get_attribute("aria-valuenow") == f"{right_lo:g}")
     finally:
-        stack.hands[0].mapper.update_config({"lo": 0.5})
+        mapper_of(stack, "left").update_config({"lo": 0.5})
 
 
 # ------------------------------------------------------------------------------ the command line
@@ -225,9 +236,7 @@ def test_handmap_mapper_with_two_hands_answers_on_both_config_queryables(tmp_pat
             return json.loads(body) if ok else None
 
         for side in SIDES:
-            assert wait_until(lambda side=side: answered(side) is not None, timeout=COLD_START_S), (
-                "".join(lines[-30:])
-            )
+            assert wait_until(lambda side=side: answered(side) is not None, timeout=COLD_START_S), "".join(lines[-30:])
             assert answered(side)["eps"] == 0.02
         stop_with_sigterm(proc, lines)
     assert not any("Traceback" in line for line in lines)

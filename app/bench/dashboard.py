@@ -14,6 +14,11 @@ A "with" phase waits until its browser clients are connected, then measures for 
 A "without" phase measures the same mapper cycles with no dashboard and no browser.
 
     handmap bench --dashboard [--dashboard-seconds 20] [--dashboard-repeats 2] [--memory-minutes 10]
+    handmap bench --two-hands [--dashboard-seconds 20] [--dashboard-repeats 2] [--dashboard-clients 1]
+
+`--two-hands` alternates "with" phases of one hand and of two (the left and the right one, each with
+its mapper process, glove and robot) and compares the dashboard thread's tick time (its last 256
+ticks at the end of a phase).
 
 The browsers are measured in two settings (see `run_from_args`): as Chromium launches itself, and
 niced to 19 on one CPU, standing for clients on the operators' own machines.
@@ -53,16 +58,35 @@ def rss_mb(pid: int | None = None) -> float:
         return float("nan")
 
 
-def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: float, client_timeout_s: float) -> dict:
-    """One phase in this process (the child): start the stack, wait for clients, measure, stop."""
+def run_phase(
+    with_dashboard: bool, seconds: float, clients: int, warmup_s: float, client_timeout_s: float, hands: int = 1
+) -> dict:
+    """One phase in this process (the child): start the stack (one hand, or with hands=2 the left and
+    the right one, each with its mapper process, glove and robot), wait for clients, measure, stop.
+    The mapper figures are the first hand's."""
     from app.dashboard.app import DashboardConfig
     from app.dashboard.server import ServerConfig
-    from app.dashboard.stack import Stack, StackConfig
+    from app.dashboard.stack import HandNodes, Stack, StackConfig
+    from app.glove.node import GloveConfig
+    from app.hands.sides import DEFAULT_HUMAN, DEFAULT_ROBOT
+    from app.mapping.node import MapperNodeConfig
+    from app.robot.node import RobotNodeConfig
+    from app.transport.keys import Keys
     from app.transport.session import SessionConfig, free_tcp_port
 
+    both = tuple(
+        HandNodes(
+            Keys(hand=side),
+            MapperNodeConfig(engaged=True, human=DEFAULT_HUMAN[side], robot=DEFAULT_ROBOT[side]),
+            GloveConfig(human=DEFAULT_HUMAN[side]),
+            RobotNodeConfig(robot=DEFAULT_ROBOT[side]),
+        )
+        for side in ("left", "right")
+    )
     config = StackConfig(
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
         dashboard=DashboardConfig(server=ServerConfig(port=free_tcp_port())) if with_dashboard else None,
+        hands=both if hands == 2 else (),
     )
     # Filled in place, touched up front: the bench's own records must not show as memory growth.
     cycle_s = np.full(int(seconds * MAX_CYCLE_HZ) + 1000, np.nan)  # mapper cycle times [s]
@@ -131,7 +155,12 @@ def run_phase(with_dashboard: bool, seconds: float, clients: int, warmup_s: floa
 
 @contextlib.contextmanager
 def _phase_process(
-    with_dashboard: bool, seconds: float, clients: int, warmup_s: float, switch_interval_s: float | None
+    with_dashboard: bool,
+    seconds: float,
+    clients: int,
+    warmup_s: float,
+    switch_interval_s: float | None,
+    hands: int = 1,
 ) -> Iterator[subprocess.Popen]:
     """The child that runs one phase; killed (with its mapper) if it still runs when the block ends."""
     cmd = [
@@ -146,6 +175,8 @@ def _phase_process(
         str(clients),
         "--warmup",
         str(warmup_s),
+        "--hands",
+        str(hands),
     ]
     if switch_interval_s is not None:
         cmd += ["--switch-interval", str(switch_interval_s)]
@@ -175,13 +206,14 @@ def with_phase(
     nice: int | None = None,
     switch_interval_s: float | None = None,
     browser_cpus: set[int] | None = None,
+    hands: int = 1,
 ) -> dict:
-    """One phase with the dashboard and `clients` headless browsers (niced / pinned if asked)."""
+    """One phase with the dashboard of `hands` hands and `clients` headless browsers (niced / pinned if asked)."""
     from app.dashboard.browser import headless_browser, open_dashboard, renice_browsers
 
     if browser_cpus is not None and nice is None:
         nice = 0
-    with _phase_process(True, seconds, clients, warmup_s, switch_interval_s) as proc:
+    with _phase_process(True, seconds, clients, warmup_s, switch_interval_s, hands) as proc:
         assert proc.stdout is not None
         url = None
         for line in proc.stdout:
@@ -271,6 +303,47 @@ def memory_benchmark(
     }
 
 
+def hands_benchmark(seconds: float = 20.0, repeats: int = 2, clients: int = 1) -> dict:
+    """The dashboard thread's tick time with one hand and with two, phases alternating (one, two, one,
+    two, ...) in one run, each phase a fresh child with `clients` headless browsers at nice 19."""
+    phases = [with_phase(seconds, clients, nice=19, hands=hands) for _ in range(repeats) for hands in (1, 2)]
+
+    def medians(hands: int) -> dict[str, float]:
+        mine = [p for p in phases if p["hands"] == hands]
+        return {
+            key: float(np.median([p[key] for p in mine]))
+            for key in ("tick_ms_median", "tick_ms_p99", "scene_update_hz")
+        }
+
+    return {
+        "seconds_per_phase": seconds,
+        "clients": clients,
+        "phases": phases,
+        "one_hand": medians(1),
+        "two_hands": medians(2),
+    }
+
+
+def format_hands(result: dict) -> str:
+    """Human-readable lines of hands_benchmark."""
+    lines = [
+        f"dashboard tick, one hand vs two ({result['clients']} client(s) at nice 19, "
+        f"{result['seconds_per_phase']:g} s per phase):"
+    ]
+    for p in result["phases"]:
+        lines.append(
+            f"  {p['hands']} hand(s): tick median {p['tick_ms_median']:.2f} ms, p99 {p['tick_ms_p99']:.2f} ms; "
+            f"scene {p['scene_update_hz']:.1f} updates/s; first hand's mapper p99 {p['mapper']['p99_us']:.0f} us"
+        )
+    one, two = result["one_hand"], result["two_hands"]
+    ratio = two["tick_ms_median"] / one["tick_ms_median"]
+    lines.append(
+        f"  medians: one hand {one['tick_ms_median']:.2f} ms (p99 {one['tick_ms_p99']:.2f}), two hands "
+        f"{two['tick_ms_median']:.2f} ms (p99 {two['tick_ms_p99']:.2f}): x{ratio:.2f}"
+    )
+    return "\n".join(lines)
+
+
 def format_dashboard(result: dict) -> str:
     """Human-readable lines for the benchmark printout."""
     lines = [
@@ -351,6 +424,14 @@ def run_from_args(args: argparse.Namespace, info: dict) -> int:
     return 0
 
 
+def run_hands_from_args(args: argparse.Namespace, info: dict) -> int:
+    """`handmap bench --two-hands`: hands_benchmark, printed and written to --json."""
+    result = hands_benchmark(args.dashboard_seconds, max(1, args.dashboard_repeats), args.dashboard_clients)
+    print(format_hands(result))
+    write_json(args.json, {"machine": info, "two_hands": result})
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Child entry point: one phase, its result as one JSON line."""
     p = argparse.ArgumentParser(description="one phase of the dashboard benchmark (run by handmap bench --dashboard)")
@@ -360,11 +441,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=float, default=3.0)
     p.add_argument("--client-timeout", type=float, default=90.0)
     p.add_argument("--switch-interval", type=float, help="sys.setswitchinterval [s] (default: Python's)")
+    p.add_argument("--hands", type=int, choices=(1, 2), default=1, help="one hand, or the left and the right one")
     args = p.parse_args(argv)
     if args.switch_interval is not None:
         sys.setswitchinterval(args.switch_interval)
     logging.basicConfig(level=logging.WARNING)
-    result = run_phase(args.phase == "with", args.seconds, args.clients, args.warmup, args.client_timeout)
+    result = run_phase(args.phase == "with", args.seconds, args.clients, args.warmup, args.client_timeout, args.hands)
     print(RESULT + json.dumps(result), flush=True)
     return 0
 

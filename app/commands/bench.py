@@ -55,6 +55,12 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ros2-samples", type=int, default=500, metavar="N", help="glove samples per path (default 500)")
     p.add_argument("--soak", type=float, metavar="SECONDS", help="instead: the mapper's memory over a 1000 Hz run")
     p.add_argument("--dashboard", action="store_true", help="instead: the dashboard with headless browsers")
+    p.add_argument(
+        "--two-hands",
+        action="store_true",
+        help="instead: the dashboard thread's tick time with one hand and with two (--dashboard-seconds, "
+        "--dashboard-repeats, --dashboard-clients)",
+    )
     dashboard_bench.add_bench_arguments(p)
     p.add_argument(
         "--startup",
@@ -101,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.dashboard:
         return dashboard_bench.run_from_args(args, info)
+    if args.two_hands:
+        return dashboard_bench.run_hands_from_args(args, info)
     if args.startup:
         return _startup(args, info)
     if args.ros2:

@@ -220,5 +220,7 @@ def open_dashboard(browser: Any, url: str, timeout_s: float = 60.0, viewport: di
     context.add_init_script(_INSTRUMENT)
     page = context.new_page()
     page.goto(url, timeout=timeout_s * 1000)
-    page.get_by_role("tab", name="Mapping").wait_for(timeout=timeout_s * 1000)  # the controls are built
+    page.get_by_role("tab", name="Mapping").first.wait_for(
+        timeout=timeout_s * 1000
+    )  # the (first hand's) controls are built
     return DashboardPage(page)
