@@ -5,7 +5,9 @@ Every browser client gets its own set (`Controls`, built on the dashboard thread
 connects), so that each one can be locked on its own (lock.py): off localhost, a client changes
 nothing until it has entered the passcode. What they control is shared: one mapper configuration,
 one glove, one recorder, one view of the scene; a change from one client (or over Zenoh) shows
-up in every client's inputs.
+up in every client's inputs. With two hands every client has one `Controls` per hand, each in a
+folder of its own (`title`) acting on that hand's `Shared` only; the passcode box is built once,
+above them (`unlock`), and unlocks the client for both.
 
 Threading rule (CONVENTIONS): the callbacks run on viser's thread pool and only write into
 thread-safe setters: `RemoteMapper.update_config` (validated; a ConfigError is shown, nothing is

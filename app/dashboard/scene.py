@@ -32,6 +32,10 @@ link's shell and its joint axle are one mesh, the ghost goes without axles.
 Three hands are drawn: the human (skin), the robot as commanded (its materials) and the robot as
 measured (from `robot/state`, a see-through ghost in the commanded robot's place).
 
+Two hands (`--hands left,right`) are two HandScenes under /left and /right, side by side
+(`pair_offsets`: the left hand's pair on the left of the view, as the operator sees their own hands),
+each labelled; the grid, the lights and the first camera (`stage`) are the scene's, made once.
+
 World frame: z up (viser's default). Each hand's palm frame {P} (REFERENCE.md section 2: x distal, z palmar) is
 turned so that the fingers point up and the palm faces the default camera (-y).
 
