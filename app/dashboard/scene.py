@@ -72,7 +72,7 @@ CUBE_CENTRE = np.array([0.36, 0.0, PALM_HEIGHT + 0.03])  # [m] where the normali
 POINT_SIZE = 0.0065  # [m]
 LABEL_HUMAN = np.array([0.0, 0.0, 0.23])  # [m] label above the human palm origin
 LABEL_ROBOT = np.array([0.0, 0.0, 0.25])
-LABEL_PAIR = np.array([0.12, 0.0, 0.31])  # [m] a pair's title, above both hands
+LABEL_PAIR = np.array([0.12, 0.0, 0.40])  # [m] a pair's title, above both hands' labels
 PAIR_SPACING = 0.72  # [m] between the centres of two hand pairs (a pair and its normalized view: ~0.65 m)
 TRAIL_MODES = ("off", "fingertips", "all joints")
 MESH_LINKS = ("knuckle", "proximal", "medial", "distal")  # the posed links of a finger (tip: no mesh)
@@ -380,7 +380,7 @@ def stage(server: viser.ViserServer, theme: Theme, n_pairs: int = 1) -> None:
         cell_color=theme.grid,
         position=(0.14, 0.0, 0.0),
     )
-    back = 1.0 + 1.6 * span  # the camera steps back to fit both pairs
+    back = 1.0 + 1.35 * span  # the camera steps back to fit both pairs
     server.initial_camera.position = (0.18, -0.60 * back, 0.30 * back)
     server.initial_camera.look_at = (0.13, 0.0, 0.12)
 
