@@ -19,7 +19,7 @@ from cli_util import running, script, stop_with_sigterm
 from dashboard_util import PAGE_TIMEOUT_S, demo_stack, fair_browsers, lower_bound_thumb, observer_of, pump
 from deadlines import COLD_START_S, deadline_s, wait_until
 from node_util import recording
-from zenoh_util import endpoint, free_port, session
+from zenoh_util import endpoint, free_port, session, session_pair
 
 from app.cli import build_parser, main
 from app.commands.dashboard_options import stack_config_from_args
@@ -29,7 +29,7 @@ from app.dashboard.controls import global_bounds
 from app.dashboard.server import ServerConfig
 from app.dashboard.stack import HandNodes, Stack
 from app.glove.motions import make_motion
-from app.glove.node import GloveConfig
+from app.glove.node import GloveConfig, GloveError, GloveNode
 from app.hands.profile import load_robot, robot_joint_names
 from app.joints import JOINT_NAMES
 from app.mapping.node import MapperNodeConfig
@@ -221,6 +221,19 @@ def test_mirrored_gloves_play_the_same_angles_and_independent_ones_differ(motion
     period = make_motion(motion).period
     assert independent["left"].start_s == (0.0 if period is None else period / 2)
     assert np.max(np.abs(angles(independent["left"], t) - angles(independent["right"], t))) > np.radians(10)
+
+
+def test_a_glove_started_later_in_its_motion_plays_from_there_over_zenoh():
+    """start_s (the independent left glove's phase): the first message is the motion at start_s."""
+    config = GloveConfig(motion="pinch_power", rate_hz=50.0, start_s=3.6, keys=Keys(hand="right"))
+    with session_pair() as (a, b, _), recording(b, config.keys.glove_joints) as rec:
+        with GloveNode(config, a):
+            assert wait_until(lambda: rec.count(config.keys.glove_joints) >= 3, timeout=30.0)
+        first = rec.joints(config.keys.glove_joints)[0]
+    assert 3.6 <= first.extra["t_source"] < 3.6 + 1.0
+    np.testing.assert_allclose(first.position, config.source().at(first.extra["t_source"]), atol=1e-9)
+    with pytest.raises(GloveError, match="start_s -1"):
+        GloveConfig(start_s=-1.0)
 
 
 # ------------------------------------------------------------------------------ handmap mapper --hands
