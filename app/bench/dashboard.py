@@ -130,6 +130,7 @@ def run_phase(
         elapsed = float(memory[-1, 0])
         result: dict[str, Any] = {
             "dashboard": with_dashboard,
+            "hands": hands,
             "seconds": elapsed,
             "mapper": percentiles_us(cycle_s[:n_cycles]),
             "glove_dropped": stack.mapper.counters()["glove"]["dropped"],
