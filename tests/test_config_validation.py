@@ -77,6 +77,8 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (GloveConfig, "keypoints_fps", "30", "finite number"),
     (GloveConfig, "loop", "yes", "true or false"),
     (GloveConfig, "speed", False, "finite number"),
+    (GloveConfig, "start_s", math.inf, "finite number"),
+    (GloveConfig, "start_s", -0.5, "0 <= start"),
     (GloveConfig, "duration_s", "10", "finite number or None"),
     (GloveConfig, "human", "", "non-empty string"),
     (GloveConfig, "keys", None, "Keys"),
