@@ -201,7 +201,7 @@ def test_mirrored_gloves_play_the_same_angles_and_independent_ones_differ(motion
     def gloves(mode: str) -> dict[str, GloveConfig]:
         args = parsed("demo", "--hands", "left,right", "--motion", motion, "--seed", "3", "--hands-motion", mode)
         config = stack_config_from_args(args, False)
-        nodes = [with_demo_nodes(args, hand, None) for hand in config.hands]
+        nodes = [with_demo_nodes(args, hand, None, mode == "independent") for hand in config.hands]
         assert [(n.robot.robot, n.robot.keys.hand) for n in nodes if n.robot] == [
             ("seed_robot_left", "left"),
             ("seed_robot", "right"),

@@ -49,7 +49,8 @@ def register(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run everything until Ctrl-C / SIGTERM (or --duration)."""
     config = stack_config_from_args(args, fallback_listen=args.listen is None and args.zenoh_config is None)
-    hands = tuple(with_demo_nodes(args, hand, config.mapper.ros2) for hand in config.hand_nodes())
+    independent = args.hands_motion == "independent" and len(config.hand_nodes()) > 1  # one hand plays as ever
+    hands = tuple(with_demo_nodes(args, hand, config.mapper.ros2, independent) for hand in config.hand_nodes())
     if config.hands:
         config = replace(config, hands=hands)
     else:
@@ -57,12 +58,13 @@ def run(args: argparse.Namespace) -> int:
     return run_stack(config, "demo", log, args.duration)
 
 
-def with_demo_nodes(args: argparse.Namespace, hand: HandNodes, ros2: RosConfig | None) -> HandNodes:
-    """hand with its demo glove and MuJoCo robot (with --ros2 they speak ROS 2 as well)."""
+def with_demo_nodes(args: argparse.Namespace, hand: HandNodes, ros2: RosConfig | None, independent: bool) -> HandNodes:
+    """hand with its demo glove and MuJoCo robot (with --ros2 they speak ROS 2 as well); independent:
+    a left glove plays the next seed, half a period later."""
     keys = hand.keys
     human, robot = models_from_args(args, keys.hand)
     seed, start_s = args.seed, 0.0
-    if args.hands_motion == "independent" and keys.hand == "left":
+    if independent and keys.hand == "left":
         period = make_motion(args.motion).period
         seed, start_s = args.seed + 1, 0.0 if period is None else period / 2
     glove = GloveConfig(
