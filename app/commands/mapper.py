@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     log.info("mapper: Zenoh %s", session_config.describe())
     if len(configs) == 1:
         node = MapperNode(configs[0], mapper_config, session_config)
-        return run_node(node, lambda: status(node), log)
+        return run_node(node, lambda: status(node, args.hand or ""), log)  # a --hand given is named
     session = open_session(session_config)  # the hands' nodes borrow it
     nodes = [MapperNode(config, mapper_config, session) for config in configs]
     try:
@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def status(node: MapperNode, hand: str = "") -> str:
-    """The status line of one mapper node (hand: named in it, with several)."""
+    """The status line of one mapper node (hand: named in it: with several, or with --hand, as a stack's
+    mapper processes are started)."""
     name = f"mapper {hand}".strip()
     cycle, glove = node.last_cycle(), node.counters()["glove"]
     if node.phase in ("normalization", "compiling"):
