@@ -25,7 +25,7 @@ from test_calibration import MAX_ERROR_DEG, RMS_ERROR_DEG, USED
 from zenoh_util import endpoint, free_port, session, session_pair, wait_matched
 
 from app.cli import build_parser
-from app.commands.dashboard_options import dashboard_config_from_args
+from app.commands.dashboard_options import dashboard_config_from_args, stack_config_from_args
 from app.dashboard.assets import DashboardError
 from app.dashboard.calibration import CalibrationConfig
 from app.errors import GloveProfileError
@@ -195,3 +195,8 @@ def test_the_wizard_options_of_serve_and_demo() -> None:
         dashboard_config_from_args(parser.parse_args(["serve", "--calibrate-raw", RAW_KEY]))
     with pytest.raises(GloveProfileError, match="shipped: cyberglove2, manus, senseglove_dk1"):
         dashboard_config_from_args(parser.parse_args(["serve", "--calibrate-profile", "cyberglove3"]))
+    two = ["serve", "--hands", "left,right", "--calibrate-profile", "cyberglove2"]
+    hands = stack_config_from_args(parser.parse_args(two), fallback_listen=False).hands
+    assert [h.keys.glove_raw for h in hands] == ["handmap/left/glove/raw", "handmap/right/glove/raw"]
+    with pytest.raises(DashboardError, match=r"each hand's Calibrate tab listens on its own handmap/<hand>/glove/raw"):
+        stack_config_from_args(parser.parse_args([*two, "--calibrate-raw", RAW_KEY]), fallback_listen=False)

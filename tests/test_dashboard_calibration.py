@@ -79,8 +79,8 @@ def test_the_wizard_records_fits_saves_and_applies_a_calibration(
     from app.dashboard.browser import open_dashboard
 
     dashboard = stack.dashboard
-    assert dashboard is not None and dashboard.calibration is not None
-    wizard, keys = dashboard.calibration, stack.config.keys
+    assert dashboard is not None and dashboard.hands[0].calibration is not None
+    wizard, keys = dashboard.hands[0].calibration, stack.config.keys
     raw_key = keys.glove_raw
     node = RawGloveNode(PROFILE, None, raw_key, keys, SessionConfig(connect=(stack.endpoint,)))
     publisher = declare_publisher(observer, raw_key, COMMAND)
