@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from app.dashboard.app import DashboardConfig
+from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.server import ServerConfig
 from app.dashboard.status import Thresholds
 from app.errors import ConfigError, HandmapError
@@ -101,6 +102,10 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (DashboardConfig, "recordings", "", "file path"),
     (DashboardConfig, "endpoint", 7447, "string"),
     (DashboardConfig, "thresholds", {}, "Thresholds"),
+    (DashboardConfig, "calibration", "cyberglove2", "CalibrationConfig or None"),
+    (CalibrationConfig, "profile", 3, "non-empty string"),
+    (CalibrationConfig, "profile", "cyberglove3", "shipped: cyberglove2, manus, senseglove_dk1"),
+    (CalibrationConfig, "raw_key", None, "string"),
     (ServerConfig, "host", None, "non-empty string"),
     (ServerConfig, "port", "8080", "integer"),
     (ServerConfig, "port", True, "integer"),
@@ -131,6 +136,7 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (RosConfig, "glove_profile", 3, "string"),
     (RosConfig, "glove_calibration", 5, "file path or None"),
 ]
+REQUIRED: dict[type, dict[str, Any]] = {CalibrationConfig: {"profile": "cyberglove2"}}  # fields without default
 
 
 @pytest.mark.parametrize(
@@ -142,7 +148,7 @@ def test_a_bad_field_is_refused_naming_the_field_and_what_would_work(
     cls: type, name: str, value: Any, words: str
 ) -> None:
     with pytest.raises(HandmapError) as info:
-        cls(**{name: value})
+        cls(**(REQUIRED.get(cls, {}) | {name: value}))
     text = str(info.value)
     assert name in text and words in text, text
     assert len(text) < 400, text  # one readable line

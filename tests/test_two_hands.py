@@ -37,7 +37,7 @@ from app.mapping.remote import RemoteMapper
 from app.robot.node import RobotNodeConfig
 from app.transport.keys import Keys
 from app.transport.query import ask
-from app.transport.session import Session, SessionConfig, free_tcp_port
+from app.transport.session import Session, SessionConfig, TransportError, free_tcp_port
 
 SIDES = ("left", "right")
 # the right robot a profile (named joints in its commands), the left one the D-H seed robot (the canonical 20)
@@ -245,7 +245,11 @@ def test_handmap_mapper_with_two_hands_answers_on_both_config_queryables(tmp_pat
     with running(args, tmp_path) as (proc, lines), session(SessionConfig(connect=(zenoh,))) as observer:
 
         def answered(side: str) -> dict | None:
-            ok, body = ask(observer, Keys(hand=side).mapper_config, timeout=deadline_s(2.0))
+            """The side's configuration, None while its queryable does not answer (the process starting)."""
+            try:
+                ok, body = ask(observer, Keys(hand=side).mapper_config, timeout=deadline_s(2.0))
+            except TransportError:
+                return None
             return json.loads(body) if ok else None
 
         for side in SIDES:
