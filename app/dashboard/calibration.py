@@ -7,11 +7,11 @@ raw-glove node (`handmap glove --profile P --listen-raw KEY`) converts them for 
 listens on the same key (app/glove/pose_recorder.py) and walks the operator through the protocol of
 app/glove/calibration.py in POSES order, rest first: one pose at a time, its name and instruction,
 Record ... Stop around the pose's performance (rest -> pose -> rest), the samples counted, a live sign
-that samples arrive; Record again redoes a pose, Skip leaves it out (any subset that determines every
-joint is enough). Fit runs `fit_calibration`, the fit of `handmap calibrate` (always partial, so that
-the report can name what is open): residual per channel, channels that never moved, joints the poses
-leave undetermined and the poses to add. Save and Apply refuse such a fit unless the client ticks
-"accept a partial calibration".
+that samples arrive; Record again redoes a pose (Go to pose returns to the one chosen in the list),
+Skip leaves it out (any subset that determines every joint is enough). Fit runs `fit_calibration`,
+the fit of `handmap calibrate` (always partial, so that the report can name what is open): residual
+per channel, channels that never moved, joints the poses leave undetermined and the poses to add.
+Save and Apply refuse such a fit unless the client ticks "accept a partial calibration".
 
 Files: no path crosses the websocket. Save writes `<recordings>/calibrations/<profile>-<time>.toml`
 (the calibration) and `.csv` next to it (the labelled raw recording the fit used, exactly), and shows
@@ -226,7 +226,9 @@ class CalibrationWizard:
         with self._lock:
             pose = self._pose
         if pose is None:
-            raise DashboardError("every pose is recorded or skipped: choose one in the pose list to redo it, or Fit")
+            raise DashboardError(
+                "every pose is recorded or skipped: choose one in the pose list and Go to pose to redo it, or Fit"
+            )
         return pose
 
     def _advance(self, after: str) -> str | None:
@@ -290,7 +292,8 @@ class CalibrationPanel:
                 f"**Save** (to `{w.directory}`) and **Apply** (to the raw-glove node on `{w.calibration_key}`)."
             )
             self.live = gui.add_markdown("")
-            self.pose = gui.add_dropdown("pose", POSES, initial_value=POSES[0], hint="the pose to record (or redo)")
+            self.pose = gui.add_dropdown("pose", POSES, initial_value=POSES[0], hint="the pose the wizard is at")
+            self.goto = gui.add_button("Go to pose", hint="go to the pose chosen in the list (to redo it)")
             self.instruction = gui.add_markdown("")
             self.record = gui.add_button("Record pose", color="red", hint="start a take of this pose (again: redo)")
             self.stop = gui.add_button("Stop pose", hint="end the take: the pose is recorded")
@@ -331,7 +334,10 @@ class CalibrationPanel:
             saved = w.save(bool(self.partial.value))
             return f"saved {saved.toml.name} and {saved.csv.name}"
 
-        on(self.pose, lambda _: self._do(lambda: w.select(str(self.pose.value))))
+        # the list only shows the pose until Go to pose: a change of the list's value may also be the
+        # browser's late echo of a pose the wizard has moved on from (seen: Skip pose undone under load)
+        self.lock.register(self.pose)
+        on(self.goto, lambda _: self._do(lambda: w.select(str(self.pose.value))))
         on(self.record, lambda _: self._do(w.record))
         on(self.stop, lambda _: self._do(w.stop_take))
         on(self.skip, lambda _: self._do(w.skip))
