@@ -451,6 +451,25 @@ def test_the_normalized_view_shows_what_the_mapper_measures(stack):
         time.sleep(0.05)
 
 
+def test_a_tick_that_raises_is_counted_and_the_dashboard_goes_on(stack, monkeypatch):
+    """A scene update that raises (as viser's message buffer did under load) costs one tick, not the page."""
+    dashboard, scene = stack.dashboard, stack.dashboard.hands[0].scene
+    real = scene.update
+    raised = threading.Event()
+
+    def update_raising_once(*args, **kwargs):
+        if not raised.is_set():
+            raised.set()
+            raise RuntimeError("deque mutated during iteration")
+        return real(*args, **kwargs)
+
+    before = dashboard.stats()
+    monkeypatch.setattr(scene, "update", update_raising_once)
+    assert wait_until(raised.is_set, timeout=30)
+    assert wait_until(lambda: dashboard.stats().scene_updates > before.scene_updates + 5, timeout=30)
+    assert dashboard.stats().failed_ticks == before.failed_ticks + 1
+
+
 def test_link_poses_give_the_feature_points(human, robot):
     rng = np.random.default_rng(5)
     for hand in (human, robot):

@@ -78,6 +78,7 @@ class DashboardStats:
     """How the dashboard thread keeps up (for benchmarks and the status line)."""
 
     ticks: int  # ticks since start
+    failed_ticks: int  # ticks that raised (counted and logged; the thread went on)
     scene_updates: int  # ticks that posed the scene with new data
     update_rate_hz: float  # scene updates per second over the last ~5 s
     tick_ms_median: float  # tick work time over the last ~5 s [ms]
@@ -109,6 +110,8 @@ class Dashboard:
         self._clients: set[int] = set()
         self._names: tuple[str, ...] = ()
         self._ticks = 0
+        self._failed_ticks = 0
+        self._tick_failures = RejectLog(log, "dashboard ticks")
         self._updates = 0
         self._update_times: deque[float] = deque(maxlen=1024)
         self._tick_ms: deque[float] = deque(maxlen=256)
@@ -203,11 +206,12 @@ class Dashboard:
         with self._lock:
             recent = [t for t in self._update_times if now - t <= 5.0]
             tick_ms = np.array(self._tick_ms) if self._tick_ms else np.zeros(1)
-            ticks, updates = self._ticks, self._updates
+            ticks, updates, failed = self._ticks, self._updates, self._failed_ticks
         span = recent[-1] - recent[0] if len(recent) > 1 else 0.0
         server = self._server
         return DashboardStats(
             ticks=ticks,
+            failed_ticks=failed,
             scene_updates=updates,
             update_rate_hz=(len(recent) - 1) / span if span > 0 else 0.0,
             tick_ms_median=float(np.median(tick_ms)),
@@ -223,6 +227,20 @@ class Dashboard:
         except Exception:
             log.exception("dashboard: the update thread failed; the page no longer updates")
 
+    def _tick_or_count(self, slow_tick: bool, plot_tick: bool, status_tick: bool) -> None:
+        """One tick; one that raises is counted and logged at a limited rate, and the thread goes on: the
+        next tick sends what changed again (seen: viser's message buffer, set from this thread while its
+        event loop waited on it, raised "deque mutated during iteration" under load)."""
+        try:
+            self._tick(slow_tick, plot_tick, status_tick)
+        except Exception as e:
+            with self._lock:
+                self._failed_ticks += 1
+                first = self._failed_ticks == 1
+            if first:
+                log.exception("dashboard: a tick failed; the next one sends the page's state again")
+            self._tick_failures.note(type(e).__name__, str(e))
+
     def _loop(self) -> None:
         cfg = self.config
         period = 1.0 / cfg.scene_rate_hz
@@ -233,7 +251,7 @@ class Dashboard:
         while not self._stop.is_set():
             t0 = time.perf_counter()
             n = self._ticks
-            self._tick(n % slow_every == 0, n % plot_every == 0, n % status_every == 0)
+            self._tick_or_count(n % slow_every == 0, n % plot_every == 0, n % status_every == 0)
             t1 = time.perf_counter()
             with self._lock:
                 self._ticks += 1
