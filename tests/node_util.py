@@ -22,7 +22,7 @@ from app.child import Child
 from app.joints import JOINT_NAMES
 from app.mapping.limits import MotionLimits
 from app.mapping.node import MapperNode, MapperNodeConfig
-from app.robot.node import RobotNode, RobotNodeConfig
+from app.robot.node import ROBOT_MAX_VELOCITY, RobotNode, RobotNodeConfig
 from app.transport.codec import JointMessage, decoder_for, encode_joints, joint_set
 from app.transport.keys import Keys
 from app.transport.session import COMMAND, Publisher, Session, SessionConfig, declare_publisher
@@ -142,14 +142,17 @@ SETTLED = 0.02  # rad: largest tracking error of a settled hand
 
 
 @contextlib.contextmanager
-def robot_setup(rate_hz: float = 200.0) -> Iterator[tuple[RobotNode, JointSender, Recorder]]:
-    """(node, command sender, recorder of robot/state): the node on its own session."""
+def robot_setup(
+    rate_hz: float = 200.0, max_velocity: float | None = ROBOT_MAX_VELOCITY
+) -> Iterator[tuple[RobotNode, JointSender, Recorder]]:
+    """(node, command sender, recorder of robot/state): the node on its own session, with its velocity limit."""
     port = free_port()
     with (
         session(SessionConfig(listen=(endpoint(port),))) as hub,
         recording(hub, KEYS.robot_state) as rec,
     ):
-        node = RobotNode(RobotNodeConfig(state_rate_hz=rate_hz), session=SessionConfig(connect=(endpoint(port),)))
+        config = RobotNodeConfig(state_rate_hz=rate_hz, max_velocity=max_velocity)
+        node = RobotNode(config, session=SessionConfig(connect=(endpoint(port),)))
         sender = JointSender(hub, KEYS.robot_command)
         with node:
             assert wait_until(lambda: rec.count(KEYS.robot_state) > 5, timeout=20), "no robot/state"

@@ -127,6 +127,8 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (MapperNodeConfig, "ros2", {"domain_id": 1}, "RosConfig or None"),
     (GloveConfig, "ros2", 0, "RosConfig or None"),
     (RobotNodeConfig, "ros2", "ros", "RosConfig or None"),
+    (RobotNodeConfig, "max_velocity", "6", "finite number or None"),
+    (RobotNodeConfig, "max_velocity", 0.0, "positive number"),
     (RosConfig, "domain_id", "0", "integer"),
     (RosConfig, "namespace", 7, "non-empty string"),
     (RosConfig, "glove_topic", "", "non-empty string"),

@@ -17,6 +17,7 @@ from dataclasses import replace
 
 from app.commands.dashboard_options import add_stack_arguments, run_stack, stack_config_from_args
 from app.commands.mapper_options import models_from_args
+from app.commands.robot import add_robot_velocity_argument, robot_velocity
 from app.dashboard.stack import HandNodes
 from app.glove.motions import MOTIONS, make_motion
 from app.glove.node import GloveConfig
@@ -35,6 +36,7 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the demo motion (default: 0)")
     p.add_argument("--speed", type=float, default=1.0, help="motion speed, 1 = real time (default: 1)")
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
+    add_robot_velocity_argument(p, "--robot-max-velocity")
     p.add_argument(
         "--hands-motion",
         choices=HANDS_MOTIONS,
@@ -72,6 +74,7 @@ def with_demo_nodes(args: argparse.Namespace, hand: HandNodes, ros2: RosConfig |
         ros2=ros2,
     )  # fmt: skip
     robot_node = RobotNodeConfig(
-        robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror, ros2=ros2
-    )
+        robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror, ros2=ros2,
+        max_velocity=robot_velocity(args.robot_max_velocity),
+    )  # fmt: skip
     return replace(hand, glove=glove, robot=robot_node)

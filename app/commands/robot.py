@@ -7,7 +7,7 @@ import logging
 
 from app.commands.running import run_node
 from app.hands.sides import DEFAULT_ROBOT
-from app.robot.node import RobotNode, RobotNodeConfig
+from app.robot.node import ROBOT_MAX_VELOCITY, RobotNode, RobotNodeConfig
 from app.transport.options import (
     add_ros2_arguments,
     add_session_arguments,
@@ -34,9 +34,27 @@ def register(p: argparse.ArgumentParser) -> None:
         "--allow-mirror", action="store_true", help="serve the keys of a glove of the other side than the robot's"
     )
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
+    add_robot_velocity_argument(p)
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
     add_ros2_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_robot_velocity_argument(p: argparse.ArgumentParser, flag: str = "--max-velocity") -> None:
+    """flag: the simulated robot's own joint velocity limit [rad/s] (0: none), read by robot_velocity."""
+    p.add_argument(
+        flag,
+        type=float,
+        default=ROBOT_MAX_VELOCITY,
+        metavar="RAD_S",
+        help="the robot's own joint velocity limit towards any command, whoever sent it, 0: none "
+        f"(default: {ROBOT_MAX_VELOCITY:g})",
+    )
+
+
+def robot_velocity(value: float) -> float | None:
+    """The RobotNodeConfig.max_velocity of the option's value: 0 is None (no limit)."""
+    return value or None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
         state_rate_hz=args.state_rate,
         allow_mirror=args.allow_mirror,
         ros2=ros2_config_from_args(args),
+        max_velocity=robot_velocity(args.max_velocity),
     )
     session = session_config_from_args(args)
     log.info("robot: Zenoh %s", session.describe())
@@ -58,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
         return (
             f"robot: command seq {c['command_seq']}, {c['commands']['received']} received, "
             f"{c['commands']['rejected']} rejected, {c['clipped_targets']} targets clipped, "
+            f"{c['limited_steps']} steps at the velocity limit, "
             f"max tracking error {error:.4f} rad"
         )
 

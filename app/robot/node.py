@@ -7,7 +7,12 @@ measured joints on `robot/state` at `state_rate_hz` (JointState-shaped: position
 (`SimulatedHand.joint_names`): the canonical 20 for a D-H hand, a robot profile's command joints by
 name for a URDF hand; a command for other joints is rejected and counted. When commands stop, the hand
 holds the last good target; a command the codec rejects never replaces it, and one the
-simulation rejects (NaN) is counted and held over as well. A state holding NaN or infinity (a
+simulation rejects (NaN) is counted and held over as well. The node's own velocity limit
+(`RobotNodeConfig.max_velocity`: 6 rad/s by default, twice the mapper's) bounds every joint's speed
+towards the target, whoever sent it: the mapper limits its commands, but another publisher on
+`robot/command` (a script, a replay, a ROS node) need not, and a real robot's driver should guard
+the same way. The state's `setpoint` is where the actuators are now headed, and `limited_steps`
+counts the physics steps in which the limit held a joint back. A state holding NaN or infinity (a
 diverging simulation, a faulty sensor) is not published: it is counted (`states_not_finite`) and
 logged at a limited rate, and the next good state goes out as usual.
 
@@ -42,6 +47,7 @@ from app.validate import check_fields
 log = logging.getLogger("app.robot")
 MAX_WAIT_S = 0.001  # longest wait for a command between physics bursts [s]
 MAX_CATCH_UP_S = 0.25  # a larger lag of the physics behind the wall clock is skipped, not replayed [s]
+ROBOT_MAX_VELOCITY = 6.0  # [rad/s]: twice the mapper's default limit, below common hands' servos (README, "Safety")
 
 
 @dataclass(frozen=True)
@@ -53,11 +59,14 @@ class RobotNodeConfig:
     allow_mirror: bool = False  # serve the keys of a glove of the other side than the robot's
     state_rate_hz: float = 200.0  # robot/state publication rate [Hz]
     ros2: RosConfig | None = None  # ROS 2 (app/ros2): commands from its topic instead of robot/command, state on it too
+    max_velocity: float | None = ROBOT_MAX_VELOCITY  # [rad/s] the actuators' speed limit towards a target; None: none
 
     def __post_init__(self) -> None:
         check_fields(self)
         if not 0 < self.state_rate_hz <= 2000:
             raise ConfigError(f"state_rate_hz: expected 0 < rate <= 2000, got {self.state_rate_hz}")
+        if self.max_velocity is not None and not self.max_velocity > 0:
+            raise ConfigError(f"max_velocity: a positive number of rad/s or None (no limit), got {self.max_velocity}")
 
 
 class RobotNode(Node):
@@ -72,7 +81,7 @@ class RobotNode(Node):
         self.config = config or RobotNodeConfig()
         if Path(self.config.robot).suffix != ".xml":
             check_robot(self.config.keys.hand, load_robot(self.config.robot), self.config.allow_mirror)
-        self.hand = SimulatedHand(self.config.robot)
+        self.hand = SimulatedHand(self.config.robot, self.config.max_velocity)
         self._joints = joint_set(self.hand.joint_names)
         ros, keys = self.config.ros2, self.config.keys
         source = keys.robot_command if ros is None else f"ROS 2 {ros.topic(ros.command_topic, keys.hand)}"
@@ -110,14 +119,15 @@ class RobotNode(Node):
             return self._last_state
 
     def counters(self) -> dict[str, Any]:
-        """Commands received/dropped/rejected, targets clipped/rejected by the simulation, states sent
-        and states not sent because they held NaN or infinity."""
+        """Commands received/dropped/rejected, targets clipped/rejected by the simulation, physics steps
+        held back by the velocity limit, states sent and states not sent because they held NaN or infinity."""
         with self._lock:
             seq, published, unsent = self._command_seq, self._published, self._unsent
         return {
             "commands": self.commands.stats().as_dict(),
             "clipped_targets": self.hand.clipped_targets,
             "rejected_targets": self.hand.rejected_targets,
+            "limited_steps": self.hand.limited_steps,
             "command_seq": seq,
             "states_published": published,
             "states_not_finite": unsent,
@@ -159,6 +169,7 @@ class RobotNode(Node):
                     "sim_time": state.time,
                     "target": state.target.tolist(),
                     "tracking_error": state.tracking_error.tolist(),
+                    "setpoint": state.setpoint.tolist(),
                     "command_seq": command_seq,
                 },
                 joints=self._joints,

@@ -12,8 +12,11 @@ a servo hand: stiff actuators (URDF_KP), joint armature, no gravity and no conta
 reaches every commanded pose inside its limits (fingers driven from a glove would otherwise push
 through each other's paths and stall).
 A target outside the limits is clipped (and counted); a target holding NaN or infinity is rejected
-whole (and counted) and the hand keeps its last good target. Thread-safe: a lock serializes
-targets, steps and state reads.
+whole (and counted) and the hand keeps its last good target. With a velocity limit the actuators do
+not jump to a new target: their setpoint moves each joint towards it by at most `max_velocity *
+timestep` per physics step, in simulated time, so no command, from whichever publisher, moves a joint
+faster than the limit, and a pause never adds to the budget. Thread-safe: a lock serializes targets,
+steps and state reads.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from app.errors import HandmapError, InputError, ModelError, UnknownJoint
+from app.errors import ConfigError, HandmapError, InputError, ModelError, UnknownJoint
 from app.hands.model import MODELS_DIR
 from app.hands.profile import RobotProfile, load_robot, robot_joint_names
 from app.joints import JOINT_NAMES
@@ -49,7 +52,8 @@ class HandState:
     """A snapshot of the simulated hand, joints in its command order (arrays are read-only).
 
     time: simulated time [s]; position, velocity: (n,) measured [rad], [rad/s];
-    target: (n,) the target in force [rad]; tracking_error: (n,) target - position [rad].
+    target: (n,) the target in force [rad]; tracking_error: (n,) target - position [rad];
+    setpoint: (n,) the actuators' setpoint [rad]: the target, or on its way there at the velocity limit.
     """
 
     time: float
@@ -57,6 +61,7 @@ class HandState:
     velocity: np.ndarray
     target: np.ndarray
     tracking_error: np.ndarray
+    setpoint: np.ndarray
 
 
 def _load(model: str | Path) -> tuple[mujoco.MjModel, Path, tuple[str, ...]]:
@@ -121,10 +126,13 @@ class SimulatedHand:
 
     model: a D-H hand in hand_models/ (loads its scene.xml), a robot profile (name or path: loads
     its URDF) or a path to an MJCF file with the 20 canonical joints.
+    max_velocity: the fastest the setpoint moves a joint towards its target [rad/s]; None: it jumps there.
     joint_names: (n,) the command joints, in order (the canonical 20 for a D-H hand).
     """
 
-    def __init__(self, model: str | Path = "seed_robot") -> None:
+    def __init__(self, model: str | Path = "seed_robot", max_velocity: float | None = None) -> None:
+        if max_velocity is not None and not (math.isfinite(max_velocity) and max_velocity > 0):
+            raise ConfigError(f"max_velocity: a positive number of rad/s or None (no limit), got {max_velocity!r}")
         self.model, self.path, self.joint_names = _load(model)
         self._index = {name: i for i, name in enumerate(self.joint_names)}
         self.data = mujoco.MjData(self.model)
@@ -153,11 +161,15 @@ class SimulatedHand:
         self.timestep: float = float(m.opt.timestep)
         self.clipped_targets = 0
         self.rejected_targets = 0
+        self.limited_steps = 0  # physics steps in which the velocity limit held some joint back
         self._lock = threading.Lock()
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         mujoco.mj_forward(m, self.data)
         self._target = np.clip(self.data.qpos[self._qpos], self.limits[:, 0], self.limits[:, 1])
         self.data.ctrl[self._act] = self._target
+        self.max_velocity = max_velocity
+        self._budget = None if max_velocity is None else max_velocity * self.timestep  # [rad per step]
+        self._setpoint = self._target.copy()  # the actuators' ctrl [rad]
 
     @property
     def time(self) -> float:
@@ -196,7 +208,9 @@ class SimulatedHand:
             if np.any(clipped != values):
                 self.clipped_targets += 1
             self._target[indices] = clipped
-            self.data.ctrl[self._act] = self._target
+            if self._budget is None:
+                self._setpoint[:] = self._target
+                self.data.ctrl[self._act] = self._setpoint
         return True
 
     def _joint(self, name: str) -> int:
@@ -207,10 +221,37 @@ class SimulatedHand:
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps of `timestep` seconds, as fast as possible."""
+        n = int(n)
         if n <= 0:
             return
         with self._lock:
-            mujoco.mj_step(self.model, self.data, nstep=int(n))
+            n -= self._ramp(n)
+            if n > 0:  # the setpoint is on the target: nothing changes from step to step
+                mujoco.mj_step(self.model, self.data, nstep=n)
+
+    def _ramp(self, n: int) -> int:
+        """Step while the setpoint is on its way to the target, at most n steps; returns how many.
+
+        After step k of the ramp every joint's setpoint is its start plus the gap to the target
+        clipped to +-k * budget; the step that arrives lands on the target exactly."""
+        if self._budget is None:
+            return 0
+        gap = self._target - self._setpoint
+        farthest = float(np.abs(gap).max())
+        if farthest == 0.0:
+            return 0
+        reach = self._budget * np.arange(1, n + 1)
+        arrive = int(np.searchsorted(reach, farthest))  # index of the first step that covers the gap; n: none
+        steps = min(arrive + 1, n)
+        path = self._setpoint + np.clip(gap, -reach[:steps, None], reach[:steps, None])
+        if arrive < n:
+            path[-1] = self._target
+        for setpoint in path:
+            self.data.ctrl[self._act] = setpoint
+            mujoco.mj_step(self.model, self.data)
+        self._setpoint = path[-1].copy()
+        self.limited_steps += steps - (arrive < n)
+        return steps
 
     def _steps_for(self, seconds: float) -> int:
         return max(0, math.ceil(seconds / self.timestep - 1e-9))
@@ -246,6 +287,7 @@ class SimulatedHand:
                 velocity=_readonly(self.data.qvel[self._dof]),
                 target=_readonly(self._target),
                 tracking_error=_readonly(self._target - position),
+                setpoint=_readonly(self._setpoint),
             )
 
     def render(self, width: int = 320, height: int = 240, camera: str | int = "closeup") -> np.ndarray:

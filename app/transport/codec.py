@@ -45,7 +45,7 @@ MAX_EXTRA_LIST = 1024  # longest list allowed as an extra value
 MAX_STRING = 1024  # longest string allowed as an extra value
 _RESERVED = ("stamp", "seq", "name", "position", "velocity")
 _SEQ_MAX = 2**63 - 1
-STATE_VECTORS = ("target", "tracking_error")  # per-joint extras of a robot/state message, following `name`
+STATE_VECTORS = ("target", "tracking_error", "setpoint")  # per-joint extras of a robot/state message, following `name`
 
 
 class Reject(StrEnum):
