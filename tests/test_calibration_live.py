@@ -33,6 +33,7 @@ from app.glove.calibration import POSES, calibration_toml, fit_calibration
 from app.glove.listen import RawGloveNode
 from app.glove.pose_recorder import MIN_TAKE_SAMPLES, PoseRecorder
 from app.glove.raw import RawSample, read_raw, write_raw
+from app.transport.keys import KeyExprError
 from app.transport.query import ask
 from app.transport.session import COMMAND, SessionConfig, declare_publisher
 
@@ -195,6 +196,13 @@ def test_the_wizard_options_of_serve_and_demo() -> None:
         dashboard_config_from_args(parser.parse_args(["serve", "--calibrate-raw", RAW_KEY]))
     with pytest.raises(GloveProfileError, match="shipped: cyberglove2, manus, senseglove_dk1"):
         dashboard_config_from_args(parser.parse_args(["serve", "--calibrate-profile", "cyberglove3"]))
+    bad = ["serve", "--calibrate-profile", "manus", "--calibrate-raw", "lab/*/raw"]
+    with pytest.raises(
+        KeyExprError, match=r"--calibrate-raw 'lab/\*/raw': must not contain '\*'.*handmap/right/glove/raw"
+    ):
+        dashboard_config_from_args(parser.parse_args(bad))
+    with pytest.raises(KeyExprError, match="raw_key 'lab//raw': no leading, trailing or doubled '/'"):
+        CalibrationConfig("manus", "lab//raw")
     two = ["serve", "--hands", "left,right", "--calibrate-profile", "cyberglove2"]
     hands = stack_config_from_args(parser.parse_args(two), fallback_listen=False).hands
     assert [h.keys.glove_raw for h in hands] == ["handmap/left/glove/raw", "handmap/right/glove/raw"]

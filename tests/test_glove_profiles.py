@@ -24,6 +24,7 @@ from raw_glove import PROFILE, synthesize
 from test_e2e import STARTUP_S
 from zenoh_util import REPO, endpoint, free_port, session
 
+from app.cli import main
 from app.errors import GloveProfileError
 from app.glove.listen import RawGloveNode
 from app.glove.node import GloveConfig, GloveError
@@ -32,6 +33,7 @@ from app.glove.raw import raw_decoder, read_raw
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES, joint_index
 from app.transport.codec import DecodeError, Reject
+from app.transport.keys import KeyExprError
 from app.transport.session import COMMAND, SessionConfig, declare_publisher
 
 RAW_KEY = "lab/cyberglove/raw"
@@ -144,6 +146,17 @@ def test_a_raw_file_whose_columns_do_not_match_names_the_missing_and_expected(tm
     path.write_text(path.read_text().replace("1.5", "x", 1))
     with pytest.raises(GloveProfileError, match="row 2, column ThumbRotate: 'x' is not a number"):
         read_raw(path, PROFILE)
+
+
+@pytest.mark.parametrize("key", ["lab//raw", "/lab/raw", "lab/**", "lab/$*", "lab raw"])
+def test_a_raw_key_that_is_not_one_literal_key_is_refused_naming_a_good_one(
+    key: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["glove", "--profile", "manus", "--listen-raw", key, "--duration", "1"]) == 2
+    err = capsys.readouterr().err
+    assert f"--listen-raw {key!r}" in err and "handmap/right/glove/raw" in err and "Traceback" not in err
+    with pytest.raises(KeyExprError, match="raw_key"):
+        RawGloveNode(PROFILE, None, key, KEYS)
 
 
 def test_a_raw_replay_publishes_the_profile_angles(tmp_path: Path) -> None:

@@ -26,7 +26,7 @@ from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
 from app.dashboard.stack import HandNodes, Stack, StackConfig
-from app.transport.keys import Keys
+from app.transport.keys import Keys, check_key
 from app.transport.options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
@@ -131,6 +131,8 @@ def dashboard_config_from_args(args: argparse.Namespace) -> DashboardConfig:
         raise DashboardError("--calibrate-raw KEY goes with --calibrate-profile P (the glove profile to calibrate)")
     calibration = None
     if args.calibrate_profile is not None:
+        if args.calibrate_raw is not None:
+            check_key(args.calibrate_raw, "--calibrate-raw")
         calibration = CalibrationConfig(args.calibrate_profile, args.calibrate_raw or "")
     return DashboardConfig(server=server, recordings=args.recordings, calibration=calibration)
 

@@ -21,6 +21,7 @@ from app.glove.node import GloveConfig, GloveError, GloveNode
 from app.glove.profile import load_calibration, load_profile
 from app.glove.raw import raw_angles
 from app.trajectory import check_writable, joint_columns, write_trajectory
+from app.transport.keys import check_key
 from app.transport.options import add_ros2_arguments, keys_from_args, ros2_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
@@ -127,6 +128,7 @@ def listen(args: argparse.Namespace) -> int:
         raise GloveError(
             "--listen-raw KEY goes with --profile P (and optionally --calibration C), without a file to replay"
         )
+    check_key(args.listen_raw, "--listen-raw")
     if args.ros2:
         raise GloveError("--listen-raw publishes on the JSON glove key; --ros2 goes with a motion, --replay or --raw")
     profile = load_profile(args.profile)

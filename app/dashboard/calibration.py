@@ -50,7 +50,7 @@ from app.glove.profile import load_profile
 from app.glove.raw import RawRecording, write_raw
 from app.hands.model import HandModel
 from app.hands.sides import DEFAULT_HUMAN
-from app.transport.keys import Keys
+from app.transport.keys import Keys, check_key
 from app.transport.query import ask
 from app.transport.session import Session, TransportError
 from app.validate import check_fields
@@ -70,6 +70,8 @@ class CalibrationConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, DashboardError, may_be_empty=("raw_key",))
+        if self.raw_key:
+            check_key(self.raw_key, "raw_key")
         load_profile(self.profile)  # a GloveProfileError names the shipped profiles
 
 

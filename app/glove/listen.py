@@ -33,7 +33,7 @@ from app.errors import GloveProfileError, HandmapError
 from app.glove.profile import Calibration, GloveProfile, calibration_from_text
 from app.glove.raw import RawSample, raw_decoder
 from app.transport.codec import encode_joints, encode_json
-from app.transport.keys import Keys
+from app.transport.keys import Keys, check_key
 from app.transport.mailbox import Mailbox, MailboxStats
 from app.transport.node import Node
 from app.transport.query import serve_queryable
@@ -84,7 +84,7 @@ class RawGloveNode(Node):
         self._applied = self._refused = 0
         self._lock = threading.Lock()
         self._calibration_log = RejectLog(log, f"{keys.glove_calibration} (calibration refused)")
-        self.raw_key, self.keys, self.duration_s = raw_key, keys, duration_s
+        self.raw_key, self.keys, self.duration_s = check_key(raw_key, "raw_key"), keys, duration_s
         self.mailbox: Mailbox[RawSample] = Mailbox(raw_decoder(profile), name=raw_key)
         self._publisher: Publisher | None = None
         self._error_log = RejectLog(log, f"{keys.glove_joints} (angles not sent)")

@@ -240,17 +240,18 @@ class SimulatedHand:
         farthest = float(np.abs(gap).max())
         if farthest == 0.0:
             return 0
-        reach = self._budget * np.arange(1, n + 1)
-        arrive = int(np.searchsorted(reach, farthest))  # index of the first step that covers the gap; n: none
-        steps = min(arrive + 1, n)
+        reach = self._budget * np.arange(1, min(n, math.ceil(farthest / self._budget) + 1) + 1)  # [rad]
+        arrive = int(np.searchsorted(reach, farthest))  # index of the first step that covers the gap
+        arrived = arrive < len(reach)
+        steps = arrive + 1 if arrived else n
         path = self._setpoint + np.clip(gap, -reach[:steps, None], reach[:steps, None])
-        if arrive < n:
+        if arrived:
             path[-1] = self._target
         for setpoint in path:
             self.data.ctrl[self._act] = setpoint
             mujoco.mj_step(self.model, self.data)
         self._setpoint = path[-1].copy()
-        self.limited_steps += steps - (arrive < n)
+        self.limited_steps += steps - arrived
         return steps
 
     def _steps_for(self, seconds: float) -> int:

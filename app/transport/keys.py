@@ -18,19 +18,26 @@ class KeyExprError(HandmapError):
     """A prefix or hand id that cannot form the key expressions of REFERENCE.md section 9."""
 
 
-def _check_chunks(value: str, what: str, *, allow_slash: bool) -> None:
+def _check_chunks(value: str, what: str, *, allow_slash: bool, example: str | None = None) -> None:
     if not isinstance(value, str) or not value:
         raise KeyExprError(f"{what}: must be a non-empty string, got {value!r}")
+    chunks, key = example or "'handmap', 'right'", example or "'lab/handmap'"
     bad = sorted(_RESERVED & set(value)) + [c for c in " \t\r\n" if c in value]
     if bad:
         raise KeyExprError(
             f"{what} {value!r}: must not contain {' '.join(repr(c) for c in bad)}; "
-            "use letters, digits, '-', '_' and '.' (e.g. 'handmap', 'right')"
+            f"use letters, digits, '-', '_' and '.' (e.g. {chunks})"
         )
     if not allow_slash and "/" in value:
         raise KeyExprError(f"{what} {value!r}: must be one key chunk, without '/' (e.g. 'right', 'left')")
     if value.startswith("/") or value.endswith("/") or "//" in value:
-        raise KeyExprError(f"{what} {value!r}: no leading, trailing or doubled '/' (e.g. 'lab/handmap')")
+        raise KeyExprError(f"{what} {value!r}: no leading, trailing or doubled '/' (e.g. {key})")
+
+
+def check_key(value: str, what: str) -> str:
+    """value, if it is one literal key (no wildcards: one device's stream); raises KeyExprError naming `what`."""
+    _check_chunks(value, what, allow_slash=True, example="'handmap/right/glove/raw'")
+    return value
 
 
 @dataclass(frozen=True)
