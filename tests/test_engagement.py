@@ -8,6 +8,7 @@ command, nor after a mapper restart.
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 from pathlib import Path
@@ -156,15 +157,22 @@ def test_garbage_on_robot_state_is_counted_and_the_last_good_state_stays(human: 
             state.put_raw(payload)
         assert wait_until(lambda: node.robot_state.stats().rejected >= len(bad) - 10, timeout=120)
         engage(hub, True)
-        for _ in range(30):  # garbage keeps coming; the robot's last good state is where the ramp starts
+        seqs = itertools.count(int(1e6))
+
+        def commanded() -> bool:
+            """The robot's state, fresh (ROBOT_STATE_FRESH_S however slow the machine), then garbage
+            after it, which must not displace it: the ramp starts from the good one."""
+            state.send(robot_at, 2)
+            state.put_raw(bad[-2])
             state.put_raw(bad[-1])
-            glove.send(np.zeros(20), int(1e6) + _)
-            time.sleep(0.01)
-        assert wait_until(lambda: rec.count(KEYS.robot_command) > 0, timeout=30)
+            glove.send(np.zeros(20), next(seqs))
+            return rec.count(KEYS.robot_command) > 0
+
+        assert wait_until(commanded, timeout=30, step=0.01)
         first = rec.joints(KEYS.robot_command)[0].position
         counters = node.counters()["robot_state"]
     assert np.abs(first - robot_at).max() <= BOUND * (1 + 1e-9)
-    assert counters["rejected"] >= len(bad) and counters["rejected_by_reason"]["wrong_length"] >= 30
+    assert counters["rejected"] >= len(bad) + 2 and counters["rejected_by_reason"]["wrong_length"] >= 2
 
 
 def command_range(rec: Recorder) -> float:

@@ -127,14 +127,14 @@ def test_the_page_shows_two_hand_pairs_and_two_sets_of_plots_and_commands_flow_o
     keys = {side: Keys(hand=side).robot_command for side in SIDES}
     with recording(observer, *keys.values()) as rec:
         assert wait_until(lambda: all(rec.count(k) >= 10 for k in keys.values()), timeout=60.0)
-        for side, key in keys.items():
-            names = robot_joint_names(load_robot(MODELS[side][1]))
-            assert tuple(mapper_of(stack, side).robot_joints) == names
-            assert len(rec.joints(key, names=names)) == rec.count(key)  # every command decodes for these joints
-            messages = rec.objects(key)
-            assert all(tuple(m.get("name", JOINT_NAMES)) == names for m in messages), side
-            seqs = [m["seq"] for m in messages]
-            assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs), (side, seqs)
+    for side, key in keys.items():  # the recording has stopped: counts and messages are one snapshot
+        names = robot_joint_names(load_robot(MODELS[side][1]))
+        assert tuple(mapper_of(stack, side).robot_joints) == names
+        assert len(rec.joints(key, names=names)) >= 10  # every command decodes for these joints (or this raises)
+        messages = rec.objects(key)
+        assert all(tuple(m.get("name", JOINT_NAMES)) == names for m in messages), side
+        seqs = [m["seq"] for m in messages]
+        assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs), (side, seqs)
 
 
 def test_a_setting_in_one_hand_s_controls_reaches_only_that_hand_s_mapper(stack, page, observer):

@@ -276,7 +276,7 @@ class SimulatedHand:
                 self.step(due - done)
                 done = due
             else:
-                _time.sleep(min(chunk, (done + 1) * self.timestep - (_time.perf_counter() - start)))
+                _time.sleep(max(0.0, min(chunk, (done + 1) * self.timestep - (_time.perf_counter() - start))))
 
     def state(self) -> HandState:
         """The current time, joint positions, velocities, target and tracking error."""
