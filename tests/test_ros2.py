@@ -407,3 +407,56 @@ def test_handmap_demo_with_ros2_is_three_ros_nodes_that_drive_each_other(tmp_pat
     command = decode_joint_state(participant.samples(commands)[-1][1])
     assert list(command.name) == list(JOINT_NAMES) and all(extra for _, _, extra in participant.samples(commands))
     assert "Traceback" not in demo.log()
+
+
+def test_several_hands_get_topics_of_their_own_and_a_shared_one_is_refused() -> None:
+    both = ("left", "right")
+    assert RosConfig().for_hands(("right",)) == RosConfig()  # one hand: as given
+    config = RosConfig().for_hands(both)
+    assert [config.topic(config.glove_topic, side) for side in both] == ["/left/joint_states", "/right/joint_states"]
+    commands = [config.topic(config.command_topic, side) for side in both]
+    assert commands == ["/left/joint_commands", "/right/joint_commands"]
+    kept = RosConfig(glove_topic="/gloves/{hand}", array_topic="{hand}/fwd/commands").for_hands(both)
+    assert (kept.glove_topic, kept.array_topic) == ("/gloves/{hand}", "{hand}/fwd/commands")
+    for field, value, example in [
+        ("glove_topic", "/gloves/joint_states", "--ros-glove-topic '/{hand}/gloves/joint_states'"),
+        ("array_topic", "/fwd/commands", "--ros-array-topic '/{hand}/fwd/commands'"),
+        ("command_topic", "joint_commands", "--ros-command-topic '{hand}/joint_commands'"),
+        ("state_topic", "/states", "--ros-state-topic '/{hand}/states'"),
+    ]:
+        with pytest.raises(RosNameError, match="every hand would share it") as info:
+            RosConfig(**{field: value}).for_hands(both)
+        assert example in str(info.value) and "--hands left,right" in str(info.value)
+    args = build_parser().parse_args(["mapper", "--hands", "left,right", "--ros2", "--ros-array-topic", "/fwd"])
+    with pytest.raises(RosNameError, match="--ros-array-topic /fwd: every hand would share it"):
+        mapper_node_config_from_args(args, Keys(hand="left"))
+
+
+def test_handmap_demo_of_two_hands_with_ros2_keeps_each_glove_on_its_own_topic(tmp_path: Path) -> None:
+    """Both hands' six nodes on one ROS graph: each glove on its own topic, each mapper subscribed to its
+    own glove only, commands on both hands' topics, nothing on the one-hand glove topic."""
+    sides = ("left", "right")
+    with ros_graph(0) as (participant, node_session), processes(tmp_path) as start:
+        gloves = {side: data_key(0, f"/{side}/joint_states") for side in sides}
+        commands = {side: data_key(0, f"/{side}/joint_commands") for side in sides}
+        one_hand = data_key(0, "/joint_states")
+        for key in (*gloves.values(), *commands.values(), one_hand):
+            participant.tap(key)
+        router = (node_session.connect or ())[0]
+        demo = start("demo", "demo", "--hands", "left,right", "--hands-motion", "independent", "--ros2",
+                     "--port", str(free_port()), "--listen", endpoint(free_port()), "--connect", router)  # fmt: skip
+        expected = {f"handmap_{side}_{n}" for side in sides for n in ("glove", "mapper", "robot")}
+
+        def nodes() -> set[str]:
+            return {t["node"] for t in participant.tokens_of_all() if t["kind"] == "NN"}
+
+        assert wait_until(lambda: nodes() == expected, 120), (nodes(), demo.tail())
+        assert wait_until(lambda: all(len(participant.samples(k)) > 20 for k in commands.values()), 120), demo.tail()
+        subscribed = {(t["node"], t["topic"]) for t in participant.tokens_of_all() if t["kind"] == "MS"}
+        assert demo.stop() == 0
+    assert {(f"handmap_{side}_mapper", f"%{side}%joint_states") for side in sides} <= subscribed
+    assert not [s for s in subscribed if s[1] == "%joint_states"]
+    assert participant.samples(one_hand) == []
+    left, right = (decode_joint_state(participant.samples(gloves[side])[-1][1]) for side in sides)
+    assert not np.allclose(left.position, right.position)  # independent: two different gloves
+    assert "Traceback" not in demo.log()

@@ -194,6 +194,7 @@ def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> Mapper
         max_step_s=args.max_step_time,
     )
     human, robot = models_from_args(args, keys.hand)
+    ros2 = ros2_config_from_args(args)
     return MapperNodeConfig(
         human=human,
         robot=robot,
@@ -204,5 +205,5 @@ def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> Mapper
         engaged=args.engaged,
         disengage_after_s=args.disengage_after or None,
         realtime_priority=args.realtime_priority,
-        ros2=ros2_config_from_args(args),
+        ros2=None if ros2 is None else ros2.for_hands(hands_from_args(args)),
     )

@@ -27,7 +27,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -78,6 +78,29 @@ class RosConfig:
         for template in (self.glove_topic, self.command_topic, self.array_topic, self.state_topic):
             if template:
                 self.topic(template, "right")
+
+    def for_hands(self, sides: tuple[str, ...]) -> RosConfig:
+        """This configuration for the hands `sides` at once, each on topics of its own: with more than
+        one, the default glove topic becomes `{hand}/joint_states` (`/left/joint_states`, ...), and any
+        other topic without `{hand}` is refused (RosNameError), since every hand would share it."""
+        if len(sides) < 2:
+            return self
+        default = RosConfig.glove_topic
+        config = replace(self, glove_topic=f"{HAND}/{default}") if self.glove_topic == default else self
+        shared = [
+            (f"--ros-{name.removesuffix('_topic')}-topic", template)
+            for name, template in (("glove_topic", config.glove_topic), ("array_topic", config.array_topic),
+                                   ("command_topic", config.command_topic), ("state_topic", config.state_topic))
+            if template and HAND not in template
+        ]  # fmt: skip
+        if shared:
+            flag, template = shared[0]
+            example = f"/{HAND}{template}" if template.startswith("/") else f"{HAND}/{template}"
+            raise RosNameError(
+                f"--hands {','.join(sides)} with {', '.join(f'{f} {t}' for f, t in shared)}: every hand would share "
+                f"it; put {HAND} in the name (replaced by {', '.join(sides)}), e.g. {flag} '{example}'"
+            )
+        return config
 
     def node_name(self, role: str, hand: str) -> RosNodeName:
         """The ROS node of one handmap node, e.g. /handmap_right_mapper."""
