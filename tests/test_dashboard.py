@@ -28,12 +28,13 @@ from dashboard_util import (
     input_for,
     lower_bound_thumb,
     observer_of,
+    press,
     pump,
 )
 from deadlines import browser_timeout_ms, wait_until
 
 from app.dashboard.app import DashboardConfig
-from app.dashboard.controls import FOCUS_FOLDER, global_bound_change, global_bounds
+from app.dashboard.controls import FOCUS_FOLDER, NO_RECORDINGS, global_bound_change, global_bounds
 from app.dashboard.plots import PlotHistory, Row, reduction_percent
 from app.dashboard.recorder import recording_columns
 from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
@@ -398,6 +399,12 @@ def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(clie
     (recordings / "outside.csv").symlink_to(secret)
     page.get_by_role("tab", name="Demo").click()
     source = stack.glove.status().source
+    controls = controls_of(stack)
+
+    def listed() -> bool:  # the list offers the directory's files: no change of its options, which resets
+        return tuple(controls.replay_name.options) == (tuple(stack.dashboard.files.names()) or (NO_RECORDINGS,))
+
+    assert pump(page, listed)  # a value not among the options (seen under load: a late listing, replayed options[0])
     try:
         for name, reason in (
             (f"../{secret.parent.name}/secret.csv", "names a directory or '..'"),
@@ -406,10 +413,11 @@ def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(clie
             ("secret.csv\0.csv", "contains a NUL byte"),
         ):
             client.send_gui_update("recording", {"value": name})
-            assert pump(page, lambda name=name: controls_of(stack).replay_name.value == name)
-            page.get_by_role("button", name="Replay recording (loop)").click()
+            assert pump(page, lambda name=name: controls.replay_name.value == name)
+            press(client, "Replay recording (loop)")
             assert pump(page, lambda reason=reason: page.get_by_text(reason, exact=False).count() > 0), (
-                f"{name!r}: the page does not say {reason!r}"
+                f"{name!r}: the page does not say {reason!r}; the list holds {controls.replay_name.value!r}, "
+                f"the glove plays {stack.glove.status().source}"
             )
             assert page.get_by_text("not done", exact=False).count() > 0
             assert stack.glove.status().source == source, f"{name!r} was replayed"
