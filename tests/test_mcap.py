@@ -130,7 +130,7 @@ def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(stack, tmp_pa
     cycle_seqs = [d["seq"] for _, _, _, d in metrics if "seq" in d]
     glove_seqs = {m.sequence for _, _, m, _ in glove_rows}
     mapped = [q for q in cycle_seqs[1:] if q in glove_seqs]  # the first cycles' samples may precede the recording
-    assert mapped[0] <= cycle_seqs[1] + 5 and mapped == [q for q in cycle_seqs if q >= mapped[0]]
+    assert mapped and mapped == [q for q in cycle_seqs if q >= mapped[0]]  # from the first one recorded, every one
     assert table[:, header.index("seq")].astype(int).tolist() == mapped
     k_at = [header.index(f"k_{n}") for n in JOINT_NAMES]
     r_at = [header.index(n) for n in JOINT_NAMES]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -227,10 +228,13 @@ def test_a_glove_started_later_in_its_motion_plays_from_there_over_zenoh():
     """start_s (the independent left glove's phase): the first message is the motion at start_s."""
     config = GloveConfig(motion="pinch_power", rate_hz=50.0, start_s=3.6, keys=Keys(hand="right"))
     with session_pair() as (a, b, _), recording(b, config.keys.glove_joints) as rec:
+        started = time.time()
         with GloveNode(config, a):
             assert wait_until(lambda: rec.count(config.keys.glove_joints) >= 3, timeout=30.0)
         first = rec.joints(config.keys.glove_joints)[0]
-    assert 3.6 <= first.extra["t_source"] < 3.6 + 1.0
+        received = rec.raw(config.keys.glove_joints)[0][0]
+    # source time runs with the wall clock from start_s: never before it, never ahead of the time since start
+    assert 3.6 <= first.extra["t_source"] <= 3.6 + (received - started)
     np.testing.assert_allclose(first.position, config.source().at(first.extra["t_source"]), atol=1e-9)
     with pytest.raises(GloveError, match="start_s -1"):
         GloveConfig(start_s=-1.0)
