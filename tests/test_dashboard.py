@@ -31,7 +31,7 @@ from dashboard_util import (
     press,
     pump,
 )
-from deadlines import browser_timeout_ms, wait_until
+from deadlines import COLD_START_S, browser_timeout_ms, deadline_s, wait_until
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.controls import FOCUS_FOLDER, NO_RECORDINGS, global_bound_change, global_bounds
@@ -303,7 +303,13 @@ def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(
     assert wait_until(lambda: stack.mapper.mapper_config.lo == (0.6,) * N_JOINTS, timeout=30)
     assert pump(client.page, lambda: lower_bound_thumb(client.page).get_attribute("aria-valuenow") == "0.6")
     fair_browsers()
-    second = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
+    second = open_dashboard(  # a second software-WebGL page beside the first has taken over 120 s to load under load
+        browser,
+        stack.dashboard.url,
+        timeout_s=PAGE_TIMEOUT_S,
+        viewport=VIEWPORT,
+        load_timeout_s=deadline_s(COLD_START_S),
+    )
     stack.glove.resume()
     try:
         assert lower_bound_thumb(second.page).get_attribute("aria-valuenow") == "0.6"

@@ -210,17 +210,24 @@ class DashboardPage:
         self.page.context.close()
 
 
-def open_dashboard(browser: Any, url: str, timeout_s: float = 60.0, viewport: dict | None = None) -> DashboardPage:
+def open_dashboard(
+    browser: Any, url: str, timeout_s: float = 60.0, viewport: dict | None = None, load_timeout_s: float | None = None
+) -> DashboardPage:
     """A new page (its own context, so its own camera) on the dashboard, once its GUI is built.
 
-    timeout_s [s] bounds the loading and is the page's default timeout for every later action.
+    timeout_s [s] is the page's default timeout for every action; load_timeout_s [s] bounds the
+    loading (default: timeout_s). A page that does not load is closed, so that it leaves no client
+    on the server, and the error is raised.
     """
     context = browser.new_context(viewport=viewport or VIEWPORT)
     context.set_default_timeout(timeout_s * 1000)
     context.add_init_script(_INSTRUMENT)
-    page = context.new_page()
-    page.goto(url, timeout=timeout_s * 1000)
-    page.get_by_role("tab", name="Mapping").first.wait_for(
-        timeout=timeout_s * 1000
-    )  # the (first hand's) controls are built
+    loading_ms = (timeout_s if load_timeout_s is None else load_timeout_s) * 1000
+    try:
+        page = context.new_page()
+        page.goto(url, timeout=loading_ms)
+        page.get_by_role("tab", name="Mapping").first.wait_for(timeout=loading_ms)  # the first hand's controls
+    except Exception:  # Playwright's errors, or the browser gone: no half-open client left behind
+        context.close()
+        raise
     return DashboardPage(page)
