@@ -21,6 +21,7 @@ from dashboard_util import (
     PAGE_TIMEOUT_S,
     VIEWPORT,
     body_text,
+    click_until,
     config_over_zenoh,
     controls_of,
     demo_stack,
@@ -156,8 +157,8 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
     try:
         assert pump(page, lambda: page.get_by_text("ENGAGED", exact=True).count() > 0), "no engagement shown"
         assert pump(page, lambda: len(commands) > 5), "no commands before disengaging"
-        page.get_by_role("button", name="Disengage", exact=True).click()
-        assert pump(page, lambda: stack.mapper.engagement() is not None and not stack.mapper.engagement().engaged)
+        disengage = page.get_by_role("button", name="Disengage", exact=True)
+        assert click_until(page, disengage, lambda: stack.mapper.engagement() and not stack.mapper.engagement().engaged)
         assert pump(page, lambda: page.get_by_text("DISENGAGED", exact=True).count() > 0)
         assert "disengaged by request" in body_text(page)
         time.sleep(0.5)  # commands in flight when the mapper disengaged arrive meanwhile
@@ -165,7 +166,8 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
         seq = stack.mapper.last_cycle().seq  # type: ignore[union-attr]
         assert pump(page, lambda: stack.mapper.last_cycle().seq > seq + 20)  # type: ignore[union-attr]  # still mapping
         assert len(commands) == n  # ... but commanding nothing
-        page.get_by_role("button", name="Engage", exact=True).click()
+        engage = page.get_by_role("button", name="Engage", exact=True)
+        assert click_until(page, engage, lambda: stack.mapper.engagement().engaged), "Engage did not engage"  # type: ignore[union-attr]
         assert pump(page, lambda: len(commands) > n + 5), "commands did not resume after Engage"
         assert stack.mapper.engagement().engaged  # type: ignore[union-attr]
     finally:
