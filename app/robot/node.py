@@ -33,7 +33,7 @@ from typing import Any
 from app.errors import ConfigError
 from app.hands.profile import load_robot
 from app.hands.sides import check_robot
-from app.robot.sim import HandState, SimulatedHand
+from app.robot.sim import HandState, SimulatedHand, check_max_velocity
 from app.ros2.messages import JOINT_STATE, encode_joint_state
 from app.ros2.participant import ByName, RosConfig, RosParticipant, RosPublisher, joint_state_reader
 from app.transport.codec import EncodeError, decoder_for, encode_joints, joint_set
@@ -65,8 +65,7 @@ class RobotNodeConfig:
         check_fields(self)
         if not 0 < self.state_rate_hz <= 2000:
             raise ConfigError(f"state_rate_hz: expected 0 < rate <= 2000, got {self.state_rate_hz}")
-        if self.max_velocity is not None and not self.max_velocity > 0:
-            raise ConfigError(f"max_velocity: a positive number of rad/s or None (no limit), got {self.max_velocity}")
+        check_max_velocity(self.max_velocity)
 
 
 class RobotNode(Node):

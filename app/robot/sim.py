@@ -121,6 +121,12 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def check_max_velocity(value: float | None) -> None:
+    """Raise ConfigError unless value is a positive finite number of rad/s or None (no limit)."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"max_velocity: a positive number of rad/s or None (no limit), got {value!r}")
+
+
 class SimulatedHand:
     """A robot hand in MuJoCo, commanded by joint position targets in its command order.
 
@@ -131,8 +137,7 @@ class SimulatedHand:
     """
 
     def __init__(self, model: str | Path = "seed_robot", max_velocity: float | None = None) -> None:
-        if max_velocity is not None and not (math.isfinite(max_velocity) and max_velocity > 0):
-            raise ConfigError(f"max_velocity: a positive number of rad/s or None (no limit), got {max_velocity!r}")
+        check_max_velocity(max_velocity)
         self.model, self.path, self.joint_names = _load(model)
         self._index = {name: i for i, name in enumerate(self.joint_names)}
         self.data = mujoco.MjData(self.model)
