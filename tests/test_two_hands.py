@@ -4,7 +4,9 @@ command line (its errors, the models per side, the demo motions of two hands); `
 --hands left,right` as a process answering on both hands' keys.
 
 The stack is light, as test_dashboard_lock.py's (a 30 Hz glove, slow scene and plot updates): two
-software-WebGL hand pairs on a loaded 2-core machine. Every wait polls with deadlines.py.
+software-WebGL hand pairs on a loaded 2-core machine. Every wait polls with deadlines.py. The stack's
+tests skip, saying so, where the Allegro URDF is not on this machine (no ../shared/robots and no
+$HANDMAP_ROBOTS).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from app.robot.node import RobotNodeConfig
 from app.transport.keys import Keys
 from app.transport.query import ask
 from app.transport.session import Session, SessionConfig, TransportError, free_tcp_port
+from tests.test_chain import _profile
 
 SIDES = ("left", "right")
 # the right robot a profile (named joints in its commands), the left one the D-H seed robot (the canonical 20)
@@ -60,6 +63,7 @@ def two_hands() -> tuple[HandNodes, ...]:
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory) -> Iterator[Stack]:
+    _profile(MODELS["right"][1])  # skips, saying so, where its URDF is not on this machine
     dashboard = DashboardConfig(
         server=ServerConfig(port=free_tcp_port()),
         scene_rate_hz=10.0, trail_rate_hz=5.0, plot_rate_hz=1.0, status_rate_hz=1.0,
