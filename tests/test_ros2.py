@@ -432,6 +432,23 @@ def test_several_hands_get_topics_of_their_own_and_a_shared_one_is_refused() -> 
         mapper_node_config_from_args(args, Keys(hand="left"))
 
 
+def test_a_vendor_topic_names_the_hands_by_shadow_s_hand_ids() -> None:
+    """`{hand_id}` is rh or lh (a SenseGlove or Shadow driver's topics), for one hand or for several."""
+    both = ("left", "right")
+    config = RosConfig(glove_topic="/senseglove/{hand_id}/joint_states", command_topic="/{hand_id}_trajectory")
+    assert config.for_hands(both) == config  # each hand has topics of its own already
+    topics = [(config.topic(config.glove_topic, side), config.topic(config.command_topic, side)) for side in both]
+    assert topics == [
+        ("/senseglove/lh/joint_states", "/lh_trajectory"),
+        ("/senseglove/rh/joint_states", "/rh_trajectory"),
+    ]
+    with pytest.raises(RosNameError, match=r"or \{hand_id\} \(replaced by lh, rh\)"):
+        RosConfig(state_topic="/states").for_hands(both)
+    args = build_parser().parse_args(["mapper", "--hands", "left,right", "--ros2", "--ros-glove-topic", "/g/{hand_id}"])
+    ros = mapper_node_config_from_args(args, Keys(hand="left")).ros2
+    assert ros is not None and ros.topic(ros.glove_topic, "left") == "/g/lh"
+
+
 def test_handmap_demo_of_two_hands_with_ros2_keeps_each_glove_on_its_own_topic(tmp_path: Path) -> None:
     """Both hands' six nodes on one ROS graph: each glove on its own topic, each mapper subscribed to its
     own glove only, commands on both hands' topics, nothing on the one-hand glove topic."""

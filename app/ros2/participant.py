@@ -54,6 +54,15 @@ from app.validate import check_fields
 
 log = logging.getLogger("app.ros2")
 HAND = "{hand}"  # in a topic name: replaced by the node's --hand (right, left)
+HAND_ID = (
+    "{hand_id}"  # in a topic name: replaced by rh or lh, Shadow's hand ids (e.g. /senseglove/{hand_id}/joint_states)
+)
+PLACEHOLDERS = (HAND, HAND_ID)
+
+
+def hand_id(hand: str) -> str:
+    """Shadow's id of a hand in ROS names: rh for right, lh for left."""
+    return f"{hand[0]}h"
 
 
 @dataclass(frozen=True)
@@ -82,7 +91,7 @@ class RosConfig:
     def for_hands(self, sides: tuple[str, ...]) -> RosConfig:
         """This configuration for the hands `sides` at once, each on topics of its own: with more than
         one, the default glove topic becomes `{hand}/joint_states` (`/left/joint_states`, ...), and any
-        other topic without `{hand}` is refused (RosNameError), since every hand would share it."""
+        other topic without `{hand}` or `{hand_id}` is refused (RosNameError), since every hand would share it."""
         if len(sides) < 2:
             return self
         default = RosConfig.glove_topic
@@ -91,14 +100,15 @@ class RosConfig:
             (f"--ros-{name.removesuffix('_topic')}-topic", template)
             for name, template in (("glove_topic", config.glove_topic), ("array_topic", config.array_topic),
                                    ("command_topic", config.command_topic), ("state_topic", config.state_topic))
-            if template and HAND not in template
+            if template and not any(p in template for p in PLACEHOLDERS)
         ]  # fmt: skip
         if shared:
             flag, template = shared[0]
             example = f"/{HAND}{template}" if template.startswith("/") else f"{HAND}/{template}"
             raise RosNameError(
                 f"--hands {','.join(sides)} with {', '.join(f'{f} {t}' for f, t in shared)}: every hand would share "
-                f"it; put {HAND} in the name (replaced by {', '.join(sides)}), e.g. {flag} '{example}'"
+                f"it; put {HAND} in the name (replaced by {', '.join(sides)}) or {HAND_ID} (replaced by "
+                f"{', '.join(map(hand_id, sides))}), e.g. {flag} '{example}'"
             )
         return config
 
@@ -108,7 +118,7 @@ class RosConfig:
 
     def topic(self, template: str, hand: str) -> str:
         """The fully qualified topic of a template (one of the *_topic fields) for this hand."""
-        return fully_qualified(self.namespace, template.replace(HAND, hand))
+        return fully_qualified(self.namespace, template.replace(HAND, hand).replace(HAND_ID, hand_id(hand)))
 
     def glove_input(self) -> InputProfile:
         """How the glove topic's JointState becomes the 20 canonical joints (reads the profile's files)."""

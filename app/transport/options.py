@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from app.hands.model import SIDES
-from app.ros2.participant import HAND, RosConfig
+from app.ros2.participant import HAND, HAND_ID, RosConfig
 from app.ros2.rmw_zenoh import RosNameError
 from app.transport.keys import Keys
 from app.transport.session import DEFAULT_ENDPOINT, MODES, SessionConfig
@@ -137,7 +137,12 @@ def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
     ]
     for flag, default, what in topics:
         shown = default.replace("%", "%%") or "off"
-        group.add_argument(flag, default=default, metavar="TOPIC", help=f"{what} (default: {shown}; {HAND}: --hand)")
+        group.add_argument(
+            flag,
+            default=default,
+            metavar="TOPIC",
+            help=f"{what} (default: {shown}; {HAND}: --hand, {HAND_ID}: rh or lh)",
+        )
     group.add_argument(
         "--ros-glove-profile",
         default="",
