@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import replace
 from typing import Any
 
-from deadlines import COLD_START_S, deadline_s, wait_until
+from deadlines import ANSWER_S, COLD_START_S, deadline_s, wait_until
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.stack import Stack, StackConfig
@@ -111,7 +111,7 @@ def press(client, label: str) -> None:
 
 def config_over_zenoh(observer: Session, stack: Stack) -> dict:
     """The mapper configuration as an external node reads it (the mapper/config queryable)."""
-    ok, body = ask(observer, stack.config.keys.mapper_config, timeout=deadline_s(5.0))
+    ok, body = ask(observer, stack.config.keys.mapper_config, timeout=deadline_s(ANSWER_S))
     assert ok, body
     return json.loads(body)
 

@@ -34,6 +34,9 @@ SCALE = _scale()
 # 2-20 s on a quiet machine, minutes next to a loaded test process. Like every deadline, it only bounds
 # how long a broken start takes to fail.
 COLD_START_S = 300.0
+# A mapper process's answer on mapper/config: well under a second, but next to a loaded test process
+# one busy with its first cycles of another optimizer left a query unanswered for over 5 s.
+ANSWER_S = 30.0
 
 
 def deadline_s(seconds: float) -> float:

@@ -25,7 +25,7 @@ import pytest
 import viser.transforms as tf
 from conftest import random_postures
 from dashboard_util import PAGE_TIMEOUT_S, body_text, controls_of, demo_stack, fair_browsers, lower_bound_thumb, pump
-from deadlines import deadline_s, wait_until
+from deadlines import ANSWER_S, deadline_s, wait_until
 from node_util import KEYS, mapper_setup, prime
 
 from app.dashboard.app import DashboardConfig
@@ -314,7 +314,7 @@ def test_the_sliders_set_the_k_bounds_and_offsets_of_the_robot_s_own_joints(shad
     sub = observer.declare_subscriber(keys.mapper_metrics, lambda s: metrics.append(json.loads(s.payload.to_bytes())))
 
     def config() -> dict:
-        ok, body = ask(observer, keys.mapper_config, timeout=deadline_s(5.0))
+        ok, body = ask(observer, keys.mapper_config, timeout=deadline_s(ANSWER_S))
         assert ok, body
         return json.loads(body)
 

@@ -16,7 +16,7 @@ import urllib.request
 
 import pytest
 from cli_util import REPO, running, script, stop_with_sigterm, url_in, wait_for_line
-from deadlines import COLD_START_S, deadline_s, wait_until
+from deadlines import ANSWER_S, COLD_START_S, deadline_s, wait_until
 
 from app.dashboard.stack import open_listening_session
 from app.glove.node import GloveConfig, GloveNode
@@ -58,7 +58,7 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
                 assert wait_until(lambda: states[-1].extra["command_seq"] >= 0, timeout=15), (
                     "the robot got no command from the mapper process"
                 )
-                ok, body = ask(session, keys.mapper_config, timeout=deadline_s(5.0))
+                ok, body = ask(session, keys.mapper_config, timeout=deadline_s(ANSWER_S))
                 assert ok and json.loads(body)["optimizer"] == "golden"
                 sub.undeclare()
             finally:

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from cli_util import running, script, stop_with_sigterm
 from dashboard_util import PAGE_TIMEOUT_S, demo_stack, fair_browsers, lower_bound_thumb, observer_of, pump
-from deadlines import COLD_START_S, deadline_s, wait_until
+from deadlines import ANSWER_S, COLD_START_S, deadline_s, wait_until
 from node_util import recording
 from zenoh_util import endpoint, free_port, session, session_pair
 
@@ -102,7 +102,7 @@ def mapper_of(stack: Stack, side: str) -> RemoteMapper:
 
 def config_of(observer: Session, side: str) -> dict:
     """One hand's mapper configuration as an external node reads it (its mapper/config queryable)."""
-    ok, body = ask(observer, Keys(hand=side).mapper_config, timeout=deadline_s(5.0))
+    ok, body = ask(observer, Keys(hand=side).mapper_config, timeout=deadline_s(ANSWER_S))
     assert ok, body
     return json.loads(body)
 
