@@ -33,6 +33,7 @@ from dashboard_util import (
     pump,
 )
 from deadlines import COLD_START_S, browser_timeout_ms, deadline_s, wait_until
+from node_util import JointSender
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.controls import FOCUS_FOLDER, NO_RECORDINGS, global_bound_change, global_bounds
@@ -161,10 +162,14 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
         assert click_until(page, disengage, lambda: stack.mapper.engagement() and not stack.mapper.engagement().engaged)
         assert pump(page, lambda: page.get_by_text("DISENGAGED", exact=True).count() > 0)
         assert "disengaged by request" in body_text(page)
-        time.sleep(0.5)  # commands in flight when the mapper disengaged arrive meanwhile
+
+        def mapped(cycles: int) -> bool:
+            seq = stack.mapper.last_cycle().seq  # type: ignore[union-attr]
+            return pump(page, lambda: stack.mapper.last_cycle().seq > seq + cycles)  # type: ignore[union-attr]
+
+        assert mapped(20)  # commands in flight when the mapper disengaged arrive meanwhile
         n = len(commands)
-        seq = stack.mapper.last_cycle().seq  # type: ignore[union-attr]
-        assert pump(page, lambda: stack.mapper.last_cycle().seq > seq + 20)  # type: ignore[union-attr]  # still mapping
+        assert mapped(20)  # still mapping ...
         assert len(commands) == n  # ... but commanding nothing
         engage = page.get_by_role("button", name="Engage", exact=True)
         assert click_until(page, engage, lambda: stack.mapper.engagement().engaged), "Engage did not engage"  # type: ignore[union-attr]
@@ -172,6 +177,40 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
         assert stack.mapper.engagement().engaged  # type: ignore[union-attr]
     finally:
         sub.undeclare()
+        stack.mapper.set_engaged(True)
+
+
+def test_the_status_says_when_the_robot_s_own_velocity_limit_holds_it_back(client, stack, observer):
+    """With the mapper disengaged, another publisher on robot/command jumps the MuJoCo robot between
+    two far poses every 0.1 s: its velocity limit ramps every joint, and the status panel names
+    the joints held back; once the jumps stop and the robot reaches its target, the line goes."""
+    page = client.page
+    assert stack.robot is not None and stack.mapper is not None
+    lo, hi = stack.robot.hand.limits.T
+    poses = (lo + 0.1 * (hi - lo), lo + 0.9 * (hi - lo))
+    sender, done = JointSender(observer, stack.config.keys.robot_command), threading.Event()
+
+    def jump() -> None:
+        seq = 0
+        while not done.wait(0.1):
+            seq += 1
+            sender.send(poses[seq % 2], seq)
+
+    stack.mapper.set_engaged(False)
+    jumper = threading.Thread(target=jump, daemon=True)
+    try:
+        assert wait_until(lambda: not stack.mapper.engagement().engaged)  # type: ignore[union-attr]
+        jumper.start()
+        limiting = re.compile(r"velocity limit holds back (\d+) joints?, up to ([\d.]+)° \((\w+)\)")
+        assert pump(page, lambda: limiting.search(body_text(page)) is not None), body_text(page)[-800:]
+        n, gap, joint = limiting.search(body_text(page)).groups()  # type: ignore[union-attr]
+        assert 1 <= int(n) <= N_JOINTS and 0 < float(gap) <= np.degrees(0.8 * (hi - lo)).max() + 0.1
+        assert joint in JOINT_NAMES
+        done.set()
+        jumper.join()
+        assert pump(page, lambda: "velocity limit" not in body_text(page)), "the line stayed after the robot arrived"
+    finally:
+        done.set()
         stack.mapper.set_engaged(True)
 
 
@@ -568,6 +607,9 @@ def test_status_warns_when_values_leave_their_bounds():
     )
     text, warnings = render_status(StatusInputs(**base), Thresholds())
     assert warnings == [] and "all within bounds" in text and "**ENGAGED** engaged by request" in text
+    assert "velocity limit" not in text
+    held = render_status(StatusInputs(**base | dict(held_back={"FFJ3": 12.04, "MFJ3": 30.0})), Thresholds())
+    assert "· **velocity limit** holds back 2 joints, up to 30.0° (MFJ3)" in held[0] and held[1] == []  # not a fault
     bad = base | dict(stale=True, cycle_max_ms=5.0, state_age_s=None, rejected={"glove": 3}, tracking_max_deg=20.0,
                       engaged=False, engage_reason="glove stale for 3 s", out_of_order=4)  # fmt: skip
     text, warnings = render_status(StatusInputs(**bad), Thresholds())

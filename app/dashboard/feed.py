@@ -5,7 +5,9 @@ an in-process RobotNode, so a real robot on the network shows up the same way as
 It is decoded strictly, for the robot's own joints by name (`decoder_for`): garbage, NaN, wrong
 lengths and floods are counted (shown in the status panel) and the ghost keeps the last good state.
 The cycle listener runs on a Zenoh thread (RemoteMapper): it only appends to a bounded deque
-that the dashboard thread drains every tick.
+that the dashboard thread drains every tick. `joint_gaps` reads what a state says about the robot
+following its commands: the tracking error, and how far its own velocity limit holds the setpoint
+back from the target.
 """
 
 from __future__ import annotations
@@ -15,9 +17,11 @@ import time
 from collections import deque
 from typing import Any
 
+import numpy as np
+
 from app.mapping.node import Cycle
 from app.mapping.remote import RemoteMapper
-from app.transport.codec import JointMessage, decoder_for
+from app.transport.codec import STATE_VECTORS, JointMessage, decoder_for
 from app.transport.keys import Keys
 from app.transport.mailbox import Letter, Mailbox
 from app.transport.session import Session
@@ -74,3 +78,12 @@ class Feed:
             counts.popleft()
         span = now - counts[0][0]
         return (received - counts[0][1]) / span if span > 0.2 else 0.0
+
+
+def joint_gaps(state: JointMessage) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(n,) |tracking error| and |target - setpoint| [deg] of a decoded robot/state message, None for
+    what it does not carry (a robot driver other than `handmap robot` may send positions only)."""
+    vectors = {k: np.asarray(v, dtype=float) for k, v in state.extra.items() if k in STATE_VECTORS and v is not None}
+    track = vectors.get("tracking_error")
+    held = vectors["target"] - vectors["setpoint"] if "target" in vectors and "setpoint" in vectors else None
+    return (None if track is None else np.degrees(np.abs(track))), (None if held is None else np.degrees(np.abs(held)))

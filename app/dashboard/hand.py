@@ -27,13 +27,13 @@ from app.dashboard.assets import Theme
 from app.dashboard.calibration import CalibrationConfig, CalibrationWizard
 from app.dashboard.camera import CameraPanel
 from app.dashboard.controls import Controls, ControlState, Shared
-from app.dashboard.feed import Feed
+from app.dashboard.feed import Feed, joint_gaps
 from app.dashboard.files import RecordingFiles, UploadDir
 from app.dashboard.lock import Passcode
 from app.dashboard.plots import CYCLE_MS, PlotHistory, Plots, Row
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import HandScene, SceneFrame, ViewOptions
-from app.dashboard.status import StatusInputs, Thresholds, render_status
+from app.dashboard.status import HELD_BACK_DEG, StatusInputs, Thresholds, render_status
 from app.glove.node import GloveNode
 from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
@@ -180,11 +180,7 @@ class HandView:
         state_hz = self.feed.state_rate_hz()
         view, finger = self.state.view()
         # ----------------------------------------------------------- history row
-        track = None
-        if letter is not None:
-            err = letter.value.extra.get("tracking_error")
-            if isinstance(err, list) and len(err) == len(self.mapper.robot_joints):
-                track = np.degrees(np.abs(np.asarray(err, dtype=float)))
+        track, held = (None, None) if letter is None else joint_gaps(letter.value)
         row = Row(t=now, glove_hz=self.mapper.glove_rate_hz(), state_hz=state_hz)
         if cycles:
             r = cycles[-1].result
@@ -224,7 +220,7 @@ class HandView:
         if plot_tick:
             self.plots.update(self.history, now, finger)
         if status_tick:
-            self._show_status(now, cycle, letter, track, state_hz, len(clients))
+            self._show_status(now, cycle, letter, (track, held), state_hz, len(clients))
         self._render_controls(clients, names)
         return posed
 
@@ -241,9 +237,17 @@ class HandView:
             controls.render(config, names, engagement)
 
     def _show_status(
-        self, now: float, cycle: Cycle | None, letter: Any, track: np.ndarray | None, state_hz: float, clients: int
+        self,
+        now: float,
+        cycle: Cycle | None,
+        letter: Any,
+        gaps: tuple[np.ndarray | None, np.ndarray | None],
+        state_hz: float,
+        clients: int,
     ) -> None:
+        """gaps: joint_gaps of the newest robot state, (n,) [deg] or None each."""
         mapper = self.mapper
+        track, held = gaps
         counters = mapper.counters()
         glove_status = None if self.glove is None else self.glove.status()
         rows = self.history.window(now, self.common.window_s)
@@ -301,6 +305,7 @@ class HandView:
             starting=mapper.starting(),
             robot=f"{self.robot.name}, {len(joints)} joints",
             tracking_joint="" if track is None else joints[int(np.argmax(track))],
+            held_back={} if held is None else {joints[i]: float(held[i]) for i in np.flatnonzero(held > HELD_BACK_DEG)},
         )  # fmt: skip
         text, _ = render_status(inputs, self.common.thresholds)
         if self.status_md.content != text:

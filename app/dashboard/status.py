@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from app.errors import ConfigError
 from app.validate import check_fields
 
+HELD_BACK_DEG = 0.01  # a joint whose setpoint is further than this from its target is held back [deg]
+
 
 @dataclass(frozen=True)
 class Thresholds:
@@ -71,10 +73,16 @@ class StatusInputs:
     weights: str = "power"  # the point weights in force, e.g. "precision", "auto: pinch", "custom"
     D_weighted: float | None = None  # D with those weights (the optimizer's objective) and with k = 1
     D_k1_weighted: float | None = None
+    held_back: dict[str, float] = field(default_factory=dict)  # joint -> how far the robot's own velocity
+    # limit holds its setpoint back from the target [deg], for the joints held back now
 
 
 def _fmt(value: float | None, spec: str, unit: str = "") -> str:
     return "–" if value is None else f"{value:{spec}}{unit}"
+
+
+def _joints(n: int) -> str:
+    return f"{n} joint{'' if n == 1 else 's'}"
 
 
 def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
@@ -107,6 +115,9 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
     )
     state = "never" if s.state_age_s is None else f"{1e3 * s.state_age_s:.0f} ms ago, {s.state_hz:.0f} Hz"
     reduction = "" if s.reduction is None else f" ({s.reduction:+.1f} % lower)"
+    joint, gap = max(s.held_back.items(), key=lambda item: item[1], default=("", 0.0))
+    limiting = f" · **velocity limit** holds back {_joints(len(s.held_back))}, up to {gap:.1f}° ({joint})"
+    limiting = limiting if s.held_back else ""
     engagement = {None: "–", True: "🟢 **ENGAGED**", False: "🔴 **DISENGAGED**"}[s.engaged]
     lines = [
         f"{engagement} {s.engage_reason}",
@@ -123,7 +134,7 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
             else f", weighted D {_fmt(s.D_weighted, '.4f')} (k=1: {_fmt(s.D_k1_weighted, '.4f')})"
         ),
         f"**Robot** {s.robot + ': ' if s.robot else ''}state {state}, tracking error max "
-        f"{_fmt(s.tracking_max_deg, '.2f', '°')}{f' ({s.tracking_joint})' if s.tracking_joint else ''}",
+        f"{_fmt(s.tracking_max_deg, '.2f', '°')}{f' ({s.tracking_joint})' if s.tracking_joint else ''}" + limiting,
         f"**Counters** rejected {rejected}, dropped {s.dropped}, out of order {s.out_of_order}, "
         f"human angles clipped {s.clipped_human}",
         f"**Clients** {s.clients}" + (f" · recording {s.recording}" if s.recording else ""),
