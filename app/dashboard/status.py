@@ -115,9 +115,10 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
     )
     state = "never" if s.state_age_s is None else f"{1e3 * s.state_age_s:.0f} ms ago, {s.state_hz:.0f} Hz"
     reduction = "" if s.reduction is None else f" ({s.reduction:+.1f} % lower)"
-    joint, gap = max(s.held_back.items(), key=lambda item: item[1], default=("", 0.0))
-    limiting = f" · **velocity limit** holds back {_joints(len(s.held_back))}, up to {gap:.1f}° ({joint})"
-    limiting = limiting if s.held_back else ""
+    limiting = ""
+    if s.held_back:
+        joint, gap = max(s.held_back.items(), key=lambda item: item[1])
+        limiting = f" · **velocity limit** holds back {_joints(len(s.held_back))}, up to {gap:.1f}° ({joint})"
     engagement = {None: "–", True: "🟢 **ENGAGED**", False: "🔴 **DISENGAGED**"}[s.engaged]
     lines = [
         f"{engagement} {s.engage_reason}",

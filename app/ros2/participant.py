@@ -54,9 +54,7 @@ from app.validate import check_fields
 
 log = logging.getLogger("app.ros2")
 HAND = "{hand}"  # in a topic name: replaced by the node's --hand (right, left)
-HAND_ID = (
-    "{hand_id}"  # in a topic name: replaced by rh or lh, Shadow's hand ids (e.g. /senseglove/{hand_id}/joint_states)
-)
+HAND_ID = "{hand_id}"  # in a topic name: replaced by Shadow's id of the hand (rh, lh)
 PLACEHOLDERS = (HAND, HAND_ID)
 
 
