@@ -223,7 +223,10 @@ def page(shadow: tuple[Stack, RobotProfile], browser) -> Iterator[object]:
     stack, _ = shadow
     assert stack.dashboard is not None
     fair_browsers()
-    client = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
+    # viser lowers the view's resolution while frames are slow (its adaptive pixel ratio), so two
+    # pictures of a slow page differ in size: the pixel test compares pictures at a pinned ratio
+    pinned = f"{stack.dashboard.url}?fixedDpr=1"
+    client = open_dashboard(browser, pinned, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
     yield client
     client.close()
 
