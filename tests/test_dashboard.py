@@ -380,16 +380,19 @@ def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(
 def _record_and_save(page, stack, suffix: str, tmp_path) -> Path:
     """Record until 100 rows or messages are written, stop; the saved file (named by the server, in the
     recordings directory), checked against the download the browser got."""
-    recordings = stack.dashboard.config.recordings
+    recordings, recorder = stack.dashboard.config.recordings, stack.dashboard.hands[0].recorder
     before = set(recordings.glob(f"*{suffix}"))
-    page.get_by_role("button", name="Record", exact=True).click()
-    assert pump(page, lambda: (s := stack.dashboard.hands[0].recorder.status()) is not None and s.rows >= 100), (
-        "nothing is being recorded"
+    # a Record click was lost under load (the recorder never started); a second press while recording
+    # is refused with a notice and changes nothing
+    record = page.get_by_role("button", name="Record", exact=True)
+    assert click_until(page, record, lambda: recorder.status() is not None), (
+        f"Record started no recording; the page's notice: {controls_of(stack).notices.notices().get('record')}"
     )
+    assert pump(page, lambda: (s := recorder.status()) is not None and s.rows >= 100), recorder.status()
     with page.expect_download(timeout=browser_timeout_ms(60)) as download:
         page.get_by_role("button", name="Stop and save").click()
-    assert pump(page, lambda: page.get_by_text("saved", exact=False).count() > 0)
     (saved,) = set(recordings.glob(f"*{suffix}")) - before
+    assert pump(page, lambda: page.get_by_text(f"to {saved.name}; it is in the replay list", exact=False).count() > 0)
     assert re.fullmatch(rf"handmap-\d{{8}}-\d{{6}}(-\d+)?{re.escape(suffix)}", saved.name), saved.name
     assert download.value.suggested_filename == saved.name
     downloaded = tmp_path / f"downloaded{suffix}"
@@ -411,6 +414,7 @@ def test_record_saves_mcap_or_the_chosen_csv_which_map_reads_and_the_replay_list
     assert main(["map", str(saved), "-o", str(tmp_path / "from-mcap.csv")]) == 0
     input_for(page, "file format").click()
     page.get_by_role("option", name="CSV", exact=True).click()
+    assert pump(page, lambda: controls_of(stack).record_format.value == "CSV")
     csv_file = _record_and_save(page, stack, ".csv", tmp_path)
     header = csv_file.read_text().splitlines()[0].split(",")
     assert tuple(header) == recording_columns(JOINT_NAMES)
