@@ -76,7 +76,7 @@ def test_camera_command_gives_angles_that_follow_the_filmed_hand(tmp_path):
     # pictures: the last frame's among them, with the counters at that frame
     assert pictures and pictures[-1].frame == count - 1 and pictures[-1].frames == count
     assert pictures[-1].no_hand == 0 and pictures[-1].calibrating == 0 and pictures[-1].tracked
-    assert [p.seq for p in pictures] == list(range(len(pictures)))
+    assert np.all(np.diff([p.seq for p in pictures]) > 0)  # in order (a starved link may drop one before the last)
     # a picture of a tracked frame has the landmarks drawn on it (orange points, app/camera/picture.py)
     rgb = iio.imread(pictures[-1].jpeg, extension=".jpg", mode="RGB").astype(int)
     assert rgb.shape == (180, 320, 3)  # the filmed 1280 x 720, downscaled

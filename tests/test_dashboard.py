@@ -202,9 +202,12 @@ def test_the_status_says_when_the_robot_s_own_velocity_limit_holds_it_back(clien
         assert wait_until(lambda: not stack.mapper.engagement().engaged)  # type: ignore[union-attr]
         jumper.start()
         limiting = re.compile(r"velocity limit holds back (\d+) joints?, up to ([\d.]+)° \((\w+)\)")
-        assert pump(page, lambda: limiting.search(body_text(page)) is not None), body_text(page)[-800:]
-        n, gap, joint = limiting.search(body_text(page)).groups()  # type: ignore[union-attr]
-        assert 1 <= int(n) <= N_JOINTS and 0 < float(gap) <= np.degrees(0.8 * (hi - lo)).max() + 0.1
+        seen: list[re.Match] = []  # the line as first read: a starved jumper lets the robot catch up (the line goes)
+        assert pump(page, lambda: seen.extend(limiting.finditer(body_text(page))) or seen), body_text(page)[-800:]
+        n, gap, joint = seen[0].groups()
+        # a setpoint inside the limits is at most 90% of a range from either pose (the first jump starts
+        # wherever the mapper left the robot)
+        assert 1 <= int(n) <= N_JOINTS and 0 < float(gap) <= np.degrees(0.9 * (hi - lo)).max() + 0.1
         assert joint in JOINT_NAMES
         done.set()
         jumper.join()

@@ -15,8 +15,8 @@ published as measured (the mapper clips and counts, REFERENCE.md section 6).
 A video file is paced at its frame rate, and every frame is tracked, also when tracking is slower
 than that (the video then plays slower); a camera delivers at its own rate. The node stops at the
 end of a file. Pictures go out at most `image_rate_hz` times a second, `image_width` px wide, and
-once more for the last frame. Threading: one loop thread owns the video and the tracker; `status()`
-from any thread.
+once more for the last frame (at the end of a file through a blocking publisher: never dropped).
+Threading: one loop thread owns the video and the tracker; `status()` from any thread.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from app.transport.codec import encode_joints
 from app.transport.keys import Keys
 from app.transport.node import Node
 from app.transport.ratelimit import RejectLog
-from app.transport.session import GLOVE, IMAGE, Publisher, Session, SessionConfig, declare_publisher
+from app.transport.session import GLOVE, IMAGE, IMAGE_CLOSING, Publisher, Session, SessionConfig, declare_publisher
 from app.validate import check_fields
 
 log = logging.getLogger(__name__)
@@ -115,14 +115,16 @@ class CameraNode(Node):
         self._no_hand_log = RejectLog(log, f"camera {self.video.name}: frames")
         self._joints: Publisher | None = None
         self._pictures: Publisher | None = None
+        self._last_picture: Publisher | None = None  # the same stream, blocking: a file's last picture
         self._closed = False
 
     def _declare(self, session: Session) -> list[Publisher]:
         keys = self.config.keys
         self._joints = declare_publisher(session, keys.glove_joints, GLOVE)
         self._pictures = declare_publisher(session, keys.camera_image, IMAGE)
+        self._last_picture = declare_publisher(session, keys.camera_image, IMAGE_CLOSING)
         log.info("camera: angles on %s, pictures on %s", keys.glove_joints, keys.camera_image)
-        return [self._joints, self._pictures]
+        return [self._joints, self._pictures, self._last_picture]
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the loop (as Node.stop), then release the tracker and the video. Idempotent."""
@@ -176,8 +178,9 @@ class CameraNode(Node):
             return f"calibrating: show the open hand ({status.calibrating} frames to go)"
         return "" if tracked else f"no hand: holding the last pose ({status.no_hand} frames)"
 
-    def _send_picture(self, frame: int, t: float, image: np.ndarray, detection: Detection | None, seq: int) -> None:
-        assert self._pictures is not None
+    def _send_picture(
+        self, publisher: Publisher, frame: int, t: float, image: np.ndarray, detection: Detection | None, seq: int
+    ) -> None:
         tracked = detection is not None
         jpeg = picture_jpeg(image, None if detection is None else detection.pixels, self._note(tracked),
                             width=self.config.image_width)  # fmt: skip
@@ -186,18 +189,18 @@ class CameraNode(Node):
             stamp=time.time(), seq=seq, source=s.source, frame=frame, t_source=t, tracked=tracked,
             frames=s.frames, no_hand=s.no_hand, calibrating=s.calibrating, jpeg=jpeg,
         )  # fmt: skip
-        self._pictures.put(encode_camera_image(message))
+        publisher.put(encode_camera_image(message))
         with self._lock:
             self._images += 1
 
     def _loop(self) -> None:
-        joints = self._joints
-        assert joints is not None
+        joints, pictures, last_picture = self._joints, self._pictures, self._last_picture
+        assert joints is not None and pictures is not None and last_picture is not None
         video = self.video
         period = 1.0 / video.fps if video.is_file else 0.0
         deadline = next_picture = time.perf_counter()
         seq = picture_seq = 0
-        last = None  # (frame, t, image, detection) of the newest frame whose picture is not sent yet
+        last, unsent = None, False  # (frame, t, image, detection) of the newest frame; its picture not sent yet
         while not self._stop.is_set():
             if video.is_file:
                 now = time.perf_counter()
@@ -223,11 +226,15 @@ class CameraNode(Node):
                 with self._lock:
                     self._published += 1
                 seq += 1
-            last = (frame, t, image, detection)
+            last, unsent = (frame, t, image, detection), True
             if time.perf_counter() >= next_picture:
-                self._send_picture(*last, seq=picture_seq)
-                picture_seq, last = picture_seq + 1, None
+                self._send_picture(pictures, *last, seq=picture_seq)
+                picture_seq, unsent = picture_seq + 1, False
                 next_picture = time.perf_counter() + 1.0 / self.config.image_rate_hz
-        if last is not None:
-            self._send_picture(*last, seq=picture_seq)
+        if last is not None and not self._stop.is_set():
+            # a file that ended: its last frame's picture once more through the blocking publisher (the
+            # dropping one may lose it on a starved link, and no later picture would replace it)
+            self._send_picture(last_picture, *last, seq=picture_seq)
+        elif last is not None and unsent:
+            self._send_picture(pictures, *last, seq=picture_seq)
         self._no_hand_log.flush()

@@ -199,6 +199,7 @@ STATE = StreamQoS("drop", "data_high", express=True)  # measured robot joints, n
 METRICS = StreamQoS("drop", "data", express=False)  # for dashboards and the bench; batching is fine
 CONFIG = StreamQoS("block", "interactive_low", express=True)  # rare puts that must arrive
 IMAGE = StreamQoS("drop", "data_low", express=False)  # camera pictures for a dashboard, below every control stream
+IMAGE_CLOSING = StreamQoS("block", "data_low", express=True)  # a video file's last picture: never dropped
 
 _CONGESTION = {"block": zenoh.CongestionControl.BLOCK, "drop": zenoh.CongestionControl.DROP}
 _PRIORITY = {
