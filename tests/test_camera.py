@@ -54,19 +54,24 @@ def test_camera_command_gives_angles_that_follow_the_filmed_hand(tmp_path):
                                "--calibration-frames", str(CALIBRATION))  # fmt: skip
         assert wait_until(lambda: not camera.alive(), timeout=deadline_s(300)), "the camera did not end with its video"
         assert camera.returncode == 0, camera.log_path.read_text()[-3000:]
+        assert f"; {count - CALIBRATION + 1} published" in camera.log_path.read_text()  # every frame, the last twice
         messages = rec.joints(KEYS.glove_joints)
         pictures = [decode_camera_image(p) for _, p in rec.raw(KEYS.camera_image)]
-    # every frame after the open-hand calibration is published once, in order, as the glove's message
-    frames = [m.extra["frame"] for m in messages]
-    assert frames == list(range(CALIBRATION, count)), frames
-    assert [m.seq for m in messages] == list(range(len(messages)))
+    # every frame after the open-hand calibration is published once, in order, as the glove's message (a
+    # starved link may drop one: the stream drops, newest wins), then the last pose once more, blocking
+    *stream, closing = messages
+    frames = [m.extra["frame"] for m in stream]
+    assert np.all(np.diff(frames) > 0) and frames[0] >= CALIBRATION and frames[-1] < count, frames
+    assert [m.seq for m in stream] == [f - CALIBRATION for f in frames]
+    assert (closing.seq, closing.extra["frame"]) == (count - CALIBRATION, count - 1)
+    assert len(stream) >= (count - CALIBRATION) // 2, frames  # (a loaded run dropped 1 of 80)
     assert all(m.extra["tracked"] for m in messages)
-    assert [m.extra["t_source"] for m in messages] == pytest.approx(np.array(frames) / cu.FPS)
+    assert [m.extra["t_source"] for m in stream] == pytest.approx(np.array(frames) / cu.FPS)
     # ... and the angles follow the recorded keypoints of the same frames, calibrated on the same frames
     human = load_hand("human_default")
     recorded = np.load(RECORDED_KEYPOINTS)[start : start + count]
-    expected = np.degrees(KeypointAdapter(human, recorded[:CALIBRATION])(recorded))[CALIBRATION:]
-    got = np.degrees(np.array([m.position for m in messages]))
+    expected = np.degrees(KeypointAdapter(human, recorded[:CALIBRATION])(recorded))[frames]
+    got = np.degrees(np.array([m.position for m in stream]))
     error = np.abs(got - expected)
     assert np.median(error, axis=0).max() < 3.0, np.round(np.median(error, axis=0), 1)
     moving = np.ptp(expected, axis=0) > 20.0
@@ -102,16 +107,19 @@ def test_frames_without_a_hand_are_counted_logged_and_hold_the_last_good_pose(tm
         with node:
             assert node.wait(deadline_s(120)), node.status()
         status = node.status()
-        assert wait_until(lambda: rec.count(KEYS.glove_joints) == status.published)
+        closing_seq = status.published - 1  # the last pose once more, blocking: it always arrives
+        assert wait_until(lambda: rec.joints(KEYS.glove_joints)[-1].seq == closing_seq)
         messages = rec.joints(KEYS.glove_joints)
         last_picture = decode_camera_image(rec.raw(KEYS.camera_image)[-1][1])
     assert (status.frames, status.tracked, status.no_hand, status.calibrating) == (27, 15, 12, 0)
-    tracked = [m for m in messages if m.extra["tracked"]]
-    held = [m for m in messages if not m.extra["tracked"]]
-    assert [m.extra["frame"] for m in tracked] == list(range(5, 15))
-    assert [m.extra["frame"] for m in held] == list(range(15, 27))
-    for m in held:  # the last good pose, exactly
-        np.testing.assert_array_equal(m.position, tracked[-1].position)
+    assert status.published == 10 + 12 + 1  # tracked after the calibration, held, the last once more
+    # in order, as sent (the stream drops under congestion: a starved link may lose one)
+    frames = [m.extra["frame"] for m in messages]
+    assert [m.seq for m in messages[:-1]] == [f - 5 for f in frames[:-1]] and frames[-1] == 26, frames
+    assert all(m.extra["tracked"] == (m.extra["frame"] < 15) for m in messages), frames
+    for m in messages:
+        if not m.extra["tracked"]:  # the last good pose, exactly
+            np.testing.assert_array_equal(m.position, status.position)
     assert (last_picture.frame, last_picture.tracked, last_picture.no_hand) == (26, False, 12)
     # counted in the log, at a limited rate: a line for the first, one summing the others at the end
     lines = [r.getMessage() for r in caplog.records if "(no_hand)" in r.getMessage()]

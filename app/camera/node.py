@@ -14,8 +14,10 @@ published as measured (the mapper clips and counts, REFERENCE.md section 6).
 
 A video file is paced at its frame rate, and every frame is tracked, also when tracking is slower
 than that (the video then plays slower); a camera delivers at its own rate. The node stops at the
-end of a file. Pictures go out at most `image_rate_hz` times a second, `image_width` px wide, and
-once more for the last frame (at the end of a file through a blocking publisher: never dropped).
+end of a file. Angles go out on the glove's dropping stream (newest wins), and at the end of a file
+the last pose once more, with the next seq, through a blocking publisher, as a glove's finite stream
+ends: never dropped. Pictures go out at most `image_rate_hz` times a second, `image_width` px wide,
+and once more for the last frame (at the end of a file through a blocking publisher too).
 Threading: one loop thread owns the video and the tracker; `status()` from any thread.
 """
 
@@ -41,7 +43,16 @@ from app.transport.codec import encode_joints
 from app.transport.keys import Keys
 from app.transport.node import Node
 from app.transport.ratelimit import RejectLog
-from app.transport.session import GLOVE, IMAGE, IMAGE_CLOSING, Publisher, Session, SessionConfig, declare_publisher
+from app.transport.session import (
+    GLOVE,
+    GLOVE_CLOSING,
+    IMAGE,
+    IMAGE_CLOSING,
+    Publisher,
+    Session,
+    SessionConfig,
+    declare_publisher,
+)
 from app.validate import check_fields
 
 log = logging.getLogger(__name__)
@@ -88,7 +99,7 @@ class CameraStatus:
     tracked: int  # frames that gave a hand with angles (the calibration frames included)
     no_hand: int  # frames without a usable hand
     calibrating: int  # open-hand frames the calibration still needs (0: calibrated)
-    published: int  # joint messages published
+    published: int  # joint messages published (at the end of a file, its last pose twice)
     images: int  # pictures published
     position: np.ndarray | None  # (20,) last published angles [rad]
 
@@ -114,6 +125,7 @@ class CameraNode(Node):
         self._tracked = self._no_hand = self._published = self._images = 0
         self._no_hand_log = RejectLog(log, f"camera {self.video.name}: frames")
         self._joints: Publisher | None = None
+        self._last_pose: Publisher | None = None  # the same stream, blocking: a file's last pose
         self._pictures: Publisher | None = None
         self._last_picture: Publisher | None = None  # the same stream, blocking: a file's last picture
         self._closed = False
@@ -121,10 +133,11 @@ class CameraNode(Node):
     def _declare(self, session: Session) -> list[Publisher]:
         keys = self.config.keys
         self._joints = declare_publisher(session, keys.glove_joints, GLOVE)
+        self._last_pose = declare_publisher(session, keys.glove_joints, GLOVE_CLOSING)
         self._pictures = declare_publisher(session, keys.camera_image, IMAGE)
         self._last_picture = declare_publisher(session, keys.camera_image, IMAGE_CLOSING)
         log.info("camera: angles on %s, pictures on %s", keys.glove_joints, keys.camera_image)
-        return [self._joints, self._pictures, self._last_picture]
+        return [self._joints, self._last_pose, self._pictures, self._last_picture]
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the loop (as Node.stop), then release the tracker and the video. Idempotent."""
@@ -178,6 +191,15 @@ class CameraNode(Node):
             return f"calibrating: show the open hand ({status.calibrating} frames to go)"
         return "" if tracked else f"no hand: holding the last pose ({status.no_hand} frames)"
 
+    def _send_pose(
+        self, publisher: Publisher, theta: np.ndarray, frame: int, t: float, tracked: bool, seq: int
+    ) -> None:
+        extra = {"t_source": t, "frame": frame, "tracked": tracked}
+        message = encode_joints(theta, stamp=time.time(), seq=seq, extra=extra, with_names=self.config.with_names)
+        publisher.put(message)
+        with self._lock:
+            self._published += 1
+
     def _send_picture(
         self, publisher: Publisher, frame: int, t: float, image: np.ndarray, detection: Detection | None, seq: int
     ) -> None:
@@ -194,13 +216,14 @@ class CameraNode(Node):
             self._images += 1
 
     def _loop(self) -> None:
-        joints, pictures, last_picture = self._joints, self._pictures, self._last_picture
-        assert joints is not None and pictures is not None and last_picture is not None
+        joints, last_pose, pictures, last_picture = self._joints, self._last_pose, self._pictures, self._last_picture
+        assert joints is not None and last_pose is not None and pictures is not None and last_picture is not None
         video = self.video
         period = 1.0 / video.fps if video.is_file else 0.0
         deadline = next_picture = time.perf_counter()
         seq = picture_seq = 0
         last, unsent = None, False  # (frame, t, image, detection) of the newest frame; its picture not sent yet
+        pose = None  # (theta, frame, t, tracked) of the newest pose published
         while not self._stop.is_set():
             if video.is_file:
                 now = time.perf_counter()
@@ -220,11 +243,8 @@ class CameraNode(Node):
                     self._position = theta
             held = self._position  # this thread is its only writer
             if held is not None:
-                extra = {"t_source": t, "frame": frame, "tracked": theta is not None}
-                joints.put(encode_joints(held, stamp=time.time(), seq=seq, extra=extra,
-                                         with_names=self.config.with_names))  # fmt: skip
-                with self._lock:
-                    self._published += 1
+                pose = (held, frame, t, theta is not None)
+                self._send_pose(joints, *pose, seq=seq)
                 seq += 1
             last, unsent = (frame, t, image, detection), True
             if time.perf_counter() >= next_picture:
@@ -232,8 +252,10 @@ class CameraNode(Node):
                 picture_seq, unsent = picture_seq + 1, False
                 next_picture = time.perf_counter() + 1.0 / self.config.image_rate_hz
         if last is not None and not self._stop.is_set():
-            # a file that ended: its last frame's picture once more through the blocking publisher (the
-            # dropping one may lose it on a starved link, and no later picture would replace it)
+            # a file that ended: its last pose and its last frame's picture once more through the blocking
+            # publishers (the dropping ones may lose them on a starved link, and nothing later would replace them)
+            if pose is not None:
+                self._send_pose(last_pose, *pose, seq=seq)
             self._send_picture(last_picture, *last, seq=picture_seq)
         elif last is not None and unsent:
             self._send_picture(pictures, *last, seq=picture_seq)
