@@ -303,7 +303,8 @@ def test_the_glove_publishes_a_joint_state_of_the_canonical_joints(human: HandMo
     position = np.array([s.position for s in states])
     assert np.all(position >= human.limits[:, 0] - 1e-9) and np.all(position <= human.limits[:, 1] + 1e-9)
     seqs = [read_attachment(extra)[0] for _, _, extra in samples if extra is not None]
-    assert seqs == list(range(seqs[0], seqs[0] + len(samples)))
+    # every sample has its attachment, seq in order (the glove's stream drops, newest wins: a starved link may lose one)
+    assert len(seqs) == len(samples) and np.all(np.diff(seqs) > 0), seqs
 
 
 def test_the_ros2_options_reach_the_mapper_child_and_bad_ones_are_named(monkeypatch: pytest.MonkeyPatch) -> None:
