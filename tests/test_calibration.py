@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from deadlines import deadline_s
 from raw_glove import PROFILE, Recording, synthesize
 from zenoh_util import REPO
 
@@ -165,7 +166,7 @@ def write_raw_csv(path: Path, rec: Recording, rows: np.ndarray, label: str = "po
 
 def handmap(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=300
+        [sys.executable, "-m", "app.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=deadline_s(300)
     )
 
 

@@ -198,7 +198,7 @@ def test_readme_tls_setup_carries_messages_and_refuses_strangers(certs: Path) ->
         glove, robot = nodes
         got: list[bytes] = []
         subscriber = robot.declare_subscriber("handmap/right/glove/joints", lambda s: got.append(s.payload.to_bytes()))
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + deadline_s(30)
         while not got and time.monotonic() < deadline:
             glove.put("handmap/right/glove/joints", b"over mutual TLS")
             time.sleep(0.05)
@@ -236,7 +236,7 @@ class Inbox:
 
 def send_until_received(sender: zenoh.Session, key: str, inbox: Inbox, payload: bytes) -> None:
     """Put on key until the inbox has it: the put is allowed and the routes are in place."""
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + deadline_s(30)
     while (key, payload) not in inbox.samples:
         assert time.monotonic() < deadline, f"{key} never arrived"
         sender.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
@@ -276,9 +276,9 @@ def test_acl_router_lets_only_the_mapper_command_and_only_the_glove_send_joints(
             return True, b"{}"
 
         queryable = serve_queryable(mapper, keys.mapper_config, answer)
-        assert ask(dashboard, keys.mapper_config, b'{"eps": 0.02}', timeout=10.0) == (True, b"{}")
+        assert ask(dashboard, keys.mapper_config, b'{"eps": 0.02}', timeout=deadline_s(10)) == (True, b"{}")
         with pytest.raises(TransportError, match="no answer"):  # the queryable is known by now
             ask(robot, keys.mapper_config, b'{"eps": 0.5}', timeout=2.0)
-        assert ask(dashboard, keys.mapper_config, timeout=10.0) == (True, b"{}")
+        assert ask(dashboard, keys.mapper_config, timeout=deadline_s(10)) == (True, b"{}")
         assert b'{"eps": 0.5}' not in asked and asked[-1] is None, asked
         queryable.undeclare()

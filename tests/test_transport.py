@@ -266,7 +266,7 @@ def test_mailbox_take_waits_and_close_wakes() -> None:
     assert box.take(timeout=0.05) is None
     assert time.monotonic() - t0 >= 0.045
     threading.Timer(0.05, box.put, args=(7,)).start()
-    letter = box.take(timeout=5)
+    letter = box.take(timeout=deadline_s(5))
     assert letter is not None and letter.value == 7
     threading.Timer(0.05, box.close).start()
     t0 = time.monotonic()
@@ -365,7 +365,7 @@ def test_garbage_flood_does_not_displace_the_last_good_sample(
         latest = box.latest
         assert latest is not None and latest.value.seq == 41 and np.array_equal(latest.value.position, good)
         pub.put(encode_joints(good + 0.1, stamp=2.0, seq=42))  # the stream carries on
-        letter = box.take(timeout=5)
+        letter = box.take(timeout=deadline_s(5))
         assert letter is not None and letter.value.seq == 42
         sub.undeclare()
     s = box.stats()
@@ -385,7 +385,7 @@ def test_a_restarted_peer_is_reconnected() -> None:
                 pub = declare_publisher(a, "test/restart", COMMAND)
                 wait_matched(pub, timeout=10)
                 pub.put(encode_joints(positions(run), stamp=1.0, seq=run))
-                letter = box.take(timeout=5)
+                letter = box.take(timeout=deadline_s(5))
                 assert letter is not None and letter.value.seq == run
 
 
