@@ -265,9 +265,9 @@ def test_the_weights_dropdown_and_a_finger_slider_reach_the_mapper(client, stack
         assert pump(page, lambda: "weights pinch, weighted D" in body_text(page)), "the status does not say pinch"
         page.get_by_text(FOCUS_FOLDER, exact=True).click()
         index = page.locator('[role="slider"][aria-valuemin="0"][aria-valuemax="1"]').nth(1)
+        index.wait_for(state="visible")  # the folder is open: a thumb in a closed one takes no focus (and no key)
         assert pump(page, lambda: index.get_attribute("aria-valuenow") == "0.85"), "pinch's index focus not shown"
-        index.focus()
-        index.press("ArrowRight")
+        index.press("ArrowRight")  # (press focuses the thumb first)
 
         def custom() -> bool:
             weights = config_over_zenoh(observer, stack)["weights"]
