@@ -1,15 +1,10 @@
 """Headless Chromium for the dashboard's tests, screenshot and benchmark (Playwright, the system browser).
 
-WebGL (viser's 3D view) without a GPU is software rendering: Mesa's llvmpipe through EGL
-(`--use-angle=gl-egl`; Debian's `libegl1` and `libgl1-mesa-dri`), or, where Mesa is missing, Chromium
-falls back to its own SwiftShader (`--enable-unsafe-swiftshader`, without which headless Chromium has
-no WebGL). Here llvmpipe draws the moving demo scene twice as often (7 against 3.5 frames/s in a
-1100x720 page), and a pointer click, which waits for the page's next frames, takes a third of the time.
-
-Playwright launches every browser with a fresh temporary profile of its own (it refuses
-`--user-data-dir` with `launch`) and removes it when the browser closes. Playwright is a development
-dependency (`pip install -e '.[dev]'`) and drives `/usr/bin/chromium` (Debian's apt package), or where
-that is missing the Chromium of `python3 -m playwright install --with-deps chromium` (Ubuntu; it downloads
+WebGL (viser's 3D view) needs `--enable-unsafe-swiftshader` in headless Chromium. Playwright
+launches every browser with a fresh temporary profile of its own (it refuses `--user-data-dir`
+with `launch`) and removes it when the browser closes. Playwright is a development dependency
+(`pip install -e '.[dev]'`) and drives `/usr/bin/chromium` (Debian's apt package), or where that is
+missing the Chromium of `python3 -m playwright install --with-deps chromium` (Ubuntu; it downloads
 a browser, which fails on machines without internet access).
 
     with headless_browser() as browser:
@@ -37,9 +32,7 @@ CHROMIUM = os.environ.get("HANDMAP_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = (
     "--headless",
     "--no-sandbox",
-    "--enable-unsafe-swiftshader",  # WebGL falls back to SwiftShader ...
-    "--use-angle=gl-egl",  # ... where Mesa's llvmpipe is missing (the module's docstring)
-    "--ignore-gpu-blocklist",  # (without it Chromium blocks llvmpipe: no WebGL 2 at all)
+    "--enable-unsafe-swiftshader",
     "--disable-quic",
     "--no-first-run",
     "--disable-background-networking",
@@ -179,16 +172,6 @@ _VIEW_PNG = """
 """
 
 
-_RENDERER = """
-(() => {
-  const gl = document.createElement("canvas").getContext("webgl2");
-  if (!gl) return "no WebGL 2";
-  const info = gl.getExtension("WEBGL_debug_renderer_info");
-  return gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER);
-})()
-"""
-
-
 @dataclass
 class DashboardPage:
     """A browser page on the dashboard."""
@@ -217,10 +200,6 @@ class DashboardPage:
             }""",
             [label, updates],
         )
-
-    def renderer(self) -> str:
-        """The page's WebGL renderer, e.g. "ANGLE (Mesa/X.org, llvmpipe (LLVM 15.0.6 256 bits), OpenGL ES 3.2)"."""
-        return str(self.page.evaluate(_RENDERER))
 
     def view_png(self) -> bytes | None:
         """The 3D view's pixels as it last drew them (PNG bytes), or None before the view exists."""
