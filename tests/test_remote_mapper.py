@@ -299,6 +299,45 @@ def test_the_mapper_process_is_restarted_with_the_newest_configuration(human: Ha
         assert wait_until(lambda: not _alive(first), timeout=5)
 
 
+def test_a_mapper_process_killed_while_disengaged_comes_back_disengaged(human: HandModel, robot: HandModel) -> None:
+    """Started engaged (as `demo --engaged`), disengaged by the operator, then killed: the restarted child is
+    disengaged too and commands nothing while the glove streams (before: it came back "started engaged")."""
+    port = free_port()
+    parent = SessionConfig(listen=(endpoint(port),))
+    with session(parent) as hub, recording(hub, KEYS.robot_command, KEYS.mapper_metrics) as rec:
+        remote = RemoteMapper(hub, KEYS, human, robot, MapperConfig()).start()
+        node = MapperNodeConfig(keys=KEYS, engaged=True, limits=NO_LIMITS)
+        process = MapperProcess(node, lambda: remote.mapper_config, parent, 0.2, remote.engaged_for_restart).start()
+        glove = JointSender(hub, KEYS.glove_joints)
+        seq = iter(range(1, 10**9))
+        try:
+            assert remote.wait_ready(deadline_s(120)), "the mapper process did not answer"
+            assert wait_until(lambda: glove.send(np.zeros(20), next(seq)) and rec.count(KEYS.robot_command) > 0,
+                              timeout=30, step=0.01), "the engaged mapper sent no command"  # fmt: skip
+            remote.set_engaged(False)
+            first = process.status().pid
+            assert first is not None
+            os.kill(first, signal.SIGKILL)
+            assert wait_until(lambda: process.status().restarts == 1 and process.status().running, timeout=10)
+            n_commands = rec.count(KEYS.robot_command)
+            restarted = process.status().pid
+            before = len(rec.raw(KEYS.mapper_metrics))
+
+            def mapped_50() -> bool:  # the new child has mapped 50 glove samples of its own
+                glove.send(np.zeros(20), next(seq))
+                return sum(m.get("seq", 0) > 0 for m in rec.objects(KEYS.mapper_metrics, before)) >= 50
+
+            assert wait_until(mapped_50, timeout=deadline_s(120), step=0.01), "the restarted mapper maps nothing"
+            after = rec.objects(KEYS.mapper_metrics, before)
+        finally:
+            process.stop()
+            remote.stop()
+    assert restarted != first
+    assert rec.count(KEYS.robot_command) == n_commands  # not one command from the restarted child
+    assert after and not any(m["engaged"] for m in after)
+    assert after[-1]["engage_reason"].startswith("started disengaged")
+
+
 def _alive(pid: int | None) -> bool:
     if pid is None:
         return False

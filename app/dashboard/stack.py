@@ -171,7 +171,9 @@ class Stack:
         node = replace(nodes.mapper, keys=keys)
         human, robot = mapping_pair(keys.hand, node.human, node.robot, node.allow_mirror)  # as the mapper's
         hand.mapper = mapper = RemoteMapper(self.session, keys, human, robot, self.config.mapper_config).start()
-        hand.mapper_process = MapperProcess(node, lambda: mapper.mapper_config, self.session_config).start()
+        hand.mapper_process = MapperProcess(
+            node, lambda: mapper.mapper_config, self.session_config, engaged_source=mapper.engaged_for_restart
+        ).start()
         return hand
 
     def wait_mapper(self, timeout: float = 30.0) -> bool:

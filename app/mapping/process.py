@@ -5,7 +5,9 @@ scene's numpy work, the GIL they hold) can delay a cycle; its loop thread asks f
 priority there (app/realtime.py). The child joins the parent's Zenoh session by connecting to the
 parent's listen endpoints (or to the routers the parent connects to), so every message still
 travels through Zenoh. When it exits unexpectedly it is started again after `restart_delay_s`,
-with the newest configuration the parent knows (`config_source`), and the restart is counted.
+with the newest configuration the parent knows (`config_source`) and in the engagement the operator
+last chose (`engaged_source`: a restart is never more engaged than the mapper was before it), and the
+restart is counted.
 
 With `--zenoh-config FILE` the child uses the same file: it must let a second node join (e.g.
 connect to a router), as it would for any `handmap mapper` on the network.
@@ -16,7 +18,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from app.child import Child
 from app.mapping.mapper import MapperConfig
@@ -89,10 +91,13 @@ class MapperProcess:
         config_source: Callable[[], MapperConfig],
         session: SessionConfig,
         restart_delay_s: float = 1.0,
+        engaged_source: Callable[[], bool | None] = lambda: None,
     ) -> None:
         """config_source() gives the configuration to start (and restart) with; session: the
-        parent's session as it listens (see child_session_arguments)."""
+        parent's session as it listens (see child_session_arguments); engaged_source() the engagement to
+        restart in (None: unknown, then disengaged unless the mapper was started engaged and never said otherwise)."""
         self.node, self.config_source, self.session = node, config_source, session
+        self.engaged_source = engaged_source
         self.restart_delay_s = restart_delay_s
         self._child: Child | None = None
         self._stop = threading.Event()
@@ -108,9 +113,14 @@ class MapperProcess:
         self._watcher.start()
         return self
 
-    def _spawn(self) -> None:
-        args = mapper_arguments(self.node, self.config_source(), self.session)
-        child = Child("app.cli", args)
+    def _spawn(self, restart: bool = False) -> None:
+        node = self.node
+        if restart:
+            known = self.engaged_source()
+            node = replace(node, engaged=node.engaged if known is None else known)
+            log.warning("mapper process: restarting %s", "ENGAGED (as before the exit)" if node.engaged
+                        else "DISENGAGED: engage again to command the robot")  # fmt: skip
+        child = Child("app.cli", mapper_arguments(node, self.config_source(), self.session))
         with self._lock:
             self._child = child
         log.info("mapper process %d started (%s)", child.pid, " ".join(child_session_arguments(self.session)))
@@ -131,7 +141,7 @@ class MapperProcess:
             )  # fmt: skip
             if self._stop.wait(self.restart_delay_s):
                 return
-            self._spawn()
+            self._spawn(restart=True)
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop watching, then SIGTERM the child (SIGKILL after timeout [s]). Idempotent."""

@@ -69,6 +69,7 @@ class RemoteMapper:
         self._listeners = CycleListeners(log)
         self._last: Cycle | None = None
         self._status: dict[str, Any] | None = None
+        self._engaged: bool | None = None  # the newest engagement known: from the metrics or asked for here
         self._t_metrics = 0.0  # time.monotonic() of the newest good metrics message
         self._rejects = RejectLog(log, f"{keys.mapper_metrics} messages")
         self.rejected = 0
@@ -188,9 +189,18 @@ class RemoteMapper:
             None if status is None else Engagement(status["engaged"], status["engage_reason"], status["engaged_since"])
         )
 
+    def engaged_for_restart(self) -> bool | None:
+        """The engagement a restarted mapper process starts in: the newest one known (its metrics, or a
+        disengage asked for here since), None when nothing is known yet."""
+        with self._lock:
+            return self._engaged
+
     def set_engaged(self, engaged: bool) -> Engagement:
         """Engage or disengage the mapper through its `mapper/engage` queryable; returns its answer.
         Raises ConfigError when it refuses or no mapper answers."""
+        if not engaged:  # a disengage counts at once, answered or not: a restart must never undo it
+            with self._lock:
+                self._engaged = False
         try:
             ok, body = ask(self.session, self.keys.mapper_engage, encode_json({"engaged": engaged}), self.timeout_s)
         except TransportError as e:
@@ -219,7 +229,7 @@ class RemoteMapper:
         status = status_of(message)
         version = message.config_version
         with self._lock:
-            self._status, self._t_metrics = status, time.monotonic()
+            self._status, self._t_metrics, self._engaged = status, time.monotonic(), status["engaged"]
             refetch = version != self._version
             config = self._config
         if refetch:
