@@ -169,9 +169,10 @@ def test_every_field_of_every_config_has_a_bad_value_above() -> None:
 
 def test_good_values_are_stored_in_their_field_types(tmp_path: Path) -> None:
     """An int for a float, a list for a tuple and a string for a path work, stored converted."""
-    config = MapperConfig(eps=1, lo=[0] * 20, hi=2, sweeps=3)
-    assert type(config.eps) is float and config.lo == (0.0,) * 20 and type(config.lo[0]) is float
-    assert config.hi == (2.0,) and config.sweeps == 3  # one number: the same for every joint
+    config = MapperConfig(eps=0.5, lo=[0] * 20, hi=2, sweeps=3)
+    assert type(config.lo[0]) is float and config.lo == (0.0,) * 20
+    assert config.hi == (2.0,) and type(config.hi[0]) is float  # one number: the same for every joint
+    assert config.sweeps == 3
     glove = GloveConfig(rate_hz=50, replay=None, duration_s=1)
     assert type(glove.rate_hz) is float and type(glove.duration_s) is float
     dashboard = DashboardConfig(recordings=str(tmp_path), scene_rate_hz=np.float64(30.0))  # type: ignore[arg-type]

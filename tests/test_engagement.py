@@ -10,18 +10,21 @@ from __future__ import annotations
 
 import itertools
 import json
+import signal
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from deadlines import deadline_s, wait_until
-from node_util import KEYS, JointSender, Recorder, mapper_setup, processes, quiet, recording, states
+from node_util import KEYS, JointSender, Recorder, mapper_setup, prime, processes, quiet, recording, states
 from test_safety import flood
 from zenoh_util import endpoint, free_port, session
 
 from app.hands.model import HandModel
 from app.mapping.limits import MotionLimits
+from app.transport.codec import encode_joints
 from app.transport.query import ask
 from app.transport.session import COMMAND, SessionConfig, put
 
@@ -104,6 +107,94 @@ def test_bad_engage_requests_are_refused_with_the_expected_form(payload: bytes) 
     assert state_ok and json.loads(state)["engaged"] is False and not node.engagement.engaged
 
 
+@pytest.mark.parametrize("ahead_s", [1e6, 2.0])
+def test_a_stamp_from_the_future_is_refused_and_holds_nothing_back(ahead_s: float) -> None:
+    """One well-formed sample stamped ahead of the mapper's clock (a spoof, a glove clock running ahead):
+    refused and counted as future_stamp; the samples after it are mapped and commanded (before: none was,
+    for good at +1e6 s, while the status said engaged and not stale)."""
+    with mapper_setup() as (node, _, glove, rec):
+        prime(node, glove, rec, np.zeros(20))
+        glove.send(np.zeros(20), 1, time.time() + ahead_s)
+        assert wait_until(lambda: node.counters()["glove"]["rejected_by_reason"].get("future_stamp") == 1)
+        n = rec.count(KEYS.robot_command)
+        stream(glove, np.zeros(20), 2, 20)
+        assert wait_until(lambda: rec.count(KEYS.robot_command) >= n + 15), "the mapper was held back"
+        assert not node.stale
+    assert {c.seq for c in rec.joints(KEYS.robot_command, n)} <= set(range(2, 22))
+
+
+def test_a_flood_of_old_samples_from_another_peer_displaces_no_glove_sample(tmp_path: Path) -> None:
+    """A `handmap mapper` process; the glove streams 200 samples at 100 Hz while a second publisher floods
+    valid samples with old stamps as fast as it can: they are refused on arrival (not_newer), so the glove's
+    samples keep their commands (before: the flood took their place in the newest-wins mailbox, 15 of 97
+    commands a second were left)."""
+    port = free_port()
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_command, KEYS.mapper_metrics) as rec,
+        processes(tmp_path) as start,
+    ):
+        mapper = start("mapper", "mapper", "--engaged", "--max-velocity", "0", "--connect", endpoint(port))
+        glove, flooder = JointSender(hub, KEYS.glove_joints), JointSender(hub, KEYS.glove_joints)
+        deadline = time.monotonic() + deadline_s(120)
+        while rec.count(KEYS.robot_command) == 0:  # until the mapper is up
+            assert time.monotonic() < deadline, mapper.log()
+            glove.send(np.zeros(20), seq=0)
+            time.sleep(0.1)
+        old = encode_joints(np.zeros(20), stamp=time.time() - 60.0, seq=10**6)
+        done, flooded = threading.Event(), [0]
+
+        def flood_old() -> None:
+            while not done.is_set():
+                flooder.put_raw(old)
+                flooded[0] += 1
+
+        thread = threading.Thread(target=flood_old, daemon=True)
+        n = rec.count(KEYS.robot_command)
+        thread.start()
+        try:
+            stream(glove, np.zeros(20), 1, 200)
+        finally:
+            done.set()
+            thread.join(10)
+        assert wait_until(lambda: rec.objects(KEYS.mapper_metrics)[-1]["out_of_order"] >= flooded[0], timeout=60)
+        commanded = {c.seq for c in rec.joints(KEYS.robot_command, n)}
+        final = rec.objects(KEYS.mapper_metrics)[-1]
+    assert flooded[0] > 2000, flooded
+    assert len(commanded & set(range(1, 201))) >= 180, (len(commanded), final["glove"])
+
+
+def test_a_stopped_mapper_process_does_not_blame_the_glove(tmp_path: Path) -> None:
+    """SIGSTOP the mapper for longer than its disengage_after (1 s) while the glove streams: on SIGCONT it
+    maps on, engaged (before: it disengaged with "glove stale for 1 s", though the glove never stopped)."""
+    port = free_port()
+    with (
+        session(SessionConfig(listen=(endpoint(port),))) as hub,
+        recording(hub, KEYS.robot_command, KEYS.mapper_metrics) as rec,
+        processes(tmp_path) as start,
+    ):
+        mapper = start("mapper", "mapper", "--engaged", "--max-velocity", "0", "--disengage-after", "1",
+                       "--connect", endpoint(port))  # fmt: skip
+        glove = JointSender(hub, KEYS.glove_joints)
+        seq, deadline = 1, time.monotonic() + deadline_s(120)
+        while rec.count(KEYS.robot_command) < 20:  # up and commanding
+            assert time.monotonic() < deadline, mapper.log()
+            seq = stream(glove, np.zeros(20), seq, 5)
+        mapper.popen.send_signal(signal.SIGSTOP)
+        try:
+            seq = stream(glove, np.zeros(20), seq, 150)  # 1.5 s
+        finally:
+            mapper.popen.send_signal(signal.SIGCONT)
+        n = rec.count(KEYS.robot_command)
+        deadline = time.monotonic() + deadline_s(30)
+        while rec.count(KEYS.robot_command) < n + 20:
+            assert time.monotonic() < deadline, "no commands after SIGCONT: " + mapper.log()[-2000:]
+            seq = stream(glove, np.zeros(20), seq, 5)
+        metrics = rec.objects(KEYS.mapper_metrics)
+    assert all(m["engaged"] for m in metrics), next(m["engage_reason"] for m in metrics if not m["engaged"])
+    assert "the loop did not run for" in mapper.log()
+
+
 def test_stale_input_disengages_and_says_why(human: HandModel) -> None:
     with mapper_setup(engaged=True, stale_after_s=0.1, disengage_after_s=0.5) as (node, _, glove, rec):
         seq = stream(glove, np.zeros(20), 1, 20)
@@ -129,14 +220,15 @@ def test_replayed_and_late_glove_samples_are_counted_and_not_mapped(human: HandM
         assert wait_until(lambda: quiet(node))
         before = node.counters()
         n = rec.count(KEYS.robot_command)
-        for seq, dt in [(1, 0.0), (0, -1.0), (1, 0.0)]:  # the same sample again, an older one, again
-            taken = node.glove.stats().taken
+        for i, (seq, dt) in enumerate([(1, 0.0), (0, -1.0), (1, 0.0)]):  # the same sample again, an older one, again
             glove.send(np.zeros(20), seq, stamp + dt)
-            assert wait_until(lambda t=taken: node.glove.stats().taken > t)  # one by one: none superseded
-        glove.send(fist(human), 0, stamp + 1.0)  # a newer stamp with a lower seq: a restarted glove
+            assert wait_until(lambda i=i: node.counters()["out_of_order"] == before["out_of_order"] + i + 1)
+        glove.send(fist(human), 0)  # a newer stamp with a lower seq: a restarted glove
         assert wait_until(lambda: rec.count(KEYS.robot_command) == n + 1)
         after = node.counters()
     assert after["out_of_order"] == before["out_of_order"] + 3  # (before: the route-finding repeats)
+    assert after["glove"]["rejected_by_reason"]["not_newer"] == after["out_of_order"]
+    assert after["glove"]["taken"] == before["glove"]["taken"] + 1  # none of the three reached the loop
     assert after["glove_restarts"] == 1 and rec.joints(KEYS.robot_command)[-1].seq == 0
 
 

@@ -103,8 +103,9 @@ def joint_state(names: list[str], positions: np.ndarray, stamp_ns: int = 0) -> b
                                      "velocity": [], "effort": []}))  # fmt: skip
 
 
-def attachment(seq: int, gid: bytes = bytes(range(16))) -> bytes:
-    return z_serialize((Int64(seq), Int64(time.time_ns()), gid)).to_bytes()
+def attachment(seq: int, gid: bytes = bytes(range(16)), ahead_s: float = 0.0) -> bytes:
+    """rmw_zenoh's attachment: seq, the source timestamp (now + ahead_s) [ns], the publisher's GID."""
+    return z_serialize((Int64(seq), Int64(time.time_ns() + int(ahead_s * 1e9)), gid)).to_bytes()
 
 
 def read_attachment(data: bytes) -> tuple[int, int, bytes]:
@@ -264,6 +265,29 @@ def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_c
             assert wait_until(lambda: len(participant.samples(key)) > n, timeout=10), "no command after the bad ones"
             assert node.running
     assert rejected() == {reason: len(samples) for reason, samples in bad.items()}
+
+
+def test_a_ros_glove_sample_stamped_in_the_future_is_refused_and_holds_nothing_back(human: HandModel) -> None:
+    """The attachment's source timestamp is the sample's stamp: one 1e6 s ahead is counted as future_stamp,
+    and the next samples are commanded (before: nothing was, for good)."""
+    posture = random_postures(human, 1, seed=8)[0]
+    names = list(JOINT_NAMES)
+    with ros_graph(0) as (participant, node_session):
+        key = data_key(0, "/right/joint_commands")
+        participant.tap(key)
+        node = MapperNode(MapperNodeConfig(engaged=True, limits=NO_LIMITS, ros2=RosConfig()), session=node_session)
+        with node:
+            assert wait_until(lambda: node.phase in ("waiting", "mapping"), timeout=600), node.phase
+            glove = participant.session.declare_publisher(data_key(0, "/joint_states"))
+            seq = participant.answer(glove, joint_state(names, posture), key, 0)
+            glove.put(joint_state(names, posture), attachment=attachment(seq + 1, ahead_s=1e6))
+            rejected = node.counters()["glove"]["rejected_by_reason"]
+            assert wait_until(lambda: node.counters()["glove"]["rejected_by_reason"].get("future_stamp") == 1), rejected
+            n = len(participant.samples(key))
+            for i in range(2, 12):
+                glove.put(joint_state(names, posture), attachment=attachment(seq + i))
+                time.sleep(0.01)
+            assert wait_until(lambda: len(participant.samples(key)) >= n + 8, timeout=10), "held back by the stamp"
 
 
 def test_the_robot_takes_ros_commands_and_publishes_its_state_as_joint_state(robot: HandModel) -> None:

@@ -468,6 +468,33 @@ def test_garbage_on_robot_state_is_counted_and_the_dashboard_keeps_the_last_good
     assert latest.value.extra["tracking_error"] == [0.0] * 20
 
 
+def test_robot_states_with_broken_joint_vectors_are_refused_by_the_mapper_too() -> None:
+    """The mapper's robot/state mailbox (where an engaged mapper starts its ramp from) checks target,
+    setpoint and tracking_error as the dashboard does (before: it took them as good states)."""
+    ok = np.zeros(20)
+    broken = {
+        _state(ok, 7, target=[0.0] * 21): str(Reject.WRONG_LENGTH),
+        _state(ok, 7, setpoint=[0.0] * 3): str(Reject.WRONG_LENGTH),
+        _state(ok, 7, target="home"): str(Reject.BAD_TYPE),
+        _state(ok, 7, tracking_error=[]): str(Reject.WRONG_LENGTH),
+    }
+    with mapper_setup(engaged=False) as (node, hub, _, _):
+        sender = JointSender(hub, KEYS.robot_state)
+        assert wait_until(lambda: (sender.put_raw(_state(ok, 0)), node.robot_state.latest is not None)[1])
+        for payload in broken:
+            sender.put_raw(payload)
+        sender.put_raw(_state(ok + 0.1, 8))  # after them, in order (one publisher)
+
+        def the_last_taken() -> bool:
+            latest = node.robot_state.latest
+            return latest is not None and latest.value.seq == 8
+
+        assert wait_until(the_last_taken), node.robot_state.stats()
+        stats, latest = node.robot_state.stats(), node.robot_state.latest
+    assert stats.rejected_by_reason == {str(Reject.WRONG_LENGTH): 3, str(Reject.BAD_TYPE): 1}
+    assert latest is not None and latest.value.seq == 8
+
+
 # ---------------------------------------------------------------------------------- NaN never goes on the wire
 
 

@@ -60,7 +60,7 @@ from app.errors import ConfigError, HandmapError
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveNode, replay_source
 from app.joints import FINGERS
-from app.mapping.mapper import OPTIMIZERS, REALTIME_OPTIMIZERS, MapperConfig
+from app.mapping.mapper import EPS_RANGE, OPTIMIZERS, REALTIME_OPTIMIZERS, SWEEPS_RANGE, MapperConfig
 from app.mapping.node import Engagement
 from app.mapping.normalization import GROUPINGS
 from app.mapping.remote import RemoteMapper
@@ -245,12 +245,14 @@ class Controls:
                 self.eps = gui.add_number(
                     "eps",
                     config.eps,
-                    min=1e-4,
-                    max=0.5,
+                    min=EPS_RANGE[0],
+                    max=EPS_RANGE[1],
                     step=0.001,
                     hint="golden section stops when the bracket is narrower than this",
                 )
-                self.sweeps = gui.add_slider("sweeps", 1, 10, 1, config.sweeps, hint="coordinate-wise passes per cycle")
+                self.sweeps = gui.add_slider(
+                    "sweeps", *SWEEPS_RANGE, 1, config.sweeps, hint="coordinate-wise passes per cycle"
+                )
                 self.optimizer = gui.add_dropdown("optimizer", REALTIME_OPTIMIZERS, initial_value=_realtime(config))
                 self.grouping = gui.add_dropdown(
                     "grouping",

@@ -47,6 +47,10 @@ from app.validate import check_fields
 
 OPTIMIZERS = tuple(kernels.METHODS)
 REALTIME_OPTIMIZERS = ("golden", "levenberg", "refined", "nelder_mead", "fixed")
+# The settings whose cost per cycle grows with them, bounded wherever they are set (a network put, the
+# page's inputs, the command line): eps 1e-4 costs 19 golden evaluations per joint against 11 at 0.01.
+EPS_RANGE = (1e-4, 0.5)
+SWEEPS_RANGE = (1, 10)
 
 
 K_LIMIT = 100.0  # |k| bound: k = 100 turns 1 deg into 100 deg; at +-1.7e308 the search overflowed to NaN
@@ -88,8 +92,8 @@ class MapperConfig:
 
     lo: tuple[float, ...] = ()  # lower bound of each k, within +-K_LIMIT (empty: the robot's own, 0.5 for D-H)
     hi: tuple[float, ...] = ()  # upper bound of each k (empty: the robot's own, 1.5 for D-H)
-    eps: float = 0.01  # golden section stops when the bracket is narrower than this
-    sweeps: int = 1  # coordinate-wise passes over abd, mcp, pip, dip per cycle
+    eps: float = 0.01  # golden section stops when the bracket is narrower than this, in EPS_RANGE
+    sweeps: int = 1  # coordinate-wise passes over abd, mcp, pip, dip per cycle, in SWEEPS_RANGE
     optimizer: str = "golden"  # golden (the seed's), levenberg, refined, nelder_mead, exhaustive, fixed
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
     offsets: tuple[float, ...] = ()  # b of theta_r = k theta_h + b [rad], within +-pi (empty: the robot's own)
@@ -113,10 +117,12 @@ class MapperConfig:
             raise ConfigError(f"lo, hi, offsets: one number each or one per robot command joint; got {got} values")
         if self.lo and self.hi:
             _check_bounds(self.lo, self.hi)
-        if not self.eps > 0:
-            raise ConfigError(f"eps: must be a positive number, got {self.eps!r}")
-        if not 1 <= self.sweeps <= 100:
-            raise ConfigError(f"sweeps: must be an integer in 1..100, got {self.sweeps!r}")
+        if not EPS_RANGE[0] <= self.eps <= EPS_RANGE[1]:
+            raise ConfigError(f"eps: must be within {EPS_RANGE[0]:g}..{EPS_RANGE[1]:g} (smaller costs more per cycle), "
+                              f"got {self.eps!r}")  # fmt: skip
+        if not SWEEPS_RANGE[0] <= self.sweeps <= SWEEPS_RANGE[1]:
+            lo, hi = SWEEPS_RANGE
+            raise ConfigError(f"sweeps: must be an integer in {lo}..{hi}, got {self.sweeps!r}")
         if self.optimizer not in OPTIMIZERS:
             raise ConfigError(f"optimizer: {self.optimizer!r} is not one of {', '.join(OPTIMIZERS)}")
         if self.grouping not in GROUPINGS:

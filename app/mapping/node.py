@@ -44,11 +44,14 @@ but publishes no command, so the robot holds. Engaging starts from where the rob
 command's step by `max_velocity` times one glove period at most, so neither a pause, a restart nor
 the first command after engaging can jump. With no glove sample for `stale_after_s` the node
 publishes no new command (the robot holds the last one) and reports `stale`; after
-`disengage_after_s` it disengages and says why. A glove sample whose stamp is not newer than the last
-one mapped (a replay, or out of order) is counted and not mapped; a newer stamp with a lower seq is
-a restarted glove (counted, mapped). A command or metrics message holding NaN or infinity is never
-sent (nor fed to the limiter): it counts in `map_failures`, is logged at a limited rate, and the
-robot holds the last command.
+`disengage_after_s` it disengages and says why; a loop that was itself not running (the process
+stopped or starved) does not count its own pause as the glove's silence. The glove mailbox orders
+by stamp on arrival (app/transport/mailbox.py): a sample not newer than the newest accepted one (a
+replay, out of order, a flood of old ones) is counted in `out_of_order` and never displaces a good one,
+and one stamped over MAX_AHEAD_S ahead of this machine's clock is refused (`future_stamp`), so no
+stamp can hold the mapper back; a newer stamp with a lower seq is a restarted glove (counted, mapped).
+A command or metrics message holding NaN or infinity is never sent (nor fed to the limiter): it
+counts in `map_failures`, is logged at a limited rate, and the robot holds the last command.
 
 Start-up (`phase` in every metrics message, PHASES): the node joins Zenoh and serves its keys at
 once, then gets its Mapper ready on a worker thread (app/mapping/warmup.py): "compiling" (the numba
@@ -95,6 +98,7 @@ from app.transport.codec import (
     DecodeError,
     EncodeError,
     JointMessage,
+    Reject,
     decode_joints,
     decode_json_object,
     decoder_for,
@@ -188,6 +192,10 @@ class Cycle:
         return self.t_published - self.glove_stamp
 
 
+def _stamp(message: JointMessage) -> float:
+    return message.stamp
+
+
 class CycleListeners:
     """Callbacks called with every cycle, thread-safe; a failing callback is logged, never raised."""
 
@@ -249,23 +257,21 @@ class MapperNode(Node):
         self._last: Cycle | None = None
         self._stale = True
         self._velocity_limited = 0
-        self._out_of_order = 0
         self._not_commanded = 0  # cycles mapped without a command: disengaged, or waiting for robot/state
         self._glove_restarts = 0
         initially = "started engaged" if self.config.engaged else "started disengaged: engage to command the robot"
         self._engagement = Engagement(self.config.engaged, initially, time.time())
         self._engage_started = self.config.engaged  # the next command starts from where the robot is
         self._engage_log = RejectLog(log, f"{self.config.keys.mapper_engage} puts")
-        self._order_log = RejectLog(log, f"{self.config.keys.glove_joints} samples")
         self._clipped_human = 0
         self._map_failures = 0
         self._arrivals: deque[float] = deque()
-        self.glove = Mailbox(decode_joints, name=self.glove_source)
+        self.glove = Mailbox(decode_joints, name=self.glove_source, stamp_of=_stamp)
         ros = self.config.ros2  # a ROS 2 glove's JointState -> the 20 canonical joints (reads a glove profile):
         self.glove_input: InputProfile = ByName(CANONICAL) if ros is None else ros.glove_input()
         self._ros_command: RosPublisher | None = None
         self._ros_array: RosPublisher | None = None
-        self.robot_state = Mailbox(decoder_for(self.robot_joints), name=self.config.keys.robot_state)
+        self.robot_state = Mailbox(decoder_for(self.robot_joints, robot_state=True), name=self.config.keys.robot_state)
 
     # ----------------------------------------------------------------- lifecycle
 
@@ -457,7 +463,7 @@ class MapperNode(Node):
                 "robot_state": robot_state,
                 "velocity_limited": self._velocity_limited,
                 "map_failures": self._map_failures,
-                "out_of_order": self._out_of_order,
+                "out_of_order": glove["rejected_by_reason"].get(Reject.NOT_NEWER, 0),
                 "not_commanded": self._not_commanded,
                 "glove_restarts": self._glove_restarts,
                 "config_version": self._config_version,
@@ -517,9 +523,14 @@ class MapperNode(Node):
         last_status = time.time()
         last_sample: float | None = None  # time.time() of the last sample mapped
         t_previous = 0.0  # time.perf_counter() of the last command
-        last_stamp, last_seq = -np.inf, -1
+        last_seq = -1
+        t_awake = time.monotonic()  # when the loop last ran
         while not self._stop.is_set():
             letter = self.glove.take(timeout=min(cfg.stale_after_s, cfg.status_period_s))
+            paused, t_awake = time.monotonic() - t_awake, time.monotonic()
+            if paused > cfg.stale_after_s + cfg.status_period_s and last_sample is not None:
+                last_sample += paused  # the loop itself did not run (stopped, starved): not the glove's silence
+                log.warning("mapper: the loop did not run for %.1f s (the process was stopped or starved)", paused)
             with self._lock:
                 pending, self._pending_config = self._pending_config, None
             if pending is not None:
@@ -534,18 +545,13 @@ class MapperNode(Node):
                     self._publish_metrics(None, now)
                     last_status = now
                 continue
-            message: JointMessage = letter.value
-            if message.stamp <= last_stamp:  # a replayed or late sample: never map (or command) one twice
-                with self._lock:
-                    self._out_of_order += 1
-                self._order_log.note("not newer", f"seq {message.seq} stamp {message.stamp} <= {last_stamp}")
-                continue
+            message: JointMessage = letter.value  # newer than every sample before it (the mailbox orders)
             if message.seq <= last_seq:
                 with self._lock:
                     self._glove_restarts += 1
                 log.warning("mapper: glove seq went back from %d to %d with a newer stamp: a restarted glove",
                             last_seq, message.seq)  # fmt: skip
-            last_stamp, last_seq = message.stamp, message.seq
+            last_seq = message.seq
             try:
                 result = mapper.step(message.position)
             except HandmapError as e:  # the codec admits only finite 20-vectors; count anything else

@@ -63,6 +63,8 @@ class Reject(StrEnum):
     NOT_FINITE = "not_finite"  # a number that overflows to infinity (1e999)
     NOT_CDR = "not_cdr"  # a ROS 2 sample whose bytes are not a CDR message of the topic's type
     NO_ATTACHMENT = "no_attachment"  # a ROS 2 sample without rmw_zenoh's attachment (as a ROS subscriber drops it)
+    NOT_NEWER = "not_newer"  # a stamp not after the newest accepted one (a replay, a late or duplicate sample)
+    FUTURE_STAMP = "future_stamp"  # a stamp further ahead of this machine's clock than a mailbox allows
 
 
 class CodecError(HandmapError):

@@ -6,6 +6,12 @@ either puts the message or counts a rejection; it never raises and never runs no
 seen; a message overwritten before it was taken is counted as dropped. A rejected sample leaves
 the slot alone, so the last good message stays in force whatever garbage follows it.
 
+A mailbox given `stamp_of` (the message's own stamp [s, time.time()]) also orders by stamp, on
+arrival: a message not newer than the newest accepted one is rejected (`not_newer`: a replay, a
+duplicate, a late sample), and so is one stamped more than `max_ahead_s` ahead of this machine's
+clock (`future_stamp`: it never becomes the reference a clock running ahead could hold everything
+back with). So a flood of old or duplicate samples costs its decode and displaces nothing.
+
     box = Mailbox(decode_joints, name=keys.glove_joints)
     box.subscribe(session, keys.glove_joints)         # the mailbox keeps the subscriber alive
     letter = box.take(timeout=0.01)                   # Letter(value, t_received) or None
@@ -30,6 +36,8 @@ T = TypeVar("T")
 log = logging.getLogger("app.transport")
 
 INTERNAL = "internal"  # rejection reason for a decoder that raised something else than DecodeError
+_NOT_NEWER = str(Reject.NOT_NEWER)
+MAX_AHEAD_S = 0.5  # a stamped message at most this far ahead of the local clock is accepted [s]
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,11 +80,16 @@ class Mailbox(Generic[T]):
         name: str = "mailbox",
         max_payload_bytes: int = MAX_PAYLOAD_BYTES,
         reject_log: RejectLog | None = None,
+        stamp_of: Callable[[T], float] | None = None,
+        max_ahead_s: float = MAX_AHEAD_S,
     ) -> None:
         """decode: payload bytes -> value, raising DecodeError for a bad payload.
         name: the stream, for log lines; reject_log: where rejections are logged (default: a
-        RejectLog on logger `app.transport`, one line per reason per 5 s)."""
+        RejectLog on logger `app.transport`, one line per reason per 5 s); stamp_of: value -> its
+        stamp [s] to order by (None: newest arrival wins, whatever its stamp); max_ahead_s [s]: see above."""
         self.decode = decode
+        self.stamp_of, self.max_ahead_s = stamp_of, max_ahead_s
+        self._newest_stamp = -float("inf")
         self.name = name
         self.max_payload_bytes = max_payload_bytes
         self.reject_log = reject_log or RejectLog(log, name)
@@ -113,15 +126,29 @@ class Mailbox(Generic[T]):
         self.put(value, t_received)
 
     def put(self, value: T, t_received: float | None = None) -> None:
-        """Offer a good message; it replaces an untaken one (counted as dropped)."""
+        """Offer a good message; it replaces an untaken one (counted as dropped), unless its stamp is
+        refused (see the module docstring)."""
         t = time.time() if t_received is None else t_received
+        stamp = None if self.stamp_of is None else self.stamp_of(value)
+        if stamp is not None and stamp > t + self.max_ahead_s:
+            self.reject(Reject.FUTURE_STAMP, f"stamp {stamp:.3f} is {stamp - t:.3f} s ahead of this machine's clock "
+                        f"(at most {self.max_ahead_s:g} s): sync the sender's clock (e.g. chrony)")  # fmt: skip
+            return
         with self._cond:
-            self._received += 1
-            letter = Letter(value, t, self._received)
-            if self._pending is not None:
-                self._dropped += 1
-            self._pending = self._latest = letter
-            self._cond.notify_all()
+            newest = self._newest_stamp
+            fresh = stamp is None or stamp > newest
+            if fresh:
+                self._newest_stamp = newest if stamp is None else stamp
+                self._received += 1
+                letter = Letter(value, t, self._received)
+                if self._pending is not None:
+                    self._dropped += 1
+                self._pending = self._latest = letter
+                self._cond.notify_all()
+            else:
+                self._rejected[_NOT_NEWER] = self._rejected.get(_NOT_NEWER, 0) + 1
+        if not fresh:
+            self.reject_log.note(_NOT_NEWER, f"stamp {stamp} <= {newest}, the newest accepted")
 
     def reject(self, reason: str, detail: str = "") -> None:
         """Count a rejected sample under `reason` and log it at a limited rate."""
