@@ -90,17 +90,6 @@ def pump(page, predicate: Callable[[], object], timeout: float = 60.0) -> bool:
     return bool(predicate())
 
 
-def click_until(page, button, done: Callable[[], object], tries: int = 3) -> bool:
-    """Click `button` with the pointer until done() (an idempotent button: Engage, Disengage): under
-    load a click was lost when the text above the button changed as it landed (a layout shift), so a
-    click that changed nothing in its share of the deadline is given again; a broken button still fails."""
-    for _ in range(tries):
-        button.click()
-        if pump(page, done, timeout=60.0 / tries):
-            return True
-    return bool(done())
-
-
 def press(client, label: str) -> None:
     """Press the button labelled `label` with the message its click sends, once it is on the page and
     enabled (a pointer click on a panel that re-renders as data comes was lost under load)."""

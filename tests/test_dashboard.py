@@ -21,7 +21,6 @@ from dashboard_util import (
     PAGE_TIMEOUT_S,
     VIEWPORT,
     body_text,
-    click_until,
     config_over_zenoh,
     controls_of,
     demo_stack,
@@ -29,7 +28,6 @@ from dashboard_util import (
     input_for,
     lower_bound_thumb,
     observer_of,
-    press,
     pump,
 )
 from deadlines import COLD_START_S, browser_timeout_ms, deadline_s, wait_until
@@ -150,18 +148,30 @@ def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
 
 
 def test_disengage_and_engage_from_the_page(client, stack, observer):
-    """The big buttons reach the mapper's mapper/engage: disengaged, no command goes out (the MuJoCo
-    robot holds) and the page says so; engaged again, commands flow."""
+    """The big buttons reach the mapper's mapper/engage with one pointer click each: disengaged, no command
+    goes out (the MuJoCo robot holds) and the page says so; engaged again, commands flow. They sit at the
+    top of the panel and do not move while the status below them changes; only the button that makes sense
+    for the state is enabled."""
     page, keys = client.page, stack.config.keys
     commands: list[int] = []
     sub = observer.declare_subscriber(keys.robot_command, lambda s: commands.append(1))
     try:
         assert pump(page, lambda: page.get_by_text("ENGAGED", exact=True).count() > 0), "no engagement shown"
         assert pump(page, lambda: len(commands) > 5), "no commands before disengaging"
+        engage = page.get_by_role("button", name="Engage", exact=True)
         disengage = page.get_by_role("button", name="Disengage", exact=True)
-        assert click_until(page, disengage, lambda: stack.mapper.engagement() and not stack.mapper.engagement().engaged)
+        assert pump(page, lambda: disengage.is_enabled() and not engage.is_enabled())
+        boxes = []
+        for _ in range(5):  # the status panel refreshes 4 times a second meanwhile
+            boxes.append(disengage.bounding_box())
+            page.wait_for_timeout(500)
+        assert boxes[0] is not None and all(b == boxes[0] for b in boxes), boxes
+        disengage.click()
+        assert pump(page, lambda: stack.mapper.engagement() and not stack.mapper.engagement().engaged)
         assert pump(page, lambda: page.get_by_text("DISENGAGED", exact=True).count() > 0)
         assert "disengaged by request" in body_text(page)
+        assert pump(page, lambda: engage.is_enabled() and not disengage.is_enabled())
+        assert disengage.bounding_box() == boxes[0]
 
         def mapped(cycles: int) -> bool:
             seq = stack.mapper.last_cycle().seq  # type: ignore[union-attr]
@@ -171,10 +181,11 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
         n = len(commands)
         assert mapped(20)  # still mapping ...
         assert len(commands) == n  # ... but commanding nothing
-        engage = page.get_by_role("button", name="Engage", exact=True)
-        assert click_until(page, engage, lambda: stack.mapper.engagement().engaged), "Engage did not engage"  # type: ignore[union-attr]
+        engage.click()
+        assert pump(page, lambda: stack.mapper.engagement().engaged), "Engage did not engage"  # type: ignore[union-attr]
         assert pump(page, lambda: len(commands) > n + 5), "commands did not resume after Engage"
         assert stack.mapper.engagement().engaged  # type: ignore[union-attr]
+        assert disengage.bounding_box() == boxes[0]
     finally:
         sub.undeclare()
         stack.mapper.set_engaged(True)
@@ -227,11 +238,12 @@ def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, 
         version0 = stack.mapper.counters()["config_version"]
         thumb = lower_bound_thumb(page)
         thumb.focus()
-        for _ in range(4):  # 0.5 -> 0.7 in steps of 0.05
-            thumb.press("ArrowRight")
+        for _ in range(4):  # 0.5 -> 0.7 in steps of 0.05, faster than the mapper answers (no wait between keys)
+            thumb.press("ArrowRight", delay=0)
         assert pump(page, lambda: config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.7] * N_JOINTS)), (
             f"mapper/config still says lo = {config_over_zenoh(observer, stack)['lo'][:2]}..."
         )
+        assert thumb.get_attribute("aria-valuenow") == "0.7"  # no accepted echo moved it back
         # the metrics of the following cycles: a new configuration version, and every k inside [0.7, 1.5]
         start = len(metrics)
 
@@ -247,6 +259,10 @@ def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, 
         )
         assert page.get_by_text("not applied", exact=False).count() > 0
         assert config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.7] * N_JOINTS)
+        # ... and the slider shows the value in force again at once (before: the refused 2 stayed on screen)
+        assert pump(page, lambda: thumb.get_attribute("aria-valuenow") == "0.7", timeout=5), thumb.get_attribute(
+            "aria-valuenow"
+        )
     finally:
         sub.undeclare()
         stack.mapper.update_config({"lo": 0.5})
@@ -385,10 +401,10 @@ def _record_and_save(page, stack, suffix: str, tmp_path) -> Path:
     recordings directory), checked against the download the browser got."""
     recordings, recorder = stack.dashboard.config.recordings, stack.dashboard.hands[0].recorder
     before = set(recordings.glob(f"*{suffix}"))
-    # a Record click was lost under load (the recorder never started); a second press while recording
-    # is refused with a notice and changes nothing
+    # one pointer click (the status panel is below the controls: its changes never move the button)
     record = page.get_by_role("button", name="Record", exact=True)
-    assert click_until(page, record, lambda: recorder.status() is not None), (
+    record.click()
+    assert pump(page, lambda: recorder.status() is not None), (
         f"Record started no recording; the page's notice: {controls_of(stack).notices.notices().get('record')}"
     )
     assert pump(page, lambda: (s := recorder.status()) is not None and s.rows >= 100), recorder.status()
@@ -468,7 +484,7 @@ def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(clie
         ):
             client.send_gui_update("recording", {"value": name})
             assert pump(page, lambda name=name: controls.replay_name.value == name)
-            press(client, "Replay recording (loop)")
+            page.get_by_role("button", name="Replay recording (loop)").click()
             assert pump(page, lambda reason=reason: page.get_by_text(reason, exact=False).count() > 0), (
                 f"{name!r}: the page does not say {reason!r}; the list holds {controls.replay_name.value!r}, "
                 f"the glove plays {stack.glove.status().source}"

@@ -12,6 +12,7 @@ from collections.abc import Iterator
 import pytest
 from dashboard_util import (
     PAGE_TIMEOUT_S,
+    body_text,
     config_over_zenoh,
     demo_stack,
     fair_browsers,
@@ -50,6 +51,42 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
 def observer(stack: Stack) -> Iterator[Session]:
     with observer_of(stack) as session:
         yield session
+
+
+def test_a_locked_page_can_stop_the_robot_but_not_start_it(stack, browser, observer):
+    """Stopping is always allowed: on a locked page Engage is disabled, a pointer click on Disengage stops the
+    commands, and so does the Esc shortcut (before: Disengage was disabled and refused on a locked page)."""
+    from app.dashboard.browser import open_dashboard
+
+    dashboard, keys = stack.dashboard, stack.config.keys
+    assert dashboard is not None
+    commands: list[float] = []
+    sub = observer.declare_subscriber(keys.robot_command, lambda _: commands.append(1))
+    fair_browsers()
+    page = open_dashboard(browser, f"http://127.0.0.1:{dashboard.server.get_port()}", timeout_s=PAGE_TIMEOUT_S)
+    try:
+        assert "Disengage works without it" in body_text(page.page)
+        engage = page.page.get_by_role("button", name="Engage", exact=True)
+        disengage = page.page.get_by_role("button", name="Disengage", exact=True)
+        for stop in ("click", "escape"):
+            stack.mapper.set_engaged(True)
+            assert pump(page.page, lambda: disengage.is_enabled() and not engage.is_enabled())
+            assert pump(page.page, lambda: len(commands) > 5), "no commands while engaged"
+            if stop == "click":
+                disengage.click()
+            else:
+                page.page.keyboard.press("Escape")
+            assert pump(page.page, lambda: stack.mapper.engagement().engaged is False), stop  # type: ignore[union-attr]
+            assert pump(page.page, lambda: not disengage.is_enabled() and not engage.is_enabled()), stop
+            seq = stack.mapper.last_cycle().seq  # type: ignore[union-attr]
+            assert pump(page.page, lambda seq=seq: stack.mapper.last_cycle().seq > seq + 20)  # type: ignore[union-attr]
+            n = len(commands)  # (commands in flight when it disengaged have arrived meanwhile)
+            assert pump(page.page, lambda seq=seq: stack.mapper.last_cycle().seq > seq + 40)  # type: ignore[union-attr]
+            assert len(commands) == n, f"{stop}: commands went on"
+    finally:
+        page.close()
+        sub.undeclare()
+        stack.mapper.set_engaged(True)
 
 
 def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(stack, browser, observer):

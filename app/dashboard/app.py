@@ -137,10 +137,11 @@ class Dashboard:
             thresholds=cfg.thresholds,
             endpoint=cfg.endpoint,
             calibration=cfg.calibration,
+            mappers=tuple(source.mapper for source in self.sources),
         )
         two = len(self.sources) > 1
         self.hands = tuple(
-            HandView(source, common, f"{source.keys.hand} hand" if two else "", first=i == 0)
+            HandView(source, common, f"{source.keys.hand} hand" if two else "", slot=i)
             for i, source in enumerate(self.sources)
         )
         try:

@@ -38,12 +38,13 @@ def decode_picture(payload: bytes) -> tuple[CameraImage, np.ndarray]:
 class CameraPanel:
     """The camera's picture in the GUI; built, updated and read by the dashboard thread."""
 
-    def __init__(self, server: Any, keys: Keys, title: str = "Camera") -> None:
+    def __init__(self, server: Any, keys: Keys, title: str = "Camera", order: float | None = None) -> None:
+        """order: its place in the panel (viser's; None: after what was built before it)."""
         self.keys = keys
         self.pictures: Mailbox[tuple[CameraImage, np.ndarray]] = Mailbox(
             decode_picture, name=keys.camera_image, max_payload_bytes=MAX_IMAGE_BYTES
         )
-        self.folder = server.gui.add_folder(title, visible=False)
+        self.folder = server.gui.add_folder(title, visible=False, order=order)
         with self.folder:
             self.image = server.gui.add_image(np.zeros((180, 320, 3), np.uint8), format="jpeg")
         self._subscriber: Any = None

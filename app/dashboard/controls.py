@@ -45,7 +45,8 @@ import logging
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -76,6 +77,12 @@ LO_RANGE = (0.05, 2.0)  # global lower-bound slider [k]
 HI_RANGE = (0.1, 3.0)  # global upper-bound slider [k]
 BOUND_STEP = 0.05
 RECORD_FORMATS = ("MCAP", "CSV")  # the Record tab's format dropdown, the default first
+# The engagement blocks come first in the panel: viser orders what is not given an order by a counter from 1.
+ENGAGE_ORDER = -100.0
+AFTER_CONTROLS_ORDER = 1e9  # what changes its height as data comes (status, camera) goes after the controls
+ONE_LINE_CHARS = 52  # what fits one line of the panel (its default width)
+HOLD_S = 1.0  # an input the operator used shows no accepted value for this long after their last use [s]
+REFUSAL_SHOWN_S = 10.0  # a refused Engage or Disengage is shown under the buttons this long [s]
 NO_RECORDINGS = "(no recordings yet)"  # the replay list's only entry when the directory has no CSV
 WEIGHT_CHOICES = (*WEIGHT_NAMES, CUSTOM)  # the weights dropdown: the presets, auto, and the sliders' own
 FOCUS_FOLDER = "Weights per finger: 0 whole finger, 1 fingertip"  # the folder of the per-finger sliders
@@ -182,19 +189,24 @@ class Shared:
     passcode: Passcode
     rejects: RejectLog  # refused changes, over all clients
     calibration: CalibrationWizard | None = None  # the Calibrate tab's wizard (calibration.py); None: no tab
+    config_lock: threading.Lock = field(default_factory=threading.Lock)  # one configuration change at a time
+    all_mappers: tuple[RemoteMapper, ...] = ()  # every hand's mapper (the shortcut and "Disengage all" stop them all)
 
 
 class Controls:
     """One client's GUI inputs (built on the dashboard thread) and their callbacks."""
 
-    def __init__(self, client: viser.ClientHandle, shared: Shared, title: str = "", unlock: bool = True) -> None:
-        """title: the folder the controls go in ("": none, as for the only hand); unlock: with a passcode, build
-        the box that unlocks the client (once per client, above every hand's controls: the lock is the client's)."""
+    def __init__(self, client: viser.ClientHandle, shared: Shared, title: str = "", slot: int = 0) -> None:
+        """title: the folder the controls go in ("": none, as for the only hand); slot: the hand's place, 0 for
+        the first, whose controls also build what is per client, not per hand: the box that unlocks the client
+        (with a passcode), the disengage shortcut and, with two hands, "Disengage all"."""
         self.client, self.shared = client, shared
         self.mapper, self.glove, self.recorder, self.state = shared.mapper, shared.glove, shared.recorder, shared.state
         self.notices = Notices(shared.rejects)
         self.lock = ClientLock(shared.passcode, client.client_id, self._refused)
-        self._resync = False  # a locked client's message moved an input: show the real state again
+        self._resync = False  # a locked client's message moved an input, or a value was refused: show the state again
+        self._holds: dict[int, float] = {}  # id(input) -> time.monotonic() of the operator's last use of it
+        self._holds_lock = threading.Lock()
         self._rendered: tuple[Any, ...] = (None, -1, -1, None)  # config, view version, notices version, names
         gui = client.gui
         config = self.mapper.mapper_config
@@ -202,21 +214,41 @@ class Controls:
         self.names = self.mapper.robot_joints  # the robot's command joints, as the configuration orders them
         driven = tuple(n for n, d in zip(self.names, self.mapper.own_target.driven, strict=True) if d)
         self._driven = self.mapper.own_target.driven
-        # ------------------------------------------------------------- lock (off localhost)
+        # ------------------------------------------------------------- engagement (the dead-man switch)
+        # At the top of the panel, above everything that changes its height, one block per hand of a fixed
+        # height: the state, the two buttons, one line of why (or of a refusal of the last press).
+        order = ENGAGE_ORDER + 10 * slot
+        self.engagement = gui.add_markdown("", order=order)
+        ramp, hold = "publish commands: the robot ramps to the mapping", "no more commands: the robot holds"
+        self._hand = title.lower()  # "" for the only hand
+        side = f" {self._hand}" if title else ""
+        self.engage = gui.add_button(
+            f"Engage{side}", color="green", icon=viser.Icon.PLAYER_PLAY, hint=ramp, disabled=True, order=order + 1
+        )
+        self.disengage = gui.add_button(
+            f"Disengage{side}", color="red", icon=viser.Icon.PLAYER_STOP, order=order + 2,
+            hint=f"{hold} (works on a locked page too; Esc stops every hand)",
+        )  # fmt: skip
+        self.engage_reason = gui.add_markdown("", order=order + 3)
+        # ------------------------------------------------------------- per client: shortcut, all, lock
         self.lock_notice = gui.add_markdown("")
         self.lock_folder: Any = None
-        if shared.passcode.required and unlock:
-            with gui.add_folder("Controls locked") as self.lock_folder:
-                gui.add_markdown("Enter the passcode the server printed at start to change anything.")
-                self.passcode_box = gui.add_text("passcode", "", hint="printed by handmap demo / serve at start")
-                self.unlock = gui.add_button("Unlock")
+        if slot == 0:
+            stop_all = gui.add_command("Disengage every hand", hotkey="escape", icon=viser.Icon.PLAYER_STOP,
+                                       description="the robot holds; works on a locked page too")  # fmt: skip
+            stop_all.on_trigger(lambda _: self._disengage_all())
+            if len(shared.all_mappers) > 1:
+                all_button = gui.add_button("Disengage all", color="red", icon=viser.Icon.PLAYER_STOP,
+                                            hint="every hand holds (Esc)", order=ENGAGE_ORDER + 40)  # fmt: skip
+                all_button.on_click(lambda event: self._disengage_all() if event.client is not None else None)
+            self.lock_notice = gui.add_markdown("", order=ENGAGE_ORDER + 50)
+            if shared.passcode.required:
+                with gui.add_folder("Controls locked", order=ENGAGE_ORDER + 51) as self.lock_folder:
+                    gui.add_markdown("Enter the passcode to change anything: the one given with --passcode, else "
+                                     "the one the server printed at start. Disengage works without it.")  # fmt: skip
+                    self.passcode_box = gui.add_text("passcode", "", hint="--passcode, or printed at start")
+                    self.unlock = gui.add_button("Unlock")
         with gui.add_folder(title) if title else contextlib.nullcontext():
-            # ------------------------------------------------------------- engagement (the dead-man switch)
-            self.engagement = gui.add_markdown("")
-            ramp, hold = "publish commands: the robot ramps to the mapping", "no more commands: the robot holds"
-            self.engage = gui.add_button("Engage", color="green", icon=viser.Icon.PLAYER_PLAY, hint=ramp)
-            self.disengage = gui.add_button("Disengage", color="red", icon=viser.Icon.PLAYER_STOP, hint=hold)
-            self.engage_notice = gui.add_markdown("")
             tabs = gui.add_tab_group()
             # ------------------------------------------------------------- mapping
             with tabs.add_tab("Mapping", viser.Icon.ADJUSTMENTS):
@@ -353,12 +385,41 @@ class Controls:
         self.notices.note("lock", text, error=True)
         self._resync = True
 
+    def _on_config(self, handle: Any, callback: Callable[[Any], None]) -> None:
+        """lock.on for an input or button that changes the mapper configuration: one change at a time per
+        hand, each reading the inputs when its turn comes (so the newest value is applied last), and the
+        input is the operator's for HOLD_S after their last use of it: `sync` shows it no accepted value
+        meanwhile (an older one on its way back would move the thumb back under a key being pressed)."""
+
+        def serialized(event: Any) -> None:
+            with self._holds_lock:
+                self._holds[id(handle)] = time.monotonic()
+            with self.shared.config_lock:
+                callback(event)
+
+        self.lock.on(handle, serialized)
+
+    def _held(self, handle: Any) -> bool:
+        """True while the operator's own use of handle is recent (see _on_config)."""
+        with self._holds_lock:
+            t = self._holds.get(id(handle))
+        return t is not None and time.monotonic() - t < HOLD_S
+
+    def _show_input(self, handle: Any, value: Any) -> None:
+        """Show an accepted value in a configuration input the operator is not using."""
+        if not self._held(handle):
+            _show(handle, value)
+
     def _change(self, what: str, changes: dict[str, Any]) -> None:
-        """Apply changes through the mapper's validated configuration; show the outcome."""
+        """Apply changes through the mapper's validated configuration; show the outcome (a refused value
+        goes back to the one in force at once)."""
         try:
             self.mapper.update_config(changes)
         except ConfigError as e:
             self.notices.note("mapping", f"{what}: not applied: {e}", error=True)
+            with self._holds_lock:
+                self._holds.clear()
+            self._resync = True
             return
         self.notices.note("mapping", f"{what}: applied from the next cycle")
 
@@ -373,19 +434,25 @@ class Controls:
         focus = np.array([self.focus[f].value if f in self.focus else 0.0 for f in FINGERS])
         return {"weights": focus_weights(focus).tolist()}
 
-    def _engage(self, engaged: bool) -> None:
-        """Engage or disengage the mapper; show its answer."""
+    def _engage(self, engaged: bool, mapper: RemoteMapper | None = None) -> None:
+        """Engage or disengage the mapper (default: this hand's); show its answer."""
+        mapper = mapper or self.mapper
         try:
-            answer = self.mapper.set_engaged(engaged)
+            answer = mapper.set_engaged(engaged)
         except ConfigError as e:
             self.notices.note("engage", f"not {'engaged' if engaged else 'disengaged'}: {e}", error=True)
             return
         self.notices.note("engage", f"{'engaged' if answer.engaged else 'disengaged'} ({answer.reason})")
 
+    def _disengage_all(self) -> None:
+        """Disengage every hand's mapper (stopping needs no passcode)."""
+        for mapper in self.shared.all_mappers or (self.mapper,):
+            self._engage(False, mapper)
+
     def _wire(self) -> None:
         on = self.lock.on
-        on(self.engage, lambda _: self._engage(True))
-        on(self.disengage, lambda _: self._engage(False))
+        self.engage.on_click(self.lock.guard(lambda _: self._engage(True)))  # its disabled state is render's
+        self.disengage.on_click(lambda event: self._engage(False) if event.client is not None else None)
         if self.lock_folder is not None:
 
             @self.unlock.on_click
@@ -395,6 +462,7 @@ class Controls:
                     "lock", reason or "unlocked: the controls of this browser work now", reason is not None
                 )
 
+        on = self._on_config
         on(
             self.lo,
             lambda _: self._change(
@@ -544,11 +612,13 @@ class Controls:
         """Show what changed since the last call: the engagement (None: no word from the mapper), the
         configuration, the shared view, the recordings list (names), the notices and the lock state
         (the dashboard thread)."""
-        state = engagement_markdown(engagement)
-        if self.engagement.content != state:
-            self.engagement.content = state
+        self._show_engagement(engagement)
         last_config, last_view, last_notices, last_names = self._rendered
-        resync, self._resync = self._resync, False
+        with self._holds_lock:
+            released = bool(self._holds) and time.monotonic() - max(self._holds.values()) >= HOLD_S
+            if released:
+                self._holds.clear()
+        resync, self._resync = self._resync or released, False
         if self.lock.show() and self.lock_folder is not None and not self.lock.locked:
             self.lock_folder.remove()
         if config is not last_config or resync:
@@ -565,23 +635,40 @@ class Controls:
             self.calibration.render()
         self._rendered = (config, view_version, notices_version, names)
 
+    def _show_engagement(self, engagement: Engagement | None) -> None:
+        """The state line, the reason below the buttons, and the one button that makes sense enabled
+        (Disengage whenever the mapper may be engaged, locked or not; Engage only unlocked and disengaged)."""
+        state, reason = engagement_markdown(engagement, self._hand)
+        refused = self.notices.notices().get("engage")
+        if refused is not None and refused.error and time.time() - refused.t < REFUSAL_SHOWN_S:
+            reason = f"⚠️ {refused.text}"
+        reason = one_line(reason)
+        if self.engagement.content != state:
+            self.engagement.content = state
+        if self.engage_reason.content != reason:
+            self.engage_reason.content = reason
+        engaged = None if engagement is None else engagement.engaged
+        _disable(self.engage, self.lock.locked or engaged is not False)
+        _disable(self.disengage, engaged is False)
+
     def sync(self, config: MapperConfig) -> None:
         """Show an accepted configuration in the inputs."""
         g_lo, g_hi, all_overrides = global_bounds(config)
         overrides = [i for i in all_overrides if self._driven[i]]  # a held joint's pair is never used
-        _show(self.lo, g_lo)
-        _show(self.hi, g_hi)
-        _show(self.eps, config.eps)
-        _show(self.sweeps, config.sweeps)
+        show = self._show_input
+        show(self.lo, g_lo)
+        show(self.hi, g_hi)
+        show(self.eps, config.eps)
+        show(self.sweeps, config.sweeps)
         if config.optimizer in REALTIME_OPTIMIZERS:
-            _show(self.optimizer, config.optimizer)
-        _show(self.grouping, config.grouping)
-        _show(self.warm_start, config.warm_start)
-        _show(self.weights, weights_label(config.weights))
+            show(self.optimizer, config.optimizer)
+        show(self.grouping, config.grouping)
+        show(self.warm_start, config.warm_start)
+        show(self.weights, weights_label(config.weights))
         focus = self._focus(config)
         for f, finger in enumerate(FINGERS):
             if finger in self.focus and config.weights != AUTO:
-                _show(self.focus[finger], round(float(focus[f]), 2))
+                show(self.focus[finger], round(float(focus[f]), 2))
         self.overrides.content = (
             "overrides: " + ", ".join(f"{self.names[i]} [{config.lo[i]:g}, {config.hi[i]:g}]" for i in overrides)
             if overrides
@@ -610,7 +697,6 @@ class Controls:
     def _show_notices(self, notices: dict[str, Notice]) -> None:
         for area, handle in (
             ("lock", self.lock_notice),
-            ("engage", self.engage_notice),
             ("mapping", self.mapping_notice),
             ("demo", self.demo_notice),
             ("record", self.record_notice),
@@ -620,13 +706,25 @@ class Controls:
                 handle.content = text
 
 
-def engagement_markdown(engagement: Engagement | None) -> str:
-    """The engagement as the big line above the controls."""
+def engagement_markdown(engagement: Engagement | None, hand: str = "") -> tuple[str, str]:
+    """(the state as the one big line above the buttons, with the hand's name if given; the reason, below them)."""
+    of = f" · {hand}" if hand else ""
     if engagement is None:
-        return "### ⚪ mapper not heard from yet"
+        return f"### ⚪ WAITING{of}", "the mapper has not been heard from yet: nothing is commanded"
     if engagement.engaged:
-        return f"### 🟢 ENGAGED\ncommands go to the robot ({engagement.reason})"
-    return f"### 🔴 DISENGAGED\nthe robot holds: {engagement.reason}"
+        return f"### 🟢 ENGAGED{of}", f"commands go to the robot ({engagement.reason})"
+    return f"### 🔴 DISENGAGED{of}", f"the robot holds: {engagement.reason}"
+
+
+def one_line(text: str, chars: int = ONE_LINE_CHARS) -> str:
+    """text cut to chars characters (with an ellipsis): one line of the control panel."""
+    return text if len(text) <= chars else text[: chars - 1] + "…"
+
+
+def _disable(handle: Any, disabled: bool) -> None:
+    """Enable or disable a button from the server, sending only a change."""
+    if handle.disabled != disabled:
+        handle.disabled = disabled
 
 
 def _show(handle: Any, value: Any) -> None:

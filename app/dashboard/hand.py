@@ -26,7 +26,7 @@ import numpy as np
 from app.dashboard.assets import Theme
 from app.dashboard.calibration import CalibrationConfig, CalibrationWizard
 from app.dashboard.camera import CameraPanel
-from app.dashboard.controls import Controls, ControlState, Shared
+from app.dashboard.controls import AFTER_CONTROLS_ORDER, Controls, ControlState, Shared
 from app.dashboard.feed import Feed, joint_gaps
 from app.dashboard.files import RecordingFiles, UploadDir
 from app.dashboard.lock import Passcode
@@ -70,16 +70,17 @@ class Common:
     thresholds: Thresholds
     endpoint: str  # the Zenoh endpoint the status panel shows ("": the hand's key base)
     calibration: CalibrationConfig | None  # the Calibrate tab's glove (None: no tab); each hand its own wizard
+    mappers: tuple[RemoteMapper, ...] = ()  # every hand's mapper, in slot order (what "Disengage all" stops)
 
 
 class HandView:
     """One hand's scene pair, plots, status, recorder and per-client controls (the dashboard thread's)."""
 
-    def __init__(self, source: HandSource, common: Common, label: str = "", first: bool = True) -> None:
-        """label: the hand's name on the page ("": the only hand); first: the hand whose controls come
-        first in every client (with the passcode box, when there is one)."""
+    def __init__(self, source: HandSource, common: Common, label: str = "", slot: int = 0) -> None:
+        """label: the hand's name on the page ("": the only hand); slot: the hand's place in every client,
+        0 first (its controls come with the passcode box, when there is one, and the disengage shortcut)."""
         self.mapper, self.keys, self.glove = source.mapper, source.keys, source.glove
-        self.common, self.label, self.first = common, label, first
+        self.common, self.label, self.slot = common, label, slot
         self.robot = self.mapper.robot  # a D-H hand or a robot profile
         self.recorder = Recorder(common.files.directory, self.mapper.robot_joints, common.session, self.keys)
         self.calibration = None if common.calibration is None else CalibrationWizard(
@@ -96,6 +97,7 @@ class HandView:
             passcode=common.passcode,
             rejects=common.rejects,
             calibration=self.calibration,
+            all_mappers=common.mappers,
         )
         self.state = self.shared.state
         self.controls: dict[int, Controls] = {}  # client id -> its controls of this hand
@@ -129,10 +131,12 @@ class HandView:
         self.plots = Plots(self.common.server, self.common.theme, self.common.window_s, self.mapper.own_target)
 
     def build_status(self) -> None:
-        """The camera panel and the status folder, in the main panel."""
+        """The camera panel and the status folder, in the main panel below every control (their changing
+        height never moves a button)."""
         gui = self.common.server.gui
-        self.camera = CameraPanel(self.common.server, self.keys, self.titled("Camera"))
-        with gui.add_folder(self.titled("Status")):
+        order = AFTER_CONTROLS_ORDER + 2 * self.slot
+        self.camera = CameraPanel(self.common.server, self.keys, self.titled("Camera"), order=order)
+        with gui.add_folder(self.titled("Status"), order=order + 1):
             self.status_md = gui.add_markdown("starting…")
 
     def start(self, capacity: int) -> None:
@@ -233,7 +237,7 @@ class HandView:
             controls = self.controls.get(client_id)
             if controls is None:
                 title = self.label.capitalize()
-                controls = self.controls[client_id] = Controls(client, self.shared, title, unlock=self.first)
+                controls = self.controls[client_id] = Controls(client, self.shared, title, slot=self.slot)
             controls.render(config, names, engagement)
 
     def _show_status(

@@ -6,7 +6,7 @@ a client can send any message over the websocket whatever its page shows, the re
 callbacks do nothing for a locked client. Entering the passcode unlocks that client only.
 
     lock = ClientLock(passcode, client.client_id, refused=lambda text: ...)
-    lock.on(engage_button, engage)        # disabled while locked; engage(event) runs only unlocked
+    lock.on(record_button, record)        # disabled while locked; record(event) runs only unlocked
     lock.register(joint_dropdown)         # disabled while locked (a guarded callback reads its value)
 
 `Passcode` is the server's side: the code, which clients entered it, and the failed attempts
@@ -151,6 +151,11 @@ class ClientLock:
         group) and attach `callback` to it (on_upload / on_click / on_update), run only for a user
         event of an unlocked client."""
         self.register(handle)
+        attach = getattr(handle, "on_upload", None) or getattr(handle, "on_click", None) or handle.on_update
+        attach(self.guard(callback))
+
+    def guard(self, callback: Callable[[Any], None]) -> Callable[[Any], None]:
+        """callback, run only for a user event of an unlocked client (a locked one is told why)."""
 
         def guarded(event: Any) -> None:
             if event.client is None:  # a server-side assignment (the dashboard showing a value)
@@ -160,8 +165,7 @@ class ClientLock:
                 return
             callback(event)
 
-        attach = getattr(handle, "on_upload", None) or getattr(handle, "on_click", None) or handle.on_update
-        attach(guarded)
+        return guarded
 
     def show(self) -> bool:
         """Enable or disable the handles for the current state (the dashboard thread); True if it changed."""
