@@ -22,6 +22,7 @@ from node_util import KEYS, JointSender, Recorder, mapper_setup, prime, processe
 from test_safety import flood
 from zenoh_util import endpoint, free_port, session
 
+from app.commands.mapper import status as mapper_status
 from app.hands.model import HandModel
 from app.mapping.limits import MotionLimits
 from app.transport.codec import encode_joints
@@ -90,6 +91,22 @@ def test_disengaged_maps_without_commanding_and_engaging_ramps_from_the_robot(hu
         stream(glove, np.zeros(20), seq, 20)
         assert wait_until(lambda: quiet(node))
         assert rec.count(KEYS.robot_command) == n and node.last_cycle().commanded is False  # type: ignore[union-attr]
+
+
+def test_the_console_line_starts_with_the_engagement_and_says_how_to_engage() -> None:
+    """`handmap mapper`'s status line (app/commands/mapper.py): disengaged it says so first, with how to
+    engage (before: "seq 359, 95 Hz, D 0.0382" while the robot got nothing); engaged, ENGAGED."""
+    with mapper_setup(engaged=False) as (node, hub, glove, _):
+        waiting = mapper_status(node)
+        stream(glove, np.zeros(20), 1, 5)
+        assert wait_until(lambda: node.last_cycle() is not None)
+        disengaged = mapper_status(node, "right")
+        engage(hub, True)
+        engaged = mapper_status(node, "right")
+    assert waiting.startswith("mapper: DISENGAGED (started disengaged") and "waiting for glove samples" in waiting
+    assert disengaged.startswith("mapper right: DISENGAGED") and "; seq " in disengaged
+    assert f'a get on {KEYS.mapper_engage} with {{"engaged": true}}' in disengaged
+    assert engaged.startswith("mapper right: ENGAGED; seq ")
 
 
 @pytest.mark.parametrize(

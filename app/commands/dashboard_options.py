@@ -26,6 +26,7 @@ from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
 from app.dashboard.stack import HandNodes, Stack, StackConfig
+from app.mapping.node import engagement_line
 from app.transport.keys import Keys, check_key
 from app.transport.options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
@@ -173,8 +174,9 @@ def run_stack(config: StackConfig, name: str, log: logging.Logger, duration: flo
                 else:
                     d = f"D {cycle.result.D:.4f} (k=1: {cycle.result.D_k1:.4f})"
                 log.info(
-                    "%s: %s, %.0f Hz glove, scene %.0f updates/s, %d client(s)",
+                    "%s: %s; %s, %.0f Hz glove, scene %.0f updates/s, %d client(s)",
                     name if len(stack.hands) == 1 else f"{name} {hand.keys.hand}",
+                    engagement_line(hand.mapper.engagement(), hand.keys.mapper_engage),
                     d,
                     hand.mapper.glove_rate_hz(),
                     s.update_rate_hz,

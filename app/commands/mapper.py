@@ -17,7 +17,7 @@ from app.commands.mapper_options import (
 from app.commands.running import run_node
 from app.mapping.mapper import MapperConfig
 from app.mapping.metrics import PHASES
-from app.mapping.node import MapperNode
+from app.mapping.node import MapperNode, engagement_line
 from app.transport.keys import Keys
 from app.transport.options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT, open_session
@@ -80,13 +80,16 @@ def status(node: MapperNode, hand: str = "") -> str:
     mapper processes are started)."""
     name = f"mapper {hand}".strip()
     cycle, glove = node.last_cycle(), node.counters()["glove"]
+    name += ": " + engagement_line(node.engagement, node.config.keys.mapper_engage)
     if node.phase in ("normalization", "compiling"):
-        return f"{name}: {PHASES[node.phase]}"
-    if cycle is None or node.stale:
-        return f"{name}: waiting for glove samples on {node.glove_source} (stale)"
+        return f"{name}; {PHASES[node.phase]}"
+    if cycle is None:
+        return f"{name}; waiting for glove samples on {node.glove_source}"
+    if node.stale:
+        return f"{name}; no glove sample for over {node.config.stale_after_s:g} s on {node.glove_source} (stale)"
     r = cycle.result
     return (
-        f"{name}: seq {cycle.seq}, {node.glove_rate_hz():.0f} Hz, D {r.D:.4f} (k=1: {r.D_k1:.4f}), "
+        f"{name}; seq {cycle.seq}, {node.glove_rate_hz():.0f} Hz, D {r.D:.4f} (k=1: {r.D_k1:.4f}), "
         f"cycle {1e6 * r.elapsed_s:.0f} us, latency {1e6 * cycle.latency_s:.0f} us, "
         f"dropped {glove['dropped']}, rejected {glove['rejected']}"
     )

@@ -161,6 +161,17 @@ class Engagement:
         return {"engaged": self.engaged, "reason": self.reason, "since": self.since}
 
 
+def engagement_line(engagement: Engagement | None, engage_key: str) -> str:
+    """How a console status line starts: ENGAGED, or DISENGAGED with why and how to engage (engage_key:
+    the mapper's `mapper/engage` key), or WAITING before the mapper is heard from."""
+    if engagement is None:
+        return "WAITING for the mapper"
+    if engagement.engaged:
+        return "ENGAGED"
+    how = f'the dashboard\'s Engage button, or a get on {engage_key} with {{"engaged": true}}'
+    return f"DISENGAGED ({engagement.reason}; engage: {how})"
+
+
 def parse_engage_request(payload: bytes) -> bool:
     """A `mapper/engage` request `{"engaged": true|false}` -> the wanted state; raises ConfigError."""
     try:
