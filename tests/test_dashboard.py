@@ -46,6 +46,7 @@ from app.glove.node import BLEND_S
 from app.hands.kinematics import feature_points, link_transforms
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig
+from app.mapping.metrics import PHASES
 from app.mapping.normalization import normalization
 from app.trajectory import read_trajectory
 from app.transport.codec import decode_joints
@@ -641,11 +642,11 @@ def test_status_warns_when_values_leave_their_bounds():
         assert word in joined, word
     assert "stale" in text and "**DISENGAGED** glove stale for 3 s" in text and "out of order 4" in text
     # a starting mapper: the panel says what it waits for, not that the glove is stale
-    starting = base | dict(stale=True, seq=None, starting="compiling the mapping kernels (first start only)")
+    loading = PHASES["compiling"]
+    starting = base | dict(stale=True, seq=None, starting=loading)
     text, warnings = render_status(StatusInputs(**starting), Thresholds())
-    assert "**Mapper not mapping yet**: compiling the mapping kernels (first start only)" in text
-    assert warnings == ["the mapper is not mapping yet (compiling the mapping kernels (first start only)): "
-                        "the robot hand moves once it maps"]  # fmt: skip
+    assert f"**Mapper not mapping yet**: {loading}" in text
+    assert warnings == [f"the mapper is not mapping yet ({loading}): the robot hand moves once it maps"]
 
 
 def test_dashboard_settings_are_checked():

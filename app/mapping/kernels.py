@@ -606,10 +606,13 @@ MAP_FRAMES_SIGNATURE = types.int64(
 )
 
 
-def compile_kernel(method: int) -> None:
+def compile_kernel(method: int) -> bool:
     """Compile the kernel of one optimizer (a METHODS code) for MAP_FRAMES_SIGNATURE, or load it from
-    numba's cache: the wait of its first cycle (seconds on a first start, then well under one), paid ahead."""
-    MAP_FRAMES[method].compile(MAP_FRAMES_SIGNATURE)
+    numba's cache: the wait of its first cycle (seconds on a first start, then well under one), paid ahead.
+    True if it came from the cache."""
+    kernel = MAP_FRAMES[method]
+    kernel.compile(MAP_FRAMES_SIGNATURE)
+    return bool(sum(kernel.stats.cache_hits.values()))
 
 
 def kernel_loaded(method: int) -> bool:

@@ -26,7 +26,7 @@ Count = Annotated[int, msgspec.Meta(ge=0)]
 Vector = list[Finite]
 
 PHASES = {  # the node's start-up phase (metrics `phase`) -> what it is doing, as the dashboard says it
-    "compiling": "compiling the mapping kernels (first start only)",
+    "compiling": "loading the mapping kernels (compiled on a first start: up to a minute)",
     "normalization": "computing normalization bounds",
     "waiting": "waiting for glove samples",
     "mapping": "mapping",

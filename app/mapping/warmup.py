@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -40,7 +41,11 @@ def ready_mapper(
         )
         helper.start()
     on_phase("compiling")
-    kernels.compile_kernel(kernels.METHODS[config.optimizer])
+    t0 = time.perf_counter()
+    cached = kernels.compile_kernel(kernels.METHODS[config.optimizer])
+    log.info("mapper: the %s kernel %s in %.1f s", config.optimizer,
+             "was loaded from numba's cache" if cached else "was compiled (cached for the next start)",
+             time.perf_counter() - t0)  # fmt: skip
     on_phase("normalization")
     if helper is not None:
         helper.join()
