@@ -90,14 +90,6 @@ def pump(page, predicate: Callable[[], object], timeout: float = 60.0) -> bool:
     return bool(predicate())
 
 
-def press(client, label: str) -> None:
-    """Press the button labelled `label` with the message its click sends, once it is on the page and
-    enabled (a pointer click on a panel that re-renders as data comes was lost under load)."""
-    button = client.page.get_by_role("button", name=label)
-    assert pump(client.page, lambda: button.is_visible() and button.is_enabled()), f"{label}: no such button"
-    client.send_gui_update(label, {"value": True})
-
-
 def config_over_zenoh(observer: Session, stack: Stack) -> dict:
     """The mapper configuration as an external node reads it (the mapper/config queryable)."""
     ok, body = ask(observer, stack.config.keys.mapper_config, timeout=deadline_s(ANSWER_S))

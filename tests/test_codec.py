@@ -203,7 +203,8 @@ def test_every_rejection_reason(payload: bytes, reason: Reject) -> None:
 
 def test_the_table_covers_every_reason() -> None:
     ros2_only = {Reject.NOT_CDR, Reject.NO_ATTACHMENT}  # a ROS 2 sample's own: tests/test_ros2.py
-    assert {r for _, r in REJECTIONS} == set(Reject) - ros2_only
+    ordering = {Reject.NOT_NEWER, Reject.FUTURE_STAMP}  # a stamp-ordered mailbox's own: tests/test_engagement.py
+    assert {r for _, r in REJECTIONS} == set(Reject) - ros2_only - ordering
 
 
 def test_unknown_name_says_what_would_have_worked() -> None:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dashboard_util import PAGE_TIMEOUT_S, body_text, fair_browsers, observer_of, press, pump
+from dashboard_util import PAGE_TIMEOUT_S, body_text, fair_browsers, observer_of, pump
 from deadlines import COLD_START_S, wait_until
 from node_util import recording
 from raw_glove import PROFILE, SUBSET, Recording, pose_rows, raw_message, synthesize
@@ -90,8 +90,8 @@ def test_the_wizard_records_fits_saves_and_applies_a_calibration(
     saved_dir = dashboard.config.recordings / "calibrations"
 
     def click(name: str, until, what: str) -> None:
-        """Press the button (this panel's text above the buttons changes as samples come) and wait."""
-        press(client, name)
+        """Click the button once with the pointer (the texts that change go below the buttons) and wait."""
+        page.get_by_role("button", name=name, exact=True).click()
         assert pump(page, until), f"{name}: {what}; the page says: {body_text(page)[:1500]}"
 
     def shows(text: str) -> bool:

@@ -214,11 +214,15 @@ def test_garbage_on_mapper_config_is_refused_and_counted(caplog: pytest.LogCaptu
 
 
 def test_settings_that_would_stall_the_search_do_not_stop_the_loop(human: HandModel) -> None:
-    """eps below what float64 can resolve, and the widest bounds allowed: accepted, and the loop keeps mapping."""
+    """eps below what float64 can resolve (and sweeps far beyond what a cycle can afford) refused; the smallest
+    eps and the widest bounds allowed accepted, and the loop keeps mapping."""
     postures = random_postures(human, 3, seed=2)
     with mapper_setup() as (node, hub, glove, rec):
         prime(node, glove, rec, postures[0])
-        for seq, change in enumerate([b'{"eps": 1e-300}', b'{"eps": 0.01, "lo": -100, "hi": 100}'], start=1):
+        for costly in (b'{"eps": 1e-300}', b'{"sweeps": 100}'):
+            ok, body = ask(hub, KEYS.mapper_config, costly, timeout=deadline_s(5))
+            assert not ok and b"must be" in body, body
+        for seq, change in enumerate([b'{"eps": 0.0001, "sweeps": 10}', b'{"eps": 0.01, "lo": -100, "hi": 100}'], 1):
             ok, body = ask(hub, KEYS.mapper_config, change, timeout=deadline_s(5))
             assert ok, body
             n = rec.count(KEYS.robot_command)

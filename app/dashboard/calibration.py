@@ -286,21 +286,17 @@ class CalibrationPanel:
         self._rendered: tuple[Any, ...] = ()
         self._next_render = 0.0
         w = wizard
-        with tabs.add_tab("Calibrate", viser.Icon.RULER_MEASURE):
-            self.notice = gui.add_markdown("")
+        with tabs.add_tab("Calibrate", viser.Icon.RULER_MEASURE):  # the texts that change go below the buttons
             gui.add_markdown(
                 f"Glove profile **{w.profile.name}**, raw samples on `{w.raw_key}`. For each pose: start at rest, "
-                "press **Record pose**, perform the pose and return to rest, press **Stop pose**. Then **Fit**, "
+                "press **Record pose**, do the pose (below) and return to rest, press **Stop pose**. Then **Fit**, "
                 f"**Save** (to `{w.directory}`) and **Apply** (to the raw-glove node on `{w.calibration_key}`)."
             )
-            self.live = gui.add_markdown("")
             self.pose = gui.add_dropdown("pose", POSES, initial_value=POSES[0], hint="the pose the wizard is at")
             self.goto = gui.add_button("Go to pose", hint="go to the pose chosen in the list (to redo it)")
-            self.instruction = gui.add_markdown("")
             self.record = gui.add_button("Record pose", color="red", hint="start a take of this pose (again: redo)")
             self.stop = gui.add_button("Stop pose", hint="end the take: the pose is recorded")
             self.skip = gui.add_button("Skip pose", hint="leave this pose out (drops its take)")
-            self.progress = gui.add_markdown("")
             self.fit = gui.add_button("Fit calibration", hint="fit gains, offsets and couplings to the takes")
             self.partial = gui.add_checkbox(
                 "accept a partial calibration", False, hint="save / apply even if some joints stay undetermined"
@@ -309,6 +305,10 @@ class CalibrationPanel:
                 "Save calibration", hint=f"write the calibration and its raw CSV to {w.directory}"
             )
             self.apply = gui.add_button("Apply to the glove node", hint=f"send it to {w.calibration_key}")
+            self.notice = gui.add_markdown("")
+            self.instruction = gui.add_markdown("")
+            self.live = gui.add_markdown("")
+            self.progress = gui.add_markdown("")
             self.report = gui.add_markdown("")
         self._wire()
 

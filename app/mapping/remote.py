@@ -69,7 +69,7 @@ class RemoteMapper:
         self._listeners = CycleListeners(log)
         self._last: Cycle | None = None
         self._status: dict[str, Any] | None = None
-        self._engaged: bool | None = None  # the newest engagement known: from the metrics or asked for here
+        self._engaged: tuple[bool, float] | None = None  # the newest engagement known (engaged, since [s])
         self._t_metrics = 0.0  # time.monotonic() of the newest good metrics message
         self._rejects = RejectLog(log, f"{keys.mapper_metrics} messages")
         self.rejected = 0
@@ -193,14 +193,20 @@ class RemoteMapper:
         """The engagement a restarted mapper process starts in: the newest one known (its metrics, or a
         disengage asked for here since), None when nothing is known yet."""
         with self._lock:
-            return self._engaged
+            return None if self._engaged is None else self._engaged[0]
+
+    def _know_engagement(self, engaged: bool, since: float) -> None:
+        """Keep (engaged, since) if it is not older than what is known: metrics sent before a disengage
+        arrive after it, and must not undo it."""
+        with self._lock:
+            if self._engaged is None or since >= self._engaged[1]:
+                self._engaged = (engaged, since)
 
     def set_engaged(self, engaged: bool) -> Engagement:
         """Engage or disengage the mapper through its `mapper/engage` queryable; returns its answer.
         Raises ConfigError when it refuses or no mapper answers."""
         if not engaged:  # a disengage counts at once, answered or not: a restart must never undo it
-            with self._lock:
-                self._engaged = False
+            self._know_engagement(False, time.time())
         try:
             ok, body = ask(self.session, self.keys.mapper_engage, encode_json({"engaged": engaged}), self.timeout_s)
         except TransportError as e:
@@ -211,7 +217,9 @@ class RemoteMapper:
             answer = {}
         if not ok or type(answer.get("engaged")) is not bool:
             raise ConfigError(str(answer.get("error", body[:200].decode(errors="replace"))))
-        return Engagement(answer["engaged"], str(answer.get("reason", "")), float(answer.get("since", 0.0)))
+        engagement = Engagement(answer["engaged"], str(answer.get("reason", "")), float(answer.get("since", 0.0)))
+        self._know_engagement(engagement.engaged, engagement.since)
+        return engagement
 
     # ----------------------------------------------------------------- metrics (Zenoh thread)
 
@@ -229,9 +237,10 @@ class RemoteMapper:
         status = status_of(message)
         version = message.config_version
         with self._lock:
-            self._status, self._t_metrics, self._engaged = status, time.monotonic(), status["engaged"]
+            self._status, self._t_metrics = status, time.monotonic()
             refetch = version != self._version
             config = self._config
+        self._know_engagement(status["engaged"], status["engaged_since"])
         if refetch:
             self._fetch_config(version)
         if not isinstance(message, MetricsCycle):
