@@ -51,7 +51,7 @@ from app.transport.codec import Reject, encode_joints
 from app.transport.query import ask
 from app.transport.session import COMMAND, SessionConfig, put
 
-TEN_MB = 10 * 1024 * 1024
+BIG = 512 * 1024  # above the codec's 64 KiB, under the session's cap (larger ones never reach a callback)
 NAMES = [f"{f}_{j}" for f in ("thumb", "index", "middle", "ring", "little") for j in ("abd", "mcp", "pip", "dip")]
 
 
@@ -97,8 +97,8 @@ def garbage_kinds(rng: np.random.Generator) -> dict[bytes, str]:
         b'{"stamp": 1, "seq": 5, "position": [1e999, ' + zeros.encode() + b"]}": Reject.NOT_FINITE,
         b'{"stamp": 1, "seq": 5, "position": [1' + b"0" * 400 + b", " + zeros.encode() + b"]}": Reject.NOT_FINITE,
         b'{"stamp": 1, "seq": 1' + b"0" * 5000 + b', "position": [0]}': Reject.NOT_FINITE,  # 5000 digits: inf
-        rng.bytes(TEN_MB): Reject.TOO_LARGE,
-        b'{"stamp": 1, "seq": 5, "position": [' + b"0.1, " * (TEN_MB // 5) + b"0.1]}": Reject.TOO_LARGE,
+        rng.bytes(BIG): Reject.TOO_LARGE,
+        b'{"stamp": 1, "seq": 5, "position": [' + b"0.1, " * (BIG // 5) + b"0.1]}": Reject.TOO_LARGE,
     }
     return {k: str(v) for k, v in kinds.items()}
 
@@ -179,7 +179,7 @@ CONFIG_GARBAGE = [
     b'{"lo": -1.7e308, "hi": 1.7e308}',  # accepted before issue 9: the search overflowed to NaN k and the loop died
     b'{"offsets": [NaN]}',
     b'{"eps": 0.02, "nonsense": 1}',
-    b" " * TEN_MB,
+    b" " * BIG,
 ]
 
 

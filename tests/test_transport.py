@@ -25,9 +25,11 @@ from app.transport.mailbox import INTERNAL, Mailbox
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.query import ask, ask_later, serve_queryable
 from app.transport.session import (
+    BOUNDS,
     COMMAND,
     DEFAULT_ENDPOINT,
     GLOVE,
+    MAX_MESSAGE_BYTES,
     SessionConfig,
     TransportError,
     declare_publisher,
@@ -118,6 +120,20 @@ def test_zenoh_config_file_is_used_untouched(tmp_path) -> None:
     bad.write_text("{mode: 'peer', no_such_key: 1}")
     with pytest.raises(TransportError, match="no_such_key"):
         SessionConfig(zenoh_config=bad).to_zenoh()
+
+
+def test_bounds_apply_over_a_config_file_where_it_leaves_zenohs_default(tmp_path) -> None:
+    plain = SessionConfig().to_zenoh()
+    for key, value in BOUNDS.items():
+        assert json.loads(plain.get_json(key)) == json.loads(value), key
+    path = tmp_path / "zenoh.json5"
+    path.write_text("{transport: {link: {rx: {max_message_size: 4096}}}}")
+    cfg = SessionConfig(zenoh_config=path).to_zenoh()
+    assert json.loads(cfg.get_json("transport/link/rx/max_message_size")) == 4096  # the file's own say
+    assert cfg.get_json("transport/shared_memory/enabled") == "false"  # left at Zenoh's default: bounded
+    assert json.loads(cfg.get_json("transport/unicast/max_sessions")) == json.loads(
+        BOUNDS["transport/unicast/max_sessions"]
+    )
 
 
 def parse(argv: list[str], **defaults: tuple[str, ...]) -> argparse.Namespace:
@@ -242,6 +258,66 @@ def test_every_message_arrives_intact_and_in_order_across_processes() -> None:
     assert box_seq == list(range(n)) and not bad
 
 
+# A peer that is not handmap: Zenoh's own defaults (shared memory on, messages up to 1 GiB).
+# argv: port, then the payload sizes [bytes] to put on test/foreign, in order.
+FOREIGN_PEER = """
+import sys, time, zenoh
+port, sizes = int(sys.argv[1]), [int(a) for a in sys.argv[2:]]
+cfg = zenoh.Config()
+cfg.insert_json5("scouting/multicast/enabled", "false")
+cfg.insert_json5("connect/endpoints", f'["tcp/127.0.0.1:{port}"]')
+with zenoh.open(cfg) as s:
+    pub = s.declare_publisher("test/foreign", congestion_control=zenoh.CongestionControl.BLOCK)
+    t0 = time.monotonic()
+    while not pub.matching_status.matching and time.monotonic() - t0 < 20:
+        time.sleep(0.01)
+    for size in sizes:
+        pub.put(bytes(size))
+    time.sleep(0.5)
+print("sent", len(sizes))
+"""
+
+
+def test_messages_above_the_cap_never_reach_a_callback_and_the_rest_flow() -> None:
+    port = free_port()
+    small, big = 100, MAX_MESSAGE_BYTES + 1
+    plan = [small, big] * 10 + [small] * 5
+    sizes: list[int] = []
+    with session(SessionConfig(listen=(endpoint(port),))) as s:
+        sub = s.declare_subscriber("test/foreign", lambda sample: sizes.append(len(sample.payload.to_bytes())))
+        with child(["-c", FOREIGN_PEER, str(port), *map(str, plan)]) as proc:
+            _, err = proc.communicate(timeout=deadline_s(60))
+            assert proc.returncode == 0, err
+        assert wait_until(lambda: len(sizes) >= plan.count(small), 5), sizes
+        assert sizes == [small] * plan.count(small)  # every small one, in order; no big one
+        pub = declare_publisher(s, "test/foreign", COMMAND)  # the node itself is fine
+        pub.put(b"{}")
+        assert wait_until(lambda: len(sizes) > plan.count(small), 5)
+        sub.undeclare()
+
+
+def _shared_memory_mapped() -> set[str]:
+    """Paths of Zenoh shared-memory segments mapped into this process."""
+    with open("/proc/self/maps") as f:
+        return {line.split()[-1] for line in f if "/dev/shm/" in line and ".zenoh" in line}
+
+
+def test_a_peer_that_sends_large_messages_leaves_nothing_mapped_behind() -> None:
+    """Zenoh 1.10 keeps a departed peer's 16 MiB shared-memory pool mapped (about 20 MB of RSS per peer
+    session); a handmap session never takes shared memory, so the peer's segments are never mapped."""
+    port = free_port()
+    got = [0]
+    before = _shared_memory_mapped()
+    with session(SessionConfig(listen=(endpoint(port),))) as s:
+        sub = s.declare_subscriber("test/foreign", lambda sample: got.__setitem__(0, got[0] + 1))
+        with child(["-c", FOREIGN_PEER, str(port), *["10000"] * 2000]) as proc:
+            _, err = proc.communicate(timeout=deadline_s(60))
+            assert proc.returncode == 0, err
+        assert wait_until(lambda: got[0] == 2000, 5), got
+        assert _shared_memory_mapped() - before == set()
+        sub.undeclare()
+
+
 # ------------------------------------------------------------------------------ mailbox
 
 
@@ -359,7 +435,8 @@ def test_garbage_flood_does_not_displace_the_last_good_sample(
         assert first is not None and first.value.seq == 41
         for i in range(n_garbage):
             pub.put(garbage(rng, i))
-        pub.put(os.urandom(10 * 1024 * 1024))  # 10 MB
+        pub.put(os.urandom(100 * 1024))  # above the codec's 64 KiB: rejected unread
+        pub.put(os.urandom(10 * 1024 * 1024))  # 10 MB, above the session's cap: dropped by Zenoh
         assert wait_until(lambda: box.stats().rejected == n_garbage + 1, timeout=20), box.stats()
         assert box.take() is None  # nothing new to act on
         latest = box.latest

@@ -54,6 +54,14 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--ros2-samples", type=int, default=500, metavar="N", help="glove samples per path (default 500)")
     p.add_argument("--soak", type=float, metavar="SECONDS", help="instead: the mapper's memory over a 1000 Hz run")
+    p.add_argument(
+        "--flood",
+        action="store_true",
+        help="instead: the mapper's memory while peer processes with Zenoh's defaults send large messages",
+    )
+    p.add_argument("--floods", type=int, default=4, metavar="N", help="flooding peer sessions (default 4)")
+    p.add_argument("--flood-count", type=int, default=2000, metavar="N", help="messages per flood (default 2000)")
+    p.add_argument("--flood-size", type=int, default=100_000, metavar="BYTES", help="message size (default 100000)")
     p.add_argument("--dashboard", action="store_true", help="instead: the dashboard with headless browsers")
     p.add_argument(
         "--two-hands",
@@ -113,6 +121,8 @@ def run(args: argparse.Namespace) -> int:
         return _startup(args, info)
     if args.ros2:
         return _ros2(args, info)
+    if args.flood:
+        return _flood(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
     if args.weights:
@@ -167,6 +177,17 @@ def _ros2(args: argparse.Namespace, info: dict) -> int:
 
     result = {"machine": info, "ros2": ros2_benchmark(Ros2BenchConfig(samples=args.ros2_samples))}
     print(format_ros2(result["ros2"]))
+    write_json(args.json, result)
+    return 0
+
+
+def _flood(args: argparse.Namespace, info: dict) -> int:
+    """--flood: a mapper's memory under large messages from foreign peers (app/bench/flood.py)."""
+    from app.bench.flood import FloodConfig, flood_benchmark, format_flood
+
+    config = FloodConfig(floods=args.floods, count=args.flood_count, size_bytes=args.flood_size)
+    result = {"machine": info, "flood": flood_benchmark(config)}
+    print(format_flood(result["flood"]))
     write_json(args.json, result)
     return 0
 

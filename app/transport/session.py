@@ -11,9 +11,19 @@ machine unless the user asks:
 - connect retries every 0.1 s growing to 1 s (Zenoh's default grows to 4 s), so that a node whose
   peer restarts is talking again within about a second.
 
-With a Zenoh JSON5 config file (`zenoh_config`), the file is the base and is passed to Zenoh
-untouched (TLS, access control, ... work as Zenoh documents them); only the fields of
-`SessionConfig` that are set (not None) are applied over it.
+Bounds on what any peer can make a session hold (`BOUNDS`, in every session):
+
+- shared memory off: a Zenoh 1.10 receiver keeps each sending peer's shared-memory pool (16 MiB)
+  mapped after that peer has left, about 20 MB more per peer session that sent a message above
+  3 KiB; handmap's messages are a few hundred bytes, camera pictures ~20 KiB, so TCP costs nothing;
+- `MAX_MESSAGE_BYTES` per message (Zenoh's default is 1 GiB): a larger one is dropped by Zenoh
+  before any callback, and the link stays up;
+- `MAX_SESSIONS` peer sessions at once (Zenoh's default 1000).
+
+With a Zenoh JSON5 config file (`zenoh_config`), the file is the base (TLS, access control, ...
+work as Zenoh documents them); a bound is applied over it where the file leaves Zenoh's default
+value, so a value the file sets wins. Then the fields of `SessionConfig` that are set (not None)
+are applied.
 
 Congestion control per stream (`StreamQoS`): robot commands BLOCK (a command must never be
 dropped silently under load; on loopback BLOCK sustained ~500k msg/s here), glove samples and
@@ -34,6 +44,7 @@ from typing import Any, Literal
 import zenoh
 
 from app.errors import HandmapError
+from app.transport.camera_image import MAX_IMAGE_BYTES
 from app.validate import check_fields
 
 Session = zenoh.Session  # re-exported: only app/transport imports zenoh
@@ -48,10 +59,21 @@ _DEFAULT_LISTEN: dict[str, tuple[str, ...]] = {
     "client": (),
 }
 _RETRY = "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}"
+MAX_MESSAGE_BYTES = MAX_IMAGE_BYTES + 64 * 1024  # the largest message, a camera picture, and its header room
+MAX_SESSIONS = 64  # peer sessions at once: every node of two hands and their tools, many times over
+BOUNDS: dict[str, str] = {  # Zenoh config key -> JSON5 value (see the module docstring)
+    "transport/shared_memory/enabled": "false",
+    "transport/link/rx/max_message_size": str(MAX_MESSAGE_BYTES),
+    "transport/unicast/max_sessions": str(MAX_SESSIONS),
+}
 
 
 class TransportError(HandmapError):
     """A Zenoh session that cannot be configured or opened (names the setting or endpoint)."""
+
+
+def _value(cfg: zenoh.Config, key: str) -> Any:
+    return json.loads(cfg.get_json(key))
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:
@@ -110,11 +132,13 @@ class SessionConfig:
                 cfg = zenoh.Config.from_file(str(self.zenoh_config))
             except zenoh.ZError as e:
                 raise TransportError(f"zenoh config {self.zenoh_config}: {e}") from None
-            overrides: dict[str, str] = {}
+            default = zenoh.Config()  # a bound applies where the file left Zenoh's default
+            overrides = {k: v for k, v in BOUNDS.items() if _value(cfg, k) == _value(default, k)}
         else:
             cfg = zenoh.Config()
             mode = self.mode or "peer"
             overrides = {
+                **BOUNDS,
                 "mode": json.dumps(mode),
                 "scouting/multicast/enabled": "false",
                 "listen/endpoints": json.dumps(list(_DEFAULT_LISTEN[mode])),
