@@ -7,7 +7,9 @@ load on a loaded 2-core machine, where next to test_dashboard.py's page and stac
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 from dashboard_util import (
@@ -20,9 +22,13 @@ from dashboard_util import (
     observer_of,
     pump,
 )
+from deadlines import wait_until
+from viser import _messages
+from viser_wire import WireClient
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.calibration import CalibrationConfig
+from app.dashboard.files import MAX_FILE_BYTES
 from app.dashboard.server import ServerConfig
 from app.dashboard.stack import Stack
 from app.glove.node import GloveConfig
@@ -109,3 +115,86 @@ def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(sta
         locked.close()
         operator.close()
         stack.mapper.update_config({"lo": 0.5})
+
+
+# ------------------------------------------------------------------ uploads, spoken on the websocket
+
+MIB = 2**20
+UPLOAD = "Upload CSV and replay"
+
+
+@contextlib.contextmanager
+def wire_client(stack: Stack) -> Iterator[tuple[WireClient, Any, Any]]:
+    """A client without a browser (tests/viser_wire.py), its server-side handle and its controls."""
+    dashboard = stack.dashboard
+    assert dashboard is not None
+    wire = WireClient(dashboard.server.get_port())
+    try:
+        uuid = wire.uuid(UPLOAD)
+        clients = dashboard.server.get_clients()
+        client = next(c for c in clients.values() if uuid in c.gui._gui_input_handle_from_uuid)
+        assert wait_until(lambda: client.client_id in dashboard.hands[0].controls)
+        yield wire, client, dashboard.hands[0].controls[client.client_id]
+    finally:
+        wire.close()
+
+
+def buffered(client: Any) -> int:
+    """Bytes viser holds for the client's unfinished uploads."""
+    states = list(client.gui._current_file_upload_states.values())
+    return sum(len(part) for state in states for part in state["parts"].values())
+
+
+def refusals(controls: Any) -> int:
+    gate = getattr(controls, "upload_gate", None)
+    return 0 if gate is None else gate.refusals
+
+
+def start(uuid: str, transfer: str, size: int, parts: int) -> _messages.FileTransferStartUpload:
+    return _messages.FileTransferStartUpload(uuid, transfer, "x.csv", "text/csv", parts, size)
+
+
+def part(uuid: str, transfer: str, index: int, content: bytes) -> _messages.FileTransferPart:
+    return _messages.FileTransferPart(uuid, transfer, index, content)
+
+
+def test_a_locked_clients_upload_is_refused_before_viser_buffers_it(stack):
+    with wire_client(stack) as (wire, client, controls):
+        uuid = wire.uuid(UPLOAD)
+        wire.send(start(uuid, "locked", 16 * MIB, 16))  # under the size cap: only the lock refuses it
+        for i in range(15):  # an upload that never completes
+            wire.send(part(uuid, "locked", i, bytes(MIB)))
+        wire.send(start(uuid, "probe", 1, 1))  # handled after every part above: one client's messages keep order
+        assert wait_until(lambda: refusals(controls) >= 2 or buffered(client) > 0, timeout=30)
+        assert buffered(client) == 0 and client.gui._current_file_upload_states == {}
+        assert refusals(controls) == 2 and wait_until(lambda: wire.said("upload refused: locked"))
+
+
+def test_an_unlocked_client_uploads_and_a_too_large_upload_is_refused_early(stack):
+    dashboard = stack.dashboard
+    with wire_client(stack) as (wire, client, controls):
+        wire.update("passcode", {"value": PASSCODE})
+        wire.update("Unlock", {"value": True})
+        assert wait_until(lambda: dashboard.passcode.unlocked(client.client_id), timeout=30)
+        uuid = wire.uuid(UPLOAD)
+        wire.send(start(uuid, "huge", MAX_FILE_BYTES + 1, 65))  # declared too large: refused at once
+        for i in range(8):
+            wire.send(part(uuid, "huge", i, bytes(MIB)))
+        assert wait_until(lambda: wire.said("upload refused: the upload has 64.0 MiB; the limit is 64 MiB"))
+        wire.send(start(uuid, "liar", 1000, 4))  # declared small, then more than that: dropped at the first part
+        for i in range(4):
+            wire.send(part(uuid, "liar", i, bytes(MIB)))
+        assert wait_until(lambda: wire.said("upload refused: the upload sent more than the 1000 bytes it announced"))
+        content = b"not a trajectory,but an upload\n" * 100
+        wire.send(start(uuid, "fine", len(content), 2))
+        wire.send(part(uuid, "fine", 0, content[:1000]))
+        wire.send(part(uuid, "fine", 1, content[1000:]))
+
+        def saved() -> bool:
+            folder = dashboard.uploads.path
+            return folder is not None and any(p.read_bytes() == content for p in folder.glob("upload-*.csv"))
+
+        assert wait_until(saved, timeout=30), "the unlocked client's upload did not arrive"
+        assert buffered(client) == 0 and client.gui._current_file_upload_states == {}
+        assert refusals(controls) == 2
+    assert stack.glove.status().source == "pinch_power"  # (the upload was no trajectory: nothing replayed)

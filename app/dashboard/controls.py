@@ -56,6 +56,7 @@ from app.dashboard.files import RecordingFiles, UploadDir, check_size, shown
 from app.dashboard.lock import ClientLock, Passcode
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import TRAIL_MODES, ViewOptions
+from app.dashboard.uploads import UploadGate
 from app.errors import ConfigError, HandmapError
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveNode, replay_source
@@ -189,12 +190,17 @@ class Controls:
 
     def __init__(self, client: viser.ClientHandle, shared: Shared, title: str = "", unlock: bool = True) -> None:
         """title: the folder the controls go in ("": none, as for the only hand); unlock: with a passcode, build
-        the box that unlocks the client (once per client, above every hand's controls: the lock is the client's)."""
+        the box that unlocks the client (once per client, above every hand's controls: the lock is the client's),
+        and gate the client's uploads (uploads.py; refusals shown in these controls' Demo tab)."""
         self.client, self.shared = client, shared
         self.mapper, self.glove, self.recorder, self.state = shared.mapper, shared.glove, shared.recorder, shared.state
         self.notices = Notices(shared.rejects)
         self.lock = ClientLock(shared.passcode, client.client_id, self._refused)
         self._resync = False  # a locked client's message moved an input: show the real state again
+        if unlock:
+            self.upload_gate = UploadGate(
+                client, lambda: self.lock.locked, lambda text: self.notices.note("demo", text, error=True)
+            )
         self._rendered: tuple[Any, ...] = (None, -1, -1, None)  # config, view version, notices version, names
         gui = client.gui
         config = self.mapper.mapper_config
