@@ -649,3 +649,16 @@ def test_the_theme_and_assets_load():
     assert (logo := logo_data_url()) is not None and logo.startswith("data:image/svg+xml;base64,")
     assert "Controls" in help_markdown()
     assert (WEB_ASSETS / "screenshot.png").is_file(), "make it with: python3 -m app.dashboard.screenshot"
+
+
+def test_the_help_says_what_record_saves_and_what_replay_offers():
+    from app.dashboard.assets import help_markdown
+    from app.dashboard.controls import RECORD_FORMATS
+    from app.dashboard.files import SUFFIXES
+
+    text = help_markdown()
+    record = text.split("- **Record**", 1)[1].split("\n- **", 1)[0]
+    assert f"`handmap-<time>.{RECORD_FORMATS[0].lower()}`" in record  # the default file format first
+    assert all(f"`handmap-<time>.{f.lower()}`" in record for f in RECORD_FORMATS)
+    demo = text.split("- **Demo**", 1)[1].split("\n- **", 1)[0]
+    assert all(suffix.lstrip(".").upper() in demo for suffix in SUFFIXES)
