@@ -57,6 +57,7 @@ def test_mcap_recordings_are_offered_and_resolve_too(recordings):
         ("dangling.csv", "is not a file in"),
         ("missing.csv", "is not a file in"),
         ("", "no recording chosen"),
+        ("a" * 5000 + ".csv", "File name too long"),  # an OSError of the file system, not a traceback
     ],
 )
 def test_names_that_leave_the_directory_or_are_no_recording_are_refused_with_the_reason(recordings, name, reason):

@@ -76,7 +76,11 @@ class RecordingFiles:
         if not name.endswith(SUFFIXES):
             raise FileRefused(f"{shown(name)} is not a .csv or .mcap file; {hint}")
         candidate = self.directory / name
-        if not candidate.is_file():
+        try:
+            is_file = candidate.is_file()
+        except OSError as e:  # e.g. a name too long for the file system (ENAMETOOLONG)
+            raise FileRefused(f"{shown(name)}: {e.strerror}; {hint}") from None
+        if not is_file:
             raise FileRefused(f"{shown(name)} is not a file in {self.directory}; {hint}")
         try:
             root, target = self.directory.resolve(strict=True), candidate.resolve(strict=True)
