@@ -8,6 +8,7 @@ load on a loaded 2-core machine, where next to test_dashboard.py's page and stac
 from __future__ import annotations
 
 import contextlib
+import logging
 from collections.abc import Iterator
 from typing import Any
 
@@ -29,7 +30,7 @@ from viser_wire import WireClient
 from app.dashboard.app import DashboardConfig
 from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.files import MAX_FILE_BYTES
-from app.dashboard.server import ServerConfig
+from app.dashboard.server import MESSAGE_ERRORS, ServerConfig, client_address
 from app.dashboard.stack import Stack
 from app.glove.node import GloveConfig
 from app.joints import N_JOINTS
@@ -176,6 +177,7 @@ def test_an_unlocked_client_uploads_and_a_too_large_upload_is_refused_early(stac
         wire.update("passcode", {"value": PASSCODE})
         wire.update("Unlock", {"value": True})
         assert wait_until(lambda: dashboard.passcode.unlocked(client.client_id), timeout=30)
+        assert client_address(client) == "127.0.0.1"  # what the passcode's limit per address counts by
         uuid = wire.uuid(UPLOAD)
         wire.send(start(uuid, "huge", MAX_FILE_BYTES + 1, 65))  # declared too large: refused at once
         for i in range(8):
@@ -198,3 +200,17 @@ def test_an_unlocked_client_uploads_and_a_too_large_upload_is_refused_early(stac
         assert buffered(client) == 0 and client.gui._current_file_upload_states == {}
         assert refusals(controls) == 2
     assert stack.glove.status().source == "pinch_power"  # (the upload was no trajectory: nothing replayed)
+
+
+def test_messages_viser_cannot_apply_are_counted_in_one_line_not_a_traceback_each(stack, caplog):
+    n = 60
+    with caplog.at_level(logging.INFO), wire_client(stack) as (wire, _, _):
+        before = MESSAGE_ERRORS.count
+        for i in range(n):
+            updates = {"no_such_property": i} if i % 2 else {"value": "not a number"}
+            wire.update("k lower bound", updates)
+        assert wait_until(lambda: MESSAGE_ERRORS.count - before == n, timeout=30), MESSAGE_ERRORS.count - before
+    assert not [r for r in caplog.records if r.exc_info], "a traceback was logged"
+    lines = [r.getMessage() for r in caplog.records if "client messages viser could not apply" in r.getMessage()]
+    assert 1 <= len(lines) <= 4, lines  # one line per reason per 5 s, not one per message
+    assert any("AssertionError" in line or "ValueError" in line for line in lines)

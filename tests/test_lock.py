@@ -58,6 +58,23 @@ def test_wrong_passcodes_are_rate_limited_counted_and_logged_rate_limited(caplog
     assert "rejected 1 sample (wrong)" in lines[0] and "(rate_limited)" in lines[1]
 
 
+def test_one_address_cannot_lock_out_another():
+    clock = Clock()
+    passcode = Passcode(CODE, max_failures=6, max_failures_per_address=3, window_s=60.0, clock=clock)
+    for i in range(5):  # one address floods: refused without comparing after its third failure
+        clock.t = float(i)
+        passcode.enter(1, f"guess-{i:04d}", "198.51.100.7")
+    assert passcode.enter(2, CODE, "198.51.100.7") == "too many wrong passcodes; try again in 56 s"
+    assert passcode.enter(3, CODE, "192.0.2.10") is None  # the operator's address is not held back
+    for i, address in enumerate(("203.0.113.1", "203.0.113.2", "203.0.113.3")):  # 6 failures over all now
+        assert "wrong passcode" in (passcode.enter(10 + i, "wrong-guess", address) or "")
+    assert passcode.enter(20, CODE, "203.0.113.1") == "too many wrong passcodes; try again in 56 s"  # it failed
+    assert passcode.enter(21, CODE, "192.0.2.11") is None  # an address that has not failed is still compared
+    clock.t = 61.0  # the flood's first failure left the window
+    assert passcode.enter(22, CODE, "198.51.100.7") is None
+    assert passcode.unlocked(3) and passcode.unlocked(21) and not passcode.unlocked(2)
+
+
 @pytest.mark.parametrize("code", ["short", "with space-123", "tab\there-123", ""])
 def test_unusable_passcodes_are_refused(code):
     with pytest.raises(DashboardError, match=f"at least {MIN_PASSCODE_CHARS} printable characters"):

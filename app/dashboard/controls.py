@@ -56,6 +56,7 @@ from app.dashboard.files import RecordingFiles, UploadDir, check_size, shown
 from app.dashboard.lock import ClientLock, Passcode
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import TRAIL_MODES, ViewOptions
+from app.dashboard.server import client_address
 from app.dashboard.uploads import UploadGate
 from app.errors import ConfigError, HandmapError
 from app.glove.motions import MOTIONS
@@ -394,7 +395,9 @@ class Controls:
 
             @self.unlock.on_click
             def _(event: Any) -> None:
-                reason = self.shared.passcode.enter(self.client.client_id, self.passcode_box.value)
+                reason = self.shared.passcode.enter(
+                    self.client.client_id, self.passcode_box.value, client_address(self.client)
+                )
                 self.notices.note(
                     "lock", reason or "unlocked: the controls of this browser work now", reason is not None
                 )

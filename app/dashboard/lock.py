@@ -10,8 +10,11 @@ callbacks do nothing for a locked client. Entering the passcode unlocks that cli
     lock.register(joint_dropdown)         # disabled while locked (a guarded callback reads its value)
 
 `Passcode` is the server's side: the code, which clients entered it, and the failed attempts
-(compared in constant time; at most MAX_FAILURES wrong attempts per FAILURE_WINDOW_S over all
-clients, further attempts are refused without being compared; counted and logged rate-limited).
+(compared in constant time; counted and logged rate-limited). Wrong attempts are limited per
+FAILURE_WINDOW_S twice: at most MAX_FAILURES_PER_ADDRESS from one client address, and at most
+MAX_FAILURES over all addresses; beyond a limit, attempts are refused without being compared. The
+overall limit refuses only addresses that have failed in the window themselves, so a flood from one
+address (or many) never locks out an operator who has not mistyped.
 """
 
 from __future__ import annotations
@@ -32,7 +35,8 @@ from app.transport.ratelimit import RejectLog
 log = logging.getLogger("app.dashboard")
 
 MIN_PASSCODE_CHARS = 8
-MAX_FAILURES = 10  # wrong passcodes allowed per window, over all clients
+MAX_FAILURES = 30  # wrong passcodes allowed per window, over all addresses
+MAX_FAILURES_PER_ADDRESS = 5  # wrong passcodes allowed per window from one client address
 FAILURE_WINDOW_S = 60.0
 
 
@@ -70,16 +74,19 @@ class Passcode:
         code: str | None,
         *,
         max_failures: int = MAX_FAILURES,
+        max_failures_per_address: int = MAX_FAILURES_PER_ADDRESS,
         window_s: float = FAILURE_WINDOW_S,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if code is not None:
             check_passcode(code)
         self._code = None if code is None else code.encode()
-        self.max_failures, self.window_s, self._clock = max_failures, window_s, clock
+        self.max_failures, self.max_failures_per_address = max_failures, max_failures_per_address
+        self.window_s, self._clock = window_s, clock
         self._lock = threading.Lock()
         self._unlocked: set[int] = set()
-        self._recent: deque[float] = deque()  # clock() of the failures in the window
+        self._recent: deque[tuple[float, str]] = deque()  # (clock(), address) of the failures in the window
+        self._per_address: dict[str, int] = {}  # address -> its failures in the window
         self.failures = 0  # wrong or refused attempts since start
         self._rejects = RejectLog(log, "dashboard passcode", period_s=5.0, clock=clock)
 
@@ -93,31 +100,43 @@ class Passcode:
         with self._lock:
             return client_id in self._unlocked
 
-    def enter(self, client_id: int, attempt: str) -> str | None:
-        """Try a passcode for one client: None if it is unlocked now, else why not."""
+    def enter(self, client_id: int, attempt: str, address: str = "") -> str | None:
+        """Try a passcode for one client from its address (the websocket's remote host): None if it is
+        unlocked now, else why not."""
         if self._code is None:
             return None
         now = self._clock()
         kind: str | None
         reason: str | None
         with self._lock:
-            while self._recent and now - self._recent[0] > self.window_s:
-                self._recent.popleft()
-            if len(self._recent) >= self.max_failures:
+            while self._recent and now - self._recent[0][0] > self.window_s:
+                _, gone = self._recent.popleft()
+                self._per_address[gone] -= 1
+                if not self._per_address[gone]:
+                    del self._per_address[gone]
+            own = self._per_address.get(address, 0)
+            if own >= self.max_failures_per_address:  # free again when this address's oldest failure leaves
+                until = next(t for t, a in self._recent if a == address)
+            elif own and len(self._recent) >= self.max_failures:  # ... when the oldest failure of all leaves
+                until = self._recent[0][0]
+            else:
+                until = None
+            if until is not None:
                 self.failures += 1
-                wait = self.window_s - (now - self._recent[0])
+                wait = self.window_s - (now - until)
                 kind, reason = "rate_limited", f"too many wrong passcodes; try again in {wait:.0f} s"
             elif hmac.compare_digest(attempt.encode(), self._code):
                 self._unlocked.add(client_id)
                 kind = reason = None
             else:
                 self.failures += 1
-                self._recent.append(now)
+                self._recent.append((now, address))
+                self._per_address[address] = own + 1
                 kind, reason = "wrong", "wrong passcode: it is the one the server printed at start (or --passcode)"
         if kind is None:
-            log.info("dashboard: client %d unlocked the controls", client_id)
+            log.info("dashboard: client %d (%s) unlocked the controls", client_id, address or "address unknown")
         else:
-            self._rejects.note(kind, f"client {client_id}")
+            self._rejects.note(kind, f"client {client_id} ({address or 'address unknown'})")
         return reason
 
     def forget(self, client_id: int) -> None:

@@ -4,18 +4,25 @@ viser binds 0.0.0.0 by default; here the default host is 127.0.0.1 (nothing is r
 another machine unless `--host 0.0.0.0` is given). When the requested port is taken, viser binds
 the next free one; this module says so in the log, and `url()` is the address actually served.
 Served beyond loopback, the controls need a passcode (lock.py) unless `no_passcode` says otherwise.
+
+A client message viser cannot apply (a property it does not know, a value of the wrong type) makes
+viser's handler raise in an asyncio task nobody awaits, and asyncio logs a traceback per message;
+`MESSAGE_ERRORS` turns those into one counted line per reason per 5 s instead.
 """
 
 from __future__ import annotations
 
 import logging
+import traceback
 from dataclasses import dataclass
+from pathlib import Path
 
 import viser
 from viser.theme import TitlebarConfig, TitlebarImage
 
 from app.dashboard.assets import DashboardError, Theme, logo_data_url
 from app.dashboard.lock import check_passcode, is_loopback
+from app.transport.ratelimit import RejectLog
 from app.validate import check_fields
 
 log = logging.getLogger("app.dashboard")
@@ -53,6 +60,8 @@ class ServerConfig:
 def start_server(config: ServerConfig, theme: Theme) -> viser.ViserServer:
     """Start viser on config.host and the requested port (or the next free one, logged) with the theme."""
     logging.getLogger("websockets").setLevel(logging.WARNING)  # one line per browser connection is noise
+    if MESSAGE_ERRORS not in logging.getLogger("asyncio").filters:
+        logging.getLogger("asyncio").addFilter(MESSAGE_ERRORS)
     try:
         server = viser.ViserServer(host=config.host, port=config.port, label=theme.title, verbose=False)
     except OSError as e:
@@ -75,7 +84,38 @@ def start_server(config: ServerConfig, theme: Theme) -> viser.ViserServer:
     return server
 
 
+class ClientMessageErrors(logging.Filter):
+    """On the "asyncio" logger: a traceback of viser's message handling becomes a counted, rate-limited line
+    (reason: the exception's type; detail: where viser raised); every other record passes."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.count = 0  # client messages viser's handlers raised on (all run on viser's one event loop thread)
+        self._rejects = RejectLog(log, "dashboard: client messages viser could not apply")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if exc is None or "WebsockMessageHandler._handle_incoming_message()" not in record.getMessage():
+            return True
+        self.count += 1
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        self._rejects.note(type(exc).__name__, f"{exc!r} at {Path(where.filename).name}:{where.lineno}: {where.line}")
+        return False
+
+
+MESSAGE_ERRORS = ClientMessageErrors()
+
+
 def url(server: viser.ViserServer) -> str:
     """The http:// address the dashboard is served on (localhost for 0.0.0.0)."""
     host = server.get_host()
     return f"http://{'127.0.0.1' if host == '0.0.0.0' else host}:{server.get_port()}"
+
+
+def client_address(client: viser.ClientHandle) -> str:
+    """The host a client's websocket comes from (a reverse proxy's, behind one); "" if viser does not say."""
+    try:  # viser 1.1 keeps the connection only in its server's internals
+        connection = client._viser_server._websock_server._live_connections[client.client_id]
+        return str(connection.remote_address[0])
+    except (AttributeError, KeyError, IndexError, TypeError):
+        return ""
