@@ -57,8 +57,9 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--flood",
         action="store_true",
-        help="instead: the mapper's memory while peer processes with Zenoh's defaults send large messages",
+        help="instead: a node's memory while peer processes with Zenoh's defaults send large messages",
     )
+    p.add_argument("--flood-target", choices=("mapper", "demo"), default="mapper", help="node flooded (default mapper)")
     p.add_argument("--floods", type=int, default=4, metavar="N", help="flooding peer sessions (default 4)")
     p.add_argument("--flood-count", type=int, default=2000, metavar="N", help="messages per flood (default 2000)")
     p.add_argument("--flood-size", type=int, default=100_000, metavar="BYTES", help="message size (default 100000)")
@@ -185,7 +186,7 @@ def _flood(args: argparse.Namespace, info: dict) -> int:
     """--flood: a mapper's memory under large messages from foreign peers (app/bench/flood.py)."""
     from app.bench.flood import FloodConfig, flood_benchmark, format_flood
 
-    config = FloodConfig(floods=args.floods, count=args.flood_count, size_bytes=args.flood_size)
+    config = FloodConfig(args.flood_target, args.floods, args.flood_count, args.flood_size)
     result = {"machine": info, "flood": flood_benchmark(config)}
     print(format_flood(result["flood"]))
     write_json(args.json, result)
