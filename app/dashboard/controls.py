@@ -57,6 +57,8 @@ from app.dashboard.files import RecordingFiles, UploadDir, check_size, shown
 from app.dashboard.lock import ClientLock, Passcode
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import TRAIL_MODES, ViewOptions
+from app.dashboard.server import client_address
+from app.dashboard.uploads import UploadGate
 from app.errors import ConfigError, HandmapError
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveNode, replay_source
@@ -199,7 +201,8 @@ class Controls:
     def __init__(self, client: viser.ClientHandle, shared: Shared, title: str = "", slot: int = 0) -> None:
         """title: the folder the controls go in ("": none, as for the only hand); slot: the hand's place, 0 for
         the first, whose controls also build what is per client, not per hand: the box that unlocks the client
-        (with a passcode), the disengage shortcut and, with two hands, "Disengage all"."""
+        (with a passcode), the gate of the client's uploads (uploads.py; refusals shown in the Demo tab), the
+        disengage shortcut and, with two hands, "Disengage all"."""
         self.client, self.shared = client, shared
         self.mapper, self.glove, self.recorder, self.state = shared.mapper, shared.glove, shared.recorder, shared.state
         self.notices = Notices(shared.rejects)
@@ -207,6 +210,10 @@ class Controls:
         self._resync = False  # a locked client's message moved an input, or a value was refused: show the state again
         self._holds: dict[int, float] = {}  # id(input) -> time.monotonic() of the operator's last use of it
         self._holds_lock = threading.Lock()
+        if slot == 0:
+            self.upload_gate = UploadGate(
+                client, lambda: self.lock.locked, lambda text: self.notices.note("demo", text, error=True)
+            )
         self._rendered: tuple[Any, ...] = (None, -1, -1, None)  # config, view version, notices version, names
         gui = client.gui
         config = self.mapper.mapper_config
@@ -457,7 +464,9 @@ class Controls:
 
             @self.unlock.on_click
             def _(event: Any) -> None:
-                reason = self.shared.passcode.enter(self.client.client_id, self.passcode_box.value)
+                reason = self.shared.passcode.enter(
+                    self.client.client_id, self.passcode_box.value, client_address(self.client)
+                )
                 self.notices.note(
                     "lock", reason or "unlocked: the controls of this browser work now", reason is not None
                 )
