@@ -12,6 +12,7 @@ import pytest
 
 from app.cli import main
 from app.errors import ModelError
+from app.hands.check import check_profile
 from app.hands.importer import import_urdf
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
 from app.joints import FINGERS, JOINT_NAMES
@@ -78,19 +79,22 @@ def test_cli_prints_the_decisions_and_writes_a_profile_that_loads(
     assert main(["robots", "import", str(urdf), "-o", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "palm: base_link   side: right" in out and "little: absent" in out
-    assert re.search(r"thumb\s+joint_12.0\s+flexion\s+thumb_mcp\s+-1", out)
+    assert re.search(r"joint_12.0\s+thumb_mcp\s+-1\s+15..80\s+moves the tip across the palm", out)
+    assert "check thumb: ok" in out and "check: passed" in out
     assert f"wrote {tmp_path / PROFILE_FILE}" in out
     assert load_profile(tmp_path).fingers[FINGERS.index("little")] is None
     assert main(["robots", "import", str(urdf), "-o", str(tmp_path)]) == 2  # refuses to overwrite
     assert "pass --force to overwrite it" in capsys.readouterr().err
 
 
-def test_what_cannot_be_decided_is_written_marked_and_refused_at_load(tmp_path: Path) -> None:
+def test_a_three_joint_thumb_imports_loads_and_passes_the_check(tmp_path: Path) -> None:
+    """Allegro with its thumb's joint_13 made fixed: the old importer refused "a thumb with fewer than 4 joints"."""
     urdf = _shipped("allegro_hand").tree.path
     text = re.sub(r'(<joint name="joint_13.0" type=)"revolute"', r'\1"fixed"', urdf.read_text())
     (tmp_path / "three_joint_thumb.urdf").write_text(text)
     result = import_urdf(tmp_path / "three_joint_thumb.urdf")
-    assert [d.kind for d in result.decisions if d.finger == "thumb"] == ["undecided"] * 3
+    thumb = {d.joint: d.source for d in result.decisions if d.finger == "thumb"}
+    expected = {"joint_12.0": "thumb_mcp", "joint_14.0": "thumb_pip", "joint_15.0": "thumb_dip"}
+    assert thumb == {joint: {human: -1.0} for joint, human in expected.items()}
     (tmp_path / PROFILE_FILE).write_text(result.toml(tmp_path))
-    with pytest.raises(ModelError, match=r"hold_deg\.joint_12\.0: left undecided by the importer"):
-        load_profile(tmp_path)
+    assert all(c.ok for c in check_profile(load_profile(tmp_path)))

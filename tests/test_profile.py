@@ -77,7 +77,7 @@ BAD = [
     (_set("joint/ring_pip"), "joint.ring_pip: missing: drive it"),
     (_set("hold_deg", {"ring_pip": 10.0}), "joint.ring_pip: also held in hold_deg.ring_pip"),
     (_set("hold_deg", {"wrist": 10.0}), "hold_deg.wrist: not a command joint"),
-    (_set("finger/ring", "absent"), "joint.ring_abd: a driven joint moves exactly one finger's chain; no finger"),
+    (_set("finger/ring", "absent"), "joint.ring_abd: no finger chain passes through it"),
     (_set("finger/thumb/points/4", "UNDECIDED: no tip link"), "finger.thumb.points[4]: left undecided by the importer"),
 ]
 

@@ -1,4 +1,5 @@
-"""`handmap robots import URDF [-o DIR]`: write a robot profile for a hand URDF and print what was decided."""
+"""`handmap robots import URDF [-o DIR]` and `handmap robots check PROFILE`: write a robot profile for a
+hand URDF from its geometry, print what was decided, and check a profile with one-finger flexion motions."""
 
 from __future__ import annotations
 
@@ -6,20 +7,21 @@ import argparse
 from pathlib import Path
 
 from app.errors import ModelError
+from app.hands.check import check_profile
 from app.hands.importer import import_urdf
-from app.hands.profile import PROFILE_FILE, UNDECIDED
+from app.hands.profile import PROFILE_FILE, UNDECIDED, load_profile
 from app.paths import output_dir
 
 
 def register(robots: argparse.ArgumentParser) -> None:
-    """The `robots` options: its `import` subcommand."""
+    """The `robots` options: its `import` and `check` subcommands."""
     actions = robots.add_subparsers(dest="action", required=True, metavar="ACTION")
     p = actions.add_parser(
         "import",
         help="write a profile.toml for a hand URDF, deciding palm, fingers, thumb, side and joint signs",
-        description="Write DIR/profile.toml for the hand in URDF from its geometry alone (names are not read) "
-        f"and print every decision. What cannot be decided is written as {UNDECIDED!r} and must be edited "
-        "before the profile loads.",
+        description="Write DIR/profile.toml for the hand in URDF from its geometry (names are not read), print "
+        "every decision (joint, human joint, sign, range, why), then check the profile as `robots check` does. "
+        f"Best guesses where the geometry cannot tell are marked {UNDECIDED!r} in comments; the profile loads.",
     )
     p.add_argument("urdf", type=Path, metavar="URDF", help="the hand's URDF file")
     p.add_argument(
@@ -27,10 +29,18 @@ def register(robots: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--force", action="store_true", help="overwrite an existing DIR/profile.toml")
     p.set_defaults(func=run_import)
+    c = actions.add_parser(
+        "check",
+        help="check a robot profile: flexing each human finger alone must curl that robot finger and no other",
+        description="Map one-finger flexion motions through the profile (k = 1) and print, per finger, ok or "
+        "what to edit. Exit status 1 if any finger fails.",
+    )
+    c.add_argument("profile", metavar="PROFILE", help="a profile by name (allegro_hand), folder or profile.toml path")
+    c.set_defaults(func=run_check)
 
 
 def run_import(args: argparse.Namespace) -> int:
-    """Import, print the decisions as a table, write the profile."""
+    """Import, print the decisions as a table, write the profile, check it."""
     result = import_urdf(args.urdf)
     folder = args.out if args.out is not None else output_dir("hand_models") / result.name
     path = folder / PROFILE_FILE
@@ -39,6 +49,21 @@ def run_import(args: argparse.Namespace) -> int:
     print(result.table())
     folder.mkdir(parents=True, exist_ok=True)
     path.write_text(result.toml(folder))
-    undecided = sum(d.kind == "undecided" for d in result.decisions)
-    print(f"wrote {path}" + (f" with {undecided} {UNDECIDED} entries: edit them before use" if undecided else ""))
-    return 0
+    for guess in result.guesses:
+        print(f"{UNDECIDED} (best guess, marked in the profile): {guess}")
+    print(f"wrote {path}")
+    return _print_check(path)
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """Check a profile; 1 if a finger fails."""
+    return _print_check(args.profile)
+
+
+def _print_check(profile: str | Path) -> int:
+    results = check_profile(load_profile(profile))
+    for r in results:
+        print(f"check {r.finger}: {'ok' if r.ok else 'FAILED'}: {r.message}")
+    failed = [r.finger for r in results if not r.ok]
+    print(f"check: {'failed for ' + ', '.join(failed) + ': edit the profile as said' if failed else 'passed'}")
+    return 1 if failed else 0

@@ -31,8 +31,10 @@ import`). Angles in the file are in degrees, lengths come from the URDF (metres)
     k_bounds = [0.5, 1.5]          # bounds of k (default [0.5, 1.5])
 
 Every command joint is either driven (`[joint.NAME]`) or held (`hold_deg`). URDF `<mimic>` joints take
-no command and no k: they follow their leader (after its clip). A driven joint moves exactly one
-finger's chain, so the mapping problem still splits per finger. A value that starts with "UNDECIDED"
+no command and no k: they follow their leader (after its clip). A driven joint belongs to the first
+finger (thumb, index, middle, ring, little) whose chain it moves; a later finger's chain it moves too
+(through a mimic joint: one actuator spreading several fingers) reads it as that first finger set it,
+so the mapping problem still splits per finger. A value that starts with "UNDECIDED"
 (left by the importer) is refused with its key until a person replaces it.
 
 The URDF is never copied into the repository: a relative `urdf` is looked up beside the profile,
@@ -91,7 +93,7 @@ class DrivenJoint:
     """A robot joint set from the glove: theta_r = clip(k * source @ theta_h + offset, limits).
 
     source: (20,) coefficients over the canonical human joints; offset [rad]; k_bounds (lo, hi);
-    limits (lo, hi) [rad] from the URDF (infinite for a continuous joint); finger: the chain it moves.
+    limits (lo, hi) [rad] from the URDF (infinite for a continuous joint); finger: the first chain it moves.
     """
 
     name: str
@@ -368,9 +370,8 @@ def _driven(name: str, table: Any, tree: UrdfTree, fingers: list[str], fail: Any
     for k in table:
         if k not in _JOINT_KEYS:
             raise fail(f".{k}", f"unknown key; valid keys: {', '.join(sorted(_JOINT_KEYS))}")
-    if len(fingers) != 1:
-        detail = f"it moves the chains of {', '.join(fingers)}" if fingers else "no finger chain passes through it"
-        raise fail("", f"a driven joint moves exactly one finger's chain; {detail}: hold it (hold_deg) instead")
+    if not fingers:
+        raise fail("", "no finger chain passes through it: hold it (hold_deg) instead")
     terms = table.get("source")
     if not isinstance(terms, dict) or not terms:
         example = f"{{ {JOINT_NAMES[5]} = -1.0 }}"
