@@ -6,7 +6,10 @@ command is the profile's at k = 1: theta_r = clip(S theta_h + b) within the mapp
 joints at their hold value). Passing means: the robot's fingertip moves at least MIN_TRAVEL of the
 finger's length, towards the palm: a finger's tip within ANGLE_MAX of the human fingertip's direction
 (in the palm frame) and towards the palm front (+z), the thumb's tip nearer the centre of the other
-fingers' bases (where a thumb curls to); and no point of any other finger moves more than STILL.
+fingers' bases (where a thumb curls to); each of its joints driven by that flexion (a thumb's: by its
+pip and dip; its mcp sweeps the thumb and is judged by the whole motion alone), moved alone, moves
+the tip towards the palm too (the palm front, or that centre) and none stays at a limit; and no point
+of any other finger moves more than STILL.
 A failure names what to edit: the joint whose source sign is wrong, or that sits at a limit.
 """
 
@@ -85,16 +88,19 @@ def _judge(
         return FingerCheck(name, False, f"flexing the human {name} moves the robot's {others}: {edit}")
     d = P[_tip(f)] - P0[_tip(f)]
     length = float(np.linalg.norm(np.diff(P0[1 + 5 * f : 6 + 5 * f], axis=0), axis=1).sum())
-    if np.linalg.norm(d) >= MIN_TRAVEL * length and _towards_palm(profile, f, P0, P, human):
+    edits = _diagnose(profile, f, q0, q, P0)
+    if np.linalg.norm(d) >= MIN_TRAVEL * length and _towards_palm(profile, f, P0, P, human) and not edits:
         return FingerCheck(name, True, f"tip {1e3 * np.linalg.norm(d):.0f} mm towards the palm")
-    return FingerCheck(name, False, f"flexing the human {name}: {_diagnose(profile, f, q0, q, P0, human)}")
+    edit = "; ".join(edits) or "the tip moves too little or the wrong way: check the points and palm_rpy_deg"
+    return FingerCheck(name, False, f"flexing the human {name}: {edit}")
 
 
-def _towards_palm(profile: RobotProfile, f: int, P0: np.ndarray, P: np.ndarray, human: np.ndarray) -> bool:
-    """Whether finger f's tip moved from P0 to P (26, 3) towards the palm (see the module docstring)."""
+def _towards_palm(profile: RobotProfile, f: int, P0: np.ndarray, P: np.ndarray, human: np.ndarray | None) -> bool:
+    """Whether finger f's tip moved from P0 to P (26, 3) towards the palm (see the module docstring);
+    human None: one joint's motion, judged by the palm front alone."""
     d = P[_tip(f)] - P0[_tip(f)]
     if FINGERS[f] != "thumb":
-        return _angle(d, human) <= ANGLE_MAX and d[2] > 0.0
+        return (human is None or _angle(d, human) <= ANGLE_MAX) and d[2] > 0.0
     bases = [P0[1 + 5 * g] for g in range(1, len(FINGERS)) if profile.fingers[g] is not None]
     centre = np.mean(bases, axis=0)
     return bool(np.linalg.norm(P[_tip(f)] - centre) < np.linalg.norm(P0[_tip(f)] - centre))
@@ -113,9 +119,11 @@ def _shift(P0: np.ndarray, P: np.ndarray, g: int) -> float:
     return float(np.abs(P[1 + 5 * g : 6 + 5 * g] - P0[1 + 5 * g : 6 + 5 * g]).max())
 
 
-def _diagnose(profile: RobotProfile, f: int, q0: np.ndarray, q: np.ndarray, P0: np.ndarray, human: np.ndarray) -> str:
-    """What to edit: each of the finger's joints that stays at a limit or turns the tip the wrong way."""
-    edits, flexion = [], slice(joint_index(f"{FINGERS[f]}_mcp"), joint_index(f"{FINGERS[f]}_dip") + 1)
+def _diagnose(profile: RobotProfile, f: int, q0: np.ndarray, q: np.ndarray, P0: np.ndarray) -> list[str]:
+    """What to edit: each of the finger's joints driven by its flexion (a thumb's: by pip, dip) that
+    stays at a limit or, moved alone, turns the tip away from the palm."""
+    first = "pip" if FINGERS[f] == "thumb" else "mcp"  # the thumb's mcp sweeps it: judged with the whole motion
+    edits, flexion = [], slice(joint_index(f"{FINGERS[f]}_{first}"), joint_index(f"{FINGERS[f]}_dip") + 1)
     for k, n in enumerate(profile.command_order):
         joint = profile.joints.get(n)
         if joint is None or joint.finger != FINGERS[f] or not joint.source[flexion].any():
@@ -127,9 +135,9 @@ def _diagnose(profile: RobotProfile, f: int, q0: np.ndarray, q: np.ndarray, P0: 
             continue
         alone = q0.copy()
         alone[k] = q[k]
-        if not _towards_palm(profile, f, P0, chain_feature_points(profile, alone), human):
+        if not _towards_palm(profile, f, P0, chain_feature_points(profile, alone), None):
             edits.append(f'[joint."{n}"] turns the tip away from the palm: flip the sign of its source')
-    return "; ".join(edits) or "the tip moves too little or the wrong way: check the points and palm_rpy_deg"
+    return edits
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:

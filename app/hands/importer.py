@@ -12,7 +12,8 @@ Everything is computed with the URDF's own forward kinematics, in the palm link'
   The sign of y is chosen so that flexion joints go further towards the palm front than away from it
   (the range side: fingers flex far and hyperextend little); where every range is symmetric the thumb's
   side of the palm is the guess, marked UNDECIDED.
-- the side: right if the thumb's base lies on the -y side of the fingers, else left; finger order:
+- the side: right if the thumb (the mean of its links' origins) lies on the -y side of the fingers' bases,
+  else left; finger order:
   the other chains sorted along y from the thumb's side (index, middle, ring, little; absent ones last).
 - a finger joint (mimic joints included) is flexion if its axis lies within 45 deg of y, else an
   abduction candidate; the candidate that moves the tip most purely along y (at the part-flexed pose,
@@ -323,9 +324,10 @@ def import_urdf(urdf: Path, name: str | None = None) -> ImportedProfile:
 
     thumb = max(leaves, key=departure)
     fingers = [leaf for leaf in leaves if leaf != thumb]
-    R, notes = _palm_frame(tree, fingers, chains, pos, zero_axes, base[thumb])
+    thumb_mean = np.mean([pos[j.child] for j in chains[thumb]] + [pos[thumb]], axis=0)
+    R, notes = _palm_frame(tree, fingers, chains, pos, zero_axes, thumb_mean)
     y = R[:, 1]
-    side = "right" if base[thumb] @ y < np.mean([base[leaf] @ y for leaf in fingers]) else "left"
+    side = "right" if thumb_mean @ y < np.mean([base[leaf] @ y for leaf in fingers]) else "left"
     fingers.sort(key=lambda leaf: float(base[leaf] @ y) * (1.0 if side == "right" else -1.0))
     names = {thumb: "thumb"} | dict(zip(fingers, FINGERS[1:], strict=False))
     human = _human(side)
@@ -348,7 +350,7 @@ def _palm_frame(
     chains: dict[str, list[UrdfJoint]],
     pos: dict[str, np.ndarray],
     axes: dict[str, np.ndarray],
-    thumb_base: np.ndarray,
+    thumb: np.ndarray,
 ) -> tuple[np.ndarray, list[str]]:
     """(R_link_palm (3, 3): handmap's palm axes x, y, z as columns in the palm link frame, best-guess notes)."""
     joints = [j for leaf in fingers for j in chains[leaf]]
@@ -372,9 +374,9 @@ def _palm_frame(
         if j.limits is not None and abs(float(axes[j.name] @ y)) >= FLEXION_COS
     )
     notes = []
-    if abs(vote) < np.radians(5.0):  # symmetric ranges: the thumb's base sits on the palm's front
+    if abs(vote) < np.radians(5.0):  # symmetric ranges: the thumb sits on the palm's front
         centre = np.mean([pos[chains[leaf][0].child] for leaf in fingers], axis=0)
-        vote = float((thumb_base - centre) @ np.cross(x, y))
+        vote = float((thumb - centre) @ np.cross(x, y))
         notes.append("palm front: the flexion ranges are symmetric, so the palm front was taken as the thumb's side")
     if vote < 0:
         y = -y
