@@ -1,5 +1,6 @@
-"""`handmap robots import`: the heuristics reproduce the shipped Shadow and Allegro profiles, from
-geometry alone (also with every link and joint renamed at random), and undecided entries are refused."""
+"""`handmap robots import`: the heuristics reproduce the shipped Shadow, Allegro and LEAP profiles, from
+geometry alone (also with every link and joint renamed at random), and every shipped profile passes
+`handmap robots check`."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from app.hands.importer import import_urdf
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
 from app.joints import FINGERS, JOINT_NAMES
 
-SHIPPED = ("shadow_hand", "allegro_hand")
+SHIPPED = ("shadow_hand", "allegro_hand", "leap_hand")
 
 
 def _shipped(name: str) -> RobotProfile:
@@ -98,3 +99,12 @@ def test_a_three_joint_thumb_imports_loads_and_passes_the_check(tmp_path: Path) 
     assert thumb == {joint: {human: -1.0} for joint, human in expected.items()}
     (tmp_path / PROFILE_FILE).write_text(result.toml(tmp_path))
     assert all(c.ok for c in check_profile(load_profile(tmp_path)))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_profile_passes_the_check(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """LEAP's flexion: the old importer held its MCP flexion at 0 and drove the PIP the wrong way."""
+    _shipped(name)
+    assert main(["robots", "check", name]) == 0
+    out = capsys.readouterr().out
+    assert out.count(": ok: tip") == 4 + (name == "shadow_hand") and out.endswith("check: passed\n")
