@@ -29,7 +29,9 @@ Everything is computed with the URDF's own forward kinematics, in the palm link'
 - an actuator (a non-mimic joint) takes the least-squares combination of what its joints follow: with
   joints theta_i = m_i q + o_i (itself m = 1, its URDF mimic joints their multiplier and offset) each
   following s_i * (a sum of human joints), q = sum(m_i s_i h_i) / sum(m_i^2) - sum(m_i o_i) / sum(m_i^2);
-  one actuator may so drive a whole finger, or spread several (the first finger it moves owns it).
+  one actuator may so drive a whole finger, or spread several (the first finger it moves owns it). An
+  offset outside the actuator's range is moved to its nearest limit (a range that excludes 0: a resting
+  human hand then puts the joint at that limit, and flexing moves it off).
   Actuators that move no finger are held at 0 (at the nearest limit if 0 is outside the range).
 The human side of every comparison is the default human model of the robot's side.
 """
@@ -487,7 +489,8 @@ def _actuators(tree: UrdfTree, own: list[str], roles: list[JointRole]) -> list[J
             out.append(JointDecision("-", name, {}, 0.0, hold, limits, "held: moves no finger chain", False))
             continue
         source = {h: round(c / mm, 4) for h, c in sorted(terms.items(), key=lambda t: JOINT_NAMES.index(t[0]))}
-        out.append(JointDecision(fingers[0], name, source, -mo / mm, 0.0, limits, "; ".join(whys), guessed))
+        offset = -mo / mm if limits is None else float(np.clip(-mo / mm, *limits))  # a range excluding 0
+        out.append(JointDecision(fingers[0], name, source, offset, 0.0, limits, "; ".join(whys), guessed))
     return out
 
 
