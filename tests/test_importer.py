@@ -15,6 +15,7 @@ from app.cli import main
 from app.errors import ModelError
 from app.hands.check import check_profile
 from app.hands.importer import import_urdf
+from app.hands.model import MODELS_DIR
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
 from app.joints import FINGERS, JOINT_NAMES
 
@@ -108,3 +109,14 @@ def test_every_shipped_profile_passes_the_check(name: str, capsys: pytest.Captur
     assert main(["robots", "check", name]) == 0
     out = capsys.readouterr().out
     assert out.count(": ok: tip") == 4 + (name == "shadow_hand") and out.endswith("check: passed\n")
+
+
+def test_the_seed_robot_urdf_imports_with_its_thumb_flexing_the_human_way(tmp_path: Path) -> None:
+    """The paper's hand as a URDF: symmetric thumb ranges, flexion negative as the human's; the thumb's
+    flexion sign comes from the tip moving towards the palm, not from the range side."""
+    result = import_urdf(MODELS_DIR / "seed_robot" / "seed_robot.urdf", name="imported")
+    sources = {d.joint: d.source for d in result.decisions}
+    assert sources["thumb_pip"] == {"thumb_pip": 1.0} and sources["thumb_dip"] == {"thumb_dip": 1.0}
+    assert not result.guesses
+    (tmp_path / PROFILE_FILE).write_text(result.toml(tmp_path))
+    assert all(c.ok for c in check_profile(load_profile(tmp_path)))

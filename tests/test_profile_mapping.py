@@ -28,7 +28,7 @@ from app.trajectory import joint_columns, write_trajectory
 from tests.conftest import random_postures
 from tests.test_chain import _profile, with_mimic
 
-URDF_ROBOTS = ("shadow_hand", "allegro_hand")
+URDF_ROBOTS = ("shadow_hand", "allegro_hand", "leap_hand")
 
 
 def _motion(seconds: float = 4.0) -> np.ndarray:

@@ -25,7 +25,7 @@ from tests.test_chain import _profile
 from tests.test_e2e import answers
 from tests.test_profile_mapping import _inside_urdf_limits
 
-URDF_ROBOTS = ("shadow_hand", "allegro_hand")
+URDF_ROBOTS = ("shadow_hand", "allegro_hand", "leap_hand")
 STARTUP_S = COLD_START_S  # a first start compiles the kernels and computes the bounds
 
 

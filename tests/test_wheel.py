@@ -144,3 +144,19 @@ def test_demo_from_the_wheel_serves_its_page_and_maps(installed):
             )
         stop_with_sigterm(proc, lines)
     assert not [p for p in installed.package.rglob("*") if p.suffix in (".nbi", ".nbc")], "numba cached in the package"
+
+
+def test_an_imported_profile_is_found_by_name_from_the_cache(installed):
+    """`handmap robots import` writes into the user cache (never into the package), and `--robot NAME` finds it."""
+    before = installed.package_files()
+    urdf = installed.work / "my_hand.urdf"
+    urdf.write_text((installed.package / "hand_models" / "seed_robot" / "seed_robot.urdf").read_text())
+    imported = installed.run(installed.handmap, "robots", "import", str(urdf)).stdout
+    profile = installed.cache_home / "handmap" / "hand_models" / "my_hand" / "profile.toml"
+    assert f"wrote {profile}; drive it with --robot my_hand" in imported and "check: passed" in imported
+    theta = np.random.default_rng(16).uniform(*load_hand("human_default").limits.T, size=(10, 20))
+    write_trajectory(installed.work / "human.csv", np.arange(10) / 100.0, joint_columns(theta))
+    mapped = installed.run(installed.handmap, "map", "human.csv", "-o", "robot.csv", "--robot", "my_hand").stdout
+    assert "10 frames" in mapped
+    assert "robot_index_mcp" in (installed.work / "robot.csv").read_text().splitlines()[0]
+    assert installed.package_files() == before, "a command wrote into the installed package"

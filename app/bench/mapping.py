@@ -8,6 +8,7 @@ as MediaPipe gives it) or a trajectory CSV can be given instead (`BenchMotion.lo
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,8 +18,9 @@ from app.bench.stats import percentiles_us
 from app.errors import InputError
 from app.glove.keypoints import KeypointAdapter, most_open_frame
 from app.glove.motions import make_motion
+from app.hands.importer import import_urdf
 from app.hands.model import HandModel, load_hand
-from app.hands.profile import load_robot
+from app.hands.profile import RobotProfile, load_robot
 from app.mapping.mapper import Mapper, MapperConfig
 from app.trajectory import read_trajectory
 
@@ -183,20 +185,22 @@ def format_mapping(result: dict) -> str:
 
 
 def robot_comparison(
-    robot: str,
+    robots: Sequence[str],
     keypoints: Path | None = None,
     trajectory: Path | None = None,
     human: str = "human_default",
     cycles: int = 5000,
 ) -> dict:
-    """golden on `robot` next to seed_robot in the same run: cycle median/p99, batch frames/s, D against k = 1."""
+    """golden on each robot next to seed_robot in the same run: cycle median/p99, batch frames/s, D against
+    k = 1, and for a robot profile the time `handmap robots import` takes on its URDF (median of 3) [ms]."""
     h = load_hand(human)
     motion = BenchMotion.load(h, keypoints, trajectory)
     theta = motion.theta
     tiled = np.tile(theta, (int(np.ceil(20000 / len(theta))), 1))
     out: dict = {"human": human, "motion": motion.source, "frames": len(theta), "robots": {}}
-    for name in dict.fromkeys(("seed_robot", robot)):
-        mapper = Mapper(h, load_robot(name))
+    for name in dict.fromkeys(("seed_robot", *robots)):
+        robot = load_robot(name)
+        mapper = Mapper(h, robot)
         times, _ = cycle_times(mapper, theta, max(cycles, len(theta)))
         mapper.map_trajectory(tiled[:100])
         batch = mapper.map_trajectory(tiled)
@@ -207,8 +211,20 @@ def robot_comparison(
             "mean_D": float(batch.D.mean()),
             "mean_D_k1": float(batch.D_k1.mean()),
             "reduction_vs_k1_pct": 100.0 * (1.0 - batch.D.mean() / batch.D_k1.mean()),
+            "import_ms": _import_ms(robot.tree.path) if isinstance(robot, RobotProfile) else None,
         }
     return out
+
+
+def _import_ms(urdf: Path) -> float:
+    """Median of 3 wall times of import_urdf on one URDF [ms] (after a first, untimed one)."""
+    import_urdf(urdf)
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        import_urdf(urdf)
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(times))
 
 
 def format_comparison(result: dict) -> str:
@@ -218,13 +234,14 @@ def format_comparison(result: dict) -> str:
         f"golden on {result['frames']} frames of {result['motion']}, {result['human']} -> each robot "
         "(ratio to seed_robot)",
         f"{'robot':14s} {'joints':>6s} {'median':>16s} {'p99':>16s} {'batch frames/s':>22s} {'D':>7s} {'D_k1':>7s} "
-        f"{'reduction':>9s}",
+        f"{'reduction':>9s} {'import':>8s}",
     ]
     for name, r in result["robots"].items():
         lines.append(
             f"{name:14s} {r['joints']:6d} {r['median_us']:7.1f}us ({r['median_us'] / seed['median_us']:4.2f}x) "
             f"{r['p99_us']:7.1f}us ({r['p99_us'] / seed['p99_us']:4.2f}x) "
             f"{r['batch_frames_per_s']:12,.0f} ({r['batch_frames_per_s'] / seed['batch_frames_per_s']:4.2f}x) "
-            f"{r['mean_D']:7.4f} {r['mean_D_k1']:7.4f} {r['reduction_vs_k1_pct']:8.1f}%"
+            f"{r['mean_D']:7.4f} {r['mean_D_k1']:7.4f} {r['reduction_vs_k1_pct']:8.1f}% "
+            + ("       -" if r["import_ms"] is None else f"{r['import_ms']:6.0f}ms")
         )
     return "\n".join(lines)

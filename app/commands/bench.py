@@ -12,6 +12,7 @@ from app.bench import dashboard as dashboard_bench
 from app.bench.mapping import DEMO_MOTIONS, format_comparison, format_mapping, mapping_benchmark, robot_comparison
 from app.bench.stats import write_json
 from app.bench.weights import format_weights, weights_benchmark
+from app.hands.profile import available_profiles
 
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
 
@@ -31,6 +32,11 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")
     p.add_argument(
         "--robot", metavar="NAME", help="instead: golden on this robot (a D-H model or a profile) next to seed_robot"
+    )
+    p.add_argument(
+        "--profiles",
+        action="store_true",
+        help="instead: golden on every shipped robot profile next to seed_robot, with each one's import time",
     )
     p.add_argument(
         "--weights",
@@ -120,10 +126,11 @@ def run(args: argparse.Namespace) -> int:
         print(format_weights(result["weights"]))
         write_json(args.json, result)
         return 0
-    if args.robot:
+    if args.robot or args.profiles:
+        robots = available_profiles() if args.profiles else [args.robot]
         result = {
             "machine": info,
-            "robots": robot_comparison(args.robot, args.keypoints, args.trajectory, cycles=min(args.cycles, 5000)),
+            "robots": robot_comparison(robots, args.keypoints, args.trajectory, cycles=min(args.cycles, 5000)),
         }
         print(format_comparison(result["robots"]))
         write_json(args.json, result)

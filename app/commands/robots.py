@@ -51,7 +51,7 @@ def run_import(args: argparse.Namespace) -> int:
     path.write_text(result.toml(folder))
     for guess in result.guesses:
         print(f"{UNDECIDED} (best guess, marked in the profile): {guess}")
-    print(f"wrote {path}")
+    print(f"wrote {path}; drive it with --robot {result.name if args.out is None else folder}")
     return _print_check(path)
 
 

@@ -22,10 +22,13 @@ Everything is computed with the URDF's own forward kinematics, in the palm link'
   (the finger's combined flexion); with more than three the proximal extras are held. Sign: +1 if a
   positive robot angle turns the finger the way a positive human angle does (flexion: the sense of the
   rotation about y; abduction: the tip's motion along y).
-- the thumb: its distal joints with axes parallel to the last one follow pip and dip (one: pip + dip);
-  of the proximal ones (one per family of parallel axes, the most proximal) the pair that best matches
-  the human thumb's abd and mcp tip motions at the part-flexed pose follows them; the sign is that of
-  the match (a match below MATCH_MIN is a best guess, marked UNDECIDED).
+- the thumb: its distal joints with axes parallel to the last one follow pip and dip (one: pip + dip),
+  flexing where a positive angle moves the tip towards the centre of the fingers' bases (at the
+  part-flexed pose; a motion mostly across that direction is a best guess). Of the joints before them
+  (one per family of parallel axes, the most proximal) the first two drive mcp (the one that moves the
+  tip more purely along y: opposition sweeps across the palm) and abd (the other); a lone one drives
+  mcp if it moves the tip mostly along y, else abd. Signs: mcp by the tip's motion along y, abd by
+  the whole tip motion, each against the human's (a match below MATCH_MIN: a best guess).
 - an actuator (a non-mimic joint) takes the least-squares combination of what its joints follow: with
   joints theta_i = m_i q + o_i (itself m = 1, its URDF mimic joints their multiplier and offset) each
   following s_i * (a sum of human joints), q = sum(m_i s_i h_i) / sum(m_i^2) - sum(m_i o_i) / sum(m_i^2);
@@ -38,7 +41,7 @@ The human side of every comparison is the default human model of the robot's sid
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +70,7 @@ class JointRole:
     humans: tuple[str, ...]  # empty: held
     sign: int
     why: str
+    limits: tuple[float, float] | None  # [rad] (None: continuous)
     guessed: bool = False
 
 
@@ -82,11 +86,6 @@ class JointDecision:
     limits: tuple[float, float] | None
     why: str
     guessed: bool
-
-    @property
-    def kind(self) -> str:
-        """ "held", "abduction" or "flexion"."""
-        return "held" if not self.source else "abduction" if any(h.endswith("_abd") for h in self.source) else "flexion"
 
 
 @dataclass
@@ -148,7 +147,7 @@ class ImportedProfile:
         rows = [("joint", "human joint", "sign", "range [deg]", "why")]
         for r in self.roles:
             rows.append((r.joint, "+".join(r.humans) or "held", f"{r.sign:+d}" if r.humans else "-",
-                         _range(self.limits.get(r.joint)), ("GUESS: " if r.guessed else "") + r.why))  # fmt: skip
+                         _range(r.limits), ("GUESS: " if r.guessed else "") + r.why))  # fmt: skip
         on_chains = {r.joint for r in self.roles}
         rows += [(d.joint, "held", "-", _range(d.limits), d.why) for d in self.decisions if d.joint not in on_chains]
         widths = [max(len(r[c]) for r in rows) for c in range(4)]
@@ -156,12 +155,6 @@ class ImportedProfile:
         head += [f"{f}: chain to {self.chains[f][0]}" if f in self.chains else f"{f}: absent" for f in FINGERS]
         body = ["  ".join([*(v.ljust(w) for v, w in zip(r[:4], widths, strict=True)), r[4]]) for r in rows]
         return "\n".join(head + body)
-
-    @property
-    def limits(self) -> dict[str, tuple[float, float] | None]:
-        """Every movable joint's URDF limits [rad] (None: continuous)."""
-        tree = load_urdf_tree(self.urdf)
-        return {j.name: j.limits for j in tree.joints.values() if j.movable}
 
 
 def _range(limits: tuple[float, float] | None) -> str:
@@ -334,12 +327,14 @@ def import_urdf(urdf: Path, name: str | None = None) -> ImportedProfile:
     names = {thumb: "thumb"} | dict(zip(fingers, FINGERS[1:], strict=False))
     human = _human(side)
     result = ImportedProfile(urdf.resolve(), name or tree.path.stem, palm, side, R, list(hand.own), notes=notes)
+    flexed_pos = {link: R.T @ T[:3, 3] for link, T in hand.poses(flexed)[0].items()}
+    centre = np.mean([flexed_pos[chains[leaf][0].child] for leaf in fingers], axis=0)
     for leaf in [thumb, *fingers]:
         finger = names[leaf]
         axes = [R.T @ zero_axes[j.name] for j in chains[leaf]]
         motions = [R.T @ hand.tip_motion(flexed, j.name, leaf) for j in chains[leaf]]
         decide = _thumb_roles if finger == "thumb" else _finger_roles
-        roles = decide(finger, chains[leaf], axes, motions, human)
+        roles = decide(finger, chains[leaf], axes, motions, human, _unit(centre - flexed_pos[leaf]))
         result.roles += roles
         result.chains[finger] = (leaf, _points(chains[leaf], roles, leaf))
     result.decisions = _actuators(tree, hand.own, result.roles)
@@ -386,7 +381,12 @@ def _palm_frame(
 
 
 def _finger_roles(
-    finger: str, joints: list[UrdfJoint], axes: list[np.ndarray], motions: list[np.ndarray], human: _Human
+    finger: str,
+    joints: list[UrdfJoint],
+    axes: list[np.ndarray],
+    motions: list[np.ndarray],
+    human: _Human,
+    towards: np.ndarray,
 ) -> list[JointRole]:
     """Roles of a finger's movable chain joints (proximal first); axes, motions in the palm frame."""
     flex = [i for i, a in enumerate(axes) if abs(a[1]) >= FLEXION_COS]
@@ -402,22 +402,27 @@ def _finger_roles(
             sign = int(np.sign(motions[i][1] * h[1])) or 1
             guessed = purity[i] < MATCH_MIN
             why = f"moves the tip across the palm ({purity[i]:.2f} of its motion along y)"
-            out.append(JointRole(finger, joint.name, (f"{finger}_abd",), sign, why, guessed))
+            out.append(JointRole(finger, joint.name, (f"{finger}_abd",), sign, why, joint.limits, guessed))
         elif i in driven:
             humans = tuple(f"{finger}_{r}" for r in driven[i].split("+"))
             turn = -int(np.sign(axes[i][1]))  # +1: a positive angle curls the tip towards the palm front
             sign = turn * int(human.curl[joint_index(humans[0])])
             range_side = "" if joint.limits is None else f", range {_range(joint.limits)}"
             why = f"axis across the palm; positive {'curls' if turn > 0 else 'opens'} the finger{range_side}"
-            out.append(JointRole(finger, joint.name, humans, sign, why))
+            out.append(JointRole(finger, joint.name, humans, sign, why, joint.limits))
         else:
             why = "a second abduction joint" if i in candidates else "a flexion joint proximal to mcp, pip, dip"
-            out.append(JointRole(finger, joint.name, (), 0, f"held: {why}"))
+            out.append(JointRole(finger, joint.name, (), 0, f"held: {why}", joint.limits))
     return out
 
 
 def _thumb_roles(
-    finger: str, joints: list[UrdfJoint], axes: list[np.ndarray], motions: list[np.ndarray], human: _Human
+    finger: str,
+    joints: list[UrdfJoint],
+    axes: list[np.ndarray],
+    motions: list[np.ndarray],
+    human: _Human,
+    towards: np.ndarray,
 ) -> list[JointRole]:
     """Roles of the thumb's movable chain joints: distal flexion by parallel axes, the rest by tip motion."""
     n = len(joints)
@@ -445,26 +450,27 @@ def _thumb_roles(
             else:  # out of the palm and across it at once: the whole direction
                 c, why = match, f"moves the tip out of the palm (cos {match:+.2f} with the human's)"
             guessed = abs(match) < MATCH_MIN and sweep[i] == "abd"
-            out.append(JointRole(finger, joint.name, (f"thumb_{sweep[i]}",), int(np.sign(c)) or 1, why, guessed))
+            sign = int(np.sign(c)) or 1
+            out.append(JointRole(finger, joint.name, (f"thumb_{sweep[i]}",), sign, why, joint.limits, guessed))
         elif i in flexion:
             humans = tuple(f"thumb_{r}" for r in flexion[i])
-            sign, why, guessed = _flexion_side(joint, motions[i], human.motion[joint_index(humans[0])])
-            out.append(JointRole(finger, joint.name, humans, sign, why, guessed))
+            out.append(replace(_flexion_sign(joint, motions[i], towards, human, humans[0]), humans=humans))
         else:
-            out.append(JointRole(finger, joint.name, (), 0, "held: a proximal joint of its axis family is driven"))
+            why = "held: a proximal joint of its axis family is driven"
+            out.append(JointRole(finger, joint.name, (), 0, why, joint.limits))
     return out
 
 
-def _flexion_side(joint: UrdfJoint, motion: np.ndarray, human: np.ndarray) -> tuple[int, str, bool]:
-    """(sign, why, guessed) of a thumb flexion joint: the side its range goes further is flexion (the
-    human's thumb flexion is negative); with a symmetric range the tip motion's match with the human's."""
-    if joint.limits is not None and abs(sum(joint.limits)) > np.radians(10.0):
-        sign = -int(np.sign(sum(joint.limits)))
-        side = "+" if sign < 0 else "-"
-        return sign, f"distal, axis parallel to the last joint's; flexes {side} (range {_range(joint.limits)})", False
-    c = _cos(motion, human)
-    why = f"distal, axis parallel to the last joint's; range symmetric, tip motion cos {c:+.2f} with the human's"
-    return int(np.sign(c)) or -1, why, abs(c) < MATCH_MIN
+def _flexion_sign(joint: UrdfJoint, motion: np.ndarray, towards: np.ndarray, human: _Human, h: str) -> JointRole:
+    """A thumb flexion joint: positive flexes it if a positive angle moves the tip towards the palm
+    (`towards`: the unit vector from the tip to the centre of the fingers' bases); a motion mostly
+    across that direction is a guess."""
+    approach = float(motion @ towards) / max(float(np.linalg.norm(motion)), 1e-15)
+    human_side = int(np.sign(sum(human.limits[joint_index(h)])))  # the side the human's flexion goes further
+    sign = (int(np.sign(approach)) or 1) * human_side
+    what = "towards the palm" if approach > 0 else "away from the palm"
+    why = f"distal, axis parallel to the last joint's; positive moves the tip {what}, range {_range(joint.limits)}"
+    return JointRole("thumb", joint.name, (), sign, why, joint.limits, abs(approach) < MATCH_MIN)
 
 
 def _actuators(tree: UrdfTree, own: list[str], roles: list[JointRole]) -> list[JointDecision]:

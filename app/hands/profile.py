@@ -56,6 +56,7 @@ from app.errors import ModelError
 from app.hands.model import MODELS_DIR, SIDES, HandModel, available_models, load_hand, read_toml, rotation_rpy
 from app.hands.urdf_tree import UrdfTree, load_urdf_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
+from app.paths import output_dir
 
 PROFILE_FILE = "profile.toml"
 ROBOTS_ENV = "HANDMAP_ROBOTS"
@@ -157,16 +158,31 @@ def robot_search_path() -> list[Path]:
     return [*env, Path.cwd() / SHARED_ROBOTS]
 
 
+def _model_folders() -> list[Path]:
+    """Where hand model folders are found by name: the shipped `hand_models/`, then the folder that
+    `handmap robots import` writes into by default (the user cache for an installed package)."""
+    return list(dict.fromkeys((MODELS_DIR, output_dir("hand_models"))))
+
+
+def _named(name: str) -> Path:
+    """The first folder `name` in _model_folders() that holds a hand.toml or profile.toml (else the shipped one)."""
+    for base in _model_folders():
+        if (base / name / "hand.toml").is_file() or (base / name / PROFILE_FILE).is_file():
+            return base / name
+    return MODELS_DIR / name
+
+
 def available_profiles() -> list[str]:
-    """Names of the hand model folders that hold a profile.toml."""
-    return sorted(p.parent.name for p in MODELS_DIR.glob(f"*/{PROFILE_FILE}"))
+    """Names of the hand model folders that hold a profile.toml (shipped or imported)."""
+    return sorted({p.parent.name for base in _model_folders() for p in base.glob(f"*/{PROFILE_FILE}")})
 
 
 def load_profile(name_or_path: str | Path) -> RobotProfile:
-    """Load a profile by folder name (`allegro_hand`), folder path or profile.toml path; raises ModelError."""
+    """Load a profile by folder name (`allegro_hand`: shipped, or where `handmap robots import` writes by
+    default), folder path or profile.toml path; raises ModelError."""
     path = Path(name_or_path)
     if path.suffix != ".toml":
-        path = path / PROFILE_FILE if path.is_dir() else MODELS_DIR / str(name_or_path) / PROFILE_FILE
+        path = (path if path.is_dir() else _named(str(name_or_path))) / PROFILE_FILE
         if not path.is_file():
             raise ModelError(
                 f"no robot profile {str(name_or_path)!r} (looked for {path}); available: "
@@ -179,7 +195,7 @@ def load_robot(name_or_path: str | Path) -> HandModel | RobotProfile:
     """A robot hand by folder name or path: its D-H model (hand.toml, the fast path) where it has one,
     else its robot profile (profile.toml); raises ModelError naming both kinds that exist."""
     path = Path(name_or_path)
-    folder = path if path.is_dir() else MODELS_DIR / str(name_or_path)
+    folder = path if path.is_dir() else _named(str(name_or_path))
     if path.name == PROFILE_FILE or (path.suffix != ".toml" and not (folder / "hand.toml").is_file()):
         if path.name == PROFILE_FILE or (folder / PROFILE_FILE).is_file():
             return load_profile(name_or_path)
