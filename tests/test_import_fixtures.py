@@ -60,10 +60,16 @@ def thumb(mimic_dip: bool = False) -> list[J]:
 TIP = {"thumb": (0.0, -0.04, 0.0)}
 
 
+def _link(name: str) -> str:
+    """A link with a small inertia (MuJoCo, which reads these files too, refuses massless moving bodies)."""
+    inertia = 'ixx="1e-7" ixy="0" ixz="0" iyy="1e-7" iyz="0" izz="1e-7"'
+    return f'<link name="{name}"><inertial><mass value="0.005"/><inertia {inertia}/></inertial></link>'
+
+
 def urdf_text(fingers: dict[str, list[J]], rename: dict[str, str] | None = None) -> str:
     """A URDF: a root `base`, the palm below it, each finger a chain from the palm ending in a fixed tip link."""
     name = (rename or {}).get
-    lines = ['<robot name="generated">', '<link name="base"/>', '<link name="palm"/>']
+    lines = ['<robot name="generated">', _link("base"), _link("palm")]
     lines.append(
         '<joint name="mount" type="fixed"><parent link="base"/><child link="palm"/>'
         '<origin xyz="0 0 0.05" rpy="0.3 -0.2 0.5"/></joint>'
@@ -79,7 +85,7 @@ def urdf_text(fingers: dict[str, list[J]], rename: dict[str, str] | None = None)
             )
             lo, hi = np.radians(j.limits)
             lines += [
-                f'<link name="{link}"/>',
+                _link(link),
                 f'<joint name="{name(j.name, j.name)}" type="{j.type}"><parent link="{parent}"/><child link="{link}"/>'
                 f'<origin xyz="{" ".join(map(str, j.xyz))}" rpy="{" ".join(map(str, j.rpy))}"/>'
                 f'<axis xyz="{" ".join(map(str, j.axis))}"/><limit lower="{lo}" upper="{hi}" effort="1" velocity="1"/>'
@@ -88,7 +94,7 @@ def urdf_text(fingers: dict[str, list[J]], rename: dict[str, str] | None = None)
             parent = link
         tip = name(f + "_tip", f + "_tip")
         xyz = " ".join(map(str, TIP.get(f, (0.025, 0.0, 0.0))))
-        lines += [f'<link name="{tip}"/>', f'<joint name="{tip}_joint" type="fixed"><parent link="{parent}"/>'
+        lines += [_link(tip), f'<joint name="{tip}_joint" type="fixed"><parent link="{parent}"/>'
                   f'<child link="{tip}"/><origin xyz="{xyz}"/></joint>']  # fmt: skip
     return "\n".join([*lines, "</robot>"])
 

@@ -1,5 +1,5 @@
-"""`handmap robots import URDF [-o DIR]` and `handmap robots check PROFILE`: write a robot profile for a
-hand URDF from its geometry, print what was decided, and check a profile with one-finger flexion motions."""
+"""`handmap robots import FILE [-o DIR]` and `handmap robots check PROFILE`: write a robot profile for a
+hand URDF or MJCF from its geometry, print what was decided, and check a profile with one-finger flexion motions."""
 
 from __future__ import annotations
 
@@ -18,14 +18,16 @@ def register(robots: argparse.ArgumentParser) -> None:
     actions = robots.add_subparsers(dest="action", required=True, metavar="ACTION")
     p = actions.add_parser(
         "import",
-        help="write a profile.toml for a hand URDF, deciding palm, fingers, thumb, side and joint signs",
-        description="Write DIR/profile.toml for the hand in URDF from its geometry (names are not read), print "
+        help="write a profile.toml for a hand URDF or MJCF, deciding palm, fingers, thumb, side and joint signs",
+        description="Write DIR/profile.toml for the hand in FILE from its geometry (names are not read), print "
         "every decision (joint, human joint, sign, range, why), then check the profile as `robots check` does. "
         f"Best guesses where the geometry cannot tell are marked {UNDECIDED!r} in comments; the profile loads.",
     )
-    p.add_argument("urdf", type=Path, metavar="URDF", help="the hand's URDF file")
     p.add_argument(
-        "-o", "--out", type=Path, default=None, metavar="DIR", help=f"default: {output_dir('hand_models')}/<URDF name>/"
+        "urdf", type=Path, metavar="FILE", help="the hand's URDF, or its MJCF (.xml, MuJoCo Menagerie layout)"
+    )
+    p.add_argument(
+        "-o", "--out", type=Path, default=None, metavar="DIR", help=f"default: {output_dir('hand_models')}/<FILE name>/"
     )
     p.add_argument("--force", action="store_true", help="overwrite an existing DIR/profile.toml")
     p.set_defaults(func=run_import)

@@ -51,7 +51,7 @@ from app.hands.kinematics import feature_points
 from app.hands.model import load_hand
 from app.hands.profile import UNDECIDED, robot_search_path
 from app.hands.sides import DEFAULT_HUMAN
-from app.hands.urdf_tree import UrdfJoint, UrdfTree, load_urdf_tree
+from app.hands.urdf_tree import UrdfJoint, UrdfTree, load_tree
 from app.hands.xmltext import rpy_from_matrix
 from app.joints import FINGERS, JOINT_NAMES, joint_index
 
@@ -119,7 +119,7 @@ class ImportedProfile:
             *(f"# {UNDECIDED} (best guess): {note}" for note in self.notes),
             f'name = "{self.name}"',
             f'description = "{self.name}, imported from {self.urdf.name}"',
-            f'urdf = "{urdf}"',
+            f'{"mjcf" if self.urdf.suffix == ".xml" else "urdf"} = "{urdf}"',
             f'palm_link = "{self.palm}"',
             f"palm_rpy_deg = {rpy}",
             f'side = "{self.side}"',
@@ -296,8 +296,9 @@ def _human(side: str) -> _Human:
 
 
 def import_urdf(urdf: Path, name: str | None = None) -> ImportedProfile:
-    """Decide a profile for the hand in `urdf`; raises ModelError (one line) for what cannot be driven."""
-    tree = load_urdf_tree(urdf)
+    """Decide a profile for the hand in `urdf` (a URDF, or an MJCF .xml); raises ModelError (one line)
+    for what cannot be driven."""
+    tree = load_tree(urdf)
     leaves = _finger_leaves(tree)
     if len(leaves) < 2:
         raise ModelError(f"{urdf}: found {len(leaves)} finger chain(s); a hand needs at least two movable chains")

@@ -7,6 +7,7 @@ import`). Angles in the file are in degrees, lengths come from the URDF (metres)
     name = "allegro_hand"
     description = "Wonik Allegro Hand v4, right"
     urdf = "allegro_hand/allegro_hand_right.urdf"  # relative to this file, else on the robot search path
+                                   # (an MJCF hand: mjcf = "hand.xml" instead)
     palm_link = "base_link"        # feature points are given in this link's frame ...
     palm_rpy_deg = [0, -90, 180]   # ... turned by this rotation (roll, pitch, yaw of handmap's palm
                                    # frame in the palm link: x towards the fingers, y across the palm
@@ -37,6 +38,10 @@ finger (thumb, index, middle, ring, little) whose chain it moves; a later finger
 so the mapping problem still splits per finger. A value that starts with "UNDECIDED"
 (left by the importer) is refused with its key until a person replaces it.
 
+An MJCF hand (`mjcf = "hand.xml"`, MuJoCo Menagerie layout) is read through MuJoCo's compiled model
+(app/hands/mjcf_tree.py: bodies as links, hinges as joints, joint equality couplings as mimic joints),
+and the simulated robot then runs that MJCF itself, with its own actuators and gains.
+
 The URDF is never copied into the repository: a relative `urdf` is looked up beside the profile,
 then in each folder of `$HANDMAP_ROBOTS` (colon-separated), then in `../shared/robots` seen from the
 current directory (where a checkout run from its own folder has it; an installed package has no
@@ -54,7 +59,7 @@ import numpy as np
 
 from app.errors import ModelError
 from app.hands.model import MODELS_DIR, SIDES, HandModel, available_models, load_hand, read_toml, rotation_rpy
-from app.hands.urdf_tree import UrdfTree, load_urdf_tree
+from app.hands.urdf_tree import UrdfTree, load_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
 from app.paths import output_dir
 
@@ -65,7 +70,7 @@ POINTS = ("base", "mcp", "pip", "dip", "tip")  # the five feature points of a fi
 UNDECIDED = "UNDECIDED"
 DEFAULT_K_BOUNDS = (0.5, 1.5)
 
-_TOP_KEYS = {"name", "description", "urdf", "palm_link", "palm_rpy_deg", "side", "command_order", "hold_deg"}
+_TOP_KEYS = {"name", "description", "urdf", "mjcf", "palm_link", "palm_rpy_deg", "side", "command_order", "hold_deg"}
 _TOP_KEYS |= {"finger", "joint"}
 _FINGER_KEYS = {"chain", "points"}
 _JOINT_KEYS = {"source", "offset_deg", "k_bounds"}
@@ -239,10 +244,10 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
             raise fail(found[0], f"left undecided by the importer ({found[1]}): edit it before use")
         if key not in _TOP_KEYS:
             raise fail(key, f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
-    for key in ("name", "description", "urdf", "palm_link", "side"):
+    for key in ("name", "description", "palm_link", "side"):
         if not isinstance(data.get(key), str):
             raise fail(key, "missing or not a string")
-    tree = load_urdf_tree(_resolve_urdf(data["urdf"], path, fail))
+    tree = load_tree(_hand_file(data, path, fail))
     if data["palm_link"] not in tree.links:
         raise fail("palm_link", f"no link {data['palm_link']!r} in {tree.path}; links: {', '.join(tree.links)}")
     if data["side"] not in SIDES:
@@ -292,14 +297,23 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
     )
 
 
-def _resolve_urdf(urdf: str, path: Path, fail: Any) -> Path:
-    candidates = [path.parent / urdf] + [folder / urdf for folder in robot_search_path()]
+def _hand_file(data: dict[str, Any], path: Path, fail: Any) -> Path:
+    """The profile's hand file, `urdf` (a URDF) or `mjcf` (an MJCF .xml), found as the module docstring says."""
+    keys = [key for key in ("urdf", "mjcf") if key in data]
+    if len(keys) != 1:
+        raise fail("urdf", 'give the hand\'s file once: urdf = "hand.urdf" or mjcf = "hand.xml"')
+    key, name = keys[0], data[keys[0]]
+    if not isinstance(name, str):
+        raise fail(key, "not a string")
+    if (key == "mjcf") != name.endswith(".xml"):
+        raise fail(key, f"{name!r}: an MJCF file ends in .xml and goes under mjcf, a URDF under urdf")
+    candidates = [path.parent / name] + [folder / name for folder in robot_search_path()]
     for candidate in candidates:
         if candidate.is_file():
             return candidate.resolve()
     raise fail(
-        "urdf",
-        f"{urdf!r} not found; looked in {', '.join(str(c.parent) for c in candidates)} "
+        key,
+        f"{name!r} not found; looked in {', '.join(str(c.parent) for c in candidates)} "
         f"(give a path relative to the profile, or add the folder holding it to ${ROBOTS_ENV})",
     )
 

@@ -159,3 +159,12 @@ def load_urdf_tree(path: Path) -> UrdfTree:
     if len(roots) != 1:
         raise ModelError(f"{path}: a URDF tree has one root link, found {roots}")
     return UrdfTree(path, roots[0], links, joints, joint_of)
+
+
+def load_tree(path: Path) -> UrdfTree:
+    """The kinematic tree of a hand file: an MJCF file (`.xml`, app/hands/mjcf_tree.py) or a URDF."""
+    if path.suffix == ".xml":
+        from app.hands.mjcf_tree import load_mjcf_tree  # MuJoCo is loaded for MJCF files only
+
+        return load_mjcf_tree(path)
+    return load_urdf_tree(path)

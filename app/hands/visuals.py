@@ -1,6 +1,7 @@
-"""The visual meshes of a robot profile's bodies, read from its URDF, merged per body and decimated.
+"""The visual meshes of a robot profile's bodies, read from its URDF or MJCF, merged per body and decimated.
 
-yourdfpy reads each link's `<visual>` elements (origin, and a mesh file with its scale, a box, a
+An MJCF hand's geoms come from MuJoCo's compiled model (meshes, boxes, spheres, capsules, cylinders).
+For a URDF, yourdfpy reads each link's `<visual>` elements (origin, and a mesh file with its scale, a box, a
 cylinder or a sphere); trimesh reads the mesh files (found relative to the URDF, or through
 `package://`). The visuals of the links a body carries (app/hands/bodies.py) become one mesh in
 the body's frame [m], so each body is one scene node. A mesh that cannot be read (a missing file, a
@@ -23,12 +24,14 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import trimesh
 import yourdfpy
 
 from app.hands.bodies import ProfileBodies
 from app.hands.meshes import hull_of_spheres
+from app.hands.mjcf_tree import body_names, compiled, rotation
 from app.hands.profile import RobotProfile
 
 log = logging.getLogger("app.hands.visuals")
@@ -40,19 +43,64 @@ STAND_IN_RADIUS = 0.007  # [m] the spheres of a stand-in for a mesh that cannot 
 def body_meshes(profile: RobotProfile, bodies: ProfileBodies) -> list[trimesh.Trimesh | None]:
     """One mesh per body (in the body's frame [m], at most MAX_FACES triangles), None for a body
     whose links have no visuals. Never raises for a bad mesh file: a stand-in and a warning instead."""
-    urdf = yourdfpy.URDF.load(str(profile.tree.path), build_scene_graph=False, load_meshes=False)
-    links = {link.name: link for link in urdf.robot.links}
+    visuals = _mjcf_visuals(profile.tree.path) if profile.tree.path.suffix == ".xml" else _urdf_visuals(profile)
     out: list[trimesh.Trimesh | None] = []
     for body in bodies.bodies:
-        parts = []
-        for name, T_body_link in body.links.items():
-            for visual in links[name].visuals if name in links else []:
-                mesh = _visual_mesh(visual, profile, name)
-                if mesh is not None:
-                    T_link_visual = np.eye(4) if visual.origin is None else visual.origin
-                    parts.append(mesh.apply_transform(T_body_link @ T_link_visual))
+        parts = [mesh.copy().apply_transform(T) for name, T in body.links.items() for mesh in visuals.get(name, [])]
         out.append(decimate(_merged(parts), MAX_FACES) if parts else None)
     return out
+
+
+def _urdf_visuals(profile: RobotProfile) -> dict[str, list[trimesh.Trimesh]]:
+    """Each link's URDF `<visual>` shapes in the link's frame [m]."""
+    urdf = yourdfpy.URDF.load(str(profile.tree.path), build_scene_graph=False, load_meshes=False)
+    out: dict[str, list[trimesh.Trimesh]] = {}
+    for link in urdf.robot.links:
+        for visual in link.visuals:
+            mesh = _visual_mesh(visual, profile, link.name)
+            if mesh is not None:
+                out.setdefault(link.name, []).append(
+                    mesh.apply_transform(np.eye(4) if visual.origin is None else visual.origin)
+                )
+    return out
+
+
+def _mjcf_visuals(path: Path) -> dict[str, list[trimesh.Trimesh]]:
+    """Each body's geoms in the body's frame [m], from MuJoCo's compiled model: the visual-only ones
+    (contype = conaffinity = 0) where the model has any, else all."""
+    m = compiled(path)
+    names = body_names(m)
+    visual = (m.geom_contype == 0) & (m.geom_conaffinity == 0)
+    out: dict[str, list[trimesh.Trimesh]] = {}
+    for g in np.flatnonzero(visual) if visual.any() else range(m.ngeom):
+        mesh = _geom_mesh(m, int(g))
+        if mesh is not None:
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = rotation(m.geom_quat[g]), m.geom_pos[g]
+            out.setdefault(names[m.geom_bodyid[g]], []).append(mesh.apply_transform(T))
+    return out
+
+
+def _geom_mesh(m: mujoco.MjModel, g: int) -> trimesh.Trimesh | None:
+    """A geom's shape in its own frame [m] (None for a plane or a height field)."""
+    kind, size = int(m.geom_type[g]), m.geom_size[g]
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        i = m.geom_dataid[g]
+        v, f = m.mesh_vertadr[i], m.mesh_faceadr[i]
+        return trimesh.Trimesh(
+            m.mesh_vert[v : v + m.mesh_vertnum[i]], m.mesh_face[f : f + m.mesh_facenum[i]], process=False
+        )
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return trimesh.creation.box(extents=2.0 * size)
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return trimesh.creation.icosphere(subdivisions=2, radius=size[0])
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return trimesh.creation.icosphere(subdivisions=2).apply_scale(size)
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return trimesh.creation.capsule(height=2.0 * size[1], radius=size[0])
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return trimesh.creation.cylinder(radius=size[0], height=2.0 * size[1])
+    return None
 
 
 def _merged(parts: list[trimesh.Trimesh]) -> trimesh.Trimesh:

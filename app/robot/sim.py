@@ -66,15 +66,16 @@ class HandState:
 
 def _load(model: str | Path) -> tuple[mujoco.MjModel, Path, tuple[str, ...]]:
     """(the MuJoCo model, the file it came from, its command joint names) for an MJCF file path, a
-    D-H hand in hand_models/ (its scene.xml) or a robot profile (its URDF); raises ModelError."""
+    D-H hand in hand_models/ (its scene.xml) or a robot profile (its URDF, or its MJCF as it is); raises ModelError."""
     path = Path(model)
     if path.suffix == ".xml":
         if not path.is_file():
             raise ModelError(f"no MJCF file at {path}")
         return _from_mjcf(path), path, JOINT_NAMES
     robot = load_robot(model)  # names both kinds of hand when there is neither
-    if isinstance(robot, RobotProfile):
-        return urdf_model(robot), robot.tree.path, robot.command_order
+    if isinstance(robot, RobotProfile):  # an MJCF hand runs as its file says (its actuators and gains)
+        model = _from_mjcf(robot.tree.path) if robot.tree.path.suffix == ".xml" else urdf_model(robot)
+        return model, robot.tree.path, robot.command_order
     scene = MODELS_DIR / robot.name / "scene.xml"
     if not scene.is_file():
         raise ModelError(f"no simulated hand {robot.name!r}: {scene} is missing (run `handmap models build`)")
