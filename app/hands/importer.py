@@ -321,7 +321,7 @@ def import_urdf(urdf: Path, name: str | None = None) -> ImportedProfile:
     thumb = max(leaves, key=departure)
     fingers = [leaf for leaf in leaves if leaf != thumb]
     thumb_mean = np.mean([pos[j.child] for j in chains[thumb]] + [pos[thumb]], axis=0)
-    R, notes = _palm_frame(tree, fingers, chains, pos, zero_axes, thumb_mean)
+    R, notes = _palm_frame(fingers, chains, pos, zero_axes, thumb_mean)
     y = R[:, 1]
     side = "right" if thumb_mean @ y < np.mean([base[leaf] @ y for leaf in fingers]) else "left"
     fingers.sort(key=lambda leaf: float(base[leaf] @ y) * (1.0 if side == "right" else -1.0))
@@ -334,8 +334,10 @@ def import_urdf(urdf: Path, name: str | None = None) -> ImportedProfile:
         finger = names[leaf]
         axes = [R.T @ zero_axes[j.name] for j in chains[leaf]]
         motions = [R.T @ hand.tip_motion(flexed, j.name, leaf) for j in chains[leaf]]
-        decide = _thumb_roles if finger == "thumb" else _finger_roles
-        roles = decide(finger, chains[leaf], axes, motions, human, _unit(centre - flexed_pos[leaf]))
+        if finger == "thumb":
+            roles = _thumb_roles(chains[leaf], axes, motions, human, _unit(centre - flexed_pos[leaf]))
+        else:
+            roles = _finger_roles(finger, chains[leaf], axes, motions, human)
         result.roles += roles
         result.chains[finger] = (leaf, _points(chains[leaf], roles, leaf))
     result.decisions = _actuators(tree, hand.own, result.roles)
@@ -343,7 +345,6 @@ def import_urdf(urdf: Path, name: str | None = None) -> ImportedProfile:
 
 
 def _palm_frame(
-    tree: UrdfTree,
     fingers: list[str],
     chains: dict[str, list[UrdfJoint]],
     pos: dict[str, np.ndarray],
@@ -382,12 +383,7 @@ def _palm_frame(
 
 
 def _finger_roles(
-    finger: str,
-    joints: list[UrdfJoint],
-    axes: list[np.ndarray],
-    motions: list[np.ndarray],
-    human: _Human,
-    towards: np.ndarray,
+    finger: str, joints: list[UrdfJoint], axes: list[np.ndarray], motions: list[np.ndarray], human: _Human
 ) -> list[JointRole]:
     """Roles of a finger's movable chain joints (proximal first); axes, motions in the palm frame."""
     flex = [i for i, a in enumerate(axes) if abs(a[1]) >= FLEXION_COS]
@@ -418,7 +414,6 @@ def _finger_roles(
 
 
 def _thumb_roles(
-    finger: str,
     joints: list[UrdfJoint],
     axes: list[np.ndarray],
     motions: list[np.ndarray],
@@ -452,13 +447,14 @@ def _thumb_roles(
                 c, why = match, f"moves the tip out of the palm (cos {match:+.2f} with the human's)"
             guessed = abs(match) < MATCH_MIN and sweep[i] == "abd"
             sign = int(np.sign(c)) or 1
-            out.append(JointRole(finger, joint.name, (f"thumb_{sweep[i]}",), sign, why, joint.limits, guessed))
+            out.append(JointRole("thumb", joint.name, (f"thumb_{sweep[i]}",), sign, why, joint.limits, guessed))
         elif i in flexion:
             humans = tuple(f"thumb_{r}" for r in flexion[i])
             out.append(replace(_flexion_sign(joint, motions[i], towards, human, humans[0]), humans=humans))
         else:
-            why = "held: a proximal joint of its axis family is driven"
-            out.append(JointRole(finger, joint.name, (), 0, why, joint.limits))
+            parallel = any(abs(float(axes[i] @ axes[k])) > PARALLEL for k in [*sweep, *flexion])
+            why = "held: parallel to a driven joint" if parallel else "held: a third joint before the flexion ones"
+            out.append(JointRole("thumb", joint.name, (), 0, why, joint.limits))
     return out
 
 
