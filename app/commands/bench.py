@@ -36,7 +36,7 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--profiles",
         action="store_true",
-        help="instead: golden on every shipped robot profile next to seed_robot, with each one's import time",
+        help="instead: golden on every robot profile found by name next to seed_robot, with each one's import time",
     )
     p.add_argument(
         "--weights",

@@ -169,7 +169,7 @@ def _model_folders() -> list[Path]:
     return list(dict.fromkeys((MODELS_DIR, output_dir("hand_models"))))
 
 
-def _named(name: str) -> Path:
+def model_folder(name: str) -> Path:
     """The first folder `name` in _model_folders() that holds a hand.toml or profile.toml (else the shipped one)."""
     for base in _model_folders():
         if (base / name / "hand.toml").is_file() or (base / name / PROFILE_FILE).is_file():
@@ -187,7 +187,7 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
     default), folder path or profile.toml path; raises ModelError."""
     path = Path(name_or_path)
     if path.suffix != ".toml":
-        path = (path if path.is_dir() else _named(str(name_or_path))) / PROFILE_FILE
+        path = (path if path.is_dir() else model_folder(str(name_or_path))) / PROFILE_FILE
         if not path.is_file():
             raise ModelError(
                 f"no robot profile {str(name_or_path)!r} (looked for {path}); available: "
@@ -200,7 +200,7 @@ def load_robot(name_or_path: str | Path) -> HandModel | RobotProfile:
     """A robot hand by folder name or path: its D-H model (hand.toml, the fast path) where it has one,
     else its robot profile (profile.toml); raises ModelError naming both kinds that exist."""
     path = Path(name_or_path)
-    folder = path if path.is_dir() else _named(str(name_or_path))
+    folder = path if path.is_dir() else model_folder(str(name_or_path))
     if path.name == PROFILE_FILE or (path.suffix != ".toml" and not (folder / "hand.toml").is_file()):
         if path.name == PROFILE_FILE or (folder / PROFILE_FILE).is_file():
             return load_profile(name_or_path)

@@ -14,8 +14,8 @@ hand. A robot given as an MJCF file has no side and is not checked.
 from __future__ import annotations
 
 from app.errors import ConfigError, ModelError
-from app.hands.model import MODELS_DIR, SIDES, HandModel, available_models, load_hand, mirror_files, mirrored, read_toml
-from app.hands.profile import PROFILE_FILE, RobotProfile, available_profiles, load_robot
+from app.hands.model import SIDES, HandModel, available_models, load_hand, mirror_files, mirrored, read_toml
+from app.hands.profile import PROFILE_FILE, RobotProfile, available_profiles, load_robot, model_folder
 
 DEFAULT_HUMAN = {"right": "human_default", "left": "human_default_left"}
 DEFAULT_ROBOT = {"right": "seed_robot", "left": "seed_robot_left"}
@@ -74,6 +74,6 @@ def _matching(flag: str, model: HandModel | RobotProfile, side: str) -> str:
     kind = "human" if flag == "--human" else "robot"
     names = [m.name for m in map(load_hand, available_models()) if m.kind == kind and m.side == side]
     if kind == "robot":
-        profiles = [p for p in available_profiles() if p not in names and not (MODELS_DIR / p / "hand.toml").is_file()]
-        names += [p for p in profiles if read_toml(MODELS_DIR / p / PROFILE_FILE).get("side") == side]
+        profiles = [p for p in available_profiles() if p not in names and not (model_folder(p) / "hand.toml").is_file()]
+        names += [p for p in profiles if read_toml(model_folder(p) / PROFILE_FILE).get("side") == side]
     return f"a {side} {kind} model ({', '.join(names) or 'none ships'}; no mirror image of {model.name} ships)"
