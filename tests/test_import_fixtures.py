@@ -137,6 +137,8 @@ LEAP_LIKE[0] = replace(LEAP_LIKE[0], xyz=(0.09, -0.03, 0.0))
 BASES_Y = (-0.03, -0.01, 0.01, 0.03)  # index, middle, ring, little [m]
 FIXTURES: dict[str, dict[str, list[J]]] = {
     "three_joint_thumb_with_mimics": hand(thumb=thumb(mimic_dip=True)),
+    "two_joint_thumb": hand(thumb=[j for j in thumb(mimic_dip=True) if j.name != "thumb_abd"]),
+    "one_joint_finger": hand(ring=[finger("ring", 0.01, abd=False)[0]]),
     "two_joint_finger_with_linkage": hand(
         index=with_mimic(finger("index", -0.03), "index_dip", "index_pip", 0.7, 0.05)
     ),
@@ -159,6 +161,11 @@ EXPECTED: dict[str, dict[str, dict[str, float]]] = {
         "thumb_abd": {"thumb_abd": -1.0},
         "thumb_pip": {"thumb_pip": round(-1 / 1.64, 4), "thumb_dip": round(-0.8 / 1.64, 4)},
     },
+    "two_joint_thumb": {
+        "thumb_rot": {"thumb_mcp": -1.0},
+        "thumb_pip": {"thumb_pip": round(-1 / 1.64, 4), "thumb_dip": round(-0.8 / 1.64, 4)},
+    },
+    "one_joint_finger": {"ring_mcp": {"ring_mcp": -1.0, "ring_pip": -1.0, "ring_dip": -1.0}},
     "two_joint_finger_with_linkage": {
         "index_pip": {"index_pip": round(-1 / 1.49, 4), "index_dip": round(-0.7 / 1.49, 4)},
         "index_mcp": {"index_mcp": -1.0},
