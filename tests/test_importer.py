@@ -11,13 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.bench.mapping import demo_motion
 from app.cli import main
 from app.errors import ModelError
 from app.hands.check import check_profile
 from app.hands.importer import import_urdf
-from app.hands.model import MODELS_DIR
+from app.hands.model import MODELS_DIR, load_hand
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
 from app.joints import FINGERS, JOINT_NAMES
+from app.mapping.mapper import Mapper
 
 SHIPPED = ("shadow_hand", "allegro_hand", "leap_hand")
 
@@ -120,3 +122,14 @@ def test_the_seed_robot_urdf_imports_with_its_thumb_flexing_the_human_way(tmp_pa
     assert not result.guesses
     (tmp_path / PROFILE_FILE).write_text(result.toml(tmp_path))
     assert all(c.ok for c in check_profile(load_profile(tmp_path)))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_the_imported_profile_maps_the_demo_motions_as_the_shipped_one(name: str, tmp_path: Path) -> None:
+    """Mean D of golden over the demo motions within 2% of the shipped profile's (they differ in rounding)."""
+    shipped = _shipped(name)
+    (tmp_path / PROFILE_FILE).write_text(import_urdf(shipped.tree.path, name="imported").toml(tmp_path))
+    human = load_hand("human_default")
+    theta = demo_motion(human)
+    D = [Mapper(human, p).map_trajectory(theta).D.mean() for p in (shipped, load_profile(tmp_path))]
+    assert abs(D[1] - D[0]) <= 0.02 * D[0], D
