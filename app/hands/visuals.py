@@ -24,14 +24,12 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import trimesh
 import yourdfpy
 
 from app.hands.bodies import ProfileBodies
 from app.hands.meshes import hull_of_spheres
-from app.hands.mjcf_tree import body_names, compiled, rotation
 from app.hands.profile import RobotProfile
 
 log = logging.getLogger("app.hands.visuals")
@@ -43,7 +41,12 @@ STAND_IN_RADIUS = 0.007  # [m] the spheres of a stand-in for a mesh that cannot 
 def body_meshes(profile: RobotProfile, bodies: ProfileBodies) -> list[trimesh.Trimesh | None]:
     """One mesh per body (in the body's frame [m], at most MAX_FACES triangles), None for a body
     whose links have no visuals. Never raises for a bad mesh file: a stand-in and a warning instead."""
-    visuals = _mjcf_visuals(profile.tree.path) if profile.tree.path.suffix == ".xml" else _urdf_visuals(profile)
+    if profile.tree.path.suffix == ".xml":
+        from app.robot.mjcf_hand import geom_meshes  # MuJoCo is loaded for MJCF hands only
+
+        visuals = geom_meshes(profile.tree.path)
+    else:
+        visuals = _urdf_visuals(profile)
     out: list[trimesh.Trimesh | None] = []
     for body in bodies.bodies:
         parts = [mesh.copy().apply_transform(T) for name, T in body.links.items() for mesh in visuals.get(name, [])]
@@ -63,44 +66,6 @@ def _urdf_visuals(profile: RobotProfile) -> dict[str, list[trimesh.Trimesh]]:
                     mesh.apply_transform(np.eye(4) if visual.origin is None else visual.origin)
                 )
     return out
-
-
-def _mjcf_visuals(path: Path) -> dict[str, list[trimesh.Trimesh]]:
-    """Each body's geoms in the body's frame [m], from MuJoCo's compiled model: the visual-only ones
-    (contype = conaffinity = 0) where the model has any, else all."""
-    m = compiled(path)
-    names = body_names(m)
-    visual = (m.geom_contype == 0) & (m.geom_conaffinity == 0)
-    out: dict[str, list[trimesh.Trimesh]] = {}
-    for g in np.flatnonzero(visual) if visual.any() else range(m.ngeom):
-        mesh = _geom_mesh(m, int(g))
-        if mesh is not None:
-            T = np.eye(4)
-            T[:3, :3], T[:3, 3] = rotation(m.geom_quat[g]), m.geom_pos[g]
-            out.setdefault(names[m.geom_bodyid[g]], []).append(mesh.apply_transform(T))
-    return out
-
-
-def _geom_mesh(m: mujoco.MjModel, g: int) -> trimesh.Trimesh | None:
-    """A geom's shape in its own frame [m] (None for a plane or a height field)."""
-    kind, size = int(m.geom_type[g]), m.geom_size[g]
-    if kind == mujoco.mjtGeom.mjGEOM_MESH:
-        i = m.geom_dataid[g]
-        v, f = m.mesh_vertadr[i], m.mesh_faceadr[i]
-        return trimesh.Trimesh(
-            m.mesh_vert[v : v + m.mesh_vertnum[i]], m.mesh_face[f : f + m.mesh_facenum[i]], process=False
-        )
-    if kind == mujoco.mjtGeom.mjGEOM_BOX:
-        return trimesh.creation.box(extents=2.0 * size)
-    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-        return trimesh.creation.icosphere(subdivisions=2, radius=size[0])
-    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-        return trimesh.creation.icosphere(subdivisions=2).apply_scale(size)
-    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        return trimesh.creation.capsule(height=2.0 * size[1], radius=size[0])
-    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
-        return trimesh.creation.cylinder(radius=size[0], height=2.0 * size[1])
-    return None
 
 
 def _merged(parts: list[trimesh.Trimesh]) -> trimesh.Trimesh:

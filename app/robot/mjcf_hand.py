@@ -1,4 +1,4 @@
-"""The kinematic tree of a MuJoCo (MJCF) hand, as the same UrdfTree a URDF gives, read through MuJoCo's compiled model.
+"""An MJCF hand read through MuJoCo's compiled model: its kinematic tree, as the UrdfTree a URDF gives, and its geoms.
 
 Bodies become links (named as the bodies), hinge joints revolute joints (limited: their range, else
 continuous), a body without joints a fixed joint, and joint equality constraints (`<equality><joint
@@ -7,7 +7,8 @@ joint1="follower" joint2="leader" polycoef="a0 a1 ...">`, as MuJoCo Menagerie co
 body's origin gets a link of its own at the joint (`<body>:<joint>`), from which a fixed joint leads
 to the body; several hinges in one body chain that way. A leaf body's sites become fixed links (a
 fingertip site is the tip the importer looks for). Slide and ball joints are refused in one line; a
-free joint (a floating base) is read as fixed. Units: metres and radians.
+free joint (a floating base) is read as fixed. `geom_meshes` gives each body's shapes for drawing.
+Units: metres and radians.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import trimesh
 
 from app.errors import ModelError
 from app.hands.urdf_tree import UrdfJoint, UrdfTree
@@ -100,3 +102,41 @@ def _mimics(m: mujoco.MjModel, joint: list[str], path: Path) -> dict[str, tuple[
         y0, x0 = m.qpos0[m.jnt_qposadr[follower]], m.qpos0[m.jnt_qposadr[leader]]
         out[joint[follower]] = (joint[leader], float(a[1]), float(a[0] + y0 - a[1] * x0))
     return out
+
+
+def geom_meshes(path: Path) -> dict[str, list[trimesh.Trimesh]]:
+    """Each body's geoms in the body's frame [m], from MuJoCo's compiled model: the visual-only ones
+    (contype = conaffinity = 0) where the model has any, else all."""
+    m = compiled(path)
+    names = body_names(m)
+    visual = (m.geom_contype == 0) & (m.geom_conaffinity == 0)
+    out: dict[str, list[trimesh.Trimesh]] = {}
+    for g in np.flatnonzero(visual) if visual.any() else range(m.ngeom):
+        mesh = _geom_mesh(m, int(g))
+        if mesh is not None:
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = rotation(m.geom_quat[g]), m.geom_pos[g]
+            out.setdefault(names[m.geom_bodyid[g]], []).append(mesh.apply_transform(T))
+    return out
+
+
+def _geom_mesh(m: mujoco.MjModel, g: int) -> trimesh.Trimesh | None:
+    """A geom's shape in its own frame [m] (None for a plane or a height field)."""
+    kind, size = int(m.geom_type[g]), m.geom_size[g]
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        i = m.geom_dataid[g]
+        v, f = m.mesh_vertadr[i], m.mesh_faceadr[i]
+        return trimesh.Trimesh(
+            m.mesh_vert[v : v + m.mesh_vertnum[i]], m.mesh_face[f : f + m.mesh_facenum[i]], process=False
+        )
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return trimesh.creation.box(extents=2.0 * size)
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return trimesh.creation.icosphere(subdivisions=2, radius=size[0])
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return trimesh.creation.icosphere(subdivisions=2).apply_scale(size)
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return trimesh.creation.capsule(height=2.0 * size[1], radius=size[0])
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return trimesh.creation.cylinder(radius=size[0], height=2.0 * size[1])
+    return None
