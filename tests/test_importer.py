@@ -1,5 +1,6 @@
-"""`handmap robots import`: the heuristics reproduce the shipped Shadow and Allegro profiles, from
-geometry alone (also with every link and joint renamed at random), and undecided entries are refused."""
+"""`handmap robots import`: the heuristics reproduce the shipped Shadow, Allegro and LEAP profiles, from
+geometry alone (also with every link and joint renamed at random), and every shipped profile passes
+`handmap robots check`."""
 
 from __future__ import annotations
 
@@ -10,13 +11,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.bench.mapping import demo_motion
 from app.cli import main
 from app.errors import ModelError
+from app.hands.check import check_profile
 from app.hands.importer import import_urdf
+from app.hands.model import MODELS_DIR, load_hand
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
 from app.joints import FINGERS, JOINT_NAMES
+from app.mapping.mapper import Mapper
 
-SHIPPED = ("shadow_hand", "allegro_hand")
+SHIPPED = ("shadow_hand", "allegro_hand", "leap_hand")
 
 
 def _shipped(name: str) -> RobotProfile:
@@ -78,19 +83,53 @@ def test_cli_prints_the_decisions_and_writes_a_profile_that_loads(
     assert main(["robots", "import", str(urdf), "-o", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "palm: base_link   side: right" in out and "little: absent" in out
-    assert re.search(r"thumb\s+joint_12.0\s+flexion\s+thumb_mcp\s+-1", out)
+    assert re.search(r"joint_12.0\s+thumb_mcp\s+-1\s+15..80\s+moves the tip across the palm", out)
+    assert "check thumb: ok" in out and "check: passed" in out
     assert f"wrote {tmp_path / PROFILE_FILE}" in out
     assert load_profile(tmp_path).fingers[FINGERS.index("little")] is None
     assert main(["robots", "import", str(urdf), "-o", str(tmp_path)]) == 2  # refuses to overwrite
     assert "pass --force to overwrite it" in capsys.readouterr().err
 
 
-def test_what_cannot_be_decided_is_written_marked_and_refused_at_load(tmp_path: Path) -> None:
+def test_a_three_joint_thumb_imports_loads_and_passes_the_check(tmp_path: Path) -> None:
+    """Allegro with its thumb's joint_13 made fixed: the old importer refused "a thumb with fewer than 4 joints"."""
     urdf = _shipped("allegro_hand").tree.path
     text = re.sub(r'(<joint name="joint_13.0" type=)"revolute"', r'\1"fixed"', urdf.read_text())
     (tmp_path / "three_joint_thumb.urdf").write_text(text)
     result = import_urdf(tmp_path / "three_joint_thumb.urdf")
-    assert [d.kind for d in result.decisions if d.finger == "thumb"] == ["undecided"] * 3
+    thumb = {d.joint: d.source for d in result.decisions if d.finger == "thumb"}
+    expected = {"joint_12.0": "thumb_mcp", "joint_14.0": "thumb_pip", "joint_15.0": "thumb_dip"}
+    assert thumb == {joint: {human: -1.0} for joint, human in expected.items()}
     (tmp_path / PROFILE_FILE).write_text(result.toml(tmp_path))
-    with pytest.raises(ModelError, match=r"hold_deg\.joint_12\.0: left undecided by the importer"):
-        load_profile(tmp_path)
+    assert all(c.ok for c in check_profile(load_profile(tmp_path)))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_profile_passes_the_check(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """LEAP's flexion: the old importer held its MCP flexion at 0 and drove the PIP the wrong way."""
+    _shipped(name)
+    assert main(["robots", "check", name]) == 0
+    out = capsys.readouterr().out
+    assert out.count(": ok: tip") == 4 + (name == "shadow_hand") and out.endswith("check: passed\n")
+
+
+def test_the_seed_robot_urdf_imports_with_its_thumb_flexing_the_human_way(tmp_path: Path) -> None:
+    """The paper's hand as a URDF: symmetric thumb ranges, flexion negative as the human's; the thumb's
+    flexion sign comes from the tip moving towards the palm, not from the range side."""
+    result = import_urdf(MODELS_DIR / "seed_robot" / "seed_robot.urdf", name="imported")
+    sources = {d.joint: d.source for d in result.decisions}
+    assert sources["thumb_pip"] == {"thumb_pip": 1.0} and sources["thumb_dip"] == {"thumb_dip": 1.0}
+    assert not result.guesses
+    (tmp_path / PROFILE_FILE).write_text(result.toml(tmp_path))
+    assert all(c.ok for c in check_profile(load_profile(tmp_path)))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_the_imported_profile_maps_the_demo_motions_as_the_shipped_one(name: str, tmp_path: Path) -> None:
+    """Mean D of golden over the demo motions within 2% of the shipped profile's (they differ in rounding)."""
+    shipped = _shipped(name)
+    (tmp_path / PROFILE_FILE).write_text(import_urdf(shipped.tree.path, name="imported").toml(tmp_path))
+    human = load_hand("human_default")
+    theta = demo_motion(human)
+    D = [Mapper(human, p).map_trajectory(theta).D.mean() for p in (shipped, load_profile(tmp_path))]
+    assert abs(D[1] - D[0]) <= 0.02 * D[0], D

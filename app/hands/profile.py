@@ -7,6 +7,7 @@ import`). Angles in the file are in degrees, lengths come from the URDF (metres)
     name = "allegro_hand"
     description = "Wonik Allegro Hand v4, right"
     urdf = "allegro_hand/allegro_hand_right.urdf"  # relative to this file, else on the robot search path
+                                   # (an MJCF hand: mjcf = "hand.xml" instead)
     palm_link = "base_link"        # feature points are given in this link's frame ...
     palm_rpy_deg = [0, -90, 180]   # ... turned by this rotation (roll, pitch, yaw of handmap's palm
                                    # frame in the palm link: x towards the fingers, y across the palm
@@ -31,9 +32,15 @@ import`). Angles in the file are in degrees, lengths come from the URDF (metres)
     k_bounds = [0.5, 1.5]          # bounds of k (default [0.5, 1.5])
 
 Every command joint is either driven (`[joint.NAME]`) or held (`hold_deg`). URDF `<mimic>` joints take
-no command and no k: they follow their leader (after its clip). A driven joint moves exactly one
-finger's chain, so the mapping problem still splits per finger. A value that starts with "UNDECIDED"
+no command and no k: they follow their leader (after its clip). A driven joint belongs to the first
+finger (thumb, index, middle, ring, little) whose chain it moves; a later finger's chain it moves too
+(through a mimic joint: one actuator spreading several fingers) reads it as that first finger set it,
+so the mapping problem still splits per finger. A value that starts with "UNDECIDED"
 (left by the importer) is refused with its key until a person replaces it.
+
+An MJCF hand (`mjcf = "hand.xml"`, MuJoCo Menagerie layout) is read through MuJoCo's compiled model
+(app/robot/mjcf_hand.py: bodies as links, hinges as joints, joint equality couplings as mimic joints),
+and the simulated robot then runs that MJCF itself, with its own actuators and gains.
 
 The URDF is never copied into the repository: a relative `urdf` is looked up beside the profile,
 then in each folder of `$HANDMAP_ROBOTS` (colon-separated), then in `../shared/robots` seen from the
@@ -52,8 +59,9 @@ import numpy as np
 
 from app.errors import ModelError
 from app.hands.model import MODELS_DIR, SIDES, HandModel, available_models, load_hand, read_toml, rotation_rpy
-from app.hands.urdf_tree import UrdfTree, load_urdf_tree
+from app.hands.urdf_tree import UrdfTree, load_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
+from app.paths import output_dir
 
 PROFILE_FILE = "profile.toml"
 ROBOTS_ENV = "HANDMAP_ROBOTS"
@@ -62,7 +70,7 @@ POINTS = ("base", "mcp", "pip", "dip", "tip")  # the five feature points of a fi
 UNDECIDED = "UNDECIDED"
 DEFAULT_K_BOUNDS = (0.5, 1.5)
 
-_TOP_KEYS = {"name", "description", "urdf", "palm_link", "palm_rpy_deg", "side", "command_order", "hold_deg"}
+_TOP_KEYS = {"name", "description", "urdf", "mjcf", "palm_link", "palm_rpy_deg", "side", "command_order", "hold_deg"}
 _TOP_KEYS |= {"finger", "joint"}
 _FINGER_KEYS = {"chain", "points"}
 _JOINT_KEYS = {"source", "offset_deg", "k_bounds"}
@@ -91,7 +99,7 @@ class DrivenJoint:
     """A robot joint set from the glove: theta_r = clip(k * source @ theta_h + offset, limits).
 
     source: (20,) coefficients over the canonical human joints; offset [rad]; k_bounds (lo, hi);
-    limits (lo, hi) [rad] from the URDF (infinite for a continuous joint); finger: the chain it moves.
+    limits (lo, hi) [rad] from the URDF (infinite for a continuous joint); finger: the first chain it moves.
     """
 
     name: str
@@ -155,16 +163,31 @@ def robot_search_path() -> list[Path]:
     return [*env, Path.cwd() / SHARED_ROBOTS]
 
 
+def _model_folders() -> list[Path]:
+    """Where hand model folders are found by name: the shipped `hand_models/`, then the folder that
+    `handmap robots import` writes into by default (the user cache for an installed package)."""
+    return list(dict.fromkeys((MODELS_DIR, output_dir("hand_models"))))
+
+
+def model_folder(name: str) -> Path:
+    """The first folder `name` in _model_folders() that holds a hand.toml or profile.toml (else the shipped one)."""
+    for base in _model_folders():
+        if (base / name / "hand.toml").is_file() or (base / name / PROFILE_FILE).is_file():
+            return base / name
+    return MODELS_DIR / name
+
+
 def available_profiles() -> list[str]:
-    """Names of the hand model folders that hold a profile.toml."""
-    return sorted(p.parent.name for p in MODELS_DIR.glob(f"*/{PROFILE_FILE}"))
+    """Names of the hand model folders that hold a profile.toml (shipped or imported)."""
+    return sorted({p.parent.name for base in _model_folders() for p in base.glob(f"*/{PROFILE_FILE}")})
 
 
 def load_profile(name_or_path: str | Path) -> RobotProfile:
-    """Load a profile by folder name (`allegro_hand`), folder path or profile.toml path; raises ModelError."""
+    """Load a profile by folder name (`allegro_hand`: shipped, or where `handmap robots import` writes by
+    default), folder path or profile.toml path; raises ModelError."""
     path = Path(name_or_path)
     if path.suffix != ".toml":
-        path = path / PROFILE_FILE if path.is_dir() else MODELS_DIR / str(name_or_path) / PROFILE_FILE
+        path = (path if path.is_dir() else model_folder(str(name_or_path))) / PROFILE_FILE
         if not path.is_file():
             raise ModelError(
                 f"no robot profile {str(name_or_path)!r} (looked for {path}); available: "
@@ -177,7 +200,7 @@ def load_robot(name_or_path: str | Path) -> HandModel | RobotProfile:
     """A robot hand by folder name or path: its D-H model (hand.toml, the fast path) where it has one,
     else its robot profile (profile.toml); raises ModelError naming both kinds that exist."""
     path = Path(name_or_path)
-    folder = path if path.is_dir() else MODELS_DIR / str(name_or_path)
+    folder = path if path.is_dir() else model_folder(str(name_or_path))
     if path.name == PROFILE_FILE or (path.suffix != ".toml" and not (folder / "hand.toml").is_file()):
         if path.name == PROFILE_FILE or (folder / PROFILE_FILE).is_file():
             return load_profile(name_or_path)
@@ -221,10 +244,10 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
             raise fail(found[0], f"left undecided by the importer ({found[1]}): edit it before use")
         if key not in _TOP_KEYS:
             raise fail(key, f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
-    for key in ("name", "description", "urdf", "palm_link", "side"):
+    for key in ("name", "description", "palm_link", "side"):
         if not isinstance(data.get(key), str):
             raise fail(key, "missing or not a string")
-    tree = load_urdf_tree(_resolve_urdf(data["urdf"], path, fail))
+    tree = load_tree(_hand_file(data, path, fail))
     if data["palm_link"] not in tree.links:
         raise fail("palm_link", f"no link {data['palm_link']!r} in {tree.path}; links: {', '.join(tree.links)}")
     if data["side"] not in SIDES:
@@ -274,14 +297,23 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
     )
 
 
-def _resolve_urdf(urdf: str, path: Path, fail: Any) -> Path:
-    candidates = [path.parent / urdf] + [folder / urdf for folder in robot_search_path()]
+def _hand_file(data: dict[str, Any], path: Path, fail: Any) -> Path:
+    """The profile's hand file, `urdf` (a URDF) or `mjcf` (an MJCF .xml), found as the module docstring says."""
+    keys = [key for key in ("urdf", "mjcf") if key in data]
+    if len(keys) != 1:
+        raise fail("urdf", 'give the hand\'s file once: urdf = "hand.urdf" or mjcf = "hand.xml"')
+    key, name = keys[0], data[keys[0]]
+    if not isinstance(name, str):
+        raise fail(key, "not a string")
+    if (key == "mjcf") != name.endswith(".xml"):
+        raise fail(key, f"{name!r}: an MJCF file ends in .xml and goes under mjcf, a URDF under urdf")
+    candidates = [path.parent / name] + [folder / name for folder in robot_search_path()]
     for candidate in candidates:
         if candidate.is_file():
             return candidate.resolve()
     raise fail(
-        "urdf",
-        f"{urdf!r} not found; looked in {', '.join(str(c.parent) for c in candidates)} "
+        key,
+        f"{name!r} not found; looked in {', '.join(str(c.parent) for c in candidates)} "
         f"(give a path relative to the profile, or add the folder holding it to ${ROBOTS_ENV})",
     )
 
@@ -368,9 +400,8 @@ def _driven(name: str, table: Any, tree: UrdfTree, fingers: list[str], fail: Any
     for k in table:
         if k not in _JOINT_KEYS:
             raise fail(f".{k}", f"unknown key; valid keys: {', '.join(sorted(_JOINT_KEYS))}")
-    if len(fingers) != 1:
-        detail = f"it moves the chains of {', '.join(fingers)}" if fingers else "no finger chain passes through it"
-        raise fail("", f"a driven joint moves exactly one finger's chain; {detail}: hold it (hold_deg) instead")
+    if not fingers:
+        raise fail("", "no finger chain passes through it: hold it (hold_deg) instead")
     terms = table.get("source")
     if not isinstance(terms, dict) or not terms:
         example = f"{{ {JOINT_NAMES[5]} = -1.0 }}"

@@ -1,6 +1,7 @@
-"""The visual meshes of a robot profile's bodies, read from its URDF, merged per body and decimated.
+"""The visual meshes of a robot profile's bodies, read from its URDF or MJCF, merged per body and decimated.
 
-yourdfpy reads each link's `<visual>` elements (origin, and a mesh file with its scale, a box, a
+An MJCF hand's geoms come from MuJoCo's compiled model (meshes, boxes, spheres, capsules, cylinders).
+For a URDF, yourdfpy reads each link's `<visual>` elements (origin, and a mesh file with its scale, a box, a
 cylinder or a sphere); trimesh reads the mesh files (found relative to the URDF, or through
 `package://`). The visuals of the links a body carries (app/hands/bodies.py) become one mesh in
 the body's frame [m], so each body is one scene node. A mesh that cannot be read (a missing file, a
@@ -40,18 +41,30 @@ STAND_IN_RADIUS = 0.007  # [m] the spheres of a stand-in for a mesh that cannot 
 def body_meshes(profile: RobotProfile, bodies: ProfileBodies) -> list[trimesh.Trimesh | None]:
     """One mesh per body (in the body's frame [m], at most MAX_FACES triangles), None for a body
     whose links have no visuals. Never raises for a bad mesh file: a stand-in and a warning instead."""
-    urdf = yourdfpy.URDF.load(str(profile.tree.path), build_scene_graph=False, load_meshes=False)
-    links = {link.name: link for link in urdf.robot.links}
+    if profile.tree.path.suffix == ".xml":
+        from app.robot.mjcf_hand import geom_meshes  # MuJoCo is loaded for MJCF hands only
+
+        visuals = geom_meshes(profile.tree.path)
+    else:
+        visuals = _urdf_visuals(profile)
     out: list[trimesh.Trimesh | None] = []
     for body in bodies.bodies:
-        parts = []
-        for name, T_body_link in body.links.items():
-            for visual in links[name].visuals if name in links else []:
-                mesh = _visual_mesh(visual, profile, name)
-                if mesh is not None:
-                    T_link_visual = np.eye(4) if visual.origin is None else visual.origin
-                    parts.append(mesh.apply_transform(T_body_link @ T_link_visual))
+        parts = [mesh.copy().apply_transform(T) for name, T in body.links.items() for mesh in visuals.get(name, [])]
         out.append(decimate(_merged(parts), MAX_FACES) if parts else None)
+    return out
+
+
+def _urdf_visuals(profile: RobotProfile) -> dict[str, list[trimesh.Trimesh]]:
+    """Each link's URDF `<visual>` shapes in the link's frame [m]."""
+    urdf = yourdfpy.URDF.load(str(profile.tree.path), build_scene_graph=False, load_meshes=False)
+    out: dict[str, list[trimesh.Trimesh]] = {}
+    for link in urdf.robot.links:
+        for visual in link.visuals:
+            mesh = _visual_mesh(visual, profile, link.name)
+            if mesh is not None:
+                out.setdefault(link.name, []).append(
+                    mesh.apply_transform(np.eye(4) if visual.origin is None else visual.origin)
+                )
     return out
 
 
