@@ -51,6 +51,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "serve": ("app.commands.serve", "dashboard + mapper for an external glove and robot; prints the URL"),
     "record": ("app.commands.record", "record one hand's Zenoh streams into an MCAP file (JointState, metrics)"),
+    "recording": ("app.commands.recording", "work on MCAP recordings: `repair FILE` completes one a crash cut short"),
 }
 
 

@@ -1,9 +1,11 @@
 """MCAP recordings (app/recording/): a real demo stack over real Zenoh recorded to MCAP, read back by
 independent readers (the `mcap` reader with mcap-ros2-support's decoder; rosbags parsing the schema
-text), re-mapped by `handmap map` to the live run's k, and bad files refused with one clear line."""
+text), re-mapped by `handmap map` to the live run's k, and bad files refused with one clear line;
+recordings whose recorder (`handmap record`, the demo's Record) was SIGKILLed, read and repaired."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import re
@@ -14,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_util import running, script, wait_for_line
-from dashboard_util import demo_stack, observer_of
-from deadlines import deadline_s, wait_until
+from cli_util import running, script, url_in, wait_for_line
+from dashboard_util import PAGE_TIMEOUT_S, VIEWPORT, click_until, demo_stack, fair_browsers, observer_of, pump
+from deadlines import COLD_START_S, deadline_s, wait_until
+from mcap.records import Message
 from node_util import JointSender, recording
 from zenoh_util import endpoint, free_port, session_pair
 
@@ -189,6 +192,107 @@ def test_garbage_on_a_recorded_key_is_counted_not_written(tmp_path):
     assert all(np.array_equal(r[3].position, posture) for r in rows)
 
 
+# ------------------------------------------------------------------- a recorder killed mid-recording
+
+
+def _on_disk(path: Path) -> tuple[list, list]:
+    """The complete chunks and the messages in them of an MCAP file being written or cut short, read by
+    mcap's own stream reader (which raises EndOfFile at a torn record)."""
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    chunks: list = []
+    if path.exists():
+        with path.open("rb") as fh, contextlib.suppress(EndOfFile):
+            chunks.extend(r for r in StreamReader(fh, emit_chunks=True).records if isinstance(r, Chunk))
+    messages = [r for c in chunks for r in breakup_chunk(c) if isinstance(r, Message)]
+    return chunks, messages
+
+
+def _repaired(path: Path) -> list:
+    """A SIGKILLed recording: `mcap`'s standard reader refuses it; every chunk spans at most a second of
+    log time (closed on time, not at 1 MiB); `handmap recording repair` writes a complete copy that the
+    standard reader reads whole, every message of the complete chunks as it was. Returns them
+    [(channel, message)], in file order."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    with path.open("rb") as fh, pytest.raises(McapError):
+        list(make_reader(fh).iter_messages(log_time_order=False))
+    chunks, before = _on_disk(path)
+    spans = [(c.message_end_time - c.message_start_time) / 1e9 for c in chunks]
+    assert len(chunks) >= 4 and max(spans) <= deadline_s(1.0), spans
+    run = _handmap("recording", "repair", str(path))
+    assert run.returncode == 0, run.stderr
+    repaired = path.with_name(f"{path.stem}-repaired.mcap")
+    assert f"-> {repaired}: kept {len(before)} messages" in run.stdout, run.stdout
+    with repaired.open("rb") as fh:
+        reader = make_reader(fh)
+        assert reader.get_summary().statistics.message_count == len(before)
+        kept = [(c, m) for _, c, m in reader.iter_messages(log_time_order=False)]
+    assert [(m.channel_id, m.log_time, m.sequence, m.data) for _, m in kept] == [
+        (m.channel_id, m.log_time, m.sequence, m.data) for m in before
+    ]
+    again = _handmap("recording", "repair", str(path))
+    assert again.returncode == 2 and "exists; recordings are never overwritten" in again.stderr
+    return kept
+
+
+def test_a_killed_handmap_record_loses_only_its_open_chunk_and_repair_completes_it(stack, tmp_path):
+    path = tmp_path / "killed.mcap"
+    argv = [script("handmap"), "record", "--connect", stack.endpoint, "-o", str(path)]
+    with observer_of(stack) as observer, recording(observer, KEYS.glove_joints) as live:
+        with running(argv, cwd=tmp_path) as (proc, lines):
+            assert wait_until(lambda: len(_on_disk(path)[0]) >= 4, timeout=60, step=0.1), "".join(lines[-20:])
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(deadline_s(10))
+        sent = [decode_joints(p).seq for _, p in live.raw(KEYS.glove_joints)]
+    kept = _repaired(path)
+    seqs = [m.sequence for c, m in kept if c.topic == topic_of(KEYS.glove_joints)]
+    assert seqs == [q for q in sent if seqs[0] <= q <= seqs[-1]]  # nothing lost before the open chunk
+
+    # handmap map and glove --replay read the file as it was left, as they read the repaired copy
+    maps = [
+        _handmap("map", str(f), "-o", str(tmp_path / f"{f.stem}.csv"))
+        for f in (path, tmp_path / "killed-repaired.mcap")
+    ]
+    assert [m.returncode for m in maps] == [0, 0], maps[0].stderr + maps[1].stderr
+    assert "cut short" in maps[0].stderr and "cut short" not in maps[1].stderr
+    assert (tmp_path / "killed.csv").read_text() == (tmp_path / "killed-repaired.csv").read_text()
+    replay = _handmap("glove", "--replay", str(path), "--speed", "20", "--connect", endpoint(free_port()))
+    assert replay.returncode == 0 and "cut short" in replay.stderr, replay.stderr
+
+
+def test_a_demo_killed_while_recording_leaves_a_file_repair_completes(browser, tmp_path):
+    from app.dashboard.browser import open_dashboard
+
+    recordings = tmp_path / "recordings"
+    argv = [script("handmap"), "demo", "--port", str(free_port()), "--listen", endpoint(free_port()),
+            "--no-passcode", "--recordings", str(recordings)]  # fmt: skip
+    with running(argv, cwd=tmp_path) as (proc, lines):
+        url = url_in(wait_for_line(proc, lines, "dashboard at http://", deadline_s(COLD_START_S)))
+        fair_browsers()
+        client = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
+        try:
+            client.page.get_by_role("tab", name="Record").click()
+            record = client.page.get_by_role("button", name="Record", exact=True)
+            assert click_until(client.page, record, lambda: any(recordings.glob("*.mcap")))
+
+            def four_chunks() -> bool:
+                files = list(recordings.glob("*.mcap"))
+                return len(files) == 1 and len(_on_disk(files[0])[0]) >= 4
+
+            assert pump(client.page, four_chunks, timeout=120), "".join(lines[-20:])
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(deadline_s(10))
+        finally:
+            client.page.context.close()
+    (path,) = recordings.glob("*.mcap")
+    kept = _repaired(path)
+    assert {c.topic for c, _ in kept} == {topic_of(k) for k in (*STREAMS, KEYS.mapper_metrics)}
+
+
 def _joint_state_file(path: Path, topic: str, names: tuple[str, ...]) -> None:
     """An MCAP file of one JointState message on topic, written by the mcap package alone."""
     from mcap.writer import Writer
@@ -203,39 +307,24 @@ def _joint_state_file(path: Path, topic: str, names: tuple[str, ...]) -> None:
         writer.finish()
 
 
-def _truncated(source: Path, path: Path) -> None:
-    data = source.read_bytes()
-    path.write_bytes(data[: len(data) // 2])
-
-
 BAD_FILES = [
     ("no-glove.mcap", "no glove topic; a handmap recording has one, /<prefix>/<hand>/glove/joints"),
     ("other-joints.mcap", "joints a, b are not the 20 canonical ones, each once (thumb_abd, thumb_mcp, ..."),
-    ("truncated.mcap", "not a complete MCAP recording"),
+    ("not-mcap.mcap", "not a readable MCAP file (InvalidMagic"),
     ("trajectory.txt", "unknown trajectory format '.txt'; give a trajectory CSV (.csv"),
 ]
 
 
 @pytest.mark.parametrize(("name", "expected"), BAD_FILES)
 @pytest.mark.parametrize("command", ["map", "glove --replay"])
-def test_bad_recordings_get_one_clear_line(stack, tmp_path, name, expected, command):
+def test_bad_recordings_get_one_clear_line(tmp_path, name, expected, command):
     path = tmp_path / name
     if name == "no-glove.mcap":
         _joint_state_file(path, "/joint_states", JOINT_NAMES)  # a ROS 2 driver's topic, not handmap's
     elif name == "other-joints.mcap":
         _joint_state_file(path, "/handmap/right/glove/joints", ("a", "b"))
-    elif name == "truncated.mcap":
-        whole = tmp_path / "whole.mcap"
-        with observer_of(stack) as observer:
-            recorder = StreamRecorder(observer, KEYS, JOINT_NAMES, whole.open("xb")).start()
-
-            def some() -> bool:
-                recorder.flush()
-                return recorder.status().messages >= 200
-
-            assert wait_until(some, timeout=60, step=0.05)
-            recorder.stop()
-        _truncated(whole, path)
+    elif name == "not-mcap.mcap":
+        path.write_bytes(b"t,thumb_abd\n" * 100)
     else:
         path.write_text("t," + ",".join(JOINT_NAMES) + "\n0" + ",0" * 20 + "\n")
     if command == "map":

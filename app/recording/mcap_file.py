@@ -19,13 +19,15 @@ has no seq of its own); a JointState's header stamp is the sender's stamp too.
 Reading: `glove_trajectory` gives every glove sample (what `handmap glove --replay` sends again);
 `mapped_trajectory` gives the glove samples the mapper mapped, found through the seq and glove stamp
 of each metrics cycle, with the first cycle's k as the warm start of the rest (what `handmap map`
-maps, so that the same settings reproduce the live run's k). A file that is not a complete MCAP
-(a truncated one: its recorder was killed) or has no glove topic is refused naming what is wrong.
+maps, so that the same settings reproduce the live run's k). A file cut short (its recorder was
+killed: no summary) is read up to its last complete chunk (app/recording/repair.py), its loss logged;
+a file that is not MCAP, is damaged or has no glove topic is refused naming what is wrong.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +39,7 @@ import numpy as np
 from app.errors import TrajectoryFileError
 from app.joints import JOINT_NAMES
 from app.mapping.metrics import MetricsCycle, MetricsStatus
+from app.recording.repair import RecordScan
 from app.ros2 import messages
 from app.ros2.messages import JOINT_STATE, RosPayloadError
 from app.transport.keys import Keys
@@ -45,6 +48,7 @@ ROS_DISTRO = "jazzy"  # the type store app/ros2/messages.py takes its definition
 METRICS_SCHEMA = "handmap/MapperMetrics"
 GLOVE, COMMAND, STATE, METRICS = "glove/joints", "robot/command", "robot/state", "mapper/metrics"
 JOINT_STREAMS = (GLOVE, COMMAND, STATE)  # the streams recorded as JointState, below `<prefix>/<hand>/`
+log = logging.getLogger("app.recording")
 _SEQUENCE_MOD = 2**32
 _NS = 1_000_000_000
 
@@ -150,6 +154,11 @@ class McapRecordingWriter:
         self._writer.add_message(self._channels[stream], log_ns, payload, publish_ns, seq % _SEQUENCE_MOD)
         self.counts[self._topic(stream)] += 1
 
+    def flush(self) -> None:
+        """Close the open chunk (if it holds a message) and hand everything written to the OS: a crash
+        after this loses none of it."""
+        self._writer.flush()
+
     def close(self) -> None:
         """Write the summary (statistics, indexes) and close the file."""
         self._writer.finish()
@@ -198,46 +207,50 @@ class McapRecording:
 
 
 def read_recording(path: str | Path) -> McapRecording:
-    """Every JointState and metrics message of an MCAP file; raises TrajectoryFileError naming the file and
-    what is wrong (not MCAP, truncated, a message that does not decode, joint names that change)."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    """Every JointState and metrics message of an MCAP file, also of one cut short (its recorder was killed:
+    no summary; the messages of its complete chunks are read, the loss logged once); raises
+    TrajectoryFileError naming the file and what is wrong (not MCAP, damaged, a message that does not
+    decode, joint names that change)."""
+    from mcap.records import Channel, Message, Schema
 
     path = Path(path)
     states: dict[str, list[tuple[int, int, np.ndarray]]] = {}
     names: dict[str, tuple[str, ...]] = {}
     metrics: list[dict[str, Any]] = []
     seen: dict[str, int] = {}  # messages read per topic
-    try:
-        with path.open("rb") as fh:
-            reader = make_reader(fh)
-            for schema, channel, message in reader.iter_messages(log_time_order=False):
-                topic = channel.topic
-                kind = (schema.name if schema is not None else "", channel.message_encoding)
-                if kind not in ((JOINT_STATE, "cdr"), (METRICS_SCHEMA, "json")):
-                    continue  # another program's channel
-                seen[topic] = seen.get(topic, 0) + 1
-                where = f"{path}: {topic}: message {seen[topic]}"
-                try:
-                    if kind[0] == METRICS_SCHEMA:
-                        metrics.append(json.loads(message.data))
-                        continue
-                    sample = messages.decode_joint_state(message.data)
-                except (RosPayloadError, ValueError) as e:
-                    raise TrajectoryFileError(f"{where} does not decode: {e}") from None
-                if names.setdefault(topic, sample.names) != sample.names:
-                    raise TrajectoryFileError(
-                        f"{where} names other joints ({', '.join(sample.names[:3])}, ...) than the first "
-                        f"({', '.join(names[topic][:3])}, ...); one joint list per topic"
-                    )
-                states.setdefault(topic, []).append((sample.stamp_ns, message.sequence, sample.positions))
-    except OSError as e:
-        raise TrajectoryFileError(f"{path}: cannot read: {e.strerror}") from None
-    except (McapError, EOFError, ValueError, KeyError) as e:  # what the mcap reader raises on a broken file
-        raise TrajectoryFileError(
-            f"{path}: not a complete MCAP recording ({type(e).__name__}: {e}); a recording whose recorder was "
-            "killed ends early: `mcap recover` (the MCAP command line) rescues its complete chunks"
-        ) from None
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, tuple[str, tuple[str, str]]] = {}  # id -> topic, (schema name, message encoding)
+    scan = RecordScan(path)
+    for record in scan:
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            schema = schemas.get(record.schema_id)
+            channels[record.id] = (record.topic, (schema.name if schema else "", record.message_encoding))
+        elif isinstance(record, Message) and record.channel_id in channels:
+            topic, kind = channels[record.channel_id]
+            if kind not in ((JOINT_STATE, "cdr"), (METRICS_SCHEMA, "json")):
+                continue  # another program's channel
+            seen[topic] = seen.get(topic, 0) + 1
+            where = f"{path}: {topic}: message {seen[topic]}"
+            try:
+                if kind[0] == METRICS_SCHEMA:
+                    metrics.append(json.loads(record.data))
+                    continue
+                sample = messages.decode_joint_state(record.data)
+            except (RosPayloadError, ValueError) as e:
+                raise TrajectoryFileError(f"{where} does not decode: {e}") from None
+            if names.setdefault(topic, sample.names) != sample.names:
+                raise TrajectoryFileError(
+                    f"{where} names other joints ({', '.join(sample.names[:3])}, ...) than the first "
+                    f"({', '.join(names[topic][:3])}, ...); one joint list per topic"
+                )
+            states.setdefault(topic, []).append((sample.stamp_ns, record.sequence, sample.positions))
+    if not scan.complete:
+        log.warning(
+            "%s: %s: read the %d messages before it; `handmap recording repair %s` writes a complete copy",
+            path, scan.describe_end(), sum(seen.values()), path,
+        )  # fmt: skip
     series = {
         topic: JointSeries(
             names[topic],

@@ -1,7 +1,7 @@
 """Recording one hand's Zenoh streams into an MCAP file (layout: app/recording/mcap_file.py).
 
     recorder = StreamRecorder(session, keys, robot_joints, open("rec.mcap", "xb")).start()
-    recorder.flush()              # now and then: writes what has arrived
+    recorder.flush()              # often (10 Hz or more): writes what has arrived
     summary = recorder.stop()     # writes the rest and the file's summary
 
 It subscribes to `<prefix>/<hand>/**` (Keys.everything) and records glove/joints, robot/command,
@@ -11,6 +11,9 @@ receive time) to a bounded queue; `flush` decodes and writes on the caller's thr
 tick, the record command's loop). A payload that does not decode as its stream's message (the JSON
 codec's rules; the robot's own joints on robot/*) is counted per topic and logged at a limited rate,
 never written; a full queue (flushes stopped for MAX_PENDING messages) drops the oldest, counted.
+A flush closes the open MCAP chunk once it is CHUNK_S old and hands it to the OS, so a recorder
+killed mid-recording leaves a file whose complete chunks hold all but its last CHUNK_S (plus one
+flush period); `handmap recording repair` makes it complete (app/recording/repair.py).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from app.transport.ratelimit import RejectLog
 log = logging.getLogger("app.recording")
 
 MAX_PENDING = 200_000  # messages held between two flushes before the oldest are dropped (and counted)
+CHUNK_S = 0.5  # a flush closes the open chunk once it is this old [s]: what a crash of the recorder loses
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,7 @@ class StreamRecorder:
         self._reject_log = RejectLog(log, f"{keys.everything} messages recorded")
         self._first_ns: int | None = None
         self._last_ns = 0
+        self._chunk_opened = time.monotonic()
         self._subscriber: Any = None
         self._closed = False
 
@@ -106,6 +111,9 @@ class StreamRecorder:
         with self._lock:
             if not self._closed:
                 self._write_pending()
+                if time.monotonic() - self._chunk_opened >= CHUNK_S:
+                    self._writer.flush()
+                    self._chunk_opened = time.monotonic()
 
     def _write_pending(self) -> None:
         while self._pending:
