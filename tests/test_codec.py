@@ -202,7 +202,11 @@ def test_every_rejection_reason(payload: bytes, reason: Reject) -> None:
 
 
 def test_the_table_covers_every_reason() -> None:
-    ros2_only = {Reject.NOT_CDR, Reject.NO_ATTACHMENT}  # a ROS 2 sample's own: tests/test_ros2.py
+    ros2_only = {
+        Reject.NOT_CDR,
+        Reject.NO_ATTACHMENT,
+        Reject.OLD_RMW_ZENOH_ATTACHMENT,
+    }  # a ROS 2 sample's own: tests/test_ros2.py
     assert {r for _, r in REJECTIONS} == set(Reject) - ros2_only
 
 

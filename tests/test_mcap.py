@@ -95,7 +95,16 @@ def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(stack, tmp_pa
         assert (schema.name, schema.encoding, channel.message_encoding) == (JOINT_STATE, "ros2msg", "cdr")
         assert schema.data.decode() == message_definition(JOINT_STATE)
         assert channel.metadata["topic_type_hash"] == type_hash(JOINT_STATE)
-        assert "history: keep_last" in channel.metadata["offered_qos_profiles"]
+        assert schema.data.decode().count("\nMSG: ") == 2  # rosbag2's headings, the full names:
+        assert (
+            "\nMSG: std_msgs/msg/Header\n" in schema.data.decode()
+            and "MSG: builtin_interfaces/msg/Time" in schema.data.decode()
+        )
+        qos = channel.metadata["offered_qos_profiles"]  # what the graph's tokens announce: reliable, keep last 10
+        assert all(
+            f"\n  {policy}\n" in qos for policy in ("depth: 10", "reliability: reliable", "durability: volatile")
+        )
+        assert qos.startswith("- history: keep_last\n")
         for _, _, message, state in rows:
             m = sent[message.sequence]
             assert tuple(state.name) == JOINT_NAMES  # seed_robot: the canonical 20 on robot/* too

@@ -10,6 +10,7 @@ with zenoh.ext's serializer (the one rmw_zenoh_cpp uses). Topology as ROS 2 runs
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 from collections.abc import Iterator
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import xxhash
 import zenoh
 from conftest import random_postures
 from deadlines import wait_until
@@ -105,6 +107,12 @@ def joint_state(names: list[str], positions: np.ndarray, stamp_ns: int = 0) -> b
 
 def attachment(seq: int, gid: bytes = bytes(range(16))) -> bytes:
     return z_serialize((Int64(seq), Int64(time.time_ns()), gid)).to_bytes()
+
+
+def old_attachment(seq: int) -> bytes:
+    """rmw_zenoh_cpp 0.2.0-0.2.3's attachment: each field after its name, through Zenoh's serializer (77 bytes)."""
+    fields = ("sequence_number", Int64(seq), "source_timestamp", Int64(time.time_ns()), "source_gid", bytes(16))
+    return z_serialize(fields).to_bytes()
 
 
 def read_attachment(data: bytes) -> tuple[int, int, bytes]:
@@ -233,7 +241,10 @@ def test_an_rmw_zenoh_participant_sees_the_mapper_and_drives_it(human: HandModel
     assert all(abs(a[1] - time.time_ns()) < 600e9 for a in attachments) and len({a[2] for a in attachments}) == 1
 
 
-def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_carries_on(human: HandModel) -> None:
+def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_carries_on(
+    human: HandModel, caplog: pytest.LogCaptureFixture
+) -> None:
+    caplog.set_level(logging.WARNING, logger="app.ros2")
     posture = random_postures(human, 1, seed=8)[0]
     names = list(JOINT_NAMES)
     with ros_graph(0) as (participant, node_session):
@@ -250,6 +261,7 @@ def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_c
                 "not_cdr": [(b"\x00\x01\x00\x00" + b"\xff" * 40, attachment(seq + 2)), (b"{}", attachment(seq + 3))],
                 "unknown_name": [(joint_state(["index_pp", *names[1:]], posture), attachment(seq + 4))],
                 "not_finite": [(joint_state(names, np.full(20, np.nan)), attachment(seq + 5))],
+                "old_rmw_zenoh_attachment": [(good, old_attachment(seq + 6)), (good, old_attachment(seq + 7))],
             }
             for samples in bad.values():
                 for payload, extra in samples:
@@ -258,12 +270,15 @@ def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_c
             def rejected() -> dict[str, int]:
                 return node.counters()["glove"]["rejected_by_reason"]
 
-            assert wait_until(lambda: sum(rejected().values()) == 6, timeout=10), rejected()
+            assert wait_until(lambda: sum(rejected().values()) == 8, timeout=10), rejected()
             n = len(participant.samples(key))
-            glove.put(joint_state(names, posture), attachment=attachment(seq + 6))
+            glove.put(joint_state(names, posture), attachment=attachment(seq + 8))
             assert wait_until(lambda: len(participant.samples(key)) > n, timeout=10), "no command after the bad ones"
             assert node.running
     assert rejected() == {reason: len(samples) for reason, samples in bad.items()}
+    old = [m for r in caplog.records if (m := r.getMessage()).startswith("ros2: ") and "0.2.0-0.2.3" in m]
+    assert len(old) == 1 and "rmw_zenoh_cpp 0.2.4 or later" in old[0], old  # once, naming the version needed
+    # (beside the rate-limited lines of every rejection)
 
 
 def test_the_robot_takes_ros_commands_and_publishes_its_state_as_joint_state(robot: HandModel) -> None:
@@ -294,17 +309,30 @@ def test_the_glove_publishes_a_joint_state_of_the_canonical_joints(human: HandMo
     with ros_graph(3) as (participant, node_session):
         key = data_key(3, "/joint_states")
         participant.tap(key)
-        config = GloveConfig(rate_hz=50.0, keys=Keys(), ros2=RosConfig(domain_id=3))
-        with GloveNode(config, node_session):
+        config = GloveConfig(rate_hz=50.0, keys=Keys(), ros2=RosConfig(domain_id=3), duration_s=1.0)
+        with GloveNode(config, node_session) as glove:
             assert wait_until(lambda: len(participant.samples(key)) >= 10, timeout=20)
+            publishers = [t for t in participant.tokens_of_all() if t["kind"] == "MP"]
+
+            # a stream that ends sends its last pose again through a blocking twin of the same ROS publisher
+            def last_sent() -> bool:  # its sequence number is the count of samples the node published
+                numbers = [read_attachment(extra)[0] for _, _, extra in participant.samples(key) if extra]
+                return not glove.status().running and max(numbers) == glove.status().published
+
+            assert wait_until(last_sent, timeout=20), glove.status()
             samples = participant.samples(key)
+    (token,) = [t for t in publishers if t["topic"] == "%joint_states"]  # one ROS publisher per topic and node
+    token_key = "/".join(["@ros2_lv", *(token[f] for f in TOKEN_FIELDS)])
+    digest = xxhash.xxh3_128_digest(token_key.encode())  # canonical: the high half, then the low, big endian
+    rmw_zenoh_gid = digest[8:][::-1] + digest[:8][::-1]  # rmw_zenoh: the low half, then the high, little endian
+    assert {read_attachment(extra)[2] for _, _, extra in samples if extra is not None} == {rmw_zenoh_gid}
     states = [decode_joint_state(payload) for _, payload, _ in samples]
     assert all(list(s.name) == list(JOINT_NAMES) for s in states)
     position = np.array([s.position for s in states])
     assert np.all(position >= human.limits[:, 0] - 1e-9) and np.all(position <= human.limits[:, 1] + 1e-9)
     seqs = [read_attachment(extra)[0] for _, _, extra in samples if extra is not None]
     # every sample has its attachment, seq in order (the glove's stream drops, newest wins: a starved link may lose one)
-    assert len(seqs) == len(samples) and np.all(np.diff(seqs) > 0), seqs
+    assert len(seqs) == len(samples) and np.all(np.diff(seqs) > 0), seqs  # also the last, from the twin
 
 
 def test_the_ros2_options_reach_the_mapper_child_and_bad_ones_are_named(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -296,8 +296,8 @@ class GloveNode(Node):
         else:
             where = ros.topic(ros.glove_topic, keys.hand)
             participant = RosParticipant(session, ros.node_name("glove", keys.hand))
-            self._publisher = participant.publisher(where, JOINT_STATE, GLOVE)
-            self._closing = participant.publisher(where, JOINT_STATE, GLOVE_CLOSING)
+            self._publisher = participant.publisher(where, JOINT_STATE, GLOVE, GLOVE_CLOSING)
+            self._closing = self._publisher.closing
             handles = [participant]
         log.info("glove: publishing %s at %g Hz on %s", self._source.name, self._rate_hz, where)
         return handles

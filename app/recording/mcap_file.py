@@ -42,6 +42,7 @@ from app.mapping.metrics import MetricsCycle, MetricsStatus
 from app.recording.repair import RecordScan
 from app.ros2 import messages
 from app.ros2.messages import JOINT_STATE, RosPayloadError
+from app.ros2.rmw_zenoh import DEFAULT_QOS, RosQos
 from app.transport.keys import Keys
 
 ROS_DISTRO = "jazzy"  # the type store app/ros2/messages.py takes its definitions and hashes from
@@ -53,10 +54,10 @@ _SEQUENCE_MOD = 2**32
 _NS = 1_000_000_000
 
 # rosbag2's QoS YAML (rosbag2_storage/qos.cpp, version 9: policies by name); durations {0, 0}: the default
-_QOS_YAML = """- history: keep_last
+_QOS_YAML = """- history: {history}
   depth: {depth}
   reliability: {reliability}
-  durability: volatile
+  durability: {durability}
   deadline:
     sec: 0
     nsec: 0
@@ -69,8 +70,6 @@ _QOS_YAML = """- history: keep_last
     nsec: 0
   avoid_ros_namespace_conventions: false
 """
-# what the Zenoh publishers offer (app/transport/session.py): commands never drop, the rest newest-wins
-_RELIABILITY = {GLOVE: "best_effort", COMMAND: "reliable", STATE: "best_effort"}
 
 
 def metrics_json_schema() -> dict[str, Any]:
@@ -87,9 +86,15 @@ def topic_of(key: str) -> str:
     return "/" + key
 
 
-def offered_qos(stream: str) -> str:
-    """The `offered_qos_profiles` YAML of a JointState stream, as rosbag2 writes it."""
-    return _QOS_YAML.format(depth=10, reliability=_RELIABILITY[stream])
+def offered_qos(qos: RosQos = DEFAULT_QOS) -> str:
+    """The `offered_qos_profiles` YAML of a topic, as rosbag2 writes it: the QoS its publishers announce on
+    the ROS graph (every handmap publisher: DEFAULT_QOS, reliable, keep last 10, volatile)."""
+    return _QOS_YAML.format(
+        history="keep_all" if qos.keep_all else "keep_last",
+        depth=qos.depth,
+        reliability="reliable" if qos.reliable else "best_effort",
+        durability="transient_local" if qos.transient_local else "volatile",
+    )
 
 
 def to_ns(stamp_s: float) -> int:
@@ -124,7 +129,7 @@ class McapRecordingWriter:
                 self._topic(stream),
                 "cdr",
                 joint_schema,
-                {"offered_qos_profiles": offered_qos(stream), "topic_type_hash": type_hash},
+                {"offered_qos_profiles": offered_qos(), "topic_type_hash": type_hash},
             )
             for stream in JOINT_STREAMS
         }

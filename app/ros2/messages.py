@@ -10,6 +10,7 @@ out empty (ROS 2 allows empty arrays) and are ignored on input.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -63,10 +64,11 @@ def dds_type_name(typename: str) -> str:
 
 
 def message_definition(typename: str) -> str:
-    """The full ROS 2 `.msg` text with its dependencies (the `ros2msg` schema of MCAP and rosbag2)."""
+    """The full ROS 2 `.msg` text with its dependencies (the `ros2msg` schema of MCAP and rosbag2), each
+    dependency headed as rosbag2 heads it, by its full name: `MSG: std_msgs/msg/Header`."""
     _check_type(typename)
     text, _ = _store().generate_msgdef(typename, ros_version=2)
-    return str(text)
+    return re.sub(r"^MSG: (\w+)/(\w+)$", r"MSG: \1/msg/\2", str(text), flags=re.MULTILINE)
 
 
 def encode_joint_state(names: tuple[str, ...], positions: np.ndarray, stamp_ns: int, frame_id: str = "") -> bytes:

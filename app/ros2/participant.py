@@ -8,8 +8,9 @@
 
 Wire layout: app/ros2/rmw_zenoh.py; CDR: app/ros2/messages.py. A subscriber, like rmw_zenoh's, refuses a
 sample without the attachment; it and a sample whose bytes are not CDR of the topic's type are
-counted in the mailbox (`no_attachment`, `not_cdr`) and rate-limited in the log, and the last good
-message stays in force.
+counted in the mailbox (`no_attachment`, `not_cdr`; rmw_zenoh_cpp 0.2.0-0.2.3's labelled attachment
+as `old_rmw_zenoh_attachment`, with one log line naming the version needed) and rate-limited in the
+log, and the last good message stays in force.
 
 A received JointState becomes a JointMessage through an input profile (`InputProfile`), the one
 pluggable step from a topic's joint names to the joints the node works in: `ByName` (the default)
@@ -40,6 +41,7 @@ from app.ros2.rmw_zenoh import (
     SUBSCRIBER,
     Attachment,
     AttachmentError,
+    OldAttachmentError,
     RosNameError,
     RosNodeName,
     check_namespace,
@@ -138,11 +140,15 @@ def _entity_ids(zid: str) -> Iterator[int]:
 
 
 class RosPublisher:
-    """Puts CDR payloads with rmw_zenoh's attachment (sequence number from 1, time.time_ns(), GID)."""
+    """Puts CDR payloads with rmw_zenoh's attachment (sequence number from 1, time.time_ns(), GID).
 
-    def __init__(self, publisher: Publisher, gid: bytes) -> None:
+    `closing`: the same ROS publisher (its GID, its sequence numbers) through a second Zenoh publisher of
+    the key with other QoS (e.g. blocking, for a finite stream's last message), or None."""
+
+    def __init__(self, publisher: Publisher, gid: bytes, sequence: Iterator[int] | None = None) -> None:
         self.publisher, self.gid = publisher, gid
-        self._sequence = itertools.count(1)
+        self._sequence = itertools.count(1) if sequence is None else sequence
+        self.closing: RosPublisher | None = None
 
     def put(self, payload: bytes) -> None:
         attachment = Attachment(next(self._sequence), time.time_ns(), self.gid)
@@ -167,13 +173,21 @@ class RosParticipant:
         self._handles.append(self.session.liveliness().declare_token(token))
         return token, topic_key(self.name.domain_id, topic, typename)
 
-    def publisher(self, topic: str, typename: str, qos: StreamQoS) -> RosPublisher:
-        """A publisher of typename on the fully qualified topic (its Zenoh side with handmap's stream QoS)."""
+    def publisher(
+        self, topic: str, typename: str, qos: StreamQoS, closing_qos: StreamQoS | None = None
+    ) -> RosPublisher:
+        """A publisher of typename on the fully qualified topic (its Zenoh side with handmap's stream QoS):
+        one ROS publisher (one token, one GID); closing_qos gives it a `closing` twin with that QoS."""
         token, key = self._endpoint(PUBLISHER, topic, typename)
         publisher = declare_publisher(self.session, key, qos, cdr=True)
         self._handles.append(publisher)
+        ros = RosPublisher(publisher, gid(token))
+        if closing_qos is not None:
+            twin = declare_publisher(self.session, key, closing_qos, cdr=True)
+            self._handles.append(twin)
+            ros.closing = RosPublisher(twin, ros.gid, ros._sequence)
         log.info("ros2: publishing %s on %s", typename, topic)
-        return RosPublisher(publisher, gid(token))
+        return ros
 
     def subscribe(self, topic: str, typename: str, mailbox: Mailbox[Any], read: Callable[[Any], Any]) -> None:
         """Feed mailbox with read(sample) of every sample on the fully qualified topic."""
@@ -232,11 +246,20 @@ class ProfileInput:
         return self.channels(raw)
 
 
+_old_attachment_seen = threading.Event()  # the one log line about rmw_zenoh_cpp 0.2.0-0.2.3 has been written
+
+
 def read_attachment(sample: Any) -> Attachment:
-    """The sample's rmw_zenoh attachment; DecodeError (no_attachment) when it has none that fits."""
+    """The sample's rmw_zenoh attachment; DecodeError when it has none that fits: old_rmw_zenoh_attachment
+    (logged once per process, naming the rmw_zenoh version needed) or no_attachment."""
     data = sample.attachment
     try:
         return Attachment.decode(None if data is None else data.to_bytes())
+    except OldAttachmentError as e:
+        if not _old_attachment_seen.is_set():
+            _old_attachment_seen.set()
+            log.warning("ros2: %s sends %s; its samples are dropped and counted", sample.key_expr, e)
+        raise DecodeError(Reject.OLD_RMW_ZENOH_ATTACHMENT, str(e)) from None
     except AttachmentError as e:
         raise DecodeError(Reject.NO_ATTACHMENT, str(e)) from None
 

@@ -18,17 +18,21 @@ write the same chunks), checked against its `docs/design.md` and `liveliness_uti
   ROS default profile (depth 10);
 - the attachment on every sample, 33 bytes: sequence number (int64 LE, from 1), source timestamp
   (int64 LE, ns since the epoch), 0x10 (the GID's length) and the 16-byte GID; an rmw_zenoh
-  subscriber drops a sample without one. rmw_zenoh derives the GID from an XXH3-128 hash of the
-  entity's token; we derive ours from a BLAKE2b hash of it (no subscriber checks a GID against the
-  graph; it reaches `MessageInfo.publisher_gid` only).
+  subscriber drops a sample without one. rmw_zenoh_cpp 0.2.0-0.2.3 (the first Jazzy releases) wrote
+  a labelled attachment instead, 77 bytes: each field after its name as a length-prefixed string
+  (`sequence_number`, `source_timestamp`, `source_gid`); it is recognized (OldAttachmentError) so
+  that a subscriber can say which rmw_zenoh version it needs, not read. The GID is rmw_zenoh's: the
+  XXH3-128 hash of the entity's liveliness token, its low 64 bits then its high 64 bits, each little
+  endian (what `ros2 topic info -v` shows and `MessageInfo.publisher_gid` carries).
 """
 
 from __future__ import annotations
 
-import hashlib
 import re
 import struct
 from dataclasses import dataclass
+
+import xxhash
 
 from app.errors import HandmapError
 from app.ros2.messages import dds_type_name, type_hash
@@ -47,6 +51,16 @@ class RosNameError(HandmapError):
 
 class AttachmentError(HandmapError):
     """Bytes that are not rmw_zenoh's 33-byte attachment (says what was found)."""
+
+
+class OldAttachmentError(AttachmentError):
+    """rmw_zenoh_cpp 0.2.0-0.2.3's labelled attachment (77 bytes): a publisher on a too old rmw_zenoh."""
+
+
+NEEDED_RMW_ZENOH = "rmw_zenoh_cpp 0.2.4 or later"  # the first with the 33-byte attachment
+# the labelled attachment's start: the length-prefixed name of its first field
+_OLD_ATTACHMENT_START = bytes([len(b"sequence_number")]) + b"sequence_number"
+OLD_ATTACHMENT_BYTES = 77  # 3 names (16 + 17 + 11 bytes with their lengths), 2 int64, 0x10 + a 16-byte GID
 
 
 def _check_tokens(name: str, what: str) -> None:
@@ -152,8 +166,10 @@ class RosNodeName:
 
 
 def gid(token: str) -> bytes:
-    """The endpoint's 16-byte GID, a hash of its liveliness token (the same token, the same GID)."""
-    return hashlib.blake2b(token.encode(), digest_size=GID_BYTES).digest()
+    """The endpoint's 16-byte GID as rmw_zenoh computes it: XXH3-128 of its liveliness token, the
+    hash's low half then its high half (little endian, as rmw_zenoh copies them on x86 and ARM)."""
+    digest = xxhash.xxh3_128_intdigest(token.encode())
+    return (digest & (2**64 - 1)).to_bytes(8, "little") + (digest >> 64).to_bytes(8, "little")
 
 
 @dataclass(frozen=True)
@@ -173,6 +189,11 @@ class Attachment:
         """The attachment in data; AttachmentError when there is none or it is not 33 bytes with a 16-byte GID."""
         if not data:
             raise AttachmentError("no attachment (an rmw_zenoh publisher sends sequence number, timestamp, GID)")
+        if len(data) == OLD_ATTACHMENT_BYTES and bytes(data).startswith(_OLD_ATTACHMENT_START):
+            raise OldAttachmentError(
+                f"the labelled {OLD_ATTACHMENT_BYTES}-byte attachment of rmw_zenoh_cpp 0.2.0-0.2.3; handmap speaks "
+                f"{NEEDED_RMW_ZENOH} (update the ROS side's ros-<distro>-rmw-zenoh-cpp)"
+            )
         if len(data) != ATTACHMENT_BYTES or data[_ATTACHMENT.size - 1] != GID_BYTES:
             raise AttachmentError(
                 f"attachment of {len(data)} bytes ({bytes(data[:20]).hex()}...); want {ATTACHMENT_BYTES}: "

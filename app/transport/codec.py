@@ -63,6 +63,7 @@ class Reject(StrEnum):
     NOT_FINITE = "not_finite"  # a number that overflows to infinity (1e999)
     NOT_CDR = "not_cdr"  # a ROS 2 sample whose bytes are not a CDR message of the topic's type
     NO_ATTACHMENT = "no_attachment"  # a ROS 2 sample without rmw_zenoh's attachment (as a ROS subscriber drops it)
+    OLD_RMW_ZENOH_ATTACHMENT = "old_rmw_zenoh_attachment"  # rmw_zenoh_cpp 0.2.0-0.2.3's labelled attachment
 
 
 class CodecError(HandmapError):
