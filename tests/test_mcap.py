@@ -12,6 +12,8 @@ import re
 import signal
 import subprocess
 import sys
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,17 +22,23 @@ from cli_util import running, script, url_in, wait_for_line
 from dashboard_util import PAGE_TIMEOUT_S, VIEWPORT, click_until, demo_stack, fair_browsers, observer_of, pump
 from deadlines import COLD_START_S, deadline_s, wait_until
 from mcap.records import Message
-from node_util import JointSender, recording
+from node_util import JointSender, Recorder, recording
 from zenoh_util import endpoint, free_port, session_pair
 
 from app.cli import main
-from app.glove.node import replay_source
+from app.dashboard.stack import Stack
+from app.glove.node import GloveConfig, replay_source
 from app.joints import JOINT_NAMES
-from app.recording.mcap_file import METRICS_SCHEMA, glove_trajectory, topic_of
-from app.recording.streams import StreamRecorder
-from app.ros2.messages import JOINT_STATE, encode_joint_state, message_definition, type_hash
+from app.mapping.node import MapperNodeConfig
+from app.recording.mcap_file import glove_trajectory, topic_of
+from app.recording.streams import RecordingSummary, StreamRecorder
+from app.robot.node import RobotNodeConfig
+from app.ros2.messages import DIAGNOSTIC_ARRAY, JOINT_STATE, encode_joint_state, message_definition, type_hash
+from app.ros2.participant import RosConfig
+from app.ros2.rmw_zenoh import topic_key
 from app.transport.codec import decode_joints, decoder_for
 from app.transport.keys import Keys
+from app.transport.session import SessionConfig, open_session
 
 KEYS = Keys()
 STREAMS = {  # key -> how the live messages decode
@@ -52,42 +60,95 @@ def _handmap(*args: str) -> subprocess.CompletedProcess:
 
 
 def _decoded(path: Path) -> dict[str, list]:
-    """topic -> [(schema, channel, message, decoded)]: the JointState topics through mcap's reader and
-    mcap-ros2-support's decoder, the metrics as JSON."""
+    """topic -> [(schema, channel, message, decoded)] of every message, through mcap's reader and
+    mcap-ros2-support's CDR decoder; a metrics message decoded further into the mapper's JSON object
+    (its DiagnosticStatus values, each a JSON text)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     out: dict[str, list] = {}
     with path.open("rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        ros = [topic_of(k) for k in STREAMS]
-        for schema, channel, message, state in reader.iter_decoded_messages(topics=ros, log_time_order=False):
-            out.setdefault(channel.topic, []).append((schema, channel, message, state))
-        metrics = [topic_of(KEYS.mapper_metrics)]
-        for schema, channel, message in reader.iter_messages(topics=metrics, log_time_order=False):
-            out.setdefault(channel.topic, []).append((schema, channel, message, json.loads(message.data)))
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            if channel.topic.endswith("/mapper/metrics"):
+                (status,) = decoded.status
+                decoded = {kv.key: json.loads(kv.value) for kv in status.values}
+            out.setdefault(channel.topic, []).append((schema, channel, message, decoded))
     return out
 
 
-def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(stack, tmp_path):
-    path = tmp_path / "demo.mcap"
-    with observer_of(stack) as observer, recording(observer, *STREAMS, KEYS.mapper_metrics) as live:
-        recorder = StreamRecorder(observer, KEYS, JOINT_NAMES, path.open("xb")).start()
-        metrics_topic = topic_of(KEYS.mapper_metrics)
+def _rosbags_read(path: Path) -> dict[str, list]:
+    """topic -> every message, read by rosbags' own rosbag2 reader and decoded with the types the file
+    defines (its `ros2msg` schemas): what `ros2 bag play` needs, one serialization format, checked too."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    out: dict[str, list] = {}
+    with Reader(path) as reader:
+        assert {c.ext.serialization_format for c in reader.connections} == {"cdr"}, reader.connections
+        for c in reader.connections:
+            store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+        for connection, _, raw in reader.messages():
+            out.setdefault(connection.topic, []).append(store.deserialize_cdr(raw, connection.msgtype))
+    return out
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """A recording made by StreamRecorder beside a live observer: the file, its summary, what was sent
+    (payloads per key, in arrival order)."""
+
+    path: Path
+    summary: RecordingSummary
+    sent: dict[str, list[bytes]]
+
+
+def _record(stack: Stack, path: Path, keys: tuple[str, ...], ros: RosConfig | None = None) -> Recorded:
+    """Record CYCLES mapper cycles of the stack, watching keys live."""
+    with observer_of(stack) as observer, recording(observer, *keys, KEYS.mapper_metrics) as live:
+        recorder = StreamRecorder(observer, KEYS, JOINT_NAMES, path.open("xb"), ros).start()
 
         def recorded_enough() -> bool:
             recorder.flush()
-            return recorder.status().counts[metrics_topic] >= CYCLES
+            return recorder.status().counts[topic_of(KEYS.mapper_metrics)] >= CYCLES
 
         assert wait_until(recorded_enough, timeout=120, step=0.05), recorder.status()
         summary = recorder.stop()
     assert summary.dropped == 0 and not any(summary.rejected.values()), summary
+    return Recorded(path, summary, {k: [p for _, p in live.raw(k)] for k in (*keys, KEYS.mapper_metrics)})
+
+
+@pytest.fixture(scope="module")
+def demo_recording(stack, tmp_path_factory) -> Recorded:
+    return _record(stack, tmp_path_factory.mktemp("demo") / "demo.mcap", tuple(STREAMS))
+
+
+ROS = RosConfig()
+ROS_TOPICS = ("/joint_states", "/right/joint_commands", "/right/robot/joint_states")  # glove, command, state
+ROS_KEYS = {t: topic_key(ROS.domain_id, t, JOINT_STATE) for t in ROS_TOPICS}
+
+
+@pytest.fixture(scope="module")
+def ros2_recording(tmp_path_factory) -> Recorded:
+    """A `--ros2` stack's recording: the glove publishes on the ROS topic only."""
+    fields = {
+        "mapper": MapperNodeConfig(engaged=True, disengage_after_s=None, ros2=ROS),
+        "glove": GloveConfig(motion="pinch_power", seed=0, ros2=ROS),
+        "robot": RobotNodeConfig(ros2=ROS),
+    }
+    with demo_stack(None, **fields) as ros_stack:
+        return _record(ros_stack, tmp_path_factory.mktemp("ros2") / "ros2.mcap", tuple(ROS_KEYS.values()), ROS)
+
+
+def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(demo_recording, tmp_path):
+    path, summary = demo_recording.path, demo_recording.summary
     read = _decoded(path)
     for key, decode in STREAMS.items():
         topic = topic_of(key)
         rows = read[topic]
         assert len(rows) == summary.counts[topic] > 0, topic
-        sent = {m.seq: m for m in (decode(p) for _, p in live.raw(key))}
+        sent = {m.seq: m for m in (decode(p) for p in demo_recording.sent[key])}
         seqs = [m.sequence for _, _, m, _ in rows]
         assert seqs == sorted(seqs) and set(seqs) <= set(sent), topic  # nothing reordered, nothing made up
         assert [s for s in sent if seqs[0] <= s <= seqs[-1]] == seqs, f"{topic}: messages lost"
@@ -111,12 +172,24 @@ def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(stack, tmp_pa
             np.testing.assert_array_equal(state.position, m.position)
             assert state.header.stamp.sec * 10**9 + state.header.stamp.nanosec == round(m.stamp * 1e9)
             assert message.publish_time == round(m.stamp * 1e9) and message.log_time >= message.publish_time - 10**9
-    metrics = read[metrics_topic]
-    assert metrics[0][0].name == METRICS_SCHEMA and metrics[0][0].encoding == "jsonschema"
-    assert "k" in json.loads(metrics[0][0].data)["properties"] and metrics[0][1].message_encoding == "json"
-    sent_metrics = [p for _, p in live.raw(KEYS.mapper_metrics)]
-    first = sent_metrics.index(metrics[0][2].data)
-    assert [m.data for _, _, m, _ in metrics] == sent_metrics[first : first + len(metrics)]  # verbatim, in order
+    metrics = read[topic_of(KEYS.mapper_metrics)]
+    assert (metrics[0][0].name, metrics[0][0].encoding) == (DIAGNOSTIC_ARRAY, "ros2msg")
+    assert metrics[0][1].message_encoding == "cdr"
+    sent_metrics = [json.loads(p) for p in demo_recording.sent[KEYS.mapper_metrics]]
+    first = sent_metrics.index(metrics[0][3])
+    assert [d for _, _, _, d in metrics] == sent_metrics[first : first + len(metrics)]  # every field, in order
+    cycles = [d for _, _, _, d in metrics if "seq" in d]
+    k_rows = read[topic_of(f"{KEYS.base}/mapper/k")]  # to plot: k by joint name, D and the timings as Float64
+    assert [(m.sequence, tuple(k.name), list(k.position)) for _, _, m, k in k_rows] == [
+        (c["seq"], tuple(c["robot_joints"]), c["k"]) for c in cycles
+    ]
+    for name in ("D", "D_k1", "cycle_us", "latency_us"):
+        assert [f.data for _, _, _, f in read[topic_of(f"{KEYS.base}/mapper/{name}")]] == [c[name] for c in cycles]
+
+    # rosbags' own reader opens the file (one serialization format, cdr) and decodes every message
+    by_rosbags = _rosbags_read(path)
+    assert {t: len(v) for t, v in by_rosbags.items()} == {t: len(v) for t, v in read.items()}
+    assert {rows[0][0].name for rows in read.values()} == {JOINT_STATE, DIAGNOSTIC_ARRAY, "std_msgs/msg/Float64"}
 
     # rosbags reads the JointState definition out of the file and decodes the same bytes
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -134,13 +207,18 @@ def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(stack, tmp_pa
     assert replay_source(path).theta.shape == (len(glove_rows), 20)
 
     # handmap map maps the cycles after the first, from its k, to the live k
-    out = tmp_path / "again.csv"
+    _maps_to_the_live_k(path, [d for _, _, _, d in metrics], {m.sequence for _, _, m, _ in glove_rows}, tmp_path)
+
+
+def _maps_to_the_live_k(path: Path, metrics: list[dict], glove_seqs: set[int], tmp_path: Path) -> None:
+    """`handmap map` of the recording maps every cycle after the first whose glove sample it holds, from
+    the first one's k, to the live cycles' k and mapped angles (same seq, within 1e-9)."""
+    out = tmp_path / f"{path.stem}-again.csv"
     assert main(["map", str(path), "-o", str(out)]) == 0
     header = out.read_text().splitlines()[0].split(",")
     table = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
-    live_cycles = {c["seq"]: c for c in (d for _, _, _, d in metrics) if "seq" in c}
-    cycle_seqs = [d["seq"] for _, _, _, d in metrics if "seq" in d]
-    glove_seqs = {m.sequence for _, _, m, _ in glove_rows}
+    live_cycles = {c["seq"]: c for c in metrics if "seq" in c}
+    cycle_seqs = [d["seq"] for d in metrics if "seq" in d]
     mapped = [q for q in cycle_seqs[1:] if q in glove_seqs]  # the first cycles' samples may precede the recording
     assert mapped and mapped == [q for q in cycle_seqs if q >= mapped[0]]  # from the first one recorded, every one
     assert table[:, header.index("seq")].astype(int).tolist() == mapped
@@ -150,6 +228,53 @@ def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(stack, tmp_pa
         cycle = live_cycles[int(row[header.index("seq")])]
         np.testing.assert_allclose(row[k_at], cycle["k"], rtol=0, atol=1e-9)
         np.testing.assert_allclose(np.radians(row[r_at]), cycle["theta_mapped"], rtol=0, atol=1e-9)
+
+
+def test_a_ros2_stack_is_recorded_as_it_sends_and_maps_back_to_the_live_k(ros2_recording, tmp_path):
+    path = ros2_recording.path
+    read = _decoded(path)
+    assert not {topic_of(k) for k in STREAMS} & set(read)  # the ROS topics, not the JSON keys
+    for topic, key in ROS_KEYS.items():
+        sent = ros2_recording.sent[key]
+        got = [m.data for _, _, m, _ in read[topic]]
+        first = sent.index(got[0])
+        assert got == sent[first : first + len(got)], topic  # every sample, byte for byte, in order
+        assert [tuple(d.name) for _, _, _, d in read[topic][:1]] == [JOINT_NAMES], topic
+    assert {t: len(v) for t, v in _rosbags_read(path).items()} == {t: len(v) for t, v in read.items()}
+    glove_rows = read["/joint_states"]
+    seqs = [m.sequence for _, _, m, _ in glove_rows]
+    assert seqs == sorted(set(seqs)) and seqs[0] > 0  # the attachment's sequence numbers (newest wins: gaps)
+    t, _ = glove_trajectory(path)
+    assert len(t) == len(glove_rows)
+    _maps_to_the_live_k(path, [d for _, _, _, d in read[topic_of(KEYS.mapper_metrics)]], set(seqs), tmp_path)
+
+
+@pytest.mark.parametrize("made_by", ["demo_recording", "ros2_recording"])
+def test_rclpy_deserializes_every_message_as_handmap_reads_it(made_by, request):
+    """The real ROS 2 stack as the independent reader: every message of a plain and of a `--ros2`
+    recording through rclpy's deserialize_message, compared with mcap-ros2-support's decoding."""
+    serialization = pytest.importorskip(
+        "rclpy.serialization",
+        reason="rclpy is not installed: pip install 'ros-jazzy-rclpy[fastrtps]' ros-jazzy-sensor-msgs "
+        "ros-jazzy-std-msgs ros-jazzy-diagnostic-msgs (PyPI wheels, Python 3.12 and 3.11 here) runs it",
+    )
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    types = {JOINT_STATE: JointState, "std_msgs/msg/Float64": Float64, DIAGNOSTIC_ARRAY: DiagnosticArray}
+    read = _decoded(request.getfixturevalue(made_by).path)
+    for topic, rows in read.items():
+        for schema, _, message, ours in rows:
+            theirs = serialization.deserialize_message(message.data, types[schema.name])
+            if schema.name == JOINT_STATE:
+                assert (list(theirs.name), list(theirs.position)) == (list(ours.name), list(ours.position)), topic
+                stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in (theirs, ours)]
+                assert stamps[0] == stamps[1], topic
+            elif schema.name == DIAGNOSTIC_ARRAY:
+                assert {kv.key: json.loads(kv.value) for kv in theirs.status[0].values} == ours, topic
+            else:
+                assert theirs.data == ours.data, topic
 
 
 def test_handmap_record_writes_and_prints_what_it_recorded(stack, tmp_path):
@@ -219,19 +344,22 @@ def _on_disk(path: Path) -> tuple[list, list]:
     return chunks, messages
 
 
-def _repaired(path: Path) -> list:
-    """A SIGKILLed recording: `mcap`'s standard reader refuses it; every chunk spans at most a second of
-    log time (closed on time, not at 1 MiB); `handmap recording repair` writes a complete copy that the
-    standard reader reads whole, every message of the complete chunks as it was. Returns them
-    [(channel, message)], in file order."""
+LATER = 150  # glove samples (1.5 s at the demo's 100 Hz) between a recording's 4th chunk on disk and the kill
+
+
+def _repaired(path: Path, killed_ns: int) -> list:
+    """A recording SIGKILLed at killed_ns [time.time_ns()]: `mcap`'s standard reader refuses it; what its
+    complete chunks hold reaches to less than a second before the kill (chunks are closed on time, not
+    only at 1 MiB); `handmap recording repair` writes a complete copy that the standard reader reads
+    whole, every message of the complete chunks as it was. Returns them [(channel, message)], in file order."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
     with path.open("rb") as fh, pytest.raises(McapError):
         list(make_reader(fh).iter_messages(log_time_order=False))
     chunks, before = _on_disk(path)
-    spans = [(c.message_end_time - c.message_start_time) / 1e9 for c in chunks]
-    assert len(chunks) >= 4 and max(spans) <= deadline_s(1.0), spans
+    lost_s = (killed_ns - max(m.log_time for m in before)) / 1e9
+    assert len(chunks) >= 4 and lost_s <= deadline_s(1.0), (lost_s, [c.message_end_time for c in chunks])
     run = _handmap("recording", "repair", str(path))
     assert run.returncode == 0, run.stderr
     repaired = path.with_name(f"{path.stem}-repaired.mcap")
@@ -254,10 +382,13 @@ def test_a_killed_handmap_record_loses_only_its_open_chunk_and_repair_completes_
     with observer_of(stack) as observer, recording(observer, KEYS.glove_joints) as live:
         with running(argv, cwd=tmp_path) as (proc, lines):
             assert wait_until(lambda: len(_on_disk(path)[0]) >= 4, timeout=60, step=0.1), "".join(lines[-20:])
+            n = live.count(KEYS.glove_joints)
+            assert wait_until(lambda: live.count(KEYS.glove_joints) >= n + LATER, timeout=60)
+            killed_ns = time.time_ns()
             proc.send_signal(signal.SIGKILL)
             proc.wait(deadline_s(10))
         sent = [decode_joints(p).seq for _, p in live.raw(KEYS.glove_joints)]
-    kept = _repaired(path)
+    kept = _repaired(path, killed_ns)
     seqs = [m.sequence for c, m in kept if c.topic == topic_of(KEYS.glove_joints)]
     assert seqs == [q for q in sent if seqs[0] <= q <= seqs[-1]]  # nothing lost before the open chunk
 
@@ -276,11 +407,13 @@ def test_a_killed_handmap_record_loses_only_its_open_chunk_and_repair_completes_
 def test_a_demo_killed_while_recording_leaves_a_file_repair_completes(browser, tmp_path):
     from app.dashboard.browser import open_dashboard
 
-    recordings = tmp_path / "recordings"
-    argv = [script("handmap"), "demo", "--port", str(free_port()), "--listen", endpoint(free_port()),
-            "--no-passcode", "--recordings", str(recordings)]  # fmt: skip
+    recordings, zenoh = tmp_path / "recordings", endpoint(free_port())
+    argv = [script("handmap"), "demo", "--port", str(free_port()), "--listen", zenoh, "--no-passcode",
+            "--recordings", str(recordings)]  # fmt: skip
     with running(argv, cwd=tmp_path) as (proc, lines):
         url = url_in(wait_for_line(proc, lines, "dashboard at http://", deadline_s(COLD_START_S)))
+        observer = open_session(SessionConfig(connect=(zenoh,)))
+        live = Recorder(observer, KEYS.glove_joints)
         fair_browsers()
         client = open_dashboard(browser, url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
         try:
@@ -293,13 +426,18 @@ def test_a_demo_killed_while_recording_leaves_a_file_repair_completes(browser, t
                 return len(files) == 1 and len(_on_disk(files[0])[0]) >= 4
 
             assert pump(client.page, four_chunks, timeout=120), "".join(lines[-20:])
+            n = live.count(KEYS.glove_joints)
+            assert pump(client.page, lambda: live.count(KEYS.glove_joints) >= n + LATER)
+            killed_ns = time.time_ns()
             proc.send_signal(signal.SIGKILL)
             proc.wait(deadline_s(10))
         finally:
             client.page.context.close()
+            live.close()
+            observer.close()
     (path,) = recordings.glob("*.mcap")
-    kept = _repaired(path)
-    assert {c.topic for c, _ in kept} == {topic_of(k) for k in (*STREAMS, KEYS.mapper_metrics)}
+    kept = _repaired(path, killed_ns)
+    assert {topic_of(k) for k in (*STREAMS, KEYS.mapper_metrics)} <= {c.topic for c, _ in kept}
 
 
 def _joint_state_file(path: Path, topic: str, names: tuple[str, ...]) -> None:

@@ -1,7 +1,9 @@
 """`handmap record`: record one hand's streams from Zenoh into an MCAP file until Ctrl-C or --duration.
 
 Records `<prefix>/<hand>/**`: the glove samples, the robot commands and states as ROS 2 JointState and
-the mapper's metrics as JSON (layout: app/recording/mcap_file.py), then prints what it recorded.
+the mapper's metrics as DiagnosticArray (layout: app/recording/mcap_file.py), then prints what it
+recorded. With `--ros2` (and the stack's --ros-* options) the glove samples, commands and states are
+recorded from the ROS 2 topics, as a `--ros2` stack sends them.
 """
 
 from __future__ import annotations
@@ -19,11 +21,17 @@ from app.hands.profile import load_robot, robot_joint_names
 from app.hands.sides import DEFAULT_ROBOT
 from app.recording.naming import open_new_recording, open_recording
 from app.recording.streams import StreamRecorder
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.options import (
+    add_ros2_arguments,
+    add_session_arguments,
+    keys_from_args,
+    ros2_config_from_args,
+    session_config_from_args,
+)
 from app.transport.session import DEFAULT_ENDPOINT, open_session
 
 log = logging.getLogger("app.commands.record")
-FLUSH_EVERY_S = 0.1  # how often the received messages are written
+POLL_S = 0.1  # how often the loop looks at the duration and the status time (the recorder writes on its own)
 STATUS_EVERY_S = 5.0
 
 
@@ -38,12 +46,14 @@ def register(p: argparse.ArgumentParser) -> None:
         "for --hand left; a profile such as shadow_hand)",
     )
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
+    add_ros2_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Record until the duration has passed or SIGINT/SIGTERM; print the messages per topic."""
     keys = keys_from_args(args)
+    ros = ros2_config_from_args(args)
     joints = robot_joint_names(load_robot(args.robot or DEFAULT_ROBOT[args.hand]))
     if args.duration is not None and not args.duration > 0:
         raise ConfigError(f"--duration: a positive number of seconds, got {args.duration}")
@@ -61,13 +71,12 @@ def run(args: argparse.Namespace) -> int:
     # (inside the MCAP writer, under the recorder's lock), so the file is always finished.
     previous = {signum: signal.signal(signum, on_signal) for signum in (signal.SIGINT, signal.SIGTERM)}
     session = open_session(config)
-    recorder = StreamRecorder(session, keys, joints, file).start()
+    recorder = StreamRecorder(session, keys, joints, file, ros).start()
     print(f"recording {keys.everything} from {config.describe()} to {path} (Ctrl-C stops)", flush=True)
     t_end = None if args.duration is None else time.monotonic() + args.duration
     last_status = time.monotonic()
     try:
-        while not stop.wait(FLUSH_EVERY_S) and (t_end is None or time.monotonic() < t_end):
-            recorder.flush()
+        while not stop.wait(POLL_S) and (t_end is None or time.monotonic() < t_end):
             if time.monotonic() - last_status >= STATUS_EVERY_S:
                 last_status = time.monotonic()
                 s = recorder.status()

@@ -39,6 +39,7 @@ from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
 from app.mapping.remote import RemoteMapper
 from app.mapping.weights import weights_shown
+from app.ros2.participant import RosConfig
 from app.transport.keys import Keys
 from app.transport.ratelimit import RejectLog
 from app.transport.session import Session
@@ -53,6 +54,7 @@ class HandSource:
     mapper: RemoteMapper
     keys: Keys
     glove: GloveNode | None = None
+    ros2: RosConfig | None = None  # the hand's ROS 2 topics (--ros2), where Record takes its streams from
 
 
 @dataclass(frozen=True)
@@ -81,7 +83,9 @@ class HandView:
         self.mapper, self.keys, self.glove = source.mapper, source.keys, source.glove
         self.common, self.label, self.first = common, label, first
         self.robot = self.mapper.robot  # a D-H hand or a robot profile
-        self.recorder = Recorder(common.files.directory, self.mapper.robot_joints, common.session, self.keys)
+        self.recorder = Recorder(
+            common.files.directory, self.mapper.robot_joints, common.session, self.keys, source.ros2
+        )
         self.calibration = None if common.calibration is None else CalibrationWizard(
             common.calibration, self.keys, self.mapper.human, common.files.directory / "calibrations", common.session
         )  # fmt: skip

@@ -13,8 +13,9 @@ D-H hand, e.g. `robot_FFJ3` for the Shadow hand), `D`, `D_k1` (weighted by the m
 [s]), `cycle_us`, `latency_us`, `iterations`, `evaluations`, `clipped`: all numbers.
 
 Threading: `on_cycle` is a mapper listener (loop thread): it only appends to a deque, and the MCAP
-recorder's Zenoh callback only queues. `flush` (the dashboard thread, every tick) writes what is
-pending; `start`/`stop` may be called from any thread (GUI callbacks). One lock guards the file.
+recorder's Zenoh callback only queues. `flush` (the dashboard thread, every tick) writes the CSV
+rows pending, the MCAP recorder its own streams on its thread; `start`/`stop` may be called from
+any thread (GUI callbacks). One lock guards the file.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from app.joints import JOINT_NAMES
 from app.mapping.node import Cycle
 from app.recording.naming import open_new_recording
 from app.recording.streams import RecordingSummary, StreamRecorder
+from app.ros2.participant import RosConfig
 from app.transport.keys import Keys
 
 log = logging.getLogger("app.dashboard")
@@ -79,13 +81,20 @@ class Recorder:
     """Writes an MCAP or a CSV file between start() and stop()."""
 
     def __init__(
-        self, directory: Path | str, robot_joints: Sequence[str], session: Any = None, keys: Keys | None = None
+        self,
+        directory: Path | str,
+        robot_joints: Sequence[str],
+        session: Any = None,
+        keys: Keys | None = None,
+        ros: RosConfig | None = None,
     ) -> None:
         """robot_joints: the robot's command joints, in command order (RemoteMapper.robot_joints);
-        session, keys: the Zenoh session and the hand an MCAP recording subscribes to (None: CSV only)."""
+        session, keys: the Zenoh session and the hand an MCAP recording subscribes to (None: CSV only);
+        ros: the stack's ROS 2 topics, where an MCAP recording takes the glove samples, commands and
+        states from (None: the JSON keys)."""
         self.directory = Path(directory)
         self.robot_joints = tuple(robot_joints)
-        self.session, self.keys = session, keys
+        self.session, self.keys, self.ros = session, keys, ros
         self.columns = recording_columns(robot_joints)
         self._stream: StreamRecorder | None = None  # while recording MCAP
         self._lock = threading.Lock()
@@ -117,7 +126,7 @@ class Recorder:
                 raise DashboardError(f"already recording to {self._path}; stop it first")
             fh, target = open_new_recording(self.directory, f".{format}", binary=format == "mcap")
             if keys is not None and format == "mcap":
-                self._stream = StreamRecorder(self.session, keys, self.robot_joints, fh).start()
+                self._stream = StreamRecorder(self.session, keys, self.robot_joints, fh, self.ros).start()
                 self._path, self._active = target, True
                 log.info("dashboard: recording to %s", target)
                 return target
@@ -140,11 +149,10 @@ class Recorder:
             self._pending.append(cycle)
 
     def flush(self) -> None:
-        """Write what is queued (the dashboard thread calls this every tick)."""
+        """Write the CSV rows queued (the dashboard thread calls this every tick; an MCAP recording
+        writes on its own thread)."""
         with self._lock:
-            if self._stream is not None:
-                self._stream.flush()
-            else:
+            if self._stream is None:
                 self._write_pending()
 
     def _write_pending(self) -> None:

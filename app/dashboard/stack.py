@@ -157,7 +157,11 @@ class Stack:
                     hand.glove = GloveNode(replace(nodes.glove, keys=hand.keys), self.session).start()
             if cfg.dashboard is not None:
                 dashboard = replace(cfg.dashboard, endpoint=cfg.dashboard.endpoint or self.endpoint)
-                sources = [HandSource(h.mapper, h.keys, h.glove) for h in self.hands if h.mapper is not None]
+                sources = [
+                    HandSource(h.mapper, h.keys, h.glove, nodes.mapper.ros2)
+                    for nodes, h in zip(cfg.hand_nodes(), self.hands, strict=True)
+                    if h.mapper is not None
+                ]
                 self.dashboard = Dashboard(dashboard, self.session, sources).start()
         except BaseException:
             self.stop()

@@ -5,7 +5,8 @@ Serialization goes through `rosbags` (its Jazzy type store): little-endian CDR, 
 MCAP store. Type hashes are RIHS01 (REP 2016), computed by rosbags from the type descriptions.
 
 JointState carries names, positions [rad] and a stamp [ns since the epoch]; velocity and effort go
-out empty (ROS 2 allows empty arrays) and are ignored on input.
+out empty (ROS 2 allows empty arrays) and are ignored on input. Float64 and DiagnosticArray carry the
+mapper's metrics in recordings (app/recording/mcap_file.py).
 """
 
 from __future__ import annotations
@@ -21,7 +22,10 @@ from app.errors import HandmapError
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
-TYPES = (JOINT_STATE, FLOAT64_MULTI_ARRAY)
+FLOAT64 = "std_msgs/msg/Float64"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+TYPES = (JOINT_STATE, FLOAT64_MULTI_ARRAY, FLOAT64, DIAGNOSTIC_ARRAY)
+OK, WARN = 0, 1  # diagnostic_msgs/msg/DiagnosticStatus levels
 
 
 class RosPayloadError(HandmapError):
@@ -96,6 +100,51 @@ def encode_float64_array(values: np.ndarray) -> bytes:
     layout = types["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
     message = types[FLOAT64_MULTI_ARRAY](layout=layout, data=np.asarray(values, dtype=np.float64))
     return bytes(store.serialize_cdr(message, FLOAT64_MULTI_ARRAY))
+
+
+def encode_float64(value: float) -> bytes:
+    """CDR bytes of a std_msgs Float64."""
+    store = _store()
+    return bytes(store.serialize_cdr(store.types[FLOAT64](data=float(value)), FLOAT64))
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One diagnostic_msgs/msg/DiagnosticStatus: level (OK, WARN, ...), name, message, hardware id, values
+    (key -> text, in order)."""
+
+    level: int
+    name: str
+    message: str
+    hardware_id: str
+    values: dict[str, str]
+
+
+def encode_diagnostics(statuses: tuple[Diagnostic, ...], stamp_ns: int) -> bytes:
+    """CDR bytes of a DiagnosticArray of these statuses at stamp [ns since the epoch]."""
+    store = _store()
+    types = store.types
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    header = types["std_msgs/msg/Header"](
+        stamp=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=""
+    )
+    status = [
+        types["diagnostic_msgs/msg/DiagnosticStatus"](
+            level=d.level, name=d.name, message=d.message, hardware_id=d.hardware_id,
+            values=[types["diagnostic_msgs/msg/KeyValue"](key=k, value=v) for k, v in d.values.items()],
+        )
+        for d in statuses
+    ]  # fmt: skip
+    return bytes(store.serialize_cdr(types[DIAGNOSTIC_ARRAY](header=header, status=status), DIAGNOSTIC_ARRAY))
+
+
+def decode_diagnostics(payload: bytes) -> tuple[Diagnostic, ...]:
+    """The statuses of a DiagnosticArray in CDR bytes; RosPayloadError if they are not one."""
+    message = _deserialize(payload, DIAGNOSTIC_ARRAY)
+    return tuple(
+        Diagnostic(int(s.level), s.name, s.message, s.hardware_id, {kv.key: kv.value for kv in s.values})
+        for s in message.status
+    )
 
 
 def _deserialize(payload: bytes, typename: str) -> Any:
