@@ -277,6 +277,32 @@ def test_rclpy_deserializes_every_message_as_handmap_reads_it(made_by, request):
                 assert theirs.data == ours.data, topic
 
 
+def test_a_recording_of_the_earlier_layout_still_maps_to_the_live_k(demo_recording, tmp_path):
+    """Files written before every channel was CDR: JointState topics and the metrics as JSON on a
+    `jsonschema` channel (handmap/MapperMetrics), written here by the mcap package alone."""
+    from mcap.writer import Writer
+
+    path = tmp_path / "earlier.mcap"
+    glove = [decode_joints(p) for p in demo_recording.sent[KEYS.glove_joints]]
+    newest = max(m.seq for m in glove)  # the observer stopped: cycles of later samples are left out
+    metrics = [p for p in demo_recording.sent[KEYS.mapper_metrics] if json.loads(p).get("seq", 0) <= newest]
+    with path.open("wb") as fh:
+        writer = Writer(fh)
+        writer.start(profile="ros2")
+        joint_schema = writer.register_schema(JOINT_STATE, "ros2msg", message_definition(JOINT_STATE).encode())
+        json_schema = writer.register_schema("handmap/MapperMetrics", "jsonschema", b"{}")
+        glove_channel = writer.register_channel(topic_of(KEYS.glove_joints), "cdr", joint_schema)
+        metrics_channel = writer.register_channel(topic_of(KEYS.mapper_metrics), "json", json_schema)
+        for m in glove:
+            stamp_ns = round(m.stamp * 1e9)
+            writer.add_message(glove_channel, stamp_ns, encode_joint_state(JOINT_NAMES, m.position, stamp_ns), stamp_ns,
+                               m.seq)  # fmt: skip
+        for payload in metrics:
+            writer.add_message(metrics_channel, 0, payload, 0)
+        writer.finish()
+    _maps_to_the_live_k(path, [json.loads(p) for p in metrics], {m.seq for m in glove}, tmp_path)
+
+
 def test_handmap_record_writes_and_prints_what_it_recorded(stack, tmp_path):
     path = tmp_path / "cli.mcap"
     run = _handmap("record", "--connect", stack.endpoint, "-o", str(path), "--duration", "3")
