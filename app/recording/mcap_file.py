@@ -43,6 +43,7 @@ from typing import IO, Any
 
 import msgspec
 import numpy as np
+import orjson
 
 from app.errors import TrajectoryFileError
 from app.joints import JOINT_NAMES
@@ -200,7 +201,7 @@ class McapRecordingWriter:
             f"handmap_{self.keys.hand}_mapper",
             reason if isinstance(reason, str) else "",
             self.keys.base,
-            {key: json.dumps(value, separators=(",", ":")) for key, value in obj.items()},
+            {key: orjson.dumps(value).decode() for key, value in obj.items()},
         )
         self._add(self.topics.metrics, DIAGNOSTIC_ARRAY, messages.encode_diagnostics((status,), stamp_ns), log_ns,
                   stamp_ns, seq)  # fmt: skip
