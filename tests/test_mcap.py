@@ -402,6 +402,27 @@ def _repaired(path: Path, killed_ns: int) -> list:
     return kept
 
 
+def test_repair_of_a_file_cut_inside_a_chunk_keeps_the_chunks_before_it(demo_recording, tmp_path):
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    with demo_recording.path.open("rb") as fh:
+        ends = [fh.tell() for r in StreamReader(fh, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(ends) >= 2, ends
+    data = demo_recording.path.read_bytes()[: (ends[0] + ends[1]) // 2]  # inside the second chunk
+    cut, whole = tmp_path / "cut.mcap", tmp_path / "whole.mcap"
+    cut.write_bytes(data)
+    chunks, before = _on_disk(cut)
+    run = _handmap("recording", "repair", str(cut), "-o", str(whole))
+    assert run.returncode == 0, run.stderr
+    assert f"of {len(data)} bytes are an unfinished record (left out)" in run.stdout, run.stdout
+    assert f"-> {whole}: kept {len(before)} messages" in run.stdout and len(chunks) == 1, run.stdout
+    with whole.open("rb") as fh:
+        assert [m.data for _, _, m in make_reader(fh).iter_messages(log_time_order=False)] == [m.data for m in before]
+    assert cut.read_bytes() == data  # the source as it was
+
+
 def test_a_killed_handmap_record_loses_only_its_open_chunk_and_repair_completes_it(stack, tmp_path):
     path = tmp_path / "killed.mcap"
     argv = [script("handmap"), "record", "--connect", stack.endpoint, "-o", str(path)]
