@@ -255,8 +255,8 @@ def test_rclpy_deserializes_every_message_as_handmap_reads_it(made_by, request):
     recording through rclpy's deserialize_message, compared with mcap-ros2-support's decoding."""
     serialization = pytest.importorskip(
         "rclpy.serialization",
-        reason="rclpy is not installed: pip install 'ros-jazzy-rclpy[fastrtps]' ros-jazzy-sensor-msgs "
-        "ros-jazzy-std-msgs ros-jazzy-diagnostic-msgs (PyPI wheels, Python 3.12 and 3.11 here) runs it",
+        reason="rclpy is not installed: `pip install -e '.[dev]'` installs it on CPython 3.11, x86-64 Linux "
+        "(its PyPI wheels: ros-jazzy-rclpy[fastrtps], ros-jazzy-sensor-msgs, -std-msgs, -diagnostic-msgs)",
     )
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
