@@ -33,7 +33,14 @@ from app.mapping.node import MapperNodeConfig
 from app.recording.mcap_file import glove_trajectory, topic_of
 from app.recording.streams import RecordingSummary, StreamRecorder
 from app.robot.node import RobotNodeConfig
-from app.ros2.messages import DIAGNOSTIC_ARRAY, JOINT_STATE, encode_joint_state, message_definition, type_hash
+from app.ros2.messages import (
+    DIAGNOSTIC_ARRAY,
+    JOINT_STATE,
+    decode_joint_state,
+    encode_joint_state,
+    message_definition,
+    type_hash,
+)
 from app.ros2.participant import RosConfig
 from app.ros2.rmw_zenoh import topic_key
 from app.transport.codec import decode_joints, decoder_for
@@ -252,7 +259,8 @@ def test_a_ros2_stack_is_recorded_as_it_sends_and_maps_back_to_the_live_k(ros2_r
 @pytest.mark.parametrize("made_by", ["demo_recording", "ros2_recording"])
 def test_rclpy_deserializes_every_message_as_handmap_reads_it(made_by, request):
     """The real ROS 2 stack as the independent reader: every message of a plain and of a `--ros2`
-    recording through rclpy's deserialize_message, compared with mcap-ros2-support's decoding."""
+    recording through rclpy's deserialize_message, compared with mcap-ros2-support's decoding; each
+    JointState serialized again by rclpy decodes the same in handmap."""
     serialization = pytest.importorskip(
         "rclpy.serialization",
         reason="rclpy is not installed: `pip install -e '.[dev]'` installs it on CPython 3.11, x86-64 Linux "
@@ -271,6 +279,8 @@ def test_rclpy_deserializes_every_message_as_handmap_reads_it(made_by, request):
                 assert (list(theirs.name), list(theirs.position)) == (list(ours.name), list(ours.position)), topic
                 stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in (theirs, ours)]
                 assert stamps[0] == stamps[1], topic
+                again = decode_joint_state(serialization.serialize_message(theirs))  # and rclpy's bytes to ours
+                assert (again.names, again.positions.tolist()) == (tuple(ours.name), list(ours.position)), topic
             elif schema.name == DIAGNOSTIC_ARRAY:
                 assert {kv.key: json.loads(kv.value) for kv in theirs.status[0].values} == ours, topic
             else:

@@ -111,6 +111,13 @@ def test_names_and_positions_of_different_lengths_are_refused() -> None:
         decode_joint_state(mismatched)
 
 
+def test_bytes_after_the_message_are_ignored_as_ros_readers_ignore_them() -> None:
+    # rclpy's serialize_message (rmw_fastrtps) returns its size estimate: 8 bytes more than the message
+    padded = decode_joint_state(_two_joint_layout() + bytes(8))
+    exact = decode_joint_state(_two_joint_layout())
+    assert (padded.names, padded.positions.tolist(), padded.stamp_ns) == (exact.names, [1.0, 2.0], exact.stamp_ns)
+
+
 @pytest.mark.parametrize("typename", TYPES)
 def test_type_hashes_are_those_of_the_installed_ros_type_descriptions(typename: str) -> None:
     """The real ROS 2 packages (rclpy's wheels, the dev extra) ship each type's description with its RIHS01."""

@@ -152,10 +152,15 @@ def _deserialize(payload: bytes, typename: str) -> Any:
         raise RosPayloadError(f"{typename}: not CDR (header {bytes(payload[:4]).hex() or 'empty'}, want 00010000)")
     if payload[:2] == b"\x00\x00":
         raise RosPayloadError(f"{typename}: big-endian CDR (header 00000000) is not supported; send little endian")
+    # Bytes after the message are ignored, as ROS's own CDR readers ignore them: rclpy's serialize_message
+    # (rmw_fastrtps) hands out its size estimate, 8 bytes more than the message here.
+    store = _store()
+    msgdef = store.get_msgdef(typename)
     try:
-        return _store().deserialize_cdr(bytes(payload), typename)
+        message, _ = msgdef.deserialize_cdr_le(memoryview(bytes(payload))[4:], 0, msgdef.cls, store)
     except Exception as error:  # rosbags raises several types on truncated or inconsistent bytes
         raise RosPayloadError(f"{typename}: undecodable CDR ({len(payload)} bytes): {error}") from error
+    return message
 
 
 def decode_joint_state(payload: bytes) -> JointStateSample:
