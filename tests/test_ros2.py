@@ -242,12 +242,10 @@ def test_an_rmw_zenoh_participant_sees_the_mapper_and_drives_it(human: HandModel
     assert all(abs(a[1] - time.time_ns()) < 600e9 for a in attachments) and len({a[2] for a in attachments}) == 1
 
 
-def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_carries_on(
-    human: HandModel, caplog: pytest.LogCaptureFixture
-) -> None:
-    caplog.set_level(logging.WARNING, logger="app.ros2")
-    posture = random_postures(human, 1, seed=8)[0]
-    names = list(JOINT_NAMES)
+@contextlib.contextmanager
+def ros_mapper(posture: np.ndarray) -> Iterator[tuple[Any, MapperNode, Any, str, int]]:
+    """(participant, node, glove publisher, tapped command key, seq of the last priming sample): a ROS 2 mapper
+    node, engaged, on a graph of its own, primed with posture until its command came back."""
     with ros_graph(0) as (participant, node_session):
         key = data_key(0, "/right/joint_commands")
         participant.tap(key)
@@ -255,27 +253,37 @@ def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_c
         with node:
             assert wait_until(lambda: node.phase in ("waiting", "mapping"), timeout=600), node.phase
             glove = participant.session.declare_publisher(data_key(0, "/joint_states"))
-            seq = participant.answer(glove, joint_state(names, posture), key, 0)
-            good = joint_state(names, posture)
-            bad = {
-                "no_attachment": [(good, None), (good, attachment(seq + 1)[:20])],
-                "not_cdr": [(b"\x00\x01\x00\x00" + b"\xff" * 40, attachment(seq + 2)), (b"{}", attachment(seq + 3))],
-                "unknown_name": [(joint_state(["index_pp", *names[1:]], posture), attachment(seq + 4))],
-                "not_finite": [(joint_state(names, np.full(20, np.nan)), attachment(seq + 5))],
-                "old_rmw_zenoh_attachment": [(good, old_attachment(seq + 6)), (good, old_attachment(seq + 7))],
-            }
-            for samples in bad.values():
-                for payload, extra in samples:
-                    glove.put(payload, attachment=extra)
+            seq = participant.answer(glove, joint_state(list(JOINT_NAMES), posture), key, 0)
+            yield participant, node, glove, key, seq
 
-            def rejected() -> dict[str, int]:
-                return node.counters()["glove"]["rejected_by_reason"]
 
-            assert wait_until(lambda: sum(rejected().values()) == 8, timeout=10), rejected()
-            n = len(participant.samples(key))
-            glove.put(joint_state(names, posture), attachment=attachment(seq + 8))
-            assert wait_until(lambda: len(participant.samples(key)) > n, timeout=10), "no command after the bad ones"
-            assert node.running
+def test_samples_without_attachment_or_with_bad_cdr_are_counted_and_the_mapper_carries_on(
+    human: HandModel, caplog: pytest.LogCaptureFixture
+) -> None:
+    caplog.set_level(logging.WARNING, logger="app.ros2")
+    posture = random_postures(human, 1, seed=8)[0]
+    names = list(JOINT_NAMES)
+    with ros_mapper(posture) as (participant, node, glove, key, seq):
+        good = joint_state(names, posture)
+        bad = {
+            "no_attachment": [(good, None), (good, attachment(seq + 1)[:20])],
+            "not_cdr": [(b"\x00\x01\x00\x00" + b"\xff" * 40, attachment(seq + 2)), (b"{}", attachment(seq + 3))],
+            "unknown_name": [(joint_state(["index_pp", *names[1:]], posture), attachment(seq + 4))],
+            "not_finite": [(joint_state(names, np.full(20, np.nan)), attachment(seq + 5))],
+            "old_rmw_zenoh_attachment": [(good, old_attachment(seq + 6)), (good, old_attachment(seq + 7))],
+        }
+        for samples in bad.values():
+            for payload, extra in samples:
+                glove.put(payload, attachment=extra)
+
+        def rejected() -> dict[str, int]:
+            return node.counters()["glove"]["rejected_by_reason"]
+
+        assert wait_until(lambda: sum(rejected().values()) == 8, timeout=10), rejected()
+        n = len(participant.samples(key))
+        glove.put(joint_state(names, posture), attachment=attachment(seq + 8))
+        assert wait_until(lambda: len(participant.samples(key)) > n, timeout=10), "no command after the bad ones"
+        assert node.running
     assert rejected() == {reason: len(samples) for reason, samples in bad.items()}
     old = [m for r in caplog.records if (m := r.getMessage()).startswith("ros2: ") and "0.2.0-0.2.3" in m]
     assert len(old) == 1 and "rmw_zenoh_cpp 0.2.4 or later" in old[0], old  # once, naming the version needed
@@ -287,22 +295,15 @@ def test_a_ros_glove_sample_stamped_in_the_future_is_refused_and_holds_nothing_b
     and the next samples are commanded (before: nothing was, for good)."""
     posture = random_postures(human, 1, seed=8)[0]
     names = list(JOINT_NAMES)
-    with ros_graph(0) as (participant, node_session):
-        key = data_key(0, "/right/joint_commands")
-        participant.tap(key)
-        node = MapperNode(MapperNodeConfig(engaged=True, limits=NO_LIMITS, ros2=RosConfig()), session=node_session)
-        with node:
-            assert wait_until(lambda: node.phase in ("waiting", "mapping"), timeout=600), node.phase
-            glove = participant.session.declare_publisher(data_key(0, "/joint_states"))
-            seq = participant.answer(glove, joint_state(names, posture), key, 0)
-            glove.put(joint_state(names, posture), attachment=attachment(seq + 1, ahead_s=1e6))
-            rejected = node.counters()["glove"]["rejected_by_reason"]
-            assert wait_until(lambda: node.counters()["glove"]["rejected_by_reason"].get("future_stamp") == 1), rejected
-            n = len(participant.samples(key))
-            for i in range(2, 12):
-                glove.put(joint_state(names, posture), attachment=attachment(seq + i))
-                time.sleep(0.01)
-            assert wait_until(lambda: len(participant.samples(key)) >= n + 8, timeout=10), "held back by the stamp"
+    with ros_mapper(posture) as (participant, node, glove, key, seq):
+        glove.put(joint_state(names, posture), attachment=attachment(seq + 1, ahead_s=1e6))
+        rejected = node.counters()["glove"]["rejected_by_reason"]
+        assert wait_until(lambda: node.counters()["glove"]["rejected_by_reason"].get("future_stamp") == 1), rejected
+        n = len(participant.samples(key))
+        for i in range(2, 12):
+            glove.put(joint_state(names, posture), attachment=attachment(seq + i))
+            time.sleep(0.01)
+        assert wait_until(lambda: len(participant.samples(key)) >= n + 8, timeout=10), "held back by the stamp"
 
 
 def test_the_robot_takes_ros_commands_and_publishes_its_state_as_joint_state(robot: HandModel) -> None:
