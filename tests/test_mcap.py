@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cli_util import running, script, url_in, wait_for_line
-from dashboard_util import PAGE_TIMEOUT_S, VIEWPORT, click_until, demo_stack, fair_browsers, observer_of, pump
+from dashboard_util import PAGE_TIMEOUT_S, VIEWPORT, demo_stack, fair_browsers, observer_of, pump
 from deadlines import COLD_START_S, deadline_s, wait_until
 from mcap.records import Message
 from node_util import JointSender, Recorder, recording
@@ -476,7 +476,8 @@ def test_a_demo_killed_while_recording_leaves_a_file_repair_completes(browser, t
         try:
             client.page.get_by_role("tab", name="Record").click()
             record = client.page.get_by_role("button", name="Record", exact=True)
-            assert click_until(client.page, record, lambda: any(recordings.glob("*.mcap")))
+            record.click()
+            assert pump(client.page, lambda: any(recordings.glob("*.mcap"))), "Record started no recording"
 
             def four_chunks() -> bool:
                 files = list(recordings.glob("*.mcap"))
