@@ -40,7 +40,7 @@ from app.dashboard.recorder import recording_columns
 from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
 from app.dashboard.server import ServerConfig
 from app.dashboard.stack import Stack
-from app.dashboard.status import StatusInputs, Thresholds, render_status
+from app.dashboard.status import RecentCounts, StatusInputs, Thresholds, render_status
 from app.glove.motions import make_motion
 from app.glove.node import BLEND_S
 from app.hands.kinematics import feature_points, link_transforms
@@ -634,19 +634,36 @@ def test_status_warns_when_values_leave_their_bounds():
     assert "velocity limit" not in text
     held = render_status(StatusInputs(**base | dict(held_back={"FFJ3": 12.04, "MFJ3": 30.0})), Thresholds())
     assert "· **velocity limit** holds back 2 joints, up to 30.0° (MFJ3)" in held[0] and held[1] == []  # not a fault
-    bad = base | dict(stale=True, cycle_max_ms=5.0, state_age_s=None, rejected={"glove": 3}, tracking_max_deg=20.0,
-                      engaged=False, engage_reason="glove stale for 3 s", out_of_order=4)  # fmt: skip
+    bad = base | dict(stale=True, cycle_max_ms=5.0, state_age_s=None, rejected={"glove": 3, "config": 1},
+                      rejected_recent={("glove", "malformed_json"): 2, ("config", "refused"): 1},
+                      tracking_max_deg=20.0, engaged=False, engage_reason="glove stale for 3 s", out_of_order=4,
+                      dropped=4950, dropped_recent=3)  # fmt: skip
     text, warnings = render_status(StatusInputs(**bad), Thresholds())
     joined = " ".join(warnings)
-    for word in ("stale", "5.00 ms", "no robot state", "glove 3", "tracking error", "disengaged (glove stale for 3 s)"):
+    for word in ("stale", "5.00 ms", "no robot state", "rejected in the last 10 s: glove (malformed_json 2), "
+                 "config (refused 1)", "tracking error", "disengaged (glove stale for 3 s)"):  # fmt: skip
         assert word in joined, word
     assert "stale" in text and "**DISENGAGED** glove stale for 3 s" in text and "out of order 4" in text
+    assert "rejected 4 (3 in 10 s), dropped 4950 (3 in 10 s)" in text
+    # totals alone (nothing rejected lately) are counted, not warned about: the warning fades
+    faded = render_status(StatusInputs(**base | dict(rejected={"glove": 3}, dropped=4950)), Thresholds())
+    assert faded[1] == [] and "rejected 3 (0 in 10 s), dropped 4950 (0 in 10 s)" in faded[0]
+
     # a starting mapper: the panel says what it waits for, not that the glove is stale
     loading = PHASES["compiling"]
     starting = base | dict(stale=True, seq=None, starting=loading)
     text, warnings = render_status(StatusInputs(**starting), Thresholds())
     assert f"**Mapper not mapping yet**: {loading}" in text
     assert warnings == [f"the mapper is not mapping yet ({loading}): the robot hand moves once it maps"]
+
+
+def test_recent_counts_are_the_growth_over_the_last_ten_seconds():
+    recent, key = RecentCounts(), ("glove", "not_newer")
+    assert recent.update(0.0, {key: 5}) == {}  # what was counted before the panel looked is history
+    assert recent.update(1.0, {key: 8}) == {key: 3}
+    assert recent.update(10.5, {key: 8}) == {key: 3}  # still within 10 s of the growth
+    assert recent.update(12.0, {key: 8}) == {}  # faded
+    assert recent.update(13.0, {key: 9, ("config", "refused"): 1}) == {key: 1, ("config", "refused"): 1}
 
 
 def test_dashboard_settings_are_checked():

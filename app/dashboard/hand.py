@@ -33,7 +33,7 @@ from app.dashboard.lock import Passcode
 from app.dashboard.plots import CYCLE_MS, PlotHistory, Plots, Row
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import HandScene, SceneFrame, ViewOptions
-from app.dashboard.status import HELD_BACK_DEG, StatusInputs, Thresholds, render_status
+from app.dashboard.status import HELD_BACK_DEG, RecentCounts, StatusInputs, Thresholds, render_status
 from app.glove.node import GloveNode
 from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
@@ -44,6 +44,7 @@ from app.transport.keys import Keys
 from app.transport.ratelimit import RejectLog
 from app.transport.session import Session
 
+DROPPED = ("glove", "dropped")  # the glove samples superseded before the mapper took them, among the counts
 log = logging.getLogger("app.dashboard")
 
 
@@ -109,6 +110,7 @@ class HandView:
         self._last_cycle: Cycle | None = None
         self._shown: tuple[Any, ...] | None = None  # what the scene shows: (cycle seq, cycle id, state number)
         self._view: ViewOptions | None = None
+        self._recent = RecentCounts()  # the counters' growth over the last RECENT_S, for the status panel
 
     def titled(self, name: str) -> str:
         """`name`, or with two hands `name: left hand` (the tabs and folders of this hand)."""
@@ -269,6 +271,14 @@ class HandView:
         joints = mapper.robot_joints
         engagement = mapper.engagement()
         camera, camera_warnings = self.camera.status(now)
+        totals = {
+            **{("glove", reason): n for reason, n in counters["glove"].get("rejected_by_reason", {}).items()},
+            **{("robot state", reason): n for reason, n in self.feed.robot_state.stats().rejected_by_reason.items()},
+            **{("camera image", reason): n for reason, n in self.camera.pictures.stats().rejected_by_reason.items()},
+            ("config", "refused"): counters["config_rejected"],
+            ("metrics", "not a metrics message"): mapper.rejected,
+        }
+        recent = self._recent.update(now, {**totals, DROPPED: counters["glove"]["dropped"]})
         inputs = StatusInputs(
             zid=zid,
             peers=peers,
@@ -281,14 +291,10 @@ class HandView:
             glove_source=None if glove_status is None else glove_status.source,
             glove_paused=bool(glove_status and glove_status.paused),
             seq=None if cycle is None else cycle.seq,
-            rejected={
-                "glove": counters["glove"]["rejected"],
-                "robot state": self.feed.robot_state.stats().rejected,
-                "config": counters["config_rejected"],
-                "metrics": mapper.rejected,
-                "camera image": self.camera.pictures.stats().rejected,
-            },
+            rejected={stream: sum(n for (s, _), n in totals.items() if s == stream) for stream, _ in totals},
+            rejected_recent={key: n for key, n in recent.items() if key != DROPPED},
             dropped=counters["glove"]["dropped"],
+            dropped_recent=recent.get(DROPPED, 0),
             out_of_order=counters["out_of_order"],
             clipped_human=counters["clipped_human"],
             cycle_ms=None if r is None else 1e3 * r.elapsed_s,

@@ -9,12 +9,30 @@ markdown of the panel plus the list of warnings, each raised when a value leaves
 from __future__ import annotations
 
 import dataclasses
+from collections import deque
 from dataclasses import dataclass, field
 
 from app.errors import ConfigError
 from app.validate import check_fields
 
 HELD_BACK_DEG = 0.01  # a joint whose setpoint is further than this from its target is held back [deg]
+RECENT_S = 10.0  # the panel warns about rejected messages seen in this last stretch [s], then it stops
+
+
+class RecentCounts:
+    """How much running totals grew over the last RECENT_S: a warning about them fades when they stop."""
+
+    def __init__(self, window_s: float = RECENT_S) -> None:
+        self.window_s = window_s
+        self._history: deque[tuple[float, dict[tuple[str, str], int]]] = deque()
+
+    def update(self, now: float, totals: dict[tuple[str, str], int]) -> dict[tuple[str, str], int]:
+        """totals at now [s] (key: (stream, reason)) -> each one's growth over the window, only those that grew."""
+        self._history.append((now, dict(totals)))
+        while len(self._history) > 1 and self._history[1][0] <= now - self.window_s:
+            self._history.popleft()  # the base: the newest totals from at least window_s ago (or the first)
+        base = self._history[0][1]
+        return {key: n - base.get(key, 0) for key, n in totals.items() if n > base.get(key, 0)}
 
 
 @dataclass(frozen=True)
@@ -49,7 +67,7 @@ class StatusInputs:
     glove_source: str | None  # the demo glove's source (None: external glove)
     glove_paused: bool
     seq: int | None  # newest cycle's seq
-    rejected: dict[str, int]  # stream -> rejected messages (glove, robot state, config)
+    rejected: dict[str, int]  # stream -> rejected messages since start (glove, robot state, config)
     dropped: int  # glove samples overwritten before the mapper took them
     out_of_order: int  # glove samples not newer than the last one mapped (replayed or late): not mapped
     clipped_human: int  # human angles outside the range of motion (clipped by the mapper)
@@ -75,6 +93,9 @@ class StatusInputs:
     D_k1_weighted: float | None = None
     held_back: dict[str, float] = field(default_factory=dict)  # joint -> how far the robot's own velocity
     # limit holds its setpoint back from the target [deg], for the joints held back now
+    rejected_recent: dict[tuple[str, str], int] = field(default_factory=dict)  # (stream, reason) -> rejected
+    # in the last RECENT_S (RecentCounts), what the warning names
+    dropped_recent: int = 0  # glove samples dropped in the last RECENT_S
 
 
 def _fmt(value: float | None, spec: str, unit: str = "") -> str:
@@ -106,9 +127,13 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
         warnings.append(f"robot state is {s.state_age_s:.1f} s old: is the robot running?")
     if s.tracking_max_deg is not None and s.tracking_max_deg > limits.max_tracking_deg:
         warnings.append(f"robot tracking error {s.tracking_max_deg:.1f}° (> {limits.max_tracking_deg:g}°)")
-    rejected = sum(s.rejected.values())
-    if rejected:
-        warnings.append("rejected messages: " + ", ".join(f"{k} {v}" for k, v in s.rejected.items() if v))
+    rejected, recent = sum(s.rejected.values()), sum(s.rejected_recent.values())
+    if recent:
+        streams: dict[str, list[str]] = {}
+        for (stream, reason), n in s.rejected_recent.items():
+            streams.setdefault(stream, []).append(f"{reason} {n}")
+        warnings.append(f"rejected in the last {RECENT_S:g} s: "
+                        + ", ".join(f"{k} ({', '.join(v)})" for k, v in streams.items()))  # fmt: skip
 
     glove = (
         "external" if s.glove_source is None else f"demo: {s.glove_source}" + (" (paused)" if s.glove_paused else "")
@@ -136,7 +161,8 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
         ),
         f"**Robot** {s.robot + ': ' if s.robot else ''}state {state}, tracking error max "
         f"{_fmt(s.tracking_max_deg, '.2f', '°')}{f' ({s.tracking_joint})' if s.tracking_joint else ''}" + limiting,
-        f"**Counters** rejected {rejected}, dropped {s.dropped}, out of order {s.out_of_order}, "
+        f"**Counters** rejected {rejected} ({recent} in {RECENT_S:g} s), dropped {s.dropped} "
+        f"({s.dropped_recent} in {RECENT_S:g} s), out of order {s.out_of_order}, "
         f"human angles clipped {s.clipped_human}",
         f"**Clients** {s.clients}" + (f" · recording {s.recording}" if s.recording else ""),
     ]
