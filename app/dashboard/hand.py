@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
@@ -279,6 +280,9 @@ class HandView:
             ("metrics", "not a metrics message"): mapper.rejected,
         }
         recent = self._recent.update(now, {**totals, DROPPED: counters["glove"]["dropped"]})
+        by_stream: Counter[str] = Counter()
+        for (stream, _), n in totals.items():
+            by_stream[stream] += n
         inputs = StatusInputs(
             zid=zid,
             peers=peers,
@@ -291,7 +295,7 @@ class HandView:
             glove_source=None if glove_status is None else glove_status.source,
             glove_paused=bool(glove_status and glove_status.paused),
             seq=None if cycle is None else cycle.seq,
-            rejected={stream: sum(n for (s, _), n in totals.items() if s == stream) for stream, _ in totals},
+            rejected=dict(by_stream),
             rejected_recent={key: n for key, n in recent.items() if key != DROPPED},
             dropped=counters["glove"]["dropped"],
             dropped_recent=recent.get(DROPPED, 0),

@@ -48,7 +48,8 @@ from app.validate import check_fields
 OPTIMIZERS = tuple(kernels.METHODS)
 REALTIME_OPTIMIZERS = ("golden", "levenberg", "refined", "nelder_mead", "fixed")
 # The settings whose cost per cycle grows with them, bounded wherever they are set (a network put, the
-# page's inputs, the command line): eps 1e-4 costs 19 golden evaluations per joint against 11 at 0.01.
+# page's inputs, the command line): a unit bracket shrinks by 0.618 per golden step, so eps 1e-4 takes
+# 20 steps per joint against 10 at 0.01, and every sweep repeats them all.
 EPS_RANGE = (1e-4, 0.5)
 SWEEPS_RANGE = (1, 10)
 

@@ -78,6 +78,7 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any, TypeVar
 
 import numpy as np
@@ -203,10 +204,6 @@ class Cycle:
         return self.t_published - self.glove_stamp
 
 
-def _stamp(message: JointMessage) -> float:
-    return message.stamp
-
-
 class CycleListeners:
     """Callbacks called with every cycle, thread-safe; a failing callback is logged, never raised."""
 
@@ -277,7 +274,7 @@ class MapperNode(Node):
         self._clipped_human = 0
         self._map_failures = 0
         self._arrivals: deque[float] = deque()
-        self.glove = Mailbox(decode_joints, name=self.glove_source, stamp_of=_stamp)
+        self.glove = Mailbox(decode_joints, name=self.glove_source, stamp_of=attrgetter("stamp"))
         ros = self.config.ros2  # a ROS 2 glove's JointState -> the 20 canonical joints (reads a glove profile):
         self.glove_input: InputProfile = ByName(CANONICAL) if ros is None else ros.glove_input()
         self._ros_command: RosPublisher | None = None

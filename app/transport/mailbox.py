@@ -36,7 +36,6 @@ T = TypeVar("T")
 log = logging.getLogger("app.transport")
 
 INTERNAL = "internal"  # rejection reason for a decoder that raised something else than DecodeError
-_NOT_NEWER = str(Reject.NOT_NEWER)
 MAX_AHEAD_S = 0.5  # a stamped message at most this far ahead of the local clock is accepted [s]
 
 
@@ -89,7 +88,6 @@ class Mailbox(Generic[T]):
         stamp [s] to order by (None: newest arrival wins, whatever its stamp); max_ahead_s [s]: see above."""
         self.decode = decode
         self.stamp_of, self.max_ahead_s = stamp_of, max_ahead_s
-        self._newest_stamp = -float("inf")
         self.name = name
         self.max_payload_bytes = max_payload_bytes
         self.reject_log = reject_log or RejectLog(log, name)
@@ -129,26 +127,24 @@ class Mailbox(Generic[T]):
         """Offer a good message; it replaces an untaken one (counted as dropped), unless its stamp is
         refused (see the module docstring)."""
         t = time.time() if t_received is None else t_received
-        stamp = None if self.stamp_of is None else self.stamp_of(value)
+        stamp_of = self.stamp_of
+        stamp = None if stamp_of is None else stamp_of(value)
         if stamp is not None and stamp > t + self.max_ahead_s:
             self.reject(Reject.FUTURE_STAMP, f"stamp {stamp:.3f} is {stamp - t:.3f} s ahead of this machine's clock "
                         f"(at most {self.max_ahead_s:g} s): sync the sender's clock (e.g. chrony)")  # fmt: skip
             return
         with self._cond:
-            newest = self._newest_stamp
-            fresh = stamp is None or stamp > newest
+            newest = None if stamp_of is None or self._latest is None else stamp_of(self._latest.value)
+            fresh = stamp is None or newest is None or stamp > newest
             if fresh:
-                self._newest_stamp = newest if stamp is None else stamp
                 self._received += 1
                 letter = Letter(value, t, self._received)
                 if self._pending is not None:
                     self._dropped += 1
                 self._pending = self._latest = letter
                 self._cond.notify_all()
-            else:
-                self._rejected[_NOT_NEWER] = self._rejected.get(_NOT_NEWER, 0) + 1
         if not fresh:
-            self.reject_log.note(_NOT_NEWER, f"stamp {stamp} <= {newest}, the newest accepted")
+            self.reject(Reject.NOT_NEWER, f"stamp {stamp} is not after {newest}, the newest accepted")
 
     def reject(self, reason: str, detail: str = "") -> None:
         """Count a rejected sample under `reason` and log it at a limited rate."""
