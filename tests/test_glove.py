@@ -60,7 +60,7 @@ def test_motion_is_smooth(name: str) -> None:
     acceleration = np.diff(velocity, axis=0) / dt
     assert np.abs(velocity).max() < MAX_SPEED
     assert np.abs(acceleration).max() < 60.0  # no kinks: a jump would show as ~1000 here
-    if m.period is not None:  # cycles repeat up to the seeded wobble (exactly without one)
+    if m.period is not None:  # cycles repeat up to the random wobble (exactly without one)
         tolerance = 1e-9 if name == "rom_sweep" else 0.1
         assert np.abs(m(t[:3000]) - m(t[:3000] + m.period)).max() < tolerance
 

@@ -81,7 +81,7 @@ def test_optimizers_are_ordered_on_random_postures(human, robot):
 
 def test_golden_is_trapped_on_a_clipping_plateau_and_refined_is_not(human, robot):
     """little_mcp at -81 deg clips at the robot's -90 deg for k > 1.11: D(k) is flat there, the
-    first bracket's x2 lands on the plateau, the tie rule keeps [x1, x2] on it, and the seed's
+    first bracket's x2 lands on the plateau, the tie rule keeps [x1, x2] on it, and golden's
     search ends far above the k = 1 mapping. refined's grid start (k = 1) escapes it."""
     theta = np.radians([6.2, -7.7, -17.6, 24.3, -24.9, -9, -32.4, -18, -13.3, 4.7,
                         -62.6, -2.2, -9.4, -39.8, -1.5, -47.6, 21.2, -81.2, -3.3, -5.4])  # fmt: skip

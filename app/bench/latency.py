@@ -22,7 +22,7 @@ encode, put, transport). Lost = glove seqs (after the warm-up) with no command a
 
 Target (issue 4): pipeline p99 <= 2 x raw relay p99 + mapping p99, and no lost commands at 1000 Hz:
 every command the mapper publishes reaches the sink. Glove samples a newer one superseded in the
-mapper's newest-wins mailbox before its loop took them (by design: CONVENTIONS) have no command;
+mapper's newest-wins mailbox before its loop took them (by design: app/ARCHITECTURE.md, "Threads") have no command;
 they are counted (`superseded`) and are part of the lost samples by seq.
 """
 

@@ -7,7 +7,7 @@ With `--hands left,right` every hand gets its glove, robot and mapper process, o
 `--hands-motion mirrored` (the default) has both gloves play the same motion with the same seed: the 20
 canonical angles mean the same on either hand, so the robot hands move as mirror images of each
 other. `independent` gives the left glove the next seed and starts it half a motion period later
-(a seeded motion without a period, `random`, differs by the seed alone), so the hands differ."""
+(a seeded motion without a period, `random`, differs by its random seed alone), so the hands differ."""
 
 from __future__ import annotations
 

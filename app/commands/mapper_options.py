@@ -46,7 +46,7 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="drive a robot of the other side than --hand: it makes the mirror image of the operator's hand",
     )
-    p.add_argument("--optimizer", default=d.optimizer, choices=OPTIMIZERS, help="default: golden (the seed's)")
+    p.add_argument("--optimizer", default=d.optimizer, choices=OPTIMIZERS, help="default: golden (the paper's method)")
     p.add_argument(
         "--bounds",
         nargs=2,

@@ -1,6 +1,6 @@
 """What the browser gets beyond viser's own client: the logo, the theme colours and the help text.
 
-They live in `web_assets/` at the top of the repository (CONVENTIONS: layout; shipped inside the
+They live in `web_assets/` at the top of the repository (app/ARCHITECTURE.md, "Packages"; shipped inside the
 package, app/paths.py): `logo.svg`, `theme.toml` and `help.md`. A missing or broken file never
 stops the dashboard: the defaults below are used and a warning says which file to fix.
 """

@@ -9,7 +9,7 @@ up in every client's inputs. With two hands every client has one `Controls` per 
 folder of its own (`title`) acting on that hand's `Shared` only; the passcode box is built once,
 above them (`unlock`), and unlocks the client for both.
 
-Threading rule (CONVENTIONS): the callbacks run on viser's thread pool and only write into
+Threading rule (app/ARCHITECTURE.md, "Threads"): the callbacks run on viser's thread pool and only write into
 thread-safe setters: `RemoteMapper.update_config` (validated; a ConfigError is shown, nothing is
 applied: the same path as the Zenoh config queryable), `RemoteMapper.set_engaged` (the mapper's
 `mapper/engage` queryable), the glove node's `set_*` / `pause` /

@@ -1,7 +1,7 @@
 """The 3D view: both hands posed live, their feature points, the error lines, the normalized view, trails.
 
 Everything is created once (`HandScene.__init__`); per tick only small things are assigned, inside
-one `server.atomic()` (CONVENTIONS example 10):
+one `server.atomic()` (app/ARCHITECTURE.md, "Threads"):
 
 - link orientations. Each hand is a kinematic tree of scene nodes (`/human/index_knuckle/
   index_proximal/...`) whose relative poses come from the engine's own kinematics

@@ -5,17 +5,17 @@ are clipped into the limits, transitions are convex blends, and a final clip gua
 moves smoothly (minimum-jerk transitions, band-limited signals: bounded velocity) and is a pure
 function of time and seed, so a run is repeatable with `--seed`.
 
-- `pinch_power`: the seed's grasp sequence: open hand -> precision pinch (thumb tip on index tip,
+- `pinch_power`: the paper's grasp sequence: open hand -> precision pinch (thumb tip on index tip,
   solved on `human_default`'s kinematics) -> power grasp (fingers wrapped, thumb over them) ->
   open; period 7.2 s.
 - `open_close`: open hand <-> fist, the index leading and the little finger lagging; 3.4 s.
 - `wave`: the fingers flex and extend one after another (thumb, index, ..., little); 3.6 s.
 - `rom_sweep`: one joint at a time (canonical order) from the open pose through its lower
-  limit, its upper limit and back, the others held open; about 45 s per cycle. Ignores the seed.
+  limit, its upper limit and back, the others held open; about 45 s per cycle. Ignores its random seed.
 - `random`: smooth band-limited motion (0.05-0.5 Hz), flexion coupled within each finger and
   across the hand as real hands are; never repeats; seeded.
 
-The keyframed motions and `wave` carry a seeded wobble of about 1 deg (a real hand never
+The keyframed motions and `wave` carry a wobble of about 1 deg from a fixed random seed (a real hand never
 holds still), so two seeds give two slightly different, equally valid runs.
 """
 
@@ -84,7 +84,7 @@ CURL = _pose(
         [0, -66, -70, -40],
     ]
 )
-WOBBLE_RAD = np.radians(1.2)  # amplitude scale of the seeded wobble
+WOBBLE_RAD = np.radians(1.2)  # amplitude scale of the random wobble
 
 
 @functools.cache
@@ -145,7 +145,7 @@ def _band_limited(
 class Motion:
     """A named motion: `motion(t)` maps times t (...,) [s] to joint angles (..., 20) [rad].
 
-    period: seconds of one cycle (the key poses repeat; the seeded wobble does not, so no two
+    period: seconds of one cycle (the key poses repeat; the random wobble does not, so no two
     cycles are quite the same, as with a real hand), or None. limits: the (20, 2) range of
     motion it stays inside (inclusive).
     """

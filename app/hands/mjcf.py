@@ -5,7 +5,7 @@
 canonical joint names; sites at the 26 feature points (`palm_origin`, `<finger>_p1` .. `_p5`).
 The palm is mounted palm-down, `MOUNT_HEIGHT` above the floor. Hand geoms collide with the world
 but not with each other (contype 2, conaffinity 1), and every hand body has gravity compensation:
-the servos hold a pose against gravity, as the seed's joint servos do.
+the servos hold a pose against gravity, as a real hand's joint servos do.
 
 `scene.xml` includes the hand and adds light, floor, a camera `closeup` and, for robots, a table
 with a ball and a cylinder to grasp.

@@ -485,7 +485,7 @@ def refined(k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
 
 @njit(cache=True, nogil=True)
 def exhaustive(k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
-    """The offline reference: the best grid points and the seed's own result (golden from k (n,)), each
+    """The offline reference: the best grid points and the paper's own result (golden from k (n,)), each
     refined by Nelder-Mead; k receives the best point. (iterations, evaluations)."""
     n = k.shape[0]
     starts, start_f = np.empty((EXHAUSTIVE_STARTS + 1, n)), np.empty(EXHAUSTIVE_STARTS + 1)

@@ -95,7 +95,7 @@ class MapperConfig:
     hi: tuple[float, ...] = ()  # upper bound of each k (empty: the robot's own, 1.5 for D-H)
     eps: float = 0.01  # golden section stops when the bracket is narrower than this, in EPS_RANGE
     sweeps: int = 1  # coordinate-wise passes over abd, mcp, pip, dip per cycle, in SWEEPS_RANGE
-    optimizer: str = "golden"  # golden (the seed's), levenberg, refined, nelder_mead, exhaustive, fixed
+    optimizer: str = "golden"  # golden (the paper's), levenberg, refined, nelder_mead, exhaustive, fixed
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
     offsets: tuple[float, ...] = ()  # b of theta_r = k theta_h + b [rad], within +-pi (empty: the robot's own)
     warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)

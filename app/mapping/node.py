@@ -1,6 +1,6 @@
 """The mapper node: glove samples in, robot commands and metrics out, configuration served over Zenoh.
 
-Threads (CONVENTIONS: threading rule): the Zenoh callback only decodes into a newest-wins mailbox;
+Threads (app/ARCHITECTURE.md, "Threads"): the Zenoh callback only decodes into a newest-wins mailbox;
 the node's own loop thread is the only owner of the Mapper. Configuration changes from any thread
 (the queryable, a dashboard) are validated at once and applied by the loop before its next cycle.
 

@@ -9,7 +9,7 @@ robot/state and mapper/metrics; other keys (puts on the config and engage querya
 recorded. With a RosConfig (a `--ros2` stack, whose glove publishes on its ROS topic only) it records
 the glove samples, commands and states from their ROS 2 keys instead, each sample's CDR bytes as sent
 (a sample without rmw_zenoh's attachment, or not CDR of a JointState, is rejected and counted), and
-the metrics from mapper/metrics. Threading (CONVENTIONS: threading rule): the Zenoh callback only
+the metrics from mapper/metrics. Threading (app/ARCHITECTURE.md, "Threads"): the Zenoh callback only
 appends (key, payload, attachment, receive time) to a bounded queue; the recorder's own thread
 decodes and writes it every FLUSH_S (`flush` does it at once; one lock guards the file), so no
 caller's loop (the dashboard's tick, the record command) does file work or decides when a chunk

@@ -2,7 +2,7 @@
 
 The callback (`Mailbox.on_sample`, run on a Zenoh thread) only checks the size, decodes and
 either puts the message or counts a rejection; it never raises and never runs node logic
-(CONVENTIONS: threading rule). The consumer thread `take()`s the newest message it has not yet
+(app/ARCHITECTURE.md, "Threads"). The consumer thread `take()`s the newest message it has not yet
 seen; a message overwritten before it was taken is counted as dropped. A rejected sample leaves
 the slot alone, so the last good message stays in force whatever garbage follows it.
 
