@@ -1,4 +1,4 @@
-"""Benchmarks: every figure `handmap bench` prints (README "Benchmarks"); nothing at run time imports this.
+"""Benchmarks: every figure `handmap bench` prints (their figures: app/BENCHMARKS.md); nothing at run time imports this.
 
 - `mapping`: the mapping engine (cycle times per optimizer, evaluations, batch rate, D against k = 1)
   and robots side by side (`--robot`).
@@ -10,4 +10,5 @@
 - `relay`: the raw relay process the latency benchmark puts in the mapper's place.
 - `children`: the benchmark's child processes (log files, SIGTERM then SIGKILL, RSS).
 - `stats`: percentiles of timings.
+- `page`: app/BENCHMARKS.md from `handmap bench --json` files (`python -m app.bench.page`).
 """

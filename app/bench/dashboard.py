@@ -295,6 +295,7 @@ def memory_benchmark(
     phase = with_phase(60.0 * minutes, clients, nice=nice, browser_cpus=browser_cpus)
     return {
         "minutes": minutes,
+        "clients": clients,
         "rss_mb_start": phase["rss_mb_start"],
         "rss_mb_end": phase["rss_mb_end"],
         "rss_mb_slope_per_min": phase["rss_mb_slope_per_min"],
@@ -396,6 +397,14 @@ def add_bench_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def format_memory(memory: dict) -> str:
+    """One line of memory_benchmark's result."""
+    return (
+        f"memory over {memory['minutes']:g} min with {memory['clients']} clients: {memory['rss_mb_start']:.0f} -> "
+        f"{memory['rss_mb_end']:.0f} MB (second half {memory['rss_mb_slope_per_min']:+.2f} MB/min)"
+    )
+
+
 def run_from_args(args: argparse.Namespace, info: dict) -> int:
     """`handmap bench --dashboard`: two settings of the browsers, then optionally the long memory run.
 
@@ -416,11 +425,8 @@ def run_from_args(args: argparse.Namespace, info: dict) -> int:
         print(f"browsers at nice 19 on CPU {cpus} (standing for remote clients):")
         print(format_dashboard(results["remote_like"]))
     if args.memory_minutes > 0:
-        memory = results["memory"] = memory_benchmark(args.memory_minutes, clients, nice=19, browser_cpus=cpus)
-        print(
-            f"memory over {memory['minutes']:g} min with {clients} clients: {memory['rss_mb_start']:.0f} -> "
-            f"{memory['rss_mb_end']:.0f} MB (second half {memory['rss_mb_slope_per_min']:+.2f} MB/min)"
-        )
+        results["memory"] = memory_benchmark(args.memory_minutes, clients, nice=19, browser_cpus=cpus)
+        print(format_memory(results["memory"]))
     write_json(args.json, results)
     return 0
 

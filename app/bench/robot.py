@@ -70,3 +70,13 @@ def sim_benchmark(
         "limited_fraction": held.limited_steps / steps,
         "limits_cost": wall_held / wall,
     }
+
+
+def format_simulation(sim: dict) -> str:
+    """One line of sim_benchmark's result."""
+    return (
+        f"simulation {sim['model']} (MuJoCo {sim['mujoco']}, {1e3 * float(sim['timestep']):g} ms step): "
+        f"{float(sim['steps_per_s']):,.0f} steps/s, {float(sim['realtime_factor']):.1f}x real time; "
+        f"with the robot's {float(sim['max_velocity']):g} rad/s limit: {float(sim['limits_cost']):.2f}x the "
+        f"time per step ({100 * float(sim['limited_fraction']):.0f}% of its steps held a joint back)"
+    )

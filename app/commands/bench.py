@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import datetime
 import importlib.metadata
 import os
 import platform
@@ -88,7 +89,7 @@ def register(p: argparse.ArgumentParser) -> None:
 
 
 def machine() -> dict:
-    """The machine and the versions the figures were measured with."""
+    """When, on which machine and with which versions the figures were measured."""
     versions: dict[str, str | None] = {}
     for name in PACKAGES:
         try:
@@ -96,6 +97,7 @@ def machine() -> dict:
         except importlib.metadata.PackageNotFoundError:
             versions[name] = None
     return {
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "python": platform.python_version(),
         "platform": platform.platform(),
         "processor": _cpu_model(),
@@ -149,15 +151,10 @@ def run(args: argparse.Namespace) -> int:
     result = {"machine": info, "mapping": mapping_benchmark(args.keypoints, args.trajectory, cycles=args.cycles)}
     print(format_mapping(result["mapping"]))
     if args.sim_seconds > 0:
-        from app.bench.robot import sim_benchmark
+        from app.bench.robot import format_simulation, sim_benchmark
 
-        sim = result["simulation"] = sim_benchmark(args.sim_seconds)
-        print(
-            f"simulation {sim['model']} (MuJoCo {sim['mujoco']}, {1e3 * float(sim['timestep']):g} ms step): "
-            f"{float(sim['steps_per_s']):,.0f} steps/s, {float(sim['realtime_factor']):.1f}x real time; "
-            f"with the robot's {float(sim['max_velocity']):g} rad/s limit: {float(sim['limits_cost']):.2f}x the "
-            f"time per step ({100 * float(sim['limited_fraction']):.0f}% of its steps held a joint back)"
-        )
+        result["simulation"] = sim_benchmark(args.sim_seconds)
+        print(format_simulation(result["simulation"]))
     write_json(args.json, result)
     return 0
 

@@ -1,0 +1,117 @@
+"""The benchmarks page: `handmap bench --json` files rendered as Markdown, numbers with their machine and date.
+
+    handmap bench --json bench.json                       # any mode: --latency, --robot NAME, ...
+    python -m app.bench.page bench.json [more.json ...] > app/BENCHMARKS.md
+
+Each file becomes one section: when and on what it was measured (the `machine` block every mode
+writes), then each of its results as the benchmark itself prints it (the same `format_*` function),
+so the page and the console never disagree. A file without a `machine` block, or with no result this
+page knows, is refused naming the keys it has and the ones that would work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from app.errors import HandmapError
+
+HEADER = """# handmap benchmarks
+
+Figures measured by `handmap bench` (its options: `handmap bench --help`; what each figure means: the
+docstrings in `app/bench/`). This page is generated: run the benchmarks with `--json FILE`, then
+`python -m app.bench.page FILE ... > app/BENCHMARKS.md`. Compare figures within one run: a shared or
+loaded machine changes absolute times from one run to the next.
+"""
+
+
+class PageError(HandmapError):
+    """A benchmark JSON file this page cannot render (names what it expected)."""
+
+
+def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
+    """result key -> (section title, the bench's own formatter), in page order."""
+    from app.bench.dashboard import format_dashboard, format_hands, format_memory
+    from app.bench.flood import format_flood
+    from app.bench.latency import format_latency
+    from app.bench.mapping import format_comparison, format_mapping
+    from app.bench.robot import format_simulation
+    from app.bench.ros2 import format_ros2
+    from app.bench.soak import format_soak
+    from app.bench.startup import format_startup
+    from app.bench.weights import format_weights
+
+    return {
+        "mapping": ("Mapping engine, per optimizer (`handmap bench`)", format_mapping),
+        "simulation": ("MuJoCo simulation (`handmap bench --sim-seconds S`)", format_simulation),
+        "robots": ("Robots side by side (`handmap bench --robot NAME`, `--profiles`)", format_comparison),
+        "weights": ("Point weights of D (`handmap bench --weights`)", format_weights),
+        "latency": ("Glove-to-command latency (`handmap bench --latency`)", format_latency),
+        "soak": ("Mapper memory over a long run (`handmap bench --soak S`)", format_soak),
+        "ros2": ("ROS 2 next to JSON (`handmap bench --ros2`)", format_ros2),
+        "flood": ("Memory under large foreign messages (`handmap bench --flood`)", format_flood),
+        "startup": ("First start, cold and warm caches (`handmap bench --startup`)", format_startup),
+        "as_launched": ("Dashboard, browsers as launched (`handmap bench --dashboard`)", format_dashboard),
+        "remote_like": ("Dashboard, browsers at nice 19 on one CPU (`handmap bench --dashboard`)", format_dashboard),
+        "memory": ("Dashboard memory (`handmap bench --dashboard --memory-minutes M`)", format_memory),
+        "two_hands": ("Dashboard tick, one hand and two (`handmap bench --two-hands`)", format_hands),
+    }
+
+
+def machine_line(machine: dict[str, Any]) -> str:
+    """'2026-12-24 11:40 UTC; AMD EPYC, 2 cores; Python 3.11.7; numpy 2.4.6, ...' (date: 'date not recorded')."""
+    versions = ", ".join(f"{name} {v}" for name, v in machine.get("versions", {}).items() if v)
+    return (
+        f"{machine.get('date', 'date not recorded')}; {machine.get('processor', '?')}, {machine.get('cores', '?')} "
+        f"cores; {machine.get('platform', '?')}; Python {machine.get('python', '?')}; {versions}"
+    )
+
+
+def render_file(name: str, result: dict[str, Any]) -> str:
+    """One section of the page for one bench JSON document (`name`: the file it came from)."""
+    formatters = _formatters()
+    found = [key for key in formatters if key in result]
+    if "machine" not in result or not found:
+        raise PageError(
+            f"{name}: not a `handmap bench --json` file: it has {sorted(result) or 'no keys'}; "
+            f"expected 'machine' and one of {', '.join(formatters)}"
+        )
+    parts = [f"## {name}", "", f"Measured {machine_line(result['machine'])}."]
+    for key in found:
+        title, format_result = formatters[key]
+        parts += ["", f"### {title}", "", "```text", format_result(result[key]), "```"]
+    return "\n".join(parts)
+
+
+def render(files: Sequence[Path]) -> str:
+    """The whole page for these bench JSON files, in the order given."""
+    sections = []
+    for path in files:
+        try:
+            result = json.loads(path.read_text())
+        except (OSError, ValueError) as e:
+            raise PageError(f"{path}: cannot read it as JSON: {e}") from None
+        if not isinstance(result, dict):
+            raise PageError(f"{path}: expected a JSON object from `handmap bench --json`, got {type(result).__name__}")
+        sections.append(render_file(path.name, result))
+    return "\n\n".join([HEADER.rstrip(), *sections]) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("files", type=Path, nargs="+", metavar="BENCH.json", help="files written by handmap bench --json")
+    args = p.parse_args(argv)
+    try:
+        sys.stdout.write(render(args.files))
+    except PageError as e:
+        print(f"app.bench.page: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

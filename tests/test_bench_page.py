@@ -1,0 +1,57 @@
+"""The benchmarks page (app/bench/page.py) from a real, small `handmap bench --json` run, and its refusals."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.bench.mapping import demo_motion
+from app.bench.page import PageError, main, render
+from app.cli import main as handmap
+from app.hands.model import load_hand
+from app.trajectory import joint_columns, write_trajectory
+
+
+@pytest.fixture(scope="module")
+def bench_json(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """`handmap bench` on 12 frames of the demo motions (every optimizer, the simulation for 0.3 s)."""
+    folder = tmp_path_factory.mktemp("bench")
+    theta = demo_motion(load_hand("human_default"))[::50][:12]
+    write_trajectory(folder / "motion.csv", 0.1 * np.arange(len(theta)), joint_columns(theta))
+    out = folder / "bench.json"
+    args = ["bench", "--trajectory", str(folder / "motion.csv"), "--cycles", "24", "--sim-seconds", "0.3"]
+    assert handmap([*args, "--json", str(out)]) == 0
+    return out
+
+
+def test_the_page_shows_every_result_with_its_machine_and_date(bench_json: Path) -> None:
+    result = json.loads(bench_json.read_text())
+    page = render([bench_json])
+    machine = result["machine"]
+    assert page.startswith("# handmap benchmarks\n")
+    assert f"## {bench_json.name}" in page
+    assert machine["date"].endswith(" UTC") and f"Measured {machine['date']}; {machine['processor']}" in page
+    assert f"numpy {machine['versions']['numpy']}" in page
+    assert "### Mapping engine, per optimizer" in page and "### MuJoCo simulation" in page
+    for name, figures in result["mapping"]["optimizers"].items():  # each optimizer's row, as the bench prints it
+        row = next(line for line in page.splitlines() if line.startswith(f"{name} "))
+        assert f"{figures['mean_D']:.4f}" in row, row
+    steps = f"{float(result['simulation']['steps_per_s']):,.0f} steps/s"
+    assert steps in page
+
+
+def test_the_command_writes_the_page_and_refuses_what_is_not_a_bench_file(
+    bench_json: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([str(bench_json)]) == 0
+    assert capsys.readouterr().out == render([bench_json])
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"mapping": {}}))
+    with pytest.raises(PageError, match=r"other.json: not a `handmap bench --json` file: it has \['mapping'\]; "
+                       r"expected 'machine' and one of mapping, simulation, robots"):  # fmt: skip
+        render([other])
+    assert main([str(other)]) == 2
+    assert "app.bench.page: error: other.json: not a" in capsys.readouterr().err
