@@ -34,7 +34,7 @@ def limits_deg(human: HandModel) -> np.ndarray:
 def browser() -> Iterator[object]:
     """One headless Chromium for the module (each page gets its own context); skips without Playwright."""
     pytest.importorskip("playwright.sync_api")
-    from app.dashboard.browser import headless_browser
+    from browser import headless_browser
 
     with headless_browser() as b:
         yield b

@@ -69,7 +69,7 @@ def fair_browsers() -> None:
     software-WebGL pages then starve this process, which serves them (the demo stack, the dashboards).
     Back to nice 0, everyone gets a fair share. Called before a page opens and while polling (Chromium
     starts threads as it goes)."""
-    from app.dashboard.browser import renice_browsers
+    from browser import renice_browsers
 
     renice_browsers(0)
 

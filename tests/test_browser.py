@@ -1,12 +1,12 @@
-"""Which Chromium the browser tests drive (app/dashboard/browser.py): the system's, else the one
+"""Which Chromium the browser tests drive (tests/browser.py): the system's, else the one
 `python3 -m playwright install --with-deps chromium` installs (Ubuntu), never a silent substitute
 for an explicit HANDMAP_CHROMIUM."""
 
 from pathlib import Path
 
+import browser
 import pytest
 
-from app.dashboard import browser
 from app.dashboard.assets import DashboardError
 
 sync_api = pytest.importorskip("playwright.sync_api")

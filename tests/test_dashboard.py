@@ -74,7 +74,7 @@ def observer(stack: Stack) -> Iterator[Session]:
 
 @pytest.fixture(scope="module")
 def client(stack: Stack, browser):
-    from app.dashboard.browser import open_dashboard
+    from browser import open_dashboard
 
     assert stack.dashboard is not None
     fair_browsers()
@@ -96,7 +96,7 @@ def write_trajectory(path, rows: int = 3):
 def test_page_loads_and_the_3d_canvas_is_not_blank(client, tmp_path):
     """The 3D view's own pixels (read in the page, not an element screenshot: that waits for the
     canvas to stop changing, which software WebGL never does), then the screenshot tool's shot."""
-    from app.dashboard.screenshot import canvas_colours, save_screenshot
+    from screenshot import canvas_colours, save_screenshot
 
     colours: list[tuple[int, float]] = []
 
@@ -110,6 +110,33 @@ def test_page_loads_and_the_3d_canvas_is_not_blank(client, tmp_path):
     assert pump(client.page, painted, timeout=45), f"the 3D view stayed blank: (colours, grey std) {colours[-3:]}"
     png = save_screenshot(client.page, tmp_path / "dashboard.png")
     assert canvas_colours(png)[0] > 50
+
+
+def test_the_readme_screenshot_shows_todays_page(stack: Stack, browser) -> None:
+    """web_assets/screenshot.png was made from the page as it is: the structure tests/screenshot.py
+    wrote beside it (every folder, tab, button and input in order) is what a fresh page gets now."""
+    from browser import open_dashboard
+    from screenshot import SCREENSHOT, read_structure, structure_path
+
+    committed = read_structure(structure_path(SCREENSHOT))
+    assert stack.dashboard is not None
+    page = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
+    try:
+        seen: list[list[str]] = []
+
+        def built_as_committed() -> bool:  # the page builds its controls in the ticks after it connects
+            seen.append(page.structure())
+            return seen[-1] == committed
+
+        built = pump(page.page, built_as_committed, timeout=30)
+    finally:
+        page.close()
+    added = [line for line in seen[-1] if line not in committed]
+    gone = [line for line in committed if line not in seen[-1]]
+    assert built, (
+        f"the page changed since web_assets/screenshot.png was made (new: {added[:8]}, gone: {gone[:8]}, "
+        f"or the order); make both again: .venv/bin/python tests/screenshot.py"
+    )
 
 
 def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
@@ -357,7 +384,7 @@ def test_switching_the_demo_motion_changes_the_glove_stream(client, stack, obser
 
 
 def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(client, stack, browser, observer):
-    from app.dashboard.browser import open_dashboard
+    from browser import open_dashboard
 
     # change the configuration over Zenoh (a put by an external node) before the second client connects
     observer.put(stack.config.keys.mapper_config, json.dumps({"lo": 0.6}).encode())
@@ -682,7 +709,7 @@ def test_the_theme_and_assets_load():
     assert len(theme.fingers) == 5 and theme.brand == (31, 111, 139)
     assert (logo := logo_data_url()) is not None and logo.startswith("data:image/svg+xml;base64,")
     assert "Controls" in help_markdown()
-    assert (WEB_ASSETS / "screenshot.png").is_file(), "make it with: python3 -m app.dashboard.screenshot"
+    assert (WEB_ASSETS / "screenshot.png").is_file(), "make it with: .venv/bin/python tests/screenshot.py"
 
 
 def test_the_help_says_what_record_saves_and_what_replay_offers():

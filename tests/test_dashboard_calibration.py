@@ -76,7 +76,7 @@ def observer(stack: Stack) -> Iterator[Session]:
 def test_the_wizard_records_fits_saves_and_applies_a_calibration(
     stack: Stack, browser, observer: Session, rec: Recording, tmp_path: Path
 ) -> None:
-    from app.dashboard.browser import open_dashboard
+    from browser import open_dashboard
 
     dashboard = stack.dashboard
     assert dashboard is not None and dashboard.hands[0].calibration is not None

@@ -42,9 +42,9 @@ _PICTURE = """() => {
 @needs_recorded_video
 def test_the_dashboard_shows_the_camera_picture_and_says_when_no_hand_is_seen(tmp_path, browser):
     import camera_util  # skips without OpenCV and mediapipe
+    from browser import open_dashboard
 
     from app.camera.node import CameraConfig, CameraNode
-    from app.dashboard.browser import open_dashboard
 
     hand = camera_util.recorded_frames(180, HAND_FRAMES)
     clip = camera_util.write_clip(tmp_path / "wave.avi", hand + camera_util.empty_frames(hand[0], EMPTY_FRAMES))

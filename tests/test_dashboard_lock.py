@@ -63,7 +63,7 @@ def observer(stack: Stack) -> Iterator[Session]:
 def test_a_locked_page_can_stop_the_robot_but_not_start_it(stack, browser, observer):
     """Stopping is always allowed: on a locked page Engage is disabled, a pointer click on Disengage stops the
     commands, and so does the Esc shortcut (before: Disengage was disabled and refused on a locked page)."""
-    from app.dashboard.browser import open_dashboard
+    from browser import open_dashboard
 
     dashboard, keys = stack.dashboard, stack.config.keys
     assert dashboard is not None
@@ -97,7 +97,7 @@ def test_a_locked_page_can_stop_the_robot_but_not_start_it(stack, browser, obser
 
 
 def test_off_localhost_a_client_changes_nothing_until_it_enters_the_passcode(stack, browser, observer):
-    from app.dashboard.browser import open_dashboard
+    from browser import open_dashboard
 
     dashboard = stack.dashboard
     assert dashboard is not None

@@ -218,7 +218,7 @@ def shadow(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Stack, Ro
 
 @pytest.fixture(scope="module")
 def page(shadow: tuple[Stack, RobotProfile], browser) -> Iterator[object]:
-    from app.dashboard.browser import open_dashboard
+    from browser import open_dashboard
 
     stack, _ = shadow
     assert stack.dashboard is not None

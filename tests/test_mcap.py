@@ -462,7 +462,7 @@ def test_a_killed_handmap_record_loses_only_its_open_chunk_and_repair_completes_
 
 
 def test_a_demo_killed_while_recording_leaves_a_file_repair_completes(browser, tmp_path):
-    from app.dashboard.browser import open_dashboard
+    from browser import open_dashboard
 
     recordings, zenoh = tmp_path / "recordings", endpoint(free_port())
     argv = [script("handmap"), "demo", "--port", str(free_port()), "--listen", zenoh, "--no-passcode",

@@ -84,7 +84,7 @@ def observer(stack: Stack) -> Iterator[Session]:
 
 @pytest.fixture(scope="module")
 def page(stack: Stack, browser):
-    from app.dashboard.browser import open_dashboard
+    from browser import open_dashboard
 
     assert stack.dashboard is not None
     fair_browsers()

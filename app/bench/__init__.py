@@ -1,4 +1,4 @@
-"""Benchmarks: every figure `handmap bench` prints (their figures: app/BENCHMARKS.md); nothing at run time imports this.
+"""Benchmarks: every figure `handmap bench` prints (collected on app/BENCHMARKS.md); nothing at run time imports this.
 
 - `mapping`: the mapping engine (cycle times per optimizer, evaluations, batch rate, D against k = 1)
   and robots side by side (`--robot`).

@@ -3,7 +3,8 @@
 Each phase runs the demo stack (robot, glove at 100 Hz, the mapper in its own process as in the
 demo, and in "with" phases the dashboard) in a fresh child process (`python -m app.bench.dashboard
 --phase ...`), so the phases share no threads or interpreter state; this process only drives the
-headless browsers. Phases alternate
+headless browsers (with the test harness tests/browser.py: these benchmarks run from a checkout with
+the dev extra). Phases alternate
 (without, with, without, with, ...) so that a slow spell of the machine hits both alike.
 
 A "with" phase waits until its browser clients are connected, then measures for `seconds`:
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
 import json
 import logging
 import os
@@ -36,18 +38,22 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 import psutil
 
 from app.bench.stats import percentiles_us, write_json
+from app.errors import HandmapError
+from app.paths import INSTALLED, PACKAGE
 
 log = logging.getLogger("app.bench.dashboard")
 
 MAX_CYCLE_HZ = 200  # room for the mapper's cycles per second (the demo glove sends 100 Hz)
 READY = "BENCH_URL "
 RESULT = "BENCH_RESULT "
+_HARNESS = "handmap_tests_browser"  # the module name tests/browser.py is loaded under
 
 
 def rss_mb(pid: int | None = None) -> float:
@@ -200,6 +206,28 @@ def _read_result(proc: subprocess.Popen, clients: list[Any] | None = None) -> di
     raise RuntimeError(f"benchmark phase ended without a result (exit {proc.returncode})")
 
 
+def browser_harness() -> ModuleType:
+    """The checkout's tests/browser.py: headless Chromium and a page instrumented to count what it receives.
+
+    It is test tooling (it wraps the page's websocket worker and reads viser's message names), so it
+    lives with the tests, outside the package: the browser benchmarks run from a checkout with the
+    dev extra, and an installed package says so instead.
+    """
+    path = PACKAGE.parent / "tests" / "browser.py"
+    if INSTALLED or not path.is_file():
+        raise HandmapError(
+            f"handmap bench --dashboard and --two-hands drive headless Chromium through the test harness "
+            f"tests/browser.py, which is not here ({path}): run them in a checkout of handmap after "
+            "`pip install -e '.[dev]'`"
+        )
+    if _HARNESS not in sys.modules:
+        spec = importlib.util.spec_from_file_location(_HARNESS, path)
+        assert spec is not None and spec.loader is not None
+        module = sys.modules[_HARNESS] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    return sys.modules[_HARNESS]
+
+
 def with_phase(
     seconds: float,
     clients: int,
@@ -210,7 +238,10 @@ def with_phase(
     hands: int = 1,
 ) -> dict:
     """One phase with the dashboard of `hands` hands and `clients` headless browsers (niced / pinned if asked)."""
-    from app.dashboard.browser import headless_browser, open_dashboard, renice_browsers
+    harness = browser_harness()
+    headless_browser, open_dashboard, renice_browsers = (
+        harness.headless_browser, harness.open_dashboard, harness.renice_browsers
+    )  # fmt: skip
 
     if browser_cpus is not None and nice is None:
         nice = 0

@@ -5,8 +5,9 @@ Modules: `server` (viser on loopback), `assets` (web_assets/: logo, theme, help)
 `plots` (uPlot and their history), `controls` (GUI inputs -> thread-safe setters), `status`
 (the status panel), `recorder` (session CSV), `feed` (cycles and robot/state in), `hand` (one
 hand's parts of the page: one or two per dashboard), `app` (the Dashboard and its update thread),
-`stack` (the nodes of `handmap demo` / `serve`), `browser` (headless Chromium for tests and
-benchmarks), `screenshot`; the dashboard benchmark is `app/bench/dashboard.py`.
+`stack` (the nodes of `handmap demo` / `serve`); the dashboard benchmark is `app/bench/dashboard.py`.
+Headless Chromium for the tests, the benchmark and the README's screenshot is test tooling:
+`tests/browser.py`, `tests/screenshot.py`.
 
 Only this package imports viser.
 """

@@ -1,5 +1,10 @@
 """Headless Chromium for the dashboard's tests, screenshot and benchmark (Playwright, the system browser).
 
+Test tooling, not part of the package: `open_dashboard` wraps the page's websocket worker
+(`window.Worker`) to count what the page receives and to send what a crafted client could, and
+reads viser's own message names (`message_batch`, `SceneNodeUpdateMessage`, `Gui*Message`), which
+may change with viser's releases. `handmap bench --dashboard` loads this file from the checkout.
+
 WebGL (viser's 3D view) needs `--enable-unsafe-swiftshader` in headless Chromium. Playwright
 launches every browser with a fresh temporary profile of its own (it refuses `--user-data-dir`
 with `launch`) and removes it when the browser closes. Playwright is a development dependency
@@ -10,6 +15,7 @@ a browser, which fails on machines without internet access).
     with headless_browser() as browser:
         client = open_dashboard(browser, "http://127.0.0.1:8080")
         client.page.screenshot(path="shot.png")
+        client.structure()        # ['folder Camera', '  image', 'folder Status', ...]
 """
 
 from __future__ import annotations
@@ -126,13 +132,14 @@ def headless_browser(nice: int | None = None) -> Iterator[Any]:
 # and keeps the names of the meshes the page was sent.
 # Listening from Playwright instead ("framereceived") would copy every frame to this process.
 # It also keeps the worker and the uuid of every GUI element by label, so that a test can put a
-# message on the page's own websocket that the page's widgets would never send (`send_gui_update`).
+# message on the page's own websocket that the page's widgets would never send (`send_gui_update`),
+# and every GUI element the page was sent, in order, for `DashboardPage.structure`.
 _INSTRUMENT = """
 (() => {
   const Native = window.Worker;
   window.__handmap = { batches: 0, messages: 0, scene: 0 };
   window.__handmapMeshes = [];
-  window.__handmapGui = { worker: null, uuids: {} };
+  window.__handmapGui = { worker: null, uuids: {}, elements: [], byUuid: {}, removed: [] };
   window.Worker = class extends Native {
     constructor(...args) {
       super(...args);
@@ -146,6 +153,22 @@ _INSTRUMENT = """
           if (m.type === "SceneNodeUpdateMessage" && m.name.endsWith("/robot/points")) window.__handmap.scene += 1;
           if (m.type === "MeshMessage") window.__handmapMeshes.push(m.name);
           if (m.uuid && m.props && typeof m.props.label === "string") window.__handmapGui.uuids[m.props.label] = m.uuid;
+          if (m.type === "GuiRemoveMessage") window.__handmapGui.removed.push(m.uuid);
+          else if (m.type === "GuiUpdateMessage") {
+            const group = window.__handmapGui.byUuid[m.uuid];  // tabs are added to a group one by one
+            if (group && m.updates._tab_labels) group.tabs = m.updates._tab_labels;
+            if (group && m.updates._tab_container_ids) group.tab_ids = m.updates._tab_container_ids;
+          } else if (m.type.startsWith("Gui") && m.uuid && m.props) {
+            const p = m.props;
+            const element = {
+              type: m.type, uuid: m.uuid, container: m.container_uuid || "root",
+              label: typeof p.label === "string" ? p.label : null,
+              tabs: p._tab_labels || null, tab_ids: p._tab_container_ids || null,
+              series: Array.isArray(p.series) ? p.series.map((s) => (s && s.label) || "") : null,
+            };
+            window.__handmapGui.elements.push(element);
+            window.__handmapGui.byUuid[m.uuid] = element;
+          }
         }
       });
     }
@@ -201,6 +224,13 @@ class DashboardPage:
             [label, updates],
         )
 
+    def structure(self) -> list[str]:
+        """The page's GUI, one line per element in the order the server created it, indented by
+        nesting: its kind and label (`folder Status`, `  button Engage`), a tab group's tab labels, a
+        plot's series. Values and texts are left out: they change as data arrives."""
+        gui = self.page.evaluate("({elements: window.__handmapGui.elements, removed: window.__handmapGui.removed})")
+        return structure_lines(gui["elements"], set(gui["removed"]))
+
     def view_png(self) -> bytes | None:
         """The 3D view's pixels as it last drew them (PNG bytes), or None before the view exists."""
         url = self.page.evaluate(_VIEW_PNG)
@@ -208,6 +238,32 @@ class DashboardPage:
 
     def close(self) -> None:
         self.page.context.close()
+
+
+def structure_lines(elements: list[dict[str, Any]], removed: set[str]) -> list[str]:
+    """The lines of `DashboardPage.structure` from the GUI creation messages the page received."""
+    depth: dict[str, int] = {"root": -1}
+    tabs: dict[str, str] = {}  # a tab's container id -> its label, until its first element is listed
+    lines, seen = [], set()
+    for e in elements:
+        if e["uuid"] in seen or e["uuid"] in removed:
+            continue
+        seen.add(e["uuid"])
+        if e["container"] in tabs:  # the first element of a tab: the tab's own line
+            lines.append("  " * depth[e["container"]] + f"tab {tabs.pop(e['container'])}")
+        level = depth.get(e["container"], -1) + 1
+        depth[e["uuid"]] = level
+        words = [e["type"].removeprefix("Gui").removesuffix("Message").lower()]
+        if e["label"]:
+            words.append(e["label"])
+        if e["tabs"]:
+            words.append(" | ".join(e["tabs"]))
+            for tab_id, label in zip(e["tab_ids"] or (), e["tabs"], strict=False):
+                depth[tab_id], tabs[tab_id] = level + 1, label
+        if e["series"]:
+            words.append(", ".join(e["series"]))
+        lines.append("  " * level + " ".join(words))
+    return lines
 
 
 def open_dashboard(
