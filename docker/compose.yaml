@@ -1,4 +1,5 @@
 # handmap on one Docker host: a Zenoh router and every node as a Zenoh client of it.
+# Needs Docker Compose v2 (`docker compose`; Compose v1's `docker-compose` 1.29 refuses `name:`).
 #
 #   docker compose -f docker/compose.yaml up --build        # router, robot, dashboard, demo glove
 #   open http://localhost:8080                               # the dashboard (it runs the mapper)

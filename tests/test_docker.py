@@ -110,12 +110,11 @@ def test_dockerfile_installs_the_project_and_runs_handmap() -> None:
     cmd = json.loads(next(line for line in lines if line.startswith("CMD")).split(None, 1)[1])
     assert cmd == ["--help"]
     assert any(line.startswith("RUN pip install .") for line in lines)  # a real install, not an editable one
-    ignored = (DOCKER / "Dockerfile.dockerignore").read_text().split()
-    for line in lines:
-        if line.startswith("COPY"):
-            for source in line.split()[1:-1]:
-                assert (REPO / source).exists(), source
-                assert source.rstrip("/") not in ignored, source
+    copied = {source.rstrip("/") for line in lines if line.startswith("COPY") for source in line.split()[1:-1]}
+    assert all((REPO / source).exists() for source in copied), copied
+    # the build context is everything but what is copied (the checkout's .venv/ alone is over 1 GB)
+    rules = [r for r in (DOCKER / "Dockerfile.dockerignore").read_text().splitlines() if r and not r.startswith("#")]
+    assert rules[0] == "*" and {r[1:] for r in rules if r.startswith("!")} == copied, rules
     subcommands = set(build_parser()._subparsers._group_actions[0].choices)  # type: ignore[union-attr]
     assert {"glove", "mapper", "robot", "router", "serve"} <= subcommands
 
