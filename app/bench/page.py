@@ -22,10 +22,23 @@ from app.errors import HandmapError
 
 HEADER = """# handmap benchmarks
 
-Figures measured by `handmap bench` (its options: `handmap bench --help`; what each figure means: the
-docstrings in `app/bench/`). This page is generated: run the benchmarks with `--json FILE`, then
-`python -m app.bench.page FILE ... > app/BENCHMARKS.md`. Compare figures within one run: a shared or
-loaded machine changes absolute times from one run to the next.
+Figures measured by `handmap bench`. This page is generated: run the benchmarks with `--json FILE`,
+then `python -m app.bench.page FILE ... > app/BENCHMARKS.md`. Compare figures within one run: a
+shared or loaded machine changes absolute times from one run to the next, not their ratios.
+
+What each mode measures (options: `handmap bench --help`; every figure: the docstrings in `app/bench/`):
+
+- `handmap bench`: each optimizer on the demo motions (or `--keypoints FILE.npy`, `--trajectory
+  FILE.csv`): mean D against k = 1 and against `exhaustive`, evaluations and cycle times (the
+  real-time optimizers timed interleaved, frame by frame), the batch rate; and the MuJoCo robot's
+  step rate with and without its velocity limit (`--sim-seconds`).
+- `--robot NAME`, `--profiles`: golden on other robots next to seed_robot, and the import time.
+- `--weights`: the point-weight presets: D, weighted D and fingertip distances.
+- `--latency`: glove-to-command latency through real processes on loopback, next to a raw relay,
+  by stage; `--soak S`: the mapper's memory over a long 1000 Hz run.
+- `--ros2`: CDR next to JSON, per message and through a mapper; `--flood`: a node's memory under
+  large messages from foreign peers; `--startup`: `handmap demo` to its first command, cold and warm.
+- `--dashboard`, `--two-hands`: the dashboard with headless browsers (a checkout with the dev extra).
 """
 
 

@@ -28,7 +28,7 @@ from app.validate import check_fields
 class MotionLimits:
     """Per-joint limits on the commanded motion (the same for every joint)."""
 
-    max_velocity: float | None = 3.0  # [rad/s]; None: no limit (see README, "Safety", for the default)
+    max_velocity: float | None = 3.0  # [rad/s]; None: no limit (see app/MANUAL.md, "Safety", for the default)
     max_acceleration: float | None = None  # [rad/s^2]; None: no limit
     max_step_s: float = 0.01  # longest time one command's step covers [s]: one period of a 100 Hz glove
 

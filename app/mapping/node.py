@@ -27,7 +27,7 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   a get with `{"engaged": true|false}` engages or disengages and answers with the new state; a plain
   put is applied the same way.
 - in `robot/state`: the measured joints, where an engaged mapper starts its ramp from.
-- With `ros2` (app/ros2, README "With ROS 2") the node is also a ROS 2 node: it takes the glove from
+- With `ros2` (app/ros2, app/MANUAL.md "With ROS 2") the node is also a ROS 2 node: it takes the glove from
   the ROS glove topic (JointState, through `glove_input`, an InputProfile) instead of `glove/joints`,
   and puts every command it publishes on the ROS command topic too (JointState of the robot's
   joints, and Float64MultiArray on the array topic when one is set).
@@ -37,7 +37,7 @@ the robot's joints: the canonical 20 for a D-H robot (seed_robot), a robot profi
 by name (`command_order`) for a URDF robot (`--robot shadow_hand`). A robot/state for other joints
 is rejected and counted in the robot_state mailbox.
 
-Safety (README, "Safety"): commands are always inside the robot limits (the mapper clips). The node
+Safety (app/MANUAL.md, "Safety"): commands are always inside the robot limits (the mapper clips). The node
 starts disengaged unless configured otherwise; disengaged it keeps mapping (metrics, the dashboard)
 but publishes no command, so the robot holds. Engaging starts from where the robot is (its newest
 `robot/state`, else the last command sent). The motion limiter (app/mapping/limits.py) bounds every

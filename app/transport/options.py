@@ -120,7 +120,7 @@ def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--ros2",
         action="store_true",
-        help="join the ROS 2 graph on this Zenoh network as rmw_zenoh does (README, 'With ROS 2')",
+        help="join the ROS 2 graph on this Zenoh network as rmw_zenoh does (app/MANUAL.md, 'With ROS 2')",
     )
     group.add_argument(
         "--ros-domain-id",
