@@ -47,7 +47,7 @@ from app.validate import check_fields
 log = logging.getLogger("app.robot")
 MAX_WAIT_S = 0.001  # longest wait for a command between physics bursts [s]
 MAX_CATCH_UP_S = 0.25  # a larger lag of the physics behind the wall clock is skipped, not replayed [s]
-ROBOT_MAX_VELOCITY = 6.0  # [rad/s]: twice the mapper's default limit, below common hands' servos (app/MANUAL.md, "Safety")
+ROBOT_MAX_VELOCITY = 6.0  # [rad/s]: twice the mapper's default, below common hands' servos (app/MANUAL.md, "Safety")
 
 
 @dataclass(frozen=True)
