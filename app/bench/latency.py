@@ -200,8 +200,9 @@ class LatencyBench:
         sink = ["--connect", _endpoint(self.sink_port)]
         pipe, raw = self.keys["pipeline"], self.keys["raw"]
         self.mapper = self.children.handmap(
-            "mapper", "mapper", "--engaged", "--listen", _endpoint(self.listen["pipeline"]), *sink,
-            "--prefix", pipe.prefix, "--hand", pipe.hand,
+            # engaged for good: the glove is silent between runs, longer than the stale disengage's 3 s
+            "mapper", "mapper", "--engaged", "--disengage-after", "0", "--listen", _endpoint(self.listen["pipeline"]),
+            *sink, "--prefix", pipe.prefix, "--hand", pipe.hand,
         )  # fmt: skip
         self.relay = self.children.start(
             "relay", "app.bench.relay", "--listen", _endpoint(self.listen["raw"]), *sink,
