@@ -23,8 +23,8 @@ from app.errors import HandmapError
 HEADER = """# handmap benchmarks
 
 Figures measured by `handmap bench`. This page is generated: run the benchmarks with `--json FILE`,
-then `python -m app.bench.page FILE ... > app/BENCHMARKS.md`. Compare figures within one run: a
-shared or loaded machine changes absolute times from one run to the next, not their ratios.
+then `python -m app.bench.page FILE ... > app/BENCHMARKS.md`. Compare figures within one run: on a
+shared or loaded machine times change from one run to the next (tails most), and so can their ratios.
 
 What each mode measures (options: `handmap bench --help`; every figure: the docstrings in `app/bench/`):
 
