@@ -154,7 +154,7 @@ _INSTRUMENT = """
           if (m.type === "MeshMessage") window.__handmapMeshes.push(m.name);
           if (m.uuid && m.props && typeof m.props.label === "string") window.__handmapGui.uuids[m.props.label] = m.uuid;
           if (m.type === "GuiRemoveMessage") window.__handmapGui.removed.push(m.uuid);
-          else if (m.type === "GuiUpdateMessage") {
+          else if (m.type === "GuiUpdateMessage" && m.updates) {
             const group = window.__handmapGui.byUuid[m.uuid];  // tabs are added to a group one by one
             if (group && m.updates._tab_labels) group.tabs = m.updates._tab_labels;
             if (group && m.updates._tab_container_ids) group.tab_ids = m.updates._tab_container_ids;
