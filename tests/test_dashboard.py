@@ -37,7 +37,7 @@ from app.dashboard.app import DashboardConfig
 from app.dashboard.controls import FOCUS_FOLDER, NO_RECORDINGS, global_bound_change, global_bounds
 from app.dashboard.plots import PlotHistory, Row, reduction_percent
 from app.dashboard.recorder import recording_columns
-from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
+from app.dashboard.scene import ROBOT_LABELS, SceneFrame, points_from_links, quat_wxyz
 from app.dashboard.server import ServerConfig
 from app.dashboard.stack import Stack
 from app.dashboard.status import RecentCounts, StatusInputs, Thresholds, render_status
@@ -47,6 +47,7 @@ from app.hands.kinematics import feature_points, link_transforms
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig
 from app.mapping.metrics import PHASES
+from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import normalization
 from app.trajectory import read_trajectory
 from app.transport.codec import decode_joints
@@ -182,11 +183,16 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
         n = len(commands)
         assert mapped(20)  # still mapping ...
         assert len(commands) == n  # ... but commanding nothing
+        scene = stack.dashboard.hands[0].scene
+        assert scene.labels["robot"].text == ROBOT_LABELS["held"]  # the drawing says it is the last command
+        shown, robot_target = stack.mapper.last_cycle().command, stack.robot.state().target  # type: ignore[union-attr]
+        np.testing.assert_allclose(shown, robot_target, atol=1e-12)  # what the robot got, not the mapping's result
         engage.click()
         assert pump(page, lambda: stack.mapper.engagement().engaged), "Engage did not engage"  # type: ignore[union-attr]
         assert pump(page, lambda: len(commands) > n + 5), "commands did not resume after Engage"
         assert stack.mapper.engagement().engaged  # type: ignore[union-attr]
         assert disengage.bounding_box() == boxes[0]
+        assert pump(page, lambda: scene.labels["robot"].text == ROBOT_LABELS["commanded"])
     finally:
         sub.undeclare()
         stack.mapper.set_engaged(True)
@@ -522,12 +528,28 @@ def test_the_normalized_view_shows_what_the_mapper_measures(stack):
     for _ in range(5):
         cycle = stack.mapper.last_cycle()
         norm = normalization(stack.mapper.human, stack.mapper.robot, cycle.config.grouping)
-        frame = SceneFrame(cycle.theta_h, cycle.command, cycle.result.theta_r, None, norm, stack.mapper.human.limits)
+        frame = SceneFrame(cycle.theta_h, cycle.command, cycle.commanded, cycle.result.theta_r, None, norm,
+                           stack.mapper.human.limits)  # fmt: skip
         n_h, n_r = stack.dashboard.hands[0].scene.normalized_points(frame)
         D = np.sqrt(np.mean(np.sum((n_h - n_r) ** 2, axis=1)))
         assert pytest.approx(cycle.result.D, abs=1e-9) == D
         assert np.all(np.abs(n_h) <= 1 + 1e-9)
         time.sleep(0.05)
+
+
+def test_a_robot_never_commanded_is_not_drawn_as_commanded(tmp_path):
+    """Started disengaged, the mapper maps but publishes nothing: the commanded robot is hidden and its label
+    says nothing was commanded (before: it followed the operator as if commanded)."""
+    dashboard = DashboardConfig(server=ServerConfig(port=free_tcp_port()), recordings=tmp_path)
+    with demo_stack(dashboard, mapper=MapperNodeConfig(engaged=False, disengage_after_s=None)) as stack:
+        assert stack.mapper is not None
+        seq = stack.mapper.last_cycle().seq  # type: ignore[union-attr]
+        assert wait_until(lambda: stack.mapper.last_cycle().seq > seq + 20)  # type: ignore[union-attr]
+        cycle = stack.mapper.last_cycle()
+        assert cycle is not None and cycle.command is None and not cycle.commanded
+        scene = stack.dashboard.hands[0].scene
+        assert wait_until(lambda: scene.labels["robot"].text == ROBOT_LABELS["none"])
+        assert not scene.robot_hand.root.visible and not scene.robot_points.visible and not scene.errors.visible
 
 
 def test_a_tick_that_raises_is_counted_and_the_dashboard_goes_on(stack, monkeypatch):

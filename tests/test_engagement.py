@@ -68,6 +68,7 @@ def test_disengaged_maps_without_commanding_and_engaging_ramps_from_the_robot(hu
         assert engage(hub, False)["engaged"] is False  # asking for the current state changes nothing
         metrics = [m for m in rec.objects(KEYS.mapper_metrics) if "seq" in m]
         assert all(m["engaged"] is False and m["commanded"] is False for m in metrics)
+        assert all(m["theta_r"] is None for m in metrics)  # nothing published: no command to show, not the robot's
         assert "disengaged" in metrics[-1]["engage_reason"]
 
         answer = engage(hub, True)
@@ -90,7 +91,11 @@ def test_disengaged_maps_without_commanding_and_engaging_ramps_from_the_robot(hu
         n = rec.count(KEYS.robot_command)
         stream(glove, np.zeros(20), seq, 20)
         assert wait_until(lambda: quiet(node))
-        assert rec.count(KEYS.robot_command) == n and node.last_cycle().commanded is False  # type: ignore[union-attr]
+        cycle = node.last_cycle()
+        assert rec.count(KEYS.robot_command) == n and cycle is not None and cycle.commanded is False
+        last_sent = rec.joints(KEYS.robot_command)[-1].position
+        np.testing.assert_array_equal(cycle.command, last_sent)  # disengaged: the last command published
+        assert np.array_equal([m for m in rec.objects(KEYS.mapper_metrics) if "seq" in m][-1]["theta_r"], last_sent)
 
 
 def test_the_console_line_starts_with_the_engagement_and_says_how_to_engage() -> None:

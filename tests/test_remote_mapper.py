@@ -219,8 +219,8 @@ def test_a_field_replaced_by_junk_decodes_checked_or_raises_decode_error(key: st
     assert type(status["stale"]) is bool and np.isfinite(status["glove_rate_hz"])
     assert all(type(v) is int for k, v in status["counters"].items() if k != "glove")
     if isinstance(decoded, MetricsCycle):
-        assert all(np.isfinite(getattr(decoded, k)).all() and len(getattr(decoded, k)) == 20
-                   for k in ("k", "theta_h", "theta_r"))  # fmt: skip
+        vectors = [decoded.k, decoded.theta_h] + ([] if decoded.theta_r is None else [decoded.theta_r])
+        assert all(np.isfinite(v).all() and len(v) == 20 for v in vectors)  # theta_r: None before a first command
         assert all(type(getattr(decoded, k)) is int and getattr(decoded, k) >= 0
                    for k in ("seq", "iterations", "evaluations", "clipped"))  # fmt: skip
 

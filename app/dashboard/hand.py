@@ -211,6 +211,7 @@ class HandView:
                 frame = SceneFrame(
                     theta_h=cycle.theta_h,
                     theta_cmd=cycle.command,
+                    commanded=cycle.commanded,
                     theta_opt=cycle.result.theta_r,
                     theta_meas=measured,
                     norm=self._norm(cycle.config.grouping),

@@ -171,8 +171,9 @@ class Recorder:
                 continue
             self._last_t = t
             r = c.result
+            command = np.full(len(r.k), np.nan) if c.command is None else np.degrees(c.command)  # nan: none yet
             values = np.concatenate(
-                [[t], np.degrees(c.theta_h), np.degrees(c.command), r.k, [r.D, r.D_k1, r.D_uniform, r.D_k1_uniform]]
+                [[t], np.degrees(c.theta_h), command, r.k, [r.D, r.D_k1, r.D_uniform, r.D_k1_uniform]]
             )
             extra = (
                 c.seq,

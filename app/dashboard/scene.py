@@ -30,7 +30,9 @@ Rendering cost matters too (browsers without a GPU render in software): no shado
 link's shell and its joint axle are one mesh, the ghost goes without axles.
 
 Three hands are drawn: the human (skin), the robot as commanded (its materials) and the robot as
-measured (from `robot/state`, a see-through ghost in the commanded robot's place).
+measured (from `robot/state`, a see-through ghost in the commanded robot's place). The commanded
+robot shows only commands the mapper published: hidden before the first, held at the last one while
+none is published (disengaged), and its label says which (`ROBOT_LABELS`).
 
 Two hands (`--hands left,right`) are two HandScenes under /left and /right, side by side
 (`pair_offsets`: the left hand's pair on the left of the view, as the operator sees their own hands),
@@ -73,6 +75,12 @@ POINT_SIZE = 0.0065  # [m]
 LABEL_HUMAN = np.array([0.0, 0.0, 0.23])  # [m] label above the human palm origin
 LABEL_ROBOT = np.array([0.0, 0.0, 0.25])
 LABEL_PAIR = np.array([0.12, 0.0, 0.40])  # [m] a pair's title, above both hands' labels
+# The robot's label says what its drawing is: only commands the mapper published are drawn as commanded.
+ROBOT_LABELS = {
+    "commanded": "robot: commanded, measured (ghost)",
+    "held": "robot: the last command (none now), measured (ghost)",
+    "none": "robot: nothing commanded yet, measured (ghost)",
+}
 PAIR_SPACING = 0.72  # [m] between the centres of two hand pairs (a pair and its normalized view: ~0.65 m)
 TRAIL_MODES = ("off", "fingertips", "all joints")
 MESH_LINKS = ("knuckle", "proximal", "medial", "distal")  # the posed links of a finger (tip: no mesh)
@@ -103,7 +111,8 @@ class SceneFrame:
     """What one scene update shows: human angles in canonical order, robot joints in its command order [rad]."""
 
     theta_h: np.ndarray  # (20,) human angles as received
-    theta_cmd: np.ndarray  # (n_command,) robot command published
+    theta_cmd: np.ndarray | None  # (n_command,) the last robot command published, None before the first
+    commanded: bool  # theta_cmd is this cycle's command (False: the mapper did not publish, e.g. disengaged)
     theta_opt: np.ndarray  # (n_command,) the optimizer's theta_r (before any velocity limit)
     theta_meas: np.ndarray | None  # (n_command,) measured robot, None before the first robot/state
     norm: Normalization  # the normalization the cycle used (its grouping)
@@ -452,9 +461,7 @@ class HandScene:
         )
         self.labels = {
             "human": scene.add_label(f"{root}/labels/human", "human (glove)", position=p_h + LABEL_HUMAN),
-            "robot": scene.add_label(
-                f"{root}/labels/robot", "robot: commanded, measured (ghost)", position=p_r + LABEL_ROBOT
-            ),
+            "robot": scene.add_label(f"{root}/labels/robot", ROBOT_LABELS["none"], position=p_r + LABEL_ROBOT),
         }
         if title:
             scene.add_label(f"{root}/labels/pair", title, position=at + LABEL_PAIR)
@@ -501,6 +508,8 @@ class HandScene:
         self._refresh = True
         self._have_ghost = False
         self.ghost.root.visible = False
+        self._command_state = "none"  # a key of ROBOT_LABELS: what the commanded robot shows
+        self._show_robot(False)
         self.last_D_view: float | None = None  # D recomputed from the normalized points drawn
 
     # ----------------------------------------------------------------- options (dashboard thread)
@@ -517,8 +526,8 @@ class HandScene:
             self.human_hand.set_opacity(0.55 if options.overlay else None)
             self.labels["human"].position = p_h + LABEL_HUMAN
             self.labels["robot"].visible = not options.overlay
-        self.human_points.visible = self.robot_points.visible = options.points
-        self.errors.visible = options.errors
+        self.human_points.visible = options.points
+        self._show_robot(self._command_state != "none")
         self.ghost.root.visible = options.ghost and self._have_ghost
         self.cube.visible = options.normalized
         self.norm_errors.visible = options.errors and options.normalized
@@ -543,14 +552,31 @@ class HandScene:
             frame.norm.robot(self.robot_feature_points(frame.theta_opt)),
         )
 
+    def _show_robot(self, shown: bool) -> None:
+        """Show the commanded robot, its points and error lines (as the options say), or hide them all."""
+        self.robot_hand.root.visible = shown
+        self.robot_points.visible = shown and self.options.points
+        self.errors.visible = shown and self.options.errors
+
+    def _label_command(self, frame: SceneFrame) -> None:
+        """Say on the robot's label what the commanded robot shows, and hide it while nothing was published."""
+        state = "commanded" if frame.commanded else "none" if frame.theta_cmd is None else "held"
+        if state != self._command_state:
+            self._command_state = state
+            self.labels["robot"].text = ROBOT_LABELS[state]
+            self._show_robot(state != "none")
+
     def update(self, frame: SceneFrame, slow_tick: bool) -> None:
         """Pose everything for one frame; call inside server.atomic(). slow_tick: also update the
         measured ghost and the trails (they run at the trail rate, half the scene rate by default)."""
         o, m = self.options, self.present
         measured = frame.theta_meas if slow_tick and o.ghost else None
         moved, p_h = self.human_hand.pose(frame.theta_h)
-        moved_robot, p_r = self.robot_hand.pose(frame.theta_cmd)
-        moved = moved_robot or moved
+        self._label_command(frame)
+        p_r = None
+        if frame.theta_cmd is not None:
+            moved_robot, p_r = self.robot_hand.pose(frame.theta_cmd)
+            moved = moved_robot or moved
         if measured is not None:
             self.ghost.pose(measured)
             if not self._have_ghost:
@@ -559,8 +585,9 @@ class HandScene:
         if moved or self._refresh:
             if o.points:
                 self.human_points.points = p_h.astype(np.float32)
+            if o.points and p_r is not None:
                 self.robot_points.points = p_r[m].astype(np.float32)
-            if o.errors:
+            if o.errors and p_r is not None:
                 self.errors.points = np.stack([p_r[m], p_h[m]], axis=1).astype(np.float32)
         n_h, n_r = (n[m] for n in self.normalized_points(frame))
         self.last_D_view = float(np.sqrt(np.mean(np.sum((n_h - n_r) ** 2, axis=1))))
@@ -572,7 +599,8 @@ class HandScene:
         self._refresh = False
         if slow_tick:
             self.trails["human"].push(p_h)
-            self.trails["robot"].push(p_r)
+            if p_r is not None:
+                self.trails["robot"].push(p_r)
             if o.trails != "off":
                 for trails in self.trails.values():
                     trails.draw(o.trails)

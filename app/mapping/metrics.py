@@ -79,7 +79,8 @@ class MetricsCycle(MetricsStatus, kw_only=True):
     robot_joints: list[str]  # the robot's command joints, the order of k, theta_r, theta_mapped
     k: Vector
     theta_h: Vector  # (20,) human angles as received
-    theta_r: Vector  # the command published (after the velocity limit)
+    theta_r: Vector | None  # the command published (after the velocity limit); not commanded: the last one
+    # published, None before the first
     theta_mapped: Vector  # the mapping's target (before the velocity limit)
     iterations: Count
     evaluations: Count
@@ -115,7 +116,8 @@ def _check_lengths(cycle: MetricsCycle, robot_joints: tuple[str, ...]) -> None:
         raise DecodeError(Reject.BAD_TYPE, f"robot_joints must be {', '.join(robot_joints)}, got {shown}")
     for key, n in (("theta_h", N_JOINTS), ("k", len(robot_joints)), ("theta_r", len(robot_joints)),
                    ("theta_mapped", len(robot_joints))):  # fmt: skip
-        if len(getattr(cycle, key)) != n:
+        value = getattr(cycle, key)
+        if value is not None and len(value) != n:
             raise DecodeError(Reject.WRONG_LENGTH, f"{key} must be a list of {n} numbers")
 
 

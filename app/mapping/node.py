@@ -11,7 +11,7 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   glove_rate_hz, engaged, engage_reason, engaged_since, the counters (glove and robot_state mailboxes,
   clipped_human, velocity_limited, map_failures, out_of_order, glove_restarts, not_commanded, config_version,
   config_rejected); after a cycle also seq, commanded (a command was published), theta_h, theta_r
-  (the command, or where the robot holds when none was published), theta_mapped (before the motion
+  (the command; when none was published the last one that was, null before the first), theta_mapped (before the motion
   limits), k (these three: one value per robot command joint, in the order that `robot_joints`
   names), D, D_k1 (weighted by the configuration's `weights`), D_uniform, D_k1_uniform (every point
   weighing 1: comparable whatever the weights), weights (the preset in force: its name, the one `auto`
@@ -191,12 +191,13 @@ class Cycle:
     seq: int  # the glove sample's seq, = the command's
     theta_h: np.ndarray  # (20,) human angles as received [rad]
     result: MapResult  # the mapper's result (theta_r before the velocity limit)
-    command: np.ndarray  # (n_command,) the set-points published, in the robot's command order [rad]
+    command: np.ndarray | None  # (n_command,) the set-points published, in the robot's command order [rad]
+    # (not commanded: the last published, None before the first)
     glove_stamp: float  # when the glove sent the sample
     t_received: float  # when the Zenoh callback got it
     t_published: float  # when the command was put (or would have been)
     config: MapperConfig  # the configuration this cycle used
-    commanded: bool  # a command was published (False while disengaged: command is where the robot holds)
+    commanded: bool  # this cycle published its command (False while disengaged)
 
     @property
     def latency_s(self) -> float:
@@ -593,8 +594,7 @@ class MapperNode(Node):
                 self._publish_ros(command, t_published)
                 t_previous = time.perf_counter()
             else:
-                held = self._robot_position() if limiter.position is None else limiter.position
-                command = result.theta_r if held is None else held
+                command = limiter.position  # the last command published (None before the first)
             last_sample = last_status = t_published
             cycle = Cycle(message.seq, message.position, result, command, message.stamp, letter.t_received,
                           t_published, mapper.config, commanded)  # fmt: skip
@@ -671,7 +671,7 @@ class MapperNode(Node):
                 **status, seq=cycle.seq, commanded=cycle.commanded, D=float(r.D), D_k1=float(r.D_k1),
                 D_uniform=float(r.D_uniform), D_k1_uniform=float(r.D_k1_uniform), weights=r.weights,
                 robot_joints=self._robot_joints.listed, k=r.k.tolist(), theta_h=cycle.theta_h.tolist(),
-                theta_r=cycle.command.tolist(),
+                theta_r=None if cycle.command is None else cycle.command.tolist(),
                 theta_mapped=r.theta_r.tolist(), iterations=r.iterations, evaluations=r.evaluations, clipped=r.clipped,
                 optimizer=cycle.config.optimizer, cycle_us=1e6 * r.elapsed_s, glove_stamp=cycle.glove_stamp,
                 t_received=cycle.t_received, t_published=cycle.t_published, latency_us=1e6 * cycle.latency_s,

@@ -248,7 +248,8 @@ class RemoteMapper:
         m = message
         result = MapResult(np.array(m.theta_mapped), np.array(m.k), m.D, m.D_k1, m.iterations, m.evaluations,
                            1e-6 * m.cycle_us, m.clipped, m.D_uniform, m.D_k1_uniform, m.weights)  # fmt: skip
-        cycle = Cycle(m.seq, np.array(m.theta_h), result, np.array(m.theta_r), m.glove_stamp, m.t_received,
+        command = None if m.theta_r is None else np.array(m.theta_r)
+        cycle = Cycle(m.seq, np.array(m.theta_h), result, command, m.glove_stamp, m.t_received,
                       m.t_published, config, m.commanded)  # fmt: skip
         with self._lock:
             self._last = cycle
