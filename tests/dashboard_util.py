@@ -24,11 +24,14 @@ VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faste
 
 
 @contextlib.contextmanager
-def demo_stack(dashboard: DashboardConfig, startup_s: float = COLD_START_S, **fields: Any) -> Iterator[Stack]:
+def demo_stack(
+    dashboard: DashboardConfig, startup_s: float = COLD_START_S, failed_ticks: int = 0, **fields: Any
+) -> Iterator[Stack]:
     """A demo stack on free ports, returned once its mapper maps (within startup_s x scale [s]): engaged
     as the demo starts, without the stale disengage (a starved test process can pause its own glove
     thread for seconds; the engagement tests have their own), glove pinch_power seed 0; `fields`
-    replace StackConfig's."""
+    replace StackConfig's. On leaving, the dashboard must have had exactly `failed_ticks` failed ticks
+    (a failed tick is a bug; the tests that make one fail say how many)."""
     config = StackConfig(
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
         fallback_listen=False,
@@ -43,6 +46,14 @@ def demo_stack(dashboard: DashboardConfig, startup_s: float = COLD_START_S, **fi
             "the mapper maps no glove samples"
         )
         yield s
+        assert_failed_ticks(s, failed_ticks)
+
+
+def assert_failed_ticks(stack: Stack, expected: int = 0) -> None:
+    """The stack's dashboard had `expected` failed ticks (any other is a bug the test brought out)."""
+    assert stack.dashboard is not None
+    failed = stack.dashboard.stats().failed_ticks
+    assert failed == expected, f"{failed} dashboard ticks failed ({stack.dashboard.fault_warning()}); see the log"
 
 
 @contextlib.contextmanager

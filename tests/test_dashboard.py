@@ -198,6 +198,47 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
         stack.mapper.set_engaged(True)
 
 
+SOAK_S = 120.0  # [s] two clients working the page
+
+
+def test_two_clients_working_the_page_for_minutes_fail_no_tick(client, stack, browser, observer):
+    """Two browsers for two minutes, as two operators: one presses slider keys (configurations go to the
+    mapper), the other switches tabs and view options (scene and GUI updates from viser's threads) while the
+    dashboard thread poses the scene 30 times a second: no tick fails, and both pages keep updating."""
+    from app.dashboard.browser import open_dashboard
+
+    assert stack.dashboard is not None
+    other = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
+    page, second = client.page, other.page
+    presses = toggles = 0
+    try:
+        assert pump(page, lambda: stack.dashboard.stats().clients == 2)
+        before = stack.dashboard.stats()
+        thumb = lower_bound_thumb(page)
+        points_box = second.get_by_role("checkbox", name="feature points")
+        t_end = time.monotonic() + SOAK_S
+        while time.monotonic() < t_end or presses < 6:  # (a loaded machine takes up to a minute a round)
+            thumb.focus()
+            for key in ("ArrowRight", "ArrowLeft"):  # up a step and back: it ends where it began
+                thumb.press(key, delay=0)
+            presses += 2
+            second.get_by_role("tab", name="View").click()
+            points_box.click()
+            toggles += 1
+            second.get_by_role("tab", name="Mapping").click()
+            page.wait_for_timeout(200)
+        after = stack.dashboard.stats()
+        assert after.failed_ticks == before.failed_ticks == 0, stack.dashboard.fault_warning()
+        assert after.scene_updates > before.scene_updates + 10 * SOAK_S / deadline_s(1.0), (before, after)
+    finally:
+        if toggles % 2:
+            second.get_by_role("tab", name="View").click()
+            points_box.click()
+        other.close()
+    assert pump(page, lambda: lower_bound_thumb(page).get_attribute("aria-valuenow") == "0.5")
+    assert pump(page, lambda: config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.5] * N_JOINTS))
+
+
 def test_the_status_says_when_the_robot_s_own_velocity_limit_holds_it_back(client, stack, observer):
     """With the mapper disengaged, another publisher on robot/command jumps the MuJoCo robot between
     two far poses every 0.1 s: its velocity limit ramps every joint, and the status panel names
@@ -552,23 +593,29 @@ def test_a_robot_never_commanded_is_not_drawn_as_commanded(tmp_path):
         assert not scene.robot_hand.root.visible and not scene.robot_points.visible and not scene.errors.visible
 
 
-def test_a_tick_that_raises_is_counted_and_the_dashboard_goes_on(stack, monkeypatch):
-    """A scene update that raises (as viser's message buffer did under load) costs one tick, not the page."""
-    dashboard, scene = stack.dashboard, stack.dashboard.hands[0].scene
-    real = scene.update
-    raised = threading.Event()
+def test_a_tick_that_raises_is_named_on_the_page_and_the_dashboard_goes_on(monkeypatch, tmp_path, caplog):
+    """A scene update that raises (a bug) costs one tick, not the page: it is counted, logged with its
+    traceback and named on the status panel; every other dashboard test fails on a failed tick."""
+    dashboard = DashboardConfig(server=ServerConfig(port=free_tcp_port()), recordings=tmp_path)
+    with demo_stack(dashboard, failed_ticks=1) as stack:
+        dashboard_, scene = stack.dashboard, stack.dashboard.hands[0].scene
+        real = scene.update
+        raised = threading.Event()
 
-    def update_raising_once(*args, **kwargs):
-        if not raised.is_set():
-            raised.set()
-            raise RuntimeError("deque mutated during iteration")
-        return real(*args, **kwargs)
+        def update_raising_once(*args, **kwargs):
+            if not raised.is_set():
+                raised.set()
+                raise RuntimeError("a bug in the scene update")
+            return real(*args, **kwargs)
 
-    before = dashboard.stats()
-    monkeypatch.setattr(scene, "update", update_raising_once)
-    assert wait_until(raised.is_set, timeout=30)
-    assert wait_until(lambda: dashboard.stats().scene_updates > before.scene_updates + 5, timeout=30)
-    assert dashboard.stats().failed_ticks == before.failed_ticks + 1
+        before = dashboard_.stats()
+        monkeypatch.setattr(scene, "update", update_raising_once)
+        assert wait_until(raised.is_set, timeout=30)
+        assert wait_until(lambda: dashboard_.stats().scene_updates > before.scene_updates + 5, timeout=30)
+        assert dashboard_.stats().failed_ticks == before.failed_ticks + 1
+        status = stack.dashboard.hands[0].status_md
+        assert wait_until(lambda: "1 update failed (last: RuntimeError: a bug in the scene update)" in status.content)
+        assert any(r.exc_info and "a bug in the scene update" in str(r.exc_info[1]) for r in caplog.records)
 
 
 def test_link_poses_give_the_feature_points(human, robot):

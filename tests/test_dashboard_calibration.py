@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dashboard_util import PAGE_TIMEOUT_S, body_text, fair_browsers, observer_of, pump
+from dashboard_util import PAGE_TIMEOUT_S, assert_failed_ticks, body_text, fair_browsers, observer_of, pump
 from deadlines import COLD_START_S, wait_until
 from node_util import recording
 from raw_glove import PROFILE, SUBSET, Recording, pose_rows, raw_message, synthesize
@@ -65,6 +65,7 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
     )
     with Stack(config) as s:
         yield s
+        assert_failed_ticks(s)
 
 
 @pytest.fixture(scope="module")

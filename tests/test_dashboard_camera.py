@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from dashboard_util import PAGE_TIMEOUT_S, VIEWPORT, body_text, fair_browsers, pump
+from dashboard_util import PAGE_TIMEOUT_S, VIEWPORT, assert_failed_ticks, body_text, fair_browsers, pump
 from deadlines import deadline_s, wait_until
 from shared_data import needs_recorded_video
 
@@ -89,3 +89,4 @@ def test_the_dashboard_shows_the_camera_picture_and_says_when_no_hand_is_seen(tm
             assert page.page.evaluate(_PICTURE)["shown"]
         finally:
             page.close()
+        assert_failed_ticks(stack)

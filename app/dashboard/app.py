@@ -20,6 +20,7 @@ server has one (lock.py).
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -41,6 +42,8 @@ from app.dashboard.status import Thresholds
 from app.transport.ratelimit import RejectLog
 from app.transport.session import Session
 from app.validate import check_fields
+
+FAULT_LOG_S = 10.0  # [s] at most one traceback of a failed tick per this interval
 
 log = logging.getLogger("app.dashboard")
 
@@ -78,7 +81,7 @@ class DashboardStats:
     """How the dashboard thread keeps up (for benchmarks and the status line)."""
 
     ticks: int  # ticks since start
-    failed_ticks: int  # ticks that raised (counted and logged; the thread went on)
+    failed_ticks: int  # ticks that raised: a bug (logged with its traceback, shown on the page; the thread went on)
     scene_updates: int  # ticks that posed the scene with new data
     update_rate_hz: float  # scene updates per second over the last ~5 s
     tick_ms_median: float  # tick work time over the last ~5 s [ms]
@@ -111,7 +114,8 @@ class Dashboard:
         self._names: tuple[str, ...] = ()
         self._ticks = 0
         self._failed_ticks = 0
-        self._tick_failures = RejectLog(log, "dashboard ticks")
+        self._last_fault = ""  # the newest failed tick's exception
+        self._fault_logged = -math.inf  # time.monotonic() of the last traceback logged
         self._updates = 0
         self._update_times: deque[float] = deque(maxlen=1024)
         self._tick_ms: deque[float] = deque(maxlen=256)
@@ -138,6 +142,7 @@ class Dashboard:
             endpoint=cfg.endpoint,
             calibration=cfg.calibration,
             mappers=tuple(source.mapper for source in self.sources),
+            faults=self.fault_warning,
         )
         two = len(self.sources) > 1
         self.hands = tuple(
@@ -228,19 +233,32 @@ class Dashboard:
         except Exception:
             log.exception("dashboard: the update thread failed; the page no longer updates")
 
-    def _tick_or_count(self, slow_tick: bool, plot_tick: bool, status_tick: bool) -> None:
-        """One tick; one that raises is counted and logged at a limited rate, and the thread goes on: the
-        next tick sends what changed again (seen: viser's message buffer, set from this thread while its
-        event loop waited on it, raised "deque mutated during iteration" under load)."""
+    def fault_warning(self) -> str:
+        """The status panel's line about failed ticks, "" while none failed (any thread)."""
+        with self._lock:
+            failed, fault = self._failed_ticks, self._last_fault
+        if not failed:
+            return ""
+        return (f"dashboard fault: {failed} update{'s' if failed > 1 else ''} failed (last: {fault}): the page may "
+                "show old data; a bug in handmap, please report it with the dashboard's log")  # fmt: skip
+
+    def _tick_guarded(self, slow_tick: bool, plot_tick: bool, status_tick: bool) -> None:
+        """One tick. A tick that raises is a bug: it is counted, logged with its traceback (at most every
+        FAULT_LOG_S), named on every page's status panel and in the stats, and the next tick goes on (a
+        page that stopped updating would hide a robot that still moves)."""
         try:
             self._tick(slow_tick, plot_tick, status_tick)
         except Exception as e:
+            now = time.monotonic()
             with self._lock:
                 self._failed_ticks += 1
-                first = self._failed_ticks == 1
-            if first:
-                log.exception("dashboard: a tick failed; the next one sends the page's state again")
-            self._tick_failures.note(type(e).__name__, str(e))
+                self._last_fault = f"{type(e).__name__}: {e}"[:200]
+                due, failed = now - self._fault_logged >= FAULT_LOG_S, self._failed_ticks
+                if due:
+                    self._fault_logged = now
+            if due:
+                log.exception("dashboard: an update failed (%d so far); the next one sends the page's state again",
+                              failed)  # fmt: skip
 
     def _loop(self) -> None:
         cfg = self.config
@@ -252,7 +270,7 @@ class Dashboard:
         while not self._stop.is_set():
             t0 = time.perf_counter()
             n = self._ticks
-            self._tick_or_count(n % slow_every == 0, n % plot_every == 0, n % status_every == 0)
+            self._tick_guarded(n % slow_every == 0, n % plot_every == 0, n % status_every == 0)
             t1 = time.perf_counter()
             with self._lock:
                 self._ticks += 1

@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import logging
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -75,6 +76,7 @@ class Common:
     endpoint: str  # the Zenoh endpoint the status panel shows ("": the hand's key base)
     calibration: CalibrationConfig | None  # the Calibrate tab's glove (None: no tab); each hand its own wizard
     mappers: tuple[RemoteMapper, ...] = ()  # every hand's mapper, in slot order (what "Disengage all" stops)
+    faults: Callable[[], str] = str  # the dashboard thread's fault warning, "" while no tick has failed
 
 
 class HandView:
@@ -273,6 +275,7 @@ class HandView:
         joints = mapper.robot_joints
         engagement = mapper.engagement()
         camera, camera_warnings = self.camera.status(now)
+        fault = self.common.faults()
         totals = {
             **{("glove", reason): n for reason, n in counters["glove"].get("rejected_by_reason", {}).items()},
             **{("robot state", reason): n for reason, n in self.feed.robot_state.stats().rejected_by_reason.items()},
@@ -317,7 +320,7 @@ class HandView:
             reduction=self.plots.last_reduction,
             clients=clients,
             recording=None if recording is None else f"{recording.path.name} ({recording.rows} rows)",
-            extra=camera_warnings + ([] if mapper.connected or not mapper.heard else [
+            extra=([fault] if fault else []) + camera_warnings + ([] if mapper.connected or not mapper.heard else [
                 f"no metrics from the mapper on {self.keys.mapper_metrics}: is its process (`handmap mapper`) "
                 "running?"]),
             camera=camera,
