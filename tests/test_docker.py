@@ -25,8 +25,8 @@ from deadlines import deadline_s, wait_until
 from zenoh_util import free_port
 
 from app.cli import build_parser
+from app.commands.session_options import session_config_from_args
 from app.transport.keys import Keys
-from app.transport.options import session_config_from_args
 from app.transport.query import ask, serve_queryable
 from app.transport.session import TransportError
 

@@ -19,10 +19,10 @@ import pytest
 from deadlines import deadline_s, wait_until
 from zenoh_util import child, endpoint, free_port, session, session_pair, wait_matched
 
+from app.commands.session_options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.codec import Reject, decode_joints, encode_joints
 from app.transport.keys import KeyExprError, Keys
 from app.transport.mailbox import INTERNAL, Mailbox
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.query import ask, ask_later, serve_queryable
 from app.transport.session import (
     BOUNDS,

@@ -20,6 +20,7 @@ from app.commands.mapper_options import (
     mapper_node_config_from_args,
 )
 from app.commands.running import freeze_startup_objects
+from app.commands.session_options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.dashboard.app import DashboardConfig
 from app.dashboard.assets import DashboardError
 from app.dashboard.calibration import CalibrationConfig
@@ -28,7 +29,6 @@ from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
 from app.dashboard.stack import HandNodes, Stack, StackConfig
 from app.mapping.node import engagement_line
 from app.transport.keys import Keys, check_key
-from app.transport.options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 STATUS_EVERY_S = 10.0

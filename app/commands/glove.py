@@ -15,6 +15,7 @@ from pathlib import Path
 
 from app.commands.glove_options import add_glove_arguments, glove_fields, glove_session
 from app.commands.running import run_node
+from app.commands.session_options import add_ros2_arguments, keys_from_args, ros2_config_from_args
 from app.glove.listen import RawGloveNode
 from app.glove.motions import MOTIONS
 from app.glove.node import GloveConfig, GloveError, GloveNode
@@ -22,7 +23,6 @@ from app.glove.profile import load_calibration, load_profile
 from app.glove.raw import raw_angles
 from app.trajectory import check_writable, joint_columns, write_trajectory
 from app.transport.keys import check_key
-from app.transport.options import add_ros2_arguments, keys_from_args, ros2_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.glove")

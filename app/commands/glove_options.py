@@ -12,8 +12,8 @@ import argparse
 import logging
 from typing import Any
 
+from app.commands.session_options import add_session_arguments, keys_from_args, session_config_from_args
 from app.hands.sides import DEFAULT_HUMAN
-from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT, SessionConfig
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands.session_options import ros2_config_from_args
 from app.errors import ConfigError
 from app.hands.model import SIDES
 from app.hands.sides import DEFAULT_HUMAN, DEFAULT_ROBOT
@@ -19,7 +20,6 @@ from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import GROUPINGS
 from app.mapping.weights import SHAPES, WEIGHT_NAMES
 from app.transport.keys import Keys
-from app.transport.options import ros2_config_from_args
 
 
 def add_mapper_arguments(p: argparse.ArgumentParser) -> None:

@@ -16,18 +16,18 @@ import time
 from pathlib import Path
 from types import FrameType
 
-from app.errors import ConfigError
-from app.hands.profile import load_robot, robot_joint_names
-from app.hands.sides import DEFAULT_ROBOT
-from app.recording.naming import open_new_recording, open_recording
-from app.recording.streams import StreamRecorder
-from app.transport.options import (
+from app.commands.session_options import (
     add_ros2_arguments,
     add_session_arguments,
     keys_from_args,
     ros2_config_from_args,
     session_config_from_args,
 )
+from app.errors import ConfigError
+from app.hands.profile import load_robot, robot_joint_names
+from app.hands.sides import DEFAULT_ROBOT
+from app.recording.naming import open_new_recording, open_recording
+from app.recording.streams import StreamRecorder
 from app.transport.session import DEFAULT_ENDPOINT, open_session
 
 log = logging.getLogger("app.commands.record")

@@ -6,15 +6,15 @@ import argparse
 import logging
 
 from app.commands.running import run_node
-from app.hands.sides import DEFAULT_ROBOT
-from app.robot.node import ROBOT_MAX_VELOCITY, RobotNode, RobotNodeConfig
-from app.transport.options import (
+from app.commands.session_options import (
     add_ros2_arguments,
     add_session_arguments,
     keys_from_args,
     ros2_config_from_args,
     session_config_from_args,
 )
+from app.hands.sides import DEFAULT_ROBOT
+from app.robot.node import ROBOT_MAX_VELOCITY, RobotNode, RobotNodeConfig
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.robot")

@@ -23,8 +23,8 @@ from dataclasses import dataclass, replace
 from app.child import Child
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNodeConfig
+from app.ros2.participant import RosConfig
 from app.transport.codec import encode_json
-from app.transport.options import ros2_arguments
 from app.transport.session import SessionConfig
 
 log = logging.getLogger("app.mapper.process")
@@ -44,6 +44,23 @@ def child_session_arguments(parent: SessionConfig) -> list[str]:
     if parent.multicast_scouting:
         args.append("--multicast-scouting")
     return args
+
+
+def ros2_arguments(config: RosConfig | None) -> list[str]:
+    """The command-line options of a child node with this ROS 2 side (none for None)."""
+    if config is None:
+        return []
+    return [
+        "--ros2",
+        "--ros-domain-id", str(config.domain_id),
+        "--ros-namespace", config.namespace,
+        "--ros-glove-topic", config.glove_topic,
+        "--ros-command-topic", config.command_topic,
+        "--ros-array-topic", config.array_topic,
+        "--ros-state-topic", config.state_topic,
+        "--ros-glove-profile", config.glove_profile,
+        *(["--ros-glove-calibration", str(config.glove_calibration)] if config.glove_calibration else []),
+    ]  # fmt: skip
 
 
 def mapper_arguments(node: MapperNodeConfig, config: MapperConfig, session: SessionConfig) -> list[str]:

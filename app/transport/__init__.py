@@ -6,7 +6,6 @@
   `declare_publisher`.
 - `mailbox`: the newest-wins hand-over from a Zenoh callback to a node's loop thread, with counters.
 - `ratelimit`: `RejectLog`, one log line per rejection reason per period, with the count.
-- `options`: the shared command-line options of every node.
 
 Importing `app.transport` itself imports nothing heavy; import the submodule you need.
 """

@@ -7,7 +7,7 @@ machine unless the user asks:
   given, then through gossip on those links);
 - listen: `tcp/127.0.0.1:0` for a peer (loopback, an ephemeral port: enough for the peers of
   one machine to mesh), `tcp/127.0.0.1:7447` for a router, nothing for a client;
-- connect: nothing (the node commands pass their own defaults, see `app/transport/options.py`);
+- connect: nothing (the node commands pass their own defaults, see `app/commands/session_options.py`);
 - connect retries every 0.1 s growing to 1 s (Zenoh's default grows to 4 s), so that a node whose
   peer restarts is talking again within about a second.
 
