@@ -28,7 +28,7 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   put is applied the same way.
 - in `robot/state`: the measured joints, where an engaged mapper starts its ramp from.
 - With `ros2` (app/ros2, README "With ROS 2") the node is also a ROS 2 node: it takes the glove from
-  the ROS glove topic (JointState, through `glove_input`, an InputProfile) instead of `glove/joints`,
+  the ROS glove topic (JointState, through `glove_input`, app/glove/ros_input.py) instead of `glove/joints`,
   and puts every command it publishes on the ROS command topic too (JointState of the robot's
   joints, and Float64MultiArray on the array topic when one is set).
 
@@ -84,6 +84,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from app.errors import ConfigError, HandmapError
+from app.glove.ros_input import glove_input
 from app.hands.sides import mapping_pair
 from app.mapping import kernels
 from app.mapping.limits import MotionLimiter, MotionLimits
@@ -93,9 +94,8 @@ from app.mapping.problem import robot_target
 from app.mapping.warmup import ready_mapper
 from app.realtime import MAX_PRIORITY, raise_thread_priority
 from app.ros2.messages import FLOAT64_MULTI_ARRAY, JOINT_STATE, encode_float64_array, encode_joint_state
-from app.ros2.participant import ByName, InputProfile, RosConfig, RosParticipant, RosPublisher, joint_state_reader
+from app.ros2.participant import RosConfig, RosParticipant, RosPublisher, joint_state_reader
 from app.transport.codec import (
-    CANONICAL,
     DecodeError,
     EncodeError,
     JointMessage,
@@ -275,8 +275,7 @@ class MapperNode(Node):
         self._map_failures = 0
         self._arrivals: deque[float] = deque()
         self.glove = Mailbox(decode_joints, name=self.glove_source, stamp_of=attrgetter("stamp"))
-        ros = self.config.ros2  # a ROS 2 glove's JointState -> the 20 canonical joints (reads a glove profile):
-        self.glove_input: InputProfile = ByName(CANONICAL) if ros is None else ros.glove_input()
+        self.glove_input = glove_input(self.config.ros2)  # a ROS 2 glove's JointState -> the 20 canonical joints
         self._ros_command: RosPublisher | None = None
         self._ros_array: RosPublisher | None = None
         self.robot_state = Mailbox(decoder_for(self.robot_joints, robot_state=True), name=self.config.keys.robot_state)

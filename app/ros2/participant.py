@@ -14,8 +14,8 @@ log, and the last good message stays in force.
 
 A received JointState becomes a JointMessage through an input profile (`InputProfile`), the one
 pluggable step from a topic's joint names to the joints the node works in: `ByName` (the default)
-takes exactly those joints by name, in any order; `ProfileInput` reads a glove profile's channels
-by name (a Manus or SenseGlove driver's JointState, app/glove/profile.py) and maps them. Its stamp
+takes exactly those joints by name, in any order; a glove profile's channels (a Manus or SenseGlove
+driver's JointState) are read by app/glove/ros_input.py. Its stamp
 is the attachment's source timestamp and its seq the attachment's sequence number (the publisher's
 clock and counter, as handmap's JSON carries them; many drivers leave header.stamp at zero);
 header.stamp rides along as `header_stamp` [s].
@@ -34,7 +34,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from app.glove.profile import ChannelMap, load_calibration, load_profile
 from app.ros2.messages import RosPayloadError, decode_joint_state
 from app.ros2.rmw_zenoh import (
     PUBLISHER,
@@ -49,7 +48,7 @@ from app.ros2.rmw_zenoh import (
     gid,
     topic_key,
 )
-from app.transport.codec import CANONICAL, DecodeError, JointMessage, JointSet, Reject, in_joint_order
+from app.transport.codec import DecodeError, JointMessage, JointSet, Reject, in_joint_order
 from app.transport.mailbox import Mailbox
 from app.transport.session import Publisher, Session, StreamQoS, declare_publisher
 from app.validate import check_fields
@@ -119,14 +118,6 @@ class RosConfig:
     def topic(self, template: str, hand: str) -> str:
         """The fully qualified topic of a template (one of the *_topic fields) for this hand."""
         return fully_qualified(self.namespace, template.replace(HAND, hand).replace(HAND_ID, hand_id(hand)))
-
-    def glove_input(self) -> InputProfile:
-        """How the glove topic's JointState becomes the 20 canonical joints (reads the profile's files)."""
-        if not self.glove_profile:
-            return ByName(CANONICAL)
-        profile = load_profile(self.glove_profile)
-        calibration = None if self.glove_calibration is None else load_calibration(self.glove_calibration, profile)
-        return ProfileInput(profile.channel_map(calibration))
 
 
 _counters: dict[str, Iterator[int]] = {}
@@ -221,29 +212,6 @@ class ByName:
 
     def to_joints(self, names: tuple[str, ...], positions: np.ndarray) -> np.ndarray:
         return in_joint_order(names, positions, self.joints)
-
-
-@dataclass(frozen=True, eq=False)
-class ProfileInput:
-    """A glove profile's channels, found by name among the JointState's (others are ignored), in the
-    profile's unit, mapped to the 20 canonical joints [rad]."""
-
-    channels: ChannelMap
-
-    def to_joints(self, names: tuple[str, ...], positions: np.ndarray) -> np.ndarray:
-        index = {name: i for i, name in enumerate(names)}
-        if len(index) != len(names):
-            twice = next(name for name in names if names.count(name) > 1)
-            raise DecodeError(Reject.DUPLICATE_NAME, f"joint {twice!r} named twice")
-        wanted = self.channels.channels
-        missing = [c for c in wanted if c not in index]
-        if missing:
-            reads = ", ".join(wanted)
-            raise DecodeError(Reject.MISSING_FIELD, f"no {missing[0]!r} among the names; the profile reads {reads}")
-        raw = np.asarray(positions, dtype=np.float64)[[index[c] for c in wanted]]
-        if not np.isfinite(raw).all():
-            raise DecodeError(Reject.NOT_FINITE, "a channel the glove profile reads is NaN or infinite")
-        return self.channels(raw)
 
 
 _old_attachment_seen = threading.Event()  # the one log line about rmw_zenoh_cpp 0.2.0-0.2.3 has been written
