@@ -46,10 +46,10 @@ from app.glove.node import BLEND_S
 from app.hands.kinematics import feature_points, link_transforms
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig
-from app.mapping.metrics import PHASES
 from app.mapping.normalization import normalization
 from app.trajectory import read_trajectory
 from app.transport.codec import decode_joints
+from app.transport.metrics import PHASES
 from app.transport.session import Session, free_tcp_port
 
 pytest.importorskip("playwright.sync_api")

@@ -36,13 +36,13 @@ from app.errors import ConfigError
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES
 from app.mapping.mapper import MapperConfig
-from app.mapping.metrics import PHASES, MetricsCycle, decode_metrics, encode_metrics, status_of
 from app.mapping.node import MapperNode, MapperNodeConfig
 from app.mapping.normalization import bounds_on_disk
 from app.mapping.process import MapperProcess, child_session_arguments
-from app.mapping.remote import RemoteMapper
+from app.mapping.remote import RemoteMapper, decode_observed
 from app.realtime import raise_thread_priority
 from app.transport.codec import DecodeError, EncodeError, encode_json
+from app.transport.metrics import PHASES, MetricsCycle, decode_metrics, encode_metrics, status_of
 from app.transport.session import COMMAND, SessionConfig, put
 
 
@@ -201,6 +201,15 @@ def test_robot_vectors_decode_for_the_robot_the_mapper_drives() -> None:
         decode_metrics(encode_json(message))
     with pytest.raises(DecodeError, match="k must be a list of 16 numbers"):
         decode_metrics(encode_json({**message, "k": [1.0] * 20}), robot)
+
+
+def test_the_dashboard_takes_a_cycle_whose_weights_it_can_name() -> None:
+    for weights in ("pinch", "custom"):
+        cycle = decode_observed(encode_json({**VALID, "weights": weights}), JOINT_NAMES)
+        assert isinstance(cycle, MetricsCycle) and cycle.weights == weights
+    assert decode_metrics(encode_json({**VALID, "weights": "auto"})).weights == "auto"  # the schema: any short name
+    with pytest.raises(DecodeError, match="weights must be one of power, precision, pinch, custom, got auto"):
+        decode_observed(encode_json({**VALID, "weights": "auto"}), JOINT_NAMES)  # auto reports the preset it chose
 
 
 @settings(max_examples=400, deadline=None)

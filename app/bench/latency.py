@@ -46,9 +46,9 @@ import numpy as np
 from app.bench.children import Child, ChildError, Children, free_port
 from app.bench.stats import percentiles_us
 from app.errors import HandmapError
-from app.mapping.metrics import READY_PHASES, decode_metrics
 from app.transport.codec import DecodeError, decode_joints, encode_joints
 from app.transport.keys import Keys
+from app.transport.metrics import READY_PHASES, decode_metrics
 from app.transport.query import ask
 from app.transport.session import COMMAND, Session, SessionConfig, TransportError, open_session, put
 

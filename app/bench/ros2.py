@@ -25,13 +25,13 @@ from app.glove.motions import make_motion
 from app.hands.model import load_hand
 from app.joints import JOINT_NAMES
 from app.mapping.limits import MotionLimits
-from app.mapping.metrics import READY_PHASES
 from app.mapping.node import MapperNode, MapperNodeConfig
 from app.ros2.messages import JOINT_STATE, decode_joint_state, encode_joint_state
 from app.ros2.participant import RosConfig, RosParticipant
 from app.ros2.rmw_zenoh import Attachment, topic_key
 from app.transport.codec import decode_joints, encode_joints
 from app.transport.keys import Keys
+from app.transport.metrics import READY_PHASES
 from app.transport.session import GLOVE, SessionConfig, declare_publisher, free_tcp_port, open_session
 
 READY_S = 600.0  # longest wait for a mapper to be ready (a first start compiles its kernel)

@@ -24,9 +24,9 @@ from typing import Any
 
 from app.bench.children import Children, free_port
 from app.errors import HandmapError
-from app.mapping.metrics import decode_metrics
 from app.transport.codec import DecodeError
 from app.transport.keys import Keys
+from app.transport.metrics import decode_metrics
 from app.transport.session import SessionConfig, open_session
 
 log = logging.getLogger("app.bench.startup")

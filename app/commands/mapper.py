@@ -17,9 +17,9 @@ from app.commands.mapper_options import (
 from app.commands.running import run_node
 from app.commands.session_options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.mapping.mapper import MapperConfig
-from app.mapping.metrics import PHASES
 from app.mapping.node import MapperNode, engagement_line
 from app.transport.keys import Keys
+from app.transport.metrics import PHASES
 from app.transport.session import DEFAULT_ENDPOINT, open_session
 
 log = logging.getLogger("app.commands.mapper")

@@ -89,7 +89,6 @@ from app.hands.sides import mapping_pair
 from app.mapping import kernels
 from app.mapping.limits import MotionLimiter, MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig, MapResult, fit_config
-from app.mapping.metrics import PHASES, MailboxCounters, MetricsCycle, MetricsStatus, encode_metrics
 from app.mapping.problem import robot_target
 from app.mapping.warmup import ready_mapper
 from app.realtime import MAX_PRIORITY, raise_thread_priority
@@ -109,6 +108,7 @@ from app.transport.codec import (
 )
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
+from app.transport.metrics import PHASES, MailboxCounters, MetricsCycle, MetricsStatus, encode_metrics
 from app.transport.node import Node
 from app.transport.query import serve_queryable
 from app.transport.ratelimit import RejectLog

@@ -27,11 +27,21 @@ from app.errors import ConfigError
 from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile, load_robot, robot_joint_names
 from app.mapping.mapper import MapperConfig, MapResult, fit_config
-from app.mapping.metrics import COUNTERS, MAILBOX_COUNTS, PHASES, READY_PHASES, MetricsCycle, decode_metrics, status_of
 from app.mapping.node import Cycle, CycleListeners, Engagement
 from app.mapping.problem import robot_target
-from app.transport.codec import DecodeError, EncodeError, decode_json_object, encode_json
+from app.mapping.weights import CUSTOM, PRESETS
+from app.transport.codec import DecodeError, EncodeError, Reject, decode_json_object, encode_json
 from app.transport.keys import Keys
+from app.transport.metrics import (
+    COUNTERS,
+    MAILBOX_COUNTS,
+    PHASES,
+    READY_PHASES,
+    MetricsCycle,
+    MetricsStatus,
+    decode_metrics,
+    status_of,
+)
 from app.transport.query import ask, ask_later
 from app.transport.ratelimit import RejectLog
 from app.transport.session import Session, TransportError
@@ -40,6 +50,17 @@ log = logging.getLogger("app.mapper.remote")
 
 SILENT_AFTER_S = 1.0  # no metrics for this long: the mapper counts as stale (it sends them every 0.1 s)
 STARTING_SILENT_AFTER_S = 5.0  # ... while it compiles or waits for bounds: the compiler can hold its interpreter
+WEIGHTS_SHOWN = (*PRESETS, CUSTOM)  # what a cycle's `weights` may say (auto reports the preset it chose)
+
+
+def decode_observed(payload: bytes, robot_joints: tuple[str, ...]) -> MetricsStatus:
+    """A metrics payload as decode_metrics gives it, a cycle's `weights` one that this dashboard can show
+    (a preset's name or custom); raises DecodeError."""
+    message = decode_metrics(payload, robot_joints)
+    if isinstance(message, MetricsCycle) and message.weights not in WEIGHTS_SHOWN:
+        shown = message.weights[:40]
+        raise DecodeError(Reject.BAD_TYPE, f"weights must be one of {', '.join(WEIGHTS_SHOWN)}, got {shown}")
+    return message
 
 
 class RemoteMapper:
@@ -225,7 +246,7 @@ class RemoteMapper:
 
     def _on_metrics(self, sample: Any) -> None:
         try:
-            message = decode_metrics(sample.payload.to_bytes(), self.robot_joints)
+            message = decode_observed(sample.payload.to_bytes(), self.robot_joints)
         except DecodeError as e:
             self.rejected += 1
             self._rejects.note(e.reason.value, e.detail)

@@ -47,13 +47,13 @@ import orjson
 
 from app.errors import TrajectoryFileError
 from app.joints import JOINT_NAMES
-from app.mapping.metrics import MetricsCycle
 from app.recording.repair import RecordScan
 from app.ros2 import messages
 from app.ros2.messages import DIAGNOSTIC_ARRAY, FLOAT64, JOINT_STATE, RosPayloadError
 from app.ros2.participant import RosConfig
 from app.ros2.rmw_zenoh import DEFAULT_QOS, RosQos
 from app.transport.keys import Keys
+from app.transport.metrics import MetricsCycle
 
 ROS_DISTRO = "jazzy"  # the type store app/ros2/messages.py takes its definitions and hashes from
 METRICS_SCHEMA = "handmap/MapperMetrics"  # the metrics' JSON channel of recordings before the DiagnosticArray

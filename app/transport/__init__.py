@@ -2,6 +2,7 @@
 
 - `keys`: the key expressions under a prefix and a hand id (`Keys`).
 - `codec`: the JSON JointState-shaped message, `encode_joints` / `decode_joints` (typed `Reject`s).
+- `metrics`: the `mapper/metrics` message, one msgspec schema (`encode_metrics`, `decode_metrics`).
 - `session`: `SessionConfig`, `open_session`, per-stream QoS (`GLOVE`, `COMMAND`, ...) and
   `declare_publisher`.
 - `mailbox`: the newest-wins hand-over from a Zenoh callback to a node's loop thread, with counters.

@@ -16,10 +16,8 @@ import msgspec
 import numpy as np
 
 from app.joints import JOINT_NAMES, N_JOINTS
-from app.mapping.weights import CUSTOM, PRESETS
 from app.transport.codec import MAX_PAYLOAD_BYTES, DecodeError, Reject, encode_json
 
-WEIGHTS_SHOWN = (*PRESETS, CUSTOM)  # what a cycle's `weights` says (auto reports the preset it chose)
 _LARGEST = float(np.finfo(np.float64).max)
 Finite = Annotated[float, msgspec.Meta(ge=-_LARGEST, le=_LARGEST)]  # the bounds refuse inf and NaN
 Count = Annotated[int, msgspec.Meta(ge=0)]
@@ -75,7 +73,8 @@ class MetricsCycle(MetricsStatus, kw_only=True):
     D_k1: Finite  # ... of the fixed k = 1 mapping
     D_uniform: Finite  # D with every point weighted alike (= D under the default weights, `power`)
     D_k1_uniform: Finite  # ... of the k = 1 mapping
-    weights: str  # the point weights in force: a preset's name (auto: the one it chose) or "custom"
+    weights: Annotated[str, msgspec.Meta(max_length=40)]  # the point weights in force: a preset's name
+    # (auto: the one it chose) or "custom" (app/mapping/weights.py; app/mapping/remote.py checks the name)
     robot_joints: list[str]  # the robot's command joints, the order of k, theta_r, theta_mapped
     k: Vector
     theta_h: Vector  # (20,) human angles as received
@@ -139,9 +138,6 @@ def decode_metrics(payload: bytes, robot_joints: tuple[str, ...] = JOINT_NAMES) 
         raise DecodeError(Reject.BAD_TYPE, f"phase must be one of {', '.join(PHASES)}, got {message.phase[:40]}")
     if isinstance(message, MetricsCycle):
         _check_lengths(message, robot_joints)
-        if message.weights not in WEIGHTS_SHOWN:
-            shown = message.weights[:40]
-            raise DecodeError(Reject.BAD_TYPE, f"weights must be one of {', '.join(WEIGHTS_SHOWN)}, got {shown}")
     return message
 
 
