@@ -11,13 +11,13 @@ import pytest
 
 from app.cli import main
 from app.glove.motions import make_motion
-from app.hands.check import check_profile
 from app.hands.importer import ImportedProfile, import_urdf
 from app.hands.model import load_hand
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
 from app.joints import FINGERS
 from app.mapping.mapper import Mapper
 from app.mapping.problem import profile_target
+from app.mapping.profile_check import check_profile
 
 
 @dataclass(frozen=True)

@@ -15,10 +15,10 @@ from test_import_fixtures import FIXTURES, urdf_text
 from app.cli import main
 from app.errors import ModelError
 from app.hands.bodies import profile_bodies
-from app.hands.check import check_profile
 from app.hands.importer import import_urdf
 from app.hands.profile import PROFILE_FILE, load_profile
 from app.hands.visuals import body_meshes
+from app.mapping.profile_check import check_profile
 from app.robot.sim import SimulatedHand
 from tests.test_importer import _shipped, assignment
 

@@ -14,12 +14,12 @@ import pytest
 from app.bench.mapping import demo_motion
 from app.cli import main
 from app.errors import ModelError
-from app.hands.check import check_profile
 from app.hands.importer import import_urdf
 from app.hands.model import MODELS_DIR, load_hand
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
 from app.joints import FINGERS, JOINT_NAMES
 from app.mapping.mapper import Mapper
+from app.mapping.profile_check import check_profile
 
 SHIPPED = ("shadow_hand", "allegro_hand", "leap_hand")
 

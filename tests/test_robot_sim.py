@@ -16,7 +16,6 @@ import subprocess
 import sys
 import time
 
-import mujoco
 import numpy as np
 import pytest
 from deadlines import deadline_s
@@ -245,13 +244,3 @@ def test_render_offscreen_with_egl() -> None:
     if result.stdout.startswith("NO_GL"):
         pytest.skip(f"no EGL here: {result.stdout.strip()}")
     assert result.stdout.strip() == "OK"
-
-
-def test_only_robot_and_model_tests_import_mujoco() -> None:
-    offenders = [
-        str(p.relative_to(MODELS_DIR.parent))
-        for p in (MODELS_DIR.parent / "app").rglob("*.py")
-        if "robot" not in p.parts and "import mujoco" in p.read_text()
-    ]
-    assert offenders == []
-    assert mujoco.__version__

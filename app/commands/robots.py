@@ -7,9 +7,9 @@ import argparse
 from pathlib import Path
 
 from app.errors import ModelError
-from app.hands.check import check_profile
 from app.hands.importer import import_urdf
 from app.hands.profile import PROFILE_FILE, UNDECIDED, load_profile
+from app.mapping.profile_check import check_profile
 from app.paths import output_dir
 
 

@@ -39,7 +39,7 @@ so the mapping problem still splits per finger. A value that starts with "UNDECI
 (left by the importer) is refused with its key until a person replaces it.
 
 An MJCF hand (`mjcf = "hand.xml"`, MuJoCo Menagerie layout) is read through MuJoCo's compiled model
-(app/robot/mjcf_hand.py: bodies as links, hinges as joints, joint equality couplings as mimic joints),
+(app/hands/mjcf_tree.py: bodies as links, hinges as joints, joint equality couplings as mimic joints),
 and the simulated robot then runs that MJCF itself, with its own actuators and gains.
 
 The URDF is never copied into the repository: a relative `urdf` is looked up beside the profile,

@@ -162,9 +162,9 @@ def load_urdf_tree(path: Path) -> UrdfTree:
 
 
 def load_tree(path: Path) -> UrdfTree:
-    """The kinematic tree of a hand file: an MJCF file (`.xml`, app/robot/mjcf_hand.py) or a URDF."""
+    """The kinematic tree of a hand file: an MJCF file (`.xml`, app/hands/mjcf_tree.py) or a URDF."""
     if path.suffix == ".xml":
-        from app.robot.mjcf_hand import load_mjcf_tree  # MuJoCo is loaded for MJCF files only
+        from app.hands.mjcf_tree import load_mjcf_tree  # MuJoCo is loaded for MJCF files only
 
         return load_mjcf_tree(path)
     return load_urdf_tree(path)

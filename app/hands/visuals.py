@@ -42,7 +42,7 @@ def body_meshes(profile: RobotProfile, bodies: ProfileBodies) -> list[trimesh.Tr
     """One mesh per body (in the body's frame [m], at most MAX_FACES triangles), None for a body
     whose links have no visuals. Never raises for a bad mesh file: a stand-in and a warning instead."""
     if profile.tree.path.suffix == ".xml":
-        from app.robot.mjcf_hand import geom_meshes  # MuJoCo is loaded for MJCF hands only
+        from app.hands.mjcf_tree import geom_meshes  # MuJoCo is loaded for MJCF hands only
 
         visuals = geom_meshes(profile.tree.path)
     else:
