@@ -13,9 +13,9 @@ from typing import Any
 from deadlines import ANSWER_S, COLD_START_S, deadline_s, wait_until
 
 from app.dashboard.app import DashboardConfig
-from app.dashboard.stack import Stack, StackConfig
 from app.glove.node import GloveConfig
 from app.mapping.node import MapperNodeConfig
+from app.stack import Stack, StackConfig
 from app.transport.query import ask
 from app.transport.session import Session, SessionConfig, free_tcp_port, open_session
 

@@ -39,7 +39,6 @@ from app.dashboard.plots import PlotHistory, Row, reduction_percent
 from app.dashboard.recorder import recording_columns
 from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
 from app.dashboard.server import ServerConfig
-from app.dashboard.stack import Stack
 from app.dashboard.status import RecentCounts, StatusInputs, Thresholds, render_status
 from app.glove.motions import make_motion
 from app.glove.node import BLEND_S
@@ -47,6 +46,7 @@ from app.hands.kinematics import feature_points, link_transforms
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig
 from app.mapping.normalization import normalization
+from app.stack import Stack
 from app.trajectory import read_trajectory
 from app.transport.codec import decode_joints
 from app.transport.metrics import PHASES

@@ -32,10 +32,10 @@ from zenoh_util import REPO, wait_matched
 from app.dashboard.app import DashboardConfig
 from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.server import ServerConfig
-from app.dashboard.stack import Stack, StackConfig
 from app.glove.listen import RawGloveNode
 from app.glove.profile import load_calibration
 from app.mapping.node import MapperNodeConfig
+from app.stack import Stack, StackConfig
 from app.transport.session import COMMAND, Session, SessionConfig, declare_publisher, free_tcp_port
 
 pytest.importorskip("playwright.sync_api")

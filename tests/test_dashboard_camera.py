@@ -16,8 +16,8 @@ from shared_data import needs_recorded_video
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.server import ServerConfig
-from app.dashboard.stack import Stack, StackConfig
 from app.mapping.node import MapperNodeConfig
+from app.stack import Stack, StackConfig
 from app.transport.session import SessionConfig, free_tcp_port
 
 pytest.importorskip("playwright.sync_api")

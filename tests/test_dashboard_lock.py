@@ -32,9 +32,9 @@ from app.dashboard.app import DashboardConfig
 from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.files import MAX_FILE_BYTES
 from app.dashboard.server import MESSAGE_ERRORS, ServerConfig, client_address
-from app.dashboard.stack import Stack
 from app.glove.node import GloveConfig
 from app.joints import N_JOINTS
+from app.stack import Stack
 from app.transport.session import Session, free_tcp_port
 
 pytest.importorskip("playwright.sync_api")

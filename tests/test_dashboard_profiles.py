@@ -34,7 +34,6 @@ from app.dashboard.controls import global_bound_change
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import R_WORLD_PALM, HandScene, SceneFrame
 from app.dashboard.server import ServerConfig, start_server
-from app.dashboard.stack import Stack
 from app.hands.bodies import profile_bodies
 from app.hands.chain import chain_feature_points
 from app.hands.model import HandModel
@@ -45,6 +44,7 @@ from app.mapping.mapper import Mapper
 from app.mapping.node import Cycle, MapperNodeConfig
 from app.mapping.remote import RemoteMapper
 from app.robot.node import RobotNodeConfig
+from app.stack import Stack
 from app.transport.query import ask
 from app.transport.session import SessionConfig, free_tcp_port, open_session
 from tests.test_chain import _profile, random_commands

@@ -18,9 +18,9 @@ import pytest
 from cli_util import REPO, running, script, stop_with_sigterm, url_in, wait_for_line
 from deadlines import ANSWER_S, COLD_START_S, deadline_s, wait_until
 
-from app.dashboard.stack import open_listening_session
 from app.glove.node import GloveConfig, GloveNode
 from app.hands.profile import ROBOTS_ENV, robot_search_path
+from app.stack import open_listening_session
 from app.transport.codec import decode_joints
 from app.transport.keys import Keys
 from app.transport.query import ask

@@ -26,7 +26,6 @@ from node_util import JointSender, Recorder, recording
 from zenoh_util import endpoint, free_port, session_pair
 
 from app.cli import main
-from app.dashboard.stack import Stack
 from app.glove.node import GloveConfig, replay_source
 from app.joints import JOINT_NAMES
 from app.mapping.node import MapperNodeConfig
@@ -43,6 +42,7 @@ from app.ros2.messages import (
 )
 from app.ros2.participant import RosConfig
 from app.ros2.rmw_zenoh import topic_key
+from app.stack import Stack
 from app.transport.codec import decode_joints, decoder_for
 from app.transport.keys import Keys
 from app.transport.session import SessionConfig, open_session

@@ -30,7 +30,6 @@ from app.commands.demo import with_demo_nodes
 from app.dashboard.app import DashboardConfig
 from app.dashboard.controls import global_bounds
 from app.dashboard.server import ServerConfig
-from app.dashboard.stack import HandNodes, Stack
 from app.glove.motions import make_motion
 from app.glove.node import GloveConfig, GloveError, GloveNode
 from app.hands.profile import load_robot, robot_joint_names
@@ -38,6 +37,7 @@ from app.joints import JOINT_NAMES
 from app.mapping.node import MapperNodeConfig
 from app.mapping.remote import RemoteMapper
 from app.robot.node import RobotNodeConfig
+from app.stack import HandNodes, Stack
 from app.transport.keys import Keys
 from app.transport.query import ask
 from app.transport.session import Session, SessionConfig, TransportError, free_tcp_port

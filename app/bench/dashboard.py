@@ -66,11 +66,11 @@ def run_phase(
     The mapper figures are the first hand's."""
     from app.dashboard.app import DashboardConfig
     from app.dashboard.server import ServerConfig
-    from app.dashboard.stack import HandNodes, Stack, StackConfig
     from app.glove.node import GloveConfig
     from app.hands.sides import DEFAULT_HUMAN, DEFAULT_ROBOT
     from app.mapping.node import MapperNodeConfig
     from app.robot.node import RobotNodeConfig
+    from app.stack import HandNodes, Stack, StackConfig
     from app.transport.keys import Keys
     from app.transport.session import SessionConfig, free_tcp_port
 

@@ -26,8 +26,8 @@ from app.dashboard.assets import DashboardError
 from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
-from app.dashboard.stack import HandNodes, Stack, StackConfig
 from app.mapping.node import engagement_line
+from app.stack import HandNodes, Stack, StackConfig
 from app.transport.keys import Keys, check_key
 from app.transport.session import DEFAULT_ENDPOINT
 

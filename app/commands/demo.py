@@ -18,11 +18,11 @@ from dataclasses import replace
 from app.commands.dashboard_options import add_stack_arguments, run_stack, stack_config_from_args
 from app.commands.mapper_options import models_from_args
 from app.commands.robot import add_robot_velocity_argument, robot_velocity
-from app.dashboard.stack import HandNodes
 from app.glove.motions import MOTIONS, make_motion
 from app.glove.node import GloveConfig
 from app.robot.node import RobotNodeConfig
 from app.ros2.participant import RosConfig
+from app.stack import HandNodes
 
 HANDS_MOTIONS = ("mirrored", "independent")  # how the demo gloves of two hands move
 

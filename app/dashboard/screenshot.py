@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     from app.dashboard.app import DashboardConfig
     from app.dashboard.browser import headless_browser, open_dashboard
     from app.dashboard.server import ServerConfig
-    from app.dashboard.stack import Stack, StackConfig
     from app.glove.node import GloveConfig
+    from app.stack import Stack, StackConfig
     from app.transport.session import SessionConfig, free_tcp_port
 
     config = StackConfig(

@@ -45,7 +45,7 @@ from app.transport.session import (
     open_session,
 )
 
-log = logging.getLogger("app.dashboard")
+log = logging.getLogger("app.stack")
 
 
 @dataclass(frozen=True)
