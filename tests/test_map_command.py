@@ -49,21 +49,35 @@ def test_map_writes_robot_angles_k_and_distances(tmp_path, trajectory_csv, human
 def test_map_options_reach_the_mapper(tmp_path, trajectory_csv):
     path, _ = trajectory_csv
     out = tmp_path / "robot.csv"
-    run = handmap("map", str(path), "-o", str(out), "--optimizer", "fixed")
+    run = handmap("map", str(path), "-o", str(out), "--optimizer", "fixed", "--force")
     assert run.returncode == 0
     table = np.loadtxt(out, delimiter=",", skiprows=1)
     np.testing.assert_array_equal(table[:, 21:41], 1.0)
     np.testing.assert_allclose(table[:, -4], table[:, -3])
-    run = handmap("map", str(path), "-o", str(out), "--bounds", "0.9", "1.1")
+    run = handmap("map", str(path), "-o", str(out), "--bounds", "0.9", "1.1", "--force")
     table = np.loadtxt(out, delimiter=",", skiprows=1)
     assert table[:, 21:41].min() >= 0.9 and table[:, 21:41].max() <= 1.1
+
+
+def test_map_refuses_to_overwrite_a_file_unless_forced(tmp_path, trajectory_csv):
+    """As `robots import` does (a recording is never overwritten: `record` has no --force)."""
+    path, _ = trajectory_csv
+    out = tmp_path / "robot.csv"
+    out.write_text("my notes\n")
+    run = handmap("map", str(path), "-o", str(out))
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert run.stderr.strip() == f"handmap map: error: {out}: exists; pass --force to overwrite it, or -o another file"
+    assert out.read_text() == "my notes\n"
+    run = handmap("map", str(path), "-o", str(out), "--force")
+    assert run.returncode == 0, run.stderr
+    assert "50 frames" in run.stdout and len(read_trajectory(out)[0]) == 50
 
 
 def test_map_weights_by_name_and_by_numbers(tmp_path, trajectory_csv, human, robot):
     path, theta = trajectory_csv
     out = tmp_path / "robot.csv"
     for weights, config in (("pinch", "pinch"), ("1,1,1,2,4", (1.0, 1.0, 1.0, 2.0, 4.0))):
-        run = handmap("map", str(path), "-o", str(out), "--weights", weights)
+        run = handmap("map", str(path), "-o", str(out), "--weights", weights, "--force")
         assert run.returncode == 0, run.stderr
         assert f"weights {'custom' if weights[0] == '1' else weights}" in run.stdout
         table = np.loadtxt(out, delimiter=",", skiprows=1)
@@ -72,9 +86,9 @@ def test_map_weights_by_name_and_by_numbers(tmp_path, trajectory_csv, human, rob
         np.testing.assert_allclose(table[:, -4:-2], np.column_stack([expected.D, expected.D_k1]), rtol=1e-8)
         np.testing.assert_allclose(table[:, -2], expected.D_uniform, rtol=1e-8)
         assert np.all(table[:, -4] != table[:, -2])  # weighted and plain D differ
-    run = handmap("map", str(path), "-o", str(out), "--weights", "1,2")
+    run = handmap("map", str(path), "-o", str(out), "--weights", "1,2", "--force")
     assert run.returncode != 0 and "weights: expected a preset (power, precision, pinch, auto), 5 numbers" in run.stderr
-    run = handmap("map", str(path), "-o", str(out), "--weights", "tip,heavy")
+    run = handmap("map", str(path), "-o", str(out), "--weights", "tip,heavy", "--force")
     assert run.returncode != 0 and "'tip,heavy' is neither a preset nor comma-separated numbers" in run.stderr
 
 

@@ -37,8 +37,10 @@ def register(p: argparse.ArgumentParser) -> None:
         "--output",
         type=Path,
         required=True,
-        help="CSV to write: t, robot joints, k_*, D, D_k1, D_uniform, D_k1_uniform (and seq from an MCAP)",
+        help="CSV to write: t, robot joints, k_*, D, D_k1, D_uniform, D_k1_uniform (and seq from an MCAP); "
+        "an existing file is refused unless --force",
     )
+    p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     p.add_argument("--hand", choices=SIDES, default="right", help="the side of the recorded hand (default: right)")
     add_mapper_arguments(p)
     p.set_defaults(func=run)
@@ -61,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         t, theta_h = read_trajectory(args.input)
     check_writable(args.output)  # before the mapping, which can take minutes
+    if args.output.exists() and not args.force:
+        raise TrajectoryFileError(f"{args.output}: exists; pass --force to overwrite it, or -o another file")
     human, robot = mapping_pair(args.hand, *models_from_args(args), args.allow_mirror)
     mapper = Mapper(human, robot, mapper_config_from_args(args))
     if k0 is not None:
