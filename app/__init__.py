@@ -4,7 +4,5 @@ import os
 
 from app.paths import INSTALLED, cache_dir
 
-__version__ = "0.1.0"
-
 if INSTALLED:  # numba caches its compiled kernels beside their sources: not inside an installed package
     os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))

@@ -9,25 +9,25 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.metadata
 import logging
 import sys
 from collections.abc import Callable, Collection, Sequence
 
 from app.errors import HandmapError
 
-# name -> (module whose `register(parser)` adds the command's options and sets `func`, one-line help)
+# name -> (module whose `register(parser)` adds the command's options and sets `func`, one-line help), in the
+# order a user meets them: the demo and the dashboard, the nodes, recordings and offline mapping, the hand
+# models, the benchmarks
 COMMANDS: dict[str, tuple[str, str]] = {
-    "map": ("app.commands.map_file", "map a trajectory CSV of human angles to robot angles"),
-    "bench": ("app.commands.bench", "measure cycle time, evaluations, batch rate and quality"),
-    "models": ("app.commands.models", "hand model assets (URDF, MJCF, meshes)"),
-    "robots": ("app.commands.robots", "robot profiles of real hands (URDF)"),
+    "demo": (
+        "app.commands.demo",
+        "glove (demo motion) + mapper (own process) + MuJoCo robot + dashboard; prints the URL",
+    ),
+    "serve": ("app.commands.serve", "dashboard + mapper for an external glove and robot; prints the URL"),
     "glove": (
         "app.commands.glove",
         "publish human joint angles: synthetic motion, CSV replay, keypoints or a data glove's raw channels",
-    ),
-    "calibrate": (
-        "app.commands.calibrate",
-        "fit a data glove's profile to a labelled raw recording: gains, offsets, couplings",
     ),
     "camera": (
         "app.commands.camera",
@@ -45,14 +45,45 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "app.commands.router",
         "run a Zenoh router (no zenohd needed): nodes connect to it with --mode client --connect",
     ),
-    "demo": (
-        "app.commands.demo",
-        "glove (demo motion) + mapper (own process) + MuJoCo robot + dashboard; prints the URL",
-    ),
-    "serve": ("app.commands.serve", "dashboard + mapper for an external glove and robot; prints the URL"),
     "record": ("app.commands.record", "record one hand's Zenoh streams into an MCAP file (JointState, metrics)"),
     "recording": ("app.commands.recording", "work on MCAP recordings: `repair FILE` completes one a crash cut short"),
+    "map": ("app.commands.map_file", "map a trajectory CSV of human angles to robot angles"),
+    "calibrate": (
+        "app.commands.calibrate",
+        "fit a data glove's profile to a labelled raw recording: gains, offsets, couplings",
+    ),
+    "robots": ("app.commands.robots", "robot profiles of real hands (URDF)"),
+    "models": ("app.commands.models", "hand model assets (URDF, MJCF, meshes)"),
+    "bench": ("app.commands.bench", "measure cycle time, evaluations, batch rate and quality"),
 }
+
+
+class CommandParser(argparse.ArgumentParser):
+    """A subcommand's parser: it refuses the arguments it does not know itself, so that the error and the
+    usage are the command's (`handmap robot: error: unrecognized arguments: ...`), not the top level's."""
+
+    def parse_known_args(  # type: ignore[override]  # typeshed overloads it on the namespace type
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        parsed, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}")
+        return parsed, extras
+
+
+class VersionAction(argparse.Action):
+    """--version: the installed package's version, read from its metadata when asked (not at every start)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, help: str | None = None) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        try:
+            version = importlib.metadata.version("handmap")
+        except importlib.metadata.PackageNotFoundError:
+            parser.exit(1, "handmap: no package metadata: this checkout is not installed (pip install -e .)\n")
+        print(f"handmap {version}")
+        parser.exit()
 
 
 def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentParser:
@@ -60,7 +91,8 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
     registered (None: all); the others are listed by name and help line only."""
     parser = argparse.ArgumentParser(prog="handmap", description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser.add_argument("-V", "--version", action=VersionAction, help="print the installed version and exit")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=CommandParser)
     for name, (module_name, help_line) in COMMANDS.items():
         if commands is not None and name not in commands:
             sub.add_parser(name, help=help_line)

@@ -6,16 +6,20 @@ Each case runs the real command line in a fresh interpreter and lists the module
 
 from __future__ import annotations
 
+import argparse
+import importlib.metadata
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from deadlines import deadline_s
 from zenoh_util import REPO, endpoint, free_port
 
-from app.cli import COMMANDS, build_parser
+from app.cli import COMMANDS, build_parser, main
 
 HEAVY = ("numba", "scipy", "mujoco", "viser", "cv2", "mediapipe")  # the mapper's compiler, its optimizer, the
 # simulator, the dashboard, the camera's tracker
@@ -73,3 +77,49 @@ def test_the_parser_of_one_command_reads_its_options_as_the_full_parser_does():
     argv = ["glove", "--rate", "50", "--motion", "wave"]
     alone, full = build_parser(("glove",)).parse_args(argv), build_parser().parse_args(argv)
     assert vars(alone) == vars(full) and (alone.rate, alone.motion) == (50.0, "wave")
+
+
+def test_help_lists_the_commands_in_the_order_a_user_meets_them(tmp_path):
+    code, _, out = imported("--help", cwd=tmp_path)
+    listed = re.findall(r"^    (\w+) ", out, flags=re.MULTILINE)
+    assert code == 0 and listed == list(COMMANDS), out
+    assert listed == ["demo", "serve", "glove", "camera", "mapper", "robot", "router", "record", "recording",
+                      "map", "calibrate", "robots", "models", "bench"]  # fmt: skip
+
+
+def test_version_is_the_installed_packages_and_loads_nothing_heavy(tmp_path):
+    code, packages, out = imported("--version", cwd=tmp_path)
+    assert code == 0 and out.splitlines()[0] == f"handmap {importlib.metadata.version('handmap')}", out
+    assert not packages & {*HEAVY, "zenoh"}, sorted(packages & {*HEAVY, "zenoh"})
+
+
+def _commands(parser: argparse.ArgumentParser, words: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+    """The words of every subcommand under parser, nested ones too (`robots import`)."""
+    found = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                found += [(*words, name), *_commands(sub, (*words, name))]
+    return found
+
+
+def test_a_command_line_error_names_the_command_it_is_about(tmp_path):
+    """`handmap robot --bogus`, as a user types it: the usage and the error are the robot command's."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    run = subprocess.run([sys.executable, "-m", "app.cli", "robot", "--bogus"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=deadline_s(120))  # fmt: skip
+    assert run.returncode == 2 and run.stderr.startswith("usage: handmap robot "), run.stderr
+    assert run.stderr.splitlines()[-1] == "handmap robot: error: unrecognized arguments: --bogus"
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_every_command_reports_its_own_errors(command, capsys):
+    """The command and each of its actions (`robots import`): the usage and the error line name it."""
+    nested = [words for words in _commands(build_parser((command,))) if words[0] == command]
+    assert nested[0] == (command,)
+    for words in nested:
+        with pytest.raises(SystemExit) as exit_:
+            main([*words, "--no-such-option"])
+        err = capsys.readouterr().err
+        assert exit_.value.code == 2 and err.startswith(f"usage: handmap {' '.join(words)} "), err
+        assert err.splitlines()[-1].startswith(f"handmap {' '.join(words)}: error: "), err
