@@ -7,6 +7,8 @@ not import it, and neither does the CLI's table of command modules (imported by 
 
 LAYERS is the intended layering, lower layers first: each unit with the units it may import. A new package
 goes into the table where it belongs; an import the table does not allow fails with the file and line.
+LIBRARIES keeps the heavy libraries where they belong (the core math runs with numpy alone); LEAVING names
+test tooling that still sits in the runtime package, and fails once the file is gone, to be dropped.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of
     "hands": BASE,  # hand models, robot profiles, kinematics, model files (URDF, MJCF)
     "recording": {*BASE, "transport", "ros2"},  # MCAP recordings of the streams
     "glove": {*BASE, "transport", "ros2", "hands", "recording", "trajectory"},  # glove sources and their node
-    "mapping": {*BASE, "transport", "ros2", "hands", "glove", "realtime", "child"},  # the mapper and its node
+    "mapping": {*BASE, "transport", "ros2", "hands", "glove", "realtime", "child"},  # the mapper and its node (a
+    # ROS 2 glove's JointState reaches it through the glove's profile: app/glove/ros_input.py)
     "robot": {*BASE, "transport", "ros2", "hands"},  # the simulated hand (MuJoCo) and its node
     "camera": {*BASE, "transport", "hands", "glove"},  # hand tracking in a camera, published as a glove
     "dashboard": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera"},

@@ -156,7 +156,17 @@ def test_an_imported_profile_is_found_by_name_from_the_cache(installed):
     assert f"wrote {profile}; drive it with --robot my_hand" in imported and "check: passed" in imported
     theta = np.random.default_rng(16).uniform(*load_hand("human_default").limits.T, size=(10, 20))
     write_trajectory(installed.work / "human.csv", np.arange(10) / 100.0, joint_columns(theta))
-    mapped = installed.run(installed.handmap, "map", "human.csv", "-o", "robot.csv", "--robot", "my_hand").stdout
+    mapped = installed.run(installed.handmap, "map", "human.csv", "-o", "my_hand.csv", "--robot", "my_hand").stdout
     assert "10 frames" in mapped
-    assert "robot_index_mcp" in (installed.work / "robot.csv").read_text().splitlines()[0]
+    assert "robot_index_mcp" in (installed.work / "my_hand.csv").read_text().splitlines()[0]
+    argv = [installed.handmap, "map", "human.csv", "-o", "typo.csv", "--robot", "my_hnd"]
+    typo = subprocess.run(argv, cwd=installed.work, env=installed.env, capture_output=True, text=True, timeout=COLD_S)
+    looked = f"looked for hand.toml and profile.toml in {installed.package / 'hand_models' / 'my_hnd'} and "
+    assert typo.returncode == 2 and looked + str(profile.parent.parent / "my_hnd") in typo.stderr, typo.stderr
+    assert "robot profiles: allegro_hand, leap_hand, my_hand, seed_robot" in typo.stderr, typo.stderr
     assert installed.package_files() == before, "a command wrote into the installed package"
+
+
+def test_version_is_the_wheels(installed):
+    metadata = installed.run(installed.python, "-c", "import importlib.metadata as m; print(m.version('handmap'))")
+    assert installed.run(installed.handmap, "--version").stdout == f"handmap {metadata.stdout.strip()}\n"

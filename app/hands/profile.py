@@ -177,6 +177,13 @@ def model_folder(name: str) -> Path:
     return MODELS_DIR / name
 
 
+def _looked_in(name_or_path: str | Path, files: str) -> str:
+    """'looked for FILES in A': the folder a path names, else every folder where a name is looked up."""
+    path = Path(name_or_path)
+    folders = [path] if path.is_dir() else [base / str(name_or_path) for base in _model_folders()]
+    return f"looked for {files} in {' and '.join(map(str, folders))}"
+
+
 def available_profiles() -> list[str]:
     """Names of the hand model folders that hold a profile.toml (shipped or imported)."""
     return sorted({p.parent.name for base in _model_folders() for p in base.glob(f"*/{PROFILE_FILE}")})
@@ -190,7 +197,7 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
         path = (path if path.is_dir() else model_folder(str(name_or_path))) / PROFILE_FILE
         if not path.is_file():
             raise ModelError(
-                f"no robot profile {str(name_or_path)!r} (looked for {path}); available: "
+                f"no robot profile {str(name_or_path)!r} ({_looked_in(name_or_path, PROFILE_FILE)}); available: "
                 f"{', '.join(available_profiles()) or 'none'}"
             )
     return parse_profile(read_toml(path), path)
@@ -205,7 +212,7 @@ def load_robot(name_or_path: str | Path) -> HandModel | RobotProfile:
         if path.name == PROFILE_FILE or (folder / PROFILE_FILE).is_file():
             return load_profile(name_or_path)
         raise ModelError(
-            f"no robot hand {str(name_or_path)!r} (looked for hand.toml and {PROFILE_FILE} in {folder}); "
+            f"no robot hand {str(name_or_path)!r} ({_looked_in(name_or_path, f'hand.toml and {PROFILE_FILE}')}); "
             f"D-H models: {', '.join(available_models())}; robot profiles: {', '.join(available_profiles())}"
         )
     return load_hand(path / "hand.toml" if path.is_dir() else name_or_path)
