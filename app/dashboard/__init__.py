@@ -5,8 +5,8 @@ Modules: `server` (viser on loopback), `assets` (web_assets/: logo, theme, help)
 `plots` (uPlot and their history), `controls` (GUI inputs -> thread-safe setters), `status`
 (the status panel), `recorder` (session CSV), `feed` (cycles and robot/state in), `hand` (one
 hand's parts of the page: one or two per dashboard), `app` (the Dashboard and its update thread),
-`stack` (the nodes of `handmap demo` / `serve`), `browser` (headless Chromium for tests and
-benchmarks), `screenshot`; the dashboard benchmark is `app/bench/dashboard.py`.
+`browser` (headless Chromium for tests and benchmarks), `screenshot`; the nodes of `handmap demo` /
+`serve` are started by `app/stack.py`, the dashboard benchmark is `app/bench/dashboard.py`.
 
 Only this package imports viser.
 """
