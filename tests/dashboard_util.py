@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import re
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
@@ -114,8 +115,24 @@ def lower_bound_thumb(page):
 
 
 def input_for(page, label: str):
-    """The input in the row viser labels with `label`."""
-    return page.locator("label", has_text=label).first.locator("xpath=ancestor::*[.//input][1]//input").first
+    """The input in the row viser labels with `label` (exactly that text)."""
+    exact = re.compile(f"^{re.escape(label)}$")
+    return page.locator("label", has_text=exact).first.locator("xpath=ancestor::*[.//input][1]//input").first
+
+
+def pick(page, label: str, option: str) -> None:
+    """Choose option in the dropdown labelled `label`, with the pointer, as a person does."""
+    input_for(page, label).click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def type_number(page, label: str, text: str) -> None:
+    """Type text into the number box labelled `label` (select what is there, type, Enter)."""
+    box = input_for(page, label)
+    box.click()
+    box.press("Control+A")
+    box.press_sequentially(text)
+    box.press("Enter")
 
 
 def body_text(page) -> str:

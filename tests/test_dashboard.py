@@ -25,9 +25,9 @@ from dashboard_util import (
     controls_of,
     demo_stack,
     fair_browsers,
-    input_for,
     lower_bound_thumb,
     observer_of,
+    pick,
     pump,
 )
 from deadlines import COLD_START_S, browser_timeout_ms, deadline_s, wait_until
@@ -479,8 +479,7 @@ def test_record_saves_mcap_or_the_chosen_csv_which_map_reads_and_the_replay_list
     t, theta = glove_trajectory(saved)
     assert len(t) > 0 and np.all(np.diff(t) > 0) and theta.shape == (len(t), N_JOINTS)
     assert main(["map", str(saved), "-o", str(tmp_path / "from-mcap.csv")]) == 0
-    input_for(page, "file format").click()
-    page.get_by_role("option", name="CSV", exact=True).click()
+    pick(page, "file format", "CSV")
     assert pump(page, lambda: controls_of(stack).record_format.value == "CSV")
     csv_file = _record_and_save(page, stack, ".csv", tmp_path)
     header = csv_file.read_text().splitlines()[0].split(",")

@@ -24,7 +24,17 @@ import numpy as np
 import pytest
 import viser.transforms as tf
 from conftest import random_postures
-from dashboard_util import PAGE_TIMEOUT_S, body_text, controls_of, demo_stack, fair_browsers, lower_bound_thumb, pump
+from dashboard_util import (
+    PAGE_TIMEOUT_S,
+    body_text,
+    controls_of,
+    demo_stack,
+    fair_browsers,
+    lower_bound_thumb,
+    pick,
+    pump,
+    type_number,
+)
 from deadlines import ANSWER_S, deadline_s, wait_until
 from node_util import KEYS, mapper_setup, prime
 
@@ -84,7 +94,7 @@ def test_the_scene_draws_a_profile_robot_where_its_kinematics_put_it(human: Hand
         postures, commands = random_postures(human, 6, seed=11), random_commands(profile, 6, seed=11)
         for theta_h, command in zip(postures, commands, strict=True):
             result = mapper.step(theta_h)
-            frame = SceneFrame(theta_h, command, result.theta_r, command, mapper.norm, human.limits)
+            frame = SceneFrame(theta_h, command, True, result.theta_r, command, mapper.norm, human.limits)
             with server.atomic():
                 scene.update(frame, slow_tick=True)
             expected = chain_feature_points(profile, command)[present]
@@ -332,19 +342,19 @@ def test_the_sliders_set_the_k_bounds_and_offsets_of_the_robot_s_own_joints(shad
         # a per-joint override and an offset, picked from dropdowns of the Shadow hand's joints
         controls = controls_of(stack)
         assert "FFJ3" in controls.joint.options and "WRJ1" not in controls.joint.options  # held: no k
-        page.send_gui_update("joint", {"value": "FFJ3"})
-        page.send_gui_update("joint lo", {"value": 1.2})
-        page.send_gui_update("joint hi", {"value": 1.3})
+        p.get_by_text("Per-joint bounds").click()
+        pick(p, "joint", "FFJ3")
+        type_number(p, "joint lo", "1.2")
+        type_number(p, "joint hi", "1.3")
         assert pump(
             p, lambda: (controls.joint.value, controls.joint_lo.value, controls.joint_hi.value) == ("FFJ3", 1.2, 1.3)
         )
-        p.get_by_text("Per-joint bounds").click()
         p.get_by_role("button", name="Apply override").click()
         assert pump(p, lambda: config()["lo"][ff] == 1.2 and config()["hi"][ff] == 1.3), config()["lo"]
-        page.send_gui_update("offset joint", {"value": "MFJ3"})
-        page.send_gui_update("offset [deg]", {"value": 10.0})
-        assert pump(p, lambda: (controls.offset_joint.value, controls.offset.value) == ("MFJ3", 10.0))
         p.get_by_text("Offsets b [deg]").click()
+        pick(p, "offset joint", "MFJ3")
+        type_number(p, "offset [deg]", "10")
+        assert pump(p, lambda: (controls.offset_joint.value, controls.offset.value) == ("MFJ3", 10.0))
         p.get_by_role("button", name="Apply offset").click()
         assert pump(p, lambda: config()["offsets"][mf] == pytest.approx(np.radians(10.0))), config()["offsets"]
         assert pump(
