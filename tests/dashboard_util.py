@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import re
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
@@ -13,9 +14,9 @@ from typing import Any
 from deadlines import ANSWER_S, COLD_START_S, deadline_s, wait_until
 
 from app.dashboard.app import DashboardConfig
-from app.dashboard.stack import Stack, StackConfig
 from app.glove.node import GloveConfig
 from app.mapping.node import MapperNodeConfig
+from app.stack import Stack, StackConfig
 from app.transport.query import ask
 from app.transport.session import Session, SessionConfig, free_tcp_port, open_session
 
@@ -24,11 +25,14 @@ VIEWPORT = {"width": 1100, "height": 720}  # software WebGL: fewer pixels, faste
 
 
 @contextlib.contextmanager
-def demo_stack(dashboard: DashboardConfig, startup_s: float = COLD_START_S, **fields: Any) -> Iterator[Stack]:
+def demo_stack(
+    dashboard: DashboardConfig, startup_s: float = COLD_START_S, failed_ticks: int = 0, **fields: Any
+) -> Iterator[Stack]:
     """A demo stack on free ports, returned once its mapper maps (within startup_s x scale [s]): engaged
     as the demo starts, without the stale disengage (a starved test process can pause its own glove
     thread for seconds; the engagement tests have their own), glove pinch_power seed 0; `fields`
-    replace StackConfig's."""
+    replace StackConfig's. On leaving, the dashboard must have had exactly `failed_ticks` failed ticks
+    (a failed tick is a bug; the tests that make one fail say how many)."""
     config = StackConfig(
         session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)),
         fallback_listen=False,
@@ -43,6 +47,14 @@ def demo_stack(dashboard: DashboardConfig, startup_s: float = COLD_START_S, **fi
             "the mapper maps no glove samples"
         )
         yield s
+        assert_failed_ticks(s, failed_ticks)
+
+
+def assert_failed_ticks(stack: Stack, expected: int = 0) -> None:
+    """The stack's dashboard had `expected` failed ticks (any other is a bug the test brought out)."""
+    assert stack.dashboard is not None
+    failed = stack.dashboard.stats().failed_ticks
+    assert failed == expected, f"{failed} dashboard ticks failed ({stack.dashboard.fault_warning()}); see the log"
 
 
 @contextlib.contextmanager
@@ -103,8 +115,24 @@ def lower_bound_thumb(page):
 
 
 def input_for(page, label: str):
-    """The input in the row viser labels with `label`."""
-    return page.locator("label", has_text=label).first.locator("xpath=ancestor::*[.//input][1]//input").first
+    """The input in the row viser labels with `label` (exactly that text)."""
+    exact = re.compile(f"^{re.escape(label)}$")
+    return page.locator("label", has_text=exact).first.locator("xpath=ancestor::*[.//input][1]//input").first
+
+
+def pick(page, label: str, option: str) -> None:
+    """Choose option in the dropdown labelled `label`, with the pointer, as a person does."""
+    input_for(page, label).click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def type_number(page, label: str, text: str) -> None:
+    """Type text into the number box labelled `label` (select what is there, type, Enter)."""
+    box = input_for(page, label)
+    box.click()
+    box.press("Control+A")
+    box.press_sequentially(text)
+    box.press("Enter")
 
 
 def body_text(page) -> str:

@@ -77,8 +77,8 @@ def shoot(output: Path, wait_s: float, motion: str) -> str:
     """Run the demo stack, save its page as `output` and its structure beside it; returns what was written."""
     from app.dashboard.app import DashboardConfig
     from app.dashboard.server import ServerConfig
-    from app.dashboard.stack import Stack, StackConfig
     from app.glove.node import GloveConfig
+    from app.stack import Stack, StackConfig
     from app.transport.session import SessionConfig, free_tcp_port
 
     config = StackConfig(

@@ -25,9 +25,9 @@ from dashboard_util import (
     controls_of,
     demo_stack,
     fair_browsers,
-    input_for,
     lower_bound_thumb,
     observer_of,
+    pick,
     pump,
 )
 from deadlines import COLD_START_S, browser_timeout_ms, deadline_s, wait_until
@@ -37,19 +37,20 @@ from app.dashboard.app import DashboardConfig
 from app.dashboard.controls import FOCUS_FOLDER, NO_RECORDINGS, global_bound_change, global_bounds
 from app.dashboard.plots import PlotHistory, Row, reduction_percent
 from app.dashboard.recorder import recording_columns
-from app.dashboard.scene import SceneFrame, points_from_links, quat_wxyz
+from app.dashboard.scene import ROBOT_LABELS, SceneFrame, points_from_links, quat_wxyz
 from app.dashboard.server import ServerConfig
-from app.dashboard.stack import Stack
 from app.dashboard.status import RecentCounts, StatusInputs, Thresholds, render_status
 from app.glove.motions import make_motion
 from app.glove.node import BLEND_S
 from app.hands.kinematics import feature_points, link_transforms
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.mapping.mapper import MapperConfig
-from app.mapping.metrics import PHASES
+from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import normalization
+from app.stack import Stack
 from app.trajectory import read_trajectory
 from app.transport.codec import decode_joints
+from app.transport.metrics import PHASES
 from app.transport.session import Session, free_tcp_port
 
 pytest.importorskip("playwright.sync_api")
@@ -209,14 +210,60 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
         n = len(commands)
         assert mapped(20)  # still mapping ...
         assert len(commands) == n  # ... but commanding nothing
+        scene = stack.dashboard.hands[0].scene
+        assert scene.labels["robot"].text == ROBOT_LABELS["held"]  # the drawing says it is the last command
+        shown, robot_target = stack.mapper.last_cycle().command, stack.robot.state().target  # type: ignore[union-attr]
+        np.testing.assert_allclose(shown, robot_target, atol=1e-12)  # what the robot got, not the mapping's result
         engage.click()
         assert pump(page, lambda: stack.mapper.engagement().engaged), "Engage did not engage"  # type: ignore[union-attr]
         assert pump(page, lambda: len(commands) > n + 5), "commands did not resume after Engage"
         assert stack.mapper.engagement().engaged  # type: ignore[union-attr]
         assert disengage.bounding_box() == boxes[0]
+        assert pump(page, lambda: scene.labels["robot"].text == ROBOT_LABELS["commanded"])
     finally:
         sub.undeclare()
         stack.mapper.set_engaged(True)
+
+
+SOAK_S = 120.0  # [s] two clients working the page
+
+
+def test_two_clients_working_the_page_for_minutes_fail_no_tick(client, stack, browser, observer):
+    """Two browsers for two minutes, as two operators: one presses slider keys (configurations go to the
+    mapper), the other switches tabs and view options (scene and GUI updates from viser's threads) while the
+    dashboard thread poses the scene 30 times a second: no tick fails, and both pages keep updating."""
+    from browser import open_dashboard
+
+    assert stack.dashboard is not None
+    other = open_dashboard(browser, stack.dashboard.url, timeout_s=PAGE_TIMEOUT_S, viewport=VIEWPORT)
+    page, second = client.page, other.page
+    presses = toggles = 0
+    try:
+        assert pump(page, lambda: stack.dashboard.stats().clients == 2)
+        before = stack.dashboard.stats()
+        thumb = lower_bound_thumb(page)
+        points_box = second.get_by_role("checkbox", name="feature points")
+        t_end = time.monotonic() + SOAK_S
+        while time.monotonic() < t_end or presses < 6:  # (a loaded machine takes up to a minute a round)
+            thumb.focus()
+            for key in ("ArrowRight", "ArrowLeft"):  # up a step and back: it ends where it began
+                thumb.press(key, delay=0)
+            presses += 2
+            second.get_by_role("tab", name="View").click()
+            points_box.click()
+            toggles += 1
+            second.get_by_role("tab", name="Mapping").click()
+            page.wait_for_timeout(200)
+        after = stack.dashboard.stats()
+        assert after.failed_ticks == before.failed_ticks == 0, stack.dashboard.fault_warning()
+        assert after.scene_updates > before.scene_updates + 10 * SOAK_S / deadline_s(1.0), (before, after)
+    finally:
+        if toggles % 2:
+            second.get_by_role("tab", name="View").click()
+            points_box.click()
+        other.close()
+    assert pump(page, lambda: lower_bound_thumb(page).get_attribute("aria-valuenow") == "0.5")
+    assert pump(page, lambda: config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.5] * N_JOINTS))
 
 
 def test_the_status_says_when_the_robot_s_own_velocity_limit_holds_it_back(client, stack, observer):
@@ -459,8 +506,7 @@ def test_record_saves_mcap_or_the_chosen_csv_which_map_reads_and_the_replay_list
     t, theta = glove_trajectory(saved)
     assert len(t) > 0 and np.all(np.diff(t) > 0) and theta.shape == (len(t), N_JOINTS)
     assert main(["map", str(saved), "-o", str(tmp_path / "from-mcap.csv")]) == 0
-    input_for(page, "file format").click()
-    page.get_by_role("option", name="CSV", exact=True).click()
+    pick(page, "file format", "CSV")
     assert pump(page, lambda: controls_of(stack).record_format.value == "CSV")
     csv_file = _record_and_save(page, stack, ".csv", tmp_path)
     header = csv_file.read_text().splitlines()[0].split(",")
@@ -549,7 +595,8 @@ def test_the_normalized_view_shows_what_the_mapper_measures(stack):
     for _ in range(5):
         cycle = stack.mapper.last_cycle()
         norm = normalization(stack.mapper.human, stack.mapper.robot, cycle.config.grouping)
-        frame = SceneFrame(cycle.theta_h, cycle.command, cycle.result.theta_r, None, norm, stack.mapper.human.limits)
+        frame = SceneFrame(cycle.theta_h, cycle.command, cycle.commanded, cycle.result.theta_r, None, norm,
+                           stack.mapper.human.limits)  # fmt: skip
         n_h, n_r = stack.dashboard.hands[0].scene.normalized_points(frame)
         D = np.sqrt(np.mean(np.sum((n_h - n_r) ** 2, axis=1)))
         assert pytest.approx(cycle.result.D, abs=1e-9) == D
@@ -557,23 +604,44 @@ def test_the_normalized_view_shows_what_the_mapper_measures(stack):
         time.sleep(0.05)
 
 
-def test_a_tick_that_raises_is_counted_and_the_dashboard_goes_on(stack, monkeypatch):
-    """A scene update that raises (as viser's message buffer did under load) costs one tick, not the page."""
-    dashboard, scene = stack.dashboard, stack.dashboard.hands[0].scene
-    real = scene.update
-    raised = threading.Event()
+def test_a_robot_never_commanded_is_not_drawn_as_commanded(tmp_path):
+    """Started disengaged, the mapper maps but publishes nothing: the commanded robot is hidden and its label
+    says nothing was commanded (before: it followed the operator as if commanded)."""
+    dashboard = DashboardConfig(server=ServerConfig(port=free_tcp_port()), recordings=tmp_path)
+    with demo_stack(dashboard, mapper=MapperNodeConfig(engaged=False, disengage_after_s=None)) as stack:
+        assert stack.mapper is not None
+        seq = stack.mapper.last_cycle().seq  # type: ignore[union-attr]
+        assert wait_until(lambda: stack.mapper.last_cycle().seq > seq + 20)  # type: ignore[union-attr]
+        cycle = stack.mapper.last_cycle()
+        assert cycle is not None and cycle.command is None and not cycle.commanded
+        scene = stack.dashboard.hands[0].scene
+        assert wait_until(lambda: scene.labels["robot"].text == ROBOT_LABELS["none"])
+        assert not scene.robot_hand.root.visible and not scene.robot_points.visible and not scene.errors.visible
 
-    def update_raising_once(*args, **kwargs):
-        if not raised.is_set():
-            raised.set()
-            raise RuntimeError("deque mutated during iteration")
-        return real(*args, **kwargs)
 
-    before = dashboard.stats()
-    monkeypatch.setattr(scene, "update", update_raising_once)
-    assert wait_until(raised.is_set, timeout=30)
-    assert wait_until(lambda: dashboard.stats().scene_updates > before.scene_updates + 5, timeout=30)
-    assert dashboard.stats().failed_ticks == before.failed_ticks + 1
+def test_a_tick_that_raises_is_named_on_the_page_and_the_dashboard_goes_on(monkeypatch, tmp_path, caplog):
+    """A scene update that raises (a bug) costs one tick, not the page: it is counted, logged with its
+    traceback and named on the status panel; every other dashboard test fails on a failed tick."""
+    dashboard = DashboardConfig(server=ServerConfig(port=free_tcp_port()), recordings=tmp_path)
+    with demo_stack(dashboard, failed_ticks=1) as stack:
+        dashboard_, scene = stack.dashboard, stack.dashboard.hands[0].scene
+        real = scene.update
+        raised = threading.Event()
+
+        def update_raising_once(*args, **kwargs):
+            if not raised.is_set():
+                raised.set()
+                raise RuntimeError("a bug in the scene update")
+            return real(*args, **kwargs)
+
+        before = dashboard_.stats()
+        monkeypatch.setattr(scene, "update", update_raising_once)
+        assert wait_until(raised.is_set, timeout=30)
+        assert wait_until(lambda: dashboard_.stats().scene_updates > before.scene_updates + 5, timeout=30)
+        assert dashboard_.stats().failed_ticks == before.failed_ticks + 1
+        status = stack.dashboard.hands[0].status_md
+        assert wait_until(lambda: "1 update failed (last: RuntimeError: a bug in the scene update)" in status.content)
+        assert any(r.exc_info and "a bug in the scene update" in str(r.exc_info[1]) for r in caplog.records)
 
 
 def test_link_poses_give_the_feature_points(human, robot):

@@ -11,7 +11,7 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   glove_rate_hz, engaged, engage_reason, engaged_since, the counters (glove and robot_state mailboxes,
   clipped_human, velocity_limited, map_failures, out_of_order, glove_restarts, not_commanded, config_version,
   config_rejected); after a cycle also seq, commanded (a command was published), theta_h, theta_r
-  (the command, or where the robot holds when none was published), theta_mapped (before the motion
+  (the command; when none was published the last one that was, null before the first), theta_mapped (before the motion
   limits), k (these three: one value per robot command joint, in the order that `robot_joints`
   names), D, D_k1 (weighted by the configuration's `weights`), D_uniform, D_k1_uniform (every point
   weighing 1: comparable whatever the weights), weights (the preset in force: its name, the one `auto`
@@ -27,8 +27,8 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   a get with `{"engaged": true|false}` engages or disengages and answers with the new state; a plain
   put is applied the same way.
 - in `robot/state`: the measured joints, where an engaged mapper starts its ramp from.
-- With `ros2` (app/ros2, app/MANUAL.md "With ROS 2") the node is also a ROS 2 node: it takes the glove from
-  the ROS glove topic (JointState, through `glove_input`, an InputProfile) instead of `glove/joints`,
+- With `ros2` (app/ros2, app/MANUAL.md "With ROS 2") the node is also a ROS 2 node: it takes the glove
+  from the ROS glove topic (JointState, through `glove_input`, app/glove/ros_input.py) instead of `glove/joints`,
   and puts every command it publishes on the ROS command topic too (JointState of the robot's
   joints, and Float64MultiArray on the array topic when one is set).
 
@@ -84,18 +84,17 @@ from typing import Any, TypeVar
 import numpy as np
 
 from app.errors import ConfigError, HandmapError
+from app.glove.ros_input import glove_input
 from app.hands.sides import mapping_pair
 from app.mapping import kernels
 from app.mapping.limits import MotionLimiter, MotionLimits
 from app.mapping.mapper import Mapper, MapperConfig, MapResult, fit_config
-from app.mapping.metrics import PHASES, MailboxCounters, MetricsCycle, MetricsStatus, encode_metrics
 from app.mapping.problem import robot_target
 from app.mapping.warmup import ready_mapper
 from app.realtime import MAX_PRIORITY, raise_thread_priority
 from app.ros2.messages import FLOAT64_MULTI_ARRAY, JOINT_STATE, encode_float64_array, encode_joint_state
-from app.ros2.participant import ByName, InputProfile, RosConfig, RosParticipant, RosPublisher, joint_state_reader
+from app.ros2.participant import RosConfig, RosParticipant, RosPublisher, joint_state_reader
 from app.transport.codec import (
-    CANONICAL,
     DecodeError,
     EncodeError,
     JointMessage,
@@ -109,6 +108,7 @@ from app.transport.codec import (
 )
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
+from app.transport.metrics import PHASES, MailboxCounters, MetricsCycle, MetricsStatus, encode_metrics
 from app.transport.node import Node
 from app.transport.query import serve_queryable
 from app.transport.ratelimit import RejectLog
@@ -191,12 +191,13 @@ class Cycle:
     seq: int  # the glove sample's seq, = the command's
     theta_h: np.ndarray  # (20,) human angles as received [rad]
     result: MapResult  # the mapper's result (theta_r before the velocity limit)
-    command: np.ndarray  # (n_command,) the set-points published, in the robot's command order [rad]
+    command: np.ndarray | None  # (n_command,) the set-points published, in the robot's command order [rad]
+    # (not commanded: the last published, None before the first)
     glove_stamp: float  # when the glove sent the sample
     t_received: float  # when the Zenoh callback got it
     t_published: float  # when the command was put (or would have been)
     config: MapperConfig  # the configuration this cycle used
-    commanded: bool  # a command was published (False while disengaged: command is where the robot holds)
+    commanded: bool  # this cycle published its command (False while disengaged)
 
     @property
     def latency_s(self) -> float:
@@ -275,8 +276,7 @@ class MapperNode(Node):
         self._map_failures = 0
         self._arrivals: deque[float] = deque()
         self.glove = Mailbox(decode_joints, name=self.glove_source, stamp_of=attrgetter("stamp"))
-        ros = self.config.ros2  # a ROS 2 glove's JointState -> the 20 canonical joints (reads a glove profile):
-        self.glove_input: InputProfile = ByName(CANONICAL) if ros is None else ros.glove_input()
+        self.glove_input = glove_input(self.config.ros2)  # a ROS 2 glove's JointState -> the 20 canonical joints
         self._ros_command: RosPublisher | None = None
         self._ros_array: RosPublisher | None = None
         self.robot_state = Mailbox(decoder_for(self.robot_joints, robot_state=True), name=self.config.keys.robot_state)
@@ -593,8 +593,7 @@ class MapperNode(Node):
                 self._publish_ros(command, t_published)
                 t_previous = time.perf_counter()
             else:
-                held = self._robot_position() if limiter.position is None else limiter.position
-                command = result.theta_r if held is None else held
+                command = limiter.position  # the last command published (None before the first)
             last_sample = last_status = t_published
             cycle = Cycle(message.seq, message.position, result, command, message.stamp, letter.t_received,
                           t_published, mapper.config, commanded)  # fmt: skip
@@ -671,7 +670,7 @@ class MapperNode(Node):
                 **status, seq=cycle.seq, commanded=cycle.commanded, D=float(r.D), D_k1=float(r.D_k1),
                 D_uniform=float(r.D_uniform), D_k1_uniform=float(r.D_k1_uniform), weights=r.weights,
                 robot_joints=self._robot_joints.listed, k=r.k.tolist(), theta_h=cycle.theta_h.tolist(),
-                theta_r=cycle.command.tolist(),
+                theta_r=None if cycle.command is None else cycle.command.tolist(),
                 theta_mapped=r.theta_r.tolist(), iterations=r.iterations, evaluations=r.evaluations, clipped=r.clipped,
                 optimizer=cycle.config.optimizer, cycle_us=1e6 * r.elapsed_s, glove_stamp=cycle.glove_stamp,
                 t_received=cycle.t_received, t_published=cycle.t_published, latency_us=1e6 * cycle.latency_s,
