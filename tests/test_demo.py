@@ -55,7 +55,8 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
                 )
                 assert wait_until(lambda: len(states) >= 20, timeout=15), "no robot/state from the demo on Zenoh"
                 # the robot follows the commands of the mapper process (up a second or two after the page)
-                assert wait_until(lambda: states[-1].extra["command_seq"] >= 0, timeout=15), (
+                # (a cold start computes the normalization bounds first: up to a minute on a loaded machine)
+                assert wait_until(lambda: states[-1].extra["command_seq"] >= 0, timeout=COLD_START_S), (
                     "the robot got no command from the mapper process"
                 )
                 ok, body = ask(session, keys.mapper_config, timeout=deadline_s(ANSWER_S))
@@ -137,7 +138,7 @@ def test_handmap_serve_maps_an_external_glove(tmp_path):
             assert commands == []
             ok, body = ask(session, keys.mapper_engage, b'{"engaged": true}', timeout=deadline_s(10))
             assert ok and json.loads(body)["engaged"] is True
-            assert wait_until(lambda: len(commands) >= 20, timeout=15), (
+            assert wait_until(lambda: len(commands) >= 20, timeout=COLD_START_S), (  # (bounds computed cold)
                 "the served mapper sends no commands for the external glove"
             )
         finally:
