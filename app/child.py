@@ -2,6 +2,7 @@
 
     child = Child("app.cli", ["mapper", "--connect", "tcp/127.0.0.1:7447"])   # output: this console
     child = Child("app.cli", [...], log_path=Path("mapper.log"))               # output: a file
+    child = Child("app.cli", ["mapper", "--node-config", "-"], stdin=document)  # input: these bytes
     child.stop()                                                               # SIGTERM, then SIGKILL
 
 A child imports the same `app` as this process, installed or in a checkout: the folder holding it
@@ -15,6 +16,7 @@ PR_SET_PDEATHSIG), so no child outlives a killed parent.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import re
@@ -45,10 +47,16 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
 
 class Child:
     """One child process; stdout and stderr go to `log_path`, or to this process's when None; `env`:
-    variables set for it over this process's environment."""
+    variables set for it over this process's environment; `stdin`: what it reads on standard input (then
+    end of file), None: this process's standard input."""
 
     def __init__(
-        self, module: str, args: Sequence[str], log_path: Path | None = None, env: Mapping[str, str] | None = None
+        self,
+        module: str,
+        args: Sequence[str],
+        log_path: Path | None = None,
+        env: Mapping[str, str] | None = None,
+        stdin: bytes | None = None,
     ) -> None:
         self.args = [module, *args]
         self.name = module if log_path is None else log_path.stem
@@ -61,11 +69,17 @@ class Child:
         self.popen = subprocess.Popen(
             [sys.executable, "-P", "-m", module, *args],
             env=child_env,
+            stdin=None if stdin is None else subprocess.PIPE,
             stdout=self._log,
             stderr=None if self._log is None else subprocess.STDOUT,
             start_new_session=True,
             preexec_fn=_die_with_parent,
         )
+        if stdin is not None:
+            assert self.popen.stdin is not None
+            with contextlib.suppress(BrokenPipeError):  # it exited before reading: its exit code and log say why
+                self.popen.stdin.write(stdin)
+            self.popen.stdin.close()
 
     @property
     def pid(self) -> int:

@@ -21,6 +21,7 @@ import subprocess
 import sys
 import textwrap
 import threading
+from pathlib import Path
 
 import msgspec
 import numpy as np
@@ -39,7 +40,7 @@ from app.mapping.mapper import MapperConfig
 from app.mapping.metrics import PHASES, MetricsCycle, decode_metrics, encode_metrics, status_of
 from app.mapping.node import MapperNode, MapperNodeConfig
 from app.mapping.normalization import bounds_on_disk
-from app.mapping.process import MapperProcess, child_session_arguments
+from app.mapping.process import MapperProcess, child_session
 from app.mapping.remote import RemoteMapper
 from app.realtime import raise_thread_priority
 from app.transport.codec import DecodeError, EncodeError, encode_json
@@ -378,14 +379,15 @@ def test_a_killed_parent_takes_its_mapper_process_with_it(tmp_path) -> None:
             proc.kill()
 
 
-def test_child_session_arguments_join_the_parent() -> None:
-    peer = SessionConfig(listen=("tcp/0.0.0.0:7447",), connect=("tcp/10.0.0.2:7447",))
-    assert child_session_arguments(peer) == [
-        "--mode", "peer", "--connect", "tcp/127.0.0.1:7447", "--connect", "tcp/10.0.0.2:7447",
-        "--listen", "tcp/127.0.0.1:0",
-    ]  # fmt: skip
+def test_the_child_session_joins_the_parent() -> None:
+    peer = SessionConfig(listen=("tcp/0.0.0.0:7447",), connect=("tcp/10.0.0.2:7447",), multicast_scouting=True)
+    assert child_session(peer) == SessionConfig(
+        mode="peer", connect=("tcp/127.0.0.1:7447", "tcp/10.0.0.2:7447"), listen=("tcp/127.0.0.1:0",),
+        multicast_scouting=True,
+    )  # fmt: skip
     client = SessionConfig(mode="client", connect=("tcp/router:7447",))
-    assert child_session_arguments(client) == ["--mode", "client", "--connect", "tcp/router:7447"]
+    assert child_session(client) == SessionConfig(mode="client", connect=("tcp/router:7447",))
+    assert child_session(SessionConfig(zenoh_config=Path("z.json5"))) == SessionConfig(zenoh_config=Path("z.json5"))
 
 
 # ---------------------------------------------------------------------------------- real-time priority

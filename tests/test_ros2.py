@@ -37,7 +37,7 @@ from app.hands.model import HandModel
 from app.joints import JOINT_NAMES
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNode, MapperNodeConfig
-from app.mapping.process import mapper_arguments
+from app.mapping.node_document import NodeDocument, decode_document, encode_document
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.ros2 import messages
 from app.ros2.participant import RosConfig
@@ -366,8 +366,8 @@ def test_the_ros2_options_reach_the_mapper_child_and_bad_ones_are_named(monkeypa
     given = ["--ros2", "--ros-namespace", "lab", "--ros-array-topic", "/fpc/commands", "--ros-glove-profile", "manus"]
     node = mapper_node_config_from_args(parser.parse_args(["mapper", *given]), Keys())
     assert node.ros2 == RosConfig(domain_id=5, namespace="/lab", array_topic="/fpc/commands", glove_profile="manus")
-    child = parser.parse_args(mapper_arguments(node, MapperConfig(), SessionConfig(listen=("tcp/127.0.0.1:7447",))))
-    assert mapper_node_config_from_args(child, Keys()).ros2 == node.ros2
+    child = decode_document(encode_document(NodeDocument(node, MapperConfig(), SessionConfig())), "the child's")
+    assert child.node.ros2 == node.ros2
     assert mapper_node_config_from_args(parser.parse_args(["mapper"]), Keys()).ros2 is None
     monkeypatch.setenv("ROS_DOMAIN_ID", "lab")
     with pytest.raises(RosNameError, match="ROS_DOMAIN_ID='lab'"):

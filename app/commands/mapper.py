@@ -15,14 +15,17 @@ from app.commands.mapper_options import (
     mapper_node_config_from_args,
 )
 from app.commands.running import run_node
+from app.errors import ConfigError
 from app.mapping.mapper import MapperConfig
 from app.mapping.metrics import PHASES
 from app.mapping.node import MapperNode, engagement_line
+from app.mapping.node_document import read_document
 from app.transport.keys import Keys
 from app.transport.options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT, open_session
 
 log = logging.getLogger("app.commands.mapper")
+_OPTION_DEFAULTS = "_mapper_option_defaults"  # every option's default, to tell which ones were given
 
 
 def json_object(text: str) -> dict:
@@ -51,12 +54,35 @@ def register(p: argparse.ArgumentParser) -> None:
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
     add_hands_argument(p)
     add_ros2_arguments(p)
-    p.set_defaults(func=run)
+    p.add_argument(
+        "--node-config",
+        metavar="FILE|-",
+        help="the whole configuration of the node as one JSON document (-: from stdin), instead of the options "
+        'above: {"node": {...}, "mapper": {...}, "session": {...}} (app/mapping/node_document.py)',
+    )
+    p.set_defaults(func=run, **{_OPTION_DEFAULTS: vars(p.parse_args([]))})
+
+
+def _from_document(args: argparse.Namespace) -> MapperNode:
+    """The node of --node-config; raises ConfigError naming the other options given with it."""
+    defaults = getattr(args, _OPTION_DEFAULTS)
+    given = [name for name, default in defaults.items() if name != "node_config" and vars(args)[name] != default]
+    if given:
+        flags = ", ".join("--" + name.replace("_", "-") for name in given)
+        raise ConfigError(f"--node-config {args.node_config} with {flags}: the document is the whole "
+                          "configuration; set those in it, or drop --node-config")  # fmt: skip
+    document = read_document(args.node_config)
+    log.info("mapper: Zenoh %s", document.session.describe())
+    return MapperNode(document.node, document.mapper, document.session)
 
 
 def run(args: argparse.Namespace) -> int:
     """Map until SIGINT/SIGTERM, logging a status line every few seconds. With --hands: one mapper node
-    per hand (each on its own keys and thread), on one Zenoh session."""
+    per hand (each on its own keys and thread), on one Zenoh session. With --node-config: the one node
+    the document describes."""
+    if args.node_config is not None:
+        node = _from_document(args)
+        return run_node(node, lambda: status(node, node.config.keys.hand), log)
     sides = hands_from_args(args)
     mapper_config = mapper_config_from_args(args)
     if args.settings is not None:

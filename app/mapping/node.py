@@ -27,6 +27,9 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   a get with `{"engaged": true|false}` engages or disengages and answers with the new state; a plain
   put is applied the same way.
 - in `robot/state`: the measured joints, where an engaged mapper starts its ramp from.
+- `mapper/ready` liveliness token (app/transport/presence.py): held from the end of the warm-up (below)
+  until the node stops, so a parent or a dashboard waits for it to know the mapper maps what it gets,
+  and sees it go when the node stops or its process dies.
 - With `ros2` (app/ros2, README "With ROS 2") the node is also a ROS 2 node: it takes the glove from
   the ROS glove topic (JointState, through `glove_input`, an InputProfile) instead of `glove/joints`,
   and puts every command it publishes on the ROS command topic too (JointState of the robot's
@@ -110,6 +113,7 @@ from app.transport.codec import (
 from app.transport.keys import Keys
 from app.transport.mailbox import Mailbox
 from app.transport.node import Node
+from app.transport.presence import declare_presence
 from app.transport.query import serve_queryable
 from app.transport.ratelimit import RejectLog
 from app.transport.session import COMMAND, METRICS, Session, SessionConfig, declare_publisher
@@ -521,10 +525,22 @@ class MapperNode(Node):
         self._enter(previous)
 
     def _loop(self) -> None:
-        cfg = self.config
         mapper = self._warm_up()  # at normal priority: the worker thread it starts must not run as real-time
         if mapper is None:
             return
+        assert self.session is not None
+        ready = declare_presence(self.session, self.config.keys.mapper_ready)
+        try:
+            self._map(mapper)
+        finally:
+            try:
+                ready.undeclare()
+            except Exception as e:  # the session may be closed already
+                log.debug("mapper: undeclaring %s failed: %s", self.config.keys.mapper_ready, e)
+
+    def _map(self, mapper: Mapper) -> None:
+        """The loop once the Mapper is ready, until the node stops."""
+        cfg = self.config
         self._mapper, self._t_ready = mapper, time.time()
         raise_thread_priority(cfg.realtime_priority, log)
         limiter = MotionLimiter(cfg.limits, mapper.target.limits)

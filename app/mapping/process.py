@@ -4,10 +4,12 @@ The mapper runs in a process of its own so that nothing of the dashboard (viser'
 scene's numpy work, the GIL they hold) can delay a cycle; its loop thread asks for real-time
 priority there (app/realtime.py). The child joins the parent's Zenoh session by connecting to the
 parent's listen endpoints (or to the routers the parent connects to), so every message still
-travels through Zenoh. When it exits unexpectedly it is started again after `restart_delay_s`,
-with the newest configuration the parent knows (`config_source`) and in the engagement the operator
-last chose (`engaged_source`: a restart is never more engaged than the mapper was before it), and the
-restart is counted.
+travels through Zenoh. It gets its whole configuration (its MapperNodeConfig, the MapperConfig and
+its session) as one document on its stdin (`handmap mapper --node-config -`,
+app/mapping/node_document.py), so every field arrives as the parent holds it. When it exits
+unexpectedly it is started again after `restart_delay_s`, with the newest configuration the parent
+knows (`config_source`) and in the engagement the operator last chose (`engaged_source`: a restart
+is never more engaged than the mapper was before it), and the restart is counted.
 
 With `--zenoh-config FILE` the child uses the same file: it must let a second node join (e.g.
 connect to a router), as it would for any `handmap mapper` on the network.
@@ -23,53 +25,25 @@ from dataclasses import dataclass, replace
 from app.child import Child
 from app.mapping.mapper import MapperConfig
 from app.mapping.node import MapperNodeConfig
-from app.transport.codec import encode_json
-from app.transport.options import ros2_arguments
+from app.mapping.node_document import NodeDocument, encode_document
 from app.transport.session import SessionConfig
 
 log = logging.getLogger("app.mapper.process")
 
 
-def child_session_arguments(parent: SessionConfig) -> list[str]:
-    """The Zenoh options of a child node that joins the parent's session."""
+def child_session(parent: SessionConfig) -> SessionConfig:
+    """The Zenoh session of a child node that joins the parent's: the same config file, or a peer (a
+    client, if the parent is one) connecting to where the parent listens and to what it connects to."""
     if parent.zenoh_config is not None:
-        return ["--zenoh-config", str(parent.zenoh_config)]
+        return SessionConfig(zenoh_config=parent.zenoh_config)
     client = parent.mode == "client"
     listening = [e.replace("/0.0.0.0:", "/127.0.0.1:").replace("/[::]:", "/[::1]:") for e in parent.listen or ()]
-    args = ["--mode", "client" if client else "peer"]
-    for endpoint in [*listening, *(parent.connect or ())]:
-        args += ["--connect", endpoint]
-    if not client:
-        args += ["--listen", "tcp/127.0.0.1:0"]
-    if parent.multicast_scouting:
-        args.append("--multicast-scouting")
-    return args
-
-
-def mapper_arguments(node: MapperNodeConfig, config: MapperConfig, session: SessionConfig) -> list[str]:
-    """The `handmap mapper` command line of a node that joins the parent's session."""
-    args = [
-        "mapper",
-        "--human", node.human,
-        "--robot", node.robot,
-        "--prefix", node.keys.prefix,
-        "--hand", node.keys.hand,
-        "--stale-after", repr(node.stale_after_s),
-        "--realtime-priority", str(node.realtime_priority),
-        "--settings", encode_json(config.to_dict()).decode(),
-    ]  # fmt: skip
-    limits = node.limits
-    args += [
-        "--max-velocity",
-        repr(limits.max_velocity or 0.0),
-        "--max-acceleration",
-        repr(limits.max_acceleration or 0.0),
-    ]
-    args += ["--max-step-time", repr(limits.max_step_s), "--disengage-after", repr(node.disengage_after_s or 0.0)]
-    args.append("--engaged" if node.engaged else "--no-engaged")
-    if node.allow_mirror:
-        args.append("--allow-mirror")
-    return args + ros2_arguments(node.ros2) + child_session_arguments(session)
+    return SessionConfig(
+        mode="client" if client else "peer",
+        connect=(*listening, *(parent.connect or ())),
+        listen=None if client else ("tcp/127.0.0.1:0",),
+        multicast_scouting=parent.multicast_scouting or None,
+    )
 
 
 @dataclass
@@ -94,7 +68,7 @@ class MapperProcess:
         engaged_source: Callable[[], bool | None] = lambda: None,
     ) -> None:
         """config_source() gives the configuration to start (and restart) with; session: the
-        parent's session as it listens (see child_session_arguments); engaged_source() the engagement to
+        parent's session as it listens (see child_session); engaged_source() the engagement to
         restart in (None: unknown, then disengaged unless the mapper was started engaged and never said otherwise)."""
         self.node, self.config_source, self.session = node, config_source, session
         self.engaged_source = engaged_source
@@ -120,10 +94,12 @@ class MapperProcess:
             node = replace(node, engaged=node.engaged if known is None else known)
             log.warning("mapper process: restarting %s", "ENGAGED (as before the exit)" if node.engaged
                         else "DISENGAGED: engage again to command the robot")  # fmt: skip
-        child = Child("app.cli", mapper_arguments(node, self.config_source(), self.session))
+        session = child_session(self.session)
+        document = encode_document(NodeDocument(node, self.config_source(), session))
+        child = Child("app.cli", ["mapper", "--node-config", "-"], stdin=document)
         with self._lock:
             self._child = child
-        log.info("mapper process %d started (%s)", child.pid, " ".join(child_session_arguments(self.session)))
+        log.info("mapper process %d started (Zenoh %s)", child.pid, session.describe())
 
     def _watch(self) -> None:
         while not self._stop.wait(0.2):

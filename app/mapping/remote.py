@@ -10,7 +10,8 @@ dashboard shares its interpreter or its CPU priority): the same methods as Mappe
 side. Metrics are decoded strictly: a payload that is not a metrics message is counted and logged
 at a limited rate, never passed on. The configuration is fetched again (without blocking the
 Zenoh thread) whenever the metrics show a new `config_version`, so changes made by other clients
-(a Zenoh put, another dashboard) show up too.
+(a Zenoh put, another dashboard) show up too. Whether the mapper is ready (warmed up, mapping what it
+gets) is its `mapper/ready` liveliness token (REFERENCE.md section 9), watched from start on.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from app.mapping.node import Cycle, CycleListeners, Engagement
 from app.mapping.problem import robot_target
 from app.transport.codec import DecodeError, EncodeError, decode_json_object, encode_json
 from app.transport.keys import Keys
+from app.transport.presence import watch_presence
 from app.transport.query import ask, ask_later
 from app.transport.ratelimit import RejectLog
 from app.transport.session import Session, TransportError
@@ -74,47 +76,55 @@ class RemoteMapper:
         self._rejects = RejectLog(log, f"{keys.mapper_metrics} messages")
         self.rejected = 0
         self._subscriber: Any = None
+        self._ready_watch: Any = None
+        self._ready = threading.Event()  # the mapper's `mapper/ready` token is present
 
     # ----------------------------------------------------------------- lifecycle
 
     def start(self) -> RemoteMapper:
         """Subscribe to the metrics (and fetch the configuration if not given); returns self."""
         self._subscriber = self.session.declare_subscriber(self.keys.mapper_metrics, self._on_metrics)
+        self._ready_watch = watch_presence(self.session, self.keys.mapper_ready, self._on_ready)
         if not self._config_known:
             self._fetch_config()
         return self
 
     def stop(self) -> None:
-        """Undeclare the subscriber. Idempotent."""
-        if self._subscriber is not None:
+        """Undeclare the subscribers. Idempotent."""
+        for handle in (self._subscriber, self._ready_watch):
+            if handle is None:
+                continue
             try:
-                self._subscriber.undeclare()
+                handle.undeclare()
             except Exception as e:  # the session may be closed already
                 log.debug("remote mapper: undeclare failed: %s", e)
-            self._subscriber = None
+        self._subscriber = self._ready_watch = None
         self._rejects.flush()
 
+    def _on_ready(self, present: bool) -> None:  # Zenoh thread
+        if present:
+            self._ready.set()
+        else:
+            self._ready.clear()
+
+    @property
+    def ready(self) -> bool:
+        """The mapper holds its `mapper/ready` token: it has warmed up and maps the glove samples it gets."""
+        return self._ready.is_set()
+
     def wait_ready(self, timeout: float) -> bool:
-        """Wait until the mapper answers its config queryable and its metrics say it maps what it gets
-        (READY_PHASES; a mapper that names no phase counts as ready); True if both within timeout [s]."""
+        """Wait until the mapper's `mapper/ready` token is present, then take its configuration from its
+        config queryable; True if both within timeout [s]."""
         deadline = time.monotonic() + timeout
-        while True:
-            try:
-                ok, body = ask(self.session, self.keys.mapper_config, timeout=min(1.0, self.timeout_s))
-            except TransportError:
-                if time.monotonic() > deadline:
-                    return False
-                time.sleep(0.1)
-                continue
-            if not ok:
-                return False
+        if not self._ready.wait(timeout):
+            return False
+        try:
+            ok, body = ask(self.session, self.keys.mapper_config, timeout=max(0.1, deadline - time.monotonic()))
+        except TransportError:
+            return False
+        if ok:
             self._take_config(body, None)
-            break
-        while not (self.heard and self.phase() in (None, *READY_PHASES)):
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.05)
-        return True
+        return ok
 
     # ----------------------------------------------------------------- configuration
 

@@ -99,6 +99,11 @@ class Keys:
         return f"{self.base}/mapper/engage"
 
     @property
+    def mapper_ready(self) -> str:
+        """Liveliness token of the mapper, held while it maps the glove samples it gets (after its warm-up)."""
+        return f"{self.base}/mapper/ready"
+
+    @property
     def camera_image(self) -> str:
         """The camera's picture with the tracked hand drawn (JPEG), camera -> dashboard."""
         return f"{self.base}/camera/image"

@@ -173,20 +173,3 @@ def ros2_config_from_args(args: argparse.Namespace) -> RosConfig | None:
         glove_profile=args.ros_glove_profile,
         glove_calibration=args.ros_glove_calibration,
     )
-
-
-def ros2_arguments(config: RosConfig | None) -> list[str]:
-    """The command-line options of a child node with this ROS 2 side (none for None)."""
-    if config is None:
-        return []
-    return [
-        "--ros2",
-        "--ros-domain-id", str(config.domain_id),
-        "--ros-namespace", config.namespace,
-        "--ros-glove-topic", config.glove_topic,
-        "--ros-command-topic", config.command_topic,
-        "--ros-array-topic", config.array_topic,
-        "--ros-state-topic", config.state_topic,
-        "--ros-glove-profile", config.glove_profile,
-        *(["--ros-glove-calibration", str(config.glove_calibration)] if config.glove_calibration else []),
-    ]  # fmt: skip
