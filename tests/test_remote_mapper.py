@@ -13,14 +13,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
+import re
 import signal
 import subprocess
 import sys
 import textwrap
 import threading
+import time
+from dataclasses import MISSING
 from pathlib import Path
 
 import msgspec
@@ -36,14 +40,18 @@ from zenoh_util import REPO, endpoint, free_port, session
 from app.errors import ConfigError
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES
-from app.mapping.mapper import MapperConfig
+from app.mapping.limits import MotionLimits
+from app.mapping.mapper import MapperConfig, fit_config
 from app.mapping.metrics import PHASES, MetricsCycle, decode_metrics, encode_metrics, status_of
 from app.mapping.node import MapperNode, MapperNodeConfig
+from app.mapping.node_document import NodeDocument, decode_document
 from app.mapping.normalization import bounds_on_disk
 from app.mapping.process import MapperProcess, child_session
 from app.mapping.remote import RemoteMapper
 from app.realtime import raise_thread_priority
+from app.ros2.participant import RosConfig
 from app.transport.codec import DecodeError, EncodeError, encode_json
+from app.transport.keys import Keys
 from app.transport.session import COMMAND, SessionConfig, put
 
 
@@ -353,7 +361,8 @@ def _alive(pid: int | None) -> bool:
 def test_a_killed_parent_takes_its_mapper_process_with_it(tmp_path) -> None:
     script = textwrap.dedent(f"""
         import time
-        from app.mapping.mapper import MapperConfig
+        from app.mapping.limits import MotionLimits
+from app.mapping.mapper import MapperConfig, fit_config
         from app.mapping.node import MapperNodeConfig
         from app.mapping.process import MapperProcess
         from app.transport.session import SessionConfig, open_session
@@ -377,6 +386,48 @@ def test_a_killed_parent_takes_its_mapper_process_with_it(tmp_path) -> None:
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_every_node_setting_reaches_the_mapper_child(capfd: pytest.CaptureFixture[str]) -> None:
+    """A non-default value of every MapperNodeConfig field arrives in the running child: the child logs the
+    document it decoded, and acts on it (its keys, its metrics period, still engaged with no glove)."""
+    keys = Keys("lab/rt", "left")
+    node = MapperNodeConfig(
+        human="human_default_left",
+        robot=str(REPO / "hand_models" / "seed_robot" / "hand.toml"),  # a right robot, by path
+        keys=keys,
+        allow_mirror=True,  # needed: a left glove drives a right robot
+        stale_after_s=0.4,
+        limits=MotionLimits(max_velocity=2.5, max_acceleration=40.0, max_step_s=0.02),
+        engaged=True,
+        disengage_after_s=None,  # never: the default (3 s) would disengage without a glove
+        status_period_s=0.35,
+        realtime_priority=0,
+        ros2=RosConfig(domain_id=3, namespace="/lab", glove_topic="{hand}/glove"),
+    )
+    assert all(getattr(node, f.name) != f.default for f in dataclasses.fields(node) if f.default is not MISSING)
+    assert node.keys != Keys() and node.limits != MotionLimits()  # the fields with a default factory
+    mapper_config = MapperConfig(lo=(0.6,), eps=0.02)
+    parent = SessionConfig(listen=(endpoint(free_port()),))
+    with session(parent) as hub, recording(hub, keys.mapper_metrics) as rec:
+        remote = RemoteMapper(hub, keys, "human_default_left", node.robot, mapper_config).start()
+        process = MapperProcess(node, lambda: mapper_config, parent).start()
+        try:
+            assert remote.wait_ready(deadline_s(120)), "the mapper process did not say it is ready"
+            assert remote.mapper_config == fit_config(mapper_config, remote.own_target)
+            n, t_ready = rec.count(keys.mapper_metrics), time.time()
+            beyond = t_ready + MapperNodeConfig().disengage_after_s + 0.5  # type: ignore[operator]
+            assert wait_until(lambda: rec.objects(keys.mapper_metrics)[-1]["stamp"] > beyond, deadline_s(20))
+            stamps = [m["stamp"] for m in rec.objects(keys.mapper_metrics, n)]
+            assert len(stamps) >= 5 and np.median(np.diff(stamps)) > 0.3, np.diff(stamps)  # status_period_s
+            assert rec.objects(keys.mapper_metrics)[-1]["engaged"] is True
+        finally:
+            process.stop()
+            remote.stop()
+    logged = re.search(r"mapper: node configuration (\{.*\})$", capfd.readouterr().err, re.MULTILINE)
+    assert logged, "the child did not log its configuration"
+    sent = NodeDocument(node, mapper_config, child_session(parent))
+    assert decode_document(logged[1], "the child's log") == sent
 
 
 def test_the_child_session_joins_the_parent() -> None:

@@ -19,7 +19,7 @@ from app.errors import ConfigError
 from app.mapping.mapper import MapperConfig
 from app.mapping.metrics import PHASES
 from app.mapping.node import MapperNode, engagement_line
-from app.mapping.node_document import read_document
+from app.mapping.node_document import encode_document, read_document
 from app.transport.keys import Keys
 from app.transport.options import add_ros2_arguments, add_session_arguments, session_config_from_args
 from app.transport.session import DEFAULT_ENDPOINT, open_session
@@ -72,6 +72,7 @@ def _from_document(args: argparse.Namespace) -> MapperNode:
         raise ConfigError(f"--node-config {args.node_config} with {flags}: the document is the whole "
                           "configuration; set those in it, or drop --node-config")  # fmt: skip
     document = read_document(args.node_config)
+    log.info("mapper: node configuration %s", encode_document(document).decode())
     log.info("mapper: Zenoh %s", document.session.describe())
     return MapperNode(document.node, document.mapper, document.session)
 
