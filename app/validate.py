@@ -1,4 +1,4 @@
-"""Type checks of configuration dataclasses, read from their own field annotations.
+"""Type checks of configuration dataclasses, read from their own field annotations and done by msgspec.
 
     @dataclass(frozen=True)
     class GloveConfig:
@@ -13,23 +13,87 @@ float); every float must be finite; a `str` must not be empty (unless the field 
 `may_be_empty`); a `Path` also takes a non-empty string (stored as a Path); `tuple[X, ...]` takes
 a list or tuple of X (stored as a tuple); `X | None` takes None; `X | Y` takes what X takes, else
 what Y takes; `Literal[...]` takes one of its values; a dataclass field takes an instance of that
-class. Range checks stay with each config.
+class. msgspec converts and refuses (`msgspec.convert` with the annotation made strict: floats within
+the finite range, strings of length >= 1); `_describe` says the same rule in words. Range checks stay
+with each config.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import functools
+import sys
 import types
 import typing
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
+
+import msgspec
 
 from app.errors import ConfigError, HandmapError
 
+_FINITE = Annotated[float, msgspec.Meta(ge=-sys.float_info.max, le=sys.float_info.max)]  # refuses NaN and inf
+_NON_EMPTY = Annotated[str, msgspec.Meta(min_length=1)]
 
-class _Refused(Exception):
-    """Internal: a value does not fit; args[0] says what would have worked."""
+
+def _is_union(hint: Any) -> bool:
+    return typing.get_origin(hint) in (typing.Union, types.UnionType)
+
+
+@functools.cache
+def _strict(hint: Any, may_be_empty: bool) -> Any:
+    """The annotation as msgspec checks it: finite floats, non-empty strings (unless may_be_empty)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if _is_union(hint):
+        return functools.reduce(lambda a, b: a | b, (_strict(a, may_be_empty) for a in args))
+    if origin is tuple:
+        return tuple[tuple(_strict(a, False) if a is not Ellipsis else a for a in args)]  # type: ignore[misc]
+    return {float: _FINITE, str: str if may_be_empty else _NON_EMPTY}.get(hint, hint)
+
+
+def _name(hint: Any) -> str:
+    return {float: "numbers", int: "integers", str: "strings", bool: "bools"}.get(hint, str(hint))
+
+
+def _describe(hint: Any, may_be_empty: bool) -> str:
+    """What a value of the annotation is, in words: 'a finite number or None', 'a list of numbers', ..."""
+    args = typing.get_args(hint)
+    if _is_union(hint):
+        return " or ".join(_describe(a, may_be_empty) if a is not type(None) else "None" for a in args)
+    if typing.get_origin(hint) is typing.Literal:
+        return f"one of {', '.join(map(str, args))}"
+    if typing.get_origin(hint) is tuple:
+        return f"a list of {_name(args[0])} ({_describe(args[0], False)} each)"
+    words = {float: "a finite number", int: "an integer", bool: "true or false", Path: "a file path"}
+    if hint is str:
+        return "a string" if may_be_empty else "a non-empty string"
+    return words.get(hint) or f"a {hint.__name__}"
+
+
+def _path(kind: type, value: Any) -> Any:  # msgspec's hook for the one type it does not know
+    if kind is Path and isinstance(value, Path | str) and str(value):
+        return Path(value)
+    raise ValueError("expected a file path")
+
+
+def _convert(value: Any, hint: Any, may_be_empty: bool) -> Any:
+    """value as the annotation's type (int -> float, str -> Path, list -> tuple); raises msgspec.ValidationError."""
+    options = typing.get_args(hint) if _is_union(hint) else (hint,)
+    classes = tuple(a for a in options if isinstance(a, type) and dataclasses.is_dataclass(a))
+    if classes:  # a nested config: an instance, built (and checked) by its own class, never a dict
+        if isinstance(value, classes) or (value is None and type(None) in options):
+            return value
+        raise msgspec.ValidationError(f"expected {classes[0]}")
+    return msgspec.convert(_plain(value), _strict(hint, may_be_empty), dec_hook=_path)
+
+
+def _plain(value: Any) -> Any:
+    """value with float subclasses (numpy.float64: msgspec refuses them) as floats, in lists and tuples too."""
+    if isinstance(value, float):
+        return float(value)
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
 
 
 _HINTS: dict[type, dict[str, Any]] = {}  # class -> its resolved field annotations
@@ -47,74 +111,8 @@ def _short(value: Any) -> str:
     return f"{text} ({type(value).__name__})"
 
 
-def _conform(value: Any, hint: Any, may_be_empty: bool) -> Any:
-    """value converted to the annotation `hint` (int -> float, str -> Path, list -> tuple); raises _Refused."""
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        refused = []
-        for inner in (a for a in args if a is not type(None)):
-            try:
-                return _conform(value, inner, may_be_empty)
-            except _Refused as e:
-                refused.append(e.args[0])
-        raise _Refused(" or ".join(refused + ["None"] * (type(None) in args))) from None
-    if origin is typing.Literal:
-        if isinstance(value, str) and value in args:
-            return value
-        raise _Refused(f"one of {', '.join(map(str, args))}")
-    if origin is tuple:
-        if not isinstance(value, list | tuple):
-            raise _Refused(f"a list of {_name(args[0])}")
-        items = args[:1] * len(value) if args[-1:] == (Ellipsis,) else args
-        if len(items) != len(value):
-            raise _Refused(f"a list of {len(items)} values")
-        try:
-            return tuple(_conform(v, h, False) for v, h in zip(value, items, strict=True))
-        except _Refused as e:
-            raise _Refused(f"a list of {_name(args[0])} ({e.args[0]} each)") from None
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _Refused("a finite number")
-        try:
-            number = float(value)
-        except OverflowError:
-            raise _Refused("a finite number") from None
-        if not math.isfinite(number):
-            raise _Refused("a finite number")
-        return number
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _Refused("an integer")
-        return value
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise _Refused("true or false")
-        return value
-    if hint is str:
-        if not isinstance(value, str) or not (value or may_be_empty):
-            raise _Refused("a string" if may_be_empty else "a non-empty string")
-        return value
-    if hint is Path:
-        if isinstance(value, Path):
-            return value
-        if not isinstance(value, str) or not value:
-            raise _Refused("a file path")
-        return Path(value)
-    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
-        if not isinstance(value, hint):
-            raise _Refused(f"a {hint.__name__}")
-        return value
-    raise TypeError(f"check_fields: no rule for the annotation {hint!r}")  # a programming error, not input
-
-
 def _example(default: int | float | str | Path) -> str:
     return repr(str(default)) if isinstance(default, Path) else repr(default)
-
-
-def _name(hint: Any) -> str:
-    return {float: "numbers", int: "integers", str: "strings", bool: "bools"}.get(hint, str(hint))
 
 
 def check_fields(config: Any, error: type[HandmapError] = ConfigError, may_be_empty: tuple[str, ...] = ()) -> None:
@@ -124,11 +122,12 @@ def check_fields(config: Any, error: type[HandmapError] = ConfigError, may_be_em
     """
     hints = _hints(type(config))
     for f in dataclasses.fields(config):
-        value = getattr(config, f.name)
+        value, empty = getattr(config, f.name), f.name in may_be_empty
         try:
-            converted = _conform(value, hints[f.name], f.name in may_be_empty)
-        except _Refused as e:
+            converted = _convert(value, hints[f.name], empty)
+        except msgspec.ValidationError:
             example = f", e.g. {_example(f.default)}" if isinstance(f.default, int | float | str | Path) else ""
-            raise error(f"{f.name}: expected {e.args[0]}{example}; got {_short(value)}") from None
+            expected = _describe(hints[f.name], empty)
+            raise error(f"{f.name}: expected {expected}{example}; got {_short(value)}") from None
         if converted is not value:
             object.__setattr__(config, f.name, converted)
