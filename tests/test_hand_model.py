@@ -84,6 +84,9 @@ def _drop_finger(text: str, name: str) -> str:
         (lambda s: _head(s) + "[finger]\nindex = 3\n", "finger", "got one [finger] table"),
         (lambda s: s.replace("[[finger]]", '[[finger]]\nname = "thumb"\n[[fingerz]]', 1), "fingerz", "unknown key"),
         (lambda s: _head(s) + "[fingers]\nindex = 3\n", "fingers", "unknown key"),
+        (lambda s: s.replace('name = "seed_robot"', "name = 3", 1), "name", "expected a string, got the integer 3"),
+        (lambda s: s.replace("a1_mm = 8.0", "a1_mm = true", 1), "finger.index.a1_mm", "got the boolean True"),
+        (lambda s: s.replace("[-36.0, 31.0]", "[-36.0, nan]", 1), "finger.thumb.limits_deg", "values must be finite"),
     ],
 )
 def test_bad_model_file_names_file_and_key(tmp_path, edit, key, message):

@@ -17,20 +17,18 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
+import msgspec
 import numpy as np
 
 from app.errors import ModelError
 from app.joints import FINGERS, JOINTS
 from app.paths import shipped
+from app.schema import decode_table
 
 MODELS_DIR = shipped("hand_models")
 
-_TOP_KEYS = {"name", "kind", "description", "source", "finger"}
-_MIRROR_KEYS = {"name", "description", "mirror_of"}
-_FINGER_KEYS = {"name", "base_xyz_mm", "base_rpy_deg", "a1_mm", "lengths_mm", "limits_deg"}
-_KINDS = ("robot", "human")
 SIDES = ("left", "right")
 MIRROR = np.diag([1.0, -1.0, 1.0])  # reflection of the palm frame across its x-z (sagittal) plane
 _FLIP_Z = np.diag([1.0, 1.0, -1.0])  # turns a reflected frame's z axis over: a proper frame again
@@ -161,6 +159,45 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ModelError(f"{path}: not valid TOML: {e}") from None
 
 
+_Pair = tuple[float, float]
+_Triple = Annotated[tuple[float, float, float], msgspec.Meta(description="a list of 3 numbers")]
+
+
+class _FingerTable(msgspec.Struct, forbid_unknown_fields=True):
+    """A [[finger]] table of hand.toml: one finger of the D-H family (REFERENCE.md section 7) [mm, deg]."""
+
+    name: str
+    base_xyz_mm: _Triple
+    base_rpy_deg: _Triple
+    a1_mm: Annotated[float, msgspec.Meta(description="a number of mm >= 0")]
+    lengths_mm: _Triple
+    limits_deg: Annotated[
+        tuple[_Pair, _Pair, _Pair, _Pair],
+        msgspec.Meta(description=f"4 [lo, hi] pairs (one per joint {', '.join(JOINTS)})"),
+    ]
+
+
+class _HandFile(msgspec.Struct, forbid_unknown_fields=True):
+    """A hand.toml written out in full."""
+
+    name: str
+    kind: Literal["robot", "human"]
+    description: str
+    source: str
+    finger: Annotated[
+        list[Annotated[_FingerTable, msgspec.Meta(description="a [[finger]] table")]],
+        msgspec.Meta(description="five [[finger]] tables"),
+    ]
+
+
+class _MirrorFile(msgspec.Struct, forbid_unknown_fields=True):
+    """A hand.toml that is the mirror image of another model (module docstring)."""
+
+    name: str
+    description: str
+    mirror_of: str
+
+
 def parse_hand(data: dict[str, Any], path: Path) -> HandModel:
     """Validate the parsed TOML of a hand model; every error names the file and the key."""
 
@@ -168,98 +205,48 @@ def parse_hand(data: dict[str, Any], path: Path) -> HandModel:
         return ModelError(f"{path}: {key}: {message}")
 
     if "mirror_of" in data:
-        return _parse_mirror(data, path, fail)
-    for key in data:
-        if key not in _TOP_KEYS:
-            raise fail(key, f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
-    for key in ("name", "kind", "description", "source"):
-        if not isinstance(data.get(key), str):
-            raise fail(key, "missing or not a string")
-    if data["kind"] not in _KINDS:
-        raise fail("kind", f"{data['kind']!r} is not one of {', '.join(_KINDS)}")
-    tables = data.get("finger")
-    if tables is None:
-        raise fail("finger", "missing: expected five [[finger]] tables")
-    if isinstance(tables, dict):
-        raise fail("finger", "expected five [[finger]] tables (double brackets), got one [finger] table")
-    if not isinstance(tables, list):
-        raise fail("finger", f"expected five [[finger]] tables, got {_kind(tables)}")
-    for i, t in enumerate(tables):
-        if not isinstance(t, dict):
-            raise fail(f"finger[{i}]", f"expected a [[finger]] table, got {_kind(t)}")
-    names = [t.get("name") for t in tables]
+        return _parse_mirror(decode_table(data, _MirrorFile, fail), path, fail)
+    hand = decode_table(data, _HandFile, fail)
+    names = [t.name for t in hand.finger]
     if names != list(FINGERS):
         missing = [f for f in FINGERS if f not in names]
         detail = f"missing {', '.join(missing)}" if missing else f"got {names}"
         raise fail("finger", f"expected fingers {', '.join(FINGERS)} in this order; {detail}")
-    fingers = tuple(_parse_finger(t, lambda k, m, n=t["name"]: fail(f"finger.{n}.{k}", m)) for t in tables)
-    return HandModel(data["name"], data["kind"], data["description"], data["source"], fingers, path)
+    fingers = tuple(_parse_finger(t, lambda k, m, n=t.name: fail(f"finger.{n}.{k}", m)) for t in hand.finger)
+    return HandModel(hand.name, hand.kind, hand.description, hand.source, fingers, path)
 
 
-def _parse_mirror(data: dict[str, Any], path: Path, fail: Any) -> HandModel:
+def _parse_mirror(data: _MirrorFile, path: Path, fail: Any) -> HandModel:
     """A mirror file: name, description and `mirror_of`, the right model (a sibling folder) it mirrors."""
-    for key in data:
-        if key not in _MIRROR_KEYS:
-            raise fail(key, f"unknown key in a mirror file; valid keys: {', '.join(sorted(_MIRROR_KEYS))}")
-    for key in sorted(_MIRROR_KEYS):
-        if not isinstance(data.get(key), str):
-            raise fail(key, "missing or not a string")
-    twin_path = path.parent.parent / data["mirror_of"] / "hand.toml"
+    twin_path = path.parent.parent / data.mirror_of / "hand.toml"
     if not twin_path.is_file() or twin_path.resolve() == path.resolve():
-        raise fail("mirror_of", f"no other hand model {data['mirror_of']!r} beside this one (looked for {twin_path})")
+        raise fail("mirror_of", f"no other hand model {data.mirror_of!r} beside this one (looked for {twin_path})")
     twin_data = read_toml(twin_path)
     if "mirror_of" in twin_data:
-        raise fail("mirror_of", f"{data['mirror_of']!r} is itself a mirror of {twin_data['mirror_of']!r}: "
+        raise fail("mirror_of", f"{data.mirror_of!r} is itself a mirror of {twin_data['mirror_of']!r}: "
                                 f"name {twin_data['mirror_of']!r}, the model written out in full")  # fmt: skip
     twin = parse_hand(twin_data, twin_path)
-    return replace(mirrored(twin, data["name"], data["description"]), path=path)
+    return replace(mirrored(twin, data.name, data.description), path=path)
 
 
-def _kind(value: Any) -> str:
-    """How a TOML value reads, for errors: `the integer 3`, `the string 'x'`, ..."""
-    kinds = {bool: "the boolean", int: "the integer", float: "the number", str: "the string", list: "the array"}
-    text = repr(value)
-    return f"{kinds.get(type(value), type(value).__name__)} {text if len(text) <= 40 else text[:37] + '...'}"
-
-
-def _numbers(value: Any, length: int, key: str, fail: Any) -> list[float]:
-    ok = isinstance(value, list) and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-    if not ok:
-        raise fail(key, f"expected a list of {length} numbers, got {value!r}")
-    if len(value) != length:
-        raise fail(key, f"expected {length} numbers, got {len(value)}")
-    if not all(np.isfinite(value)):
-        raise fail(key, "values must be finite")
-    return [float(v) for v in value]
-
-
-def _parse_finger(t: dict[str, Any], fail: Any) -> Finger:
-    for key in t:
-        if key not in _FINGER_KEYS:
-            raise fail(key, f"unknown key; valid keys: {', '.join(sorted(_FINGER_KEYS))}")
-    for key in _FINGER_KEYS - {"name"}:
-        if key not in t:
-            raise fail(key, "missing")
-    xyz = _numbers(t["base_xyz_mm"], 3, "base_xyz_mm", fail)
-    rpy = _numbers(t["base_rpy_deg"], 3, "base_rpy_deg", fail)
-    (a1,) = _numbers([t["a1_mm"]], 1, "a1_mm", fail)
-    if a1 < 0:
-        raise fail("a1_mm", f"must be >= 0, got {a1}")
-    lengths = _numbers(t["lengths_mm"], 3, "lengths_mm", fail)
-    for i, length in enumerate(lengths):
+def _parse_finger(t: _FingerTable, fail: Any) -> Finger:
+    """The Finger of a table, in SI units; raises fail(key, why) for values out of range."""
+    numbers = {"base_xyz_mm": t.base_xyz_mm, "base_rpy_deg": t.base_rpy_deg, "a1_mm": (t.a1_mm,),
+               "lengths_mm": t.lengths_mm, "limits_deg": [v for pair in t.limits_deg for v in pair]}  # fmt: skip
+    for key, values in numbers.items():
+        if not np.all(np.isfinite(values)):
+            raise fail(key, "values must be finite")
+    if t.a1_mm < 0:
+        raise fail("a1_mm", f"must be >= 0, got {t.a1_mm}")
+    for i, length in enumerate(t.lengths_mm):
         if length <= 0:
             raise fail(f"lengths_mm[{i}]", f"must be positive, got {length}")
-    limits = t["limits_deg"]
-    if not isinstance(limits, list) or len(limits) != 4:
-        raise fail("limits_deg", f"expected 4 [lo, hi] pairs (one per joint {', '.join(JOINTS)})")
-    pairs = []
-    for joint, pair in zip(JOINTS, limits, strict=True):
-        lo, hi = _numbers(pair, 2, f"limits_deg.{joint}", fail)
+    for joint, (lo, hi) in zip(JOINTS, t.limits_deg, strict=True):
         if not lo < hi:
             raise fail(f"limits_deg.{joint}", f"lo must be below hi, got [{lo}, {hi}]")
-        pairs.append((lo, hi))
+    xyz, rpy, lengths, pairs, a1 = t.base_xyz_mm, t.base_rpy_deg, t.lengths_mm, t.limits_deg, t.a1_mm
     return Finger(
-        name=t["name"],
+        name=t.name,
         R_palm_base=rotation_rpy(*np.radians(rpy)),
         p_palm_base=np.array(xyz) / 1000.0,
         a1=a1 / 1000.0,
