@@ -16,7 +16,7 @@ why is one of
 - `expected 3 numbers, got 2` (an array of the wrong length; one without numbers says its description),
 - `expected <description>, got <the value as TOML reads>` (`the integer 3`, `the string 'x'`), said
   at the nearest key whose field has a `Meta(description=...)` (a Literal, a string, a number, an
-  integer and a bool describe themselves).
+  integer, a bool and a table describe themselves).
 Checks between fields, ranges the errors of which say more, and references to other files stay
 with each parser.
 """
@@ -101,18 +101,23 @@ def _name(chunk: str | int, value: Any, key: str) -> str:
     return f"{key}.{value['name']}" if named else f"{key}[{chunk}]"
 
 
-def decode_table(data: Any, schema: type[T], fail: Callable[[str, str], Exception]) -> T:
-    """`data` (a parsed TOML table) as `schema`; raises fail(key, why) (module docstring)."""
+def decode_table(
+    data: Any, schema: type[T], fail: Callable[[str, str], Exception], shown: Callable[[Any, str], str] = kind
+) -> T:
+    """`data` (a parsed TOML table) as `schema`; raises fail(key, why) (module docstring); shown(value, key):
+    how a refused value reads in the error (default `kind`; `repr` for Python's own)."""
     if isinstance(data, dict) and issubclass(schema, msgspec.Struct):  # a misspelt key first: it explains the rest
         data = dict(sorted(data.items(), key=lambda item: item[0] in schema.__struct_fields__))
     try:
         return msgspec.convert(data, schema)
     except msgspec.ValidationError as e:
         what, _, at = str(e).partition(" - at `$")
-        raise _explain(what, at.rstrip("`"), data, schema, fail) from None
+        raise _explain(what, at.rstrip("`"), data, schema, fail, shown) from None
 
 
-def _explain(what: str, at: str, data: Any, schema: Any, fail: Callable[[str, str], Exception]) -> Exception:
+def _explain(
+    what: str, at: str, data: Any, schema: Any, fail: Callable[[str, str], Exception], shown: Callable[[Any, str], str]
+) -> Exception:
     """The parser's error for msgspec's message `what` at the path `at` (`.finger[0].lengths_mm`)."""
     value, hint, key = data, schema, ""
     described: tuple[str, str, Any] | None = None  # (key, description, value) of the nearest described field
@@ -120,7 +125,7 @@ def _explain(what: str, at: str, data: Any, schema: Any, fail: Callable[[str, st
         base = _bare(hint, value)
         chunk: str | int = field or (_failing_entry(value, _child(base, "")) if index == "..." else int(index))
         key, value, hint = _name(chunk, value[chunk], key), value[chunk], _child(base, chunk)
-        description = _parts(hint)[1]
+        description = _parts(hint)[1] or _parts(_member(_parts(hint)[0], value))[1]
         if description:
             described = (key, description, value)
     unknown = re.fullmatch(r"Object contains unknown field `(.*)`", what)
@@ -136,12 +141,12 @@ def _explain(what: str, at: str, data: Any, schema: Any, fail: Callable[[str, st
     base = _bare(hint, value)
     if described is None and typing.get_origin(base) is typing.Literal:
         described = (key, f"one of {', '.join(map(str, typing.get_args(base)))}", value)
-    if described is None and base in _WORDS:
-        described = (key, _WORDS[base], value)
+    if described is None and (base in _WORDS or _is_table(base)):
+        described = (key, _WORDS.get(base, "a table"), value)
     if described is None:
         return fail(key or "the file", what[0].lower() + what[1:].replace("`", ""))
     key, description, value = described
-    return fail(key, f"expected {description}, got {kind(value, key)}")
+    return fail(key, f"expected {description}, got {shown(value, key)}")
 
 
 def _numbers(hint: Any) -> bool:

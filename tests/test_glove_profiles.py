@@ -28,7 +28,7 @@ from app.cli import main
 from app.errors import GloveProfileError
 from app.glove.listen import RawGloveNode
 from app.glove.node import GloveConfig, GloveError
-from app.glove.profile import available_profiles, load_profile
+from app.glove.profile import available_profiles, calibration_from_text, load_profile
 from app.glove.raw import raw_decoder, read_raw
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES, joint_index
@@ -107,6 +107,9 @@ def profile_file(tmp_path: Path, joints: dict[str, str]) -> Path:
         ({"index_mcp": '{ channel = "A", coupling = { A = 0 } }'}, r"coupling\.A: is also a term"),
         ({"index_mcp": '{ channel = "A", gain = 3 }'}, r"index_mcp\.gain: unknown key; valid: channel, combine"),
         ({"index_mcp": '{ channel = "A", offset_deg = true }'}, r"offset_deg: expected a finite number, got True"),
+        ({"index_mcp": '{ channel = "A", offset_deg = inf }'}, r"offset_deg: expected a finite number, got inf"),
+        ({"index_mcp": "3"}, r"joints\.index_mcp: expected a table, e\.g\. \{ channel = "),
+        ({"index_mcp": "{ combine = 3 }"}, r"index_mcp\.combine: expected a table of channel = weight"),
     ],
 )
 def test_a_bad_profile_is_refused_naming_the_key_and_what_fits(
@@ -114,6 +117,28 @@ def test_a_bad_profile_is_refused_naming_the_key_and_what_fits(
 ) -> None:
     with pytest.raises(GloveProfileError, match=message):
         load_profile(profile_file(tmp_path, joints))
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("channels.ThumbRotate = { gain = true }", "W: channels.ThumbRotate.gain: expected a finite number, got True"),
+        (
+            "channels.ThumbRotate = { gain = 1.0, offset = nan }",
+            "channels.ThumbRotate.offset: expected a finite number",
+        ),
+        ("channels.ThumbRotate = { gain = 1.0, bias = 2.0 }", "channels.ThumbRotate.bias: unknown key; valid: gain,"),
+        ("channels.Thumb = { gain = 1.0 }", "channels.Thumb: unknown channel; valid: ThumbRotate, "),
+        ("channels = 3", "W: channels: expected a table, got 3"),
+        ("colour = 1", "W: colour: unknown key; valid: channels, coupling, never_moved, poses, profile,"),
+        ("coupling.thumb_abd = 2", "W: coupling.thumb_abd: expected a table of channel = weight, got 2"),
+        ("coupling.thumb_abd.ThumbRotate = nan", "coupling.thumb_abd.ThumbRotate: expected a finite number, got nan"),
+    ],
+)
+def test_a_bad_calibration_is_refused_naming_the_key_and_what_fits(text: str, message: str) -> None:
+    with pytest.raises(GloveProfileError) as caught:
+        calibration_from_text(f'profile = "cyberglove2"\n{text}\n', "W", load_profile("cyberglove2"))
+    assert message in str(caught.value), caught.value
 
 
 def test_an_unknown_profile_name_lists_the_shipped_ones() -> None:

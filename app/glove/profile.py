@@ -16,22 +16,23 @@ does not sense).
 from __future__ import annotations
 
 import math
+import sys
 import tomllib
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
+import msgspec
 import numpy as np
 
 from app.errors import GloveProfileError, UnknownJoint
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.paths import shipped
+from app.schema import decode_table
 
 PROFILES_DIR = shipped("hand_models") / "gloves"
 UNITS = {"deg": 1.0, "rad": 180.0 / math.pi, "raw": 1.0}  # channel unit -> degrees per unit of the weights
-_TOP_KEYS = {"name", "description", "source", "channel_unit", "channels", "joints"}
-_JOINT_KEYS = {"channel", "sign", "scale", "combine", "coupling", "offset_deg"}
+_JOINT_EXAMPLE = 'a table, e.g. { channel = "IndexMPJ", sign = -1, scale = 1.0 }'
 
 
 @dataclass(frozen=True)
@@ -124,93 +125,102 @@ def load_profile(name_or_path: str | Path) -> GloveProfile:
     return parse_profile(read_toml(path), path)
 
 
+_Finite = Annotated[float, msgspec.Meta(ge=-sys.float_info.max, le=sys.float_info.max, description="a finite number")]
+_Weights = Annotated[
+    dict[str, _Finite], msgspec.Meta(description="a table of channel = weight, e.g. { MiddleIndexAb = -0.5 }")
+]
+
+
+class _JointTable(msgspec.Struct, forbid_unknown_fields=True):
+    """One `joints.<name>` entry of a profile (module docstring); None: not given."""
+
+    channel: Annotated[str | None, msgspec.Meta(description="a channel name")] = None
+    sign: Annotated[Literal[1, -1] | None, msgspec.Meta(description="1 or -1")] = None
+    scale: Annotated[float | None, msgspec.Meta(description="a positive number (the sign goes in sign)")] = None
+    combine: _Weights = msgspec.field(default_factory=dict)
+    coupling: _Weights = msgspec.field(default_factory=dict)
+    offset_deg: _Finite = 0.0
+
+
+class _ProfileFile(msgspec.Struct, forbid_unknown_fields=True):
+    """A glove profile file."""
+
+    name: str
+    channels: Annotated[
+        list[Annotated[str, msgspec.Meta(min_length=1)]],
+        msgspec.Meta(min_length=1, description='a non-empty list of channel names, e.g. ["IndexMPJ", "IndexPIJ"]'),
+    ]
+    joints: Annotated[
+        dict[str, Annotated[_JointTable, msgspec.Meta(description=_JOINT_EXAMPLE)]],
+        msgspec.Meta(description="a table: one entry per canonical joint"),
+    ]
+    description: str = ""
+    source: str = ""
+    channel_unit: Literal["deg", "rad", "raw"] = "deg"
+
+
+def _shown(value: Any, key: str) -> str:
+    return repr(value)
+
+
 def parse_profile(data: dict[str, Any], path: Path) -> GloveProfile:
     """Validate a profile's TOML table; every error names the file and the key, and what would fit."""
 
     def fail(key: str, why: str) -> GloveProfileError:
         return GloveProfileError(f"{path}: {key}: {why}")
 
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
-        raise fail(unknown[0], f"unknown key; valid: {', '.join(sorted(_TOP_KEYS))}")
-    for key in ("name", "channels", "joints"):
-        if key not in data:
-            raise fail(key, "missing")
-    unit = data.get("channel_unit", "deg")
-    if unit not in UNITS:
-        raise fail("channel_unit", f"{unit!r}: expected one of {', '.join(UNITS)}")
-    channels = data["channels"]
-    if not isinstance(channels, list) or not channels or not all(isinstance(c, str) and c for c in channels):
-        raise fail("channels", 'expected a non-empty list of channel names, e.g. ["IndexMPJ", "IndexPIJ"]')
+    profile = decode_table(data, _ProfileFile, fail, _shown)
+    channels = profile.channels
     twice = sorted({c for c in channels if channels.count(c) > 1})
     if twice:
         raise fail("channels", f"{', '.join(twice)} listed twice; each channel once")
-    table = data["joints"]
-    if not isinstance(table, dict):
-        raise fail("joints", "expected a table: one entry per canonical joint")
-    extra = [j for j in table if j not in JOINT_NAMES]
+    extra = [j for j in profile.joints if j not in JOINT_NAMES]
     if extra:
         raise fail(f"joints.{extra[0]}", f"unknown joint; valid: {', '.join(JOINT_NAMES)}")
-    missing = [j for j in JOINT_NAMES if j not in table]
+    missing = [j for j in JOINT_NAMES if j not in profile.joints]
     if missing:
         raise fail("joints", f"missing {', '.join(missing)}; give every canonical joint (a held one as {{}})")
-    factor = UNITS[unit]
-    joints = {name: _joint_source(table[name], f"joints.{name}", channels, factor, fail) for name in JOINT_NAMES}
-    for key in ("name", "description", "source"):
-        if not isinstance(data.get(key, ""), str):
-            raise fail(key, "expected a string")
+    factor = UNITS[profile.channel_unit]
+    joints = {
+        name: _joint_source(profile.joints[name], f"joints.{name}", channels, factor, fail) for name in JOINT_NAMES
+    }
     return GloveProfile(
-        name=data["name"],
-        description=data.get("description", ""),
-        source=data.get("source", ""),
-        channel_unit=unit,
+        name=profile.name,
+        description=profile.description,
+        source=profile.source,
+        channel_unit=profile.channel_unit,
         channels=tuple(channels),
         joints=joints,
         path=path,
     )
 
 
-def _joint_source(entry: Any, key: str, channels: list[str], factor: float, fail: Any) -> JointSource:
+def _joint_source(entry: _JointTable, key: str, channels: list[str], factor: float, fail: Any) -> JointSource:
     """One `joints.<name>` entry -> its JointSource, weights in degrees per channel unit."""
-    if not isinstance(entry, dict):
-        raise fail(key, 'expected a table, e.g. { channel = "IndexMPJ", sign = -1, scale = 1.0 }')
-    unknown = sorted(set(entry) - _JOINT_KEYS)
-    if unknown:
-        raise fail(f"{key}.{unknown[0]}", f"unknown key; valid: {', '.join(sorted(_JOINT_KEYS))}")
 
-    def number(k: str, value: Any) -> float:
-        return finite(value, fail, f"{key}.{k}")
-
-    def weights(k: str) -> dict[str, float]:
-        table = entry.get(k, {})
-        if not isinstance(table, dict):
-            raise fail(f"{key}.{k}", "expected a table of channel = weight, e.g. { MiddleIndexAb = -0.5 }")
+    def weights(k: str, table: dict[str, float]) -> dict[str, float]:
         for ch in table:
             if ch not in channels:
                 raise fail(f"{key}.{k}.{ch}", f"unknown channel; valid: {', '.join(channels)}")
-        return {ch: number(f"{k}.{ch}", w) * factor for ch, w in table.items()}
+        return {ch: w * factor for ch, w in table.items()}
 
-    if "channel" in entry and "combine" in entry:
+    if entry.channel is not None and entry.combine:
         raise fail(key, "give either channel (with sign and scale) or combine, not both")
-    terms = weights("combine")
-    if "channel" in entry:
-        ch = entry["channel"]
-        if ch not in channels:
-            raise fail(f"{key}.channel", f"unknown channel {ch!r}; valid: {', '.join(channels)}")
-        sign = entry.get("sign", 1)
-        if sign not in (1, -1) or isinstance(sign, bool):
-            raise fail(f"{key}.sign", f"expected 1 or -1, got {sign!r}")
-        scale = number("scale", entry.get("scale", 1.0))
-        if not scale > 0:
+    terms = weights("combine", entry.combine)
+    if entry.channel is not None:
+        if entry.channel not in channels:
+            raise fail(f"{key}.channel", f"unknown channel {entry.channel!r}; valid: {', '.join(channels)}")
+        scale = 1.0 if entry.scale is None else entry.scale
+        if not 0 < scale < math.inf:
             raise fail(f"{key}.scale", f"expected a positive number (the sign goes in sign), got {scale}")
-        terms = {ch: sign * scale * factor}
-    elif "sign" in entry or "scale" in entry:
+        terms = {entry.channel: (entry.sign or 1) * scale * factor}
+    elif entry.sign is not None or entry.scale is not None:
         raise fail(key, "sign and scale go with channel")
-    coupling = weights("coupling")
+    coupling = weights("coupling", entry.coupling)
     both = sorted(set(terms) & set(coupling))
     if both:
         raise fail(f"{key}.coupling.{both[0]}", "is also a term of this joint; a channel is one or the other")
-    return JointSource(terms, coupling, number("offset_deg", entry.get("offset_deg", 0.0)))
+    return JointSource(terms, coupling, entry.offset_deg)
 
 
 def load_calibration(path: str | Path, profile: GloveProfile) -> Calibration:
@@ -229,6 +239,30 @@ def calibration_from_text(text: str, where: str, profile: GloveProfile) -> Calib
     return parse_calibration(data, where, profile)
 
 
+class _ChannelCalibration(msgspec.Struct, forbid_unknown_fields=True):
+    """One `channels.<name>` entry of a calibration file: its fit (none: the profile's) and residual."""
+
+    gain: _Finite | None = None
+    offset: _Finite = 0.0
+    residual_deg: float = math.nan  # a report: not read
+
+
+class _CalibrationFile(msgspec.Struct, forbid_unknown_fields=True):
+    """A calibration file (app/glove/calibration.py writes it); poses, undetermined, never_moved and the
+    residuals are its report."""
+
+    profile: str
+    channels: dict[str, _ChannelCalibration] = msgspec.field(default_factory=dict)
+    coupling: Annotated[
+        dict[str, Annotated[dict[str, _Finite], msgspec.Meta(description="a table of channel = weight")]],
+        msgspec.Meta(description="a table of joint tables"),
+    ] = msgspec.field(default_factory=dict)
+    poses: dict[str, int] = msgspec.field(default_factory=dict)
+    undetermined: list[str] = msgspec.field(default_factory=list)
+    never_moved: list[str] = msgspec.field(default_factory=list)
+    residual_deg: dict[str, float] = msgspec.field(default_factory=dict)
+
+
 def parse_calibration(data: dict[str, Any], path: str | Path, profile: GloveProfile) -> Calibration:
     """Validate a calibration's TOML table against `profile`; every error names path and the key."""
     if data.get("profile") != profile.name:
@@ -240,41 +274,25 @@ def parse_calibration(data: dict[str, Any], path: str | Path, profile: GloveProf
     def fail(key: str, why: str) -> GloveProfileError:
         return GloveProfileError(f"{path}: {key}: {why}")
 
-    def number(where: str, value: Any) -> float:
-        return finite(value, fail, where)
-
-    def table(where: str, value: Any) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise fail(where, f"expected a table, got {value!r}")
-        return value
-
+    calibration = decode_table(data, _CalibrationFile, fail, _shown)
     gains, offsets = {}, {}
-    for ch, entry in table("channels", data.get("channels", {})).items():
+    for ch, entry in calibration.channels.items():
         if ch not in profile.channels:
-            raise GloveProfileError(f"{path}: channels.{ch}: unknown channel; valid: {', '.join(profile.channels)}")
-        if isinstance(entry, dict) and "gain" in entry:
-            gains[ch] = number(f"channels.{ch}.gain", entry["gain"])
-            offsets[ch] = number(f"channels.{ch}.offset", entry.get("offset", 0.0))
-    coupling: dict[str, dict[str, float]] = {}
-    for joint, weights in table("coupling", data.get("coupling", {})).items():
+            raise fail(f"channels.{ch}", f"unknown channel; valid: {', '.join(profile.channels)}")
+        if entry.gain is not None:
+            gains[ch], offsets[ch] = entry.gain, entry.offset
+    for joint, weights in calibration.coupling.items():
         if joint not in JOINT_NAMES:
-            raise GloveProfileError(f"{path}: coupling.{joint}: {UnknownJoint(joint, JOINT_NAMES)}")
+            raise fail(f"coupling.{joint}", str(UnknownJoint(joint, JOINT_NAMES)))
         allowed = profile.joints[joint].coupling
-        for ch, w in table(f"coupling.{joint}", weights).items():
+        for ch in weights:
             if ch not in allowed:
-                couples = ", ".join(allowed) or "nothing"
-                raise GloveProfileError(
-                    f"{path}: coupling.{joint}.{ch}: the profile couples {joint} only with {couples}"
+                raise fail(
+                    f"coupling.{joint}.{ch}", f"the profile couples {joint} only with {', '.join(allowed) or 'nothing'}"
                 )
-            coupling.setdefault(joint, {})[ch] = number(f"coupling.{joint}.{ch}", w)
-    return Calibration(gains, offsets, coupling)
-
-
-def finite(value: Any, fail: Callable[[str, str], GloveProfileError], key: str) -> float:
-    """A TOML value that must be a finite number (a bool is not one); else fail(key, why) is raised."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise fail(key, f"expected a finite number, got {value!r}")
-    return float(value)
+    return Calibration(
+        gains, offsets, {joint: dict(weights) for joint, weights in calibration.coupling.items() if weights}
+    )
 
 
 def read_toml(path: Path) -> dict[str, Any]:
