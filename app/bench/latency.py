@@ -46,11 +46,10 @@ import numpy as np
 from app.bench.children import Child, ChildError, Children, free_port
 from app.bench.stats import percentiles_us
 from app.errors import HandmapError
-from app.mapping.metrics import READY_PHASES, decode_metrics
 from app.transport.codec import DecodeError, decode_joints, encode_joints
 from app.transport.keys import Keys
-from app.transport.query import ask
-from app.transport.session import COMMAND, Session, SessionConfig, TransportError, open_session, put
+from app.transport.presence import watch_presence
+from app.transport.session import COMMAND, Session, SessionConfig, open_session, put
 
 log = logging.getLogger("app.bench.latency")
 
@@ -145,34 +144,17 @@ def _glove_counts(text: str) -> tuple[int, int, int]:
 
 
 def wait_ready_to_map(session: Session, keys: Keys, mapper: Child) -> None:
-    """Wait until a `handmap mapper` child answers its config queryable and its metrics say it maps what it
-    gets (READY_PHASES: its kernel compiled, its bounds at hand); raises ChildError after STARTUP_S."""
+    """Wait until a `handmap mapper` child holds its `mapper/ready` liveliness token (its kernel compiled, its
+    bounds at hand: it maps what it gets); raises ChildError when it exits first or after STARTUP_S."""
     ready = threading.Event()
-
-    def on_metrics(sample: Any) -> None:
-        try:
-            if decode_metrics(sample.payload.to_bytes()).phase in READY_PHASES:
-                ready.set()
-        except DecodeError:
-            pass
-
-    subscriber = session.declare_subscriber(keys.mapper_metrics, on_metrics)
+    watcher = watch_presence(session, keys.mapper_ready, lambda present: ready.set() if present else ready.clear())
     try:
         deadline = time.monotonic() + STARTUP_S
-        while not (ready.is_set() and _answers(session, keys)):
+        while not ready.wait(0.05):
             if not mapper.alive() or time.monotonic() > deadline:
                 raise ChildError(f"the mapper was not ready to map within {STARTUP_S:g} s: {mapper.tail()}")
-            time.sleep(0.05)
     finally:
-        subscriber.undeclare()
-
-
-def _answers(session: Session, keys: Keys) -> bool:
-    try:
-        ask(session, keys.mapper_config, timeout=0.5)
-        return True
-    except TransportError:
-        return False
+        watcher.undeclare()
 
 
 def _last_metrics(raw: list[tuple[float, bytes]]) -> dict[str, Any] | None:
