@@ -11,7 +11,7 @@ tuple; an unknown key of the top table is met first, as the likeliest cause of w
 wrong); `decode_table` turns its msgspec.ValidationError into `fail(key, why)`. The key is the path
 in the file, `finger[0].lengths_mm`, with an array's table named by its `name` (`finger.index`);
 why is one of
-- `unknown key; valid: a, b, c` (the table's fields),
+- `unknown key; valid keys: a, b, c` (the table's fields),
 - `missing`,
 - `expected 3 numbers, got 2` (an array of the wrong length; one without numbers says its description),
 - `expected <description>, got <the value as TOML reads>` (`the integer 3`, `the string 'x'`), said
@@ -102,23 +102,34 @@ def _name(chunk: str | int, value: Any, key: str) -> str:
 
 
 def decode_table(
-    data: Any, schema: type[T], fail: Callable[[str, str], Exception], shown: Callable[[Any, str], str] = kind
+    data: Any,
+    schema: type[T],
+    fail: Callable[[str, str], Exception],
+    shown: Callable[[Any, str], str] = kind,
+    valid: str = "valid keys",
 ) -> T:
-    """`data` (a parsed TOML table) as `schema`; raises fail(key, why) (module docstring); shown(value, key):
-    how a refused value reads in the error (default `kind`; `repr` for Python's own)."""
+    """`data` (a parsed TOML table) as `schema`; raises fail(key, why) (module docstring). The words a file
+    format has always used: shown(value, key), how a refused value reads (default `kind`; `repr` for
+    Python's own); `valid`, what precedes the valid keys of an unknown one."""
     if isinstance(data, dict) and issubclass(schema, msgspec.Struct):  # a misspelt key first: it explains the rest
         data = dict(sorted(data.items(), key=lambda item: item[0] in schema.__struct_fields__))
     try:
         return msgspec.convert(data, schema)
     except msgspec.ValidationError as e:
         what, _, at = str(e).partition(" - at `$")
-        raise _explain(what, at.rstrip("`"), data, schema, fail, shown) from None
+        raise _explain(what, at.rstrip("`"), data, schema, fail, (shown, valid)) from None
 
 
 def _explain(
-    what: str, at: str, data: Any, schema: Any, fail: Callable[[str, str], Exception], shown: Callable[[Any, str], str]
+    what: str,
+    at: str,
+    data: Any,
+    schema: Any,
+    fail: Callable[[str, str], Exception],
+    words: tuple[Callable[[Any, str], str], str],
 ) -> Exception:
     """The parser's error for msgspec's message `what` at the path `at` (`.finger[0].lengths_mm`)."""
+    shown, valid = words
     value, hint, key = data, schema, ""
     described: tuple[str, str, Any] | None = None  # (key, description, value) of the nearest described field
     for field, index in _AT.findall(at):
@@ -131,7 +142,7 @@ def _explain(
     unknown = re.fullmatch(r"Object contains unknown field `(.*)`", what)
     if unknown:
         fields = _bare(hint, value).__struct_fields__
-        return fail(_name(unknown[1], None, key), f"unknown key; valid: {', '.join(sorted(fields))}")
+        return fail(_name(unknown[1], None, key), f"unknown key; {valid}: {', '.join(sorted(fields))}")
     missing = re.fullmatch(r"Object missing required field `(.*)`", what)
     if missing:
         return fail(_name(missing[1], None, key), "missing")
@@ -146,7 +157,7 @@ def _explain(
     if described is None:
         return fail(key or "the file", what[0].lower() + what[1:].replace("`", ""))
     key, description, value = described
-    return fail(key, f"expected {description}, got {shown(value, key)}")
+    return fail(key or "the file", f"expected {description}, got {shown(value, key)}")
 
 
 def _numbers(hint: Any) -> bool:

@@ -169,7 +169,7 @@ def parse_profile(data: dict[str, Any], path: Path) -> GloveProfile:
     def fail(key: str, why: str) -> GloveProfileError:
         return GloveProfileError(f"{path}: {key}: {why}")
 
-    profile = decode_table(data, _ProfileFile, fail, _shown)
+    profile = decode_table(data, _ProfileFile, fail, _shown, valid="valid")
     channels = profile.channels
     twice = sorted({c for c in channels if channels.count(c) > 1})
     if twice:
@@ -274,7 +274,7 @@ def parse_calibration(data: dict[str, Any], path: str | Path, profile: GloveProf
     def fail(key: str, why: str) -> GloveProfileError:
         return GloveProfileError(f"{path}: {key}: {why}")
 
-    calibration = decode_table(data, _CalibrationFile, fail, _shown)
+    calibration = decode_table(data, _CalibrationFile, fail, _shown, valid="valid")
     gains, offsets = {}, {}
     for ch, entry in calibration.channels.items():
         if ch not in profile.channels:
