@@ -15,8 +15,9 @@ why is one of
 - `missing`,
 - `expected 3 numbers, got 2` (an array of the wrong length; one without numbers says its description),
 - `expected <description>, got <the value as TOML reads>` (`the integer 3`, `the string 'x'`), said
-  at the nearest key whose field has a `Meta(description=...)` (a Literal, a string, a number, an
-  integer, a bool and a table describe themselves).
+  at the nearest key whose field has a `Meta(description=...)`; a key of a Literal, a string, a number,
+  an integer, a bool or a table describes itself, an item of an array without a description is said
+  by its array (`base_rpy_deg: expected a list of 3 numbers`).
 Checks between fields, ranges the errors of which say more, and references to other files stay
 with each parser.
 """
@@ -24,14 +25,17 @@ with each parser.
 from __future__ import annotations
 
 import re
+import sys
 import types
 import typing
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
 import msgspec
 
 T = TypeVar("T")
+# a number that is neither infinite nor NaN (TOML has inf and nan); msgspec's bounds refuse both
+Finite = Annotated[float, msgspec.Meta(ge=-sys.float_info.max, le=sys.float_info.max, description="a finite number")]
 _WORDS = {str: "a string", float: "a number", int: "an integer", bool: "true or false"}  # undescribed fields
 _AT = re.compile(r"\.([^.\[]+)|\[(\d+|\.\.\.)\]")  # `$.finger[0].lengths_mm[1]`, `$.joints[...]` chunks
 
@@ -50,7 +54,7 @@ def _parts(hint: Any) -> tuple[Any, str | None]:
     if typing.get_origin(hint) is typing.Annotated:
         base, *extras = typing.get_args(hint)
         described = [m.description for m in extras if isinstance(m, msgspec.Meta) and m.description]
-        return base, (described[0] if described else None)
+        return base, (described[-1] if described else None)  # the outermost: the most specific
     return hint, None
 
 
@@ -130,7 +134,7 @@ def _explain(
 ) -> Exception:
     """The parser's error for msgspec's message `what` at the path `at` (`.finger[0].lengths_mm`)."""
     shown, valid = words
-    value, hint, key = data, schema, ""
+    value, hint, key, field = data, schema, "", ""
     described: tuple[str, str, Any] | None = None  # (key, description, value) of the nearest described field
     for field, index in _AT.findall(at):
         base = _bare(hint, value)
@@ -149,15 +153,20 @@ def _explain(
     length = re.fullmatch(r"Expected `array` of length (\d+), got (\d+)", what)
     if length and (_numbers(hint) or described is None):
         return fail(key, f"expected {length[1]} {'numbers' if _numbers(hint) else 'values'}, got {length[2]}")
-    base = _bare(hint, value)
-    if described is None and typing.get_origin(base) is typing.Literal:
-        described = (key, f"one of {', '.join(map(str, typing.get_args(base)))}", value)
-    if described is None and (base in _WORDS or _is_table(base)):
-        described = (key, _WORDS.get(base, "a table"), value)
+    own = _own_words(_bare(hint, value))
+    if own and (described is None or (field and described[0] != key)):  # a key says its type; an item, its array
+        described = (key, own, value)
     if described is None:
         return fail(key or "the file", what[0].lower() + what[1:].replace("`", ""))
     key, description, value = described
     return fail(key or "the file", f"expected {description}, got {shown(value, key)}")
+
+
+def _own_words(base: Any) -> str | None:
+    """What a Literal, a string, a number, an integer, a bool or a table is, in words (else None)."""
+    if typing.get_origin(base) is typing.Literal:
+        return f"one of {', '.join(map(str, typing.get_args(base)))}"
+    return _WORDS.get(base) or ("a table" if _is_table(base) else None)
 
 
 def _numbers(hint: Any) -> bool:

@@ -16,7 +16,6 @@ does not sense).
 from __future__ import annotations
 
 import math
-import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +27,7 @@ import numpy as np
 from app.errors import GloveProfileError, UnknownJoint
 from app.joints import JOINT_NAMES, N_JOINTS
 from app.paths import shipped
-from app.schema import decode_table
+from app.schema import Finite, decode_table
 
 PROFILES_DIR = shipped("hand_models") / "gloves"
 UNITS = {"deg": 1.0, "rad": 180.0 / math.pi, "raw": 1.0}  # channel unit -> degrees per unit of the weights
@@ -125,9 +124,8 @@ def load_profile(name_or_path: str | Path) -> GloveProfile:
     return parse_profile(read_toml(path), path)
 
 
-_Finite = Annotated[float, msgspec.Meta(ge=-sys.float_info.max, le=sys.float_info.max, description="a finite number")]
 _Weights = Annotated[
-    dict[str, _Finite], msgspec.Meta(description="a table of channel = weight, e.g. { MiddleIndexAb = -0.5 }")
+    dict[str, Finite], msgspec.Meta(description="a table of channel = weight, e.g. { MiddleIndexAb = -0.5 }")
 ]
 
 
@@ -139,7 +137,7 @@ class _JointTable(msgspec.Struct, forbid_unknown_fields=True):
     scale: Annotated[float | None, msgspec.Meta(description="a positive number (the sign goes in sign)")] = None
     combine: _Weights = msgspec.field(default_factory=dict)
     coupling: _Weights = msgspec.field(default_factory=dict)
-    offset_deg: _Finite = 0.0
+    offset_deg: Finite = 0.0
 
 
 class _ProfileFile(msgspec.Struct, forbid_unknown_fields=True):
@@ -242,8 +240,8 @@ def calibration_from_text(text: str, where: str, profile: GloveProfile) -> Calib
 class _ChannelCalibration(msgspec.Struct, forbid_unknown_fields=True):
     """One `channels.<name>` entry of a calibration file: its fit (none: the profile's) and residual."""
 
-    gain: _Finite | None = None
-    offset: _Finite = 0.0
+    gain: Finite | None = None
+    offset: Finite = 0.0
     residual_deg: float = math.nan  # a report: not read
 
 
@@ -254,7 +252,7 @@ class _CalibrationFile(msgspec.Struct, forbid_unknown_fields=True):
     profile: str
     channels: dict[str, _ChannelCalibration] = msgspec.field(default_factory=dict)
     coupling: Annotated[
-        dict[str, Annotated[dict[str, _Finite], msgspec.Meta(description="a table of channel = weight")]],
+        dict[str, Annotated[dict[str, Finite], msgspec.Meta(description="a table of channel = weight")]],
         msgspec.Meta(description="a table of joint tables"),
     ] = msgspec.field(default_factory=dict)
     poses: dict[str, int] = msgspec.field(default_factory=dict)

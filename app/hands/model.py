@@ -160,6 +160,7 @@ def read_toml(path: Path) -> dict[str, Any]:
 
 
 _Pair = tuple[float, float]
+_LIMITS = f"4 [lo, hi] pairs (one per joint {', '.join(JOINTS)})"  # an annotation holds no f-string
 _Triple = Annotated[tuple[float, float, float], msgspec.Meta(description="a list of 3 numbers")]
 
 
@@ -173,7 +174,7 @@ class _FingerTable(msgspec.Struct, forbid_unknown_fields=True):
     lengths_mm: _Triple
     limits_deg: Annotated[
         tuple[_Pair, _Pair, _Pair, _Pair],
-        msgspec.Meta(description=f"4 [lo, hi] pairs (one per joint {', '.join(JOINTS)})"),
+        msgspec.Meta(description=_LIMITS),
     ]
 
 

@@ -51,10 +51,12 @@ checkout beside it).
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
+import msgspec
 import numpy as np
 
 from app.errors import ModelError
@@ -62,6 +64,7 @@ from app.hands.model import MODELS_DIR, SIDES, HandModel, available_models, load
 from app.hands.urdf_tree import UrdfTree, load_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
 from app.paths import output_dir
+from app.schema import Finite, decode_table
 
 PROFILE_FILE = "profile.toml"
 ROBOTS_ENV = "HANDMAP_ROBOTS"
@@ -70,10 +73,61 @@ POINTS = ("base", "mcp", "pip", "dip", "tip")  # the five feature points of a fi
 UNDECIDED = "UNDECIDED"
 DEFAULT_K_BOUNDS = (0.5, 1.5)
 
-_TOP_KEYS = {"name", "description", "urdf", "mjcf", "palm_link", "palm_rpy_deg", "side", "command_order", "hold_deg"}
-_TOP_KEYS |= {"finger", "joint"}
-_FINGER_KEYS = {"chain", "points"}
-_JOINT_KEYS = {"source", "offset_deg", "k_bounds"}
+# what would have worked, in the schema (an annotation holds no f-string: they are evaluated from text) and errors
+_POINT = 'a link of the chain or { between = ["a", "b"], fraction = 0.5 }'
+_POINTS = f"{len(POINTS)} points ({', '.join(POINTS)})"
+_SOURCE = f"a table of human joints and signed coefficients, e.g. {{ {JOINT_NAMES[5]} = -1.0 }}"
+_K_BOUNDS = f"[lo, hi] with lo < hi, e.g. {list(DEFAULT_K_BOUNDS)}"
+_FINGERS = f'one entry per finger {", ".join(FINGERS)} (a table or "absent")'
+
+
+class _Between(msgspec.Struct, forbid_unknown_fields=True):
+    """A feature point a fraction along two links of the chain."""
+
+    between: Annotated[list[str], msgspec.Meta(description="two links of the chain")]
+    fraction: Finite
+
+
+class _FingerTable(msgspec.Struct, forbid_unknown_fields=True):
+    """A `[finger.NAME]` table: the chain and its five feature points."""
+
+    chain: str
+    points: Annotated[
+        list[Annotated[str | _Between, msgspec.Meta(description=_POINT)]],
+        msgspec.Meta(description=_POINTS),
+    ]
+
+
+class _JointTable(msgspec.Struct, forbid_unknown_fields=True):
+    """A `[joint."NAME"]` table: a driven joint."""
+
+    source: Annotated[
+        dict[str, Finite],
+        msgspec.Meta(description=_SOURCE),
+    ]
+    offset_deg: Annotated[Finite, msgspec.Meta(description="a finite number of degrees")] = 0.0
+    k_bounds: Annotated[tuple[Finite, Finite], msgspec.Meta(description=_K_BOUNDS)] = DEFAULT_K_BOUNDS
+
+
+class _ProfileFile(msgspec.Struct, forbid_unknown_fields=True):
+    """A profile.toml (module docstring); side and the lengths of lists are checked with their own words."""
+
+    name: str
+    description: str
+    palm_link: str
+    side: str
+    command_order: Annotated[list[str], msgspec.Meta(description="a list of joint names")]
+    finger: Annotated[
+        dict[str, Annotated[_FingerTable | Literal["absent"], msgspec.Meta(description='a table, or "absent"')]],
+        msgspec.Meta(description=_FINGERS),
+    ]
+    urdf: str | None = None
+    mjcf: str | None = None
+    palm_rpy_deg: Annotated[list[Finite], msgspec.Meta(description="3 finite numbers [roll, pitch, yaw]")] = (
+        msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    )
+    hold_deg: Annotated[dict[str, Finite], msgspec.Meta(description="a table { joint = degrees }")] = {}
+    joint: Annotated[dict[str, _JointTable], msgspec.Meta(description='tables [joint."NAME"]')] = {}
 
 
 @dataclass(frozen=True)
@@ -228,10 +282,6 @@ def _undecided(value: Any, key: str) -> tuple[str, str] | None:
     return None
 
 
-def _number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and bool(np.isfinite(value))
-
-
 def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
     """Validate a parsed profile against its URDF; every error names the file and the key."""
 
@@ -242,35 +292,23 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
         found = _undecided(value, key)
         if found is not None:
             raise fail(found[0], f"left undecided by the importer ({found[1]}): edit it before use")
-        if key not in _TOP_KEYS:
-            raise fail(key, f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
-    for key in ("name", "description", "palm_link", "side"):
-        if not isinstance(data.get(key), str):
-            raise fail(key, "missing or not a string")
-    tree = load_tree(_hand_file(data, path, fail))
-    if data["palm_link"] not in tree.links:
-        raise fail("palm_link", f"no link {data['palm_link']!r} in {tree.path}; links: {', '.join(tree.links)}")
-    if data["side"] not in SIDES:
-        raise fail("side", f"{data['side']!r} is not one of {', '.join(SIDES)}")
-    rpy = data.get("palm_rpy_deg", [0.0, 0.0, 0.0])
-    if not (isinstance(rpy, list) and len(rpy) == 3 and all(_number(v) for v in rpy)):
-        raise fail("palm_rpy_deg", f"expected 3 finite numbers [roll, pitch, yaw], got {rpy!r}")
-    command_order = _command_order(data.get("command_order"), tree, fail)
-    fingers = _fingers(data.get("finger"), tree, data["palm_link"], fail)
-    hold = data.get("hold_deg", {})
-    if not isinstance(hold, dict):
-        raise fail("hold_deg", "expected a table { joint = degrees }")
-    for name, value in hold.items():
+    profile = decode_table(data, _ProfileFile, fail)
+    tree = load_tree(_hand_file(profile, path, fail))
+    if profile.palm_link not in tree.links:
+        raise fail("palm_link", f"no link {profile.palm_link!r} in {tree.path}; links: {', '.join(tree.links)}")
+    if profile.side not in SIDES:
+        raise fail("side", f"{profile.side!r} is not one of {', '.join(SIDES)}")
+    if len(profile.palm_rpy_deg) != 3:
+        raise fail("palm_rpy_deg", f"expected 3 finite numbers [roll, pitch, yaw], got {profile.palm_rpy_deg!r}")
+    command_order = _command_order(profile.command_order, tree, fail)
+    fingers = _fingers(profile.finger, tree, profile.palm_link, fail)
+    hold = profile.hold_deg
+    for name in hold:
         if name not in command_order:
             raise fail(f"hold_deg.{name}", f"not a command joint; valid: {', '.join(command_order)}")
-        if not _number(value):
-            raise fail(f"hold_deg.{name}", f"expected a finite number of degrees, got {value!r}")
-    tables = data.get("joint", {})
-    if not isinstance(tables, dict):
-        raise fail("joint", 'expected tables [joint."NAME"]')
-    chain_of = _chain_membership(tree, data["palm_link"], fingers)
+    chain_of = _chain_membership(tree, profile.palm_link, fingers)
     joints = {}
-    for name, table in tables.items():
+    for name, table in profile.joint.items():
         key = f"joint.{name}"
         if name not in command_order:
             leader = tree.joints[name].mimic if name in tree.joints else None
@@ -283,13 +321,13 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
         if name not in joints and name not in hold:
             raise fail(f"joint.{name}", f"missing: drive it ([joint.{name}] with a source) or hold it (hold_deg)")
     return RobotProfile(
-        name=data["name"],
-        description=data["description"],
+        name=profile.name,
+        description=profile.description,
         path=path,
         tree=tree,
-        palm_link=data["palm_link"],
-        R_link_palm=rotation_rpy(*np.radians(rpy)),
-        side=data["side"],
+        palm_link=profile.palm_link,
+        R_link_palm=rotation_rpy(*np.radians(profile.palm_rpy_deg)),
+        side=profile.side,
         command_order=command_order,
         hold={name: float(np.radians(v)) for name, v in hold.items()},
         fingers=fingers,
@@ -297,14 +335,12 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
     )
 
 
-def _hand_file(data: dict[str, Any], path: Path, fail: Any) -> Path:
+def _hand_file(profile: _ProfileFile, path: Path, fail: Any) -> Path:
     """The profile's hand file, `urdf` (a URDF) or `mjcf` (an MJCF .xml), found as the module docstring says."""
-    keys = [key for key in ("urdf", "mjcf") if key in data]
-    if len(keys) != 1:
+    given = [(key, name) for key, name in (("urdf", profile.urdf), ("mjcf", profile.mjcf)) if name is not None]
+    if len(given) != 1:
         raise fail("urdf", 'give the hand\'s file once: urdf = "hand.urdf" or mjcf = "hand.xml"')
-    key, name = keys[0], data[keys[0]]
-    if not isinstance(name, str):
-        raise fail(key, "not a string")
+    key, name = given[0]
     if (key == "mjcf") != name.endswith(".xml"):
         raise fail(key, f"{name!r}: an MJCF file ends in .xml and goes under mjcf, a URDF under urdf")
     candidates = [path.parent / name] + [folder / name for folder in robot_search_path()]
@@ -318,10 +354,8 @@ def _hand_file(data: dict[str, Any], path: Path, fail: Any) -> Path:
     )
 
 
-def _command_order(value: Any, tree: UrdfTree, fail: Any) -> tuple[str, ...]:
+def _command_order(value: list[str], tree: UrdfTree, fail: Any) -> tuple[str, ...]:
     actuated = [j.name for j in tree.joints.values() if j.movable and j.mimic is None]
-    if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
-        raise fail("command_order", f"expected a list of joint names, e.g. {actuated}")
     for name in value:
         joint = tree.joints.get(name)
         if joint is None or not joint.movable:
@@ -336,48 +370,39 @@ def _command_order(value: Any, tree: UrdfTree, fail: Any) -> tuple[str, ...]:
     return tuple(value)
 
 
-def _fingers(value: Any, tree: UrdfTree, palm: str, fail: Any) -> tuple[FingerChain | None, ...]:
-    if not isinstance(value, dict) or sorted(value) != sorted(FINGERS):
-        got = sorted(value) if isinstance(value, dict) else value
-        raise fail("finger", f'expected one entry per finger {", ".join(FINGERS)} (a table or "absent"), got {got}')
+def _fingers(
+    value: Mapping[str, _FingerTable | str], tree: UrdfTree, palm: str, fail: Any
+) -> tuple[FingerChain | None, ...]:
+    if sorted(value) != sorted(FINGERS):
+        raise fail("finger", f"expected {_FINGERS}, got {sorted(value)}")
     out: list[FingerChain | None] = []
     for finger in FINGERS:
         table, key = value[finger], f"finger.{finger}"
-        if table == "absent":
+        if not isinstance(table, _FingerTable):  # "absent"
             out.append(None)
             continue
-        if not isinstance(table, dict):
-            raise fail(key, f'expected a table with {", ".join(sorted(_FINGER_KEYS))}, or "absent"')
-        for k in table:
-            if k not in _FINGER_KEYS:
-                raise fail(f"{key}.{k}", f"unknown key; valid keys: {', '.join(sorted(_FINGER_KEYS))}")
-        end = str(table.get("chain"))
-        path_joints = tree.path_joints(palm, end) if end in tree.links else None
+        path_joints = tree.path_joints(palm, table.chain) if table.chain in tree.links else None
         if not path_joints:
-            raise fail(f"{key}.chain", f"{end!r} is not a link below palm_link {palm!r}")
+            raise fail(f"{key}.chain", f"{table.chain!r} is not a link below palm_link {palm!r}")
         on_chain = [palm, *(j.child for j in path_joints)]
-        points = table.get("points")
-        if not isinstance(points, list) or len(points) != len(POINTS):
-            raise fail(f"{key}.points", f"expected {len(POINTS)} points ({', '.join(POINTS)})")
-        parsed = [_point(p, on_chain, lambda m, k=f"{key}.points[{i}]": fail(k, m)) for i, p in enumerate(points)]
-        out.append(FingerChain(finger, end, tuple(parsed)))
+        if len(table.points) != len(POINTS):
+            raise fail(f"{key}.points", f"expected {_POINTS}")
+        parsed = [_point(p, on_chain, lambda m, k=f"{key}.points[{i}]": fail(k, m)) for i, p in enumerate(table.points)]
+        out.append(FingerChain(finger, table.chain, tuple(parsed)))
     return tuple(out)
 
 
-def _point(value: Any, on_chain: list[str], fail: Any) -> FeaturePoint:
-    hint = f"a link of the chain ({', '.join(on_chain)})"
+def _point(value: str | _Between, on_chain: list[str], fail: Any) -> FeaturePoint:
     if isinstance(value, str):
         if value not in on_chain:
-            raise fail(f"{value!r} is not {hint}")
+            raise fail(f"{value!r} is not a link of the chain ({', '.join(on_chain)})")
         return FeaturePoint(value, value, 0.0)
-    if not isinstance(value, dict) or sorted(value) != ["between", "fraction"]:
-        raise fail(f'expected {hint} or {{ between = ["a", "b"], fraction = 0.5 }}, got {value!r}')
-    links, fraction = value["between"], value["fraction"]
-    if not (isinstance(links, list) and len(links) == 2 and all(link in on_chain for link in links)):
+    links, fraction = value.between, value.fraction
+    if not (len(links) == 2 and all(link in on_chain for link in links)):
         raise fail(f"between: expected two links of the chain ({', '.join(on_chain)}), got {links!r}")
-    if not (_number(fraction) and 0.0 <= fraction <= 1.0):
+    if not 0.0 <= fraction <= 1.0:
         raise fail(f"fraction: expected a number in [0, 1], got {fraction!r}")
-    return FeaturePoint(links[0], links[1], float(fraction))
+    return FeaturePoint(links[0], links[1], fraction)
 
 
 def _chain_membership(tree: UrdfTree, palm: str, fingers: tuple[FingerChain | None, ...]) -> dict[str, list[str]]:
@@ -394,31 +419,20 @@ def _chain_membership(tree: UrdfTree, palm: str, fingers: tuple[FingerChain | No
     return out
 
 
-def _driven(name: str, table: Any, tree: UrdfTree, fingers: list[str], fail: Any) -> DrivenJoint:
-    if not isinstance(table, dict):
-        raise fail("", f"expected a table with {', '.join(sorted(_JOINT_KEYS))}")
-    for k in table:
-        if k not in _JOINT_KEYS:
-            raise fail(f".{k}", f"unknown key; valid keys: {', '.join(sorted(_JOINT_KEYS))}")
+def _driven(name: str, table: _JointTable, tree: UrdfTree, fingers: list[str], fail: Any) -> DrivenJoint:
     if not fingers:
         raise fail("", "no finger chain passes through it: hold it (hold_deg) instead")
-    terms = table.get("source")
-    if not isinstance(terms, dict) or not terms:
-        example = f"{{ {JOINT_NAMES[5]} = -1.0 }}"
-        raise fail(".source", f"expected a table of human joints and signed coefficients, e.g. {example}")
+    if not table.source:
+        raise fail(".source", f"expected {_SOURCE}")
     source = np.zeros(N_JOINTS)
-    for human, c in terms.items():
+    for human, c in table.source.items():
         if human not in JOINT_NAMES:
             raise fail(f".source.{human}", f"unknown human joint; valid: {', '.join(JOINT_NAMES)}")
-        if not _number(c) or c == 0:
+        if c == 0:
             raise fail(f".source.{human}", f"expected a nonzero coefficient, got {c!r}")
-        source[joint_index(human)] = float(c)
-    offset = table.get("offset_deg", 0.0)
-    if not _number(offset):
-        raise fail(".offset_deg", f"expected a finite number of degrees, got {offset!r}")
-    bounds = table.get("k_bounds", list(DEFAULT_K_BOUNDS))
-    if not (isinstance(bounds, list) and len(bounds) == 2 and all(map(_number, bounds)) and bounds[0] < bounds[1]):
-        raise fail(".k_bounds", f"expected [lo, hi] with lo < hi, e.g. {list(DEFAULT_K_BOUNDS)}, got {bounds!r}")
+        source[joint_index(human)] = c
+    lo, hi = table.k_bounds
+    if not lo < hi:
+        raise fail(".k_bounds", f"expected {_K_BOUNDS}, got {[lo, hi]!r}")
     limits = tree.joints[name].limits or (-np.inf, np.inf)
-    k_bounds = (float(bounds[0]), float(bounds[1]))
-    return DrivenJoint(name, source, float(np.radians(offset)), k_bounds, limits, fingers[0])
+    return DrivenJoint(name, source, float(np.radians(table.offset_deg)), (lo, hi), limits, fingers[0])
