@@ -296,7 +296,9 @@ def test_the_mapper_process_is_restarted_with_the_newest_configuration(human: Ha
             remote.update_config({"lo": 0.7})
             first = process.status().pid
             assert first is not None
+            assert remote.ready
             os.kill(first, signal.SIGKILL)
+            assert wait_until(lambda: not remote.ready, timeout=10), "the killed mapper's ready token stayed"
             assert wait_until(lambda: process.status().restarts == 1 and process.status().running, timeout=10)
             assert process.status().pid != first and process.status().last_exit == -signal.SIGKILL
             assert remote.wait_ready(60), "the restarted mapper process did not answer"
@@ -326,7 +328,9 @@ def test_a_mapper_process_killed_while_disengaged_comes_back_disengaged(human: H
             remote.set_engaged(False)
             first = process.status().pid
             assert first is not None
+            assert remote.ready
             os.kill(first, signal.SIGKILL)
+            assert wait_until(lambda: not remote.ready, timeout=10), "the killed mapper's ready token stayed"
             assert wait_until(lambda: process.status().restarts == 1 and process.status().running, timeout=10)
             n_commands = rec.count(KEYS.robot_command)
             restarted = process.status().pid

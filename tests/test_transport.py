@@ -23,6 +23,7 @@ from app.transport.codec import Reject, decode_joints, encode_joints
 from app.transport.keys import KeyExprError, Keys
 from app.transport.mailbox import INTERNAL, Mailbox
 from app.transport.options import add_session_arguments, keys_from_args, session_config_from_args
+from app.transport.presence import declare_presence, watch_presence
 from app.transport.query import ask, ask_later, serve_queryable
 from app.transport.session import (
     BOUNDS,
@@ -53,8 +54,32 @@ def test_keys_follow_spec_9() -> None:
     assert k.robot_state == "handmap/right/robot/state"
     assert k.mapper_metrics == "handmap/right/mapper/metrics"
     assert k.mapper_config == "handmap/right/mapper/config"
+    assert k.mapper_ready == "handmap/right/mapper/ready"
     assert k.everything == "handmap/right/**"
     assert Keys("lab1/handmap", "left").robot_command == "lab1/handmap/left/robot/command"
+
+
+def test_presence_is_seen_already_there_and_gone_when_withdrawn_or_its_session_closes() -> None:
+    key, port = Keys("presence_test").mapper_ready, free_port()
+    with session(SessionConfig(listen=(endpoint(port),))) as here:
+        first: list[bool] = []
+        later: list[bool] = []
+        there = open_session(SessionConfig(connect=(endpoint(port),)))
+        try:
+            watches = [watch_presence(here, key, first.append)]
+            token = declare_presence(there, key)
+            assert wait_until(lambda: first == [True], timeout=deadline_s(10)), first
+            watches.append(watch_presence(here, key, later.append))  # declared after: told by history
+            assert wait_until(lambda: later == [True], timeout=deadline_s(10)), later
+            token.undeclare()
+            assert wait_until(lambda: first == later == [True, False], timeout=deadline_s(10)), (first, later)
+            token = declare_presence(there, key)  # held: a token that is dropped is withdrawn
+            assert wait_until(lambda: first == [True, False, True], timeout=deadline_s(10)), first
+        finally:
+            there.close()  # the token goes with its session
+        assert wait_until(lambda: first == [True, False, True, False], timeout=deadline_s(10)), first
+        for watch in watches:
+            watch.undeclare()
 
 
 @pytest.mark.parametrize(

@@ -4,7 +4,8 @@
     watcher = watch_presence(session, keys.mapper_ready, print)  # True when it appears, False when it goes
 
 A token lives as long as its declaration and its session: Zenoh withdraws it when the node undeclares
-it, closes its session, or its process dies and the link drops, so a watcher also learns of a crash.
+it (or drops the last reference to it), closes its session, or its process dies and the link drops,
+so a watcher also learns of a crash.
 A watcher is told of the tokens already present when it is declared (history).
 """
 
