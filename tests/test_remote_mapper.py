@@ -365,8 +365,7 @@ def _alive(pid: int | None) -> bool:
 def test_a_killed_parent_takes_its_mapper_process_with_it(tmp_path) -> None:
     script = textwrap.dedent(f"""
         import time
-        from app.mapping.limits import MotionLimits
-from app.mapping.mapper import MapperConfig, fit_config
+        from app.mapping.mapper import MapperConfig
         from app.mapping.node import MapperNodeConfig
         from app.mapping.process import MapperProcess
         from app.transport.session import SessionConfig, open_session
