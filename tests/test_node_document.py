@@ -9,6 +9,7 @@ import pytest
 
 from app.cli import build_parser
 from app.commands.mapper import _from_document
+from app.commands.mapper_options import mapper_node_config_from_args
 from app.errors import ConfigError
 from app.mapping.limits import MotionLimits
 from app.mapping.mapper import MapperConfig
@@ -67,3 +68,12 @@ def test_node_config_is_the_whole_configuration(tmp_path: Path) -> None:
         _from_document(parser.parse_args(["mapper", "--node-config", str(path), "--eps", "0.1", "--hand", "left"]))
     with pytest.raises(ConfigError, match=r"--node-config .*missing.json: cannot read it \(No such file"):
         read_document(str(tmp_path / "missing.json"))
+
+
+def test_the_options_and_the_document_describe_the_same_node() -> None:
+    options = ["--status-period", "0.3", "--realtime-priority", "0", "--stale-after", "0.5", "--max-velocity", "2"]
+    parser = build_parser(["mapper"])
+    node = mapper_node_config_from_args(parser.parse_args(["mapper", *options]), Keys())
+    node_text = '"status_period_s": 0.3, "realtime_priority": 0, "stale_after_s": 0.5, "limits": {"max_velocity": 2}'
+    text = f'{{"node": {{{node_text}}}}}'
+    assert node == decode_document(text, "doc").node

@@ -159,8 +159,8 @@ def weights_from_text(text: str) -> str | tuple[float, ...]:
 
 
 def add_mapper_node_arguments(p: argparse.ArgumentParser, *, engaged: bool = False) -> None:
-    """--stale-after, --disengage-after, --engaged, the motion limits and --realtime-priority (defaults:
-    MapperNodeConfig's, but `engaged`: the demo starts engaged, a mapper for a real robot does not)."""
+    """--stale-after, --disengage-after, --engaged, the motion limits, --status-period and --realtime-priority
+    (defaults: MapperNodeConfig's, but `engaged`: the demo starts engaged, a mapper for a real robot does not)."""
     d, limits = MapperNodeConfig(), MotionLimits()
     numbers = [  # flag, type, default, metavar, help
         ("--stale-after", float, d.stale_after_s, "S", "hold after S s without glove input"),
@@ -171,6 +171,8 @@ def add_mapper_node_arguments(p: argparse.ArgumentParser, *, engaged: bool = Fal
         ("--max-acceleration", float, 0.0, "RAD_S2", "joint acceleration limit, 0: none (default)"),
         ("--max-step-time", float, limits.max_step_s, "S",
          f"longest time one command's step covers: the glove's period (default: {limits.max_step_s:g})"),
+        ("--status-period", float, d.status_period_s, "S",
+         f"metrics period while no glove sample arrives (default: {d.status_period_s:g})"),
         ("--realtime-priority", int, d.realtime_priority, "N",
          f"SCHED_FIFO priority 1..99 of the mapper's loop thread, 0: normal (default: {d.realtime_priority})"),
     ]  # fmt: skip
@@ -204,6 +206,7 @@ def mapper_node_config_from_args(args: argparse.Namespace, keys: Keys) -> Mapper
         limits=limits,
         engaged=args.engaged,
         disengage_after_s=args.disengage_after or None,
+        status_period_s=args.status_period,
         realtime_priority=args.realtime_priority,
         ros2=None if ros2 is None else ros2.for_hands(hands_from_args(args)),
     )
