@@ -83,8 +83,12 @@ def decode_document(data: bytes | str, source: str) -> NodeDocument:
         raise ConfigError(f"{source}: {field}: {what[0].lower()}{what[1:]}".replace("`", "")) from None
     except msgspec.DecodeError as e:
         raise ConfigError(f"{source}: not a JSON document ({e})") from None
-    except HandmapError as e:
-        raise type(e)(f"{source}: {e}") from None
+    except HandmapError as e:  # a section's own check: its own error class, when it takes a message alone
+        try:
+            error = type(e)(f"{source}: {e}")
+        except TypeError:
+            error = ConfigError(f"{source}: {e}")
+        raise error from None
     return document
 
 

@@ -10,6 +10,8 @@ app/mapping/node_document.py), so every field arrives as the parent holds it. Wh
 unexpectedly it is started again after `restart_delay_s`, with the newest configuration the parent
 knows (`config_source`) and in the engagement the operator last chose (`engaged_source`: a restart
 is never more engaged than the mapper was before it), and the restart is counted.
+The child says it is ready to map with its `mapper/ready` liveliness token (REFERENCE.md section 9),
+which the parent's RemoteMapper waits for (`wait_ready`); the token goes when the child dies.
 
 With `--zenoh-config FILE` the child uses the same file: it must let a second node join (e.g.
 connect to a router), as it would for any `handmap mapper` on the network.
