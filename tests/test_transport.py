@@ -31,6 +31,7 @@ from app.transport.session import (
     DEFAULT_ENDPOINT,
     GLOVE,
     MAX_MESSAGE_BYTES,
+    Session,
     SessionConfig,
     TransportError,
     declare_publisher,
@@ -59,12 +60,23 @@ def test_keys_follow_spec_9() -> None:
     assert Keys("lab1/handmap", "left").robot_command == "lab1/handmap/left/robot/command"
 
 
-def test_presence_is_seen_already_there_and_gone_when_withdrawn_or_its_session_closes() -> None:
+def test_presence_is_seen_already_there_and_goes_with_its_last_holder_or_session() -> None:
     key, port = Keys("presence_test").mapper_ready, free_port()
     with session(SessionConfig(listen=(endpoint(port),))) as here:
         first: list[bool] = []
         later: list[bool] = []
         there = open_session(SessionConfig(connect=(endpoint(port),)))
+        elsewhere = open_session(SessionConfig(connect=(endpoint(port),)))
+
+        def passed(sender: Session, name: str) -> None:
+            """Wait until a token `sender` declares now is seen here: what it sent before has arrived."""
+            seen: list[bool] = []
+            marker = declare_presence(sender, f"{key}/{name}")
+            watch = watch_presence(here, f"{key}/{name}", seen.append)
+            assert wait_until(lambda: seen == [True], timeout=deadline_s(10)), name
+            marker.undeclare()
+            watch.undeclare()
+
         try:
             watches = [watch_presence(here, key, first.append)]
             token = declare_presence(there, key)
@@ -75,9 +87,19 @@ def test_presence_is_seen_already_there_and_gone_when_withdrawn_or_its_session_c
             assert wait_until(lambda: first == later == [True, False], timeout=deadline_s(10)), (first, later)
             token = declare_presence(there, key)  # held: a token that is dropped is withdrawn
             assert wait_until(lambda: first == [True, False, True], timeout=deadline_s(10)), first
+            second = declare_presence(elsewhere, key)  # a second holder: the key stays until both are gone
+            passed(elsewhere, "after-second")  # what elsewhere sent before has arrived here
+            token.undeclare()
+            passed(there, "after-undeclare")  # so would a DELETE for the token there
+            assert first == [True, False, True], first
+            second.undeclare()
+            assert wait_until(lambda: first == [True, False, True, False], timeout=deadline_s(10)), first
+            token = declare_presence(there, key)
+            assert wait_until(lambda: first == [True, False, True, False, True], timeout=deadline_s(10)), first
         finally:
+            elsewhere.close()
             there.close()  # the token goes with its session
-        assert wait_until(lambda: first == [True, False, True, False], timeout=deadline_s(10)), first
+        assert wait_until(lambda: first[-1:] == [False] and len(first) == 6, timeout=deadline_s(10)), first
         for watch in watches:
             watch.undeclare()
 

@@ -6,7 +6,8 @@
 A token lives as long as its declaration and its session: Zenoh withdraws it when the node undeclares
 it (or drops the last reference to it), closes its session, or its process dies and the link drops,
 so a watcher also learns of a crash.
-A watcher is told of the tokens already present when it is declared (history).
+A watcher is told of the tokens already present when it is declared (history). Tokens on one key
+from several sessions count as one: the key appears with the first and goes with the last.
 """
 
 from __future__ import annotations
