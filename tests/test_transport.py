@@ -23,6 +23,7 @@ from app.commands.session_options import add_session_arguments, keys_from_args, 
 from app.transport.codec import Reject, decode_joints, encode_joints
 from app.transport.keys import KeyExprError, Keys
 from app.transport.mailbox import INTERNAL, Mailbox
+from app.transport.presence import declare_presence, watch_presence
 from app.transport.query import ask, ask_later, serve_queryable
 from app.transport.session import (
     BOUNDS,
@@ -30,6 +31,7 @@ from app.transport.session import (
     DEFAULT_ENDPOINT,
     GLOVE,
     MAX_MESSAGE_BYTES,
+    Session,
     SessionConfig,
     TransportError,
     declare_publisher,
@@ -53,8 +55,53 @@ def test_keys_follow_spec_9() -> None:
     assert k.robot_state == "handmap/right/robot/state"
     assert k.mapper_metrics == "handmap/right/mapper/metrics"
     assert k.mapper_config == "handmap/right/mapper/config"
+    assert k.mapper_ready == "handmap/right/mapper/ready"
     assert k.everything == "handmap/right/**"
     assert Keys("lab1/handmap", "left").robot_command == "lab1/handmap/left/robot/command"
+
+
+def test_presence_is_seen_already_there_and_goes_with_its_last_holder_or_session() -> None:
+    key, port = Keys("presence_test").mapper_ready, free_port()
+    with session(SessionConfig(listen=(endpoint(port),))) as here:
+        first: list[bool] = []
+        later: list[bool] = []
+        there = open_session(SessionConfig(connect=(endpoint(port),)))
+        elsewhere = open_session(SessionConfig(connect=(endpoint(port),)))
+
+        def passed(sender: Session, name: str) -> None:
+            """Wait until a token `sender` declares now is seen here: what it sent before has arrived."""
+            seen: list[bool] = []
+            marker = declare_presence(sender, f"{key}/{name}")
+            watch = watch_presence(here, f"{key}/{name}", seen.append)
+            assert wait_until(lambda: seen == [True], timeout=deadline_s(10)), name
+            marker.undeclare()
+            watch.undeclare()
+
+        try:
+            watches = [watch_presence(here, key, first.append)]
+            token = declare_presence(there, key)
+            assert wait_until(lambda: first == [True], timeout=deadline_s(10)), first
+            watches.append(watch_presence(here, key, later.append))  # declared after: told by history
+            assert wait_until(lambda: later == [True], timeout=deadline_s(10)), later
+            token.undeclare()
+            assert wait_until(lambda: first == later == [True, False], timeout=deadline_s(10)), (first, later)
+            token = declare_presence(there, key)  # held: a token that is dropped is withdrawn
+            assert wait_until(lambda: first == [True, False, True], timeout=deadline_s(10)), first
+            second = declare_presence(elsewhere, key)  # a second holder: the key stays until both are gone
+            passed(elsewhere, "after-second")  # what elsewhere sent before has arrived here
+            token.undeclare()
+            passed(there, "after-undeclare")  # so would a DELETE for the token there
+            assert first == [True, False, True], first
+            second.undeclare()
+            assert wait_until(lambda: first == [True, False, True, False], timeout=deadline_s(10)), first
+            token = declare_presence(there, key)
+            assert wait_until(lambda: first == [True, False, True, False, True], timeout=deadline_s(10)), first
+        finally:
+            elsewhere.close()
+            there.close()  # the token goes with its session
+        assert wait_until(lambda: first[-1:] == [False] and len(first) == 6, timeout=deadline_s(10)), first
+        for watch in watches:
+            watch.undeclare()
 
 
 @pytest.mark.parametrize(
