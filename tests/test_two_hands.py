@@ -120,7 +120,10 @@ def test_the_page_shows_two_hand_pairs_and_two_sets_of_plots_and_commands_flow_o
     for part in parts:
         assert pump(page.page, lambda part=part: any(n.startswith(part) for n in page.mesh_names())), part
     assert not any(n.startswith(("/human/", "/robot/")) for n in page.mesh_names())  # no pair outside a side
-    # the plots: one tab per hand, each with its own plots
+    # both pairs get the width: the plots panel starts minimized to its tabs at the left edge
+    view = page.page.locator("canvas").first.bounding_box()
+    assert view is not None and view["width"] >= 0.5 * 1300, view  # (docked open, the plots left 0.4 of it)
+    # the plots: one tab per hand (a click opens the panel), each with its own plots
     for side in SIDES:
         page.page.get_by_role("tab", name=f"Plots: {side} hand").click()
         assert pump(page.page, lambda: page.page.get_by_text("Generalized Distance D vs D(k=1)").count() >= 1)

@@ -160,6 +160,8 @@ class Dashboard:
                     hand.build_plots()
             panel.dock_left()
             panel.set_width(430)
+            if two:  # both pairs need the width: the plots start as tabs at the left edge, a click opens them
+                panel.minimize()
             for hand in self.hands:
                 hand.build_status()
             server.gui.main_panel.dock_right()

@@ -391,7 +391,8 @@ def stage(server: viser.ViserServer, theme: Theme, n_pairs: int = 1) -> None:
     )
     back = 1.0 + 1.35 * span  # the camera steps back to fit both pairs
     server.initial_camera.position = (0.18, -0.60 * back, 0.30 * back)
-    server.initial_camera.look_at = (0.13, 0.0, 0.12)
+    look_x = 0.13 if n_pairs == 1 else 0.20  # [m] two pairs: the middle of both, normalized views included
+    server.initial_camera.look_at = (look_x, 0.0, 0.12)
 
 
 class HandScene:
