@@ -23,13 +23,15 @@ import pytest
 
 APP = Path(__file__).resolve().parent.parent / "app"
 
-BASE = {"errors", "joints", "paths", "validate"}  # the shared vocabulary: errors, joint names, paths, checks
+BASE = {"errors", "joints", "paths", "validate", "schema"}  # the shared vocabulary: errors, joint names, paths,
+# checks of configuration values and of file schemas
 # fmt: off
 LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of them comes earlier in the table
     "errors": set(),
     "paths": set(),
     "joints": {"errors"},
     "validate": {"errors"},
+    "schema": set(),  # file schemas (msgspec) decoded with our wording
     "realtime": set(),  # SCHED_FIFO for a loop thread
     "trajectory": {"errors", "joints"},  # trajectory CSV files
     "child": {"errors", "paths"},  # a child process of this interpreter

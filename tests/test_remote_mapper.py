@@ -13,14 +13,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
+import re
 import signal
 import subprocess
 import sys
 import textwrap
 import threading
+import time
+from dataclasses import MISSING
+from pathlib import Path
 
 import msgspec
 import numpy as np
@@ -35,13 +40,17 @@ from zenoh_util import REPO, endpoint, free_port, session
 from app.errors import ConfigError
 from app.hands.model import HandModel
 from app.joints import JOINT_NAMES
-from app.mapping.mapper import MapperConfig
+from app.mapping.limits import MotionLimits
+from app.mapping.mapper import MapperConfig, fit_config
 from app.mapping.node import MapperNode, MapperNodeConfig
+from app.mapping.node_document import NodeDocument, decode_document
 from app.mapping.normalization import bounds_on_disk
-from app.mapping.process import MapperProcess, child_session_arguments
+from app.mapping.process import MapperProcess, child_session
 from app.mapping.remote import RemoteMapper, decode_observed
 from app.realtime import raise_thread_priority
+from app.ros2.participant import RosConfig
 from app.transport.codec import DecodeError, EncodeError, encode_json
+from app.transport.keys import Keys
 from app.transport.metrics import PHASES, MetricsCycle, decode_metrics, encode_metrics, status_of
 from app.transport.session import COMMAND, SessionConfig, put
 
@@ -296,7 +305,9 @@ def test_the_mapper_process_is_restarted_with_the_newest_configuration(human: Ha
             remote.update_config({"lo": 0.7})
             first = process.status().pid
             assert first is not None
+            assert remote.ready
             os.kill(first, signal.SIGKILL)
+            assert wait_until(lambda: not remote.ready, timeout=10), "the killed mapper's ready token stayed"
             assert wait_until(lambda: process.status().restarts == 1 and process.status().running, timeout=10)
             assert process.status().pid != first and process.status().last_exit == -signal.SIGKILL
             assert remote.wait_ready(60), "the restarted mapper process did not answer"
@@ -326,7 +337,9 @@ def test_a_mapper_process_killed_while_disengaged_comes_back_disengaged(human: H
             remote.set_engaged(False)
             first = process.status().pid
             assert first is not None
+            assert remote.ready
             os.kill(first, signal.SIGKILL)
+            assert wait_until(lambda: not remote.ready, timeout=10), "the killed mapper's ready token stayed"
             assert wait_until(lambda: process.status().restarts == 1 and process.status().running, timeout=10)
             n_commands = rec.count(KEYS.robot_command)
             restarted = process.status().pid
@@ -387,14 +400,57 @@ def test_a_killed_parent_takes_its_mapper_process_with_it(tmp_path) -> None:
             proc.kill()
 
 
-def test_child_session_arguments_join_the_parent() -> None:
-    peer = SessionConfig(listen=("tcp/0.0.0.0:7447",), connect=("tcp/10.0.0.2:7447",))
-    assert child_session_arguments(peer) == [
-        "--mode", "peer", "--connect", "tcp/127.0.0.1:7447", "--connect", "tcp/10.0.0.2:7447",
-        "--listen", "tcp/127.0.0.1:0",
-    ]  # fmt: skip
+def test_every_node_setting_reaches_the_mapper_child(capfd: pytest.CaptureFixture[str]) -> None:
+    """A non-default value of every MapperNodeConfig field arrives in the running child: the child logs the
+    document it decoded, and acts on it (its keys, its metrics period, still engaged with no glove)."""
+    keys = Keys("lab/rt", "left")
+    node = MapperNodeConfig(
+        human="human_default_left",
+        robot=str(REPO / "hand_models" / "seed_robot" / "hand.toml"),  # a right robot, by path
+        keys=keys,
+        allow_mirror=True,  # needed: a left glove drives a right robot
+        stale_after_s=0.4,
+        limits=MotionLimits(max_velocity=2.5, max_acceleration=40.0, max_step_s=0.02),
+        engaged=True,
+        disengage_after_s=None,  # never: the default (3 s) would disengage without a glove
+        status_period_s=0.35,
+        realtime_priority=0,
+        ros2=RosConfig(domain_id=3, namespace="/lab", glove_topic="{hand}/glove"),
+    )
+    assert all(getattr(node, f.name) != f.default for f in dataclasses.fields(node) if f.default is not MISSING)
+    assert node.keys != Keys() and node.limits != MotionLimits()  # the fields with a default factory
+    mapper_config = MapperConfig(lo=(0.6,), eps=0.02)
+    parent = SessionConfig(listen=(endpoint(free_port()),))
+    with session(parent) as hub, recording(hub, keys.mapper_metrics) as rec:
+        remote = RemoteMapper(hub, keys, "human_default_left", node.robot, mapper_config).start()
+        process = MapperProcess(node, lambda: mapper_config, parent).start()
+        try:
+            assert remote.wait_ready(deadline_s(120)), "the mapper process did not say it is ready"
+            assert remote.mapper_config == fit_config(mapper_config, remote.own_target)
+            n, t_ready = rec.count(keys.mapper_metrics), time.time()
+            beyond = t_ready + MapperNodeConfig().disengage_after_s + 0.5  # type: ignore[operator]
+            assert wait_until(lambda: rec.objects(keys.mapper_metrics)[-1]["stamp"] > beyond, deadline_s(20))
+            stamps = [m["stamp"] for m in rec.objects(keys.mapper_metrics, n)]
+            assert len(stamps) >= 5 and np.median(np.diff(stamps)) > 0.3, np.diff(stamps)  # status_period_s
+            assert rec.objects(keys.mapper_metrics)[-1]["engaged"] is True
+        finally:
+            process.stop()
+            remote.stop()
+    logged = re.search(r"mapper: node configuration (\{.*\})$", capfd.readouterr().err, re.MULTILINE)
+    assert logged, "the child did not log its configuration"
+    sent = NodeDocument(node, mapper_config, child_session(parent))
+    assert decode_document(logged[1], "the child's log") == sent
+
+
+def test_the_child_session_joins_the_parent() -> None:
+    peer = SessionConfig(listen=("tcp/0.0.0.0:7447",), connect=("tcp/10.0.0.2:7447",), multicast_scouting=True)
+    assert child_session(peer) == SessionConfig(
+        mode="peer", connect=("tcp/127.0.0.1:7447", "tcp/10.0.0.2:7447"), listen=("tcp/127.0.0.1:0",),
+        multicast_scouting=True,
+    )  # fmt: skip
     client = SessionConfig(mode="client", connect=("tcp/router:7447",))
-    assert child_session_arguments(client) == ["--mode", "client", "--connect", "tcp/router:7447"]
+    assert child_session(client) == SessionConfig(mode="client", connect=("tcp/router:7447",))
+    assert child_session(SessionConfig(zenoh_config=Path("z.json5"))) == SessionConfig(zenoh_config=Path("z.json5"))
 
 
 # ---------------------------------------------------------------------------------- real-time priority
