@@ -21,7 +21,7 @@ def human() -> HandModel:
 
 @pytest.fixture(scope="session")
 def robot() -> HandModel:
-    return load_hand("seed_robot")
+    return load_hand("fps_hand")
 
 
 @pytest.fixture(scope="session")

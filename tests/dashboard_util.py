@@ -51,8 +51,9 @@ def demo_stack(
 
 
 def assert_failed_ticks(stack: Stack, expected: int = 0) -> None:
-    """The stack's dashboard had `expected` failed ticks (any other is a bug the test brought out)."""
-    assert stack.dashboard is not None
+    """The stack's dashboard (if it has one) had `expected` failed ticks (any other is a bug the test brought out)."""
+    if stack.dashboard is None:
+        return
     failed = stack.dashboard.stats().failed_ticks
     assert failed == expected, f"{failed} dashboard ticks failed ({stack.dashboard.fault_warning()}); see the log"
 

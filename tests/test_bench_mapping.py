@@ -16,7 +16,7 @@ OPTIMIZERS = ("golden", "levenberg", "fixed")
 
 
 def test_interleaved_mappers_give_what_each_gives_alone() -> None:
-    human, robot = load_hand("human_default"), load_hand("seed_robot")
+    human, robot = load_hand("human_default"), load_hand("fps_hand")
     theta = demo_motion(human)[::7]  # 84 frames of every demo motion
     cycles = len(theta) + 10  # wraps around: the results are of the first len(theta) cycles
     mappers = {name: Mapper(human, robot, MapperConfig(optimizer=name)) for name in OPTIMIZERS}

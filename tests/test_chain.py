@@ -22,7 +22,7 @@ from app.hands.kinematics import feature_points
 from app.hands.model import load_hand
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile, parse_profile
 
-PROFILES = ("seed_robot", "shadow_hand", "allegro_hand")
+PROFILES = ("fps_hand", "shadow_hand", "allegro_hand")
 MUJOCO_URDF = '<mujoco><compiler balanceinertia="true" fusestatic="false" discardvisual="true"/></mujoco>'
 N_SAMPLES = 50
 
@@ -95,17 +95,17 @@ def test_chain_points_agree_with_mujoco(name: str, tmp_path: Path, monkeypatch: 
         np.testing.assert_allclose(points[n], expected_points(profile, links), rtol=0, atol=1e-9)
 
 
-def test_seed_robot_chains_equal_the_closed_form_dh_kinematics() -> None:
-    hand = load_hand("seed_robot")
-    theta = random_commands(load_profile("seed_robot"), 200, seed=3)
+def test_fps_hand_chains_equal_the_closed_form_dh_kinematics() -> None:
+    hand = load_hand("fps_hand")
+    theta = random_commands(load_profile("fps_hand"), 200, seed=3)
     np.testing.assert_allclose(
-        chain_feature_points(load_profile("seed_robot"), theta), feature_points(hand, theta), rtol=0, atol=1e-12
+        chain_feature_points(load_profile("fps_hand"), theta), feature_points(hand, theta), rtol=0, atol=1e-12
     )
 
 
 def with_mimic(tmp_path: Path, multiplier: float = 0.8, offset: float = 0.1) -> RobotProfile:
-    """seed_robot with index_dip following index_pip (multiplier, offset [rad]) through a URDF <mimic>."""
-    source = load_profile("seed_robot")
+    """fps_hand with index_dip following index_pip (multiplier, offset [rad]) through a URDF <mimic>."""
+    source = load_profile("fps_hand")
     robot = ET.parse(source.tree.path).getroot()
     dip = next(el for el in robot.findall("joint") if el.get("name") == "index_dip")
     ET.SubElement(dip, "mimic", joint="index_pip", multiplier=str(multiplier), offset=str(offset))
@@ -144,7 +144,7 @@ def test_mimic_joints_follow_their_leader_in_kernel_yourdfpy_and_mujoco(tmp_path
 
 
 def test_packed_rows_and_shape_checks() -> None:
-    profile = load_profile("seed_robot")
+    profile = load_profile("fps_hand")
     packed = pack_chains(profile)
     assert packed.rows.shape == (5, 16 + 18 * 5) and packed.n_command == 20 and packed.present.all()
     assert chain_feature_points(packed, np.zeros((2, 3, 20))).shape == (2, 3, 26, 3)

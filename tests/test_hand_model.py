@@ -9,11 +9,11 @@ import pytest
 from app.errors import ModelError
 from app.hands.model import MODELS_DIR, available_models, load_hand
 
-SOURCE = (MODELS_DIR / "seed_robot" / "hand.toml").read_text()
+SOURCE = (MODELS_DIR / "fps_hand" / "hand.toml").read_text()
 
 
 def test_default_models_load_with_their_documented_ranges(human, robot):
-    assert {"human_default", "seed_robot"} <= set(available_models())
+    assert {"human_default", "fps_hand"} <= set(available_models())
     assert human.kind == "human" and robot.kind == "robot"
     np.testing.assert_allclose(np.degrees(human.limits[4:8]), [[-30, 30], [-90, 20], [-100, 0], [-70, 30]])
     np.testing.assert_allclose(np.degrees(robot.limits[4:8]), [[-20, 20], [-90, 90], [-36, 31], [-90, 90]])
@@ -84,7 +84,7 @@ def _drop_finger(text: str, name: str) -> str:
         (lambda s: _head(s) + "[finger]\nindex = 3\n", "finger", "got one [finger] table"),
         (lambda s: s.replace("[[finger]]", '[[finger]]\nname = "thumb"\n[[fingerz]]', 1), "fingerz", "unknown key"),
         (lambda s: _head(s) + "[fingers]\nindex = 3\n", "fingers", "unknown key"),
-        (lambda s: s.replace('name = "seed_robot"', "name = 3", 1), "name", "expected a string, got the integer 3"),
+        (lambda s: s.replace('name = "fps_hand"', "name = 3", 1), "name", "expected a string, got the integer 3"),
         (lambda s: s.replace("a1_mm = 8.0", "a1_mm = true", 1), "finger.index.a1_mm", "got the boolean True"),
         (lambda s: s.replace("[-36.0, 31.0]", "[-36.0, nan]", 1), "finger.thumb.limits_deg", "values must be finite"),
     ],
@@ -99,5 +99,17 @@ def test_bad_model_file_names_file_and_key(tmp_path, edit, key, message):
 
 
 def test_unknown_model_name_lists_the_available_ones():
-    with pytest.raises(ModelError, match=r"available: .*seed_robot"):
+    with pytest.raises(ModelError, match=r"available: .*fps_hand"):
         load_hand("allegro_hand")
+
+
+def test_the_paper_s_hand_also_loads_by_its_old_name():
+    """fps_hand (the Feature Points Set paper's 20-DOF hand) was called seed_robot: command lines and files that
+    name it so still work, as the same model."""
+    from app.hands.profile import load_robot
+
+    for old, new in (("seed_robot", "fps_hand"), ("seed_robot_left", "fps_hand_left")):
+        for model in (load_hand(old), load_robot(old)):
+            assert isinstance(model, type(load_hand(new))) and model.name == new
+            np.testing.assert_array_equal(model.limits, load_hand(new).limits)
+    assert "seed_robot" not in available_models()  # listed by today's name only

@@ -113,10 +113,10 @@ def test_every_shipped_profile_passes_the_check(name: str, capsys: pytest.Captur
     assert out.count(": ok: tip") == 4 + (name == "shadow_hand") and out.endswith("check: passed\n")
 
 
-def test_the_seed_robot_urdf_imports_with_its_thumb_flexing_the_human_way(tmp_path: Path) -> None:
+def test_the_fps_hand_urdf_imports_with_its_thumb_flexing_the_human_way(tmp_path: Path) -> None:
     """The paper's hand as a URDF: symmetric thumb ranges, flexion negative as the human's; the thumb's
     flexion sign comes from the tip moving towards the palm, not from the range side."""
-    result = import_urdf(MODELS_DIR / "seed_robot" / "seed_robot.urdf", name="imported")
+    result = import_urdf(MODELS_DIR / "fps_hand" / "fps_hand.urdf", name="imported")
     sources = {d.joint: d.source for d in result.decisions}
     assert sources["thumb_pip"] == {"thumb_pip": 1.0} and sources["thumb_dip"] == {"thumb_dip": 1.0}
     assert not result.guesses

@@ -34,7 +34,7 @@ from app.transport.session import SessionConfig
 from tests.conftest import random_postures
 from tests.test_importer import assignment
 
-TWINS = [("human_default", "human_default_left"), ("seed_robot", "seed_robot_left")]
+TWINS = [("human_default", "human_default_left"), ("fps_hand", "fps_hand_left")]
 FLIP_Z = np.diag([1.0, 1.0, -1.0])
 LEFT = Keys(hand="left")
 STARTUP_S = COLD_START_S  # for a process to come up, cold caches included (scaled by deadlines.py)
@@ -151,10 +151,10 @@ def test_left_inertials_mirror_the_right_ones(twins):
 
 @pytest.fixture(scope="module")
 def pairs() -> tuple[tuple[HandModel, HandModel], tuple[HandModel, HandModel]]:
-    """((human_default, seed_robot), (human_default_left, seed_robot_left))."""
-    return (load_hand("human_default"), load_hand("seed_robot")), (
+    """((human_default, fps_hand), (human_default_left, fps_hand_left))."""
+    return (load_hand("human_default"), load_hand("fps_hand")), (
         load_hand("human_default_left"),
-        load_hand("seed_robot_left"),
+        load_hand("fps_hand_left"),
     )
 
 
@@ -184,13 +184,11 @@ def test_a_left_pair_maps_the_demo_motions_as_the_right_pair(pairs, optimizer):
 
 
 def test_the_left_urdf_as_a_robot_profile_gives_the_same_distance(pairs, tmp_path):
-    """seed_robot's profile over the generated left URDF (side left): the generic chain kinematics on the
+    """fps_hand's profile over the generated left URDF (side left): the generic chain kinematics on the
     mirrored URDF give the D of the D-H left pair, which is the right pair's."""
     (human_r, robot_r), (human_l, _) = pairs
-    text = (MODELS_DIR / "seed_robot" / PROFILE_FILE).read_text()
-    text = text.replace(
-        'urdf = "seed_robot.urdf"', f'urdf = "{MODELS_DIR / "seed_robot_left" / "seed_robot_left.urdf"}"'
-    )
+    text = (MODELS_DIR / "fps_hand" / PROFILE_FILE).read_text()
+    text = text.replace('urdf = "fps_hand.urdf"', f'urdf = "{MODELS_DIR / "fps_hand_left" / "fps_hand_left.urdf"}"')
     text = text.replace('side = "right"', 'side = "left"')
     (tmp_path / PROFILE_FILE).write_text(text)
     profile = load_profile(tmp_path / PROFILE_FILE)
@@ -226,19 +224,19 @@ def test_the_importer_reads_the_left_urdf_as_the_mirror_of_the_right_one(tmp_pat
     """`handmap robots import` on the generated left URDF: side left, the same chains, points, human
     joints and signs as on the right URDF (the signs are judged against the human hand of its side)."""
     imported = {}
-    for name in ("seed_robot", "seed_robot_left"):
+    for name in ("fps_hand", "fps_hand_left"):
         result = import_urdf(MODELS_DIR / name / f"{name}.urdf", name=f"imported_{name}")
         (tmp_path / name).mkdir()
         (tmp_path / name / PROFILE_FILE).write_text(result.toml(tmp_path / name))
         imported[name] = assignment(load_profile(tmp_path / name / PROFILE_FILE), {})
-    right, left = imported["seed_robot"], imported["seed_robot_left"]
+    right, left = imported["fps_hand"], imported["fps_hand_left"]
     assert (right.pop("side"), left.pop("side")) == ("right", "left")
     assert left == right
     assert right["joints"]["index_abd"] == ("index_abd", 1.0)  # judged by the right human hand
 
 
 def test_mirroring_pairs_a_glove_with_a_robot_of_the_other_side():
-    human, robot = mapping_pair("left", "human_default_left", "seed_robot", allow_mirror=True)
+    human, robot = mapping_pair("left", "human_default_left", "fps_hand", allow_mirror=True)
     assert (human.side, robot.side) == ("right", "right")
     theta = random_postures(robot, 8, seed=14)
     np.testing.assert_array_equal(feature_points(human, theta), feature_points(load_hand("human_default"), theta))
@@ -256,12 +254,12 @@ def _csv(path: Path) -> Path:
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [
-        (["mapper", "--hand", "left", "--robot", "seed_robot"], "use --robot seed_robot_left (its mirror image)"),
-        (["mapper", "--robot", "seed_robot_left"], "use --robot seed_robot (its mirror image), or --allow-mirror"),
+        (["mapper", "--hand", "left", "--robot", "fps_hand"], "use --robot fps_hand_left (its mirror image)"),
+        (["mapper", "--robot", "fps_hand_left"], "use --robot fps_hand (its mirror image), or --allow-mirror"),
         (["mapper", "--hand", "left", "--human", "human_default"], "use --human human_default_left"),
-        (["robot", "--hand", "left", "--robot", "seed_robot"], "use --robot seed_robot_left"),
+        (["robot", "--hand", "left", "--robot", "fps_hand"], "use --robot fps_hand_left"),
         (["glove", "--hand", "left", "--human", "human_default"], "use --human human_default_left"),
-        (["serve", "--hand", "left", "--robot", "shadow_hand"], "left robot model (seed_robot_left;"),
+        (["serve", "--hand", "left", "--robot", "shadow_hand"], "left robot model (fps_hand_left;"),
     ],
 )
 def test_a_glove_and_a_robot_of_different_sides_are_refused(argv, expected, capsys):
@@ -279,9 +277,9 @@ def test_map_refuses_a_left_recording_on_a_right_robot_unless_mirroring_is_allow
     out = {name: tmp_path / f"{name}.csv" for name in ("right", "left", "mirror")}
     assert main(["map", str(csv), "-o", str(out["right"])]) == 0
     assert main(["map", str(csv), "-o", str(out["left"]), "--hand", "left"]) == 0  # the left pair
-    assert main(["map", str(csv), "-o", str(out["mirror"]), "--hand", "left", "--robot", "seed_robot"]) == 2
-    assert "use --robot seed_robot_left (its mirror image), or --allow-mirror" in capsys.readouterr().err
-    args = ["map", str(csv), "-o", str(out["mirror"]), "--hand", "left", "--robot", "seed_robot", "--allow-mirror"]
+    assert main(["map", str(csv), "-o", str(out["mirror"]), "--hand", "left", "--robot", "fps_hand"]) == 2
+    assert "use --robot fps_hand_left (its mirror image), or --allow-mirror" in capsys.readouterr().err
+    args = ["map", str(csv), "-o", str(out["mirror"]), "--hand", "left", "--robot", "fps_hand", "--allow-mirror"]
     assert main(args) == 0
     assert len(read_trajectory(out["right"])[0]) == 50
     for name in ("left", "mirror"):  # the same robot angles and D, column for column
@@ -308,8 +306,8 @@ def test_a_left_glove_drives_the_left_robot_through_the_left_keys(tmp_path):
         )
         robot = start("robot", "robot", *at_mapper)
         assert wait_until(lambda: rec.count(LEFT.robot_state) > 10, timeout=STARTUP_S), mapper.log() + robot.log()
-        assert mapper.wait_log(r"mapper: human_default_left -> seed_robot_left on handmap/left", deadline_s(STARTUP_S))
-        assert "robot: simulating seed_robot_left, commands on handmap/left/robot/command" in robot.log()
+        assert mapper.wait_log(r"mapper: human_default_left -> fps_hand_left on handmap/left", deadline_s(STARTUP_S))
+        assert "robot: simulating fps_hand_left, commands on handmap/left/robot/command" in robot.log()
         glove = start("glove", "glove", *at_mapper, "--rate", "100", "--duration", "2")
         assert glove.wait(2 + deadline_s(STARTUP_S)) == 0, glove.log()
         assert "handmap/left/glove/joints" in glove.log()
@@ -329,7 +327,7 @@ def test_a_left_glove_drives_the_left_robot_through_the_left_keys(tmp_path):
 
 def _check_cycles(rec: Recorder) -> None:
     """Each mapped cycle equals the right pair's mapping of its human angles (warm start off)."""
-    right = Mapper(load_hand("human_default"), load_hand("seed_robot"), MapperConfig(warm_start=False))
+    right = Mapper(load_hand("human_default"), load_hand("fps_hand"), MapperConfig(warm_start=False))
     cycles = [m for m in rec.objects(LEFT.mapper_metrics) if "seq" in m]
     assert len(cycles) > 20
     for m in cycles:

@@ -148,7 +148,7 @@ def test_columns_in_any_order_and_extra_columns(tmp_path, human):
 def test_unknown_model_error_names_the_options(tmp_path, trajectory_csv):
     path, _ = trajectory_csv
     run = handmap("map", str(path), "-o", str(tmp_path / "o.csv"), "--robot", "allegro")
-    models = "D-H models: human_default, human_default_left, seed_robot, seed_robot_left"
+    models = "D-H models: fps_hand, fps_hand_left, human_default, human_default_left"
     assert run.returncode == 2 and f"{models}; robot profiles: allegro_hand" in run.stderr
 
 

@@ -225,13 +225,13 @@ def test_config_dict_round_trip_and_unknown_keys():
 
 def test_each_optimizer_runs_its_one_kernel_compiled_ahead(human, robot):
     """A start compiles the configured optimizer's kernel (compile_kernel) for MAP_FRAMES_SIGNATURE: online
-    and batch, on the D-H robot and on a robot profile (seed_robot's, whose URDF ships), every optimizer
+    and batch, on the D-H robot and on a robot profile (fps_hand's, whose URDF ships), every optimizer
     runs that one specialization of its kernel; and the two grid sizes share one grid_search (a literal
     grid size compiled it twice)."""
     theta = random_postures(human, 3, seed=3)
     for optimizer in OPTIMIZERS:
         kernels.compile_kernel(kernels.METHODS[optimizer])
-        for target in (robot, load_profile("seed_robot")):
+        for target in (robot, load_profile("fps_hand")):
             mapper = Mapper(human, target, MapperConfig(optimizer=optimizer))
             mapper.step(theta[0])
             mapper.map_trajectory(theta)

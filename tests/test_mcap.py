@@ -175,7 +175,7 @@ def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(demo_recordin
         assert qos.startswith("- history: keep_last\n")
         for _, _, message, state in rows:
             m = sent[message.sequence]
-            assert tuple(state.name) == JOINT_NAMES  # seed_robot: the canonical 20 on robot/* too
+            assert tuple(state.name) == JOINT_NAMES  # fps_hand: the canonical 20 on robot/* too
             np.testing.assert_array_equal(state.position, m.position)
             assert state.header.stamp.sec * 10**9 + state.header.stamp.nanosec == round(m.stamp * 1e9)
             assert message.publish_time == round(m.stamp * 1e9) and message.log_time >= message.publish_time - 10**9

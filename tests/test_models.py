@@ -24,7 +24,7 @@ MODELS = available_models()
 
 
 def test_default_models_exist() -> None:
-    assert {"human_default", "seed_robot"} <= set(MODELS)
+    assert {"human_default", "fps_hand"} <= set(MODELS)
 
 
 @pytest.fixture(scope="module", params=MODELS)
@@ -164,16 +164,16 @@ def test_feature_points_agree_between_kinematics_yourdfpy_and_mujoco(hand: HandM
 
 
 def test_cli_builds_into_a_folder_and_checks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["models", "build", "--out", str(tmp_path), "seed_robot"]) == 0
+    assert main(["models", "build", "--out", str(tmp_path), "fps_hand"]) == 0
     out = capsys.readouterr().out
-    assert "seed_robot.urdf" in out and "written" in out
-    assert (tmp_path / "seed_robot" / "scene.xml").is_file()
-    assert main(["models", "build", "--check", "--out", str(tmp_path), "seed_robot"]) == 0
-    (tmp_path / "seed_robot" / "scene.xml").write_text("<mujoco/>")
-    (tmp_path / "seed_robot" / "assets" / "old.stl").write_bytes(b"")
-    assert main(["models", "build", "--check", "--out", str(tmp_path), "seed_robot"]) == 1
+    assert "fps_hand.urdf" in out and "written" in out
+    assert (tmp_path / "fps_hand" / "scene.xml").is_file()
+    assert main(["models", "build", "--check", "--out", str(tmp_path), "fps_hand"]) == 0
+    (tmp_path / "fps_hand" / "scene.xml").write_text("<mujoco/>")
+    (tmp_path / "fps_hand" / "assets" / "old.stl").write_bytes(b"")
+    assert main(["models", "build", "--check", "--out", str(tmp_path), "fps_hand"]) == 1
     assert "scene.xml" in capsys.readouterr().out
-    assert main(["models", "build", "--out", str(tmp_path), "seed_robot"]) == 0
+    assert main(["models", "build", "--out", str(tmp_path), "fps_hand"]) == 0
     out = capsys.readouterr().out
     assert "1 written" in out and "1 removed" in out
     assert main(["models", "build", "--check"]) == 0  # the committed models are up to date
@@ -182,4 +182,4 @@ def test_cli_builds_into_a_folder_and_checks(tmp_path: Path, capsys: pytest.Capt
 def test_cli_names_the_models_that_exist(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["models", "build", "--check", "no_such_hand"]) == 2
     err = capsys.readouterr().err
-    assert "no_such_hand" in err and "seed_robot" in err
+    assert "no_such_hand" in err and "fps_hand" in err

@@ -16,7 +16,7 @@ from app.hands.model import MODELS_DIR
 from app.hands.profile import PROFILE_FILE, ROBOTS_ENV, load_profile, parse_profile
 from app.joints import joint_index
 
-SEED = MODELS_DIR / "seed_robot" / PROFILE_FILE
+SEED = MODELS_DIR / "fps_hand" / PROFILE_FILE
 
 
 def seed_data() -> dict[str, Any]:
@@ -24,7 +24,7 @@ def seed_data() -> dict[str, Any]:
 
 
 def test_seed_profile_drives_each_canonical_joint_of_its_urdf() -> None:
-    profile = load_profile("seed_robot")
+    profile = load_profile("fps_hand")
     assert profile.present.all() and profile.hold == {}
     S = profile.source_matrix()
     assert S.shape == (20, 20)
@@ -107,7 +107,7 @@ def test_a_held_joint_and_a_point_between_two_links_are_accepted() -> None:
 def test_urdf_is_found_through_the_search_path(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     elsewhere = tmp_path / "robots" / "seed"
     elsewhere.mkdir(parents=True)
-    (elsewhere / "seed.urdf").write_bytes((MODELS_DIR / "seed_robot" / "seed_robot.urdf").read_bytes())
+    (elsewhere / "seed.urdf").write_bytes((MODELS_DIR / "fps_hand" / "fps_hand.urdf").read_bytes())
     data = seed_data()
     data["urdf"] = "seed/seed.urdf"
     profile_path = tmp_path / "mine" / PROFILE_FILE
@@ -120,7 +120,7 @@ def test_urdf_is_found_through_the_search_path(tmp_path: Path, monkeypatch: pyte
 def test_shared_robots_are_found_from_the_current_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     shared = tmp_path / "shared" / "robots" / "seed"  # a checkout in tmp_path/handmap beside ../shared
     shared.mkdir(parents=True)
-    (shared / "seed.urdf").write_bytes((MODELS_DIR / "seed_robot" / "seed_robot.urdf").read_bytes())
+    (shared / "seed.urdf").write_bytes((MODELS_DIR / "fps_hand" / "fps_hand.urdf").read_bytes())
     (tmp_path / "handmap").mkdir()
     monkeypatch.chdir(tmp_path / "handmap")
     monkeypatch.delenv(ROBOTS_ENV, raising=False)
@@ -130,5 +130,5 @@ def test_shared_robots_are_found_from_the_current_directory(tmp_path: Path, monk
 
 
 def test_unknown_profile_names_the_available_ones() -> None:
-    with pytest.raises(ModelError, match=r"no robot profile 'nope'.*available: .*seed_robot"):
+    with pytest.raises(ModelError, match=r"no robot profile 'nope'.*available: .*fps_hand"):
         load_profile("nope")

@@ -1,4 +1,4 @@
-"""The mapper on robot profiles: seed_robot's profile against the D-H engine, optimizers cross-checked
+"""The mapper on robot profiles: fps_hand's profile against the D-H engine, optimizers cross-checked
 against an independent numpy distance and dense grids, and every command inside the URDF limits.
 
 Shadow and Allegro are skipped (saying so) where their URDFs are not on this machine.
@@ -57,7 +57,7 @@ def test_seed_profile_gives_the_d_h_distance(human, robot, optimizer):
     theta = _motion()
     config = MapperConfig(optimizer=optimizer)
     dh = Mapper(human, robot, config).map_trajectory(theta)
-    mapper = Mapper(human, _profile("seed_robot"), config)
+    mapper = Mapper(human, _profile("fps_hand"), config)
     assert mapper.joint_names == JOINT_NAMES
     prof = mapper.map_trajectory(theta)
     np.testing.assert_allclose(prof.D, dh.D, rtol=0, atol=1e-12)
@@ -70,11 +70,11 @@ def test_seed_profile_gives_the_d_h_distance(human, robot, optimizer):
 def test_seed_profile_gives_the_d_h_distance_on_the_recorded_hand(human, robot):
     theta = recorded_motion(human, RECORDED_KEYPOINTS)[:400]
     dh = Mapper(human, robot).map_trajectory(theta)
-    prof = Mapper(human, _profile("seed_robot")).map_trajectory(theta)
+    prof = Mapper(human, _profile("fps_hand")).map_trajectory(theta)
     np.testing.assert_allclose(prof.D, dh.D, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["seed_robot", *URDF_ROBOTS])
+@pytest.mark.parametrize("name", ["fps_hand", *URDF_ROBOTS])
 def test_kernel_distance_matches_an_independent_one(human, name):
     mapper = Mapper(human, _profile(name), MapperConfig(optimizer="golden"))
     for theta_h in _motion(1.0)[::10]:
@@ -112,7 +112,7 @@ def test_operator_settings_override_a_profile_s_k_bounds_and_offsets_per_command
     with pytest.raises(ConfigError, match=rf"lo: expected one number or {n} \(one per robot command joint: WRJ2,"):
         mapper.fit(MapperConfig(lo=[0.5] * 20))
     with pytest.raises(ConfigError, match=r"offsets: expected one number or 20 .*thumb_abd.*, got 21"):
-        Mapper(human, load_hand("seed_robot")).fit(MapperConfig(offsets=[0.0] * 21))
+        Mapper(human, load_hand("fps_hand")).fit(MapperConfig(offsets=[0.0] * 21))
 
 
 @pytest.mark.parametrize("name", URDF_ROBOTS)

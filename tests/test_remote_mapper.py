@@ -206,7 +206,7 @@ def test_robot_vectors_decode_for_the_robot_the_mapper_drives() -> None:
     message = {**VALID, "robot_joints": list(robot), "k": [1.0] * 16, "theta_r": [0.1] * 16, "theta_mapped": [0.1] * 16}
     cycle = decode_metrics(encode_json(message), robot)
     assert isinstance(cycle, MetricsCycle) and len(cycle.theta_r) == 16 and len(cycle.theta_h) == 20
-    with pytest.raises(DecodeError, match="robot_joints must be thumb_abd"):  # a seed_robot view of a 16-joint mapper
+    with pytest.raises(DecodeError, match="robot_joints must be thumb_abd"):  # a fps_hand view of a 16-joint mapper
         decode_metrics(encode_json(message))
     with pytest.raises(DecodeError, match="k must be a list of 16 numbers"):
         decode_metrics(encode_json({**message, "k": [1.0] * 20}), robot)
@@ -406,7 +406,7 @@ def test_every_node_setting_reaches_the_mapper_child(capfd: pytest.CaptureFixtur
     keys = Keys("lab/rt", "left")
     node = MapperNodeConfig(
         human="human_default_left",
-        robot=str(REPO / "hand_models" / "seed_robot" / "hand.toml"),  # a right robot, by path
+        robot=str(REPO / "hand_models" / "fps_hand" / "hand.toml"),  # a right robot, by path
         keys=keys,
         allow_mirror=True,  # needed: a left glove drives a right robot
         stale_after_s=0.4,

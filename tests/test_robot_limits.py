@@ -26,8 +26,8 @@ EPS = 1e-12  # [rad]: rounding of the setpoint's steps
 
 
 def _hand(max_velocity: float | None) -> SimulatedHand:
-    """The seed robot without scene objects (nothing to bump into)."""
-    return SimulatedHand(MODELS_DIR / "seed_robot" / "seed_robot.xml", max_velocity)
+    """The paper's robot hand (fps_hand) without scene objects (nothing to bump into)."""
+    return SimulatedHand(MODELS_DIR / "fps_hand" / "fps_hand.xml", max_velocity)
 
 
 def _setpoints(hand: SimulatedHand, steps: int) -> np.ndarray:
@@ -158,4 +158,4 @@ def test_a_bad_limit_is_refused_naming_what_works() -> None:
     with pytest.raises(ConfigError, match="max_velocity: a positive number of rad/s or None"):
         RobotNodeConfig(max_velocity=robot_velocity(-1.0))
     with pytest.raises(ConfigError, match="max_velocity: a positive number of rad/s or None"):
-        SimulatedHand("seed_robot", -1.0)
+        SimulatedHand("fps_hand", -1.0)

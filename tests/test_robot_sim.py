@@ -52,9 +52,9 @@ def _beyond_limits(hand: SimulatedHand, positions: np.ndarray) -> float:
 
 def test_interface_of_the_default_hand() -> None:
     hand = SimulatedHand()
-    assert hand.path == MODELS_DIR / "seed_robot" / "scene.xml"
+    assert hand.path == MODELS_DIR / "fps_hand" / "scene.xml"
     assert hand.joint_names == JOINT_NAMES
-    np.testing.assert_array_equal(hand.limits, load_hand("seed_robot").limits)
+    np.testing.assert_array_equal(hand.limits, load_hand("fps_hand").limits)
     assert hand.limits.shape == (20, 2) and hand.timestep == TIMESTEP
     assert hand.time == 0.0 and hand.clipped_targets == 0 and hand.rejected_targets == 0
     state = hand.state()
@@ -68,13 +68,13 @@ def test_interface_of_the_default_hand() -> None:
 
 
 def test_unknown_model_names_what_exists() -> None:
-    with pytest.raises(ModelError, match="seed_robot"):
+    with pytest.raises(ModelError, match="fps_hand"):
         SimulatedHand("no_such_hand")
     with pytest.raises(ModelError):
         SimulatedHand(MODELS_DIR / "no_such_hand.xml")
 
 
-@pytest.mark.parametrize("name", ["seed_robot", "human_default"])
+@pytest.mark.parametrize("name", ["fps_hand", "human_default"])
 @pytest.mark.parametrize("fraction", [0.0, 0.3, 0.8, 1.0])
 def test_step_response_settles_fast_without_overshoot(name: str, fraction: float) -> None:
     hand = _hand_only(name)
@@ -103,7 +103,7 @@ def test_step_response_settles_fast_without_overshoot(name: str, fraction: float
     np.testing.assert_array_equal(state.tracking_error, state.target - state.position)
 
 
-@pytest.mark.parametrize("name", ["seed_robot", "human_default"])
+@pytest.mark.parametrize("name", ["fps_hand", "human_default"])
 def test_tracks_a_smooth_trajectory(name: str) -> None:
     hand = _hand_only(name)
     lo, hi = hand.limits[:, 0], hand.limits[:, 1]
@@ -134,7 +134,7 @@ def test_tracks_a_smooth_trajectory(name: str) -> None:
 
 
 def test_out_of_range_targets_are_clipped_and_counted() -> None:
-    hand = _hand_only("seed_robot")
+    hand = _hand_only("fps_hand")
     lo, hi = hand.limits[:, 0], hand.limits[:, 1]
     wild = np.where(np.arange(20) % 2 == 0, hi + 1.0, lo - 3.0)
     assert hand.set_target(wild) is True
@@ -156,7 +156,7 @@ def test_out_of_range_targets_are_clipped_and_counted() -> None:
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_non_finite_targets_are_rejected_and_the_last_good_one_holds(bad: float) -> None:
-    hand = _hand_only("seed_robot")
+    hand = _hand_only("fps_hand")
     good = np.clip(np.full(20, -0.3), hand.limits[:, 0], hand.limits[:, 1])
     assert hand.set_target(good)
     hand.advance(0.3)
@@ -172,7 +172,7 @@ def test_non_finite_targets_are_rejected_and_the_last_good_one_holds(bad: float)
 
 
 def test_subset_targets_keep_the_others_and_unknown_names_raise() -> None:
-    hand = _hand_only("seed_robot")
+    hand = _hand_only("fps_hand")
     before = hand.state().target
     assert hand.set_target({"index_pip": -0.3, "thumb_mcp": 0.2})
     after = hand.state().target
@@ -193,7 +193,7 @@ def test_scene_survives_random_wild_and_broken_targets() -> None:
     Mostly full-range bang-bang: joints reach ~60 rad/s and slam into the table and the ball, so
     MuJoCo's soft limits (time constant 2 steps) let them up to ~0.01 rad past; 0.02 is the bound.
     """
-    hand = SimulatedHand("seed_robot")
+    hand = SimulatedHand("fps_hand")
     rng = np.random.default_rng(5)
     lo, hi = hand.limits[:, 0], hand.limits[:, 1]
     positions: list[np.ndarray] = []
@@ -211,7 +211,7 @@ def test_scene_survives_random_wild_and_broken_targets() -> None:
 
 
 def test_run_realtime_is_paced_to_the_wall_clock() -> None:
-    hand = _hand_only("seed_robot")
+    hand = _hand_only("fps_hand")
     start = time.perf_counter()
     hand.run_realtime(0.2)
     wall = time.perf_counter() - start
@@ -223,7 +223,7 @@ _RENDER = """
 import sys
 import numpy as np
 from app.robot import SimError, SimulatedHand
-hand = SimulatedHand("seed_robot")
+hand = SimulatedHand("fps_hand")
 try:
     image = hand.render(96, 64)
 except SimError as e:

@@ -44,8 +44,8 @@ from app.transport.session import Session, SessionConfig, TransportError, free_t
 from tests.test_chain import _profile
 
 SIDES = ("left", "right")
-# the right robot a profile (named joints in its commands), the left one the D-H seed robot (the canonical 20)
-MODELS = {"left": ("human_default_left", "seed_robot_left"), "right": ("human_default", "allegro_hand")}
+# the right robot a profile (named joints in its commands), the left one the paper's D-H hand (the canonical 20)
+MODELS = {"left": ("human_default_left", "fps_hand_left"), "right": ("human_default", "allegro_hand")}
 
 
 def two_hands() -> tuple[HandNodes, ...]:
@@ -180,8 +180,8 @@ def parsed(*argv: str) -> argparse.Namespace:
         (["demo", "--hand", "left", "--hands", "left,right"], "give --hand for one hand or --hands for several"),
         (["demo", "--hands", "left,right", "--robot", "shadow_hand"], "--robot left=NAME --robot right=NAME"),
         (["serve", "--hands", "right,left", "--robot", "middle=x"], "SIDE=NAME with a side from left, right"),
-        (["mapper", "--hand", "right", "--robot", "left=seed_robot_left"], "no left hand runs here"),
-        (["demo", "--hands", "left,right", "--robot", "left=seed_robot"], "use --robot seed_robot_left"),
+        (["mapper", "--hand", "right", "--robot", "left=fps_hand_left"], "no left hand runs here"),
+        (["demo", "--hands", "left,right", "--robot", "left=fps_hand"], "use --robot fps_hand_left"),
         (["mapper", "--hands", "left,right", "--human", "right=human_default_left"], "use --human human_default"),
     ],
 )
@@ -197,10 +197,10 @@ def test_each_side_gets_its_defaults_or_the_model_named_for_it():
     config = stack_config_from_args(parsed("serve", "--hands", "right,left", "--robot", "right=allegro_hand"), False)
     assert [(h.keys.hand, h.mapper.human, h.mapper.robot) for h in config.hands] == [
         ("right", "human_default", "allegro_hand"),
-        ("left", "human_default_left", "seed_robot_left"),
+        ("left", "human_default_left", "fps_hand_left"),
     ]
     one = stack_config_from_args(parsed("serve", "--hand", "left"), False)  # one hand: as before --hands
-    assert (one.hands, one.keys.hand, one.mapper.robot) == ((), "left", "seed_robot_left")
+    assert (one.hands, one.keys.hand, one.mapper.robot) == ((), "left", "fps_hand_left")
     assert stack_config_from_args(parsed("serve"), False).keys.hand == "right"
 
 
@@ -211,8 +211,8 @@ def test_mirrored_gloves_play_the_same_angles_and_independent_ones_differ(motion
         config = stack_config_from_args(args, False)
         nodes = [with_demo_nodes(args, hand, None, mode == "independent") for hand in config.hands]
         assert [(n.robot.robot, n.robot.keys.hand) for n in nodes if n.robot] == [
-            ("seed_robot_left", "left"),
-            ("seed_robot", "right"),
+            ("fps_hand_left", "left"),
+            ("fps_hand", "right"),
         ]
         return {n.keys.hand: n.glove for n in nodes if n.glove is not None}
 

@@ -99,8 +99,8 @@ def test_the_installed_package_runs_from_the_venv_with_its_data_inside(installed
     assert installed.handmap == str(installed.venv / "bin" / "handmap")
     assert installed.package.is_relative_to(installed.venv), installed.package
     for name in (
-        "hand_models/seed_robot/hand.toml",
-        "hand_models/seed_robot/scene.xml",
+        "hand_models/fps_hand/hand.toml",
+        "hand_models/fps_hand/scene.xml",
         "hand_models/gloves/manus.toml",
         "web_assets/theme.toml",
     ):
@@ -121,7 +121,7 @@ def test_map_and_models_build_run_from_the_wheel_and_write_only_into_the_cache(i
     assert len((installed.work / "robot.csv").read_text().splitlines()) == 31
     built = installed.run(installed.handmap, "models", "build").stdout
     cache = installed.cache_home / "handmap"
-    for name in ("human_default", "seed_robot"):
+    for name in ("human_default", "fps_hand"):
         assert f"{name}: " in built
         assert (cache / "hand_models" / name / "scene.xml").is_file(), built
     assert list((cache / "numba").rglob("*.nbi")), "numba's compiled kernels are not in the user cache"
@@ -150,7 +150,7 @@ def test_an_imported_profile_is_found_by_name_from_the_cache(installed):
     """`handmap robots import` writes into the user cache (never into the package), and `--robot NAME` finds it."""
     before = installed.package_files()
     urdf = installed.work / "my_hand.urdf"
-    urdf.write_text((installed.package / "hand_models" / "seed_robot" / "seed_robot.urdf").read_text())
+    urdf.write_text((installed.package / "hand_models" / "fps_hand" / "fps_hand.urdf").read_text())
     imported = installed.run(installed.handmap, "robots", "import", str(urdf)).stdout
     profile = installed.cache_home / "handmap" / "hand_models" / "my_hand" / "profile.toml"
     assert f"wrote {profile}; drive it with --robot my_hand" in imported and "check: passed" in imported
@@ -163,7 +163,7 @@ def test_an_imported_profile_is_found_by_name_from_the_cache(installed):
     typo = subprocess.run(argv, cwd=installed.work, env=installed.env, capture_output=True, text=True, timeout=COLD_S)
     looked = f"looked for hand.toml and profile.toml in {installed.package / 'hand_models' / 'my_hnd'} and "
     assert typo.returncode == 2 and looked + str(profile.parent.parent / "my_hnd") in typo.stderr, typo.stderr
-    assert "robot profiles: allegro_hand, leap_hand, my_hand, seed_robot" in typo.stderr, typo.stderr
+    assert "robot profiles: allegro_hand, leap_hand, my_hand, fps_hand" in typo.stderr, typo.stderr
     assert installed.package_files() == before, "a command wrote into the installed package"
 
 

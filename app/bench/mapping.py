@@ -108,7 +108,7 @@ def mapping_benchmark(
     keypoints: Path | None = None,
     trajectory: Path | None = None,
     human: str = "human_default",
-    robot: str = "seed_robot",
+    robot: str = "fps_hand",
     cycles: int = 20000,
 ) -> dict:
     """All mapping figures as a JSON-ready dict (cycle times per optimizer, evaluations, batch rate, quality).
@@ -191,14 +191,14 @@ def robot_comparison(
     human: str = "human_default",
     cycles: int = 5000,
 ) -> dict:
-    """golden on each robot next to seed_robot in the same run: cycle median/p99, batch frames/s, D against
+    """golden on each robot next to fps_hand in the same run: cycle median/p99, batch frames/s, D against
     k = 1, and for a robot profile the time `handmap robots import` takes on its URDF (median of 3) [ms]."""
     h = load_hand(human)
     motion = BenchMotion.load(h, keypoints, trajectory)
     theta = motion.theta
     tiled = np.tile(theta, (int(np.ceil(20000 / len(theta))), 1))
     out: dict = {"human": human, "motion": motion.source, "frames": len(theta), "robots": {}}
-    for name in dict.fromkeys(("seed_robot", *robots)):
+    for name in dict.fromkeys(("fps_hand", *robots)):
         robot = load_robot(name)
         mapper = Mapper(h, robot)
         times, _ = cycle_times(mapper, theta, max(cycles, len(theta)))
@@ -228,11 +228,11 @@ def _import_ms(urdf: Path) -> float:
 
 
 def format_comparison(result: dict) -> str:
-    """Table of robot_comparison's result, each robot's times also as a ratio to seed_robot's."""
-    seed = result["robots"]["seed_robot"]
+    """Table of robot_comparison's result, each robot's times also as a ratio to fps_hand's."""
+    seed = result["robots"]["fps_hand"]
     lines = [
         f"golden on {result['frames']} frames of {result['motion']}, {result['human']} -> each robot "
-        "(ratio to seed_robot)",
+        "(ratio to fps_hand)",
         f"{'robot':14s} {'joints':>6s} {'median':>16s} {'p99':>16s} {'batch frames/s':>22s} {'D':>7s} {'D_k1':>7s} "
         f"{'reduction':>9s} {'import':>8s}",
     ]

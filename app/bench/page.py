@@ -32,7 +32,7 @@ What each mode measures (options: `handmap bench --help`; every figure: the docs
   FILE.csv`): mean D against k = 1 and against `exhaustive`, evaluations and cycle times (the
   real-time optimizers timed interleaved, frame by frame), the batch rate; and the MuJoCo robot's
   step rate with and without its velocity limit (`--sim-seconds`).
-- `--robot NAME`, `--profiles`: golden on other robots next to seed_robot, and the import time.
+- `--robot NAME`, `--profiles`: golden on other robots next to fps_hand, and the import time.
 - `--weights`: the point-weight presets: D, weighted D and fingertip distances.
 - `--latency`: glove-to-command latency through real processes on loopback, next to a raw relay,
   by stage; `--soak S`: the mapper's memory over a long 1000 Hz run.

@@ -15,7 +15,7 @@ COMMAND_PERIOD = 0.01  # [s] simulated time between new targets (a 100 Hz comman
 
 
 def sim_benchmark(
-    seconds: float = 5.0, model: str = "seed_robot", max_velocity: float = ROBOT_MAX_VELOCITY
+    seconds: float = 5.0, model: str = "fps_hand", max_velocity: float = ROBOT_MAX_VELOCITY
 ) -> dict[str, float | int | str]:
     """Step two copies of `model`'s scene as fast as possible for about `seconds` of wall time in all:
     one with the robot node's velocity limit (`max_velocity` [rad/s]), one without, in turn, command by command, so

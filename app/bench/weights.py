@@ -44,7 +44,7 @@ def weights_benchmark(
     keypoints: Path | None = None,
     trajectory: Path | None = None,
     human: str = "human_default",
-    robot: str = "seed_robot",
+    robot: str = "fps_hand",
 ) -> dict:
     """Per VARIANTS row: mean D (plain and weighted) and mean fingertip distances, as a JSON-ready dict."""
     h, r = load_hand(human), load_hand(robot)

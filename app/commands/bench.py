@@ -32,12 +32,12 @@ def register(p: argparse.ArgumentParser) -> None:
     motion.add_argument("--trajectory", type=Path, metavar="FILE.csv", help="map a trajectory CSV instead")
     p.add_argument("--cycles", type=int, default=20000, help="online cycles timed per optimizer")
     p.add_argument(
-        "--robot", metavar="NAME", help="instead: golden on this robot (a D-H model or a profile) next to seed_robot"
+        "--robot", metavar="NAME", help="instead: golden on this robot (a D-H model or a profile) next to fps_hand"
     )
     p.add_argument(
         "--profiles",
         action="store_true",
-        help="instead: golden on every robot profile found by name next to seed_robot, with each one's import time",
+        help="instead: golden on every robot profile found by name next to fps_hand, with each one's import time",
     )
     p.add_argument(
         "--weights",

@@ -37,9 +37,9 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
         "--robot",
         action="append",
         metavar="[SIDE=]NAME",
-        help="robot hand: a D-H model or a robot profile (URDF), by name (seed_robot, shadow_hand, allegro_hand) "
-        "or path (default: seed_robot, seed_robot_left for --hand left); with --hands, once per side: "
-        "--robot left=seed_robot_left --robot right=shadow_hand (a side not named gets its default)",
+        help="robot hand: a D-H model or a robot profile (URDF), by name (fps_hand, shadow_hand, allegro_hand) "
+        "or path (default: fps_hand, fps_hand_left for --hand left); with --hands, once per side: "
+        "--robot left=fps_hand_left --robot right=shadow_hand (a side not named gets its default)",
     )
     p.add_argument(
         "--allow-mirror",

@@ -42,7 +42,7 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until Ctrl-C)")
     p.add_argument(
         "--robot",
-        help="the robot whose joints robot/command and robot/state carry (default: seed_robot, seed_robot_left "
+        help="the robot whose joints robot/command and robot/state carry (default: fps_hand, fps_hand_left "
         "for --hand left; a profile such as shadow_hand)",
     )
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))

@@ -28,7 +28,7 @@ def register(p: argparse.ArgumentParser) -> None:
         "--model",  # its name until the robot profiles came; deprecated
         dest="robot",
         help="robot hand: a D-H model, a robot profile (e.g. shadow_hand, allegro_hand; loads its URDF) or an "
-        "MJCF file (default: seed_robot, seed_robot_left for --hand left); --model is a deprecated alias",
+        "MJCF file (default: fps_hand, fps_hand_left for --hand left); --model is a deprecated alias",
     )
     p.add_argument(
         "--allow-mirror", action="store_true", help="serve the keys of a glove of the other side than the robot's"

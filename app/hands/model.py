@@ -28,6 +28,8 @@ from app.paths import shipped
 from app.schema import decode_table
 
 MODELS_DIR = shipped("hand_models")
+# Names a model had before: they still load, as the model of its name today.
+RENAMED = {"seed_robot": "fps_hand", "seed_robot_left": "fps_hand_left"}
 
 SIDES = ("left", "right")
 MIRROR = np.diag([1.0, -1.0, 1.0])  # reflection of the palm frame across its x-z (sagittal) plane
@@ -127,10 +129,11 @@ def available_models() -> list[str]:
 
 
 def load_hand(name_or_path: str | Path) -> HandModel:
-    """Load a hand model by folder name (`seed_robot`) or by path to a hand.toml; raises ModelError."""
+    """Load a hand model by folder name (`fps_hand`; an old name of RENAMED too) or by path to a hand.toml;
+    raises ModelError."""
     path = Path(name_or_path)
     if path.suffix != ".toml":
-        path = MODELS_DIR / str(name_or_path) / "hand.toml"
+        path = MODELS_DIR / RENAMED.get(str(name_or_path), str(name_or_path)) / "hand.toml"
         if not path.is_file():
             raise ModelError(
                 f"no hand model {str(name_or_path)!r} (looked for {path}); available: "

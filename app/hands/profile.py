@@ -60,7 +60,7 @@ import msgspec
 import numpy as np
 
 from app.errors import ModelError
-from app.hands.model import MODELS_DIR, SIDES, HandModel, available_models, load_hand, read_toml, rotation_rpy
+from app.hands.model import MODELS_DIR, RENAMED, SIDES, HandModel, available_models, load_hand, read_toml, rotation_rpy
 from app.hands.urdf_tree import UrdfTree, load_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
 from app.paths import output_dir
@@ -224,7 +224,9 @@ def _model_folders() -> list[Path]:
 
 
 def model_folder(name: str) -> Path:
-    """The first folder `name` in _model_folders() that holds a hand.toml or profile.toml (else the shipped one)."""
+    """The first folder `name` (an old name of RENAMED: today's) in _model_folders() that holds a hand.toml or
+    profile.toml (else the shipped one)."""
+    name = RENAMED.get(name, name)
     for base in _model_folders():
         if (base / name / "hand.toml").is_file() or (base / name / PROFILE_FILE).is_file():
             return base / name

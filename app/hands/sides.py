@@ -18,7 +18,7 @@ from app.hands.model import SIDES, HandModel, available_models, load_hand, mirro
 from app.hands.profile import PROFILE_FILE, RobotProfile, available_profiles, load_robot, model_folder
 
 DEFAULT_HUMAN = {"right": "human_default", "left": "human_default_left"}
-DEFAULT_ROBOT = {"right": "seed_robot", "left": "seed_robot_left"}
+DEFAULT_ROBOT = {"right": "fps_hand", "left": "fps_hand_left"}
 
 
 def hand_side(hand: str) -> str:
@@ -64,7 +64,7 @@ def mapping_pair(
 
 
 def _matching(flag: str, model: HandModel | RobotProfile, side: str) -> str:
-    """`--robot seed_robot_left (its mirror image)`, or where no mirror twin ships, the models of `side`."""
+    """`--robot fps_hand_left (its mirror image)`, or where no mirror twin ships, the models of `side`."""
     mirrors = mirror_files()  # left model -> the right one it mirrors
     twins = [left for left, right in mirrors.items() if right == model.name]
     if model.name in mirrors:

@@ -147,7 +147,7 @@ def plain_cost(F, work) -> float:
 
 @njit(cache=True, nogil=True)
 def golden_sweeps(k, kb, eps: float, sweeps: int, F, work, th, q) -> tuple[int, int]:
-    """The seed's method on one finger: coordinate-wise golden section over its n joints, `sweeps` times.
+    """The paper's method on one finger: coordinate-wise golden section over its n joints, `sweeps` times.
 
     k (n,) is the start (warm start) and receives k*; kb (n, 2) its bounds. Returns (iterations, evaluations).
     """

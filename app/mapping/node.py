@@ -36,7 +36,7 @@ Streams (REFERENCE.md section 9, keys under `<prefix>/<hand>/`):
   joints, and Float64MultiArray on the array topic when one is set).
 
 Joints: `glove/joints` carries the 20 canonical human joints; `robot/command` and `robot/state` carry
-the robot's joints: the canonical 20 for a D-H robot (seed_robot), a robot profile's command joints
+the robot's joints: the canonical 20 for a D-H robot (fps_hand), a robot profile's command joints
 by name (`command_order`) for a URDF robot (`--robot shadow_hand`). A robot/state for other joints
 is rejected and counted in the robot_state mailbox.
 
@@ -130,7 +130,7 @@ class MapperNodeConfig:
     """What the mapper node maps and how it guards the robot."""
 
     human: str = "human_default"  # human hand model (range of motion, kinematics), of the side keys.hand names
-    robot: str = "seed_robot"  # robot hand: a D-H model or a robot profile (name or path; limits, kinematics)
+    robot: str = "fps_hand"  # robot hand: a D-H model or a robot profile (name or path; limits, kinematics)
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the glove's side, left or right)
     allow_mirror: bool = False  # drive a robot of the other side with the human model's mirror image
     stale_after_s: float = 0.25  # no glove sample for this long: hold the last command, report stale

@@ -7,7 +7,7 @@ best distinct grid points of each extreme. The robot is swept through its mappin
 clipping at its limits: the D-H hand at theta_r = theta_h, a robot profile at
 q = S @ theta_h + b (its own offsets b, held joints at their value, mimic joints following), so a
 robot joint with fewer or more joints than the human finger is swept over exactly the human
-motions that drive it, and seed_robot's profile gets the D-H hand's bounds. A finger the robot does
+motions that drive it, and fps_hand's profile gets the D-H hand's bounds. A finger the robot does
 not have gets zero range (degenerate, left out). That takes a second or a few per hand, so results
 are cached in memory and on disk (handmap's cache directory, app/paths.py), keyed by the
 kinematics, the mapping, the range and the source of this module and of the kinematics.

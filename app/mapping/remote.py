@@ -1,6 +1,6 @@
 """A mapper node seen over Zenoh: its cycles from `mapper/metrics`, its configuration via `mapper/config`.
 
-    mapper = RemoteMapper(session, keys, "human_default", "seed_robot").start()
+    mapper = RemoteMapper(session, keys, "human_default", "fps_hand").start()
     mapper.add_listener(print)                 # every cycle the mapper reports, as a Cycle
     mapper.update_config({"lo": 0.5})          # validated by the mapper; its refusal raises ConfigError
     mapper.stop()

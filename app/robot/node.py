@@ -54,7 +54,7 @@ ROBOT_MAX_VELOCITY = 6.0  # [rad/s]: twice the mapper's default, below common ha
 class RobotNodeConfig:
     """Which hand to simulate and how often to report it."""
 
-    robot: str = "seed_robot"  # D-H hand or robot profile (name or path), or a path to an MJCF file (no side)
+    robot: str = "fps_hand"  # D-H hand or robot profile (name or path), or a path to an MJCF file (no side)
     keys: Keys = field(default_factory=Keys)  # key expressions (prefix, hand: the side of the robot's glove)
     allow_mirror: bool = False  # serve the keys of a glove of the other side than the robot's
     state_rate_hz: float = 200.0  # robot/state publication rate [Hz]

@@ -137,7 +137,7 @@ class SimulatedHand:
     joint_names: (n,) the command joints, in order (the canonical 20 for a D-H hand).
     """
 
-    def __init__(self, model: str | Path = "seed_robot", max_velocity: float | None = None) -> None:
+    def __init__(self, model: str | Path = "fps_hand", max_velocity: float | None = None) -> None:
         check_max_velocity(max_velocity)
         self.model, self.path, self.joint_names = _load(model)
         self._index = {name: i for i, name in enumerate(self.joint_names)}

@@ -316,7 +316,7 @@ def decoder_for(names: Sequence[str], *, robot_state: bool = False) -> Callable[
     return decode
 
 
-decode_joints = decoder_for(JOINT_NAMES)  # the 20 canonical joints (glove, seed_robot)
+decode_joints = decoder_for(JOINT_NAMES)  # the 20 canonical joints (glove, fps_hand)
 decode_robot_state = decoder_for(JOINT_NAMES, robot_state=True)  # a D-H robot's robot/state
 
 

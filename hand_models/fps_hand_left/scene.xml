@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="utf-8"?>
-<mujoco model="seed_robot scene">
-  <!-- Generated from hand.toml by `handmap models build seed_robot`: do not edit, regenerate. -->
-  <include file="seed_robot.xml" />
+<mujoco model="fps_hand_left scene">
+  <!-- Generated from hand.toml by `handmap models build fps_hand_left`: do not edit, regenerate. -->
+  <include file="fps_hand_left.xml" />
   <statistic center="0.06 0 0.15" extent="0.35" />
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0" />

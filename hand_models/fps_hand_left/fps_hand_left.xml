@@ -1,10 +1,10 @@
 <?xml version="1.0" encoding="utf-8"?>
-<mujoco model="seed_robot_left">
-  <!-- Generated from hand.toml by `handmap models build seed_robot_left`: do not edit, regenerate. -->
+<mujoco model="fps_hand_left">
+  <!-- Generated from hand.toml by `handmap models build fps_hand_left`: do not edit, regenerate. -->
   <compiler angle="radian" meshdir="assets" autolimits="true" />
   <option timestep="0.001" integrator="implicitfast" />
   <default>
-    <default class="seed_robot_left">
+    <default class="fps_hand_left">
       <joint axis="0 0 1" armature="0.0003" solreflimit="0.002 1" />
       <site size="0.003" group="4" rgba="0.9 0.15 0.15 1.0" />
       <default class="visual">
@@ -44,7 +44,7 @@
     <mesh name="little_distal" file="little_distal.stl" />
   </asset>
   <worldbody>
-    <body name="palm" childclass="seed_robot_left" pos="0.0 0.0 0.2" quat="0.0 1.0 0.0 0.0">
+    <body name="palm" childclass="fps_hand_left" pos="0.0 0.0 0.2" quat="0.0 1.0 0.0 0.0">
       <inertial pos="-0.0090362 0.0033146 0.0032162" mass="0.349652" fullinertia="0.000177634 0.000498873 0.000629716 -3.53e-06 4.581e-06 -1.1704e-05" />
       <geom class="visual" mesh="palm" material="metal" />
       <geom class="collision" type="mesh" mesh="palm" />
@@ -212,25 +212,25 @@
     </body>
   </worldbody>
   <actuator>
-    <position class="seed_robot_left" name="thumb_abd" joint="thumb_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="4.12179" kv="0.123654" />
-    <position class="seed_robot_left" name="thumb_mcp" joint="thumb_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="3.63722" kv="0.109117" />
-    <position class="seed_robot_left" name="thumb_pip" joint="thumb_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.16998" kv="0.0650993" />
-    <position class="seed_robot_left" name="thumb_dip" joint="thumb_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.9354" kv="0.0580619" />
-    <position class="seed_robot_left" name="index_abd" joint="index_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="3.29728" kv="0.0989184" />
-    <position class="seed_robot_left" name="index_mcp" joint="index_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="3.02868" kv="0.0908603" />
-    <position class="seed_robot_left" name="index_pip" joint="index_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.08756" kv="0.0626267" />
-    <position class="seed_robot_left" name="index_dip" joint="index_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.93254" kv="0.0579763" />
-    <position class="seed_robot_left" name="middle_abd" joint="middle_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="3.83945" kv="0.115184" />
-    <position class="seed_robot_left" name="middle_mcp" joint="middle_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="3.48498" kv="0.104549" />
-    <position class="seed_robot_left" name="middle_pip" joint="middle_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.14745" kv="0.0644235" />
-    <position class="seed_robot_left" name="middle_dip" joint="middle_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.93647" kv="0.0580942" />
-    <position class="seed_robot_left" name="ring_abd" joint="ring_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="3.29728" kv="0.0989184" />
-    <position class="seed_robot_left" name="ring_mcp" joint="ring_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="3.02868" kv="0.0908603" />
-    <position class="seed_robot_left" name="ring_pip" joint="ring_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.08756" kv="0.0626267" />
-    <position class="seed_robot_left" name="ring_dip" joint="ring_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.93254" kv="0.0579763" />
-    <position class="seed_robot_left" name="little_abd" joint="little_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="2.6893" kv="0.080679" />
-    <position class="seed_robot_left" name="little_mcp" joint="little_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="2.52344" kv="0.0757033" />
-    <position class="seed_robot_left" name="little_pip" joint="little_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.01392" kv="0.0604175" />
-    <position class="seed_robot_left" name="little_dip" joint="little_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.92759" kv="0.0578278" />
+    <position class="fps_hand_left" name="thumb_abd" joint="thumb_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="4.12179" kv="0.123654" />
+    <position class="fps_hand_left" name="thumb_mcp" joint="thumb_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="3.63722" kv="0.109117" />
+    <position class="fps_hand_left" name="thumb_pip" joint="thumb_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.16998" kv="0.0650993" />
+    <position class="fps_hand_left" name="thumb_dip" joint="thumb_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.9354" kv="0.0580619" />
+    <position class="fps_hand_left" name="index_abd" joint="index_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="3.29728" kv="0.0989184" />
+    <position class="fps_hand_left" name="index_mcp" joint="index_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="3.02868" kv="0.0908603" />
+    <position class="fps_hand_left" name="index_pip" joint="index_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.08756" kv="0.0626267" />
+    <position class="fps_hand_left" name="index_dip" joint="index_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.93254" kv="0.0579763" />
+    <position class="fps_hand_left" name="middle_abd" joint="middle_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="3.83945" kv="0.115184" />
+    <position class="fps_hand_left" name="middle_mcp" joint="middle_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="3.48498" kv="0.104549" />
+    <position class="fps_hand_left" name="middle_pip" joint="middle_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.14745" kv="0.0644235" />
+    <position class="fps_hand_left" name="middle_dip" joint="middle_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.93647" kv="0.0580942" />
+    <position class="fps_hand_left" name="ring_abd" joint="ring_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="3.29728" kv="0.0989184" />
+    <position class="fps_hand_left" name="ring_mcp" joint="ring_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="3.02868" kv="0.0908603" />
+    <position class="fps_hand_left" name="ring_pip" joint="ring_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.08756" kv="0.0626267" />
+    <position class="fps_hand_left" name="ring_dip" joint="ring_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.93254" kv="0.0579763" />
+    <position class="fps_hand_left" name="little_abd" joint="little_abd" ctrlrange="-0.3490658503988659 0.3490658503988659" kp="2.6893" kv="0.080679" />
+    <position class="fps_hand_left" name="little_mcp" joint="little_mcp" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="2.52344" kv="0.0757033" />
+    <position class="fps_hand_left" name="little_pip" joint="little_pip" ctrlrange="-0.6283185307179586 0.5410520681182421" kp="2.01392" kv="0.0604175" />
+    <position class="fps_hand_left" name="little_dip" joint="little_dip" ctrlrange="-1.5707963267948966 1.5707963267948966" kp="1.92759" kv="0.0578278" />
   </actuator>
 </mujoco>

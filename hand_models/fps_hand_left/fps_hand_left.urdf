@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="utf-8"?>
-<robot name="seed_robot">
-  <!-- Generated from hand.toml by `handmap models build seed_robot`: do not edit, regenerate. -->
+<robot name="fps_hand_left">
+  <!-- Generated from hand.toml by `handmap models build fps_hand_left`: do not edit, regenerate. -->
   <material name="metal">
     <color rgba="0.7 0.72 0.75 1.0" />
   </material>
@@ -9,9 +9,9 @@
   </material>
   <link name="palm">
     <inertial>
-      <origin xyz="-0.0090362 -0.0033146 0.0032162" rpy="0.0 0.0 0.0" />
+      <origin xyz="-0.0090362 0.0033146 0.0032162" rpy="0.0 0.0 0.0" />
       <mass value="0.349652" />
-      <inertia ixx="0.000177634" ixy="3.53e-06" ixz="4.581e-06" iyy="0.000498873" iyz="1.1704e-05" izz="0.000629716" />
+      <inertia ixx="0.000177634" ixy="-3.53e-06" ixz="4.581e-06" iyy="0.000498873" iyz="-1.1704e-05" izz="0.000629716" />
     </inertial>
     <visual>
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
@@ -28,7 +28,7 @@
     </collision>
   </link>
   <joint name="thumb_abd" type="revolute">
-    <origin xyz="-0.02 -0.032 0.015" rpy="-1.0471975511965976 -0.17453292519943295 -0.6981317007977318" />
+    <origin xyz="-0.02 0.032 0.015" rpy="-2.0943951023931957 -0.17453292519943295 0.6981317007977318" />
     <parent link="palm" />
     <child link="thumb_knuckle" />
     <axis xyz="0 0 1" />
@@ -56,7 +56,7 @@
     </visual>
   </link>
   <joint name="thumb_mcp" type="revolute">
-    <origin xyz="0.01 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <origin xyz="0.01 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
     <parent link="thumb_knuckle" />
     <child link="thumb_proximal" />
     <axis xyz="0 0 1" />
@@ -164,7 +164,7 @@
   </joint>
   <link name="thumb_tip" />
   <joint name="index_abd" type="revolute">
-    <origin xyz="0.05 -0.03 0.0" rpy="0.0 0.0 0.0" />
+    <origin xyz="0.05 0.03 0.0" rpy="3.141592653589793 0.0 0.0" />
     <parent link="palm" />
     <child link="index_knuckle" />
     <axis xyz="0 0 1" />
@@ -192,7 +192,7 @@
     </visual>
   </link>
   <joint name="index_mcp" type="revolute">
-    <origin xyz="0.008 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <origin xyz="0.008 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
     <parent link="index_knuckle" />
     <child link="index_proximal" />
     <axis xyz="0 0 1" />
@@ -300,7 +300,7 @@
   </joint>
   <link name="index_tip" />
   <joint name="middle_abd" type="revolute">
-    <origin xyz="0.054 -0.01 0.0" rpy="0.0 0.0 0.0" />
+    <origin xyz="0.054 0.01 0.0" rpy="3.141592653589793 0.0 0.0" />
     <parent link="palm" />
     <child link="middle_knuckle" />
     <axis xyz="0 0 1" />
@@ -328,7 +328,7 @@
     </visual>
   </link>
   <joint name="middle_mcp" type="revolute">
-    <origin xyz="0.008 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <origin xyz="0.008 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
     <parent link="middle_knuckle" />
     <child link="middle_proximal" />
     <axis xyz="0 0 1" />
@@ -436,7 +436,7 @@
   </joint>
   <link name="middle_tip" />
   <joint name="ring_abd" type="revolute">
-    <origin xyz="0.05 0.01 0.0" rpy="0.0 0.0 0.0" />
+    <origin xyz="0.05 -0.01 0.0" rpy="3.141592653589793 0.0 0.0" />
     <parent link="palm" />
     <child link="ring_knuckle" />
     <axis xyz="0 0 1" />
@@ -464,7 +464,7 @@
     </visual>
   </link>
   <joint name="ring_mcp" type="revolute">
-    <origin xyz="0.008 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <origin xyz="0.008 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
     <parent link="ring_knuckle" />
     <child link="ring_proximal" />
     <axis xyz="0 0 1" />
@@ -572,7 +572,7 @@
   </joint>
   <link name="ring_tip" />
   <joint name="little_abd" type="revolute">
-    <origin xyz="0.044 0.03 0.0" rpy="0.0 0.0 0.0" />
+    <origin xyz="0.044 -0.03 0.0" rpy="3.141592653589793 0.0 0.0" />
     <parent link="palm" />
     <child link="little_knuckle" />
     <axis xyz="0 0 1" />
@@ -600,7 +600,7 @@
     </visual>
   </link>
   <joint name="little_mcp" type="revolute">
-    <origin xyz="0.008 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <origin xyz="0.008 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
     <parent link="little_knuckle" />
     <child link="little_proximal" />
     <axis xyz="0 0 1" />
