@@ -1,10 +1,7 @@
 """handmap: Feature Points Set teleoperation mapping for 20-DOF five-finger robot hands."""
 
-import os
-
-from app.paths import INSTALLED, cache_dir
+from app import kernel_cache
 
 __version__ = "0.1.0"
 
-if INSTALLED:  # numba caches its compiled kernels beside their sources: not inside an installed package
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))
+kernel_cache.configure()  # before any kernel module is imported (numba reads its cache folder then)

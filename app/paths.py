@@ -9,7 +9,8 @@ built package (an editable install, or PYTHONPATH) has them beside `app/`.
 Written: nothing goes into an installed package. Caches (normalization bounds; for an installed
 package also numba's compiled kernels and the model files `handmap models build` or `handmap robots
 import` write by default) live in `cache_dir()`. In a checkout the generated model files go into its
-own `hand_models/`, where they are committed, and numba keeps its cache beside the sources.
+own `hand_models/`, where they are committed, and numba keeps its cache in the package's `__pycache__`
+(app/kernel_cache.py).
 """
 
 from __future__ import annotations

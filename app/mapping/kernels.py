@@ -20,12 +20,13 @@ theta_r_i = clip(k_i * s_i + b_i, lo_i, hi_i) goes to q[IDX_i]; a chain reads th
 vector q, so joints held by the profile keep the value they were given in q, and URDF mimic joints
 follow their leader inside the chain kinematics.
 
-Numba's on-disk cache (cache=True) is keyed on this file's contents only, yet it holds the callees
-from golden.py, kinematics.py and chain.py compiled in: after editing those, change this file (or
-delete app/mapping/__pycache__/kernels.*) or the old callees keep running.
+The kernels hold their callees from golden.py, kinematics.py and chain.py compiled in: numba's cache
+folder is named after all of these sources (app/kernel_cache.py), so an edit to any of them recompiles.
 """
 
 from __future__ import annotations
+
+from itertools import accumulate
 
 import numpy as np
 from numba import njit, types
@@ -36,10 +37,22 @@ from app.joints import N_JOINTS
 from app.mapping.golden import STATE_SIZE, golden_begin, golden_result, golden_tell
 
 MAX_JOINTS = 5  # driven robot joints per finger
-KIND, N, SR, OR, HH = 0, 1, 2, 17, 32
-SV, OFS, LIM, KB, IDX, W = 47, 52, 57, 67, 77, 82
-SM = 87
-KIN = SM + N_JOINTS * MAX_JOINTS
+# The packed row's fields in their order, each with its length; KIN, the kinematics, fills the rest of the row.
+ROW_FIELDS = {
+    "KIND": 1,  # DH or CHAIN
+    "N": 1,  # driven joints n
+    "SR": 15,  # robot normalization scale (5, 3)
+    "OR": 15,  # robot normalization offset (5, 3)
+    "HH": 15,  # normalized human points (5, 3), per cycle
+    "SV": MAX_JOINTS,  # source values, per cycle
+    "OFS": MAX_JOINTS,  # offsets b
+    "LIM": 2 * MAX_JOINTS,  # robot limits
+    "KB": 2 * MAX_JOINTS,  # bounds of k
+    "IDX": MAX_JOINTS,  # indices in the command vector
+    "W": 5,  # point weights
+    "SM": N_JOINTS * MAX_JOINTS,  # source rows
+}
+KIND, N, SR, OR, HH, SV, OFS, LIM, KB, IDX, W, SM, KIN = accumulate(ROW_FIELDS.values(), initial=0)  # the starts
 DH, CHAIN = 0.0, 1.0
 STATS = 6  # per frame: D, D_k1 (weighted), iterations, evaluations, D, D_k1 (unweighted)
 
@@ -532,9 +545,15 @@ def _begin_finger(F, f: int, hp, th_h, sh, oh, k, kf, kbf, work) -> int:
     return n
 
 
+UNDISPATCHED = f"an optimizer code without a branch in map_frames; the known: {', '.join(METHODS)}"
+
+
 def _kernel(method: int):
-    """map_frames for one optimizer. `method` is a constant of this closure, so numba compiles that
-    optimizer's code and no other: a first start compiles the configured optimizer only."""
+    """map_frames for one optimizer (a METHODS code; ValueError naming the known ones otherwise). `method`
+    is a constant of this closure, so numba compiles that optimizer's code and no other: a first start
+    compiles the configured optimizer only."""
+    if method not in METHODS.values():
+        raise ValueError(f"optimizer code {method!r} is none of {METHODS}")
 
     @njit(cache=True, nogil=True)
     def map_frames(th_h, hp, sh, oh, rom, P, palm, palm_w, eps, sweeps, warm, k0, k, q, stats) -> int:
@@ -576,8 +595,10 @@ def _kernel(method: int):
                     it, ev = refined(x, xb, eps, sweeps, F, work, y, q[t])
                 elif method == LEVENBERG:
                     it, ev = levenberg(x, xb, F, work, y, q[t])
-                else:
+                elif method == EXHAUSTIVE:
                     it, ev = exhaustive(x, xb, eps, sweeps, F, work, y, q[t])
+                else:
+                    raise ValueError(UNDISPATCHED)
                 iters += it
                 evals += ev
                 cost_k1 += mapped_cost(ones[:n], F, work, y, q[t])
