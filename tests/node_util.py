@@ -132,6 +132,14 @@ def prime(node: MapperNode, glove: JointSender, rec: Recorder, posture: np.ndarr
     assert wait_until(last_copy_taken, timeout=20), node.glove.stats()
 
 
+def idle_turns(rec: Recorder, n: int = 3, timeout: float = 10.0) -> bool:
+    """Wait until n more status-only metrics (no `seq`) have arrived on rec: the mapper loop found its
+    mailbox empty n more times (it says so every status_period_s), so a sample still on its way would
+    have been taken and its command sent before them."""
+    start = rec.count(KEYS.mapper_metrics)
+    return wait_until(lambda: sum("seq" not in m for m in rec.objects(KEYS.mapper_metrics, start)) >= n, timeout)
+
+
 def quiet(node: MapperNode) -> bool:
     """Every glove sample received has been taken or dropped."""
     s = node.glove.stats()

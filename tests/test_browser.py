@@ -9,6 +9,8 @@ import pytest
 from app.dashboard import browser
 from app.dashboard.assets import DashboardError
 
+pytestmark = pytest.mark.browser
+
 sync_api = pytest.importorskip("playwright.sync_api")
 
 

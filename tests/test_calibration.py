@@ -170,6 +170,7 @@ def handmap(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.process
 def test_handmap_calibrate_then_glove_to_csv(tmp_path: Path, recording: Recording) -> None:
     write_raw_csv(tmp_path / "calib.csv", recording, recording.rep < 2)
     write_raw_csv(tmp_path / "later.csv", recording, recording.rep >= 2)
@@ -189,6 +190,7 @@ def test_handmap_calibrate_then_glove_to_csv(tmp_path: Path, recording: Recordin
     assert np.allclose(theta, raw_angles(tmp_path / "later.csv", PROFILE, tmp_path / "cal.toml")[1], atol=1e-8)
 
 
+@pytest.mark.process
 def test_handmap_calibrate_with_too_few_poses_fails_naming_them(tmp_path: Path, recording: Recording) -> None:
     rows = (recording.rep == 0) & np.isin(recording.labels, ["", "rest", "fist", "spread"])
     write_raw_csv(tmp_path / "calib.csv", recording, rows)

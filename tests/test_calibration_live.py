@@ -82,6 +82,7 @@ def test_takes_join_into_a_recording_that_fits_as_its_csv_does(tmp_path: Path, r
     assert again.calibration == report.calibration and again.residual_channel_deg == report.residual_channel_deg
 
 
+@pytest.mark.process
 def test_a_take_is_checked_and_a_short_one_keeps_the_old_take(rec: Recording) -> None:
     recorder = PoseRecorder(PROFILE, RAW_KEY)
     with pytest.raises(GloveProfileError, match="press Record first"):
@@ -107,6 +108,7 @@ def test_a_take_is_checked_and_a_short_one_keeps_the_old_take(rec: Recording) ->
     assert recorder.next_pose() == "fist" and recorder.next_pose(after="thumb_ext") == "fist"  # wraps
 
 
+@pytest.mark.process
 def test_the_recorder_over_zenoh_counts_bad_samples_and_keeps_good_ones_of_the_open_take(rec: Recording) -> None:
     with session_pair() as (hub, peer, _):
         recorder = PoseRecorder(PROFILE, RAW_KEY)

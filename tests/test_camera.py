@@ -39,6 +39,7 @@ def camera_util():
     return camera_util
 
 
+@pytest.mark.process
 @needs_recorded_video
 def test_camera_command_gives_angles_that_follow_the_filmed_hand(tmp_path):
     cu = camera_util()
@@ -128,6 +129,7 @@ def test_frames_without_a_hand_are_counted_logged_and_hold_the_last_good_pose(tm
     assert "hand-then-wall.avi" in lines[0] and "the last good pose is held" in lines[0]
 
 
+@pytest.mark.process
 def test_a_video_that_cannot_be_opened_is_refused_naming_it_and_the_formats_that_work(tmp_path):
     camera_util()
     not_video = tmp_path / "notes.mp4"
@@ -143,6 +145,7 @@ def test_a_video_that_cannot_be_opened_is_refused_naming_it_and_the_formats_that
         assert ".mp4" in error and ".avi (MJPG" in error and "Traceback" not in proc.stderr, error
 
 
+@pytest.mark.process
 def test_a_camera_that_cannot_be_opened_is_refused_naming_the_devices_there_are():
     camera_util()
     proc = subprocess.run(
@@ -157,6 +160,7 @@ def test_a_camera_that_cannot_be_opened_is_refused_naming_the_devices_there_are(
     assert error.endswith("or give --video FILE"), error
 
 
+@pytest.mark.process
 def test_without_mediapipe_the_camera_command_says_what_to_install(tmp_path):
     probe = (
         "import sys; sys.modules['mediapipe'] = sys.modules['cv2'] = None; from app.cli import main; "

@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from deadlines import deadline_s
 from zenoh_util import REPO, endpoint, free_port
 
@@ -44,6 +45,7 @@ def imported(*args: str, cwd: Path) -> tuple[int, set[str], str]:
     return report["code"], {name.split(".")[0] for name in report["modules"]}, proc.stdout
 
 
+@pytest.mark.process
 def test_help_lists_every_command_and_imports_no_library_of_theirs(tmp_path):
     code, packages, out = imported("--help", cwd=tmp_path)
     assert code == 0
@@ -52,6 +54,7 @@ def test_help_lists_every_command_and_imports_no_library_of_theirs(tmp_path):
         assert name in out and help_line.split()[0] in out, name
 
 
+@pytest.mark.process
 def test_glove_publishes_without_the_mapper_the_robot_or_the_dashboard_libraries(tmp_path):
     nobody = endpoint(free_port())  # a peer opens anyway and publishes to no one
     code, packages, _ = imported("glove", "--connect", nobody, "--rate", "50", "--duration", "0.3", cwd=tmp_path)
@@ -60,6 +63,7 @@ def test_glove_publishes_without_the_mapper_the_robot_or_the_dashboard_libraries
     assert not packages & set(HEAVY), sorted(packages & set(HEAVY))
 
 
+@pytest.mark.process
 def test_record_writes_without_the_mapper_the_robot_or_the_dashboard_libraries(tmp_path):
     nobody = endpoint(free_port())  # nothing to record: an empty recording, its summary printed
     code, packages, out = imported("record", "--connect", nobody, "--duration", "0.3", cwd=tmp_path)

@@ -93,6 +93,7 @@ def write_trajectory(path, rows: int = 3):
 # ------------------------------------------------------------------------------ in the browser
 
 
+@pytest.mark.process
 def test_page_loads_and_the_3d_canvas_is_not_blank(client, tmp_path):
     """The 3D view's own pixels (read in the page, not an element screenshot: that waits for the
     canvas to stop changing, which software WebGL never does), then the screenshot tool's shot."""
@@ -112,6 +113,7 @@ def test_page_loads_and_the_3d_canvas_is_not_blank(client, tmp_path):
     assert canvas_colours(png)[0] > 50
 
 
+@pytest.mark.process
 def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
     page = client.page
     for tab in ("Plots", "Mapping", "Demo", "Record", "View", "Help"):
@@ -148,6 +150,7 @@ def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
     page.get_by_role("tab", name="Mapping").click()
 
 
+@pytest.mark.process
 def test_disengage_and_engage_from_the_page(client, stack, observer):
     """The big buttons reach the mapper's mapper/engage with one pointer click each: disengaged, no command
     goes out (the MuJoCo robot holds) and the page says so; engaged again, commands flow. They sit at the
@@ -192,6 +195,7 @@ def test_disengage_and_engage_from_the_page(client, stack, observer):
         stack.mapper.set_engaged(True)
 
 
+@pytest.mark.process
 def test_the_status_says_when_the_robot_s_own_velocity_limit_holds_it_back(client, stack, observer):
     """With the mapper disengaged, another publisher on robot/command jumps the MuJoCo robot between
     two far poses every 0.1 s: its velocity limit ramps every joint, and the status panel names
@@ -229,6 +233,7 @@ def test_the_status_says_when_the_robot_s_own_velocity_limit_holds_it_back(clien
         stack.mapper.set_engaged(True)
 
 
+@pytest.mark.process
 def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, observer):
     page = client.page
     keys = stack.config.keys
@@ -271,6 +276,7 @@ def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, 
     assert pump(page, lambda: lower_bound_thumb(page).get_attribute("aria-valuenow") == "0.5")
 
 
+@pytest.mark.process
 def test_the_weights_dropdown_and_a_finger_slider_reach_the_mapper(client, stack, observer):
     """A preset picked in the page goes to mapper/config, the status line names the weights in force;
     a finger's slider makes the weights custom (1 - focus on the finger's base..DIP points)."""
@@ -298,6 +304,7 @@ def test_the_weights_dropdown_and_a_finger_slider_reach_the_mapper(client, stack
     assert pump(page, lambda: page.locator("input[value='power']").count() > 0)
 
 
+@pytest.mark.process
 def test_levenberg_is_one_click_away_in_the_optimizer_dropdown(client, stack, observer):
     """Picking levenberg in the page puts it on mapper/config, and the mapper's cycles run it."""
     page = client.page
@@ -311,6 +318,7 @@ def test_levenberg_is_one_click_away_in_the_optimizer_dropdown(client, stack, ob
     assert pump(page, lambda: page.locator("input[value='golden']").count() > 0)
 
 
+@pytest.mark.process
 def test_switching_the_demo_motion_changes_the_glove_stream(client, stack, observer):
     page = client.page
     keys = stack.config.keys
@@ -356,6 +364,7 @@ def test_switching_the_demo_motion_changes_the_glove_stream(client, stack, obser
         page.get_by_role("tab", name="Mapping").click()
 
 
+@pytest.mark.process
 def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(client, stack, browser, observer):
     from app.dashboard.browser import open_dashboard
 
@@ -421,6 +430,7 @@ def _record_and_save(page, stack, suffix: str, tmp_path) -> Path:
     return saved
 
 
+@pytest.mark.process
 def test_record_saves_mcap_or_the_chosen_csv_which_map_reads_and_the_replay_list_offers(client, stack, tmp_path):
     from app.cli import main
     from app.recording.mcap_file import glove_trajectory
@@ -460,6 +470,7 @@ def test_record_saves_mcap_or_the_chosen_csv_which_map_reads_and_the_replay_list
         page.get_by_role("tab", name="Mapping").click()
 
 
+@pytest.mark.process
 def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(client, stack, tmp_path):
     """The page's dropdown only offers the server's list; the page's own websocket carries what a
     crafted client sends instead (the same message the dropdown sends, with another value)."""
@@ -498,6 +509,7 @@ def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(clie
         page.get_by_role("tab", name="Mapping").click()
 
 
+@pytest.mark.process
 def test_an_upload_is_replayed_from_the_server_s_own_temporary_directory(client, stack, tmp_path):
     page = client.page
     trajectory = write_trajectory(tmp_path / "my trajectory.csv")  # the browser's file name is only shown
@@ -517,6 +529,7 @@ def test_an_upload_is_replayed_from_the_server_s_own_temporary_directory(client,
 # ------------------------------------------------------------------------------ without a browser
 
 
+@pytest.mark.process
 def test_the_normalized_view_shows_what_the_mapper_measures(stack):
     """D recomputed from the normalized points the view draws equals the mapper's D of that cycle."""
     for _ in range(5):
@@ -530,6 +543,7 @@ def test_the_normalized_view_shows_what_the_mapper_measures(stack):
         time.sleep(0.05)
 
 
+@pytest.mark.process
 def test_a_tick_that_raises_is_counted_and_the_dashboard_goes_on(stack, monkeypatch):
     """A scene update that raises (as viser's message buffer did under load) costs one tick, not the page."""
     dashboard, scene = stack.dashboard, stack.dashboard.hands[0].scene
@@ -556,6 +570,7 @@ def test_link_poses_give_the_feature_points(human, robot):
         assert np.allclose(points_from_links(link_transforms(hand, theta)), feature_points(hand, theta), atol=1e-12)
 
 
+@pytest.mark.process
 def test_quaternions_of_rotation_matrices():
     import viser.transforms as tf
 

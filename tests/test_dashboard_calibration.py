@@ -38,6 +38,8 @@ from app.glove.profile import load_calibration
 from app.mapping.node import MapperNodeConfig
 from app.transport.session import COMMAND, Session, SessionConfig, declare_publisher, free_tcp_port
 
+pytestmark = pytest.mark.process
+
 pytest.importorskip("playwright.sync_api")
 
 

@@ -20,6 +20,8 @@ from app.dashboard.stack import Stack, StackConfig
 from app.mapping.node import MapperNodeConfig
 from app.transport.session import SessionConfig, free_tcp_port
 
+pytestmark = pytest.mark.process
+
 pytest.importorskip("playwright.sync_api")
 
 HAND_FRAMES, EMPTY_FRAMES = 30, 20

@@ -37,6 +37,8 @@ from app.glove.node import GloveConfig
 from app.joints import N_JOINTS
 from app.transport.session import Session, free_tcp_port
 
+pytestmark = pytest.mark.process
+
 pytest.importorskip("playwright.sync_api")
 PASSCODE = "lab-passcode-7"
 

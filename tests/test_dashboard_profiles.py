@@ -133,6 +133,7 @@ def test_meshes_are_within_the_budget_and_an_unreadable_one_becomes_a_stand_in(
     assert sum(len(m.faces) for m in full if m is not None) < 15_000
 
 
+@pytest.mark.process
 def test_a_recording_names_the_robot_s_joints_and_map_reads_it_back(human: HandModel, tmp_path: Path) -> None:
     from app.cli import main
 
@@ -164,6 +165,7 @@ def test_a_recording_names_the_robot_s_joints_and_map_reads_it_back(human: HandM
     np.testing.assert_allclose(again[:, 1 : 1 + n], table[:, 21 : 21 + n], rtol=0, atol=1e-5)
 
 
+@pytest.mark.process
 def test_the_bound_and_offset_changes_reach_a_profile_mapper_over_zenoh(human: HandModel) -> None:
     """What the sliders' callbacks send (global_bound_change, a per-joint override, an offset) through
     the RemoteMapper to a real mapper node driving the Shadow hand: its configuration and its cycles."""
@@ -254,6 +256,7 @@ def robot_coloured(rgb: np.ndarray, robot: tuple[int, int, int]) -> np.ndarray:
     return hue & (b < 235) & (b > 40)
 
 
+@pytest.mark.process
 def test_the_page_draws_the_shadow_hand_s_meshes_and_feature_points(shadow, page) -> None:
     stack, _ = shadow
     dashboard = stack.dashboard
@@ -307,6 +310,7 @@ def test_the_page_draws_the_shadow_hand_s_meshes_and_feature_points(shadow, page
         stack.glove.resume()
 
 
+@pytest.mark.process
 def test_the_sliders_set_the_k_bounds_and_offsets_of_the_robot_s_own_joints(shadow, page) -> None:
     stack, profile = shadow
     names, n = profile.command_order, len(profile.command_order)

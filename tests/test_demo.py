@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import socket
-import time
 import urllib.request
 
 import pytest
@@ -29,6 +28,7 @@ from app.transport.session import SessionConfig, free_tcp_port, open_session
 STARTUP_S = deadline_s(COLD_START_S)  # for `handmap demo` to serve its page (cold caches included)
 
 
+@pytest.mark.process
 def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path):
     taken = socket.socket()
     taken.bind(("127.0.0.1", 0))
@@ -69,6 +69,7 @@ def test_handmap_demo_serves_the_page_talks_zenoh_and_stops_on_sigterm(tmp_path)
         taken.close()
 
 
+@pytest.mark.process
 def test_handmap_demo_runs_a_urdf_robot(tmp_path):
     """`handmap demo --robot allegro_hand`: the robot node, the mapper process and the dashboard all take
     the profile: robot/state names its joints, mapper/config has one k bound per command joint."""
@@ -114,6 +115,7 @@ def test_handmap_demo_runs_a_urdf_robot(tmp_path):
     assert not [line for line in lines if "Traceback" in line], "".join(lines[-30:])
 
 
+@pytest.mark.process
 def test_handmap_serve_maps_an_external_glove(tmp_path):
     zenoh_port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
@@ -125,16 +127,27 @@ def test_handmap_serve_maps_an_external_glove(tmp_path):
         session = open_session(SessionConfig(connect=(endpoint,)))
         glove = GloveNode(GloveConfig(motion="open_close", rate_hz=50.0), session)
         commands: list = []
-        sub = session.declare_subscriber(
-            Keys().robot_command, lambda s: commands.append(decode_joints(s.payload.to_bytes()))
-        )
+        cycles: list[dict] = []  # the mapper's metrics of mapped samples
+
+        def on_metrics(sample) -> None:
+            metrics = json.loads(sample.payload.to_bytes())
+            if "seq" in metrics:
+                cycles.append(metrics)
+
+        subs = [
+            session.declare_subscriber(
+                Keys().robot_command, lambda s: commands.append(decode_joints(s.payload.to_bytes()))
+            ),
+            session.declare_subscriber(Keys().mapper_metrics, on_metrics),
+        ]
         try:
             glove.start()
             keys = Keys()
             ok, body = ask(session, keys.mapper_engage, timeout=deadline_s(60))  # the mapper process is up ...
             assert ok and json.loads(body)["engaged"] is False  # ... and, serving a real robot, disengaged
-            time.sleep(0.5)
-            assert commands == []
+            n = len(cycles)
+            assert wait_until(lambda: len(cycles) >= n + 10, timeout=30), "the served mapper maps no glove sample"
+            assert commands == [] and not any(m["commanded"] for m in cycles[n:])  # mapped, never commanded
             ok, body = ask(session, keys.mapper_engage, b'{"engaged": true}', timeout=deadline_s(10))
             assert ok and json.loads(body)["engaged"] is True
             assert wait_until(lambda: len(commands) >= 20, timeout=15), (
@@ -142,7 +155,8 @@ def test_handmap_serve_maps_an_external_glove(tmp_path):
             )
         finally:
             glove.stop()
-            sub.undeclare()
+            for sub in subs:
+                sub.undeclare()
             session.close()
         stop_with_sigterm(proc, lines)
 

@@ -100,6 +100,7 @@ def test_compose_reads_the_same_with_a_real_yaml_parser(services: dict[str, dict
             assert service["depends_on"] == ["router"]
 
 
+@pytest.mark.process
 def test_dockerfile_installs_the_project_and_runs_handmap() -> None:
     text = (DOCKER / "Dockerfile").read_text()
     lines = [line.strip() for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
@@ -193,6 +194,7 @@ def tls_nodes(certs: Path, port: int, *names: str) -> Iterator[list[zenoh.Sessio
             s.close()
 
 
+@pytest.mark.process
 def test_readme_tls_setup_carries_messages_and_refuses_strangers(certs: Path) -> None:
     with tls_router(DOCKER / "router-tls.json5", certs) as port, tls_nodes(certs, port, "glove", "robot") as nodes:
         glove, robot = nodes
@@ -252,6 +254,7 @@ def assert_refused(sender: zenoh.Session, key: str, inbox: Inbox, *, allowed_key
     assert (key, refused) not in inbox.samples, f"the router forwarded a put on {key}"
 
 
+@pytest.mark.process
 def test_acl_router_lets_only_the_mapper_command_and_only_the_glove_send_joints(certs: Path) -> None:
     keys = Keys()
     names = ("glove", "mapper", "robot", "dashboard", "monitor")

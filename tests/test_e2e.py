@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pytest
 from deadlines import COLD_START_S, deadline_s, wait_until
 from node_util import KEYS, SETTLED, Recorder, processes, recording, states
 from zenoh_util import endpoint, free_port, session
@@ -23,6 +24,8 @@ from app.child import Child
 from app.hands.model import HandModel
 from app.transport.query import ask
 from app.transport.session import Session, SessionConfig
+
+pytestmark = [pytest.mark.process, pytest.mark.slow]
 
 STARTUP_S = COLD_START_S  # for a process to come up (scaled by deadlines.py)
 

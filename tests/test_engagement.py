@@ -115,10 +115,12 @@ def test_the_console_line_starts_with_the_engagement_and_says_how_to_engage() ->
      b'{"engaged": NaN}', b"\xff\xfe"],
 )  # fmt: skip
 def test_bad_engage_requests_are_refused_with_the_expected_form(payload: bytes) -> None:
-    with mapper_setup(engaged=False) as (node, hub, _, _):
+    with mapper_setup(engaged=False) as (node, hub, glove, _):
         ok, body = ask(hub, KEYS.mapper_engage, payload, timeout=deadline_s(10))
+        received = node.glove.stats().received
         put(hub, KEYS.mapper_engage, payload, COMMAND)
-        time.sleep(0.2)
+        glove.send(np.zeros(20), seq=1)  # after the put, on the same link with the same QoS: it arrives after it
+        assert wait_until(lambda: node.glove.stats().received > received)
         state_ok, state = ask(hub, KEYS.mapper_engage, timeout=deadline_s(10))
     assert not ok and '{"engaged": true}' in json.loads(body)["error"]
     assert state_ok and json.loads(state)["engaged"] is False and not node.engagement.engaged
@@ -140,6 +142,7 @@ def test_a_stamp_from_the_future_is_refused_and_holds_nothing_back(ahead_s: floa
     assert {c.seq for c in rec.joints(KEYS.robot_command, n)} <= set(range(2, 22))
 
 
+@pytest.mark.process
 def test_a_flood_of_old_samples_from_another_peer_displaces_no_glove_sample(tmp_path: Path) -> None:
     """A `handmap mapper` process; the glove streams 200 samples at 100 Hz while a second publisher floods
     valid samples with old stamps as fast as it can: they are refused on arrival (not_newer), so the glove's
@@ -181,6 +184,7 @@ def test_a_flood_of_old_samples_from_another_peer_displaces_no_glove_sample(tmp_
     assert len(commanded & set(range(1, 201))) >= 180, (len(commanded), final["glove"])
 
 
+@pytest.mark.process
 def test_a_stopped_mapper_process_does_not_blame_the_glove(tmp_path: Path) -> None:
     """SIGSTOP the mapper for longer than its disengage_after (1 s) while the glove streams: on SIGCONT it
     maps on, engaged (before: it disengaged with "glove stale for 1 s", though the glove never stopped)."""
@@ -290,6 +294,7 @@ def command_range(rec: Recorder) -> float:
     return float(np.ptp(np.stack([c.position for c in commands]), axis=0).max()) if commands else 0.0
 
 
+@pytest.mark.process
 def test_robot_holds_while_disengaged_and_no_command_jumps(tmp_path: Path, human: HandModel) -> None:
     """Real `handmap robot` and `handmap mapper --max-velocity 2` processes, an independent glove (this
     test): disengaged the robot holds; the first command after engaging, the command after a 1.5 s pause

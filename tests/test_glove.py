@@ -353,6 +353,7 @@ def test_replay_reproduces_the_csv(tmp_path: Path) -> None:
     assert got[0].extra["t_source"] <= speed * (got[0].stamp - t_start)
 
 
+@pytest.mark.process
 def test_handmap_glove_replays_in_its_own_process(tmp_path: Path) -> None:
     t, theta = write_csv(tmp_path / "traj.csv", duration=0.5)
     with Listener(Keys("lab", "left")) as listener:
@@ -367,6 +368,7 @@ def test_handmap_glove_replays_in_its_own_process(tmp_path: Path) -> None:
     assert np.allclose(got[-1].position, theta[-1], atol=1e-6)
 
 
+@pytest.mark.process
 def test_handmap_glove_stops_cleanly_on_sigterm() -> None:
     with Listener() as listener, child(["-m", "app.cli", "glove", "--connect", endpoint(listener.port)]) as proc:
         assert wait_until(lambda: len(listener.snapshot()) > 10, timeout=120)  # a cold process start under load

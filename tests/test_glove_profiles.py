@@ -127,6 +127,7 @@ def raw_csv(path: Path, columns: list[str], rows: int = 3) -> Path:
     return path
 
 
+@pytest.mark.process
 def test_a_raw_file_whose_columns_do_not_match_names_the_missing_and_expected(tmp_path: Path) -> None:
     columns = [c for c in PROFILE.channels if c not in ("IndexPIJ", "ThumbAb")]
     path = raw_csv(tmp_path / "raw.csv", columns)
@@ -216,6 +217,7 @@ def test_the_listen_node_counts_bad_samples_and_keeps_the_good_ones() -> None:
     assert got[-1].position[joint_index("index_mcp")] == pytest.approx(np.radians(-50.0))
 
 
+@pytest.mark.process
 def test_handmap_glove_records_raw_samples_on_a_key_to_a_trajectory_csv(tmp_path: Path) -> None:
     """`--listen-raw KEY --to-csv OUT.csv`: the samples that arrive, as angles, written when it stops (SIGTERM)."""
     port = free_port()
@@ -249,6 +251,7 @@ def test_handmap_glove_records_raw_samples_on_a_key_to_a_trajectory_csv(tmp_path
     assert "wrote" in glove.log() and "Traceback" not in glove.log()
 
 
+@pytest.mark.process
 def test_raw_samples_on_a_key_are_mapped_by_a_real_mapper(tmp_path: Path, human: HandModel, robot: HandModel) -> None:
     """`handmap glove --listen-raw KEY` and `handmap mapper` as processes; the test streams raw samples on KEY
     (a fist closing and opening, over and over, as a glove streams) until the mapper commands the last one."""

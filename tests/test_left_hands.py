@@ -291,6 +291,7 @@ def test_map_refuses_a_left_recording_on_a_right_robot_unless_mirroring_is_allow
 # ------------------------------------------------------------------------------ over Zenoh
 
 
+@pytest.mark.process
 def test_a_left_glove_drives_the_left_robot_through_the_left_keys(tmp_path):
     """glove, mapper and robot as processes with --hand left: every command on handmap/left, nothing on
     handmap/right, the left pair in the logs, and each cycle what the right pair maps from the same angles."""
@@ -340,6 +341,7 @@ def _check_cycles(rec: Recorder) -> None:
         np.testing.assert_array_equal(m["k"], expected.k)
 
 
+@pytest.mark.process
 def test_the_demo_runs_a_left_hand(tmp_path):
     """`handmap demo --hand left`: the page is served (its scene holds the left pair) and the left
     robot follows the mapper process's commands on handmap/left; nothing goes to handmap/right."""

@@ -29,6 +29,7 @@ def trajectory_csv(tmp_path, human) -> tuple[Path, np.ndarray]:
     return path, theta
 
 
+@pytest.mark.process
 def test_map_writes_robot_angles_k_and_distances(tmp_path, trajectory_csv, human, robot):
     path, theta = trajectory_csv
     out = tmp_path / "robot.csv"
@@ -46,6 +47,7 @@ def test_map_writes_robot_angles_k_and_distances(tmp_path, trajectory_csv, human
     assert np.all(theta_r >= robot.limits[:, 0] - 1e-8) and np.all(theta_r <= robot.limits[:, 1] + 1e-8)
 
 
+@pytest.mark.process
 def test_map_options_reach_the_mapper(tmp_path, trajectory_csv):
     path, _ = trajectory_csv
     out = tmp_path / "robot.csv"
@@ -59,6 +61,7 @@ def test_map_options_reach_the_mapper(tmp_path, trajectory_csv):
     assert table[:, 21:41].min() >= 0.9 and table[:, 21:41].max() <= 1.1
 
 
+@pytest.mark.process
 def test_map_weights_by_name_and_by_numbers(tmp_path, trajectory_csv, human, robot):
     path, theta = trajectory_csv
     out = tmp_path / "robot.csv"
@@ -78,6 +81,7 @@ def test_map_weights_by_name_and_by_numbers(tmp_path, trajectory_csv, human, rob
     assert run.returncode != 0 and "'tip,heavy' is neither a preset nor comma-separated numbers" in run.stderr
 
 
+@pytest.mark.process
 @pytest.mark.parametrize(
     ("edit", "expected"),
     [
@@ -111,6 +115,7 @@ def test_bad_csv_gives_one_clear_line(tmp_path, trajectory_csv, edit, expected):
         read_trajectory(path)
 
 
+@pytest.mark.process
 def test_missing_and_empty_files(tmp_path):
     run = handmap("map", str(tmp_path / "nope.csv"), "-o", str(tmp_path / "out.csv"))
     assert run.returncode == 2 and "cannot read" in run.stderr
@@ -131,6 +136,7 @@ def test_columns_in_any_order_and_extra_columns(tmp_path, human):
     np.testing.assert_allclose(back, theta, atol=1e-9)
 
 
+@pytest.mark.process
 def test_unknown_model_error_names_the_options(tmp_path, trajectory_csv):
     path, _ = trajectory_csv
     run = handmap("map", str(path), "-o", str(tmp_path / "o.csv"), "--robot", "allegro")
@@ -160,6 +166,7 @@ BAD_FILES = [
 ]
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("command", ["map", "glove --replay"])
 @pytest.mark.parametrize(("edit", "expected"), BAD_FILES)
 def test_non_utf8_and_duplicate_column_files_get_one_clear_line(tmp_path, trajectory_csv, command, edit, expected):
@@ -202,6 +209,7 @@ UNWRITABLE = [
 ]
 
 
+@pytest.mark.process
 @pytest.mark.parametrize(("output", "expected"), UNWRITABLE)
 def test_an_unwritable_output_gets_one_clear_line(tmp_path, trajectory_csv, output, expected):
     path, _ = trajectory_csv

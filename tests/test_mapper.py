@@ -239,6 +239,7 @@ def test_each_optimizer_runs_its_one_kernel_compiled_ahead(human, robot):
     assert not any(isinstance(arg, types.Literal) for sig in kernels.grid_search.signatures for arg in sig)
 
 
+@pytest.mark.process
 def test_the_golden_kernel_holds_no_other_optimizer(tmp_path):
     """What a first start compiles: the default optimizer's kernel, without Nelder-Mead, the grids or the
     reference's polish (all five in one kernel took 2-3 times as long to compile)."""

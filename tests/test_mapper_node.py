@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from conftest import random_postures
 from deadlines import deadline_s, wait_until
-from node_util import KEYS, Recorder, mapper_setup, prime, quiet
+from node_util import KEYS, Recorder, idle_turns, mapper_setup, prime, quiet
 from zenoh_util import endpoint, free_port, session
 
 from app.hands.model import HandModel
@@ -90,7 +90,7 @@ def test_a_burst_gives_one_command_per_sample_taken(human: HandModel, robot: Han
         after = node.glove.stats()
         taken = after.taken - before.taken
         assert wait_until(lambda: rec.count(KEYS.robot_command) == n0 + taken, timeout=10)
-        time.sleep(0.2)  # nothing more comes
+        assert idle_turns(rec)  # nothing more comes
         seqs = [c.seq for c in rec.joints(KEYS.robot_command, n0)]
     assert len(seqs) == taken and seqs == sorted(set(seqs))  # one each, in order, none twice
     assert set(seqs) <= set(range(1, len(postures))) and seqs[-1] == len(postures) - 1  # the newest wins

@@ -148,6 +148,7 @@ def ros2_recording(tmp_path_factory) -> Recorded:
         return _record(ros_stack, tmp_path_factory.mktemp("ros2") / "ros2.mcap", tuple(ROS_KEYS.values()), ROS)
 
 
+@pytest.mark.process
 def test_a_demo_recording_reads_back_intact_and_maps_to_the_live_k(demo_recording, tmp_path):
     path, summary = demo_recording.path, demo_recording.summary
     read = _decoded(path)
@@ -237,6 +238,7 @@ def _maps_to_the_live_k(path: Path, metrics: list[dict], glove_seqs: set[int], t
         np.testing.assert_allclose(np.radians(row[r_at]), cycle["theta_mapped"], rtol=0, atol=1e-9)
 
 
+@pytest.mark.process
 def test_a_ros2_stack_is_recorded_as_it_sends_and_maps_back_to_the_live_k(ros2_recording, tmp_path):
     path = ros2_recording.path
     read = _decoded(path)
@@ -256,6 +258,7 @@ def test_a_ros2_stack_is_recorded_as_it_sends_and_maps_back_to_the_live_k(ros2_r
     _maps_to_the_live_k(path, [d for _, _, _, d in read[topic_of(KEYS.mapper_metrics)]], set(seqs), tmp_path)
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("made_by", ["demo_recording", "ros2_recording"])
 def test_rclpy_deserializes_every_message_as_handmap_reads_it(made_by, request):
     """The real ROS 2 stack as the independent reader: every message of a plain and of a `--ros2`
@@ -287,6 +290,7 @@ def test_rclpy_deserializes_every_message_as_handmap_reads_it(made_by, request):
                 assert theirs.data == ours.data, topic
 
 
+@pytest.mark.process
 def test_a_recording_of_the_earlier_layout_still_maps_to_the_live_k(demo_recording, tmp_path):
     """Files written before every channel was CDR: JointState topics and the metrics as JSON on a
     `jsonschema` channel (handmap/MapperMetrics), written here by the mcap package alone."""
@@ -313,6 +317,7 @@ def test_a_recording_of_the_earlier_layout_still_maps_to_the_live_k(demo_recordi
     _maps_to_the_live_k(path, [json.loads(p) for p in metrics], {m.seq for m in glove}, tmp_path)
 
 
+@pytest.mark.process
 def test_handmap_record_writes_and_prints_what_it_recorded(stack, tmp_path):
     path = tmp_path / "cli.mcap"
     run = _handmap("record", "--connect", stack.endpoint, "-o", str(path), "--duration", "3")
@@ -327,6 +332,7 @@ def test_handmap_record_writes_and_prints_what_it_recorded(stack, tmp_path):
     assert again.returncode == 2 and "exists; recordings are never overwritten" in again.stderr
 
 
+@pytest.mark.process
 def test_handmap_record_stops_on_ctrl_c_and_finishes_the_file(stack, tmp_path):
     path = tmp_path / "ctrl-c.mcap"
     argv = [script("handmap"), "record", "--connect", stack.endpoint, "-o", str(path)]
@@ -412,6 +418,7 @@ def _repaired(path: Path, killed_ns: int) -> list:
     return kept
 
 
+@pytest.mark.process
 def test_repair_of_a_file_cut_inside_a_chunk_keeps_the_chunks_before_it(demo_recording, tmp_path):
     from mcap.reader import make_reader
     from mcap.records import Chunk
@@ -433,6 +440,7 @@ def test_repair_of_a_file_cut_inside_a_chunk_keeps_the_chunks_before_it(demo_rec
     assert cut.read_bytes() == data  # the source as it was
 
 
+@pytest.mark.process
 def test_a_killed_handmap_record_loses_only_its_open_chunk_and_repair_completes_it(stack, tmp_path):
     path = tmp_path / "killed.mcap"
     argv = [script("handmap"), "record", "--connect", stack.endpoint, "-o", str(path)]
@@ -461,6 +469,7 @@ def test_a_killed_handmap_record_loses_only_its_open_chunk_and_repair_completes_
     assert replay.returncode == 0 and "cut short" in replay.stderr, replay.stderr
 
 
+@pytest.mark.process
 def test_a_demo_killed_while_recording_leaves_a_file_repair_completes(browser, tmp_path):
     from app.dashboard.browser import open_dashboard
 
@@ -520,6 +529,7 @@ BAD_FILES = [
 ]
 
 
+@pytest.mark.process
 @pytest.mark.parametrize(("name", "expected"), BAD_FILES)
 @pytest.mark.parametrize("command", ["map", "glove --replay"])
 def test_bad_recordings_get_one_clear_line(tmp_path, name, expected, command):

@@ -201,6 +201,7 @@ def test_weights_on_a_urdf_robot_weigh_the_points_it_has(human):
         mapper.set_config(MapperConfig(weights=little_only))
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("name", URDF_ROBOTS)
 def test_map_command_writes_the_robot_joints_under_their_urdf_names(human, tmp_path: Path, name):
     profile = _profile(name)

@@ -68,6 +68,7 @@ def test_mapper_commands_a_profile_robot_by_its_joint_names(human: HandModel, na
         assert len(m["theta_r"]) == len(m["theta_mapped"]) == len(m["k"]) == len(names)
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("name", URDF_ROBOTS)
 def test_glove_mapper_and_mujoco_robot_processes_by_joint_name(tmp_path: Path, name: str) -> None:
     """The real command line: `handmap mapper --robot NAME`, `handmap robot --robot NAME` (the URDF in

@@ -46,6 +46,7 @@ from app.transport.codec import DecodeError, EncodeError, encode_json
 from app.transport.session import COMMAND, SessionConfig, put
 
 
+@pytest.mark.process
 def test_remote_cycles_equal_the_nodes_own(human: HandModel, robot: HandModel) -> None:
     postures = random_postures(human, 30, seed=5)
     with mapper_setup() as (node, hub, glove, rec):
@@ -81,6 +82,7 @@ def test_remote_cycles_equal_the_nodes_own(human: HandModel, robot: HandModel) -
             remote.stop()
 
 
+@pytest.mark.process
 def test_remote_config_changes_refusals_and_changes_made_by_others(human: HandModel, robot: HandModel) -> None:
     with mapper_setup() as (node, hub, glove, rec):
         remote = RemoteMapper(hub, KEYS, human, robot).start()  # no config given: fetched
@@ -107,6 +109,7 @@ def test_remote_config_changes_refusals_and_changes_made_by_others(human: HandMo
             remote.stop()
 
 
+@pytest.mark.process
 def test_remote_without_a_mapper_refuses_with_a_hint(human: HandModel, robot: HandModel) -> None:
     with session(SessionConfig(listen=(endpoint(free_port()),))) as alone:
         remote = RemoteMapper(alone, KEYS, human, robot, MapperConfig(), timeout_s=0.3).start()
@@ -132,6 +135,7 @@ GARBAGE = [
 ]
 
 
+@pytest.mark.process
 def test_garbage_on_the_metrics_key_is_counted_and_keeps_the_last_cycle(human: HandModel, robot: HandModel) -> None:
     with mapper_setup() as (node, hub, glove, rec):
         remote = RemoteMapper(hub, KEYS, human, robot).start()
@@ -228,6 +232,7 @@ def test_a_field_replaced_by_junk_decodes_checked_or_raises_decode_error(key: st
 # ---------------------------------------------------------------------------------- start-up
 
 
+@pytest.mark.process
 def test_a_starting_mapper_says_what_it_waits_for_and_commands_only_once_it_maps(
     human: HandModel, robot: HandModel, tmp_path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -276,6 +281,7 @@ def test_a_starting_mapper_says_what_it_waits_for_and_commands_only_once_it_maps
 # ---------------------------------------------------------------------------------- the child process
 
 
+@pytest.mark.process
 def test_the_mapper_process_is_restarted_with_the_newest_configuration(human: HandModel, robot: HandModel) -> None:
     port = free_port()
     parent = SessionConfig(listen=(endpoint(port),))
@@ -299,6 +305,7 @@ def test_the_mapper_process_is_restarted_with_the_newest_configuration(human: Ha
         assert wait_until(lambda: not _alive(first), timeout=5)
 
 
+@pytest.mark.process
 def test_a_mapper_process_killed_while_disengaged_comes_back_disengaged(human: HandModel, robot: HandModel) -> None:
     """Started engaged (as `demo --engaged`), disengaged by the operator, then killed: the restarted child is
     disengaged too and commands nothing while the glove streams (before: it came back "started engaged")."""
@@ -349,6 +356,7 @@ def _alive(pid: int | None) -> bool:
         return f.read().split()[2] != "Z"
 
 
+@pytest.mark.process
 def test_a_killed_parent_takes_its_mapper_process_with_it(tmp_path) -> None:
     script = textwrap.dedent(f"""
         import time
@@ -413,6 +421,7 @@ def test_the_loop_thread_runs_at_real_time_priority_and_only_it() -> None:
         raise_thread_priority(100, logging.getLogger("test"))
 
 
+@pytest.mark.process
 @pytest.mark.skipif(os.geteuid() != 0, reason="needs root to drop to an unprivileged user")
 def test_a_refused_priority_says_what_would_work() -> None:
     script = textwrap.dedent("""

@@ -6,8 +6,6 @@ position when commands stop; commands outside the limits are clipped and counted
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from conftest import random_postures
 from deadlines import wait_until
@@ -43,7 +41,8 @@ def test_state_follows_commands_and_holds_when_they_stop(robot: HandModel) -> No
             state = command_until_settled(sender, rec, target, seq)
             assert np.array_equal(state.extra["target"], target)  # inside the limits: taken as sent
             assert np.abs(state.position - target).max() < SETTLED
-        time.sleep(0.5)  # no commands from now on: the hand must stay where it was sent
+        # no commands from now on: once the hand has come to rest it must stay where it was sent
+        assert wait_until(lambda: np.abs(states(rec, rec.count(KEYS.robot_state) - 1)[0].velocity).max() < 0.05, 20)
         n0 = rec.count(KEYS.robot_state)
         assert wait_until(lambda: rec.count(KEYS.robot_state) >= n0 + 100, timeout=20)
         held = states(rec, n0)

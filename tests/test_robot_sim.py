@@ -236,6 +236,7 @@ print("OK")
 """
 
 
+@pytest.mark.process
 def test_render_offscreen_with_egl() -> None:
     env = dict(os.environ, MUJOCO_GL="egl")
     result = subprocess.run(

@@ -438,6 +438,7 @@ def test_a_manus_joint_state_is_mapped_through_its_glove_profile(human: HandMode
     assert rejected == {"missing_field": 1}
 
 
+@pytest.mark.process
 def test_handmap_demo_with_ros2_is_three_ros_nodes_that_drive_each_other(tmp_path: Path) -> None:
     """The console script's demo (glove, mapper process, robot) connected to the router, as the README runs it."""
     with ros_graph(0) as (participant, node_session), processes(tmp_path) as start:
@@ -503,6 +504,7 @@ def test_a_vendor_topic_names_the_hands_by_shadow_s_hand_ids() -> None:
     assert ros is not None and ros.topic(ros.glove_topic, "left") == "/g/lh"
 
 
+@pytest.mark.process
 def test_handmap_demo_of_two_hands_with_ros2_keeps_each_glove_on_its_own_topic(tmp_path: Path) -> None:
     """Both hands' six nodes on one ROS graph: each glove on its own topic, each mapper subscribed to its
     own glove only, commands on both hands' topics, nothing on the one-hand glove topic."""

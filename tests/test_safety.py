@@ -269,6 +269,7 @@ def test_garbage_on_robot_command_keeps_the_last_good_target(
 # ---------------------------------------------------------------------------------- restarts
 
 
+@pytest.mark.process
 def test_glove_and_robot_carry_on_when_the_mapper_is_killed_and_restarted(tmp_path: Path) -> None:
     port = free_port()
     mapper_args = ["mapper", "--engaged", "--disengage-after", "0", "--listen", endpoint(port)]  # a glove restart here
@@ -332,6 +333,7 @@ def test_glove_and_robot_carry_on_when_the_mapper_is_killed_and_restarted(tmp_pa
         assert restarted.alive() and robot.alive()
 
 
+@pytest.mark.process
 def test_flood_from_another_process_does_not_starve_the_stream(tmp_path: Path) -> None:
     """Thousands of garbage messages from a second publisher while the glove streams: every good
     sample still gets its command, or is counted as superseded by a newer one."""
@@ -375,6 +377,7 @@ def test_flood_from_another_process_does_not_starve_the_stream(tmp_path: Path) -
     assert len(set(range(1, 101)) - set(seqs)) <= counts["dropped"]
 
 
+@pytest.mark.process
 def test_a_stalled_robot_process_resumes_real_time_stepping(tmp_path: Path, robot: HandModel) -> None:
     """SIGSTOP the robot for longer than it catches up on (0.25 s): it skips the lost time and steps on
     (its speed against the wall clock is `handmap bench`'s real-time factor)."""
@@ -433,6 +436,7 @@ def state_garbage(rng: np.random.Generator) -> dict[bytes, str]:
     return kinds
 
 
+@pytest.mark.process
 def test_garbage_on_robot_state_is_counted_and_the_dashboard_keeps_the_last_good_state(
     human: HandModel, robot: HandModel
 ) -> None:
@@ -446,9 +450,14 @@ def test_garbage_on_robot_state_is_counted_and_the_dashboard_keeps_the_last_good
         feed.start()
         try:
             sender = JointSender(hub, KEYS.robot_state)
-            assert wait_until(lambda: (sender.put_raw(_state(good, 0)), feed.latest_state() is not None)[1])
-            time.sleep(0.3)  # a repeated priming state still on its way arrives meanwhile
-            received = feed.robot_state.stats().received
+            primed: list[bytes] = []  # the priming states sent, each received before the garbage sent after it
+
+            def prime() -> bool:
+                primed.append(_state(good, 0))
+                sender.put_raw(primed[-1])
+                return feed.latest_state() is not None
+
+            assert wait_until(prime)
             for payload in kinds:
                 sender.put_raw(payload)
             assert wait_until(lambda: feed.robot_state.stats().rejected == len(kinds), timeout=30)
@@ -467,7 +476,7 @@ def test_garbage_on_robot_state_is_counted_and_the_dashboard_keeps_the_last_good
     for reason in kinds.values():
         expected[reason] = expected.get(reason, 0) + 1
     assert by_reason == expected
-    assert stats.received == received  # no garbage counted as a state (nor in the state rate)
+    assert stats.received == len(primed)  # no garbage counted as a state (nor in the state rate)
     assert latest is not None and latest.value.seq == 0 and np.array_equal(latest.value.position, good)
     assert latest.value.extra["tracking_error"] == [0.0] * 20
 

@@ -233,6 +233,7 @@ print("sent", n)
 """
 
 
+@pytest.mark.process
 def test_every_message_arrives_intact_and_in_order_across_processes() -> None:
     n = 5000
     port = free_port()
@@ -278,6 +279,7 @@ print("sent", len(sizes))
 """
 
 
+@pytest.mark.process
 def test_messages_above_the_cap_never_reach_a_callback_and_the_rest_flow() -> None:
     port = free_port()
     small, big = 100, MAX_MESSAGE_BYTES + 1
@@ -302,6 +304,7 @@ def _shared_memory_mapped() -> set[str]:
         return {line.split()[-1] for line in f if "/dev/shm/" in line and ".zenoh" in line}
 
 
+@pytest.mark.process
 def test_a_peer_that_sends_large_messages_leaves_nothing_mapped_behind() -> None:
     """Zenoh 1.10 keeps a departed peer's 16 MiB shared-memory pool mapped (about 20 MB of RSS per peer
     session); a handmap session never takes shared memory, so the peer's segments are never mapped."""

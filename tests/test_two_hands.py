@@ -110,6 +110,7 @@ def config_of(observer: Session, side: str) -> dict:
 # ------------------------------------------------------------------------------ the page
 
 
+@pytest.mark.process
 def test_the_page_shows_two_hand_pairs_and_two_sets_of_plots_and_commands_flow_on_both_hands(stack, page, observer):
     dashboard = stack.dashboard
     assert [h.keys.hand for h in dashboard.hands] == ["left", "right"]  # the left hand's pair first, on the left
@@ -142,6 +143,7 @@ def test_the_page_shows_two_hand_pairs_and_two_sets_of_plots_and_commands_flow_o
         assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs), (side, seqs)
 
 
+@pytest.mark.process
 def test_a_setting_in_one_hand_s_controls_reaches_only_that_hand_s_mapper(stack, page, observer):
     before = {side: config_of(observer, side) for side in SIDES}
     assert before["left"]["lo"] == [0.5] * 20
@@ -168,6 +170,7 @@ def parsed(*argv: str) -> argparse.Namespace:
     return build_parser().parse_args(list(argv))
 
 
+@pytest.mark.process
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [
@@ -247,6 +250,7 @@ def test_a_glove_started_later_in_its_motion_plays_from_there_over_zenoh():
 # ------------------------------------------------------------------------------ handmap mapper --hands
 
 
+@pytest.mark.process
 def test_handmap_mapper_with_two_hands_answers_on_both_config_queryables(tmp_path):
     zenoh = endpoint(free_port())
     args = [script("handmap"), "mapper", "--hands", "left,right", "--listen", zenoh, "--eps", "0.02"]

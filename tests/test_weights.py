@@ -161,6 +161,7 @@ def test_auto_follows_the_grasp_online_and_in_batch(human, robot):
     np.testing.assert_allclose([r.k for r in results], batch.k, atol=1e-12)
 
 
+@pytest.mark.process
 def test_bench_prints_the_presets_against_k1(tmp_path):
     out = tmp_path / "weights.json"
     run = subprocess.run([script("handmap"), "bench", "--weights", "--json", str(out)], capture_output=True,

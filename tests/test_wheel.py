@@ -32,6 +32,8 @@ from app.trajectory import joint_columns, write_trajectory
 from app.transport.keys import Keys
 from app.transport.session import SessionConfig
 
+pytestmark = [pytest.mark.process, pytest.mark.slow]
+
 COLD_S = deadline_s(300.0)  # a fresh install compiles every kernel (~45 s here on a quiet day)
 UNSET = ("PYTHONPATH", "HANDMAP_CACHE_DIR", "NUMBA_CACHE_DIR", "HANDMAP_ROBOTS")  # the user's machine has none
 

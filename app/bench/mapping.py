@@ -80,10 +80,15 @@ def cycle_times(mapper: Mapper, theta: np.ndarray, cycles: int) -> tuple[np.ndar
     return times, results
 
 
+def turns(names: Sequence[str], i: int) -> list[str]:
+    """The order of round i when names take turns: rotated by i, so that none is always first or last."""
+    return [names[(i + j) % len(names)] for j in range(len(names))]
+
+
 def interleaved_cycle_times(mappers: dict[str, Mapper], theta: np.ndarray, cycles: int) -> dict[str, tuple]:
-    """Time each mapper's step on the same frames, taking turns frame by frame (the order rotating), so
-    that whatever else the machine runs slows every mapper alike: name -> ((cycles,) step times [s],
-    the results of the first len(theta) cycles)."""
+    """Time each mapper's step on the same frames, taking turns frame by frame (`turns`), so that
+    whatever else the machine runs slows every mapper alike: name -> ((cycles,) step times [s], the
+    results of the first len(theta) cycles)."""
     names = list(mappers)
     for mapper in mappers.values():  # compile and warm the caches
         mapper.reset()
@@ -94,14 +99,30 @@ def interleaved_cycle_times(mappers: dict[str, Mapper], theta: np.ndarray, cycle
     results: dict[str, list] = {name: [] for name in names}
     for i in range(cycles):
         row = theta[i % len(theta)]
-        for j in range(len(names)):
-            name = names[(i + j) % len(names)]
+        for name in turns(names, i):
             t0 = time.perf_counter()
             result = mappers[name].step(row)
             times[name][i] = time.perf_counter() - t0
             if i < len(theta):
                 results[name].append(result)
     return {name: (times[name], results[name]) for name in names}
+
+
+def interleaved_batches(mappers: dict[str, Mapper], theta: np.ndarray, pieces: int = 20) -> dict[str, tuple]:
+    """Each mapper's map_trajectory over theta (T, 20) in `pieces` consecutive pieces, the mappers taking
+    turns piece by piece (`turns`): name -> (frames/s over its pieces, D (T,), D_k1 (T,)). A piece
+    warm-starts where the mapper's last one ended, so the results are those of one call."""
+    names = list(mappers)
+    wall = dict.fromkeys(names, 0.0)
+    D: dict[str, list] = {name: [] for name in names}
+    D_k1: dict[str, list] = {name: [] for name in names}
+    for i, piece in enumerate(np.array_split(theta, pieces)):
+        for name in turns(names, i):
+            batch = mappers[name].map_trajectory(piece)
+            wall[name] += batch.elapsed_s
+            D[name].append(batch.D)
+            D_k1[name].append(batch.D_k1)
+    return {name: (len(theta) / wall[name], np.concatenate(D[name]), np.concatenate(D_k1[name])) for name in names}
 
 
 def mapping_benchmark(
@@ -192,25 +213,30 @@ def robot_comparison(
     cycles: int = 5000,
 ) -> dict:
     """golden on each robot next to seed_robot in the same run: cycle median/p99, batch frames/s, D against
-    k = 1, and for a robot profile the time `handmap robots import` takes on its URDF (median of 3) [ms]."""
+    k = 1, and for a robot profile the time `handmap robots import` takes on its URDF (median of 3) [ms].
+
+    The robots take turns, cycle by cycle and batch piece by batch piece (interleaved_cycle_times,
+    interleaved_batches), so that a busy machine slows them alike and their ratios hold."""
     h = load_hand(human)
     motion = BenchMotion.load(h, keypoints, trajectory)
     theta = motion.theta
     tiled = np.tile(theta, (int(np.ceil(20000 / len(theta))), 1))
-    out: dict = {"human": human, "motion": motion.source, "frames": len(theta), "robots": {}}
-    for name in dict.fromkeys(("seed_robot", *robots)):
-        robot = load_robot(name)
-        mapper = Mapper(h, robot)
-        times, _ = cycle_times(mapper, theta, max(cycles, len(theta)))
+    out: dict = {"human": human, "motion": motion.source, "frames": len(theta), "timing": "interleaved", "robots": {}}
+    robots_by_name = {name: load_robot(name) for name in dict.fromkeys(("seed_robot", *robots))}
+    mappers = {name: Mapper(h, robot) for name, robot in robots_by_name.items()}
+    timed = interleaved_cycle_times(mappers, theta, max(cycles, len(theta)))
+    for mapper in mappers.values():
         mapper.map_trajectory(tiled[:100])
-        batch = mapper.map_trajectory(tiled)
+    batches = interleaved_batches(mappers, tiled)
+    for name, robot in robots_by_name.items():
+        frames_per_s, D, D_k1 = batches[name]
         out["robots"][name] = {
-            "joints": len(mapper.joint_names),
-            **percentiles_us(times),
-            "batch_frames_per_s": len(tiled) / batch.elapsed_s,
-            "mean_D": float(batch.D.mean()),
-            "mean_D_k1": float(batch.D_k1.mean()),
-            "reduction_vs_k1_pct": 100.0 * (1.0 - batch.D.mean() / batch.D_k1.mean()),
+            "joints": len(mappers[name].joint_names),
+            **percentiles_us(timed[name][0]),
+            "batch_frames_per_s": frames_per_s,
+            "mean_D": float(D.mean()),
+            "mean_D_k1": float(D_k1.mean()),
+            "reduction_vs_k1_pct": 100.0 * (1.0 - D.mean() / D_k1.mean()),
             "import_ms": _import_ms(robot.tree.path) if isinstance(robot, RobotProfile) else None,
         }
     return out
