@@ -12,7 +12,7 @@ import os
 import subprocess
 import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -79,12 +79,14 @@ sys.addaudithook(_audit)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    timeout = float(config.getoption("timeout", None) or config.getini("timeout") or 0)
+    timeout = 0.0
+    if SCALE > 1 and config.pluginmanager.hasplugin("timeout"):
+        timeout = SCALE * float(config.getoption("timeout") or config.getini("timeout") or 0)
     for item in items:
         if "browser" in item.fixturenames:
             item.add_marker(pytest.mark.browser)
-        if SCALE > 1 and timeout and item.get_closest_marker("timeout") is None:
-            item.add_marker(pytest.mark.timeout(timeout * SCALE))
+        if timeout and item.get_closest_marker("timeout") is None:
+            item.add_marker(pytest.mark.timeout(timeout))
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -93,7 +95,9 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
 
 
 @pytest.hookimpl(wrapper=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Iterator[None]:
+def pytest_runtest_makereport(
+    item: pytest.Item, call: pytest.CallInfo
+) -> Generator[None, pytest.TestReport, pytest.TestReport]:
     report = yield
     marked = item.get_closest_marker("process") or item.get_closest_marker("browser")
     if report.when == "call" and report.passed and _started and not marked:

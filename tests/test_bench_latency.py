@@ -15,6 +15,8 @@ import pytest
 from app.bench.latency import LatencyConfig, format_latency, latency_benchmark
 from app.bench.soak import SoakConfig, format_soak, soak_benchmark
 
+pytestmark = pytest.mark.process
+
 WARMUP_S = 0.1  # the benchmark leaves out the first WARMUP_S * rate seqs of each run
 
 

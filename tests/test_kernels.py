@@ -2,6 +2,7 @@
 row's offsets come from one table, and an optimizer code without a kernel branch is an error."""
 
 import ast
+import inspect
 import json
 import os
 import shutil
@@ -149,6 +150,11 @@ def test_the_row_offsets_follow_the_table():
 
 
 def test_an_optimizer_code_without_a_kernel_is_an_error():
+    """An unknown code is refused naming the known ones, and every known one but EXHAUSTIVE (the last
+    branch's) has a branch of its own in map_frames: none falls through to the reference silently."""
     with pytest.raises(ValueError, match=r"optimizer code 6 is none of .*'golden': 1.*'levenberg': 5"):
         kernels._kernel(len(kernels.METHODS))
     assert len(kernels.MAP_FRAMES) == len(kernels.METHODS)
+    source = inspect.getsource(kernels._kernel)
+    branches = {name for name in dir(kernels) if f"method == {name}:" in source}
+    assert {getattr(kernels, name) for name in branches} == set(kernels.METHODS.values()) - {kernels.EXHAUSTIVE}

@@ -545,13 +545,10 @@ def _begin_finger(F, f: int, hp, th_h, sh, oh, k, kf, kbf, work) -> int:
     return n
 
 
-UNDISPATCHED = f"an optimizer code without a branch in map_frames; the known: {', '.join(METHODS)}"
-
-
 def _kernel(method: int):
     """map_frames for one optimizer (a METHODS code; ValueError naming the known ones otherwise). `method`
     is a constant of this closure, so numba compiles that optimizer's code and no other: a first start
-    compiles the configured optimizer only."""
+    compiles the configured optimizer only. Each code but EXHAUSTIVE has its branch (the last one's)."""
     if method not in METHODS.values():
         raise ValueError(f"optimizer code {method!r} is none of {METHODS}")
 
@@ -595,10 +592,8 @@ def _kernel(method: int):
                     it, ev = refined(x, xb, eps, sweeps, F, work, y, q[t])
                 elif method == LEVENBERG:
                     it, ev = levenberg(x, xb, F, work, y, q[t])
-                elif method == EXHAUSTIVE:
+                else:  # EXHAUSTIVE: _kernel takes no other code (test_kernels checks each other one has its branch)
                     it, ev = exhaustive(x, xb, eps, sweeps, F, work, y, q[t])
-                else:
-                    raise ValueError(UNDISPATCHED)
                 iters += it
                 evals += ev
                 cost_k1 += mapped_cost(ones[:n], F, work, y, q[t])
