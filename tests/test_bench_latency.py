@@ -15,7 +15,7 @@ import pytest
 from app.bench.latency import LatencyConfig, format_latency, latency_benchmark
 from app.bench.soak import SoakConfig, format_soak, soak_benchmark
 
-pytestmark = pytest.mark.process
+pytestmark = [pytest.mark.process, pytest.mark.slow]  # the latency fixture alone takes over a minute
 
 WARMUP_S = 0.1  # the benchmark leaves out the first WARMUP_S * rate seqs of each run
 

@@ -8,6 +8,7 @@ test_wheel.py; here, a checkout.
 from pathlib import Path
 
 import numpy as np
+import pytest
 from cli_util import REPO
 from deadlines import deadline_s
 
@@ -34,6 +35,7 @@ def test_a_checkout_reads_and_writes_the_folders_at_its_top() -> None:
         assert shipped(name) == output_dir(name) == REPO / name
 
 
+@pytest.mark.process
 def test_a_child_runs_this_app_in_the_working_directory_of_its_parent(tmp_path: Path, monkeypatch) -> None:
     decoy = tmp_path / "app"  # another project's package of the same name, where the user works
     decoy.mkdir()

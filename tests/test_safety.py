@@ -450,14 +450,11 @@ def test_garbage_on_robot_state_is_counted_and_the_dashboard_keeps_the_last_good
         feed.start()
         try:
             sender = JointSender(hub, KEYS.robot_state)
-            primed: list[bytes] = []  # the priming states sent, each received before the garbage sent after it
-
-            def prime() -> bool:
-                primed.append(_state(good, 0))
-                sender.put_raw(primed[-1])
-                return feed.latest_state() is not None
-
-            assert wait_until(prime)
+            assert wait_until(lambda: (sender.put_raw(_state(good, 0)), feed.latest_state() is not None)[1])
+            last = _state(good, 0)  # sent after every priming state: once it is the latest, they are all in
+            sender.put_raw(last)
+            assert wait_until(lambda: feed.latest_state().value.stamp == json.loads(last)["stamp"])  # type: ignore[union-attr]
+            received = feed.robot_state.stats().received
             for payload in kinds:
                 sender.put_raw(payload)
             assert wait_until(lambda: feed.robot_state.stats().rejected == len(kinds), timeout=30)
@@ -476,7 +473,7 @@ def test_garbage_on_robot_state_is_counted_and_the_dashboard_keeps_the_last_good
     for reason in kinds.values():
         expected[reason] = expected.get(reason, 0) + 1
     assert by_reason == expected
-    assert stats.received == len(primed)  # no garbage counted as a state (nor in the state rate)
+    assert stats.received == received  # no garbage counted as a state (nor in the state rate)
     assert latest is not None and latest.value.seq == 0 and np.array_equal(latest.value.position, good)
     assert latest.value.extra["tracking_error"] == [0.0] * 20
 
