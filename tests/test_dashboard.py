@@ -94,6 +94,7 @@ def write_trajectory(path, rows: int = 3):
 # ------------------------------------------------------------------------------ in the browser
 
 
+@pytest.mark.process
 def test_page_loads_and_the_3d_canvas_is_not_blank(client, tmp_path):
     """The 3D view's own pixels (read in the page, not an element screenshot: that waits for the
     canvas to stop changing, which software WebGL never does), then the screenshot tool's shot."""
@@ -140,6 +141,7 @@ def test_the_readme_screenshot_shows_todays_page(stack: Stack, browser) -> None:
     )
 
 
+@pytest.mark.process
 def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
     page = client.page
     for tab in ("Plots", "Mapping", "Demo", "Record", "View", "Help"):
@@ -176,6 +178,7 @@ def test_the_controls_exist_and_pause_resume_the_glove(client, stack):
     page.get_by_role("tab", name="Mapping").click()
 
 
+@pytest.mark.process
 def test_disengage_and_engage_from_the_page(client, stack, observer):
     """The big buttons reach the mapper's mapper/engage with one pointer click each: disengaged, no command
     goes out (the MuJoCo robot holds) and the page says so; engaged again, commands flow. They sit at the
@@ -266,6 +269,7 @@ def test_two_clients_working_the_page_for_minutes_fail_no_tick(client, stack, br
     assert pump(page, lambda: config_over_zenoh(observer, stack)["lo"] == pytest.approx([0.5] * N_JOINTS))
 
 
+@pytest.mark.process
 def test_the_status_says_when_the_robot_s_own_velocity_limit_holds_it_back(client, stack, observer):
     """With the mapper disengaged, another publisher on robot/command jumps the MuJoCo robot between
     two far poses every 0.1 s: its velocity limit ramps every joint, and the status panel names
@@ -303,6 +307,7 @@ def test_the_status_says_when_the_robot_s_own_velocity_limit_holds_it_back(clien
         stack.mapper.set_engaged(True)
 
 
+@pytest.mark.process
 def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, observer):
     page = client.page
     keys = stack.config.keys
@@ -345,6 +350,7 @@ def test_moving_the_lower_bound_changes_the_mapper_configuration(client, stack, 
     assert pump(page, lambda: lower_bound_thumb(page).get_attribute("aria-valuenow") == "0.5")
 
 
+@pytest.mark.process
 def test_the_weights_dropdown_and_a_finger_slider_reach_the_mapper(client, stack, observer):
     """A preset picked in the page goes to mapper/config, the status line names the weights in force;
     a finger's slider makes the weights custom (1 - focus on the finger's base..DIP points)."""
@@ -372,6 +378,7 @@ def test_the_weights_dropdown_and_a_finger_slider_reach_the_mapper(client, stack
     assert pump(page, lambda: page.locator("input[value='power']").count() > 0)
 
 
+@pytest.mark.process
 def test_levenberg_is_one_click_away_in_the_optimizer_dropdown(client, stack, observer):
     """Picking levenberg in the page puts it on mapper/config, and the mapper's cycles run it."""
     page = client.page
@@ -385,6 +392,7 @@ def test_levenberg_is_one_click_away_in_the_optimizer_dropdown(client, stack, ob
     assert pump(page, lambda: page.locator("input[value='golden']").count() > 0)
 
 
+@pytest.mark.process
 def test_switching_the_demo_motion_changes_the_glove_stream(client, stack, observer):
     page = client.page
     keys = stack.config.keys
@@ -430,6 +438,7 @@ def test_switching_the_demo_motion_changes_the_glove_stream(client, stack, obser
         page.get_by_role("tab", name="Mapping").click()
 
 
+@pytest.mark.process
 def test_two_clients_both_receive_updates_and_a_late_one_sees_the_current_state(client, stack, browser, observer):
     from browser import open_dashboard
 
@@ -495,6 +504,7 @@ def _record_and_save(page, stack, suffix: str, tmp_path) -> Path:
     return saved
 
 
+@pytest.mark.process
 def test_record_saves_mcap_or_the_chosen_csv_which_map_reads_and_the_replay_list_offers(client, stack, tmp_path):
     from app.cli import main
     from app.recording.mcap_file import glove_trajectory
@@ -533,6 +543,7 @@ def test_record_saves_mcap_or_the_chosen_csv_which_map_reads_and_the_replay_list
         page.get_by_role("tab", name="Mapping").click()
 
 
+@pytest.mark.process
 def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(client, stack, tmp_path):
     """The page's dropdown only offers the server's list; the page's own websocket carries what a
     crafted client sends instead (the same message the dropdown sends, with another value)."""
@@ -571,6 +582,7 @@ def test_names_a_client_crafts_for_replay_are_refused_with_the_reason_shown(clie
         page.get_by_role("tab", name="Mapping").click()
 
 
+@pytest.mark.process
 def test_an_upload_is_replayed_from_the_server_s_own_temporary_directory(client, stack, tmp_path):
     page = client.page
     trajectory = write_trajectory(tmp_path / "my trajectory.csv")  # the browser's file name is only shown
@@ -590,6 +602,7 @@ def test_an_upload_is_replayed_from_the_server_s_own_temporary_directory(client,
 # ------------------------------------------------------------------------------ without a browser
 
 
+@pytest.mark.process
 def test_the_normalized_view_shows_what_the_mapper_measures(stack):
     """D recomputed from the normalized points the view draws equals the mapper's D of that cycle."""
     for _ in range(5):
@@ -604,6 +617,7 @@ def test_the_normalized_view_shows_what_the_mapper_measures(stack):
         time.sleep(0.05)
 
 
+@pytest.mark.process
 def test_a_robot_never_commanded_is_not_drawn_as_commanded(tmp_path):
     """Started disengaged, the mapper maps but publishes nothing: the commanded robot is hidden and its label
     says nothing was commanded (before: it followed the operator as if commanded)."""
@@ -619,6 +633,7 @@ def test_a_robot_never_commanded_is_not_drawn_as_commanded(tmp_path):
         assert not scene.robot_hand.root.visible and not scene.robot_points.visible and not scene.errors.visible
 
 
+@pytest.mark.process
 def test_a_tick_that_raises_is_named_on_the_page_and_the_dashboard_goes_on(monkeypatch, tmp_path, caplog):
     """A scene update that raises (a bug) costs one tick, not the page: it is counted, logged with its
     traceback and named on the status panel; every other dashboard test fails on a failed tick."""
@@ -651,6 +666,7 @@ def test_link_poses_give_the_feature_points(human, robot):
         assert np.allclose(points_from_links(link_transforms(hand, theta)), feature_points(hand, theta), atol=1e-12)
 
 
+@pytest.mark.process
 def test_quaternions_of_rotation_matrices():
     import viser.transforms as tf
 

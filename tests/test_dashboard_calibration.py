@@ -38,6 +38,8 @@ from app.mapping.node import MapperNodeConfig
 from app.stack import Stack, StackConfig
 from app.transport.session import COMMAND, Session, SessionConfig, declare_publisher, free_tcp_port
 
+pytestmark = pytest.mark.process
+
 pytest.importorskip("playwright.sync_api")
 
 

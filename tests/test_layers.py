@@ -35,7 +35,8 @@ LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of
     "realtime": set(),  # SCHED_FIFO for a loop thread
     "trajectory": {"errors", "joints"},  # trajectory CSV files
     "child": {"errors", "paths"},  # a child process of this interpreter
-    "__init__": {"paths"},  # app/__init__.py: the numba cache's place
+    "kernel_cache": {"paths"},  # numba's cache folder, keyed on the kernels' sources
+    "__init__": {"kernel_cache"},  # app/__init__.py: sets the numba cache before any kernel loads
     "transport": BASE,  # Zenoh keys, wire messages (codec, metrics), sessions, mailboxes
     "ros2": {*BASE, "transport"},  # rmw_zenoh: ROS 2 nodes on the same Zenoh sessions
     "hands": BASE,  # hand models, robot profiles, kinematics, model files (URDF, MJCF)
