@@ -112,3 +112,14 @@ def test_disk_cache_round_trip_and_corrupt_file(human, tmp_path, monkeypatch):
     cached.write_bytes(b"not an npz file")
     _cached_bounds.cache_clear()
     np.testing.assert_array_equal(_cached_bounds(*args).hi, fresh.hi)
+
+
+def test_a_finger_many_human_joints_drive_gets_a_grid_within_the_budget():
+    """A robot finger driven by 8 human joints (a spread actuator) swept at 17 points per joint would be 17^8
+    postures (tens of GB: seen killing the test run); up to 5 joints keep the full grid."""
+    from app.mapping.normalization import GRID_PER_JOINT, MAX_GRID, grid_per_joint
+
+    assert [grid_per_joint(d) for d in range(1, 6)] == [GRID_PER_JOINT] * 5
+    for d in range(6, 21):
+        n = grid_per_joint(d)
+        assert 3 <= n < GRID_PER_JOINT and (n**d <= MAX_GRID or n == 3) and (n + 1) ** d > MAX_GRID

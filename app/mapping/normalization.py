@@ -37,6 +37,8 @@ from app.paths import cache_dir
 GROUPINGS = ("per_point", "per_finger", "per_hand")
 DEGENERATE_RANGE = 1e-9  # [m]: a coordinate that moves less than this carries no shape information
 GRID_PER_JOINT = 17
+MAX_GRID = 1_500_000  # postures of one finger's grid (17^5): a finger that more human joints drive (a robot's
+# spread actuator) gets fewer points per joint, not a grid of 17^8 postures (tens of GB); refinement follows anyway
 STARTS_PER_EXTREME = 6
 
 
@@ -199,6 +201,15 @@ def _compute_mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
     return _sweep(fingers, rom)
 
 
+def grid_per_joint(n_joints: int) -> int:
+    """Grid points per joint for a finger that n_joints human joints drive: GRID_PER_JOINT while the grid
+    stays within MAX_GRID postures, fewer (at least 3) beyond."""
+    n = GRID_PER_JOINT
+    while n > 3 and n**n_joints > MAX_GRID:
+        n -= 1
+    return n
+
+
 def _sweep(fingers: list[Finger | None], rom: np.ndarray) -> Bounds:
     """Per finger (the human joints that drive it, its points in batch, its points at one posture) or None."""
     lo, hi = np.zeros((N_POINTS, 3)), np.zeros((N_POINTS, 3))
@@ -208,7 +219,7 @@ def _sweep(fingers: list[Finger | None], rom: np.ndarray) -> Bounds:
             continue
         joints, batch, one = finger
         box = rom[joints]
-        axes = [np.linspace(a, b, GRID_PER_JOINT) for a, b in box]
+        axes = [np.linspace(a, b, grid_per_joint(len(joints))) for a, b in box]
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(joints))
         theta = np.zeros((len(grid), N_JOINTS))
         theta[:, joints] = grid
@@ -240,7 +251,7 @@ def _refine(
 
     order = np.argsort(signed, kind="stable")
     starts: list[np.ndarray] = []
-    spacing = (box[:, 1] - box[:, 0]) / (GRID_PER_JOINT - 1)
+    spacing = (box[:, 1] - box[:, 0]) / (grid_per_joint(len(joints)) - 1)
     for idx in order:
         if all(np.any(np.abs(grid[idx] - s) > 1.5 * spacing) for s in starts):
             starts.append(grid[idx])
