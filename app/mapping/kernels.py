@@ -58,6 +58,7 @@ LM_MAX_EVALS = 60  # levenberg's evaluations per finger at most (golden's are 11
 LM_STEP = 1e-4  # levenberg's finite-difference step, as a fraction of the bound width
 LM_FTOL = 1e-6  # levenberg stops when a step lowers the cost by less than this fraction
 LM_DAMPING = 1e-3  # levenberg's first damping, relative to the mean curvature
+TRUST_FOLLOW = 0.5  # a change of k may move a command by this fraction of its source's own move (trust_region)
 
 
 def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, weights, width):
@@ -532,17 +533,37 @@ def _begin_finger(F, f: int, hp, th_h, sh, oh, k, kf, kbf, work) -> int:
     return n
 
 
+@njit(cache=True, nogil=True)
+def trust_region(F, n: int, th_prev, step: float, kf, kbf) -> None:
+    """Narrow the k bounds kbf (n, 2) of a finger whose cycle _begin_finger wrote into F around its
+    start kf (n,), so that a change of k moves each command by at most `step` [rad] plus half the
+    move of its source value since th_prev (20,), the previous cycle's human angles [rad] (NaN: no
+    previous cycle, nothing narrowed)."""
+    for i in range(n):
+        s, s_prev = F[SV + i], 0.0
+        for j in range(20):
+            s_prev += F[SM + 20 * i + j] * th_prev[j]
+        allowed = step + TRUST_FOLLOW * abs(s - s_prev)
+        if abs(s) * (kbf[i, 1] - kbf[i, 0]) <= allowed or not np.isfinite(allowed):
+            continue
+        kf[i] = min(max(kf[i], kbf[i, 0]), kbf[i, 1])
+        d = allowed / abs(s)
+        kbf[i, 0], kbf[i, 1] = max(kbf[i, 0], kf[i] - d), min(kbf[i, 1], kf[i] + d)
+
+
 def _kernel(method: int):
     """map_frames for one optimizer. `method` is a constant of this closure, so numba compiles that
     optimizer's code and no other: a first start compiles the configured optimizer only."""
 
     @njit(cache=True, nogil=True)
-    def map_frames(th_h, hp, sh, oh, rom, P, palm, palm_w, eps, sweeps, warm, k0, k, q, stats) -> int:
+    def map_frames(th_h, hp, sh, oh, rom, P, palm, palm_w, eps, sweeps, step, warm, h0, k0, k, q, stats) -> int:
         """Map the trajectory th_h (T, 20) of human angles [rad] in order (clipped to rom (20, 2) in
         place); one online cycle is T = 1. hp (5, 16) human parameters; sh, oh (26, 3) human
         normalization; P (5, ROW) finger problems (pack_finger), their per-cycle part is written here;
         palm: the constant squared distance of the palm origin, palm_w its weight. Frame 0 starts from k0 (n_command,);
-        with warm, frame t starts from frame t-1's k*, else from k0; k (T, n_command) receives k*;
+        with warm, frame t starts from frame t-1's k*, else from k0; step > 0 [rad] narrows each k's
+        bounds around that start (trust_region; h0 (20,): frame 0's previous human angles, NaN for none);
+        k (T, n_command) receives k*;
         q (T, n_command) enters holding the held joints' values and receives the robot commands [rad];
         stats (T, 6) receives D, D_k1 (weighted by the rows' W and palm_w), iterations, evaluations,
         and D, D_k1 unweighted. D runs over the palm origin and the points of the fingers with n > 0.
@@ -561,6 +582,8 @@ def _kernel(method: int):
                 n = _begin_finger(F, f, hp, th_h[t], sh, oh, k[t], kf, kbf, work)
                 if n == 0:
                     continue
+                if step > 0.0:
+                    trust_region(F, n, th_h[t - 1] if t > 0 else h0, step, kf, kbf)
                 points += 5
                 for i in range(5):
                     weight += F[W + i]
@@ -602,7 +625,8 @@ MAP_FRAMES = tuple(_kernel(method) for method in range(len(METHODS)))  # the ker
 _V, _M = types.float64[::1], types.float64[:, ::1]  # a C-contiguous vector, matrix
 # the argument types of a kernel as the Mapper passes them (online and batch): its one compiled specialization
 MAP_FRAMES_SIGNATURE = types.int64(
-    _M, _M, _M, _M, _M, _M, types.float64, types.float64, types.float64, types.int64, types.boolean, _V, _M, _M, _M
+    _M, _M, _M, _M, _M, _M, types.float64, types.float64, types.float64, types.int64, types.float64, types.boolean,
+    _V, _V, _M, _M, _M,
 )
 
 

@@ -52,6 +52,7 @@ REALTIME_OPTIMIZERS = ("golden", "levenberg", "refined", "nelder_mead", "fixed")
 # 20 steps per joint against 10 at 0.01, and every sweep repeats them all.
 EPS_RANGE = (1e-4, 0.5)
 SWEEPS_RANGE = (1, 10)
+SMOOTHING_RANGE = (0.0, 30.0)  # smoothing_deg [deg]: 0 (off) to a limit no jerk needs
 
 
 K_LIMIT = 100.0  # |k| bound: k = 100 turns 1 deg into 100 deg; at +-1.7e308 the search overflowed to NaN
@@ -99,6 +100,8 @@ class MapperConfig:
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
     offsets: tuple[float, ...] = ()  # b of theta_r = k theta_h + b [rad], within +-pi (empty: the robot's own)
     warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)
+    smoothing_deg: float = 0.5  # a new k moves a command by at most this [deg] per cycle plus half its input's own
+    # move, in SMOOTHING_RANGE (0: off, each cycle's own optimum; needs warm_start; REFERENCE.md section 6)
     weights: str | tuple[float, ...] = "power"  # point weights of D: power, precision, pinch, auto, or 5 or 26 numbers
 
     def __post_init__(self) -> None:
@@ -124,6 +127,10 @@ class MapperConfig:
         if not SWEEPS_RANGE[0] <= self.sweeps <= SWEEPS_RANGE[1]:
             lo, hi = SWEEPS_RANGE
             raise ConfigError(f"sweeps: must be an integer in {lo}..{hi}, got {self.sweeps!r}")
+        if not SMOOTHING_RANGE[0] <= self.smoothing_deg <= SMOOTHING_RANGE[1]:
+            lo, hi = SMOOTHING_RANGE
+            raise ConfigError(f"smoothing_deg: must be within {lo:g}..{hi:g} deg per cycle (0 turns it off), "
+                              f"got {self.smoothing_deg!r}")  # fmt: skip
         if self.optimizer not in OPTIMIZERS:
             raise ConfigError(f"optimizer: {self.optimizer!r} is not one of {', '.join(OPTIMIZERS)}")
         if self.grouping not in GROUPINGS:
@@ -229,6 +236,7 @@ class Mapper:
         self.joint_names: tuple[str, ...] = robot_joint_names(self.robot)
         self._k = np.ones(len(self.joint_names))
         self._th_h = np.empty(N_JOINTS)
+        self._th_prev = np.full(N_JOINTS, np.nan)  # the last cycle's human angles, clipped [rad] (NaN: none)
         self._stats = np.empty(kernels.STATS)
         self._grasp: GraspSelector | None = None
         self._rom = np.ascontiguousarray(self.human.limits)
@@ -262,6 +270,7 @@ class Mapper:
     def reset(self) -> None:
         """Forget the warm start: the next cycle starts from k = 1."""
         self._k[:] = 1.0
+        self._th_prev[:] = np.nan
 
     def start_from(self, k: np.ndarray) -> None:
         """Warm-start the next cycle from k (n_command,), clipped into the k bounds (a recorded run's k)."""
@@ -286,12 +295,16 @@ class Mapper:
     def _run(
         self, th_h: np.ndarray, warm: bool, k0: np.ndarray, k: np.ndarray, th_r: np.ndarray, stats: np.ndarray
     ) -> int:
-        """The kernel over th_h (T, 20) [rad] (map_frames); returns the human angles clipped."""
+        """The kernel over th_h (T, 20) [rad] (map_frames); returns the human angles clipped. Smoothing
+        keeps k near each cycle's start, which is the previous cycle's k* only with warm_start."""
         n, c = self.norm, self.config
-        return int(kernels.MAP_FRAMES[self._method](
+        step = math.radians(c.smoothing_deg) if c.warm_start else 0.0
+        clipped = int(kernels.MAP_FRAMES[self._method](
             th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm, self._palm_w,
-            c.eps, c.sweeps, warm, k0, k, th_r, stats,
+            c.eps, c.sweeps, step, warm, self._th_prev, k0, k, th_r, stats,
         ))  # fmt: skip
+        self._th_prev[:] = th_h[-1]
+        return clipped
 
     def step(self, theta_h: np.ndarray) -> MapResult:
         """One online cycle: theta_h (20,) human angles [rad] -> MapResult. Bad input leaves the state as it was."""
