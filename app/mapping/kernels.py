@@ -627,7 +627,7 @@ _V, _M = types.float64[::1], types.float64[:, ::1]  # a C-contiguous vector, mat
 MAP_FRAMES_SIGNATURE = types.int64(
     _M, _M, _M, _M, _M, _M, types.float64, types.float64, types.float64, types.int64, types.float64, types.boolean,
     _V, _V, _M, _M, _M,
-)
+)  # fmt: skip
 
 
 def compile_kernel(method: int) -> bool:
