@@ -58,12 +58,13 @@ def test_levenberg_within_a_tenth_of_a_percent_of_exhaustive_on_recorded_motion(
 
 def test_levenberg_leaves_a_clipping_plateau(human, robot):
     """The posture that traps golden (test_mapper.py): little_mcp clips for k > 1.11, where D is flat;
-    levenberg moves k to the plateau's edge and descends from there to below the k = 1 mapping."""
+    levenberg moves k to the plateau's edge and descends from there to below the k = 1 mapping, in one
+    cycle (smoothing off: with it k would move that far over several cycles)."""
     theta = np.radians([6.2, -7.7, -17.6, 24.3, -24.9, -9, -32.4, -18, -13.3, 4.7,
                         -62.6, -2.2, -9.4, -39.8, -1.5, -47.6, 21.2, -81.2, -3.3, -5.4])  # fmt: skip
-    mapper = Mapper(human, robot, MapperConfig(optimizer="levenberg", lo=1.3, hi=1.5))
+    mapper = Mapper(human, robot, MapperConfig(optimizer="levenberg", lo=1.3, hi=1.5, smoothing_deg=0.0))
     mapper.step(theta)
-    mapper.set_config(MapperConfig(optimizer="levenberg"))  # the warm start stays deep on the plateau
+    mapper.set_config(MapperConfig(optimizer="levenberg", smoothing_deg=0.0))  # the warm start stays on the plateau
     assert mapper.k[17] >= 1.3
     result = mapper.step(theta)
     assert result.k[17] < 1.11 and result.D_k1 > result.D

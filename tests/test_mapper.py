@@ -92,9 +92,10 @@ def test_golden_is_trapped_on_a_clipping_plateau_and_refined_is_not(human, robot
 
 
 def test_exhaustive_beats_a_dense_grid(human, robot):
-    """Per finger, no point of a 13^4 grid over the k box does better than exhaustive."""
+    """Per finger, no point of a 13^4 grid over the k box does better than exhaustive (each cycle's own
+    optimum: smoothing off, which searches near the previous k only)."""
     theta = random_postures(human, 3, seed=5)
-    mapper = Mapper(human, robot, MapperConfig(optimizer="exhaustive"))
+    mapper = Mapper(human, robot, MapperConfig(optimizer="exhaustive", smoothing_deg=0.0))
     axis = np.linspace(0.5, 1.5, 13)
     grid = np.stack(np.meshgrid(axis, axis, axis, axis, indexing="ij"), -1).reshape(-1, 4)
     for row in theta:

@@ -535,17 +535,22 @@ def _begin_finger(F, f: int, hp, th_h, sh, oh, k, kf, kbf, work) -> int:
 
 @njit(cache=True, nogil=True)
 def trust_region(F, n: int, th_prev, step: float, kf, kbf) -> None:
-    """Narrow the k bounds kbf (n, 2) of a finger whose cycle _begin_finger wrote into F around its
-    start kf (n,), so that a change of k moves each command by at most `step` [rad] plus half the
-    move of its source value since th_prev (20,), the previous cycle's human angles [rad] (NaN: no
-    previous cycle, nothing narrowed)."""
+    """Narrow the k bounds kbf (n, 2) of a finger whose cycle _begin_finger wrote into F to the k whose
+    command clip(k s + b) is within `step` [rad] plus TRUST_FOLLOW times the move of its source s since
+    th_prev (20,), the previous cycle's human angles [rad] (NaN: none, nothing narrowed), of the command
+    of its start kf (n,). A start on a clipping plateau first moves to the plateau's edge (no command
+    moves), then into kbf."""
     for i in range(n):
         s, s_prev = F[SV + i], 0.0
         for j in range(20):
             s_prev += F[SM + 20 * i + j] * th_prev[j]
         allowed = step + TRUST_FOLLOW * abs(s - s_prev)
-        if abs(s) * (kbf[i, 1] - kbf[i, 0]) <= allowed or not np.isfinite(allowed):
+        if s == 0.0 or not np.isfinite(allowed):
             continue
+        b, lo, hi = F[OFS + i], F[LIM + 2 * i], F[LIM + 2 * i + 1]
+        raw = kf[i] * s + b
+        if raw > hi or raw < lo:  # to the plateau's edge, which moves no command
+            kf[i] = ((hi if raw > hi else lo) - b) / s
         kf[i] = min(max(kf[i], kbf[i, 0]), kbf[i, 1])
         d = allowed / abs(s)
         kbf[i, 0], kbf[i, 1] = max(kbf[i, 0], kf[i] - d), min(kbf[i, 1], kf[i] + d)
