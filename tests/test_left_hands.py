@@ -169,10 +169,12 @@ def _demo_motions() -> np.ndarray:
 def test_a_left_pair_maps_the_demo_motions_as_the_right_pair(pairs, optimizer):
     """The normalizations of the two pairs agree to ~1e-16, not bitwise (their offsets are not computed
     antisymmetrically); nelder_mead, warm-started from its own last result along the motion, can turn
-    such a difference into another local minimum, so it is left out here."""
+    such a difference into another local minimum, so it is left out here. refined runs without smoothing:
+    its simplex's wandering along flat directions moves the next cycle's trust region (REFERENCE.md
+    section 6), which turned that difference into D differences of ~3e-11."""
     (human_r, robot_r), (human_l, robot_l) = pairs
     theta = _demo_motions()
-    config = MapperConfig(optimizer=optimizer)
+    config = MapperConfig(optimizer=optimizer, smoothing_deg=0.0 if optimizer == "refined" else 0.9)
     right = Mapper(human_r, robot_r, config).map_trajectory(theta)
     left = Mapper(human_l, robot_l, config).map_trajectory(theta)
     np.testing.assert_allclose(left.D, right.D, rtol=0, atol=1e-12)

@@ -46,8 +46,8 @@ def test_map_writes_robot_angles_k_and_distances(tmp_path, trajectory_csv, human
     assert np.all(theta_r >= robot.limits[:, 0] - 1e-8) and np.all(theta_r <= robot.limits[:, 1] + 1e-8)
 
 
-def test_map_options_reach_the_mapper(tmp_path, trajectory_csv):
-    path, _ = trajectory_csv
+def test_map_options_reach_the_mapper(tmp_path, trajectory_csv, human, robot):
+    path, theta = trajectory_csv
     out = tmp_path / "robot.csv"
     run = handmap("map", str(path), "-o", str(out), "--optimizer", "fixed", "--force")
     assert run.returncode == 0
@@ -57,6 +57,12 @@ def test_map_options_reach_the_mapper(tmp_path, trajectory_csv):
     run = handmap("map", str(path), "-o", str(out), "--bounds", "0.9", "1.1", "--force")
     table = np.loadtxt(out, delimiter=",", skiprows=1)
     assert table[:, 21:41].min() >= 0.9 and table[:, 21:41].max() <= 1.1
+    run = handmap("map", str(path), "-o", str(out), "--smoothing", "0", "--force")
+    assert run.returncode == 0, run.stderr
+    plain = Mapper(human, robot, MapperConfig(smoothing_deg=0.0)).map_trajectory(theta)
+    np.testing.assert_allclose(np.loadtxt(out, delimiter=",", skiprows=1)[:, 1:21], plain.theta_r, atol=1e-8)
+    run = handmap("map", str(path), "-o", str(out), "--smoothing", "-1", "--force")
+    assert run.returncode != 0 and "smoothing_deg: must be within 0..30" in run.stderr
 
 
 def test_map_refuses_to_overwrite_a_file_unless_forced(tmp_path, trajectory_csv):

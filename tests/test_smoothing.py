@@ -30,7 +30,7 @@ def smooth_motion(human, names=("pinch_power", "open_close", "wave")) -> np.ndar
 
 
 def test_smoothing_is_on_by_default_and_bounded():
-    assert MapperConfig().smoothing_deg == 0.5
+    assert MapperConfig().smoothing_deg == 0.9
     with pytest.raises(ConfigError, match=r"smoothing_deg: must be within 0\.\.30 deg per cycle"):
         MapperConfig(smoothing_deg=-1.0)
 
@@ -76,14 +76,14 @@ def test_a_change_of_k_never_moves_a_command_more_than_the_bound(human, robot, o
 def test_on_a_plateau_k_holds_still_where_the_plain_optimum_flips(human, robot):
     """A posture on a plateau of D in index_dip's k, wobbling by 0.02 deg (a hand held still): after
     30 cycles golden without smoothing still steps index_dip's command by more than 5 deg in one cycle;
-    with smoothing it steps by at most 0.5 deg per cycle, stays within 0.5 deg after those 30 cycles,
+    with smoothing it steps by at most 0.9 deg per cycle (the default), stays within 0.5 deg after those 30 cycles,
     and the mean D there is within 0.1% of the plain one's."""
     posture = random_postures(human, 400, seed=0)[214]
     wobble = posture + np.random.default_rng(1).normal(0.0, math.radians(0.02), (60, 20))
     plain = Mapper(human, robot, MapperConfig(**OFF)).map_trajectory(wobble)
     smooth = Mapper(human, robot).map_trajectory(wobble)
     assert np.degrees(np.abs(np.diff(plain.theta_r[30:, 7])).max()) > 5.0
-    assert np.degrees(np.abs(np.diff(smooth.theta_r[:, 7])).max()) <= 0.5 + 0.05
+    assert np.degrees(np.abs(np.diff(smooth.theta_r[:, 7])).max()) <= 0.9 + 0.05
     assert np.degrees(np.ptp(smooth.theta_r[30:, 7])) < 0.5
     assert smooth.D[30:].mean() <= 1.001 * plain.D[30:].mean()
 

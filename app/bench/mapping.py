@@ -1,4 +1,4 @@
-"""Benchmarks of the mapping engine: cycle time, evaluations, batch rate, quality.
+"""Benchmarks of the mapping engine: cycle time, evaluations, batch rate, quality (D, jerks).
 
 The motion is the project's own by default (`demo_motion`: the demo motions, one period each, and
 the range-of-motion sweep), so the benchmark runs on any machine; recorded 21-keypoint motion (.npy,
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.bench.smoothness import jerk_fraction, joint_inputs
 from app.bench.stats import percentiles_us
 from app.errors import InputError
 from app.glove.keypoints import KeypointAdapter, most_open_frame
@@ -29,11 +30,12 @@ DEMO_RATE_HZ = 10.0  # frames per second sampled from the demo motions (585 fram
 VARIANTS: tuple[tuple[str, MapperConfig], ...] = (
     ("fixed", MapperConfig(optimizer="fixed")),
     ("golden", MapperConfig(optimizer="golden")),
+    ("golden_unsmoothed", MapperConfig(optimizer="golden", smoothing_deg=0.0)),
     ("golden_3_sweeps", MapperConfig(optimizer="golden", sweeps=3)),
     ("levenberg", MapperConfig(optimizer="levenberg")),
     ("refined", MapperConfig(optimizer="refined")),
     ("nelder_mead", MapperConfig(optimizer="nelder_mead")),
-    ("exhaustive", MapperConfig(optimizer="exhaustive")),
+    ("exhaustive", MapperConfig(optimizer="exhaustive", smoothing_deg=0.0)),  # each frame's own optimum: the reference
 )
 
 
@@ -111,7 +113,8 @@ def mapping_benchmark(
     robot: str = "seed_robot",
     cycles: int = 20000,
 ) -> dict:
-    """All mapping figures as a JSON-ready dict (cycle times per optimizer, evaluations, batch rate, quality).
+    """All mapping figures as a JSON-ready dict (cycle times per optimizer, evaluations, batch rate, quality:
+    mean D and the percentage of frames that jerk, app/bench/smoothness.py).
 
     The real-time optimizers are timed interleaved (interleaved_cycle_times), so their ratios hold on a
     busy machine; `exhaustive`, a reference far slower than a control cycle, maps each frame once on its own.
@@ -128,6 +131,7 @@ def mapping_benchmark(
     timed = interleaved_cycle_times(mappers, theta, max(cycles, len(theta)))
     mapper.set_config(dict(VARIANTS)["exhaustive"])
     timed["exhaustive"] = cycle_times(mapper, theta, len(theta))
+    inputs = joint_inputs(mapper, theta)
     for name, _ in VARIANTS:
         times, results = timed[name]
         D = np.array([res.D for res in results])
@@ -139,6 +143,7 @@ def mapping_benchmark(
             "mean_D_k1": float(D_k1.mean()),
             "evaluations_per_cycle": float(evals.mean()),
             "evaluations_p99": float(np.percentile(evals, 99)),
+            "jerk_pct": 100.0 * jerk_fraction(inputs, np.array([res.theta_r for res in results])),
             **percentiles_us(times),
         }
         if name == "golden":
@@ -166,12 +171,13 @@ def format_mapping(result: dict) -> str:
     lines = [
         f"mapping {result['human']} -> {result['robot']} on {result['frames']} frames of {result['motion']} "
         f"(mapper setup {result['mapper_setup_s']:.2f} s; real-time optimizers timed interleaved, frame by frame)",
-        f"{'optimizer':16s} {'mean D':>8s} {'vs fixed':>9s} {'vs exh.':>8s} {'evals':>7s} "
+        f"{'optimizer':17s} {'mean D':>8s} {'vs fixed':>9s} {'vs exh.':>8s} {'jerk':>6s} {'evals':>7s} "
         f"{'median':>9s} {'p99':>9s} {'max':>9s} {'median/p99 vs golden':>21s}",
     ]
     for name, s in result["optimizers"].items():
         lines.append(
-            f"{name:16s} {s['mean_D']:8.4f} {s['reduction_vs_fixed_pct']:8.1f}% {s['above_exhaustive_pct']:7.2f}% "
+            f"{name:17s} {s['mean_D']:8.4f} {s['reduction_vs_fixed_pct']:8.1f}% {s['above_exhaustive_pct']:7.2f}% "
+            f"{s['jerk_pct']:5.1f}% "
             f"{s['evaluations_per_cycle']:7.0f} {s['median_us']:7.1f}us {s['p99_us']:7.1f}us {s['max_us']:7.0f}us "
             f"{s['median_vs_golden']:10.2f}x {s['p99_vs_golden']:5.2f}x"
         )

@@ -23,7 +23,7 @@ from app.transport.keys import Keys
 
 
 def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
-    """--human, --robot, --allow-mirror, --optimizer, --bounds, --eps, --sweeps, --grouping, --weights
+    """--human, --robot, --allow-mirror, --optimizer, --bounds, --eps, --sweeps, --smoothing, --grouping, --weights
     (defaults: MapperConfig's)."""
     d = MapperConfig()
     p.add_argument(
@@ -56,6 +56,14 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--eps", type=float, default=d.eps, help=f"golden-section tolerance (default {d.eps})")
     p.add_argument("--sweeps", type=int, default=d.sweeps, help=f"coordinate-wise passes (default {d.sweeps})")
+    p.add_argument(
+        "--smoothing",
+        type=float,
+        default=d.smoothing_deg,
+        metavar="DEG",
+        help=f"the most a change of k moves a command per cycle beyond half its input's own move "
+        f"(default {d.smoothing_deg}; 0: each cycle's own optimum, which may jump on plateaus of D)",
+    )
     p.add_argument("--grouping", default=d.grouping, choices=GROUPINGS, help="normalization grouping")
     p.add_argument(
         "--weights",
@@ -142,7 +150,7 @@ def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
     lo, hi = args.bounds or ((), ())
     return MapperConfig(
         lo=lo, hi=hi, eps=args.eps, sweeps=args.sweeps, optimizer=args.optimizer, grouping=args.grouping,
-        weights=weights_from_text(args.weights),
+        weights=weights_from_text(args.weights), smoothing_deg=args.smoothing,
     )  # fmt: skip
 
 

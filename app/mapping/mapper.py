@@ -100,7 +100,7 @@ class MapperConfig:
     grouping: str = "per_point"  # normalization grouping: per_point, per_finger, per_hand
     offsets: tuple[float, ...] = ()  # b of theta_r = k theta_h + b [rad], within +-pi (empty: the robot's own)
     warm_start: bool = True  # start each cycle from the previous k* (else from k = 1)
-    smoothing_deg: float = 0.5  # a new k moves a command by at most this [deg] per cycle plus half its input's own
+    smoothing_deg: float = 0.9  # a new k moves a command by at most this [deg] per cycle plus half its input's own
     # move, in SMOOTHING_RANGE (0: off, each cycle's own optimum; needs warm_start; REFERENCE.md section 6)
     weights: str | tuple[float, ...] = "power"  # point weights of D: power, precision, pinch, auto, or 5 or 26 numbers
 
