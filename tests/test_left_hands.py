@@ -174,7 +174,7 @@ def test_a_left_pair_maps_the_demo_motions_as_the_right_pair(pairs, optimizer):
     section 6), which turned that difference into D differences of ~3e-11."""
     (human_r, robot_r), (human_l, robot_l) = pairs
     theta = _demo_motions()
-    config = MapperConfig(optimizer=optimizer, smoothing_deg=0.0 if optimizer == "refined" else 0.9)
+    config = MapperConfig(optimizer=optimizer, **({"smoothing_deg": 0.0} if optimizer == "refined" else {}))
     right = Mapper(human_r, robot_r, config).map_trajectory(theta)
     left = Mapper(human_l, robot_l, config).map_trajectory(theta)
     np.testing.assert_allclose(left.D, right.D, rtol=0, atol=1e-12)
