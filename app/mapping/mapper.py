@@ -128,8 +128,8 @@ class MapperConfig:
             lo, hi = SWEEPS_RANGE
             raise ConfigError(f"sweeps: must be an integer in {lo}..{hi}, got {self.sweeps!r}")
         if not SMOOTHING_RANGE[0] <= self.smoothing_deg <= SMOOTHING_RANGE[1]:
-            lo, hi = SMOOTHING_RANGE
-            raise ConfigError(f"smoothing_deg: must be within {lo:g}..{hi:g} deg per cycle (0 turns it off), "
+            low, high = SMOOTHING_RANGE
+            raise ConfigError(f"smoothing_deg: must be within {low:g}..{high:g} deg per cycle (0 turns it off), "
                               f"got {self.smoothing_deg!r}")  # fmt: skip
         if self.optimizer not in OPTIMIZERS:
             raise ConfigError(f"optimizer: {self.optimizer!r} is not one of {', '.join(OPTIMIZERS)}")
