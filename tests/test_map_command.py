@@ -59,8 +59,9 @@ def test_map_options_reach_the_mapper(tmp_path, trajectory_csv, human, robot):
     assert table[:, 21:41].min() >= 0.9 and table[:, 21:41].max() <= 1.1
     run = handmap("map", str(path), "-o", str(out), "--smoothing", "0", "--force")
     assert run.returncode == 0, run.stderr
-    plain = Mapper(human, robot, MapperConfig(smoothing_deg=0.0)).map_trajectory(theta)
-    np.testing.assert_allclose(np.loadtxt(out, delimiter=",", skiprows=1)[:, 1:21], plain.theta_r, atol=1e-8)
+    plain = Mapper(human, robot, MapperConfig(smoothing_deg=0.0)).map_trajectory(np.radians(np.degrees(theta)))
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[:, 1:21], np.degrees(plain.theta_r), atol=1e-6)
     run = handmap("map", str(path), "-o", str(out), "--smoothing", "-1", "--force")
     assert run.returncode != 0 and "smoothing_deg: must be within 0..30" in run.stderr
 

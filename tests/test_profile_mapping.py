@@ -135,13 +135,17 @@ def test_golden_on_a_profile_against_a_dense_grid_per_joint(human, name):
 
 @pytest.mark.parametrize("name", URDF_ROBOTS)
 def test_refined_within_one_percent_of_exhaustive(human, name):
+    """Each frame's own optimum (smoothing off in both: it searches near the previous k only); with the
+    default smoothing refined's mean D stays within 1% of that optimum's too."""
     theta = _motion(1.0)[::10]
     profile = _profile(name)
-    exhaustive = Mapper(human, profile, MapperConfig(optimizer="exhaustive")).map_trajectory(theta)
-    refined = Mapper(human, profile, MapperConfig(optimizer="refined")).map_trajectory(theta)
+    exhaustive = Mapper(human, profile, MapperConfig(optimizer="exhaustive", smoothing_deg=0.0)).map_trajectory(theta)
+    refined = Mapper(human, profile, MapperConfig(optimizer="refined", smoothing_deg=0.0)).map_trajectory(theta)
     assert np.all(exhaustive.D <= refined.D + 1e-12)
     assert refined.D.mean() <= 1.01 * exhaustive.D.mean()
     assert exhaustive.D.mean() < exhaustive.D_k1.mean()
+    smoothed = Mapper(human, profile, MapperConfig(optimizer="refined")).map_trajectory(theta)
+    assert smoothed.D.mean() <= 1.01 * exhaustive.D.mean()
 
 
 def _inside_urdf_limits(profile: RobotProfile, q: np.ndarray) -> list[str]:
