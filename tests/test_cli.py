@@ -82,6 +82,7 @@ def test_the_parser_of_one_command_reads_its_options_as_the_full_parser_does():
     assert vars(alone) == vars(full) and (alone.rate, alone.motion) == (50.0, "wave")
 
 
+@pytest.mark.process
 def test_help_lists_the_commands_in_the_order_a_user_meets_them(tmp_path):
     code, _, out = imported("--help", cwd=tmp_path)
     listed = re.findall(r"^    (\w+) ", out, flags=re.MULTILINE)
@@ -90,6 +91,7 @@ def test_help_lists_the_commands_in_the_order_a_user_meets_them(tmp_path):
                       "map", "calibrate", "robots", "models", "bench"]  # fmt: skip
 
 
+@pytest.mark.process
 def test_version_is_the_installed_packages_and_loads_nothing_heavy(tmp_path):
     code, packages, out = imported("--version", cwd=tmp_path)
     assert code == 0 and out.splitlines()[0] == f"handmap {importlib.metadata.version('handmap')}", out
@@ -106,6 +108,7 @@ def _commands(parser: argparse.ArgumentParser, words: tuple[str, ...] = ()) -> l
     return found
 
 
+@pytest.mark.process
 def test_a_command_line_error_names_the_command_it_is_about(tmp_path):
     """`handmap robot --bogus`, as a user types it: the usage and the error are the robot command's."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
