@@ -408,6 +408,7 @@ def test_a_killed_parent_takes_its_mapper_process_with_it(tmp_path) -> None:
             proc.kill()
 
 
+@pytest.mark.process
 def test_every_node_setting_reaches_the_mapper_child(capfd: pytest.CaptureFixture[str]) -> None:
     """A non-default value of every MapperNodeConfig field arrives in the running child: the child logs the
     document it decoded, and acts on it (its keys, its metrics period, still engaged with no glove)."""

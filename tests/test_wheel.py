@@ -165,7 +165,7 @@ def test_an_imported_profile_is_found_by_name_from_the_cache(installed):
     typo = subprocess.run(argv, cwd=installed.work, env=installed.env, capture_output=True, text=True, timeout=COLD_S)
     looked = f"looked for hand.toml and profile.toml in {installed.package / 'hand_models' / 'my_hnd'} and "
     assert typo.returncode == 2 and looked + str(profile.parent.parent / "my_hnd") in typo.stderr, typo.stderr
-    assert "robot profiles: allegro_hand, leap_hand, my_hand, fps_hand" in typo.stderr, typo.stderr
+    assert "robot profiles: allegro_hand, fps_hand, leap_hand, my_hand, shadow_hand" in typo.stderr, typo.stderr
     assert installed.package_files() == before, "a command wrote into the installed package"
 
 
