@@ -49,13 +49,14 @@ def register(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     seq: np.ndarray | None = None
     k0: np.ndarray | None = None
+    h0: np.ndarray | None = None  # the human angles of k0's cycle
     recorded_joints: tuple[str, ...] = ()  # the robot joints of k0
     note = ""
     if trajectory_format(args.input) == "mcap":
         from app.recording.mcap_file import mapped_trajectory
 
         recorded = mapped_trajectory(args.input)
-        t, theta_h, seq, k0 = recorded.t, recorded.theta, recorded.seq, recorded.k0
+        t, theta_h, seq, k0, h0 = recorded.t, recorded.theta, recorded.seq, recorded.k0, recorded.h0
         recorded_joints = recorded.robot_joints or ()
         if k0 is not None:
             note = ", warm-started from the first recorded mapper cycle"
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
                 f"{args.input}: recorded with a mapper driving {', '.join(recorded_joints)}; "
                 f"{robot.name} has {', '.join(mapper.joint_names)}: pass the recording's --robot (and --hand)"
             )
-        mapper.start_from(k0)
+        mapper.start_from(k0, h0)
     parts = []
     t0 = time.perf_counter()
     show = len(theta_h) > 4 * CHUNK or args.optimizer == "exhaustive"

@@ -272,13 +272,18 @@ class Mapper:
         self._k[:] = 1.0
         self._th_prev[:] = np.nan
 
-    def start_from(self, k: np.ndarray) -> None:
-        """Warm-start the next cycle from k (n_command,), clipped into the k bounds (a recorded run's k)."""
+    def start_from(self, k: np.ndarray, theta_h: np.ndarray | None = None) -> None:
+        """Warm-start the next cycle from k (n_command,), clipped into the k bounds (a recorded run's k), and
+        smooth it from the human angles theta_h (20,) [rad] that cycle mapped (None: not smoothed)."""
         k = np.asarray(k, dtype=np.float64)
         if k.shape != self._k.shape or not np.isfinite(k).all():
             raise InputError(f"start_from() takes {len(self.joint_names)} finite k values, got shape {k.shape}")
         kb = self.target.k_bounds
         self._k[:] = np.clip(k, kb[:, 0], kb[:, 1])
+        if theta_h is None:
+            self._th_prev[:] = np.nan
+        else:
+            self._th_prev[:] = np.clip(check_angles(theta_h), self._rom[:, 0], self._rom[:, 1])
 
     @property
     def k(self) -> np.ndarray:

@@ -395,10 +395,12 @@ class MappedTrajectory:
     k0: np.ndarray | None
     robot_joints: tuple[str, ...] | None
     missing: int = 0  # mapper cycles after the first mapped whose glove sample is not in the file (left out)
+    h0: np.ndarray | None = None  # (20,) [rad] the human angles of the cycle k0 comes from (smoothing starts there)
 
 
-def _cycle(path: Path, i: int, obj: Any) -> tuple[int, int, np.ndarray, tuple[str, ...]] | None:
-    """(seq, glove stamp [ns], k, robot joints) of a metrics message that reports a cycle, else None."""
+def _cycle(path: Path, i: int, obj: Any) -> tuple[int, int, np.ndarray, tuple[str, ...], np.ndarray] | None:
+    """(seq, glove stamp [ns], k, robot joints, human angles (20,) [rad]) of a metrics message that reports a
+    cycle, else None."""
     if not isinstance(obj, dict) or "seq" not in obj:
         return None
     try:
@@ -407,7 +409,8 @@ def _cycle(path: Path, i: int, obj: Any) -> tuple[int, int, np.ndarray, tuple[st
         raise TrajectoryFileError(f"{path}: metrics message {i + 1} is not a mapper cycle: {e}") from None
     if len(cycle.k) != len(cycle.robot_joints):
         raise TrajectoryFileError(f"{path}: metrics message {i + 1}: k needs one number per robot joint")
-    return cycle.seq, to_ns(cycle.glove_stamp), np.array(cycle.k, dtype=np.float64), tuple(cycle.robot_joints)
+    k, theta_h = np.array(cycle.k, dtype=np.float64), np.array(cycle.theta_h, dtype=np.float64)
+    return cycle.seq, to_ns(cycle.glove_stamp), k, tuple(cycle.robot_joints), theta_h
 
 
 _SAME_STAMP_NS = (
@@ -442,7 +445,7 @@ def mapped_trajectory(path: str | Path) -> MappedTrajectory:
     joints = cycles[0][3]
     if any(c[3] != joints for c in cycles):
         raise TrajectoryFileError(f"{path}: the mapper's robot_joints change within the recording; map one robot")
-    rows = [_row(index, seq % _SEQUENCE_MOD, stamp) for seq, stamp, _, _ in cycles]
+    rows = [_row(index, seq % _SEQUENCE_MOD, stamp) for seq, stamp, *_ in cycles]
     first = next((i for i in range(1, len(cycles)) if rows[i] is not None), None)  # its warm start: cycle first - 1
     if first is None:
         raise TrajectoryFileError(
@@ -457,4 +460,5 @@ def mapped_trajectory(path: str | Path) -> MappedTrajectory:
         cycles[first - 1][2],
         joints,
         len(cycles) - first - len(found),
+        cycles[first - 1][4],
     )
