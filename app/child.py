@@ -10,7 +10,7 @@ goes first on the child's PYTHONPATH, and `-P` keeps the working directory (whic
 with this process) off its import path, so an unrelated `app/` folder there is never imported.
 
 A child runs in a session of its own (Ctrl-C in the terminal reaches only the parent, which stops
-its children in order) and gets SIGTERM from the kernel if the parent dies (Linux
+its children in order) and gets SIGKILL from the kernel if the parent dies (Linux
 PR_SET_PDEATHSIG), so no child outlives a killed parent.
 """
 
@@ -42,7 +42,9 @@ class ChildError(HandmapError):
 
 def _die_with_parent() -> None:  # runs in the child between fork and exec
     if sys.platform.startswith("linux"):
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        # SIGKILL, not SIGTERM: an orphan has no one to report to, and a graceful stop can wait on a session
+        # whose peer is gone (seen: a mapper child of a killed demo that did not stop held the demo's output open)
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 class Child:
