@@ -5,9 +5,14 @@ Test tooling, not part of the package: `open_dashboard` wraps the page's websock
 reads viser's own message names (`message_batch`, `SceneNodeUpdateMessage`, `Gui*Message`), which
 may change with viser's releases. `handmap bench --dashboard` loads this file from the checkout.
 
-WebGL (viser's 3D view) needs `--enable-unsafe-swiftshader` in headless Chromium. Playwright
-launches every browser with a fresh temporary profile of its own (it refuses `--user-data-dir`
-with `launch`) and removes it when the browser closes. Playwright is a development dependency
+WebGL (viser's 3D view) without a GPU is software rendering: Mesa's llvmpipe through EGL
+(`--use-angle=gl-egl`; Debian's `libegl1` and `libgl1-mesa-dri`, which the test command installs), or,
+where Mesa is missing, Chromium's own SwiftShader (`--enable-unsafe-swiftshader`, without which
+headless Chromium has no WebGL). llvmpipe draws the moving demo scene about twice as often, and a
+pointer click, which waits for the page's next frames, takes a third of the time.
+
+Playwright launches every browser with a fresh temporary profile of its own (it refuses
+`--user-data-dir` with `launch`) and removes it when the browser closes. Playwright is a development dependency
 (`pip install -e '.[dev]'`) and drives `/usr/bin/chromium` (Debian's apt package), or where that is
 missing the Chromium of `python3 -m playwright install --with-deps chromium` (Ubuntu; it downloads
 a browser, which fails on machines without internet access).
@@ -38,7 +43,9 @@ CHROMIUM = os.environ.get("HANDMAP_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = (
     "--headless",
     "--no-sandbox",
-    "--enable-unsafe-swiftshader",
+    "--enable-unsafe-swiftshader",  # WebGL falls back to SwiftShader ...
+    "--use-angle=gl-egl",  # ... where Mesa's llvmpipe is missing (the module's docstring)
+    "--ignore-gpu-blocklist",  # (without it Chromium blocks llvmpipe: no WebGL 2 at all)
     "--disable-quic",
     "--no-first-run",
     "--disable-background-networking",
@@ -195,6 +202,16 @@ _VIEW_PNG = """
 """
 
 
+_RENDERER = """
+(() => {
+  const gl = document.createElement("canvas").getContext("webgl2");
+  if (!gl) return "no WebGL 2";
+  const info = gl.getExtension("WEBGL_debug_renderer_info");
+  return gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER);
+})()
+"""
+
+
 @dataclass
 class DashboardPage:
     """A browser page on the dashboard."""
@@ -230,6 +247,10 @@ class DashboardPage:
         plot's series. Values and texts are left out: they change as data arrives."""
         gui = self.page.evaluate("({elements: window.__handmapGui.elements, removed: window.__handmapGui.removed})")
         return structure_lines(gui["elements"], set(gui["removed"]))
+
+    def renderer(self) -> str:
+        """The page's WebGL renderer, e.g. "ANGLE (Mesa/X.org, llvmpipe (LLVM 15.0.6 256 bits), OpenGL ES 3.2)"."""
+        return str(self.page.evaluate(_RENDERER))
 
     def view_png(self) -> bytes | None:
         """The 3D view's pixels as it last drew them (PNG bytes), or None before the view exists."""

@@ -1,6 +1,6 @@
 """Which Chromium the browser tests drive (tests/browser.py): the system's, else the one
 `python3 -m playwright install --with-deps chromium` installs (Ubuntu), never a silent substitute
-for an explicit HANDMAP_CHROMIUM."""
+for an explicit HANDMAP_CHROMIUM; and which WebGL its pages get."""
 
 from pathlib import Path
 
@@ -30,3 +30,17 @@ def test_without_a_system_chromium_playwrights_own_is_used_or_the_error_says_how
         monkeypatch.setenv("HANDMAP_CHROMIUM", str(tmp_path / "no-system-chromium"))
         with pytest.raises(DashboardError, match="no browser at"):
             browser.chromium_executable(p)
+
+
+def test_webgl_is_mesa_s_llvmpipe_and_without_mesa_chromium_s_swiftshader(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """llvmpipe where Debian's libegl1 and libgl1-mesa-dri are installed (what the test command installs);
+    without an EGL vendor library (hidden from glvnd here) the page still has WebGL, SwiftShader's."""
+    if not list(Path("/usr/lib").glob("*/dri/swrast_dri.so")):
+        pytest.skip("no Mesa software driver: apt-get install -y libegl1 libgl1-mesa-dri")
+    with browser.headless_browser() as b:
+        assert "llvmpipe" in browser.DashboardPage(b.new_page()).renderer()
+    monkeypatch.setenv("__EGL_VENDOR_LIBRARY_FILENAMES", str(tmp_path / "no-egl-vendor.json"))
+    with browser.headless_browser() as b:
+        assert "SwiftShader" in browser.DashboardPage(b.new_page()).renderer()
