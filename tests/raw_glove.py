@@ -6,7 +6,9 @@ labelled, with unlabelled rest between poses. The true angles reach the pose's n
 within a few percent (an operator does not hit the range of motion exactly); a joint the pose
 leaves free takes a value of its own. Each sensor reads a linear combination of joint angles
 (`SENSORS`: the between-finger abduction sensors read the spread of two neighbours, the thumb's
-abduction and rotation sensors cross-talk) with a random gain, sign and offset, plus noise.
+abduction and rotation sensors cross-talk) with a random gain, sign and offset, plus noise. A `bias`
+makes the sensors read, in the poses it names, joints as if they were bent further than they are (a
+glove that rucks over a joint when the finger extends).
 """
 
 from __future__ import annotations
@@ -54,6 +56,8 @@ class Recording:
     labels: list[str]  # (T,)
     theta: np.ndarray  # (T, 20) true angles [deg]
     rep: np.ndarray  # (T,) repetition of each sample (-1: between repetitions)
+    gain: np.ndarray  # (22,) counts per sensor degree (sign included)
+    offset: np.ndarray  # (22,) counts
 
     def columns(self, rows: slice | np.ndarray = slice(None)) -> dict[str, np.ndarray]:
         return {c: self.raw[rows, i] for i, c in enumerate(PROFILE.channels)}
@@ -68,8 +72,18 @@ def sensor_matrix() -> np.ndarray:
     return M
 
 
-def synthesize(limits_deg: np.ndarray, reps: int = 4, seed: int = 7, poses: tuple[str, ...] = POSES) -> Recording:
-    """The protocol performed `reps` times, read by a glove with random gains, signs, offsets and noise."""
+def synthesize(
+    limits_deg: np.ndarray,
+    reps: int = 4,
+    seed: int = 7,
+    poses: tuple[str, ...] = POSES,
+    reach: tuple[float, float] = (0.95, 1.0),
+    bias: dict[str, dict[str, float]] | None = None,
+) -> Recording:
+    """The protocol performed `reps` times, read by a glove with random gains, signs, offsets and noise.
+
+    reach: the fraction of the nominal pose the operator reaches (uniform); bias: pose -> joint -> degrees
+    the sensors read in addition to the joint's true angle, in proportion to how far the pose has come."""
     rng = np.random.default_rng(seed)
     n = len(PROFILE.channels)
     gain = rng.uniform(0.5, 2.0, n) * rng.choice([-1.0, 1.0], n)  # counts per sensor degree
@@ -77,26 +91,29 @@ def synthesize(limits_deg: np.ndarray, reps: int = 4, seed: int = 7, poses: tupl
     ramp = minimum_jerk(np.linspace(0.0, 1.0, int(0.7 * RATE_HZ)))
     hold, pause = int(0.5 * RATE_HZ), int(0.3 * RATE_HZ)
     theta, labels, rep = [np.zeros((pause, 20))], [""] * pause, [-1] * pause
+    read = [np.zeros((pause, 20))]  # what the sensors read beyond the true angles [deg]
     for r in range(reps):
         for pose in poses:
             target = pose_angles(pose, limits_deg)
             free = np.isnan(target)
             target[free] = np.array(FREE_THUMB.get(pose, (0.0,) * 4))[np.arange(20)[free] % 4]
-            target *= rng.uniform(0.95, 1.0)  # the operator gets close to the nominal pose
-            if pose == "rest":
-                seg = np.zeros((hold, 20))
-            else:
-                shape = np.concatenate([ramp, np.ones(hold), ramp[::-1]])
-                seg = shape[:, None] * target[None, :]
+            target *= rng.uniform(*reach)  # the operator gets close to the nominal pose
+            extra = np.zeros(20)
+            for joint, deg in (bias or {}).get(pose, {}).items():
+                extra[joint_index(joint)] = deg
+            shape = np.ones(hold) if pose == "rest" else np.concatenate([ramp, np.ones(hold), ramp[::-1]])
+            seg = shape[:, None] * target[None, :]  # a rest's target is 0
             theta += [seg, np.zeros((pause, 20))]
+            read += [shape[:, None] * extra[None, :], np.zeros((pause, 20))]
             labels += [pose] * len(seg) + [""] * pause
             rep += [r] * (len(seg) + pause)
     angles = np.concatenate(theta)
     angles += rng.normal(0.0, 0.3, angles.shape) * (np.abs(angles) > 0)  # a little tremor while moving
     angles[:, joint_index("middle_abd")] = 0.0  # the glove's reference finger (cyberglove2.toml)
-    raw = (angles @ sensor_matrix().T) * gain + offset + rng.normal(0.0, NOISE_COUNTS, (len(angles), n))
+    sensed = angles + np.concatenate(read)
+    raw = (sensed @ sensor_matrix().T) * gain + offset + rng.normal(0.0, NOISE_COUNTS, (len(angles), n))
     t = np.arange(len(angles)) / RATE_HZ
-    return Recording(t, raw, labels, angles, np.array(rep))
+    return Recording(t, raw, labels, angles, np.array(rep), gain, offset)
 
 
 assert set(SENSORS) <= set(PROFILE.channels) and all(j in JOINT_NAMES for s in SENSORS.values() for j in s)

@@ -6,6 +6,12 @@ fixed seed): calibrating on the first two repetitions of the protocol and applyi
 last two recovers the true angles within the stated error, each single-finger movement moves that
 finger most, and the angles stay inside the range of motion. Too few poses and a sensor that never
 moved are named; the calibration file reads back as it was fitted.
+
+The fit is bounded by the range of motion: a glove that reads the PIP joints hyperextended in two
+extension poses (ten repetitions, calibrated on three, judged on seven) still calibrates to angles
+inside it, where the unbounded least squares does not, and the report names those two poses to
+redo; a clean recording gives the glove's true gains and the same numbers as a closed-form line fit.
+The bounded solver agrees with scipy's bounded-variable least squares on box bounds.
 """
 
 from __future__ import annotations
@@ -22,10 +28,20 @@ from raw_glove import PROFILE, Recording, synthesize
 from zenoh_util import REPO
 
 from app.errors import GloveProfileError
-from app.glove.calibration import fit_calibration, observations, pose_angles, write_calibration
+from app.glove.calibration import (
+    REDO_DEG,
+    ROM_MARGIN_DEG,
+    bounded_lstsq,
+    calibration_toml,
+    fit_calibration,
+    observations,
+    per_pose,
+    pose_angles,
+    write_calibration,
+)
 from app.glove.profile import load_calibration, load_profile
 from app.glove.raw import RawRecording, raw_angles
-from app.joints import FINGERS, joint_index
+from app.joints import FINGERS, JOINT_NAMES, joint_index
 
 MAX_ERROR_DEG = 5.0  # the stated error: largest |recovered - true| of any joint, any sample of later repetitions
 RMS_ERROR_DEG = 1.0  # and its rms over all joints and samples
@@ -154,6 +170,118 @@ def test_the_calibration_file_reads_back_as_fitted(
     assert np.allclose(again.A, fitted.A, rtol=1e-12, atol=0) and np.allclose(again.b, fitted.b, rtol=1e-12, atol=1e-15)
     with pytest.raises(GloveProfileError, match="for glove profile 'cyberglove2', not 'manus'"):
         load_calibration(tmp_path / "cal.toml", load_profile("manus"))
+
+
+BIAS_DEG = 30.0  # how far the glove reads the PIP joint hyperextended in the biased poses
+BIASED = {"index_ext": {"index_pip": BIAS_DEG}, "ring_ext": {"ring_pip": BIAS_DEG}}
+
+
+@pytest.fixture(scope="module")
+def biased(limits_deg: np.ndarray) -> Recording:
+    """Ten repetitions by a glove that rucks over the index and ring PIP joints in their extension poses."""
+    return synthesize(limits_deg, reps=10, seed=11, bias=BIASED)
+
+
+def outside_deg(theta: np.ndarray, limits_deg: np.ndarray) -> np.ndarray:
+    """How far [deg] each angle (..., 20) lies outside limits_deg (20, 2) (or one joint's: (...), (2,)); 0 inside."""
+    return np.maximum(np.maximum(theta - limits_deg[..., 1], limits_deg[..., 0] - theta), 0.0)
+
+
+def line_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Closed-form least-squares line y = a x + b."""
+    a = float(np.sum((x - x.mean()) * (y - y.mean())) / np.sum((x - x.mean()) ** 2))
+    return a, float(y.mean() - a * x.mean())
+
+
+def test_a_hyperextension_bias_calibrates_inside_the_range_of_motion(biased: Recording, limits_deg: np.ndarray) -> None:
+    report = fit_calibration(PROFILE, part(biased, biased.rep < 3), limits_deg)
+    later = biased.rep >= 3
+    theta = np.degrees(PROFILE.channel_map(report.calibration)(biased.raw[later][:, USED]))
+    assert outside_deg(theta, limits_deg).max() < ROM_MARGIN_DEG + 2.0, outside_deg(theta, limits_deg).max(axis=0)
+    assert set(report.held_to_range) == {"index_pip", "ring_pip"}
+    assert min(report.held_to_range.values()) > 10.0  # unbounded, the extension poses read far beyond it
+    # the unbounded fit of the same observations, in closed form: IndexPIJ alone drives index_pip (sign -1)
+    means = per_pose(observations(PROFILE, part(biased, biased.rep < 3), limits_deg))
+    k, j = PROFILE.used.index("IndexPIJ"), joint_index("index_pip")
+    gain, offset = line_fit(means.values[:, k], -means.targets[:, j])
+    unbounded = -(gain * biased.raw[later][:, USED][:, k] + offset)
+    assert outside_deg(unbounded, limits_deg[j]).max() > 10.0  # where the range of motion made the difference
+    # every joint the bias does not touch still comes out right
+    error = np.abs(theta - biased.theta[later]).max(axis=0)
+    untouched = [i for i, name in enumerate(JOINT_NAMES) if name not in ("index_pip", "ring_pip")]
+    assert error[untouched].max() < 2 * MAX_ERROR_DEG, dict(zip(JOINT_NAMES, error.round(1), strict=True))
+
+
+def test_the_report_names_the_pose_to_redo(tmp_path: Path, biased: Recording, limits_deg: np.ndarray) -> None:
+    report = fit_calibration(PROFILE, part(biased, biased.rep < 3), limits_deg)
+    assert set(report.redo) == {"index_ext", "ring_ext"}
+    assert report.redo["index_ext"].keys() == {"IndexPIJ"} and report.redo["ring_ext"].keys() == {"RingPIJ"}
+    assert all(r < REDO_DEG for chs in report.redo.values() for r in chs.values())  # the others agree without it
+    assert report.residual_channel_deg["IndexPIJ"] > REDO_DEG > report.residual_channel_deg["IndexMPJ"]
+    assert max(report.residual_pose_deg["IndexPIJ"].values()) > REDO_DEG
+    assert max(report.residual_pose_deg["MiddlePIJ"].values()) < REDO_DEG
+    assert any(line.startswith("redo pose index_ext: IndexPIJ residual") for line in report.lines())
+    write_calibration(tmp_path / "cal.toml", PROFILE, report, "biased")
+    text = (tmp_path / "cal.toml").read_text()
+    assert 'redo.index_ext = { "IndexPIJ" = ' in text and "held_to_range.index_pip = " in text
+    assert 'pose_residual_deg."IndexPIJ" = { rest = ' in text
+    plain = synthesize(limits_deg, reps=3, seed=11)
+    report = fit_calibration(PROFILE, part(plain, plain.rep >= 0), limits_deg)
+    assert report.redo == {} and report.held_to_range == {} and not report.range_unmet
+    assert not any(line.startswith(("redo", "held")) for line in report.lines())
+
+
+def test_a_clean_recording_gives_the_true_gains(limits_deg: np.ndarray) -> None:
+    rec = synthesize(limits_deg, reps=3, seed=11, reach=(1.0, 1.0))  # the operator reaches every pose
+    recording = part(rec, rec.rep >= 0)
+    cal = fit_calibration(PROFILE, recording, limits_deg).calibration
+    # every sensor reads one joint (sign -1 in the profile), but the thumb's abduction and rotation sensors
+    # mix two: inverting [[1, 0.25], [0.2, 1]] scales both by 1 / 0.95
+    true = {c: (1 / 0.95 if c in ("ThumbAb", "ThumbRotate") else 1.0) / rec.gain[PROFILE.channels.index(c)]
+            for c in PROFILE.used}  # fmt: skip
+    for ch in PROFILE.used:
+        assert cal.gains[ch] == pytest.approx(true[ch], rel=0.015), ch
+    means = per_pose(observations(PROFILE, recording, limits_deg))
+    for finger, glove in (("index", "Index"), ("middle", "Middle"), ("ring", "Ring"), ("little", "Pinkie")):
+        for joint, sensor in (("mcp", "MPJ"), ("pip", "PIJ"), ("dip", "DIJ")):
+            ch, j = f"{glove}{sensor}", joint_index(f"{finger}_{joint}")
+            fixed = ~np.isnan(means.targets[:, j])
+            gain, offset = line_fit(means.values[fixed, PROFILE.used.index(ch)], -means.targets[fixed, j])
+            assert cal.gains[ch] == pytest.approx(gain, rel=1e-9) and cal.offsets[ch] == pytest.approx(offset, rel=1e-9)
+
+
+def test_bounded_least_squares_agrees_with_scipys_on_box_bounds() -> None:
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(3)
+    bound = 0
+    for _ in range(40):
+        m, n = rng.integers(4, 12), rng.integers(1, 5)
+        E, f = rng.normal(size=(m, n)), rng.normal(size=m) * 3
+        lo, hi = -rng.uniform(0.0, 1.0, n), rng.uniform(0.0, 1.0, n)
+        x, x0, null, feasible = bounded_lstsq(E, f, np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([hi, -lo]))
+        expected = lsq_linear(E, f, bounds=(lo, hi), method="bvls", tol=1e-12).x
+        assert feasible and null.shape == (0, n)
+        assert np.allclose(x, expected, atol=1e-8), (x, expected)
+        assert np.allclose(x0, np.linalg.lstsq(E, f, rcond=None)[0], atol=1e-10)
+        bound += not np.allclose(x, x0)
+    assert bound > 20  # most problems had their bounds active
+    E = np.ones((3, 1))
+    x, x0, _, feasible = bounded_lstsq(E, np.ones(3), np.array([[1.0], [-1.0]]), np.array([-1.0, -1.0]))
+    assert not feasible and x == pytest.approx(x0)  # x <= -1 and x >= 1: nothing meets both
+
+
+def test_a_calibration_file_of_an_earlier_handmap_still_reads(
+    tmp_path: Path, recording: Recording, limits_deg: np.ndarray
+) -> None:
+    """A file written before the report carried pose residuals, redo and held_to_range reads the same."""
+    report = fit_calibration(PROFILE, part(recording, recording.rep < 2), limits_deg)
+    text = calibration_toml(PROFILE, report, "synthetic")
+    new = ("pose_residual_deg.", "redo.", "held_to_range.", "range_unmet")
+    older = "\n".join(line for line in text.splitlines() if not line.startswith(new))
+    assert older != text and "pose_residual_deg" not in older
+    (tmp_path / "old.toml").write_text(older)
+    assert load_calibration(tmp_path / "old.toml", PROFILE) == report.calibration
 
 
 def write_raw_csv(path: Path, rec: Recording, rows: np.ndarray, label: str = "pose") -> None:

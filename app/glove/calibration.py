@@ -11,13 +11,15 @@ distance in the profile's nominal degrees), not its mean.
 Nominal angles of the poses come from the human model's range of motion [lo, hi] (`pose_angles`);
 a joint a pose does not fix (the thumb in a fist or a spread) is left out of that pose's equations.
 The fit: every channel's gain and offset and every coupling weight of the profile (app/glove/profile.py)
-at once, by linear least squares (numpy.linalg.lstsq, minimum norm about the profile's own values)
-over one observation per pose (the mean of its repetitions: repeating a pose adds no independent
-direction) and every joint the pose fixes; the residuals are over every repetition. A channel that
+at once, by linear least squares (minimum norm about the profile's own values) over one observation
+per pose (the mean of its repetitions: repeating a pose adds no independent direction) and every
+joint the pose fixes, subject to the range of motion: every observation (every repetition, every
+joint, the joints a pose leaves free included) must map inside [lo - ROM_MARGIN_DEG, hi + ROM_MARGIN_DEG]
+(`bounded_lstsq`). The residuals are over every repetition, per channel and per pose. A channel that
 does not move across the poses of its joints keeps the profile's gain; a joint whose parameters the
 poses leave open (a null direction of the fit touches it) is *undetermined*: the report names it and
 the poses to add, and `fit_calibration` refuses unless `partial` (then the open directions keep the
-profile's values).
+profile's values). A pose whose residual on a channel exceeds REDO_DEG is named to redo (`_redo`).
 """
 
 from __future__ import annotations
@@ -62,6 +64,8 @@ INSTRUCTIONS: dict[str, str] = {
 EXTREME_WITHIN = 0.95  # an extreme: the samples at least this fraction of the segment's largest distance
 MOVED_NOISE = 10.0  # a channel moved if its range over the observations exceeds this many noise sigmas
 RCOND = 1e-6  # relative singular value below which a direction of the (column-normalized) fit is open
+ROM_MARGIN_DEG = 3.0  # how far outside the range of motion an observation may map (an operator's reach varies)
+REDO_DEG = 5.0  # a pose whose rms residual on a channel exceeds this is named to redo
 
 
 def pose_angles(label: str, limits_deg: np.ndarray) -> np.ndarray:
@@ -154,6 +158,12 @@ class CalibrationReport:
     poses: dict[str, int]  # pose -> segments used
     residual_joint_deg: dict[str, float]  # rms over the joint's equations
     residual_channel_deg: dict[str, float]  # rms over the equations of the joints the channel drives
+    residual_pose_deg: dict[str, dict[str, float]]  # channel -> pose -> rms over that pose's equations of them
+    # pose to perform again -> channel -> rms [deg] of the channel's other poses fitted without it (`_redo`;
+    # NaN: no single pose explains the channel's residual, this one has its largest)
+    redo: dict[str, dict[str, float]]
+    held_to_range: dict[str, float]  # joint -> deg the fit without the range of motion put an observation beyond it
+    range_unmet: bool  # the range of motion could not be met at all: the fit is the unbounded one
     never_moved: tuple[str, ...]  # channels whose range over all observations stays within the noise
     undetermined: dict[str, str]  # joint -> the poses that would determine it
     ignored_labels: tuple[str, ...]  # labels that are not poses (a typo shows here)
@@ -165,14 +175,31 @@ class CalibrationReport:
             out.append(f"ignored labels (not poses): {', '.join(self.ignored_labels)}")
         cal = self.calibration
         for ch, res in self.residual_channel_deg.items():
+            worst = max(self.residual_pose_deg[ch].items(), key=lambda kv: kv[1], default=None)
+            at = f" (worst pose {worst[0]} {worst[1]:.2f} deg)" if worst is not None else ""
             out.append(f"  {ch:>16}: gain {cal.gains.get(ch, 1.0):+.4g}, offset {cal.offsets.get(ch, 0.0):+.4g}, "
-                       f"residual {res:.2f} deg")  # fmt: skip
+                       f"residual {res:.2f} deg{at}")  # fmt: skip
         for joint, weights in cal.coupling.items():
             out.append(f"  {joint} coupling: " + ", ".join(f"{c} {w:+.4g} deg/unit" for c, w in weights.items()))
+        for joint, excess in self.held_to_range.items():
+            out.append(
+                f"held to the range of motion: {joint} (unbounded, an observation fell {excess:.1f} deg outside)"
+            )
+        if self.range_unmet:
+            out.append(
+                "warning: the range of motion cannot be met by any calibration of this profile: fitted without it"
+            )
         for ch in self.never_moved:
             out.append(f"warning: channel {ch} never moved in the recording")
         for joint, hint in self.undetermined.items():
             out.append(f"undetermined: {joint} ({hint})")
+        for pose, channels in self.redo.items():
+            why = "; ".join(
+                f"{c} residual {self.residual_channel_deg[c]:.1f} deg, "
+                + (f"the other poses fit within {r:.1f} deg without it" if math.isfinite(r) else "its largest")
+                for c, r in channels.items()
+            )
+            out.append(f"redo pose {pose}: {why}")
         return out
 
 
@@ -189,34 +216,10 @@ def fit_calibration(
     col = {c: k for k, c in enumerate(channels)}
     noise = np.median(np.abs(np.diff(values, axis=0)), axis=0) / (0.6745 * math.sqrt(2)) if len(values) > 2 else 0.0
     floor = np.maximum(MOVED_NOISE * noise, 1e-9 * np.maximum(1.0, np.abs(values).max(axis=0)))
-    ref = np.median(obs.values, axis=0)
-    # fitted on one observation per pose (the mean of its repetitions): repetitions of one pose add no
-    # independent direction, and a direction only they would fix is open, not a fit to their scatter
-    means = per_pose(obs)
-    fit, every = _Design(profile, means, col, ref), _Design(profile, obs, col, ref)
-
-    def moves(ch: str, joints: list[str]) -> bool:
-        """Whether channel ch varies beyond its noise across the equations of these joints."""
-        seen = means.values[fit.row_obs[np.isin(fit.row_joint, joints)], col[ch]]
-        return len(seen) > 0 and float(np.ptp(seen)) > floor[col[ch]]
-
-    free = np.array([not ch or moves(ch, joints) for ch, joints in fit.moved_by])
-    delta = np.zeros(len(fit.names))
-    null = np.zeros((0, int(free.sum())))
-    scale = np.ones(int(free.sum()))
-    if len(fit.r):
-        scale = np.linalg.norm(fit.D[:, free], axis=0)
-        scale[scale == 0] = 1.0
-        Ds = fit.D[:, free] / scale
-        x, *_ = np.linalg.lstsq(Ds, fit.r - fit.D @ fit.u_nom, rcond=RCOND)
-        delta[free] = x / scale
-        _, s, Vt = np.linalg.svd(Ds)
-        rank = int(np.sum(s > RCOND * s[0])) if len(s) and s[0] > 0 else 0
-        null = Vt[rank:]
+    problem = _Problem(profile, obs, col, np.median(obs.values, axis=0), floor, limits_deg)
+    solved = problem.solve()
     undetermined = {
-        name: _missing_poses(name, means.poses, limits_deg)
-        for name in JOINT_NAMES
-        if fit.is_open(name, free, scale, null)
+        name: _missing_poses(name, solved.poses, limits_deg) for name in JOINT_NAMES if solved.is_open(name)
     }
     if undetermined and not partial:
         raise GloveProfileError(
@@ -224,23 +227,185 @@ def fit_calibration(
             + "; ".join(f"{j} ({hint})" for j, hint in undetermined.items())
             + f"; poses given: {', '.join(dict.fromkeys(obs.poses))} (or accept a partial calibration)"
         )
-    u = fit.u_nom + delta
-    residual = every.D @ u - every.r  # over every repetition
+    every = problem.every
+    residual = every.D @ solved.u - every.r  # over every repetition
+    pose_of_row = np.array(obs.poses)[every.row_obs]
 
-    def rms(joints: list[str]) -> float:
-        sel = np.isin(every.row_joint, joints)
+    def rms(joints: list[str], pose: str | None = None) -> float:
+        sel = np.isin(every.row_joint, joints) & (pose is None or pose_of_row == pose)
         return float(np.sqrt(np.mean(residual[sel] ** 2))) if sel.any() else float("nan")
 
+    drives = problem.fit.drives
+    fixes = {c: set(pose_of_row[np.isin(every.row_joint, drives[c])]) for c in channels}  # poses with equations
+    per_pose = {c: {p: rms(drives[c], p) for p in dict.fromkeys(obs.poses) if p in fixes[c]} for c in channels}
     span = np.ptp(values, axis=0)
     return CalibrationReport(
-        calibration=fit.calibration(u),
+        calibration=problem.fit.calibration(solved.u),
         poses={p: obs.poses.count(p) for p in dict.fromkeys(obs.poses)},
         residual_joint_deg={j: rms([j]) for j in JOINT_NAMES if j in every.row_joint},
-        residual_channel_deg={c: rms(fit.drives[c]) for c in channels},
+        residual_channel_deg={c: rms(drives[c]) for c in channels},
+        residual_pose_deg=per_pose,
+        redo=_redo(problem, per_pose),
+        held_to_range=solved.held,
+        range_unmet=not solved.feasible,
         never_moved=tuple(c for c in channels if span[col[c]] <= floor[col[c]]),
         undetermined=undetermined,
         ignored_labels=tuple(sorted({lab for lab in recording.labels or [] if lab and lab not in POSES})),
     )
+
+
+def _redo(problem: _Problem, per_pose: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
+    """The poses to perform again: for every channel with a pose residual above REDO_DEG, the pose whose
+    observations the others do not agree with. Each pose of the channel is left out of the fit in turn
+    (its equations and its range-of-motion bounds); a candidate is one whose absence determines the
+    channel's joints still and lets the other poses fit it within REDO_DEG. Among candidates: not rest
+    (the reference of every pose, read at each one's start and end) if another will do, then one whose
+    observations the others' fit puts inside the range of motion (the others describe a hand that can
+    exist), then the best fit of the others. With no candidate: the pose of the largest residual."""
+    out: dict[str, dict[str, float]] = {}
+    left_out: dict[str, _Solved] = {}
+    limits = problem.limits_deg
+    for ch, poses in per_pose.items():
+        if not poses or max(poses.values()) <= REDO_DEG:
+            continue
+        joints = problem.fit.drives[ch]
+        ranked = []
+        for pose in poses:
+            if pose not in left_out:
+                left_out[pose] = problem.solve(without=pose)
+            solved = left_out[pose]
+            every, cons = problem.every, problem.bounds
+            others = np.isin(every.row_joint, joints) & (np.array(problem.obs.poses)[every.row_obs] != pose)
+            if not others.any() or any(solved.is_open(j) for j in joints):
+                continue
+            rest_rms = float(np.sqrt(np.mean((every.D[others] @ solved.u - every.r[others]) ** 2)))
+            mine = np.isin(cons.row_joint, joints) & (np.array(problem.obs.poses)[cons.row_obs] == pose)
+            theta = cons.D[mine] @ solved.u + cons.r[mine]  # cons.r: the joints' offset_deg
+            at = np.array([joint_index(j) for j in cons.row_joint[mine]], dtype=int)
+            outside = float(np.max(np.maximum(theta - limits[at, 1], limits[at, 0] - theta), initial=0.0))
+            if rest_rms <= REDO_DEG:
+                ranked.append((pose == "rest", outside > ROM_MARGIN_DEG, rest_rms, rest_rms, pose))
+        if ranked:
+            *_, without, pose = min(ranked)
+        else:
+            without, pose = math.nan, max(poses, key=lambda p: poses[p])
+        out.setdefault(pose, {})[ch] = without
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class _Solved:
+    """A solution of a _Problem: u (the unknowns by _Design.names) and what it leaves open."""
+
+    u: np.ndarray
+    poses: list[str]  # the poses it was fitted on
+    fit: _Design
+    free: np.ndarray  # (len(names),) bool: the unknowns it fitted (the others keep the profile's values)
+    scale: np.ndarray  # the free columns' norms
+    null: np.ndarray  # (k, free) the open directions of the column-scaled free problem
+    held: dict[str, float]  # joint -> how far [deg] the unbounded fit put an observation outside the range
+    feasible: bool  # the range of motion could be met
+
+    def is_open(self, joint: str) -> bool:
+        """Whether this fit leaves some of `joint`'s output open (_Design.is_open)."""
+        return self.fit.is_open(joint, self.free, self.scale, self.null)
+
+
+class _Problem:
+    """The calibration problem of one set of observations: the least-squares design over the per-pose means
+    (`fit`), the equations of every repetition (`every`, for residuals) and the range-of-motion bounds
+    (`bounds`: one row per observation and joint with parameters, theta = D u + r)."""
+
+    def __init__(
+        self,
+        profile: GloveProfile,
+        obs: Observations,
+        col: dict[str, int],
+        ref: np.ndarray,
+        floor: np.ndarray,
+        limits_deg: np.ndarray,
+    ) -> None:
+        self.profile, self.obs, self.col, self.ref, self.floor, self.limits_deg = (
+            profile, obs, col, ref, floor, limits_deg
+        )  # fmt: skip
+        self.means = per_pose(obs)
+        self.fit, self.every = _Design(profile, self.means, col, ref), _Design(profile, obs, col, ref)
+        self.bounds = _Design(profile, Observations(obs.poses, obs.values, np.zeros_like(obs.targets)), col, ref)
+        self.bounds.r = -self.bounds.r  # the rows' targets were 0: r = the joint's offset_deg, theta = D u + r
+
+    def solve(self, without: str | None = None) -> _Solved:
+        """The bounded fit, optionally with one pose left out (its equations and its bounds)."""
+        fit, bounds = self.fit, self.bounds
+        keep = np.array(self.means.poses)[fit.row_obs] != without
+        D, r, row_joint, row_obs = fit.D[keep], fit.r[keep], fit.row_joint[keep], fit.row_obs[keep]
+        poses = [p for p in self.means.poses if p != without]
+
+        def moves(ch: str, joints: list[str]) -> bool:
+            """Whether channel ch varies beyond its noise across the equations of these joints."""
+            seen = self.means.values[row_obs[np.isin(row_joint, joints)], self.col[ch]]
+            return len(seen) > 0 and float(np.ptp(seen)) > self.floor[self.col[ch]]
+
+        free = np.array([not ch or moves(ch, joints) for ch, joints in fit.moved_by])
+        scale = np.linalg.norm(D[:, free], axis=0)
+        scale[scale == 0] = 1.0
+        in_bounds = np.array(self.obs.poses)[bounds.row_obs] != without
+        B, b = bounds.D[in_bounds], bounds.r[in_bounds]
+        at = np.array([joint_index(j) for j in bounds.row_joint[in_bounds]], dtype=int)
+        lo, hi = self.limits_deg[at, 0] - ROM_MARGIN_DEG, self.limits_deg[at, 1] + ROM_MARGIN_DEG
+        theta_nom = B @ fit.u_nom + b
+        Bs = B[:, free] / scale
+        x, x_free, null, feasible = bounded_lstsq(
+            D[:, free] / scale,
+            r - D @ fit.u_nom,
+            np.vstack([Bs, -Bs]),
+            np.concatenate([hi - theta_nom, theta_nom - lo]),
+        )
+        theta = theta_nom + Bs @ x_free  # the unbounded fit's angles at every observation
+        excess = np.maximum(theta - hi, lo - theta) + ROM_MARGIN_DEG
+        held: dict[str, float] = {}
+        for joint in JOINT_NAMES:
+            sel = bounds.row_joint[in_bounds] == joint
+            if sel.any() and excess[sel].max() > ROM_MARGIN_DEG:
+                held[joint] = float(excess[sel].max())
+        u = fit.u_nom.copy()
+        u[free] += x / scale
+        return _Solved(u, poses, fit, free, scale, null, held, feasible)
+
+
+def bounded_lstsq(
+    E: np.ndarray, f: np.ndarray, C: np.ndarray, d: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """min |E x - f| subject to C x <= d, over the row space of E (the directions E leaves open, singular
+    values below RCOND of the largest, stay 0: lstsq's minimum norm). E (m, n), f (m,), C (p, n), d (p,).
+
+    Returns (x, x_unbounded, open directions (k, n), whether C x <= d could be met: if not, x is x_unbounded).
+    Least distance programming by non-negative least squares (Lawson and Hanson): with E = U S V^T and
+    z = S V^T x - U^T f the problem is min |z| subject to A z <= d - C x0 (A = C V S^-1), whose solution
+    is read off the residual of one NNLS problem in the constraints' dual variables."""
+    from scipy.optimize import nnls  # here: the glove's node, which imports this module's poses, needs no scipy
+
+    m, n = E.shape
+    if n == 0:
+        return np.zeros(0), np.zeros(0), np.zeros((0, 0)), bool(np.all(d >= -1e-9))
+    # zero rows change no singular vector and give E at least n rows, so the thin SVD holds every direction
+    U, s, Vt = np.linalg.svd(np.vstack([E, np.zeros((max(n - m, 0), n))]), full_matrices=False)
+    U = U[:m]
+    rank = int(np.sum(s > RCOND * s[0])) if len(s) and s[0] > 0 else 0
+    V, s, g = Vt[:rank].T, s[:rank], U[:, :rank].T @ f
+    x0 = V @ (g / s)
+    slack = d - C @ x0
+    if not len(d) or slack.min() >= 0:
+        return x0, x0, Vt[rank:], True
+    A = (C @ V) / s  # (p, rank)
+    M = np.vstack([-A.T, -slack[None, :]])  # the LDP  -A z >= -slack  as  NNLS  min |M w - e_last|, w >= 0
+    e = np.zeros(rank + 1)
+    e[-1] = 1.0
+    w, _ = nnls(M, e, maxiter=50 * M.shape[1])
+    res = M @ w - e
+    if abs(res[-1]) < 1e-10:
+        return x0, x0, Vt[rank:], False  # incompatible bounds
+    x = x0 + V @ ((-res[:-1] / res[-1]) / s)
+    return x, x0, Vt[rank:], True
 
 
 class _Design:
@@ -378,4 +543,20 @@ def calibration_toml(profile: GloveProfile, report: CalibrationReport, recording
         lines.append(f"coupling.{joint} = {{ " + ", ".join(f"{key(c)} = {num(w)}" for c, w in weights.items()) + " }")
     lines += ["", "# per joint: rms residual over the poses that fix it [deg]"]
     lines += [f"residual_deg.{j} = {num(r)}" for j, r in report.residual_joint_deg.items()]
+    lines += ["", "# per channel: rms residual of each pose over the joints the channel drives [deg]"]
+    for ch, poses in report.residual_pose_deg.items():
+        if poses:
+            lines.append(
+                f"pose_residual_deg.{key(ch)} = {{ " + ", ".join(f"{p} = {num(r)}" for p, r in poses.items()) + " }"
+            )
+    lines += [
+        "",
+        f"# poses to perform again (a pose residual above {REDO_DEG:g} deg): channel = the rms [deg] of its other",
+    ]
+    lines += ["# poses fitted without this one (nan: no single pose explains the channel's residual)"]
+    lines += [f"redo.{p} = {{ " + ", ".join(f"{key(c)} = {num(r)}" for c, r in chs.items()) + " }"
+              for p, chs in report.redo.items()]  # fmt: skip
+    lines += ["", "# joints the range of motion held: how far [deg] the unbounded fit put an observation outside it"]
+    lines += [f"held_to_range.{j} = {num(x)}" for j, x in report.held_to_range.items()]
+    lines.append(f"range_unmet = {'true' if report.range_unmet else 'false'}")
     return "\n".join(lines) + "\n"

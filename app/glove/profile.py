@@ -246,8 +246,8 @@ class _ChannelCalibration(msgspec.Struct, forbid_unknown_fields=True):
 
 
 class _CalibrationFile(msgspec.Struct, forbid_unknown_fields=True):
-    """A calibration file (app/glove/calibration.py writes it); poses, undetermined, never_moved and the
-    residuals are its report."""
+    """A calibration file (app/glove/calibration.py writes it); poses, undetermined, never_moved, the
+    residuals, redo, held_to_range and range_unmet are its report (not read)."""
 
     profile: str
     channels: dict[str, _ChannelCalibration] = msgspec.field(default_factory=dict)
@@ -259,6 +259,11 @@ class _CalibrationFile(msgspec.Struct, forbid_unknown_fields=True):
     undetermined: list[str] = msgspec.field(default_factory=list)
     never_moved: list[str] = msgspec.field(default_factory=list)
     residual_deg: dict[str, float] = msgspec.field(default_factory=dict)
+    # written since the fit respects the range of motion; a file without them (an older handmap's) reads the same
+    pose_residual_deg: dict[str, dict[str, float]] = msgspec.field(default_factory=dict)
+    redo: dict[str, dict[str, float]] = msgspec.field(default_factory=dict)
+    held_to_range: dict[str, float] = msgspec.field(default_factory=dict)
+    range_unmet: bool = False
 
 
 def parse_calibration(data: dict[str, Any], path: str | Path, profile: GloveProfile) -> Calibration:
