@@ -1,9 +1,10 @@
 """`handmap calibrate RAW.csv --profile P --labels COLUMN -o calibration.toml`: fit a glove profile.
 
 RAW.csv holds `t`, one column per channel under the profile's names and the label column naming the
-poses (app/glove/calibration.py). Prints what was fitted (gain, offset and residual per channel,
-couplings), a warning for every channel that never moved, and the joints the poses cannot
-determine; refuses, naming them, unless --partial (those joints then keep the profile's values).
+poses (app/glove/calibration.py). The fit is bounded by the human model's range of motion. Prints
+what was fitted (gain, offset, residual and worst-fitted pose per channel, couplings), the joints the
+bound held, the poses to redo, a warning for every channel that never moved, and the joints the poses
+cannot determine; refuses, naming them, unless --partial (those joints then keep the profile's values).
 """
 
 from __future__ import annotations

@@ -429,11 +429,17 @@ def report_markdown(view: WizardView) -> str:
         lines.append(f"- ⚠️ channel **{ch}** never moved")
     if not r.undetermined:
         lines.append("- every joint is determined")
-    lines += ["", "| channel | gain | offset | residual [deg] |", "|---|---|---|---|"]
+    for pose, channels in r.redo.items():
+        lines.append(f"- ⚠️ redo pose **{pose}** (its residual on {', '.join(channels)})")
+    for joint, excess in r.held_to_range.items():
+        lines.append(f"- held to the range of motion: **{joint}** (unbounded, {excess:.1f} deg outside)")
+    lines += ["", "| channel | gain | offset | residual [deg] | worst pose [deg] |", "|---|---|---|---|---|"]
     for ch, res in r.residual_channel_deg.items():
         gain = f"{cal.gains[ch]:+.4g}" if ch in cal.gains else "-"
         offset = f"{cal.offsets[ch]:+.4g}" if ch in cal.offsets else "-"
-        lines.append(f"| {ch} | {gain} | {offset} | {res:.2f} |")
+        worst = r.worst_pose(ch)
+        at = f"{worst[0]} {worst[1]:.2f}" if worst is not None else "-"
+        lines.append(f"| {ch} | {gain} | {offset} | {res:.2f} | {at} |")
     if view.saved is not None:
         s = view.saved
         lines += ["", f"**Saved** `{s.toml}` and `{s.csv}`; the same fit offline:", "", f"```\n{s.command}\n```"]

@@ -168,6 +168,10 @@ class CalibrationReport:
     undetermined: dict[str, str]  # joint -> the poses that would determine it
     ignored_labels: tuple[str, ...]  # labels that are not poses (a typo shows here)
 
+    def worst_pose(self, channel: str) -> tuple[str, float] | None:
+        """(pose, its residual [deg]) of the channel's worst-fitted pose; None if no pose fixes its joints."""
+        return max(self.residual_pose_deg[channel].items(), key=lambda kv: kv[1], default=None)
+
     def lines(self) -> list[str]:
         """The report as text lines (what `handmap calibrate` prints)."""
         out = ["poses: " + ", ".join(f"{p} x{n}" for p, n in self.poses.items())]
@@ -175,7 +179,7 @@ class CalibrationReport:
             out.append(f"ignored labels (not poses): {', '.join(self.ignored_labels)}")
         cal = self.calibration
         for ch, res in self.residual_channel_deg.items():
-            worst = max(self.residual_pose_deg[ch].items(), key=lambda kv: kv[1], default=None)
+            worst = self.worst_pose(ch)
             at = f" (worst pose {worst[0]} {worst[1]:.2f} deg)" if worst is not None else ""
             out.append(f"  {ch:>16}: gain {cal.gains.get(ch, 1.0):+.4g}, offset {cal.offsets.get(ch, 0.0):+.4g}, "
                        f"residual {res:.2f} deg{at}")  # fmt: skip
@@ -260,11 +264,11 @@ def _redo(problem: _Problem, per_pose: dict[str, dict[str, float]]) -> dict[str,
     (its equations and its range-of-motion bounds); a candidate is one whose absence determines the
     channel's joints still and lets the other poses fit it within REDO_DEG. Among candidates: not rest
     (the reference of every pose, read at each one's start and end) if another will do, then one whose
-    observations the others' fit puts inside the range of motion (the others describe a hand that can
-    exist), then the best fit of the others. With no candidate: the pose of the largest residual."""
+    own observations the others' fit puts inside the range of motion (a pose performed short of its
+    nominal angles, not beyond what a hand can do), then the best fit of the others. With no candidate:
+    the pose of the largest residual (REFERENCE.md section 10)."""
     out: dict[str, dict[str, float]] = {}
     left_out: dict[str, _Solved] = {}
-    limits = problem.limits_deg
     for ch, poses in per_pose.items():
         if not poses or max(poses.values()) <= REDO_DEG:
             continue
@@ -280,13 +284,12 @@ def _redo(problem: _Problem, per_pose: dict[str, dict[str, float]]) -> dict[str,
                 continue
             rest_rms = float(np.sqrt(np.mean((every.D[others] @ solved.u - every.r[others]) ** 2)))
             mine = np.isin(cons.row_joint, joints) & (np.array(problem.obs.poses)[cons.row_obs] == pose)
-            theta = cons.D[mine] @ solved.u + cons.r[mine]  # cons.r: the joints' offset_deg
-            at = np.array([joint_index(j) for j in cons.row_joint[mine]], dtype=int)
-            outside = float(np.max(np.maximum(theta - limits[at, 1], limits[at, 0] - theta), initial=0.0))
+            theta = cons.D[mine] @ solved.u + problem.theta0[mine]
+            outside = float(np.max(_outside_deg(theta, cons.row_joint[mine], problem.limits_deg), initial=0.0))
             if rest_rms <= REDO_DEG:
-                ranked.append((pose == "rest", outside > ROM_MARGIN_DEG, rest_rms, rest_rms, pose))
+                ranked.append((pose == "rest", outside > ROM_MARGIN_DEG, rest_rms, pose))
         if ranked:
-            *_, without, pose = min(ranked)
+            _, _, without, pose = min(ranked)
         else:
             without, pose = math.nan, max(poses, key=lambda p: poses[p])
         out.setdefault(pose, {})[ch] = without
@@ -314,7 +317,7 @@ class _Solved:
 class _Problem:
     """The calibration problem of one set of observations: the least-squares design over the per-pose means
     (`fit`), the equations of every repetition (`every`, for residuals) and the range-of-motion bounds
-    (`bounds`: one row per observation and joint with parameters, theta = D u + r)."""
+    (`bounds`: one row per observation and joint with parameters, theta = bounds.D u + theta0)."""
 
     def __init__(
         self,
@@ -331,7 +334,7 @@ class _Problem:
         self.means = per_pose(obs)
         self.fit, self.every = _Design(profile, self.means, col, ref), _Design(profile, obs, col, ref)
         self.bounds = _Design(profile, Observations(obs.poses, obs.values, np.zeros_like(obs.targets)), col, ref)
-        self.bounds.r = -self.bounds.r  # the rows' targets were 0: r = the joint's offset_deg, theta = D u + r
+        self.theta0 = -self.bounds.r  # (rows,) [deg] the joint's offset_deg (the rows' targets were 0)
 
     def solve(self, without: str | None = None) -> _Solved:
         """The bounded fit, optionally with one pose left out (its equations and its bounds)."""
@@ -349,10 +352,10 @@ class _Problem:
         scale = np.linalg.norm(D[:, free], axis=0)
         scale[scale == 0] = 1.0
         in_bounds = np.array(self.obs.poses)[bounds.row_obs] != without
-        B, b = bounds.D[in_bounds], bounds.r[in_bounds]
-        at = np.array([joint_index(j) for j in bounds.row_joint[in_bounds]], dtype=int)
+        B, joint_of = bounds.D[in_bounds], bounds.row_joint[in_bounds]
+        at = np.array([joint_index(j) for j in joint_of], dtype=int)
         lo, hi = self.limits_deg[at, 0] - ROM_MARGIN_DEG, self.limits_deg[at, 1] + ROM_MARGIN_DEG
-        theta_nom = B @ fit.u_nom + b
+        theta_nom = B @ fit.u_nom + self.theta0[in_bounds]
         Bs = B[:, free] / scale
         x, x_free, null, feasible = bounded_lstsq(
             D[:, free] / scale,
@@ -360,16 +363,21 @@ class _Problem:
             np.vstack([Bs, -Bs]),
             np.concatenate([hi - theta_nom, theta_nom - lo]),
         )
-        theta = theta_nom + Bs @ x_free  # the unbounded fit's angles at every observation
-        excess = np.maximum(theta - hi, lo - theta) + ROM_MARGIN_DEG
-        held: dict[str, float] = {}
-        for joint in JOINT_NAMES:
-            sel = bounds.row_joint[in_bounds] == joint
-            if sel.any() and excess[sel].max() > ROM_MARGIN_DEG:
-                held[joint] = float(excess[sel].max())
+        outside = _outside_deg(theta_nom + Bs @ x_free, joint_of, self.limits_deg)  # of the unbounded fit
+        held = {
+            j: float(outside[joint_of == j].max())
+            for j in JOINT_NAMES
+            if (joint_of == j).any() and outside[joint_of == j].max() > ROM_MARGIN_DEG
+        }
         u = fit.u_nom.copy()
         u[free] += x / scale
         return _Solved(u, poses, fit, free, scale, null, held, feasible)
+
+
+def _outside_deg(theta: np.ndarray, joints: np.ndarray, limits_deg: np.ndarray) -> np.ndarray:
+    """How far [deg] each angle theta (k,) of the named joints (k,) lies outside the range of motion (0 inside)."""
+    at = np.array([joint_index(j) for j in joints], dtype=int)
+    return np.maximum(np.maximum(theta - limits_deg[at, 1], limits_deg[at, 0] - theta), 0.0)
 
 
 def bounded_lstsq(
