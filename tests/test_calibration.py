@@ -231,6 +231,22 @@ def test_the_report_names_the_pose_to_redo(tmp_path: Path, biased: Recording, li
     assert not any(line.startswith(("redo", "held")) for line in report.lines())
 
 
+@pytest.mark.parametrize(
+    ("bias", "pose", "channel"),
+    [
+        ({"index_flex": {"index_pip": 50.0}}, "index_flex", "IndexPIJ"),  # flexed half-way: short of the pose
+        ({"fist": {"middle_mcp": 40.0}}, "fist", "MiddleMPJ"),
+        ({"rest": {"ring_dip": -25.0}}, "rest", "RingDIJ"),  # a curled rest: the others all agree without it
+    ],
+)
+def test_the_pose_the_others_disagree_with_is_named(
+    bias: dict[str, dict[str, float]], pose: str, channel: str, limits_deg: np.ndarray
+) -> None:
+    rec = synthesize(limits_deg, reps=3, seed=11, bias=bias)
+    report = fit_calibration(PROFILE, part(rec, rec.rep >= 0), limits_deg)
+    assert report.redo.keys() == {pose} and report.redo[pose].keys() == {channel}, report.redo
+
+
 def test_a_clean_recording_gives_the_true_gains(limits_deg: np.ndarray) -> None:
     rec = synthesize(limits_deg, reps=3, seed=11, reach=(1.0, 1.0))  # the operator reaches every pose
     recording = part(rec, rec.rep >= 0)

@@ -130,7 +130,10 @@ def test_a_bad_profile_is_refused_naming_the_key_and_what_fits(
         ("channels.ThumbRotate = { gain = 1.0, bias = 2.0 }", "channels.ThumbRotate.bias: unknown key; valid: gain,"),
         ("channels.Thumb = { gain = 1.0 }", "channels.Thumb: unknown channel; valid: ThumbRotate, "),
         ("channels = 3", "W: channels: expected a table, got 3"),
-        ("colour = 1", "W: colour: unknown key; valid: channels, coupling, never_moved, poses, profile,"),
+        (
+            "colour = 1",
+            "W: colour: unknown key; valid: channels, coupling, held_to_range, never_moved, pose_residual_deg,",
+        ),
         ("coupling.thumb_abd = 2", "W: coupling.thumb_abd: expected a table of channel = weight, got 2"),
         ("coupling.thumb_abd.ThumbRotate = nan", "coupling.thumb_abd.ThumbRotate: expected a finite number, got nan"),
     ],
