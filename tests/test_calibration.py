@@ -231,6 +231,26 @@ def test_the_report_names_the_pose_to_redo(tmp_path: Path, biased: Recording, li
     assert not any(line.startswith(("redo", "held")) for line in report.lines())
 
 
+def test_single_finger_movements_with_hyperextension_stay_inside_and_name_the_extensions(
+    limits_deg: np.ndarray,
+) -> None:
+    """Rest and twelve single-finger movements (no fist, no spread: the abductions stay undetermined), ten
+    repetitions, calibrated on three and judged on seven; the glove reads every PIP hyperextended (15 to 30
+    deg) in that finger's extension."""
+    moves = tuple(f"{f}_{m}" for f in FINGERS[1:] for m in ("flex", "ext"))
+    moves += ("thumb_abd", "thumb_add", "thumb_flex", "thumb_ext")
+    bias = {f"{f}_ext": {f"{f}_pip": deg} for f, deg in zip(FINGERS[1:], (30.0, 15.0, 25.0, 20.0), strict=True)}
+    rec = synthesize(limits_deg, reps=10, seed=11, poses=("rest", *moves), bias=bias)
+    report = fit_calibration(PROFILE, part(rec, rec.rep < 3), limits_deg, partial=True)
+    assert set(report.undetermined) == {"index_abd", "ring_abd", "little_abd"}
+    later = rec.rep >= 3
+    theta = np.degrees(PROFILE.channel_map(report.calibration)(rec.raw[later][:, USED]))
+    sensed = [j for j, name in enumerate(JOINT_NAMES) if name not in report.undetermined]
+    assert outside_deg(theta, limits_deg)[:, sensed].max() < ROM_MARGIN_DEG + 2.0
+    assert report.redo.keys() == set(bias)  # the extension, not the flexion (without which all is straight)
+    assert {c for chs in report.redo.values() for c in chs} == {"IndexPIJ", "MiddlePIJ", "RingPIJ", "PinkiePIJ"}
+
+
 @pytest.mark.parametrize(
     ("bias", "pose", "channel"),
     [

@@ -262,11 +262,11 @@ def _redo(problem: _Problem, per_pose: dict[str, dict[str, float]]) -> dict[str,
     """The poses to perform again: for every channel with a pose residual above REDO_DEG, the pose whose
     observations the others do not agree with. Each pose of the channel is left out of the fit in turn
     (its equations and its range-of-motion bounds); a candidate is one whose absence determines the
-    channel's joints still and lets the other poses fit it within REDO_DEG. Among candidates: not rest
-    (the reference of every pose, read at each one's start and end) if another will do, then one whose
-    own observations the others' fit puts inside the range of motion (a pose performed short of its
-    nominal angles, not beyond what a hand can do), then the best fit of the others. With no candidate:
-    the pose of the largest residual (REFERENCE.md section 10)."""
+    channel's joints still, leaves poses of different nominal angles and lets them fit it within REDO_DEG.
+    Among candidates: not rest (the reference of every pose, read at each one's start and end) if another
+    will do, then one whose own observations the others' fit puts inside the range of motion (a pose
+    performed short of its nominal angles, not beyond what a hand can do), then the best fit of the
+    others. With no candidate: the pose of the largest residual (REFERENCE.md section 10)."""
     out: dict[str, dict[str, float]] = {}
     left_out: dict[str, _Solved] = {}
     for ch, poses in per_pose.items():
@@ -282,6 +282,9 @@ def _redo(problem: _Problem, per_pose: dict[str, dict[str, float]]) -> dict[str,
             others = np.isin(every.row_joint, joints) & (np.array(problem.obs.poses)[every.row_obs] != pose)
             if not others.any() or any(solved.is_open(j) for j in joints):
                 continue
+            asked = [every.r[others & (every.row_joint == j)] for j in joints]
+            if all(np.ptp(a) <= REDO_DEG for a in asked if len(a)):
+                continue  # the others ask each joint for one angle only: a zero gain would fit them, telling nothing
             rest_rms = float(np.sqrt(np.mean((every.D[others] @ solved.u - every.r[others]) ** 2)))
             mine = np.isin(cons.row_joint, joints) & (np.array(problem.obs.poses)[cons.row_obs] == pose)
             theta = cons.D[mine] @ solved.u + problem.theta0[mine]
