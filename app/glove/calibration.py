@@ -334,6 +334,8 @@ class _Problem:
         self.profile, self.obs, self.col, self.ref, self.floor, self.limits_deg = (
             profile, obs, col, ref, floor, limits_deg
         )  # fmt: skip
+        # fitted on one observation per pose (the mean of its repetitions): repetitions of one pose add no
+        # independent direction, and a direction only they would fix is open, not a fit to their scatter
         self.means = per_pose(obs)
         self.fit, self.every = _Design(profile, self.means, col, ref), _Design(profile, obs, col, ref)
         self.bounds = _Design(profile, Observations(obs.poses, obs.values, np.zeros_like(obs.targets)), col, ref)
