@@ -113,3 +113,17 @@ def test_two_hands_times_the_dashboard_tick_with_one_hand_and_with_two(tmp_path:
         figures = result[hands]
         assert 0 < figures["tick_ms_median"] <= figures["tick_ms_p99"] and figures["scene_update_hz"] >= 0, figures
     assert all(phase["clients"] == 1 for phase in result["phases"])
+
+
+def test_flood_measures_the_flooded_mapper_s_memory_and_it_survives(tmp_path: Path) -> None:
+    """--flood with two peers of 50 messages of 10 kB: one RSS figure before and one after each flood."""
+    result = bench(tmp_path, "--flood", "--floods", "2", "--flood-count", "50", "--flood-size", "10000")["flood"]
+    assert {k: result["config"][k] for k in ("target", "floods", "count", "size_bytes")} == {
+        "target": "mapper",
+        "floods": 2,
+        "count": 50,
+        "size_bytes": 10000,
+    }
+    assert len(result["rss_mb"]) == 3 and all(x > 10 for x in result["rss_mb"]), result
+    assert result["growth_mb"] == pytest.approx(result["rss_mb"][-1] - result["rss_mb"][0], abs=0.11)
+    assert result["alive"] is True and result["seconds"] > 0
