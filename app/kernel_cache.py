@@ -23,7 +23,14 @@ from app.paths import INSTALLED, PACKAGE, cache_dir
 
 # Every module whose code or constants the compiled kernels hold, relative to the package
 # (tests/test_kernel_cache.py checks that it misses none).
-KERNEL_SOURCES = ("mapping/kernels.py", "mapping/golden.py", "hands/kinematics.py", "hands/chain.py", "joints.py")
+KERNEL_SOURCES = (
+    "mapping/kernels.py",
+    "mapping/golden.py",
+    "hands/kinematics.py",
+    "hands/chain.py",
+    "joints.py",
+    "glove/keypoints.py",
+)
 PREFIX = "kernels-"  # the folder's name: PREFIX + source_key()
 ENV = "NUMBA_CACHE_DIR"
 

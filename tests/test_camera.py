@@ -203,10 +203,12 @@ def test_the_picture_message_round_trips_and_garbage_is_refused_by_name():
 
 
 @needs_recorded_video
-def test_an_open_hand_over_several_frames_calibrates_to_their_median():
+def test_an_open_hand_over_several_frames_calibrates_its_abductions_to_their_median():
     keypoints = np.load(RECORDED_KEYPOINTS)[:10]
     human = load_hand("human_default")
     adapter = KeypointAdapter(human, keypoints)
     assert adapter.zero.shape == (20,) and adapter(keypoints[0]).shape == (20,)
-    np.testing.assert_allclose(adapter.zero, np.median(raw_angles(human, keypoints), axis=0))
-    np.testing.assert_allclose(np.median(adapter(keypoints), axis=0), 0.0, atol=1e-12)
+    raw = raw_angles(human, keypoints)
+    np.testing.assert_allclose(adapter.zero[0::4], np.median(raw[:, 0::4], axis=0))
+    assert not adapter.zero[np.arange(20) % 4 != 0].any()  # flexion is never offset
+    np.testing.assert_allclose(np.median(adapter(keypoints)[:, 0::4], axis=0), 0.0, atol=1e-12)

@@ -53,7 +53,13 @@ def test_the_cache_key_names_every_module_the_kernels_compile_in():
             for node in ast.walk(ast.parse(path.read_text()))
         )
     }
-    assert defining == {"mapping/kernels.py", "mapping/golden.py", "hands/kinematics.py", "hands/chain.py"}
+    assert defining == {
+        "mapping/kernels.py",
+        "mapping/golden.py",
+        "hands/kinematics.py",
+        "hands/chain.py",
+        "glove/keypoints.py",
+    }
     assert defining <= set(KERNEL_SOURCES)
     for name in KERNEL_SOURCES:
         tree = ast.parse((PACKAGE / name).read_text())

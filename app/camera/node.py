@@ -99,6 +99,7 @@ class CameraStatus:
     tracked: int  # frames that gave a hand with angles (the calibration frames included)
     no_hand: int  # frames without a usable hand
     calibrating: int  # open-hand frames the calibration still needs (0: calibrated)
+    clipped: int  # angles set to the nearest limit of the human range of motion (KeypointAdapter.clipped)
     published: int  # joint messages published (at the end of a file, its last pose twice)
     images: int  # pictures published
     position: np.ndarray | None  # (20,) last published angles [rad]
@@ -156,6 +157,7 @@ class CameraNode(Node):
                 tracked=self._tracked,
                 no_hand=self._no_hand,
                 calibrating=self.config.calibration_frames - len(self._calibration) if self._adapter is None else 0,
+                clipped=0 if self._adapter is None else int(self._adapter.clipped.sum()),
                 published=self._published,
                 images=self._images,
                 position=None if self._position is None else self._position.copy(),
@@ -166,11 +168,14 @@ class CameraNode(Node):
     def _angles(self, detection: Detection | None, frame: int) -> np.ndarray | None:
         """The frame's (20,) angles [rad]; None while calibrating or without a usable hand (counted)."""
         reason = "no hand detected"
-        if detection is not None and np.isfinite(raw_angles(self.human, detection.world)).all():
+        adapter = self._adapter  # written by this thread only
+        if detection is not None:  # one conversion: the adapter's, or the raw angles while calibrating
+            theta = raw_angles(self.human, detection.world) if adapter is None else adapter(detection.world)
+        if detection is not None and np.isfinite(theta).all():
             with self._lock:
                 self._tracked += 1
-                if self._adapter is not None:
-                    return self._adapter(detection.world)
+                if adapter is not None:
+                    return theta
                 self._calibration.append(detection.world)
                 if len(self._calibration) < self.config.calibration_frames:
                     return None

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         calibrating = f", calibrating ({s.calibrating} frames to go)" if s.calibrating else ""
         return (
             f"camera: {s.source}: {s.frames} frames, {s.tracked} with a hand, {s.no_hand} without{calibrating}; "
-            f"{s.published} published"
+            f"{s.published} published, {s.clipped} angles clipped to the range of motion"
         )
 
     run_node(node, status, log)

@@ -139,7 +139,8 @@ def keypoint_source(
 ) -> TrajectorySource:
     """A (T, 21, 3) keypoint recording [m] at `fps` as a source of joint angles.
 
-    Calibration: the recording's most open frame (`most_open_frame`) maps to zero angles.
+    Calibration: the abductions of the recording's most open frame (`most_open_frame`) are zero
+    (KeypointAdapter); the angles clipped to the range of motion are logged.
     """
     path = Path(path)
     try:
@@ -152,10 +153,11 @@ def keypoint_source(
         raise GloveError(f"keypoints fps must be positive, got {fps}")
     model = load_hand(human)
     try:
-        calibration = keypoints[most_open_frame(model, keypoints)]
-        theta = KeypointAdapter(model, calibration)(keypoints)
+        adapter = KeypointAdapter(model, keypoints[most_open_frame(model, keypoints)])
+        theta = adapter(keypoints)
     except InputError as e:
         raise GloveError(f"{path}: {e}") from None
+    log.info("keypoints %s: %s", path.name, adapter.clip_summary(theta.size))
     t = np.arange(len(keypoints)) / fps
     return TrajectorySource(t, theta, loop=loop, name=f"keypoints:{path.name}")
 
