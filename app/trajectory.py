@@ -96,6 +96,23 @@ def numeric_columns(path: Path, header: list[str], rows: list[list[str]], names:
     Raises TrajectoryFileError naming the row and the column of a cell that is not a finite number.
     """
     columns = [header.index(n) for n in names]
+    try:  # numpy's parser first, for speed
+        data = np.array([[row[c] for c in columns] for row in rows], dtype=np.float64)
+    except ValueError:
+        data = np.full((len(rows), len(names)), np.nan)
+    if not np.isfinite(data).all():  # a bad cell, named here (or text that float() reads and numpy does not)
+        data = _cell_by_cell(path, rows, columns, names)
+    t = data[:, 0]
+    backwards = np.flatnonzero(np.diff(t) <= 0)
+    if len(backwards):
+        r = int(backwards[0]) + 3
+        raise TrajectoryFileError(f"{path}: row {r}, column t: time must increase ({t[r - 3]} then {t[r - 2]})")
+    return data
+
+
+def _cell_by_cell(path: Path, rows: list[list[str]], columns: list[int], names: tuple[str, ...]) -> np.ndarray:
+    """numeric_columns' cells one by one with float(): (T, len(names)), or TrajectoryFileError naming the
+    row and the column of the first cell that is not a finite number."""
     data = np.empty((len(rows), len(names)))
     for r, row in enumerate(rows):
         for c, (col, name) in enumerate(zip(columns, names, strict=True)):
@@ -107,11 +124,6 @@ def numeric_columns(path: Path, header: list[str], rows: list[list[str]], names:
             if not math.isfinite(value):
                 raise TrajectoryFileError(f"{path}: row {r + 2}, column {name}: {text!r} is not finite")
             data[r, c] = value
-    t = data[:, 0]
-    backwards = np.flatnonzero(np.diff(t) <= 0)
-    if len(backwards):
-        r = int(backwards[0]) + 3
-        raise TrajectoryFileError(f"{path}: row {r}, column t: time must increase ({t[r - 3]} then {t[r - 2]})")
     return data
 
 
@@ -136,11 +148,11 @@ def write_trajectory(path: str | Path, t: np.ndarray, columns: Mapping[str, np.n
     """
     names = ["t", *columns]
     table = np.column_stack([t, *columns.values()]) if columns else np.asarray(t)[:, None]
+    row_format = ",".join(["%.12g"] * len(names)) + "\r\n"  # one format per row: csv.writer's line ending
     try:
         with Path(path).open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(names)
-            writer.writerows([f"{v:.12g}" for v in row] for row in table)
+            csv.writer(fh).writerow(names)
+            fh.writelines(row_format % tuple(row) for row in table.tolist())
     except OSError as e:
         raise TrajectoryFileError(f"{path}: cannot write: {e.strerror}") from None
 

@@ -1,6 +1,7 @@
 """`handmap map` end to end through the console script, and the trajectory CSV format (REFERENCE.md section 8)."""
 
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -35,7 +36,11 @@ def test_map_writes_robot_angles_k_and_distances(tmp_path, trajectory_csv, human
     out = tmp_path / "robot.csv"
     run = handmap("map", str(path), "-o", str(out))
     assert run.returncode == 0, run.stderr
-    assert "50 frames" in run.stdout and "reduction" in run.stdout and "us/frame" in run.stdout
+    assert "50 frames" in run.stdout and "reduction" in run.stdout
+    # the one-time set-up apart from the steady-state cost per frame, and the end-to-end cost with the files
+    timing = r"set-up [\d.]+ s \(.*\); mapping [\d.]+ us/frame with golden; end to end, .* [\d.]+ us/frame"
+    timing += r" \([\d,]+ frames/s\)"
+    assert re.search(timing, run.stdout), run.stdout
     header = out.read_text().splitlines()[0].split(",")
     assert header == ["t", *JOINT_NAMES, *(f"k_{n}" for n in JOINT_NAMES), "D", "D_k1", "D_uniform", "D_k1_uniform"]
     t, theta_r = read_trajectory(out)  # the output reads back as a trajectory

@@ -1,4 +1,5 @@
-"""Benchmarks of the mapping engine: cycle time, evaluations, batch rate, quality (D, jerks).
+"""Benchmarks of the mapping engine: cycle time, evaluations, batch rate, quality (D, jerks), and the
+camera path's conversion of keypoints to angles.
 
 The motion is the project's own by default (`demo_motion`: the demo motions, one period each, and
 the range-of-motion sweep), so the benchmark runs on any machine; recorded 21-keypoint motion (.npy,
@@ -17,7 +18,7 @@ import numpy as np
 from app.bench.smoothness import jerk_fraction, joint_inputs
 from app.bench.stats import percentiles_us
 from app.errors import InputError
-from app.glove.keypoints import KeypointAdapter, most_open_frame
+from app.glove.keypoints import KeypointAdapter, keypoints_of, most_open_frame
 from app.glove.motions import make_motion
 from app.hands.importer import import_urdf
 from app.hands.model import HandModel, load_hand
@@ -45,25 +46,59 @@ class BenchMotion:
 
     theta: np.ndarray
     source: str
+    keypoints: np.ndarray | None = None  # (T, 21, 3) [m] the recorded keypoints theta came from, if any
 
     @classmethod
     def load(cls, human: HandModel, keypoints: Path | None = None, trajectory: Path | None = None) -> BenchMotion:
         """Recorded keypoints (.npy), else a trajectory CSV, else the demo motion."""
         if keypoints is not None:
-            return cls(recorded_motion(human, keypoints), f"{keypoints.name} (recorded keypoints)")
+            recorded = read_keypoints(keypoints)
+            return cls(recorded_motion(human, recorded), f"{keypoints.name} (recorded keypoints)", recorded)
         if trajectory is not None:
             return cls(read_trajectory(trajectory)[1], f"{trajectory.name} (trajectory)")
         return cls(demo_motion(human), f"demo motions {', '.join(DEMO_MOTIONS)} at {DEMO_RATE_HZ:g} Hz")
 
 
-def recorded_motion(human: HandModel, keypoints_path: Path) -> np.ndarray:
-    """(T, 20) human angles [rad] from recorded (T, 21, 3) keypoints, calibrated on the most open frame."""
+def read_keypoints(path: Path) -> np.ndarray:
+    """(T, 21, 3) recorded keypoints [m] from a .npy file (InputError if it holds none)."""
     try:
-        keypoints = np.load(keypoints_path)
+        return np.load(path)
     except (OSError, ValueError) as e:
-        raise InputError(f"{keypoints_path}: cannot read recorded keypoints, a (T, 21, 3) .npy array: {e}") from None
-    adapter = KeypointAdapter(human, keypoints[most_open_frame(human, keypoints)])
-    return adapter(keypoints)
+        raise InputError(f"{path}: cannot read recorded keypoints, a (T, 21, 3) .npy array: {e}") from None
+
+
+def recorded_motion(human: HandModel, keypoints: Path | np.ndarray) -> np.ndarray:
+    """(T, 20) human angles [rad] from recorded (T, 21, 3) keypoints (or their .npy file), calibrated on
+    the most open frame (KeypointAdapter)."""
+    if not isinstance(keypoints, np.ndarray):
+        keypoints = read_keypoints(keypoints)
+    return KeypointAdapter(human, keypoints[most_open_frame(human, keypoints)])(keypoints)
+
+
+def keypoint_path_cost(human: HandModel, motion: BenchMotion, cycles: int) -> dict:
+    """The camera path's conversion (KeypointAdapter, as `handmap camera` calls it on every frame): one
+    frame per call, `cycles` calls [us], against one call on all frames [us per frame], and the share of
+    angles clipped to the range of motion. On the motion's recorded keypoints, else on the human model's
+    own keypoints of its angles (keypoints_of)."""
+    keypoints = motion.keypoints if motion.keypoints is not None else keypoints_of(human, motion.theta)
+    calibration = keypoints[most_open_frame(human, keypoints)]
+    adapter = KeypointAdapter(human, calibration)
+    for frame in keypoints[:20]:  # compile and warm the caches
+        adapter(frame)
+    times = np.empty(cycles)
+    for i in range(cycles):
+        frame = keypoints[i % len(keypoints)]
+        t0 = time.perf_counter()
+        adapter(frame)
+        times[i] = time.perf_counter() - t0
+    counted = KeypointAdapter(human, calibration)
+    t0 = time.perf_counter()
+    theta = counted(keypoints)
+    batch_s = time.perf_counter() - t0
+    source = "recorded keypoints" if motion.keypoints is not None else "the human model's keypoints of the motion"
+    return {"source": source, "frames": len(keypoints), **percentiles_us(times),
+            "batch_us_per_frame": 1e6 * batch_s / len(keypoints),
+            "clipped_pct": 100.0 * counted.clipped.sum() / theta.size}  # fmt: skip
 
 
 def demo_motion(human: HandModel) -> np.ndarray:
@@ -184,6 +219,7 @@ def mapping_benchmark(
     batch = mapper.map_trajectory(tiled)
     out["batch_golden_frames_per_s"] = len(tiled) / batch.elapsed_s
     out["human_angles_clipped_per_frame"] = batch.clipped / len(tiled)
+    out["keypoint_adapter"] = keypoint_path_cost(h, motion, cycles)
     return out
 
 
@@ -207,6 +243,12 @@ def format_mapping(result: dict) -> str:
         f"{result['golden_iterations_per_joint']:.2f} iterations per joint per cycle; "
         f"batch {result['batch_golden_frames_per_s']:,.0f} frames/s; "
         f"{result['human_angles_clipped_per_frame']:.2f} human angles clipped per frame"
+    )
+    a = result["keypoint_adapter"]
+    lines.append(
+        f"camera path, 21 keypoints -> 20 angles (KeypointAdapter, on {a['source']}): one frame per call "
+        f"median {a['median_us']:.1f}us, p99 {a['p99_us']:.1f}us; all {a['frames']} frames in one call "
+        f"{a['batch_us_per_frame']:.2f}us/frame; {a['clipped_pct']:.1f}% of the angles clipped to the range of motion"
     )
     return "\n".join(lines)
 

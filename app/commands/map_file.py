@@ -21,6 +21,7 @@ from app.commands.mapper_options import add_mapper_arguments, mapper_config_from
 from app.errors import TrajectoryFileError
 from app.hands.model import SIDES, HandModel
 from app.hands.sides import mapping_pair
+from app.mapping.kernels import METHODS, compile_kernel
 from app.mapping.mapper import Mapper, TrajectoryResult
 from app.trajectory import check_writable, joint_columns, read_trajectory, trajectory_format, write_trajectory
 
@@ -47,6 +48,9 @@ def register(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Map the input to the output CSV; prints the quality, the set-up time and the steady-state and
+    end-to-end costs per frame separately."""
+    t_start = time.perf_counter()
     seq: np.ndarray | None = None
     k0: np.ndarray | None = None
     h0: np.ndarray | None = None  # the human angles of k0's cycle
@@ -66,8 +70,12 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.output)  # before the mapping, which can take minutes
     if args.output.exists() and not args.force:
         raise TrajectoryFileError(f"{args.output}: exists; pass --force to overwrite it, or -o another file")
+    t_setup = time.perf_counter()
+    read_s = t_setup - t_start
     human, robot = mapping_pair(args.hand, *models_from_args(args), args.allow_mirror)
-    mapper = Mapper(human, robot, mapper_config_from_args(args))
+    config = mapper_config_from_args(args)
+    compile_kernel(METHODS[config.optimizer])  # compiled, or loaded from numba's cache: set-up, not mapping
+    mapper = Mapper(human, robot, config)
     if k0 is not None:
         if recorded_joints != mapper.joint_names:
             raise TrajectoryFileError(
@@ -77,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         mapper.start_from(k0, h0)
     parts = []
     t0 = time.perf_counter()
+    setup_s = t0 - t_setup
     show = len(theta_h) > 4 * CHUNK or args.optimizer == "exhaustive"
     with tqdm(total=len(theta_h), unit="frame", disable=not show, file=sys.stderr) as bar:
         for start in range(0, len(theta_h), CHUNK):
@@ -94,14 +103,18 @@ def run(args: argparse.Namespace) -> int:
     columns |= {"D": D, "D_k1": D_k1, "D_uniform": D_uniform, "D_k1_uniform": D_k1_uniform}
     if seq is not None:
         columns["seq"] = seq
+    t_write = time.perf_counter()
     write_trajectory(args.output, t, columns)
+    end_to_end_s = read_s + (time.perf_counter() - t_write) + elapsed  # without the set-up
     clipped = sum(p.clipped for p in parts)
     reduction = 100.0 * (1.0 - D.mean() / D_k1.mean()) if D_k1.mean() > 0 else 0.0
     print(
         f"{len(D)} frames -> {args.output}: mean D {D.mean():.4f}, mean D_k1 {D_k1.mean():.4f} "
-        f"(reduction {reduction:.1f}%), {1e6 * elapsed / len(D):.1f} us/frame with {args.optimizer}, "
-        f"{_weights_used(parts)}, mean D_uniform {D_uniform.mean():.4f}, "
-        f"{clipped} human angles clipped to the range of motion{note}"
+        f"(reduction {reduction:.1f}%), {_weights_used(parts)}, mean D_uniform {D_uniform.mean():.4f}, "
+        f"{clipped} human angles clipped to the range of motion{note}\n"
+        f"set-up {setup_s:.2f} s (models, the {args.optimizer} kernel compiled or loaded from the cache); "
+        f"mapping {1e6 * elapsed / len(D):.1f} us/frame with {args.optimizer}; end to end, reading and writing "
+        f"the files included, {1e6 * end_to_end_s / len(D):.1f} us/frame ({len(D) / end_to_end_s:,.0f} frames/s)"
     )
     return 0
 
