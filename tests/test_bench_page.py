@@ -41,6 +41,10 @@ def test_the_page_shows_every_result_with_its_machine_and_date(bench_json: Path)
         assert f"{figures['mean_D']:.4f}" in row, row
     steps = f"{float(result['simulation']['steps_per_s']):,.0f} steps/s"
     assert steps in page
+    camera = result["mapping"]["keypoint_adapter"]  # the human model's own keypoints of the 12 frames
+    assert camera["n"] == 24 and camera["frames"] == 12 and 0 < camera["median_us"] <= camera["p99_us"]
+    assert camera["clipped_pct"] == 0.0  # the demo motions stay inside the range of motion
+    assert f"one frame per call median {camera['median_us']:.1f}us" in page
 
 
 def test_the_command_writes_the_page_and_refuses_what_is_not_a_bench_file(

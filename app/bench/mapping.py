@@ -78,10 +78,11 @@ def recorded_motion(human: HandModel, keypoints: Path | np.ndarray) -> np.ndarra
 def keypoint_path_cost(human: HandModel, motion: BenchMotion, cycles: int) -> dict:
     """The camera path's conversion (KeypointAdapter, as `handmap camera` calls it on every frame): one
     frame per call, `cycles` calls [us], against one call on all frames [us per frame], and the share of
-    angles clipped to the range of motion. On the motion's recorded keypoints, else on the human model's
-    own keypoints of its angles (keypoints_of)."""
-    keypoints = motion.keypoints if motion.keypoints is not None else keypoints_of(human, motion.theta)
-    calibration = keypoints[most_open_frame(human, keypoints)]
+    angles clipped to the range of motion. On the motion's recorded keypoints, calibrated on their most
+    open frame, else on the human model's own keypoints of its angles (keypoints_of), uncalibrated."""
+    recorded = motion.keypoints is not None
+    keypoints = keypoints_of(human, motion.theta) if motion.keypoints is None else motion.keypoints
+    calibration = keypoints[most_open_frame(human, keypoints)] if recorded else None
     adapter = KeypointAdapter(human, calibration)
     for frame in keypoints[:20]:  # compile and warm the caches
         adapter(frame)
@@ -95,10 +96,10 @@ def keypoint_path_cost(human: HandModel, motion: BenchMotion, cycles: int) -> di
     t0 = time.perf_counter()
     theta = counted(keypoints)
     batch_s = time.perf_counter() - t0
-    source = "recorded keypoints" if motion.keypoints is not None else "the human model's keypoints of the motion"
+    source = "recorded keypoints" if recorded else "the human model's keypoints of the motion"
     return {"source": source, "frames": len(keypoints), **percentiles_us(times),
             "batch_us_per_frame": 1e6 * batch_s / len(keypoints),
-            "clipped_pct": 100.0 * counted.clipped.sum() / theta.size}  # fmt: skip
+            "clipped_pct": float(100.0 * counted.clipped.sum() / theta.size)}  # fmt: skip
 
 
 def demo_motion(human: HandModel) -> np.ndarray:
@@ -244,12 +245,14 @@ def format_mapping(result: dict) -> str:
         f"batch {result['batch_golden_frames_per_s']:,.0f} frames/s; "
         f"{result['human_angles_clipped_per_frame']:.2f} human angles clipped per frame"
     )
-    a = result["keypoint_adapter"]
-    lines.append(
-        f"camera path, 21 keypoints -> 20 angles (KeypointAdapter, on {a['source']}): one frame per call "
-        f"median {a['median_us']:.1f}us, p99 {a['p99_us']:.1f}us; all {a['frames']} frames in one call "
-        f"{a['batch_us_per_frame']:.2f}us/frame; {a['clipped_pct']:.1f}% of the angles clipped to the range of motion"
-    )
+    a = result.get("keypoint_adapter")  # absent from the results of older versions
+    if a is not None:
+        lines.append(
+            f"camera path, 21 keypoints -> 20 angles (KeypointAdapter, on {a['source']}): one frame per call "
+            f"median {a['median_us']:.1f}us, p99 {a['p99_us']:.1f}us; all {a['frames']} frames in one call "
+            f"{a['batch_us_per_frame']:.2f}us/frame; {a['clipped_pct']:.1f}% of the angles clipped to the range "
+            "of motion"
+        )
     return "\n".join(lines)
 
 

@@ -30,7 +30,8 @@ What each mode measures (options: `handmap bench --help`; every figure: the docs
 
 - `handmap bench`: each optimizer on the demo motions (or `--keypoints FILE.npy`, `--trajectory
   FILE.csv`): mean D against k = 1 and against `exhaustive`, evaluations and cycle times (the
-  real-time optimizers timed interleaved, frame by frame), the batch rate; and the MuJoCo robot's
+  real-time optimizers timed interleaved, frame by frame), the batch rate, the camera path's
+  conversion of 21 keypoints to 20 angles one frame per call and in batch; and the MuJoCo robot's
   step rate with and without its velocity limit (`--sim-seconds`).
 - `--robot NAME`, `--profiles`: golden on other robots next to fps_hand, and the import time.
 - `--weights`: the point-weight presets: D, weighted D and fingertip distances.
