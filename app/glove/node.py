@@ -35,7 +35,6 @@ from typing import Protocol
 import numpy as np
 
 from app.errors import HandmapError, InputError
-from app.glove.keypoints import KeypointAdapter, most_open_frame
 from app.glove.motions import MOTIONS, Motion, make_motion, minimum_jerk
 from app.glove.raw import raw_angles
 from app.hands.model import load_hand
@@ -142,6 +141,8 @@ def keypoint_source(
     Calibration: the abductions of the recording's most open frame (`most_open_frame`) are zero
     (KeypointAdapter); the angles clipped to the range of motion are logged.
     """
+    from app.glove.keypoints import KeypointAdapter, most_open_frame  # compiled (numba): loaded when used
+
     path = Path(path)
     try:
         keypoints = np.load(path, allow_pickle=False)
