@@ -12,6 +12,7 @@ Thumb keypoints CMC, MCP, IP, tip take the places of a finger's MCP, PIP, DIP, t
 
 One compiled kernel (`_angles_into`) converts any number of frames, so a single frame (the camera's)
 costs a few microseconds and gives exactly the numbers of a whole recording converted at once.
+`keypoints_of` goes the other way on the human model itself: the keypoints a tracker would see.
 """
 
 from __future__ import annotations
@@ -35,11 +36,11 @@ WRIST_BEHIND = 0.08  # keypoints_of: the wrist lies this far behind the middle M
 
 
 # The kernel's constants, one flat array (`constants`): fewer arguments make a single frame's call cheaper.
-BASE_MAPS, LEFT, ZERO, LO, HI, N_CONSTANTS = 0, 45, 46, 66, 86, 106
+BASE_MAPS, LEFT, ZERO, LO, HI = 0, 45, 46, 66, 86  # the fields' starts; 106 in all
 
 
 def constants(human: HandModel, zero: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(N_CONSTANTS,): the human model's base maps (5, 3, 3) row-major, 1 for a left hand, the offsets
+    """(106,): the human model's base maps (5, 3, 3) row-major, 1 for a left hand, the offsets
     zero (20,) subtracted [rad] and the clip lo, hi (20,) [rad] (+-inf: none)."""
     left = [1.0 if human.side == "left" else 0.0]
     return np.concatenate([human.base_maps().ravel(), left, zero, lo, hi])
@@ -47,7 +48,7 @@ def constants(human: HandModel, zero: np.ndarray, lo: np.ndarray, hi: np.ndarray
 
 @njit(cache=True, nogil=True)
 def _angles_into(keypoints, c, out, clipped):
-    """keypoints (T, 21, 3) [m]; c (N_CONSTANTS,) `constants`; writes out (T, 20) [rad] and adds the
+    """keypoints (T, 21, 3) [m]; c (106,) `constants`; writes out (T, 20) [rad] and adds the
     clipped angles per joint to clipped (20,). Returns the frames with a non-finite keypoint (their
     rows are NaN); a degenerate palm or finger gives NaN too."""
     bad = 0
