@@ -35,7 +35,6 @@ from typing import Protocol
 import numpy as np
 
 from app.errors import HandmapError, InputError
-from app.glove.keypoints import KeypointAdapter, most_open_frame
 from app.glove.motions import MOTIONS, Motion, make_motion, minimum_jerk
 from app.glove.raw import raw_angles
 from app.hands.model import load_hand
@@ -139,8 +138,11 @@ def keypoint_source(
 ) -> TrajectorySource:
     """A (T, 21, 3) keypoint recording [m] at `fps` as a source of joint angles.
 
-    Calibration: the recording's most open frame (`most_open_frame`) maps to zero angles.
+    Calibration: the abductions of the recording's most open frame (`most_open_frame`) are zero
+    (KeypointAdapter); the angles clipped to the range of motion are logged.
     """
+    from app.glove.keypoints import KeypointAdapter, most_open_frame  # compiled (numba): loaded when used
+
     path = Path(path)
     try:
         keypoints = np.load(path, allow_pickle=False)
@@ -152,10 +154,11 @@ def keypoint_source(
         raise GloveError(f"keypoints fps must be positive, got {fps}")
     model = load_hand(human)
     try:
-        calibration = keypoints[most_open_frame(model, keypoints)]
-        theta = KeypointAdapter(model, calibration)(keypoints)
+        adapter = KeypointAdapter(model, keypoints[most_open_frame(model, keypoints)])
+        theta = adapter(keypoints)
     except InputError as e:
         raise GloveError(f"{path}: {e}") from None
+    log.info("keypoints %s: %s", path.name, adapter.clip_summary(theta.size))
     t = np.arange(len(keypoints)) / fps
     return TrajectorySource(t, theta, loop=loop, name=f"keypoints:{path.name}")
 
