@@ -31,6 +31,9 @@ import`). Angles in the file are in degrees, lengths come from the URDF (metres)
     offset_deg = 0.0               # b (default 0)
     k_bounds = [0.5, 1.5]          # bounds of k (default [0.5, 1.5])
 
+A real hand's bus (motor IDs, zero offsets, directions, baud rate, gains) goes in an optional
+`[driver]` section: app/hands/driver_section.py.
+
 Every command joint is either driven (`[joint.NAME]`) or held (`hold_deg`). URDF `<mimic>` joints take
 no command and no k: they follow their leader (after its clip). A driven joint belongs to the first
 finger (thumb, index, middle, ring, little) whose chain it moves; a later finger's chain it moves too
@@ -60,6 +63,7 @@ import msgspec
 import numpy as np
 
 from app.errors import ModelError
+from app.hands.driver_section import DriverSection, parse_driver
 from app.hands.model import MODELS_DIR, RENAMED, SIDES, HandModel, available_models, load_hand, read_toml, rotation_rpy
 from app.hands.urdf_tree import UrdfTree, load_tree
 from app.joints import FINGERS, JOINT_NAMES, N_JOINTS, joint_index
@@ -128,6 +132,7 @@ class _ProfileFile(msgspec.Struct, forbid_unknown_fields=True):
     )
     hold_deg: Annotated[dict[str, Finite], msgspec.Meta(description="a table { joint = degrees }")] = {}
     joint: Annotated[dict[str, _JointTable], msgspec.Meta(description='tables [joint."NAME"]')] = {}
+    driver: dict[str, Any] | None = None  # decoded by parse_driver (app/hands/driver_section.py)
 
 
 @dataclass(frozen=True)
@@ -179,6 +184,7 @@ class RobotProfile:
     hold: dict[str, float]  # [rad]
     fingers: tuple[FingerChain | None, ...]
     joints: dict[str, DrivenJoint]
+    driver: DriverSection | None = None  # the real hand's bus (app/hands/driver_section.py), None: none given
 
     @property
     def present(self) -> np.ndarray:
@@ -341,6 +347,7 @@ def parse_profile(data: dict[str, Any], path: Path) -> RobotProfile:
         hold={name: float(np.radians(v)) for name, v in hold.items()},
         fingers=fingers,
         joints=joints,
+        driver=None if profile.driver is None else parse_driver(profile.driver, command_order, fail),
     )
 
 

@@ -33,7 +33,9 @@ from typing import Any
 from app.errors import ConfigError
 from app.hands.profile import load_robot
 from app.hands.sides import check_robot
-from app.robot.sim import HandState, SimulatedHand, check_max_velocity
+from app.robot.dynamixel import TORQUE_POLICIES
+from app.robot.driver import DRIVERS, RobotDriver, open_driver
+from app.robot.sim import HandState, check_max_velocity
 from app.ros2.messages import JOINT_STATE, encode_joint_state
 from app.ros2.participant import ByName, RosConfig, RosParticipant, RosPublisher, joint_state_reader
 from app.transport.codec import EncodeError, decoder_for, encode_joints, joint_set
@@ -60,16 +62,26 @@ class RobotNodeConfig:
     state_rate_hz: float = 200.0  # robot/state publication rate [Hz]
     ros2: RosConfig | None = None  # ROS 2 (app/ros2): commands from its topic instead of robot/command, state on it too
     max_velocity: float | None = ROBOT_MAX_VELOCITY  # [rad/s] the actuators' speed limit towards a target; None: none
+    driver: str = "sim"  # what drives the hand (app/robot/driver.py): "sim" (MuJoCo) or "dynamixel" (a real bus)
+    serial_port: str | None = None  # the Dynamixel bus's device, e.g. /dev/ttyUSB0 (driver "dynamixel")
+    torque: str = "command"  # Dynamixel torque: on at the first "command", at "start", or "off" (app/robot/dynamixel.py)
 
     def __post_init__(self) -> None:
         check_fields(self)
         if not 0 < self.state_rate_hz <= 2000:
             raise ConfigError(f"state_rate_hz: expected 0 < rate <= 2000, got {self.state_rate_hz}")
         check_max_velocity(self.max_velocity)
+        if self.driver not in DRIVERS:
+            raise ConfigError(f"driver: expected one of {', '.join(DRIVERS)}, got {self.driver!r}")
+        if self.torque not in TORQUE_POLICIES:
+            raise ConfigError(f"torque: expected one of {', '.join(TORQUE_POLICIES)}, got {self.torque!r}")
+        if (self.driver == "dynamixel") != (self.serial_port is not None):
+            raise ConfigError("serial_port: give it with driver 'dynamixel' (e.g. /dev/ttyUSB0) and only then")
 
 
 class RobotNode(Node):
-    """Steps a SimulatedHand in real time on its own thread, driven by Zenoh commands."""
+    """Drives a robot (app/robot/driver.py: the simulated hand, or a real one) in real time on its own
+    thread, from Zenoh commands."""
 
     thread_name = "robot"
 
@@ -80,7 +92,8 @@ class RobotNode(Node):
         self.config = config or RobotNodeConfig()
         if Path(self.config.robot).suffix != ".xml":
             check_robot(self.config.keys.hand, load_robot(self.config.robot), self.config.allow_mirror)
-        self.hand = SimulatedHand(self.config.robot, self.config.max_velocity)
+        c = self.config
+        self.hand: RobotDriver = open_driver(c.driver, c.robot, c.max_velocity, c.serial_port, c.torque)
         self._joints = joint_set(self.hand.joint_names)
         ros, keys = self.config.ros2, self.config.keys
         source = keys.robot_command if ros is None else f"ROS 2 {ros.topic(ros.command_topic, keys.hand)}"
@@ -97,8 +110,9 @@ class RobotNode(Node):
         keys = self.config.keys
         self._state = declare_publisher(session, keys.robot_state, STATE)
         log.info(
-            "robot: simulating %s, commands on %s, state at %g Hz",
-            self.hand.path.parent.name, self.commands.name, self.config.state_rate_hz,
+            "robot: %s %s, commands on %s, state at %g Hz",
+            "simulating" if self.config.driver == "sim" else f"driving ({self.config.driver} on {self.config.serial_port})",
+            Path(self.config.robot).name, self.commands.name, self.config.state_rate_hz,
         )  # fmt: skip
         ros = self.config.ros2
         if ros is None:
@@ -111,6 +125,11 @@ class RobotNode(Node):
 
     def _wake(self) -> None:
         self.commands.close()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Stop the loop (Node.stop), then release the hand (a real one as its exit setting says)."""
+        super().stop(timeout)
+        self.hand.close()
 
     def state(self) -> HandState | None:
         """The last published state, or None before the first."""
@@ -170,6 +189,7 @@ class RobotNode(Node):
                     "tracking_error": state.tracking_error.tolist(),
                     "setpoint": state.setpoint.tolist(),
                     "command_seq": command_seq,
+                    **self.hand.report(),
                 },
                 joints=self._joints,
             )

@@ -322,6 +322,10 @@ class SimulatedHand:
             renderer.update_scene(self.data, camera=cam_id)
             return renderer.render().copy()
 
+    def report(self) -> dict[str, object]:
+        """Fields of robot/state beyond the joints: none (a simulation has no hardware faults)."""
+        return {}
+
     def close(self) -> None:
         """Release the renderers' GL contexts (the simulation itself needs no cleanup)."""
         for renderer in self._renderers.values():

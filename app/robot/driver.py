@@ -1,0 +1,76 @@
+"""The robot driver interface: what the robot node (app/robot/node.py) drives, whatever the hand is.
+
+A driver is one module: the simulated hand (`sim`: app/robot/sim.py, MuJoCo) and the Dynamixel bus
+(`dynamixel`: app/robot/dynamixel.py, the LEAP Hand) implement it; a driver for another hand (an RS485
+hand, a serial API, a CAN bus) is one more module and one more entry in DRIVERS. The node owns the
+timing (it calls `advance` with the wall time that passed), the network and staleness of the
+stream; the driver owns its hardware: it clips targets into the joint limits, keeps the robot's own
+velocity limit on every setpoint it sends, and turns every hardware failure into a counted fault
+in `report()`, never an exception. Its hardware facts (IDs, offsets, directions, gains) come from the
+robot profile, not from code (app/hands/driver_section.py).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from app.errors import ConfigError
+from app.robot.sim import HandState
+
+DRIVERS = ("sim", "dynamixel")
+
+
+class RobotDriver(Protocol):
+    """Command in, state out, faults counted. Joints in `joint_names` order; angles [rad]."""
+
+    joint_names: tuple[str, ...]  # (n,) the command joints, in order
+    limits: np.ndarray  # (n, 2) joint limits [rad]
+    clipped_targets: int  # targets with a value outside the limits (clipped)
+    rejected_targets: int  # targets with NaN or infinity (refused whole)
+    limited_steps: int  # steps in which the velocity limit held some joint back
+
+    @property
+    def time(self) -> float:
+        """The driver's clock [s]: how far it has been advanced."""
+        ...
+
+    def set_target(self, position: np.ndarray | Mapping[str, float]) -> bool:
+        """New joint targets: (n,) or {joint: rad}; False if refused (the last good one stays)."""
+        ...
+
+    def advance(self, seconds: float) -> None:
+        """Let `seconds` [s] pass: step the simulation, or run the bus cycles now due."""
+        ...
+
+    def state(self) -> HandState:
+        """Measured position, velocity, the target, tracking error and setpoint."""
+        ...
+
+    def report(self) -> dict[str, Any]:
+        """Fields of robot/state beyond the joints (fault counts, the newest fault, ...); {} if none."""
+        ...
+
+    def close(self) -> None:
+        """Release the hardware (leaving it as the driver's exit setting says)."""
+        ...
+
+
+def open_driver(
+    driver: str, robot: str | Path, max_velocity: float | None, serial_port: str | None, torque: str
+) -> RobotDriver:
+    """The driver named `driver` (DRIVERS) for robot; serial_port and torque are the Dynamixel driver's."""
+    if driver == "sim":
+        from app.robot.sim import SimulatedHand
+
+        return SimulatedHand(robot, max_velocity)
+    if driver == "dynamixel":
+        if serial_port is None:
+            raise ConfigError("serial_port: the Dynamixel driver needs the bus's device, e.g. --serial-port /dev/ttyUSB0")
+        from app.robot.dynamixel import DynamixelHand
+
+        return DynamixelHand(robot, serial_port, max_velocity, torque)
+    raise ConfigError(f"driver: expected one of {', '.join(DRIVERS)}, got {driver!r}")
