@@ -35,6 +35,7 @@ on; the present current is proportional to the distance to the goal, bounded by 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import select
@@ -300,10 +301,8 @@ class ServoBus:
     def _send(self, fd: int, data: bytes) -> None:
         with self.lock:
             self.sent.append(data)
-        try:
+        with contextlib.suppress(OSError):  # unplugged meanwhile
             os.write(fd, data)
-        except OSError:
-            pass
 
     def _handle(self, frame: bytes) -> list[tuple[float, bytes]]:
         """The replies (return delay [s], packet) to one incoming packet."""

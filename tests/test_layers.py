@@ -44,7 +44,7 @@ LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of
     "glove": {*BASE, "transport", "ros2", "hands", "recording", "trajectory"},  # glove sources and their node
     "mapping": {*BASE, "transport", "ros2", "hands", "glove", "realtime", "child"},  # the mapper and its node (a
     # ROS 2 glove's JointState reaches it through the glove's profile: app/glove/ros_input.py)
-    "robot": {*BASE, "transport", "ros2", "hands"},  # the simulated hand (MuJoCo) and its node
+    "robot": {*BASE, "transport", "ros2", "hands"},  # the drivers (MuJoCo, Dynamixel), the node
     "camera": {*BASE, "transport", "hands", "glove"},  # hand tracking in a camera, published as a glove
     "dashboard": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera"},
     "stack": {*BASE, "transport", "hands", "glove", "mapping", "robot", "dashboard"},  # demo's and serve's nodes
@@ -59,6 +59,7 @@ LIBRARIES = {  # a heavy third-party library -> the only places in app/ that imp
     "zenoh": ("transport", "bench/flood.py"),  # the flood bench is a foreign peer on Zenoh's defaults
     "mujoco": ("robot", "hands/mjcf_tree.py"),  # the simulator, and the reader of MJCF hand files
     "viser": ("dashboard",),
+    "dynamixel_sdk": ("robot/dynamixel_bus.py",),  # the Dynamixel bus, behind the driver
 }
 
 

@@ -14,10 +14,11 @@ from __future__ import annotations
 import argparse
 import logging
 from dataclasses import replace
+from typing import Any
 
 from app.commands.dashboard_options import add_stack_arguments, run_stack, stack_config_from_args
 from app.commands.mapper_options import models_from_args
-from app.commands.robot import add_robot_velocity_argument, robot_velocity
+from app.commands.robot import add_driver_arguments, add_robot_velocity_argument, driver_options, robot_velocity
 from app.glove.motions import MOTIONS, make_motion
 from app.glove.node import GloveConfig
 from app.robot.node import RobotNodeConfig
@@ -37,6 +38,7 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="motion speed, 1 = real time (default: 1)")
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
     add_robot_velocity_argument(p, "--robot-max-velocity")
+    add_driver_arguments(p)
     p.add_argument(
         "--hands-motion",
         choices=HANDS_MOTIONS,
@@ -51,8 +53,9 @@ def register(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run everything until Ctrl-C / SIGTERM (or --duration)."""
     config = stack_config_from_args(args, fallback_listen=args.listen is None and args.zenoh_config is None)
+    driver = driver_options(args, len(config.hand_nodes()))
     independent = args.hands_motion == "independent" and len(config.hand_nodes()) > 1  # one hand plays as ever
-    hands = tuple(with_demo_nodes(args, hand, config.mapper.ros2, independent) for hand in config.hand_nodes())
+    hands = tuple(with_demo_nodes(args, hand, config.mapper.ros2, independent, driver) for hand in config.hand_nodes())
     if config.hands:
         config = replace(config, hands=hands)
     else:
@@ -60,9 +63,11 @@ def run(args: argparse.Namespace) -> int:
     return run_stack(config, "demo", log, args.duration)
 
 
-def with_demo_nodes(args: argparse.Namespace, hand: HandNodes, ros2: RosConfig | None, independent: bool) -> HandNodes:
-    """hand with its demo glove and MuJoCo robot (with --ros2 they speak ROS 2 as well); independent:
-    a left glove plays the next seed, half a period later."""
+def with_demo_nodes(
+    args: argparse.Namespace, hand: HandNodes, ros2: RosConfig | None, independent: bool, driver: dict[str, Any]
+) -> HandNodes:
+    """hand with its demo glove and robot (with --ros2 they speak ROS 2 as well); independent: a left
+    glove plays the next seed, half a period later; driver: the robot's driver options (driver_options)."""
     keys = hand.keys
     human, robot = models_from_args(args, keys.hand)
     seed, start_s = args.seed, 0.0
@@ -75,6 +80,6 @@ def with_demo_nodes(args: argparse.Namespace, hand: HandNodes, ros2: RosConfig |
     )  # fmt: skip
     robot_node = RobotNodeConfig(
         robot=robot, keys=keys, state_rate_hz=args.state_rate, allow_mirror=args.allow_mirror, ros2=ros2,
-        max_velocity=robot_velocity(args.robot_max_velocity),
+        max_velocity=robot_velocity(args.robot_max_velocity), **driver,
     )  # fmt: skip
     return replace(hand, glove=glove, robot=robot_node)

@@ -1,9 +1,11 @@
-"""`handmap robot`: the MuJoCo simulated hand as a robot on the network (commands in, state out)."""
+"""`handmap robot`: a robot hand on the network (commands in, state out): the MuJoCo simulated hand,
+or a real one (`--driver dynamixel --serial-port /dev/ttyUSB0 --robot leap_hand`)."""
 
 from __future__ import annotations
 
 import argparse
 import logging
+from typing import Any
 
 from app.commands.running import run_node
 from app.commands.session_options import (
@@ -13,7 +15,10 @@ from app.commands.session_options import (
     ros2_config_from_args,
     session_config_from_args,
 )
+from app.errors import ConfigError
 from app.hands.sides import DEFAULT_ROBOT
+from app.robot.driver import DRIVERS
+from app.robot.dynamixel import TORQUE_POLICIES
 from app.robot.node import ROBOT_MAX_VELOCITY, RobotNode, RobotNodeConfig
 from app.transport.session import DEFAULT_ENDPOINT
 
@@ -35,6 +40,7 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--state-rate", type=float, default=200.0, help="robot/state rate [Hz] (default: 200)")
     add_robot_velocity_argument(p)
+    add_driver_arguments(p)
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
     add_ros2_arguments(p)
     p.set_defaults(func=run)
@@ -52,6 +58,42 @@ def add_robot_velocity_argument(p: argparse.ArgumentParser, flag: str = "--max-v
     )
 
 
+def add_driver_arguments(p: argparse.ArgumentParser, default: str | None = "sim") -> None:
+    """--driver, --serial-port, --torque (the same on robot, demo and serve), read by driver_options.
+    default: the driver without --driver (None: no robot node, as serve's robot is external)."""
+    group = p.add_argument_group("robot driver")
+    group.add_argument(
+        "--driver",
+        choices=DRIVERS,
+        default=default,
+        help="what drives the robot hand: sim (MuJoCo) or dynamixel (a real Dynamixel bus, e.g. the LEAP Hand; "
+        f"needs --serial-port and a robot profile with a [driver] section) (default: {default or 'none, external'})",
+    )
+    group.add_argument(
+        "--serial-port",
+        metavar="DEVICE",
+        help="the Dynamixel bus's serial device, e.g. /dev/ttyUSB0 (--driver dynamixel)",
+    )
+    group.add_argument(
+        "--torque",
+        choices=TORQUE_POLICIES,
+        default=TORQUE_POLICIES[0],
+        help="Dynamixel torque: on at the first command (default), at start, or off (move the hand by hand to check "
+        "directions on the dashboard)",
+    )
+
+
+def driver_options(args: argparse.Namespace, hands: int = 1) -> dict[str, Any]:
+    """RobotNodeConfig's driver, serial_port and torque from add_driver_arguments' options, for `hands`
+    hands; raises ConfigError for one serial port given to two hands."""
+    if args.driver == "dynamixel" and hands > 1:
+        raise ConfigError(
+            "--driver dynamixel drives one hand on one --serial-port; with --hands, run `handmap robot --driver "
+            "dynamixel --hand SIDE --serial-port DEVICE` once per hand beside `handmap serve`"
+        )
+    return {"driver": args.driver, "serial_port": args.serial_port, "torque": args.torque}
+
+
 def robot_velocity(value: float) -> float | None:
     """The RobotNodeConfig.max_velocity of the option's value: 0 is None (no limit)."""
     return value or None
@@ -66,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
         allow_mirror=args.allow_mirror,
         ros2=ros2_config_from_args(args),
         max_velocity=robot_velocity(args.max_velocity),
+        **driver_options(args),
     )
     session = session_config_from_args(args)
     log.info("robot: Zenoh %s", session.describe())
@@ -74,11 +117,14 @@ def run(args: argparse.Namespace) -> int:
     def status() -> str:
         c, state = node.counters(), node.state()
         error = 0.0 if state is None else float(abs(state.tracking_error).max())
+        report = node.hand.report()
+        faults = ", ".join(f"{k.removeprefix('faults_')} {v}" for k, v in report.items() if k.startswith("faults_"))
+        now = f" (now: {report['fault']})" if report.get("fault_active") else ""
         return (
             f"robot: command seq {c['command_seq']}, {c['commands']['received']} received, "
             f"{c['commands']['rejected']} rejected, {c['clipped_targets']} targets clipped, "
             f"{c['limited_steps']} steps at the velocity limit, "
-            f"max tracking error {error:.4f} rad"
+            f"max tracking error {error:.4f} rad" + (f"; faults: {faults}{now}" if faults else "")
         )
 
     return run_node(node, status, log)

@@ -69,7 +69,7 @@ def open_driver(
         return SimulatedHand(robot, max_velocity)
     if driver == "dynamixel":
         if serial_port is None:
-            raise ConfigError("serial_port: the Dynamixel driver needs the bus's device, e.g. --serial-port /dev/ttyUSB0")
+            raise ConfigError("serial_port: the Dynamixel driver needs the bus's device, e.g. /dev/ttyUSB0")
         from app.robot.dynamixel import DynamixelHand
 
         return DynamixelHand(robot, serial_port, max_velocity, torque)

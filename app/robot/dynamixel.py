@@ -273,7 +273,7 @@ class DynamixelHand:
             step = np.clip(gap, -budget, budget)
             self._setpoint[on] += step[on]
             self.limited_steps += int(np.any(np.abs(gap[on]) > budget))
-            goals = {self._ids[j]: self._ticks(j, self._setpoint[j]) for j in np.flatnonzero(on)}
+            goals = {self._ids[j]: self._ticks(j, self._setpoint[j]) for j in np.flatnonzero(on).tolist()}
         self.bus.sync_write(GOAL_POSITION, 4, goals)
 
     def _ticks(self, j: int, theta: float) -> int:
@@ -434,7 +434,7 @@ class DynamixelHand:
         answering = []
         for j in joints:
             dxl_id = self._ids[j]
-            mode, limit, delay = (self.bus.read(dxl_id, a, n) for a, n in EEPROM_READS)
+            mode, limit, delay = (self._read_retrying(dxl_id, a, n) for a, n in EEPROM_READS)
             if mode is None or limit is None or delay is None:
                 with self._lock:
                     if self._fault[j] != "silent":
@@ -450,7 +450,7 @@ class DynamixelHand:
                 self.bus.write(dxl_id, RETURN_DELAY, 1, s.return_delay_us // 2)
             self.bus.write(dxl_id, GAINS, 6, gains)
             self.bus.write(dxl_id, GOAL_CURRENT, 2, current)
-            torque = self.bus.read(dxl_id, TORQUE_ENABLE, 1)
+            torque = self._read_retrying(dxl_id, TORQUE_ENABLE, 1)
             with self._lock:
                 self._torque[j] = bool(torque and torque[0])
                 self._misses[j] = 0
@@ -469,6 +469,15 @@ class DynamixelHand:
             held = {self._ids[j]: self._ticks(j, self._position[j]) for j in answering}
         self.bus.sync_write(GOAL_POSITION, 4, held)  # a motor whose torque is on already holds here too
         self._read_hardware(answering)
+
+
+    def _read_retrying(self, dxl_id: int, address: int, size: int) -> tuple[int, int] | None:
+        """bus.read, asked up to MISSES_TO_FAULT times (a motor is silent after as many misses as in a run)."""
+        for _ in range(MISSES_TO_FAULT):
+            answer = self.bus.read(dxl_id, address, size, 2e-6 * RETURN_DELAY_MAX)
+            if answer is not None:
+                return answer
+        return None
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ return delay; a fast sync read's answer is one packet (error, ID, data and a CRC
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from dataclasses import dataclass, field
 from typing import Any
@@ -106,10 +107,10 @@ class DynamixelBus:
     def close(self) -> None:
         port, self._port = self._port, None
         if port is not None:
-            try:
+            with contextlib.suppress(Exception):  # a vanished port fails in pyserial's own ways
+                port.ser.flush()  # what was written goes out first (a sync write has no answer to wait for)
+            with contextlib.suppress(Exception):
                 port.closePort()
-            except Exception:  # a vanished port fails to close in pyserial's own ways; it is closed to us
-                pass
 
     def _call(self, what: str, fn: Any, *args: Any) -> Any:
         """fn(port, *args), with every serial failure a PortLost (the port is closed then)."""
@@ -131,9 +132,13 @@ class DynamixelBus:
         _, result, _ = self._call("ping", self.packets.ping, dxl_id)
         return bool(result == self.sdk.COMM_SUCCESS)
 
-    def read(self, dxl_id: int, address: int, size: int) -> tuple[int, int] | None:
-        """(value, status error byte) of `size` bytes at address, None if it did not answer; raises PortLost."""
-        data, result, error = self._call("read", self.packets.readTxRx, dxl_id, address, size)
+    def read(self, dxl_id: int, address: int, size: int, delay_s: float) -> tuple[int, int] | None:
+        """(value, status error byte) of `size` bytes at address, None if it did not answer; delay_s: its
+        return delay [s]. Raises PortLost."""
+        if self._call("read", self.packets.readTx, dxl_id, address, size) != self.sdk.COMM_SUCCESS:
+            return None
+        self._timeout(STATUS_BYTES + size, 1, delay_s)
+        data, result, error = self._call("read", self.packets.readRx, dxl_id, size)
         if result != self.sdk.COMM_SUCCESS:
             return None
         return int.from_bytes(bytes(data[:size]), "little"), int(error)

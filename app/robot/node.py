@@ -33,8 +33,8 @@ from typing import Any
 from app.errors import ConfigError
 from app.hands.profile import load_robot
 from app.hands.sides import check_robot
-from app.robot.dynamixel import TORQUE_POLICIES
 from app.robot.driver import DRIVERS, RobotDriver, open_driver
+from app.robot.dynamixel import TORQUE_POLICIES
 from app.robot.sim import HandState, check_max_velocity
 from app.ros2.messages import JOINT_STATE, encode_joint_state
 from app.ros2.participant import ByName, RosConfig, RosParticipant, RosPublisher, joint_state_reader
@@ -64,7 +64,7 @@ class RobotNodeConfig:
     max_velocity: float | None = ROBOT_MAX_VELOCITY  # [rad/s] the actuators' speed limit towards a target; None: none
     driver: str = "sim"  # what drives the hand (app/robot/driver.py): "sim" (MuJoCo) or "dynamixel" (a real bus)
     serial_port: str | None = None  # the Dynamixel bus's device, e.g. /dev/ttyUSB0 (driver "dynamixel")
-    torque: str = "command"  # Dynamixel torque: on at the first "command", at "start", or "off" (app/robot/dynamixel.py)
+    torque: str = "command"  # Dynamixel torque: on at the first "command", at "start", or "off" (robot/dynamixel.py)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -109,10 +109,11 @@ class RobotNode(Node):
     def _declare(self, session: Session) -> list[Any]:
         keys = self.config.keys
         self._state = declare_publisher(session, keys.robot_state, STATE)
+        c = self.config
         log.info(
             "robot: %s %s, commands on %s, state at %g Hz",
-            "simulating" if self.config.driver == "sim" else f"driving ({self.config.driver} on {self.config.serial_port})",
-            Path(self.config.robot).name, self.commands.name, self.config.state_rate_hz,
+            "simulating" if c.driver == "sim" else f"driving ({c.driver} on {c.serial_port})",
+            Path(c.robot).name, self.commands.name, c.state_rate_hz,
         )  # fmt: skip
         ros = self.config.ros2
         if ros is None:
