@@ -233,8 +233,9 @@ class DynamixelHand:
                 on = [j for j in range(len(self._ids)) if self._torque[j]]
                 if self.section.on_exit == "limp":
                     self._set_torque(on, False)
-                else:
-                    self.bus.sync_write(GOAL_POSITION, 4, {self._ids[j]: self._ticks(j, self._position[j]) for j in on})
+                else:  # one write per motor, each answered: the hand is known to hold before the port closes
+                    for j in on:
+                        self.bus.write(self._ids[j], GOAL_POSITION, 4, self._ticks(j, self._position[j]))
         except PortLost as e:
             log.warning("dynamixel: could not leave the servos %s: %s", self.section.on_exit, e)
         self.bus.close()
