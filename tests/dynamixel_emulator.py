@@ -412,3 +412,12 @@ class ServoBus:
             s.corrupt -= 1
             reply[-1] ^= 0x01
         return self._delay(s), bytes(reply)
+
+
+if __name__ == "__main__":  # serve 16 servos (IDs 0..15) on a pty linked from argv[1] until Ctrl-C
+    import sys
+
+    with ServoBus(range(16), Path(sys.argv[1])) as served:
+        print(f"16 emulated servos on {served.path}; Ctrl-C stops", flush=True)
+        with contextlib.suppress(KeyboardInterrupt):
+            threading.Event().wait()

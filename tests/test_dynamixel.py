@@ -4,7 +4,8 @@ the velocity limit), torque policies, staleness, exit, and every fault injected:
 corrupt CRC, a hardware error bit, the port vanishing and coming back.
 
 The driver runs in this process on a virtual clock (advance(DT) per cycle, no waiting), so each
-written step is bounded by max_velocity * DT exactly; the servos move on the wall clock.
+written step is bounded by max_velocity * DT exactly (by less when a cycle took less wall time); the
+servos move on the wall clock.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import pytest
 from deadlines import wait_until
 from dynamixel_emulator import GOAL_POSITION, OVERHEATING, TORQUE_ENABLE, ServoBus, crc16
 
+from app.bench.dynamixel import bus_benchmark, format_bus
+from app.dashboard.status import StatusInputs, Thresholds, driver_fields, render_status
 from app.errors import HandmapError, ModelError
 from app.hands.profile import PROFILE_FILE, load_profile, model_folder
 from app.robot.dynamixel import MISSES_TO_FAULT, DynamixelHand
@@ -69,6 +72,19 @@ def _run(hand: DynamixelHand, cycles: int, target: np.ndarray | None = None) -> 
 def _torque(bus: ServoBus) -> list[int]:
     with bus.lock:
         return [bus.servo(i).get(TORQUE_ENABLE, 1) for i in IDS]
+
+
+def _status(report: dict) -> tuple[str, list[str]]:
+    """The dashboard's status panel for a quiet, engaged mapper and this driver report."""
+    quiet = StatusInputs(
+        zid="0123456789", peers=1, routers=0, endpoint="tcp/127.0.0.1:7447", glove_hz=100.0, stale=False,
+        engaged=True, engage_reason="engaged", glove_source="open_close", glove_paused=False, seq=1,
+        rejected={}, dropped=0, out_of_order=0, clipped_human=0, cycle_ms=0.1, cycle_max_ms=0.2,
+        latency_ms=0.5, state_age_s=0.01, state_hz=200.0, tracking_max_deg=1.0, optimizer="golden",
+        D=0.02, D_k1=0.03, reduction=30.0, clients=1, recording=None,
+        driver=driver_fields(report),
+    )  # fmt: skip
+    return render_status(quiet, Thresholds())
 
 
 # ---------------------------------------------------------------------------------- bytes on the bus
@@ -149,7 +165,7 @@ def test_start_holds_the_present_position_then_ramps_at_the_velocity_limit(bus):
         goals = np.array([[g.ticks for g in bus.goals if g.id == i and g.torque] for i in IDS])
         steps = np.abs(np.diff(goals, axis=1)) * TICK
         assert steps.max() <= VMAX * DT + TICK  # never faster than the limit (1 tick of rounding)
-        assert steps.max() >= VMAX * DT - TICK  # and at it while far from the target
+        assert steps.max() >= VMAX * DT / 2  # and near it while far from the target (less if a cycle took < DT)
         assert hand.limited_steps > 0
         angles = (goals - 2048) * TICK
         assert np.all(angles >= hand.limits[:, :1] - TICK) and np.all(angles <= hand.limits[:, 1:] + TICK)
@@ -225,10 +241,14 @@ def test_a_silent_motor_is_a_fault_its_torque_goes_off_and_it_comes_back(bus):
         assert report["faults_silent"] == 1 and report["fault_active"] and report["motor_fault"][6] == 1
         assert "motor 6" in report["fault"] and "stopped answering" in report["fault"]
         assert report["torque"][6] == 0 and sum(report["torque"]) == 15  # on_fault = "motor"
+        text, warnings = _status(report)
+        assert "**Driver** dynamixel: bus cycle" in text and "silent 1, hardware 0, crc 0, port 0" in text
+        assert warnings == [f"robot driver fault: {report['fault']}"]
         bus.servo(6).silent = False
         assert wait_until(lambda: (_run(hand, 1, np.zeros(16)), hand.report()["torque"][6])[1] == 1, timeout=10)
         report = hand.report()
         assert not report["fault_active"] and report["faults_silent"] == 1
+        assert _status(report)[1] == []  # counted, no longer warned about
     finally:
         hand.close()
 
@@ -287,3 +307,21 @@ def test_no_servo_answering_at_start_is_one_clear_error(tmp_path):
         DynamixelHand("leap_hand", str(servos.path), VMAX)
     with pytest.raises(HandmapError, match="cannot open it"):
         DynamixelHand("leap_hand", str(tmp_path / "nothing"), VMAX)
+
+
+# ---------------------------------------------------------------------------------- the bench
+
+
+def test_the_bus_bench_times_four_ways_and_puts_the_return_delay_back(tmp_path):
+    with ServoBus(IDS, tmp_path / "ttyDXL") as servos:
+        result = bus_benchmark(str(servos.path), list(IDS), cycles=5)
+        assert [servos.servo(i).get(9, 1) for i in IDS] == [250] * 16  # the factory 500 us, as before
+    ways = {(w["read"], w["return_delay_us"]): w for w in result["ways"]}
+    assert set(ways) == {(r, d) for r in ("sync read", "fast sync read") for d in (500, 0)}
+    assert all(w["cycle"]["n"] == 5 for w in ways.values())
+    assert ways[("sync read", 500)]["protocol_us"] == pytest.approx(1e6 * ((94 + 30 + 240) * 10 / 4e6 + 16 * 500e-6))
+    assert ways[("fast sync read", 0)]["protocol_us"] == pytest.approx(1e6 * (94 + 30 + 136) * 10 / 4e6)
+    # the emulated servos wait their return delays: 16 of them per sync read cycle
+    assert ways[("sync read", 500)]["cycle"]["median_us"] > 16 * 500
+    table = format_bus(result)
+    assert "fast sync read" in table and table.count(" ms") >= 12

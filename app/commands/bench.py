@@ -60,6 +60,13 @@ def register(p: argparse.ArgumentParser) -> None:
         help="instead: ROS 2 next to JSON: CDR encode+decode per message, glove-to-command through a mapper node",
     )
     p.add_argument("--ros2-samples", type=int, default=500, metavar="N", help="glove samples per path (default 500)")
+    p.add_argument(
+        "--dynamixel",
+        metavar="DEVICE",
+        help="instead: the Dynamixel bus cycle (16 goals written, 16 positions read) on this serial port: a real hand "
+        "(its torque goes off) or the tests' emulator (`python tests/dynamixel_emulator.py /tmp/ttyDXL`)",
+    )
+    p.add_argument("--dynamixel-cycles", type=int, default=500, metavar="N", help="cycles per way (default 500)")
     p.add_argument("--soak", type=float, metavar="SECONDS", help="instead: the mapper's memory over a 1000 Hz run")
     p.add_argument(
         "--flood",
@@ -128,6 +135,8 @@ def run(args: argparse.Namespace) -> int:
         return dashboard_bench.run_hands_from_args(args, info)
     if args.startup:
         return _startup(args, info)
+    if args.dynamixel:
+        return _dynamixel(args, info)
     if args.ros2:
         return _ros2(args, info)
     if args.flood:
@@ -193,6 +202,19 @@ def _flood(args: argparse.Namespace, info: dict) -> int:
     config = FloodConfig(args.flood_target, args.floods, args.flood_count, args.flood_size)
     result = {"machine": info, "flood": flood_benchmark(config)}
     print(format_flood(result["flood"]))
+    write_json(args.json, result)
+    return 0
+
+
+def _dynamixel(args: argparse.Namespace, info: dict) -> int:
+    """--dynamixel: the bus cycle against the protocol's time, four ways (app/bench/dynamixel.py)."""
+    from app.bench.dynamixel import bus_benchmark, format_bus
+
+    result = {
+        "machine": info,
+        "dynamixel": bus_benchmark(args.dynamixel, list(range(16)), cycles=args.dynamixel_cycles),
+    }
+    print(format_bus(result["dynamixel"]))
     write_json(args.json, result)
     return 0
 

@@ -35,7 +35,7 @@ from app.dashboard.lock import Passcode
 from app.dashboard.plots import CYCLE_MS, PlotHistory, Plots, Row
 from app.dashboard.recorder import Recorder
 from app.dashboard.scene import HandScene, SceneFrame, ViewOptions
-from app.dashboard.status import HELD_BACK_DEG, RecentCounts, StatusInputs, Thresholds, render_status
+from app.dashboard.status import HELD_BACK_DEG, RecentCounts, StatusInputs, Thresholds, driver_fields, render_status
 from app.glove.node import GloveNode
 from app.mapping.node import Cycle
 from app.mapping.normalization import Normalization, normalization
@@ -328,6 +328,7 @@ class HandView:
             robot=f"{self.robot.name}, {len(joints)} joints",
             tracking_joint="" if track is None else joints[int(np.argmax(track))],
             held_back={} if held is None else {joints[i]: float(held[i]) for i in np.flatnonzero(held > HELD_BACK_DEG)},
+            driver={} if letter is None else driver_fields(letter.value.extra),
         )  # fmt: skip
         text, _ = render_status(inputs, self.common.thresholds)
         if self.status_md.content != text:

@@ -16,6 +16,7 @@ from app.errors import ConfigError
 from app.validate import check_fields
 
 HELD_BACK_DEG = 0.01  # a joint whose setpoint is further than this from its target is held back [deg]
+DRIVER_FIELDS = ("driver", "fault", "fault_active", "bus_cycle_ms")  # robot/state fields of a real driver shown here
 RECENT_S = 10.0  # the panel warns about rejected messages seen in this last stretch [s], then it stops
 
 
@@ -96,6 +97,8 @@ class StatusInputs:
     rejected_recent: dict[tuple[str, str], int] = field(default_factory=dict)  # (stream, reason) -> rejected
     # in the last RECENT_S (RecentCounts), what the warning names
     dropped_recent: int = 0  # glove samples dropped in the last RECENT_S
+    driver: dict[str, object] = field(default_factory=dict)  # a real robot driver's robot/state fields
+    # (app/robot/dynamixel.py report(): driver, faults_*, fault, fault_active, bus_cycle_ms), {} for the simulation
 
 
 def _fmt(value: float | None, spec: str, unit: str = "") -> str:
@@ -104,6 +107,21 @@ def _fmt(value: float | None, spec: str, unit: str = "") -> str:
 
 def _joints(n: int) -> str:
     return f"{n} joint{'' if n == 1 else 's'}"
+
+
+def driver_fields(state_extra: dict[str, object]) -> dict[str, object]:
+    """The fields of a robot/state message's extras that StatusInputs.driver shows ({} without a driver)."""
+    if "driver" not in state_extra:
+        return {}
+    return {k: v for k, v in state_extra.items() if k in DRIVER_FIELDS or k.startswith("faults_")}
+
+
+def _driver_line(report: dict[str, object]) -> str:
+    """'**Driver** dynamixel: bus cycle 4.2 ms, faults silent 0, hardware 0, crc 1, port 0'."""
+    faults = ", ".join(f"{k.removeprefix('faults_')} {v}" for k, v in report.items() if k.startswith("faults_"))
+    cycle = report.get("bus_cycle_ms")
+    timing = f"bus cycle {cycle:.1f} ms, " if isinstance(cycle, int | float) else ""
+    return f"**Driver** {report.get('driver')}: {timing}faults {faults}"
 
 
 def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
@@ -127,6 +145,8 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
         warnings.append(f"robot state is {s.state_age_s:.1f} s old: is the robot running?")
     if s.tracking_max_deg is not None and s.tracking_max_deg > limits.max_tracking_deg:
         warnings.append(f"robot tracking error {s.tracking_max_deg:.1f}° (> {limits.max_tracking_deg:g}°)")
+    if s.driver.get("fault_active"):
+        warnings.append(f"robot driver fault: {s.driver.get('fault')}")
     rejected, recent = sum(s.rejected.values()), sum(s.rejected_recent.values())
     if recent:
         streams: dict[str, list[str]] = {}
@@ -161,6 +181,7 @@ def render_status(s: StatusInputs, limits: Thresholds) -> tuple[str, list[str]]:
         ),
         f"**Robot** {s.robot + ': ' if s.robot else ''}state {state}, tracking error max "
         f"{_fmt(s.tracking_max_deg, '.2f', '°')}{f' ({s.tracking_joint})' if s.tracking_joint else ''}" + limiting,
+        *([] if not s.driver else [_driver_line(s.driver)]),
         f"**Counters** rejected {rejected} ({recent} in {RECENT_S:g} s), dropped {s.dropped} "
         f"({s.dropped_recent} in {RECENT_S:g} s), out of order {s.out_of_order}, "
         f"human angles clipped {s.clipped_human}",

@@ -15,8 +15,9 @@ Safety, in the order a run meets it:
 - torque (`torque`): "start" on at once, "command" (default) on at the first command, "off" never (a
   first run checks directions by moving the fingers by hand and watching the dashboard);
 - every written goal is the setpoint, which moves towards the target (clipped into the URDF limits)
-  by at most max_velocity * dt per cycle, dt the time since the last write (at most MAX_STEP_S, so a
-  stalled host does not earn a jump); while a motor's torque is off its setpoint follows its
+  by at most max_velocity * dt per cycle, dt the time since the last goal write (on the node's clock
+  and on the wall clock, whichever is less: a long bring-up or reopen inside one cycle earns nothing;
+  at most MAX_STEP_S, so a stalled host does not earn a jump); while a motor's torque is off its setpoint follows its
   position, so the ramp starts from where the hand is when torque comes on;
 - no command for `stale_after_s`: the target becomes the setpoint, the hand holds where it is;
 - faults: a motor that misses MISSES_TO_FAULT reads in a row (no answer, or only corrupt packets)
@@ -137,6 +138,7 @@ class DynamixelHand:
         self._commanded = False
         self._held = False
         self._retry_at = 0.0
+        self._last_write = time.monotonic()  # when goals were last written (wall clock) [s]
         self.bus.open()  # a wrong path is the user's to fix now: one clear error
         self._bring_up(list(range(n)))
         if all(self._fault[j] == "silent" for j in range(n)):
@@ -209,8 +211,9 @@ class DynamixelHand:
 
     def report(self) -> dict[str, Any]:
         """The driver's fields of robot/state: fault counts, the newest fault, whether one is in force now
-        and per joint which (0 none, 1 silent, 2 hardware, 3 port), torque, current [A], temperature
-        [deg C] and hardware error status per joint, the last bus cycle [ms]."""
+        and per joint which (`motor_fault`: 0 none, else 1 + its index in FAULT_KINDS: 1 silent, 2
+        hardware, 4 port), torque, current [A], temperature [deg C] and hardware error status per
+        joint, the last bus cycle [ms]."""
         with self._lock:
             return {
                 "driver": "dynamixel",
@@ -267,7 +270,7 @@ class DynamixelHand:
                 log.info("dynamixel: no command for %.2f s: holding where the hand is", self._time - last)
 
     def _write_goals(self, dt: float) -> None:
-        budget = self.max_velocity * min(dt, MAX_STEP_S)  # [rad]
+        budget = self.max_velocity * min(dt, time.monotonic() - self._last_write, MAX_STEP_S)  # [rad]
         with self._lock:
             on = self._torque.copy()
             gap = self._target - self._setpoint
@@ -275,7 +278,12 @@ class DynamixelHand:
             self._setpoint[on] += step[on]
             self.limited_steps += int(np.any(np.abs(gap[on]) > budget))
             goals = {self._ids[j]: self._ticks(j, self._setpoint[j]) for j in np.flatnonzero(on).tolist()}
+        self._send_goals(goals)
+
+    def _send_goals(self, goals: dict[int, int]) -> None:
+        """One sync write of goal positions {ID: ticks}; the next step's budget counts from now."""
         self.bus.sync_write(GOAL_POSITION, 4, goals)
+        self._last_write = time.monotonic()
 
     def _ticks(self, j: int, theta: float) -> int:
         """Motor ticks of joint j at theta [rad]."""
@@ -385,7 +393,7 @@ class DynamixelHand:
             for j in joints:
                 self._setpoint[j] = self._position[j]
             goals = {self._ids[j]: self._ticks(j, self._position[j]) for j in joints}
-        self.bus.sync_write(GOAL_POSITION, 4, goals)
+        self._send_goals(goals)
         self._set_torque(joints, True)
 
     def _apply_torque_policy(self) -> None:
@@ -468,9 +476,8 @@ class DynamixelHand:
                 self._setpoint[j] = self._position[j]
                 self._target[j] = np.clip(self._position[j], *self.limits[j])
             held = {self._ids[j]: self._ticks(j, self._position[j]) for j in answering}
-        self.bus.sync_write(GOAL_POSITION, 4, held)  # a motor whose torque is on already holds here too
+        self._send_goals(held)  # a motor whose torque is on already holds here too
         self._read_hardware(answering)
-
 
     def _read_retrying(self, dxl_id: int, address: int, size: int) -> tuple[int, int] | None:
         """bus.read, asked up to MISSES_TO_FAULT times (a motor is silent after as many misses as in a run)."""

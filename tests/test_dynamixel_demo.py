@@ -1,0 +1,111 @@
+"""The whole loop on a real bus protocol: `handmap demo --driver dynamixel --serial-port PTY --robot
+leap_hand` (demo glove -> mapper process -> robot node with the Dynamixel driver -> 16 emulated servos
+on a pseudo-terminal, tests/dynamixel_emulator.py), watched from the servos' side and on Zenoh."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+from cli_util import REPO, running, script, stop_with_sigterm, wait_for_line
+from deadlines import COLD_START_S, deadline_s, wait_until
+from dynamixel_emulator import TORQUE_ENABLE, ServoBus
+from test_dynamixel import TICK, _profile_or_skip
+
+from app.hands.profile import ROBOTS_ENV, load_profile, robot_search_path
+from app.robot.dynamixel import MAX_STEP_S
+from app.transport.keys import Keys
+from app.transport.session import SessionConfig, free_tcp_port, open_session
+
+pytest.importorskip("dynamixel_sdk")
+
+VMAX = 3.0  # --robot-max-velocity [rad/s]
+RUN_S = 20.0  # [s] how long the hand follows the demo glove before the port is pulled (at least 20 cycles a second)
+WINDOW_S = 0.25  # [s] the velocity limit is checked over windows this long, on the servos' receipt times ...
+SLACK_S = 0.03  # ... which may be late by this much on a loaded machine (the emulator is a Python thread) [s]
+
+
+@pytest.mark.process
+@pytest.mark.slow
+def test_demo_drives_emulated_leap_hand_servos_within_limits_and_survives_the_port_vanishing(tmp_path):
+    _profile_or_skip()
+    profile = load_profile("leap_hand")
+    limits = np.array([profile.tree.joints[name].limits for name in profile.command_order])
+    zenoh_port = free_tcp_port()
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])]),
+        ROBOTS_ENV: os.pathsep.join(str(p.resolve()) for p in robot_search_path()),
+    }
+    with ServoBus(range(16), tmp_path / "ttyDXL") as servos:
+        demo = [
+            script("handmap"), "demo", "--robot", "leap_hand", "--driver", "dynamixel",
+            "--serial-port", str(servos.path), "--robot-max-velocity", str(VMAX),
+            "--port", str(free_tcp_port()), "--listen", f"tcp/127.0.0.1:{zenoh_port}",
+        ]  # fmt: skip
+        with running(demo, tmp_path, env) as (proc, lines):
+            wait_for_line(proc, lines, "dashboard at http://", deadline_s(COLD_START_S))
+            session = open_session(SessionConfig(connect=(f"tcp/127.0.0.1:{zenoh_port}",)))
+            states: list[dict] = []
+            sub = session.declare_subscriber(
+                Keys().robot_state, lambda s: states.append(json.loads(s.payload.to_bytes()))
+            )
+            try:
+                assert wait_until(lambda: states[-1]["command_seq"] >= 0, timeout=COLD_START_S), (
+                    "no command reached the robot"
+                )
+                assert wait_until(lambda: sum(states[-1]["torque"]) == 16, timeout=20), states[-1]
+                assert states[-1]["driver"] == "dynamixel" and states[-1]["name"] == list(profile.command_order)
+                time.sleep(RUN_S)
+                with servos.lock:
+                    goals = list(servos.goals)
+                servos.unplug()  # the adapter is pulled out ...
+                assert wait_until(lambda: states[-1]["faults_port"] >= 1 and states[-1]["fault_active"], timeout=10)
+                time.sleep(1.0)
+                servos.plug()  # ... and comes back
+                assert wait_until(
+                    lambda: not states[-1]["fault_active"] and sum(states[-1]["torque"]) == 16, timeout=20
+                )
+                seq = states[-1]["command_seq"]
+                assert wait_until(lambda: states[-1]["command_seq"] > seq, timeout=10), (
+                    "not commanded after the port came back"
+                )
+                time.sleep(3.0)
+                with servos.lock:
+                    after = list(servos.goals[len(goals) :])
+            finally:
+                sub.undeclare()
+                session.close()
+            stop_with_sigterm(proc, lines)
+        assert not [line for line in lines if "Traceback" in line], "".join(lines[-30:])
+        assert [servos.servo(i).get(TORQUE_ENABLE, 1) for i in range(16)] == [0] * 16  # on_exit = "limp"
+    for run, cycles in ((goals, 20 * RUN_S), (after, 20)):
+        assert sum(g.torque for g in run) > 16 * cycles, (
+            f"only {sum(g.torque for g in run)} goals written with torque on"
+        )
+        for i in range(16):
+            mine = [g for g in run if g.id == i]
+            angle = np.array([g.ticks for g in mine if g.torque]) * TICK - math.pi
+            assert np.all(angle >= limits[i, 0] - TICK) and np.all(angle <= limits[i, 1] + TICK), i
+            for t, angle in _engaged_runs(mine):  # a torque-off spell (a fault, a restart) ends a run
+                assert np.all(np.abs(np.diff(angle)) <= VMAX * MAX_STEP_S + TICK), i  # no write jumps
+                later = np.searchsorted(t, t + WINDOW_S)  # each write and the first one WINDOW_S after it
+                pairs = later < len(t)
+                moved = np.abs(angle[later[pairs]] - angle[pairs])
+                bound = VMAX * (t[later[pairs]] - t[pairs] + SLACK_S) + TICK
+                assert np.all(moved <= bound), (i, np.max(moved - bound))  # the velocity limit, on the servos' clock
+
+
+def _engaged_runs(goals: list) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(times [s], angles [rad]) of each run of goals written with torque on, in order."""
+    runs: list[list] = [[]]
+    for g in goals:
+        if g.torque:
+            runs[-1].append(g)
+        elif runs[-1]:
+            runs.append([])
+    return [(np.array([g.t for g in r]), np.array([g.ticks for g in r]) * TICK - math.pi) for r in runs if r]
