@@ -98,4 +98,8 @@ def format_bus(result: dict[str, Any]) -> str:
             f"{w['read']:<16}{w['return_delay_us']:>11} us{w['protocol_us'] / 1e3:>9.2f} ms"
             f"{w['cycle']['median_us'] / 1e3:>7.2f} ms{w['cycle']['p99_us'] / 1e3:>7.2f} ms{w['missed_reads']:>8}"
         )
+    lines.append(
+        "protocol: the bytes on the wire at the baud rate (10 bits a byte) and the return delays waited for; "
+        "median, p99: the measured cycle (on an emulator, its own processing too)"
+    )
     return "\n".join(lines)

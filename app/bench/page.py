@@ -38,6 +38,8 @@ What each mode measures (options: `handmap bench --help`; every figure: the docs
   by stage; `--soak S`: the mapper's memory over a long 1000 Hz run.
 - `--ros2`: CDR next to JSON, per message and through a mapper; `--flood`: a node's memory under
   large messages from foreign peers; `--startup`: `handmap demo` to its first command, cold and warm.
+- `--dynamixel DEVICE`: the Dynamixel bus cycle (16 goals written, 16 positions read), sync read and
+  fast sync read, return delay 500 us and 0, next to the protocol's time from the packet sizes.
 - `--dashboard`, `--two-hands`: the dashboard with headless browsers (a checkout with the dev extra).
 """
 
@@ -49,6 +51,7 @@ class PageError(HandmapError):
 def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
     """result key -> (section title, the bench's own formatter), in page order."""
     from app.bench.dashboard import format_dashboard, format_hands, format_memory
+    from app.bench.dynamixel import format_bus
     from app.bench.flood import format_flood
     from app.bench.latency import format_latency
     from app.bench.mapping import format_comparison, format_mapping
@@ -68,6 +71,7 @@ def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
         "ros2": ("ROS 2 next to JSON (`handmap bench --ros2`)", format_ros2),
         "flood": ("Memory under large foreign messages (`handmap bench --flood`)", format_flood),
         "startup": ("First start, cold and warm caches (`handmap bench --startup`)", format_startup),
+        "dynamixel": ("Dynamixel bus cycle (`handmap bench --dynamixel DEVICE`)", format_bus),
         "as_launched": ("Dashboard, browsers as launched (`handmap bench --dashboard`)", format_dashboard),
         "remote_like": ("Dashboard, browsers at nice 19 on one CPU (`handmap bench --dashboard`)", format_dashboard),
         "memory": ("Dashboard memory (`handmap bench --dashboard --memory-minutes M`)", format_memory),
