@@ -50,6 +50,14 @@ def bus(tmp_path):
         yield servos
 
 
+@pytest.fixture
+def hand(bus):
+    """The LEAP Hand's driver on the emulated bus (torque on at the first command), closed after the test."""
+    driver = DynamixelHand("leap_hand", str(bus.path), VMAX, margin_s=MARGIN_S)
+    yield driver
+    driver.close()
+
+
 def _profile_with(tmp_path: Path, **settings: str) -> Path:
     """A copy of the leap_hand profile with `key = value` lines of its [driver] section replaced."""
     text = (model_folder("leap_hand") / PROFILE_FILE).read_text()
@@ -201,20 +209,16 @@ def test_torque_off_follows_the_hand_moved_by_hand(bus):
         hand.close()
 
 
-def test_a_stale_command_stream_holds_where_the_hand_is(bus):
-    hand = DynamixelHand("leap_hand", str(bus.path), VMAX, margin_s=MARGIN_S)
-    try:
-        _run(hand, 10, np.full(16, 1.0))
-        moving = hand.state().setpoint.copy()
-        _run(hand, round(hand.section.stale_after_s / DT) + 2)  # no command meanwhile
-        assert hand.stale_holds == 1
-        held = hand.state()
-        np.testing.assert_array_equal(held.target, held.setpoint)
-        assert np.all(np.abs(held.setpoint - moving) <= VMAX * (hand.section.stale_after_s + 3 * DT))
-        _run(hand, 10)
-        np.testing.assert_array_equal(hand.state().setpoint, held.setpoint)
-    finally:
-        hand.close()
+def test_a_stale_command_stream_holds_where_the_hand_is(bus, hand):
+    _run(hand, 10, np.full(16, 1.0))
+    moving = hand.state().setpoint.copy()
+    _run(hand, round(hand.section.stale_after_s / DT) + 2)  # no command meanwhile
+    assert hand.stale_holds == 1
+    held = hand.state()
+    np.testing.assert_array_equal(held.target, held.setpoint)
+    assert np.all(np.abs(held.setpoint - moving) <= VMAX * (hand.section.stale_after_s + 3 * DT))
+    _run(hand, 10)
+    np.testing.assert_array_equal(hand.state().setpoint, held.setpoint)
 
 
 @pytest.mark.parametrize("on_exit", ["limp", "hold"])
@@ -231,39 +235,31 @@ def test_exit_leaves_the_servos_limp_or_holding(bus, tmp_path, on_exit):
 # ---------------------------------------------------------------------------------- faults
 
 
-def test_a_silent_motor_is_a_fault_its_torque_goes_off_and_it_comes_back(bus):
-    hand = DynamixelHand("leap_hand", str(bus.path), VMAX, margin_s=MARGIN_S)
-    try:
-        _run(hand, 5, np.zeros(16))
-        bus.servo(6).silent = True
-        _run(hand, MISSES_TO_FAULT + 1, np.zeros(16))
-        report = hand.report()
-        assert report["faults_silent"] == 1 and report["fault_active"] and report["motor_fault"][6] == 1
-        assert "motor 6" in report["fault"] and "stopped answering" in report["fault"]
-        assert report["torque"][6] == 0 and sum(report["torque"]) == 15  # on_fault = "motor"
-        text, warnings = _status(report)
-        assert "**Driver** dynamixel: bus cycle" in text and "silent 1, hardware 0, crc 0, port 0" in text
-        assert warnings == [f"robot driver fault: {report['fault']}"]
-        bus.servo(6).silent = False
-        assert wait_until(lambda: (_run(hand, 1, np.zeros(16)), hand.report()["torque"][6])[1] == 1, timeout=10)
-        report = hand.report()
-        assert not report["fault_active"] and report["faults_silent"] == 1
-        assert _status(report)[1] == []  # counted, no longer warned about
-    finally:
-        hand.close()
+def test_a_silent_motor_is_a_fault_its_torque_goes_off_and_it_comes_back(bus, hand):
+    _run(hand, 5, np.zeros(16))
+    bus.servo(6).silent = True
+    _run(hand, MISSES_TO_FAULT + 1, np.zeros(16))
+    report = hand.report()
+    assert report["faults_silent"] == 1 and report["fault_active"] and report["motor_fault"][6] == 1
+    assert "motor 6" in report["fault"] and "stopped answering" in report["fault"]
+    assert report["torque"][6] == 0 and sum(report["torque"]) == 15  # on_fault = "motor"
+    text, warnings = _status(report)
+    assert "**Driver** dynamixel: bus cycle" in text and "silent 1, hardware 0, crc 0, port 0" in text
+    assert warnings == [f"robot driver fault: {report['fault']}"]
+    bus.servo(6).silent = False
+    assert wait_until(lambda: (_run(hand, 1, np.zeros(16)), hand.report()["torque"][6])[1] == 1, timeout=10)
+    report = hand.report()
+    assert not report["fault_active"] and report["faults_silent"] == 1
+    assert _status(report)[1] == []  # counted, no longer warned about
 
 
-def test_corrupt_packets_are_counted_and_the_hand_carries_on(bus):
-    hand = DynamixelHand("leap_hand", str(bus.path), VMAX, margin_s=MARGIN_S)
-    try:
-        _run(hand, 5, np.zeros(16))
-        bus.servo(9).corrupt = 1
-        _run(hand, 5, np.zeros(16))
-        report = hand.report()
-        assert report["faults_crc"] >= 1 and report["faults_silent"] == 0
-        assert not report["fault_active"] and sum(report["torque"]) == 16
-    finally:
-        hand.close()
+def test_corrupt_packets_are_counted_and_the_hand_carries_on(bus, hand):
+    _run(hand, 5, np.zeros(16))
+    bus.servo(9).corrupt = 1
+    _run(hand, 5, np.zeros(16))
+    report = hand.report()
+    assert report["faults_crc"] >= 1 and report["faults_silent"] == 0
+    assert not report["fault_active"] and sum(report["torque"]) == 16
 
 
 @pytest.mark.parametrize("on_fault", ["motor", "all"])
@@ -283,22 +279,18 @@ def test_a_hardware_error_turns_torque_off_as_configured(bus, tmp_path, on_fault
         hand.close()
 
 
-def test_the_port_vanishing_is_a_fault_and_the_hand_comes_back_when_it_returns(bus):
-    hand = DynamixelHand("leap_hand", str(bus.path), VMAX, margin_s=MARGIN_S)
-    try:
-        _run(hand, 5, np.full(16, 0.2))
-        bus.unplug()
-        _run(hand, 5, np.full(16, 0.2))  # never an exception
-        report = hand.report()
-        assert report["faults_port"] == 1 and report["fault_active"] and "port lost" in report["fault"]
-        bus.plug()
-        assert wait_until(lambda: (_run(hand, 1, np.full(16, 0.2)), not hand.report()["fault_active"])[1], timeout=10)
-        start = len(bus.goals)
-        _run(hand, 60, np.full(16, 0.4))
-        assert sum(hand.report()["torque"]) == 16 and len(bus.goals) > start
-        np.testing.assert_allclose(hand.state().setpoint, 0.4)
-    finally:
-        hand.close()
+def test_the_port_vanishing_is_a_fault_and_the_hand_comes_back_when_it_returns(bus, hand):
+    _run(hand, 5, np.full(16, 0.2))
+    bus.unplug()
+    _run(hand, 5, np.full(16, 0.2))  # never an exception
+    report = hand.report()
+    assert report["faults_port"] == 1 and report["fault_active"] and "port lost" in report["fault"]
+    bus.plug()
+    assert wait_until(lambda: (_run(hand, 1, np.full(16, 0.2)), not hand.report()["fault_active"])[1], timeout=10)
+    start = len(bus.goals)
+    _run(hand, 60, np.full(16, 0.4))
+    assert sum(hand.report()["torque"]) == 16 and len(bus.goals) > start
+    np.testing.assert_allclose(hand.state().setpoint, 0.4)
 
 
 def test_no_servo_answering_at_start_is_one_clear_error(tmp_path):

@@ -46,11 +46,11 @@ from typing import Any
 
 import numpy as np
 
-from app.errors import ConfigError, HandmapError, InputError, UnknownJoint
+from app.errors import ConfigError, HandmapError
 from app.hands.driver_section import DriverSection, require_driver
 from app.hands.profile import load_profile
 from app.robot.dynamixel_bus import DynamixelBus, GroupRead, PortLost
-from app.robot.sim import HandState
+from app.robot.sim import HandState, target_values
 
 log = logging.getLogger(__name__)
 
@@ -159,17 +159,7 @@ class DynamixelHand:
     def set_target(self, position: np.ndarray | Mapping[str, float]) -> bool:
         """Joint targets [rad] in command order (or {joint: rad}); clipped into the URDF limits (counted);
         one with NaN or infinity is rejected whole (counted, returns False). Raises UnknownJoint, InputError."""
-        try:
-            if isinstance(position, Mapping):
-                indices = np.array([self._joint(name) for name in position], dtype=np.intp)
-                values = np.array([float(v) for v in position.values()], dtype=np.float64)
-            else:
-                indices = np.arange(len(self.joint_names))
-                values = np.asarray(position, dtype=np.float64)
-        except (TypeError, ValueError) as e:
-            raise InputError(f"target values must be numbers [rad]: {e}") from None
-        if values.shape != indices.shape:
-            raise InputError(f"target must be a ({len(self.joint_names)},) array in command order, got {values.shape}")
+        indices, values = target_values(position, self.joint_names, self._index)
         with self._lock:
             if not np.all(np.isfinite(values)):
                 self.rejected_targets += 1
@@ -179,12 +169,6 @@ class DynamixelHand:
             self._target[indices] = clipped
             self._last_command, self._commanded, self._held = self._time, True, False
         return True
-
-    def _joint(self, name: str) -> int:
-        try:
-            return self._index[name]
-        except KeyError:
-            raise UnknownJoint(name, self.joint_names) from None
 
     def advance(self, seconds: float) -> None:
         """Let `seconds` [s] of wall time pass: one bus cycle once a cycle period has gone by."""

@@ -122,6 +122,31 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def target_values(
+    position: np.ndarray | Mapping[str, float], joint_names: tuple[str, ...], index: Mapping[str, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(joint indices, values [rad]) of a target: an (n,) array in joint_names order, or {joint name: rad}
+    (index: name -> its position in joint_names). Raises UnknownJoint, InputError (not numbers, not (n,))."""
+    try:
+        if isinstance(position, Mapping):
+            unknown = [name for name in position if name not in index]
+            if unknown:
+                raise UnknownJoint(unknown[0], joint_names)
+            indices = np.array([index[name] for name in position], dtype=np.intp)
+            values = np.array([float(v) for v in position.values()], dtype=np.float64)
+        else:
+            indices = np.arange(len(joint_names))
+            values = np.asarray(position, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"target values must be numbers [rad]: {e}") from None
+    if values.shape != indices.shape:
+        raise InputError(
+            f"target must be a ({len(joint_names)},) array in command order or a {{joint name: rad}} "
+            f"mapping, got shape {values.shape}"
+        )
+    return indices, values
+
+
 def check_max_velocity(value: float | None) -> None:
     """Raise ConfigError unless value is a positive finite number of rad/s or None (no limit)."""
     if value is not None and not (math.isfinite(value) and value > 0):
@@ -190,20 +215,7 @@ class SimulatedHand:
         target stays in force. Raises UnknownJoint for a name not in joint_names, InputError for
         an array that is not (n,).
         """
-        try:
-            if isinstance(position, Mapping):
-                indices = np.array([self._joint(name) for name in position], dtype=np.intp)
-                values = np.array([float(v) for v in position.values()], dtype=np.float64)
-            else:
-                indices = np.arange(len(self.joint_names))
-                values = np.asarray(position, dtype=np.float64)
-        except (TypeError, ValueError) as e:
-            raise InputError(f"target values must be numbers [rad]: {e}") from None
-        if values.shape != indices.shape:
-            raise InputError(
-                f"target must be a ({len(self.joint_names)},) array in command order or a {{joint name: rad}} "
-                f"mapping, got shape {values.shape}"
-            )
+        indices, values = target_values(position, self.joint_names, self._index)
         with self._lock:
             if not np.all(np.isfinite(values)):
                 self.rejected_targets += 1
@@ -218,12 +230,6 @@ class SimulatedHand:
                 self._setpoint[:] = self._target
                 self.data.ctrl[self._act] = self._setpoint
         return True
-
-    def _joint(self, name: str) -> int:
-        try:
-            return self._index[name]
-        except KeyError:
-            raise UnknownJoint(name, self.joint_names) from None
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps of `timestep` seconds, as fast as possible."""
