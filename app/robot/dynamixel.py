@@ -68,7 +68,8 @@ MAX_STEP_S = 0.05  # the longest time one written step may make up for [s]
 RETRY_S = 0.5  # how often a silent motor is pinged, a lost port reopened [s]
 RETURN_DELAY_MAX = 254  # the return delay register's largest value [2 us]
 TORQUE_POLICIES = ("command", "start", "off")
-FAULT_KINDS = ("silent", "hardware", "crc", "port")
+FAULT_KINDS = ("silent", "hardware", "crc", "port")  # counted; a motor itself can be silent or in hardware error
+MOTOR_FAULT_CODES = {None: 0, "silent": 1, "hardware": 2}  # report()'s motor_fault per joint
 
 
 def hardware_error_text(bits: int) -> str:
@@ -122,7 +123,7 @@ class DynamixelHand:
         self._temperature = np.zeros(n)  # [deg C]
         self._hardware = np.zeros(n, dtype=np.int64)
         self._torque = np.zeros(n, dtype=bool)
-        self._fault: list[str | None] = [None] * n  # the fault a motor is in (a FAULT_KINDS name), None: healthy
+        self._fault: list[str | None] = [None] * n  # the fault a motor is in ("silent", "hardware"), None: healthy
         self._misses = np.zeros(n, dtype=np.int64)
         self._target = np.zeros(n)
         self._setpoint = np.zeros(n)
@@ -195,16 +196,15 @@ class DynamixelHand:
 
     def report(self) -> dict[str, Any]:
         """The driver's fields of robot/state: fault counts, the newest fault, whether one is in force now
-        and per joint which (`motor_fault`: 0 none, else 1 + its index in FAULT_KINDS: 1 silent, 2
-        hardware, 4 port), torque, current [A], temperature [deg C] and hardware error status per
-        joint, the last bus cycle [ms]."""
+        and per joint which (`motor_fault`: 0 none, 1 silent, 2 hardware), torque, current [A],
+        temperature [deg C] and hardware error status per joint, the last bus cycle [ms]."""
         with self._lock:
             return {
                 "driver": "dynamixel",
                 **{f"faults_{kind}": n for kind, n in self.faults.items()},
                 "fault": self.fault_text,
                 "fault_active": not self.bus.is_open or any(f is not None for f in self._fault),
-                "motor_fault": [0 if f is None else 1 + FAULT_KINDS.index(f) for f in self._fault],
+                "motor_fault": [MOTOR_FAULT_CODES[f] for f in self._fault],
                 "torque": [int(t) for t in self._torque],
                 "current": self._current.tolist(),
                 "temperature": self._temperature.tolist(),
@@ -278,7 +278,7 @@ class DynamixelHand:
         return float(self._direction[j] * (ticks * RAD_PER_TICK - self._zero[j]))
 
     def _read_present(self) -> None:
-        active = [j for j in range(len(self._ids)) if self._fault[j] not in ("silent", "port")]
+        active = [j for j in range(len(self._ids)) if self._fault[j] != "silent"]
         ids = [self._ids[j] for j in active]
         fast = self.section.read == "fast_sync"
         read = self.bus.sync_read(PRESENT, PRESENT_BYTES, ids, fast, self._delay_s)
@@ -317,7 +317,7 @@ class DynamixelHand:
             self._read_hardware(alerts)
 
     def _read_slow(self) -> None:
-        active = [j for j in range(len(self._ids)) if self._fault[j] not in ("silent", "port")]
+        active = [j for j in range(len(self._ids)) if self._fault[j] != "silent"]
         self._read_hardware(active)
         read = self.bus.sync_read(TEMPERATURE, 1, [self._ids[j] for j in active], False, self._delay_s)
         self._count("crc", read.corrupt)
@@ -447,7 +447,7 @@ class DynamixelHand:
             with self._lock:
                 self._torque[j] = bool(torque and torque[0])
                 self._misses[j] = 0
-                if self._fault[j] in ("silent", "port"):
+                if self._fault[j] == "silent":
                     self._fault[j] = None
             answering.append(j)
         if not answering:
