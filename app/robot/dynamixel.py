@@ -22,7 +22,7 @@ Safety, in the order a run meets it:
 - no command for `stale_after_s`: the target becomes the setpoint, the hand holds where it is;
 - faults: a motor that misses MISSES_TO_FAULT reads in a row (no answer, or only corrupt packets)
   is `silent`; a status packet's alert bit or a nonzero hardware error status (overload, overheating,
-  input voltage, electrical shock, encoder) is `hardware`; packets with a bad CRC or cut short are
+  input voltage, electrical shock, encoder), confirmed by a read of that motor alone, is `hardware`; packets with a bad CRC or cut short are
   counted as `crc`; a port that fails or vanishes is `port`. Each is counted, logged once, shown
   in `report()` (robot/state) and handled: `on_fault` "motor" turns that motor's torque off, "all"
   every motor's. A silent motor is pinged every RETRY_S and brought up again when it answers; a lost
@@ -331,13 +331,16 @@ class DynamixelHand:
         self._count("crc", read.corrupt)
         for j in joints:
             data = read.data.get(self._ids[j])
-            if data is None:
-                continue
-            with self._lock:
-                self._hardware[j] = data[0]
-            if data[0] and self._fault[j] != "hardware":
-                what = hardware_error_text(data[0])
-                self._declare(j, "hardware", f"motor {self._ids[j]} (joint {self.joint_names[j]!r}): {what}")
+            bits = 0 if data is None else data[0]
+            if bits and self._fault[j] != "hardware":  # asked again, alone: the fault latches, so be sure of it
+                confirmed = self.bus.read(self._ids[j], HARDWARE_ERROR, 1, self._delay_s)
+                bits = 0 if confirmed is None else confirmed[0]
+                if bits:
+                    what = hardware_error_text(bits)
+                    self._declare(j, "hardware", f"motor {self._ids[j]} (joint {self.joint_names[j]!r}): {what}")
+            if data is not None:
+                with self._lock:
+                    self._hardware[j] = bits
 
     # ---------------------------------------------------------------- faults and recovery
 

@@ -4,7 +4,10 @@ The SDK frames the packets (header, length, byte stuffing, CRC-16) and talks to 
 this module adds what a driver that must survive faults needs: group reads that say which servo
 answered, which did not and how many packets came corrupt (the SDK's own group reads stop at the
 first servo that does not answer), timeouts from the packet sizes instead of the SDK's fixed 16 ms
-USB latency guess, reads that wait in select() instead of spinning, and one exception,
+USB latency guess, reads that wait in select() instead of spinning, a pause of `margin_s` after a
+read that came short before the next packet goes out (so that an answer arriving late is thrown away
+with the input buffer, not taken for the answer to the next request: status packets do not say
+which address they answer), and one exception,
 `PortLost`, for a port that cannot be opened, vanished or fails (pyserial's SerialException and
 OSError, termios.error), so that no serial error reaches the caller as anything else.
 
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,6 +88,7 @@ class DynamixelBus:
         self.path, self.baud, self.margin_s = path, baud, margin_s
         self.packets = self.sdk.PacketHandler(2.0)
         self._port: Any = None
+        self._late = False  # a read came short: its missing answers may still arrive
 
     @property
     def is_open(self) -> bool:
@@ -116,6 +121,9 @@ class DynamixelBus:
         """fn(port, *args), with every serial failure a PortLost (the port is closed then)."""
         if self._port is None:
             raise PortLost(f"{self.path}: not open")
+        if self._late:  # let a late answer arrive; the SDK clears the input buffer before it sends
+            self._late = False
+            time.sleep(self.margin_s)
         try:
             return fn(self._port, *args)
         except Exception as e:  # pyserial and termios fail in many ways (SerialException, OSError, termios.error,
@@ -139,7 +147,8 @@ class DynamixelBus:
             return None
         self._timeout(STATUS_BYTES + size, 1, delay_s)
         data, result, error = self._call("read", self.packets.readRx, dxl_id, size)
-        if result != self.sdk.COMM_SUCCESS:
+        if result != self.sdk.COMM_SUCCESS or len(data) != size:
+            self._late = True
             return None
         return int.from_bytes(bytes(data[:size]), "little"), int(error)
 
@@ -176,6 +185,7 @@ class DynamixelBus:
         else:
             self._take_each(size, ids, out)
         out.missing = [i for i in ids if i not in out.data]
+        self._late = bool(out.missing or out.corrupt)
         return out
 
     def _take_each(self, size: int, ids: list[int], out: GroupRead) -> None:
@@ -185,7 +195,7 @@ class DynamixelBus:
             packet, result = self._call("read", self.packets.rxPacket, False)
             if result == self.sdk.COMM_SUCCESS:
                 dxl_id = packet[4]
-                if dxl_id in wanted and len(packet) >= STATUS_BYTES + size:
+                if dxl_id in wanted and len(packet) == STATUS_BYTES + size:
                     out.data[dxl_id] = bytes(packet[9 : 9 + size])
                     out.errors[dxl_id] = packet[8]
                     wanted.discard(dxl_id)
