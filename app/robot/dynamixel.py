@@ -15,19 +15,21 @@ Safety, in the order a run meets it:
 - torque (`torque`): "start" on at once, "command" (default) on at the first command, "off" never (a
   first run checks directions by moving the fingers by hand and watching the dashboard);
 - every written goal is the setpoint, which moves towards the target (clipped into the URDF limits)
-  by at most max_velocity * dt per cycle, dt the time since the last goal write (on the node's clock
-  and on the wall clock, whichever is less: a long bring-up or reopen inside one cycle earns nothing;
-  at most MAX_STEP_S, so a stalled host does not earn a jump); while a motor's torque is off its setpoint follows its
-  position, so the ramp starts from where the hand is when torque comes on;
+  by at most max_velocity * dt per cycle, dt the time since the last goal write (on the node's
+  clock and on the wall clock, whichever is less: a long bring-up or reopen inside one cycle earns
+  nothing; at most MAX_STEP_S, so a stalled host does not earn a jump); while a motor's torque is
+  off its setpoint follows its position, so the ramp starts from where the hand is when torque
+  comes on;
 - no command for `stale_after_s`: the target becomes the setpoint, the hand holds where it is;
 - faults: a motor that misses MISSES_TO_FAULT reads in a row (no answer, or only corrupt packets)
-  is `silent`; a status packet's alert bit or a nonzero hardware error status (overload, overheating,
-  input voltage, electrical shock, encoder), confirmed by a read of that motor alone, is `hardware`; packets with a bad CRC or cut short are
-  counted as `crc`; a port that fails or vanishes is `port`. Each is counted, logged once, shown
-  in `report()` (robot/state) and handled: `on_fault` "motor" turns that motor's torque off, "all"
-  every motor's. A silent motor is pinged every RETRY_S and brought up again when it answers; a lost
-  port is reopened every RETRY_S and the whole hand brought up again, from where it is. A hardware
-  error stays until the servo is rebooted (power-cycle it): the servo itself keeps torque off.
+  is `silent`; a status packet's alert bit or a nonzero hardware error status (overload,
+  overheating, input voltage, electrical shock, encoder), confirmed by a read of that motor alone,
+  is `hardware`; packets with a bad CRC or cut short are counted as `crc`; a port that fails or
+  vanishes is `port`. Each is counted, logged once, shown in `report()` (robot/state) and handled:
+  `on_fault` "motor" turns that motor's torque off, "all" every motor's. A silent motor is pinged
+  every RETRY_S and brought up again when it answers; a lost port is reopened every RETRY_S and the
+  whole hand brought up again, from where it is. A hardware error stays until the servo is rebooted
+  (power-cycle it): the servo itself keeps torque off.
 - exit (`close`, also on Ctrl-C and SIGTERM through the node): `on_exit` "limp" turns torque off,
   "hold" writes the present positions as goals and leaves torque on. A process killed outright (or
   a host that hangs) leaves the servos holding their last goal.
