@@ -299,6 +299,8 @@ def test_no_servo_answering_at_start_is_one_clear_error(tmp_path):
         DynamixelHand("leap_hand", str(servos.path), VMAX)
     with pytest.raises(HandmapError, match="cannot open it"):
         DynamixelHand("leap_hand", str(tmp_path / "nothing"), VMAX)
+    with pytest.raises(ModelError, match=r'has no \[driver\] section; --driver dynamixel needs .* kind = "dynamixel"'):
+        DynamixelHand("fps_hand", str(tmp_path / "nothing"), VMAX)
 
 
 # ---------------------------------------------------------------------------------- the bench
@@ -317,3 +319,31 @@ def test_the_bus_bench_times_four_ways_and_puts_the_return_delay_back(tmp_path):
     assert ways[("sync read", 500)]["cycle"]["median_us"] > 16 * 500
     table = format_bus(result)
     assert "fast sync read" in table and table.count(" ms") >= 12
+
+
+@pytest.mark.parametrize(
+    ("line", "replacement", "error"),
+    [
+        ('"3" = { id = 3,', '"3" = { id = 2,', r"driver\.motors\.3\.id: ID 2 is also '2''s: IDs are unique"),
+        (
+            '"15" = { id = 15, zero_deg = 180.0, direction = 1 }',
+            "",
+            r"driver\.motors: every command joint needs a motor; missing 15",
+        ),
+        ("direction = 1 }", "direction = 2 }", r"driver\.motors\.0\.direction: expected 1 or -1, got the integer 2"),
+        (
+            'read = "fast_sync"',
+            'read = "bulk"',
+            r"driver\.read: expected one of fast_sync, sync, got the string 'bulk'",
+        ),
+        ("cycle_hz = 200", "cycle_hz = 200\nbaudrate = 1", r"driver\.baudrate: unknown key; valid keys: baud, "),
+    ],
+)
+def test_a_driver_section_is_refused_naming_its_key(tmp_path, line, replacement, error):
+    _profile_or_skip()
+    path = _profile_with(tmp_path)
+    text = path.read_text()
+    assert line in text
+    path.write_text(text.replace(line, replacement, 1))
+    with pytest.raises(ModelError, match=error):
+        load_profile(path)
