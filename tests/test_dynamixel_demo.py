@@ -26,7 +26,8 @@ from app.transport.session import SessionConfig, free_tcp_port, open_session
 pytest.importorskip("dynamixel_sdk")
 
 VMAX = 3.0  # --robot-max-velocity [rad/s]
-RUN_S = 20.0  # [s] how long the hand follows the demo glove before the port is pulled (at least 10 cycles a second)
+RUN_S = 20.0  # [s] how long the hand follows the demo glove before the port is pulled
+MIN_HZ = 2  # bus cycles a second the loop must reach (7 were seen over 3 minutes at a load of 16 on 2 cores)
 WINDOW_S = 0.25  # [s] the velocity limit is checked over windows this long, on the servos' receipt times ...
 SLACK_S = 0.03  # ... which may be late by this much on a loaded machine (the emulator is a Python thread) [s]
 
@@ -128,7 +129,7 @@ def test_demo_drives_emulated_leap_hand_servos_within_limits_and_survives_the_po
             stop_with_sigterm(proc, lines)
         assert not [line for line in lines if "Traceback" in line], "".join(lines[-30:])
         assert [servos.servo(i).get(TORQUE_ENABLE, 1) for i in range(16)] == [0] * 16  # on_exit = "limp"
-    for run, cycles in ((goals, 10 * RUN_S), (after, 10)):
+    for run, cycles in ((goals, MIN_HZ * RUN_S), (after, MIN_HZ)):
         assert sum(g.torque for g in run) > 16 * cycles, (
             f"only {sum(g.torque for g in run)} goals written with torque on"
         )
