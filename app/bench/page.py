@@ -34,6 +34,8 @@ What each mode measures (options: `handmap bench --help`; every figure: the docs
   step rate with and without its velocity limit (`--sim-seconds`).
 - `--robot NAME`, `--profiles`: golden on other robots next to fps_hand, and the import time.
 - `--weights`: the point-weight presets: D, weighted D and fingertip distances.
+- `--peer`: handmap next to dex-retargeting (the `peer` extra) on recorded keypoints, per robot and
+  optimizer: fingertip error on dex-retargeting's metric, D, jerks, pinches kept, per-frame costs.
 - `--latency`: glove-to-command latency through real processes on loopback, next to a raw relay,
   by stage; `--soak S`: the mapper's memory over a long 1000 Hz run.
 - `--ros2`: CDR next to JSON, per message and through a mapper; `--flood`: a node's memory under
@@ -52,6 +54,7 @@ def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
     from app.bench.flood import format_flood
     from app.bench.latency import format_latency
     from app.bench.mapping import format_comparison, format_mapping
+    from app.bench.peer import format_peer
     from app.bench.robot import format_simulation
     from app.bench.ros2 import format_ros2
     from app.bench.soak import format_soak
@@ -63,6 +66,7 @@ def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
         "simulation": ("MuJoCo simulation (`handmap bench --sim-seconds S`)", format_simulation),
         "robots": ("Robots side by side (`handmap bench --robot NAME`, `--profiles`)", format_comparison),
         "weights": ("Point weights of D (`handmap bench --weights`)", format_weights),
+        "peer": ("handmap next to dex-retargeting (`handmap bench --peer`)", format_peer),
         "latency": ("Glove-to-command latency (`handmap bench --latency`)", format_latency),
         "soak": ("Mapper memory over a long run (`handmap bench --soak S`)", format_soak),
         "ros2": ("ROS 2 next to JSON (`handmap bench --ros2`)", format_ros2),

@@ -44,6 +44,13 @@ def register(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="instead: the weight presets (power, precision, pinch, auto) against k = 1: D and fingertip distances",
     )
+    p.add_argument(
+        "--peer",
+        action="store_true",
+        help="instead: handmap next to dex-retargeting (the optional extra: pip install -e '.[peer]') on recorded "
+        "keypoints (--keypoints, default ../shared/data/mediapipe_right_hand/keypoints.npy) for shadow_hand, "
+        "allegro_hand, leap_hand (and fps_hand, handmap only): fingertip error, D, jerks, pinches, per-frame cost",
+    )
     p.add_argument("--sim-seconds", type=float, default=5.0, help="wall seconds of the MuJoCo speed test (0: skip)")
     p.add_argument(
         "--latency",
@@ -134,6 +141,13 @@ def run(args: argparse.Namespace) -> int:
         return _flood(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
+    if args.peer:
+        from app.bench.peer import format_peer, peer_benchmark
+
+        result = {"machine": info, "peer": peer_benchmark(args.keypoints)}
+        print(format_peer(result["peer"]))
+        write_json(args.json, result)
+        return 0
     if args.weights:
         result = {"machine": info, "weights": weights_benchmark(args.keypoints, args.trajectory)}
         print(format_weights(result["weights"]))

@@ -1,0 +1,272 @@
+"""`handmap bench --peer`: handmap next to dex-retargeting on the same URDFs and the same recorded keypoints.
+
+dex-retargeting (the AnyTeleop retargeter, an optional extra: `pip install -e '.[peer]'`) runs with
+the teleop configs its installed package carries (`dex_retargeting/configs/teleop/<robot>.yml`, the
+vector objective, and `<robot>_dexpilot.yml`), used as they are but for the URDF folder, which is
+the one handmap's robot profile found its URDF in; `vector_unfiltered` is the vector config with its
+low-pass filter off. handmap maps the same keypoints through its camera path: the keypoint adapter
+(app/glove/keypoints.py, calibrated on the most open frame) and then one mapper cycle per frame.
+
+Every tool and optimizer takes its turn frame by frame (app/bench/mapping.py `turns`), each frame
+timed in CPU time of the calling thread and in wall time, so that a busy machine slows them alike.
+Both outputs are scored by one forward kinematics of the robot (app/bench/fingertips.py): the
+fingertip error of dex-retargeting's vector objective (the config's own origin and fingertip links
+and scaling factor), D (every point weighing 1, the human angles being the adapter's), the jerk
+fraction (app/bench/smoothness.py; the inputs are the human angles that drive each robot joint,
+zero for a joint handmap holds, such as Shadow's wrist) and the pinches kept (PINCH_MM). A robot
+without a dex-retargeting config (fps_hand) is mapped by handmap only, with D and jerks.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.bench.fingertips import TipVectors, joint_values, link_positions, shape_distance, tip_errors_mm
+from app.bench.mapping import turns
+from app.bench.smoothness import jerk_fraction, joint_inputs
+from app.bench.stats import percentiles_us
+from app.errors import HandmapError, InputError
+from app.glove.keypoints import KeypointAdapter, most_open_frame
+from app.hands.model import load_hand
+from app.hands.profile import RobotProfile, load_profile
+from app.mapping.mapper import Mapper, MapperConfig
+
+PEER_EXTRA = "pip install -e '.[peer]'"
+SHARED_KEYPOINTS = Path("..", "shared", "data", "mediapipe_right_hand", "keypoints.npy")  # seen from the cwd
+PEER_ROBOTS = {  # handmap's robot -> its dex-retargeting teleop config (None: handmap only)
+    "shadow_hand": "shadow_hand_right",
+    "allegro_hand": "allegro_hand_right",
+    "leap_hand": "leap_hand_right",
+    "fps_hand": None,
+}
+DEX_VARIANTS: tuple[tuple[str, str, dict[str, Any]], ...] = (  # name, config file pattern, overrides
+    ("vector", "{}.yml", {}),
+    ("vector_unfiltered", "{}.yml", {"low_pass_alpha": -1.0}),  # outside [0, 1]: no low-pass filter
+    ("dexpilot", "{}_dexpilot.yml", {}),
+)
+HANDMAP_VARIANTS: tuple[tuple[str, MapperConfig], ...] = (
+    ("fixed", MapperConfig(optimizer="fixed")),
+    ("golden", MapperConfig()),
+    ("levenberg", MapperConfig(optimizer="levenberg")),
+)
+WARMUP_FRAMES = 20  # mapped once before the timed run (compiling, caches), then every state is reset
+PINCH_MM = 20.0  # a pinch: the operator's thumb and index tips closer than this; kept if the robot's are too
+
+
+class PeerMissing(HandmapError):
+    """dex-retargeting (or torch, which it imports without declaring it) is not installed."""
+
+
+def dex_config_class() -> Any:
+    """dex-retargeting's RetargetingConfig; raises PeerMissing naming the extra to install."""
+    try:
+        import torch  # noqa: F401  (dex-retargeting needs it but does not declare it)
+        from dex_retargeting.retargeting_config import RetargetingConfig
+    except ImportError as e:
+        raise PeerMissing(f"--peer needs dex-retargeting and torch ({e.name} is missing): {PEER_EXTRA}") from None
+    return RetargetingConfig
+
+
+def dex_config_dir() -> Path:
+    """The teleop configs folder inside the installed dex-retargeting package."""
+    import dex_retargeting
+
+    return Path(dex_retargeting.__file__).parent / "configs" / "teleop"
+
+
+def read_keypoints(path: Path | None) -> tuple[np.ndarray, Path]:
+    """(T, 21, 3) keypoints [m] from path (None: the filmed hand beside the checkout); raises InputError."""
+    path = SHARED_KEYPOINTS if path is None else path
+    try:
+        keypoints = np.load(path)
+    except (OSError, ValueError) as e:
+        raise InputError(f"{path}: cannot read recorded keypoints, a (T, 21, 3) .npy array (--keypoints FILE.npy): "
+                         f"{e}") from None  # fmt: skip
+    if keypoints.ndim != 3 or keypoints.shape[1:] != (21, 3) or len(keypoints) < 2:
+        raise InputError(f"{path}: expected (T, 21, 3) keypoints with T >= 2, got shape {keypoints.shape}")
+    return np.asarray(keypoints, dtype=np.float64), path
+
+
+@dataclass
+class _Run:
+    """One tool with one optimizer: `step` maps one frame's keypoints (21, 3) to commands (n_command,)."""
+
+    tool: str
+    step: Callable[[np.ndarray], np.ndarray]
+    reset: Callable[[], None]
+    cycle: Callable[[], tuple[int, float]] | None = None  # handmap: the last mapper cycle's (CPU ns, wall s)
+
+
+def _handmap_run(mapper: Mapper, adapter: KeypointAdapter) -> _Run:
+    last = [0, 0.0]
+
+    def step(keypoints: np.ndarray) -> np.ndarray:
+        theta = adapter(keypoints)
+        c0 = time.thread_time_ns()
+        result = mapper.step(theta)
+        last[:] = [time.thread_time_ns() - c0, result.elapsed_s]
+        return result.theta_r
+
+    return _Run("handmap", step, mapper.reset, lambda: (int(last[0]), float(last[1])))
+
+
+def _dex_run(config_class: Any, config_file: Path, urdf_dir: Path, overrides: dict, profile: RobotProfile) -> _Run:
+    config_class.set_default_urdf_dir(str(urdf_dir))
+    retargeting = config_class.load_from_file(config_file, override=overrides or None).build()
+    indices = retargeting.optimizer.target_link_human_indices
+    dex_names = list(retargeting.joint_names)
+    missing = [name for name in profile.command_order if name not in dex_names]
+    if missing:
+        raise HandmapError(f"{config_file.name}: dex-retargeting's robot has no joint {', '.join(missing)} of "
+                           f"{profile.name}'s command; it has {', '.join(dex_names)}")  # fmt: skip
+    order = [dex_names.index(name) for name in profile.command_order]
+
+    def step(keypoints: np.ndarray) -> np.ndarray:
+        ref = keypoints[indices[1]] - keypoints[indices[0]]
+        return retargeting.retarget(ref)[order]
+
+    def reset() -> None:
+        retargeting.reset()
+        if retargeting.filter is not None:
+            retargeting.filter.reset()
+
+    return _Run("dex-retargeting", step, reset)
+
+
+def config_vectors(config_file: Path) -> TipVectors:
+    """The fingertip vectors of a dex-retargeting vector config (its origin links, fingertip links, scaling)."""
+    import yaml  # dex-retargeting's own dependency
+
+    cfg = yaml.safe_load(config_file.read_text())["retargeting"]
+    origin_idx, task_idx = cfg["target_link_human_indices"]
+    return TipVectors(tuple(cfg["target_origin_link_names"]), tuple(cfg["target_task_link_names"]),
+                      tuple(origin_idx), tuple(task_idx), float(cfg["scaling_factor"])).tips_only()  # fmt: skip
+
+
+def interleaved_runs(runs: dict[str, _Run], keypoints: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
+    """Each run over every frame, taking turns frame by frame: name -> commands (T, n), CPU and wall [s]
+    per frame (T,), and for handmap the mapper cycle's alone."""
+    names = list(runs)
+    for run in runs.values():
+        for row in keypoints[:WARMUP_FRAMES]:
+            run.step(row)
+        run.reset()
+    T, kinds = len(keypoints), ("cpu_s", "wall_s", "cycle_cpu_s", "cycle_wall_s")
+    times = {name: {kind: np.zeros(T) for kind in kinds} for name in names}
+    commands: dict[str, list[np.ndarray]] = {name: [] for name in names}
+    for i in range(T):
+        for name in turns(names, i):
+            run, rec = runs[name], times[name]
+            c0, w0 = time.thread_time_ns(), time.perf_counter()
+            q = run.step(keypoints[i])
+            rec["wall_s"][i], rec["cpu_s"][i] = time.perf_counter() - w0, 1e-9 * (time.thread_time_ns() - c0)
+            commands[name].append(q)
+            if run.cycle is not None:
+                cpu_ns, wall = run.cycle()
+                rec["cycle_cpu_s"][i], rec["cycle_wall_s"][i] = 1e-9 * cpu_ns, wall
+    return {name: {"q": np.array(commands[name]), **times[name]} for name in names}
+
+
+def pinch_mm(profile: RobotProfile, vectors: TipVectors, q: np.ndarray) -> np.ndarray:
+    """(T,) distance between the robot's thumb and index fingertip links [mm] (the vectors ending at
+    keypoints 4 and 8)."""
+    links = [vectors.task_links[vectors.human_task.index(k)] for k in (4, 8)]
+    p = link_positions(profile.tree, joint_values(profile, q), links)
+    return 1e3 * np.linalg.norm(p[:, 0] - p[:, 1], axis=-1)
+
+
+def robot_peer(name: str, keypoints: np.ndarray, config_class: Any | None, human: str = "human_default") -> dict:
+    """One robot's rows (tool/optimizer -> figures) as a JSON-ready dict."""
+    h, robot = load_hand(human), load_profile(name)  # fps_hand too: its profile over its generated URDF
+    adapter = KeypointAdapter(h, keypoints[most_open_frame(h, keypoints)])
+    theta = adapter(keypoints)
+    mappers = {opt: Mapper(h, robot, config) for opt, config in HANDMAP_VARIANTS}
+    runs = {f"handmap {opt}": _handmap_run(mapper, adapter) for opt, mapper in mappers.items()}
+    config_name, vectors = PEER_ROBOTS.get(name), None
+    if config_name is not None and config_class is not None:
+        folder = dex_config_dir()
+        urdf_dir = robot.tree.path.parent.parent  # dex-urdf's layout: <dir>/<robot>/<file>.urdf
+        vectors = config_vectors(folder / f"{config_name}.yml")
+        for variant, pattern, overrides in DEX_VARIANTS:
+            config_file = folder / pattern.format(config_name)
+            runs[f"dex {variant}"] = _dex_run(config_class, config_file, urdf_dir, overrides, robot)
+    outputs = interleaved_runs(runs, keypoints)
+    mapper = mappers["golden"]
+    inputs = joint_inputs(mapper, theta)
+    human_pinch = None
+    if vectors is not None:
+        tips = keypoints[:, [4, 8]]
+        human_pinch = 1e3 * np.linalg.norm(tips[:, 0] - tips[:, 1], axis=-1)
+    rows = {}
+    for label, rec in outputs.items():
+        q = rec["q"]
+        row: dict[str, Any] = {
+            "tool": runs[label].tool,
+            "mean_D": float(shape_distance(h, robot, mapper.norm, theta, q).mean()),
+            "jerk_pct": 100.0 * jerk_fraction(inputs, q),
+            "cpu": percentiles_us(rec["cpu_s"]),
+            "wall": percentiles_us(rec["wall_s"]),
+        }
+        if runs[label].cycle is not None:
+            row["cycle_cpu"] = percentiles_us(rec["cycle_cpu_s"])
+            row["cycle_wall"] = percentiles_us(rec["cycle_wall_s"])
+        if vectors is not None and human_pinch is not None:
+            errors = tip_errors_mm(robot, vectors, q, keypoints)
+            pinching = human_pinch < PINCH_MM
+            row["tip_mm"] = float(errors.mean())
+            row["tip_mm_per_vector"] = [float(e) for e in errors.mean(axis=0)]
+            row["pinch_frames"] = int(pinching.sum())
+            row["pinch_kept"] = int((pinch_mm(robot, vectors, q)[pinching] < PINCH_MM).sum())
+        rows[label] = row
+    return {
+        "joints": len(robot.command_order),
+        "dex_config": config_name,
+        "tip_links": list(vectors.task_links) if vectors else None,
+        "scaling": vectors.scaling if vectors else None,
+        "rows": rows,
+    }
+
+
+def peer_benchmark(keypoints_path: Path | None = None, robots: tuple[str, ...] = tuple(PEER_ROBOTS)) -> dict:
+    """Every robot of PEER_ROBOTS (or `robots`) with handmap and dex-retargeting; raises PeerMissing first."""
+    config_class = dex_config_class()
+    keypoints, path = read_keypoints(keypoints_path)
+    return {
+        "versions": {name: importlib.metadata.version(name) for name in ("dex-retargeting", "torch", "nlopt", "pin")},
+        "motion": f"{path.name} ({len(keypoints)} frames of recorded keypoints)",
+        "frames": len(keypoints),
+        "pinch_mm": PINCH_MM,
+        "timing": "interleaved frame by frame; CPU time of the calling thread and wall time",
+        "robots": {name: robot_peer(name, keypoints, config_class) for name in robots},
+    }
+
+
+def format_peer(result: dict) -> str:
+    """One table: per robot, tool and optimizer: fingertip error, D, jerks, pinches kept, per-frame costs."""
+    lines = [
+        f"handmap next to dex-retargeting {result['versions']['dex-retargeting']} on {result['motion']}, "
+        f"{result['timing']}; fingertip error: "
+        f"dex-retargeting's vector metric [mm]; pinch: operator's thumb-index tips < {result['pinch_mm']:g} mm, "
+        "frames where the robot's are too",
+        f"{'robot':13s} {'tool / optimizer':26s} {'tip mm':>7s} {'D':>6s} {'jerk':>6s} {'pinch':>7s} "
+        f"{'CPU/frame':>10s} {'wall/frame':>11s} {'cycle CPU':>10s}",
+    ]
+    for robot, r in result["robots"].items():
+        for label, row in r["rows"].items():
+            tip = f"{row['tip_mm']:7.1f}" if "tip_mm" in row else f"{'-':>7s}"
+            pinch = f"{row['pinch_kept']:3d}/{row['pinch_frames']:<3d}" if "pinch_frames" in row else f"{'-':>7s}"
+            cycle = f"{row['cycle_cpu']['median_us']:8.1f}us" if "cycle_cpu" in row else f"{'-':>10s}"
+            lines.append(
+                f"{robot:13s} {label:26s} {tip} {row['mean_D']:6.3f} {row['jerk_pct']:5.1f}% {pinch} "
+                f"{row['cpu']['median_us']:8.1f}us {row['wall']['median_us']:9.1f}us {cycle}"
+            )
+    lines.append("CPU/frame, wall/frame: medians of one call per frame (handmap: keypoint adapter + mapper cycle; "
+                 "dex-retargeting: retarget()); cycle CPU: handmap's mapper cycle alone")  # fmt: skip
+    return "\n".join(lines)
