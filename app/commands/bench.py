@@ -13,6 +13,7 @@ from app.bench import dashboard as dashboard_bench
 from app.bench.mapping import DEMO_MOTIONS, format_comparison, format_mapping, mapping_benchmark, robot_comparison
 from app.bench.stats import write_json
 from app.bench.weights import format_weights, weights_benchmark
+from app.errors import InputError
 from app.hands.profile import available_profiles
 
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
@@ -144,6 +145,9 @@ def run(args: argparse.Namespace) -> int:
     if args.peer:
         from app.bench.peer import format_peer, peer_benchmark
 
+        if args.trajectory is not None:
+            raise InputError("--peer maps recorded keypoints, which dex-retargeting needs: give --keypoints FILE.npy "
+                             "(T, 21, 3), not --trajectory")  # fmt: skip
         result = {"machine": info, "peer": peer_benchmark(args.keypoints)}
         print(format_peer(result["peer"]))
         write_json(args.json, result)
