@@ -3,11 +3,13 @@ skip, naming the missing file."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
+# beside the checkout, or where $HANDMAP_SHARED says (a git worktree elsewhere)
+SHARED = Path(os.environ.get("HANDMAP_SHARED") or Path(__file__).resolve().parents[2] / "shared")
 RECORDED_KEYPOINTS = SHARED / "data" / "mediapipe_right_hand" / "keypoints.npy"  # (621, 21, 3) MediaPipe
 RECORDED_VIDEO = RECORDED_KEYPOINTS.with_name("human_hand_video.mp4")  # frame i gives RECORDED_KEYPOINTS[i]
 
