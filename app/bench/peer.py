@@ -28,13 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from app.bench.fingertips import TipVectors, joint_values, link_positions, shape_distance, tip_errors_mm
+from app.bench.fingertips import KEYPOINT_TIPS, TipVectors, joint_values, link_positions, shape_distance, tip_errors_mm
 from app.bench.mapping import turns
 from app.bench.smoothness import jerk_fraction, joint_inputs
 from app.bench.stats import percentiles_us
+from app.bench.weights import TIPS
 from app.errors import HandmapError, InputError
 from app.glove.keypoints import KeypointAdapter, most_open_frame
-from app.hands.model import load_hand
+from app.hands.kinematics import feature_points
+from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile, load_profile
 from app.mapping.mapper import Mapper, MapperConfig
 
@@ -182,6 +184,20 @@ def pinch_mm(profile: RobotProfile, vectors: TipVectors, q: np.ndarray) -> np.nd
     return 1e3 * np.linalg.norm(p[:, 0] - p[:, 1], axis=-1)
 
 
+def reconstruction_mm(human: HandModel, adapter: KeypointAdapter, keypoints: np.ndarray) -> float:
+    """How far the human model's fingertips, posed by the adapter's angles, lie from the recorded ones:
+    mean [mm] after the one similarity (rotation, scale, translation) that fits all frames best.
+    No mapping can bring a robot's tips nearer the operator's than this, times the robot's scaling."""
+    lim = human.limits
+    A = feature_points(human, np.clip(adapter(keypoints), lim[:, 0], lim[:, 1]))[:, TIPS].reshape(-1, 3)
+    B = (keypoints[:, list(KEYPOINT_TIPS)] - keypoints[:, [0]]).reshape(-1, 3)
+    A0, B0 = A - A.mean(0), B - B.mean(0)
+    U, S, Vt = np.linalg.svd(A0.T @ B0)
+    flip = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    scale = np.trace(np.diag(S) @ flip) / np.sum(A0**2)
+    return 1e3 * float(np.linalg.norm(scale * A0 @ (U @ flip @ Vt) - B0, axis=-1).mean())
+
+
 def robot_peer(name: str, keypoints: np.ndarray, config_class: Any | None, human: str = "human_default") -> dict:
     """One robot's rows (tool/optimizer -> figures) as a JSON-ready dict."""
     h, robot = load_hand(human), load_profile(name)  # fps_hand too: its profile over its generated URDF
@@ -238,7 +254,13 @@ def peer_benchmark(keypoints_path: Path | None = None, robots: tuple[str, ...] =
     """Every robot of PEER_ROBOTS (or `robots`) with handmap and dex-retargeting; raises PeerMissing first."""
     config_class = dex_config_class()
     keypoints, path = read_keypoints(keypoints_path)
+    human = load_hand("human_default")
+    calibrated = KeypointAdapter(human, keypoints[most_open_frame(human, keypoints)])
     return {
+        "adapter_tips_mm": {
+            "calibrated": reconstruction_mm(human, calibrated, keypoints),
+            "uncalibrated": reconstruction_mm(human, KeypointAdapter(human), keypoints),
+        },
         "versions": {name: importlib.metadata.version(name) for name in ("dex-retargeting", "torch", "nlopt", "pin")},
         "motion": f"{path.name} ({len(keypoints)} frames of recorded keypoints)",
         "frames": len(keypoints),
@@ -267,6 +289,12 @@ def format_peer(result: dict) -> str:
                 f"{robot:13s} {label:26s} {tip} {row['mean_D']:6.3f} {row['jerk_pct']:5.1f}% {pinch} "
                 f"{row['cpu']['median_us']:8.1f}us {row['wall']['median_us']:9.1f}us {cycle}"
             )
+    if "adapter_tips_mm" in result:
+        tips = result["adapter_tips_mm"]
+        lines.append(f"the human model's fingertips posed by the keypoint adapter lie {tips['calibrated']:.1f} mm "
+                     f"from the recorded ones ({tips['uncalibrated']:.1f} mm without its open-hand calibration; "
+                     "mean, after the best similarity over all frames): the nearest any mapping of its angles gets, "
+                     "times the robot's scaling")  # fmt: skip
     lines.append("CPU/frame, wall/frame: medians of one call per frame (handmap: keypoint adapter + mapper cycle; "
                  "dex-retargeting: retarget()); cycle CPU: handmap's mapper cycle alone")  # fmt: skip
     return "\n".join(lines)
