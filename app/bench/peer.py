@@ -187,7 +187,8 @@ def pinch_mm(profile: RobotProfile, vectors: TipVectors, q: np.ndarray) -> np.nd
 def reconstruction_mm(human: HandModel, adapter: KeypointAdapter, keypoints: np.ndarray) -> float:
     """How far the human model's fingertips, posed by the adapter's angles, lie from the recorded ones:
     mean [mm] after the one similarity (rotation, scale, translation) that fits all frames best.
-    No mapping can bring a robot's tips nearer the operator's than this, times the robot's scaling."""
+    What the angles lose of the fingertips before any mapping: a mapping that reproduces the human model's
+    tips on the robot is off by about this times the robot's scaling."""
     lim = human.limits
     A = feature_points(human, np.clip(adapter(keypoints), lim[:, 0], lim[:, 1]))[:, TIPS].reshape(-1, 3)
     B = (keypoints[:, list(KEYPOINT_TIPS)] - keypoints[:, [0]]).reshape(-1, 3)
@@ -293,8 +294,8 @@ def format_peer(result: dict) -> str:
         tips = result["adapter_tips_mm"]
         lines.append(f"the human model's fingertips posed by the keypoint adapter lie {tips['calibrated']:.1f} mm "
                      f"from the recorded ones ({tips['uncalibrated']:.1f} mm without its open-hand calibration; "
-                     "mean, after the best similarity over all frames): the nearest any mapping of its angles gets, "
-                     "times the robot's scaling")  # fmt: skip
+                     "mean, after the best similarity over all frames): lost before any mapping, "
+                     "about this times the robot's scaling on the robot")  # fmt: skip
     lines.append("CPU/frame, wall/frame: medians of one call per frame (handmap: keypoint adapter + mapper cycle; "
                  "dex-retargeting: retarget()); cycle CPU: handmap's mapper cycle alone")  # fmt: skip
     return "\n".join(lines)
