@@ -13,6 +13,7 @@ from app.bench import dashboard as dashboard_bench
 from app.bench.mapping import DEMO_MOTIONS, format_comparison, format_mapping, mapping_benchmark, robot_comparison
 from app.bench.stats import write_json
 from app.bench.weights import format_weights, weights_benchmark
+from app.errors import InputError
 from app.hands.profile import available_profiles
 
 PACKAGES = ("numpy", "numba", "scipy", "eclipse-zenoh", "mujoco", "viser", "trimesh", "yourdfpy")
@@ -43,6 +44,13 @@ def register(p: argparse.ArgumentParser) -> None:
         "--weights",
         action="store_true",
         help="instead: the weight presets (power, precision, pinch, auto) against k = 1: D and fingertip distances",
+    )
+    p.add_argument(
+        "--peer",
+        action="store_true",
+        help="instead: handmap next to dex-retargeting (the optional extra: pip install -e '.[peer]') on recorded "
+        "keypoints (--keypoints, default ../shared/data/mediapipe_right_hand/keypoints.npy) for shadow_hand, "
+        "allegro_hand, leap_hand (and fps_hand, handmap only): fingertip error, D, jerks, pinches, per-frame cost",
     )
     p.add_argument("--sim-seconds", type=float, default=5.0, help="wall seconds of the MuJoCo speed test (0: skip)")
     p.add_argument(
@@ -143,6 +151,16 @@ def run(args: argparse.Namespace) -> int:
         return _flood(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
+    if args.peer:
+        from app.bench.peer import format_peer, peer_benchmark
+
+        if args.trajectory is not None:
+            raise InputError("--peer maps recorded keypoints, which dex-retargeting needs: give --keypoints FILE.npy "
+                             "(T, 21, 3), not --trajectory")  # fmt: skip
+        result = {"machine": info, "peer": peer_benchmark(args.keypoints)}
+        print(format_peer(result["peer"]))
+        write_json(args.json, result)
+        return 0
     if args.weights:
         result = {"machine": info, "weights": weights_benchmark(args.keypoints, args.trajectory)}
         print(format_weights(result["weights"]))
