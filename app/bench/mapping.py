@@ -31,6 +31,7 @@ VARIANTS: tuple[tuple[str, MapperConfig], ...] = (
     ("fixed", MapperConfig(optimizer="fixed")),
     ("golden", MapperConfig(optimizer="golden")),
     ("golden_unsmoothed", MapperConfig(optimizer="golden", smoothing_deg=0.0)),
+    ("golden_no_collision", MapperConfig(optimizer="golden", collision_weight=0.0)),  # the collision term's cost
     ("golden_3_sweeps", MapperConfig(optimizer="golden", sweeps=3)),
     ("levenberg", MapperConfig(optimizer="levenberg")),
     ("refined", MapperConfig(optimizer="refined")),

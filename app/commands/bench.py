@@ -40,6 +40,12 @@ def register(p: argparse.ArgumentParser) -> None:
         help="instead: golden on every robot profile found by name next to fps_hand, with each one's import time",
     )
     p.add_argument(
+        "--collisions",
+        action="store_true",
+        help="instead: self-collision of the commands on every robot (MuJoCo), demo and filmed motion "
+        "(--keypoints, default ../shared/data/mediapipe_right_hand/keypoints.npy), collision term on and off",
+    )
+    p.add_argument(
         "--weights",
         action="store_true",
         help="instead: the weight presets (power, precision, pinch, auto) against k = 1: D and fingertip distances",
@@ -134,6 +140,13 @@ def run(args: argparse.Namespace) -> int:
         return _flood(args, info)
     if args.latency or args.soak:
         return _running_system(args, info)
+    if args.collisions:
+        from app.bench.collisions import collision_benchmark, format_collisions  # MuJoCo for this mode only
+
+        result = {"machine": info, "collisions": collision_benchmark(args.keypoints)}
+        print(format_collisions(result["collisions"]))
+        write_json(args.json, result)
+        return 0
     if args.weights:
         result = {"machine": info, "weights": weights_benchmark(args.keypoints, args.trajectory)}
         print(format_weights(result["weights"]))

@@ -60,7 +60,7 @@ def _urdf_visuals(profile: RobotProfile) -> dict[str, list[trimesh.Trimesh]]:
     out: dict[str, list[trimesh.Trimesh]] = {}
     for link in urdf.robot.links:
         for visual in link.visuals:
-            mesh = _visual_mesh(visual, profile, link.name)
+            mesh = shape_mesh(visual, profile, link.name)
             if mesh is not None:
                 out.setdefault(link.name, []).append(
                     mesh.apply_transform(np.eye(4) if visual.origin is None else visual.origin)
@@ -76,8 +76,11 @@ def _merged(parts: list[trimesh.Trimesh]) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices, faces, process=False)
 
 
-def _visual_mesh(visual: yourdfpy.Visual, profile: RobotProfile, link: str) -> trimesh.Trimesh | None:
-    """A visual's shape in its own frame [m]; a stand-in (and a warning) when its mesh cannot be read."""
+def shape_mesh(
+    visual: yourdfpy.Visual | yourdfpy.Collision, profile: RobotProfile, link: str
+) -> trimesh.Trimesh | None:
+    """A `<visual>` or `<collision>` element's shape in its own frame [m]; a stand-in (and a warning) when its
+    mesh cannot be read."""
     geometry = visual.geometry
     if geometry is None:
         return None

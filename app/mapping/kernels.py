@@ -14,6 +14,10 @@ kernels never know which robot it is, only which kinematics family its row holds
   F[OFS:OFS+n]     offsets b [rad];  F[LIM:LIM+2n] robot limits lo0, hi0, lo1, ... [rad]
   F[KB:KB+2n]      bounds of k lo0, hi0, lo1, ...;  F[IDX:IDX+n] each joint's index in the command vector
   F[W:W+5]         the weights w of the finger's 5 points in D_w (app/mapping/weights.py)  (rewritten by `auto`)
+  F[CW]            the weight of the collision term (collision_cost) of this cycle (written per cycle)
+  F[CR:CR+4]       capsule radii of the finger's 4 links [m] (app/hands/capsules.py)
+  F[NB:NB+2*NBS]   its two neighbours (the previous and the next finger), per cycle: their 5 robot points
+                   (15) [m], capsule radii (4) and the kind of pair (NB_NONE, NB_PLAIN, NB_PINCH)
   F[SM:SM+20n]     source rows S_i (20,) over the canonical human joints
   F[KIN:]          D-H finger parameters (16,) or the packed chain row (chain.py)
 theta_r_i = clip(k_i * s_i + b_i, lo_i, hi_i) goes to q[IDX_i]; a chain reads the whole command
@@ -50,10 +54,18 @@ ROW_FIELDS = {
     "KB": 2 * MAX_JOINTS,  # bounds of k
     "IDX": MAX_JOINTS,  # indices in the command vector
     "W": 5,  # point weights
+    "CW": 1,  # collision weight, per cycle
+    "CR": 4,  # capsule radii of the 4 links
+    "NB": 2 * 20,  # two neighbour slots of NBS = 20, per cycle
     "SM": N_JOINTS * MAX_JOINTS,  # source rows
 }
-KIND, N, SR, OR, HH, SV, OFS, LIM, KB, IDX, W, SM, KIN = accumulate(ROW_FIELDS.values(), initial=0)  # the starts
+# the fields' starts:
+KIND, N, SR, OR, HH, SV, OFS, LIM, KB, IDX, W, CW, CR, NB, SM, KIN = accumulate(ROW_FIELDS.values(), initial=0)
 DH, CHAIN = 0.0, 1.0
+NBS = 20  # floats per neighbour slot: points (15), radii (4), kind
+NB_NONE, NB_PLAIN, NB_PINCH = 0.0, 1.0, 2.0  # no neighbour; a finger; the thumb's pair (distal links may meet)
+COLLISION_SCALE = 0.01  # [m]: links overlapping by this much cost collision_weight (REFERENCE.md section 6)
+RES = 16  # levenberg's residuals: 15 point coordinates and the collision term's square root
 STATS = 6  # per frame: D, D_k1 (weighted), iterations, evaluations, D, D_k1 (unweighted)
 
 FIXED, GOLDEN, REFINED, NELDER_MEAD, EXHAUSTIVE, LEVENBERG = 0, 1, 2, 3, 4, 5
@@ -74,10 +86,12 @@ LM_DAMPING = 1e-3  # levenberg's first damping, relative to the mean curvature
 TRUST_FOLLOW = 0.5  # a change of k may move a command by this fraction of its source's own move (trust_region)
 
 
-def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, weights, width):
+def pack_finger(
+    kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, weights, capsules, width
+):
     """One finger's problem row (width,): kinematics (16,) D-H parameters or a packed chain row;
     source (n, 20); command_index (n,); offsets (n,) [rad]; limits, k_bounds (n, 2); scale_r, offset_r (5, 3);
-    weights (5,) of its points.
+    weights (5,) of its points; capsules (4,) its links' radii [m].
     """
     n = len(command_index)
     F = np.zeros(width)
@@ -86,6 +100,7 @@ def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_boun
     F[OFS : OFS + n], F[IDX : IDX + n] = offsets, command_index
     F[LIM : LIM + 2 * n], F[KB : KB + 2 * n] = np.ravel(limits), np.ravel(k_bounds)
     F[W : W + 5] = weights
+    F[CR : CR + 4] = capsules
     F[SM : SM + N_JOINTS * n] = np.ravel(source)
     F[KIN : KIN + len(kinematics)] = kinematics
     return F
@@ -109,7 +124,7 @@ def robot_points(k, F, work, th, q) -> None:
 
 
 @njit(cache=True, nogil=True)
-def mapped_cost(k, F, work, th, q) -> float:
+def shape_cost(k, F, work, th, q) -> float:
     """Weighted squared normalized distance sum_i w_i d_i^2 of one finger's 5 points for coefficients
     k (n,) (robot_points: work, th and q as there; `plain_cost` reads work after)."""
     robot_points(k, F, work, th, q)
@@ -117,6 +132,91 @@ def mapped_cost(k, F, work, th, q) -> float:
     for i in range(5):
         s += F[W + i] * _point_error(F, work, i)
     return s
+
+
+@njit(cache=True, nogil=True)
+def mapped_cost(k, F, work, th, q) -> float:
+    """What the optimizers minimize: shape_cost plus collision_cost (zero while no link overlaps a neighbour's)."""
+    return shape_cost(k, F, work, th, q) + collision_cost(F, work)
+
+
+@njit(cache=True, nogil=True)
+def _segment_gap(a, b, F, c: int, d: int) -> float:
+    """Distance [m] between the segment from a (3,) to b (3,) and the segment from F[c:c+3] to F[d:d+3]
+    (the closest points of two segments, each clamped to its segment)."""
+    d1x, d1y, d1z = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    d2x, d2y, d2z = F[d] - F[c], F[d + 1] - F[c + 1], F[d + 2] - F[c + 2]
+    rx, ry, rz = a[0] - F[c], a[1] - F[c + 1], a[2] - F[c + 2]
+    aa, ee, ff = d1x * d1x + d1y * d1y + d1z * d1z, d2x * d2x + d2y * d2y + d2z * d2z, d2x * rx + d2y * ry + d2z * rz
+    cc, bb = d1x * rx + d1y * ry + d1z * rz, d1x * d2x + d1y * d2y + d1z * d2z
+    tiny = 1e-18
+    if aa <= tiny and ee <= tiny:
+        s, t = 0.0, 0.0
+    elif aa <= tiny:
+        s, t = 0.0, min(max(ff / ee, 0.0), 1.0)
+    elif ee <= tiny:
+        s, t = min(max(-cc / aa, 0.0), 1.0), 0.0
+    else:
+        den = aa * ee - bb * bb
+        s = min(max((bb * ff - cc * ee) / den, 0.0), 1.0) if den > tiny else 0.0
+        t = (bb * s + ff) / ee
+        if t < 0.0:
+            s, t = min(max(-cc / aa, 0.0), 1.0), 0.0
+        elif t > 1.0:
+            s, t = min(max((bb - cc) / aa, 0.0), 1.0), 1.0
+    x = rx + d1x * s - d2x * t
+    y = ry + d1y * s - d2y * t
+    z = rz + d1z * s - d2z * t
+    return np.sqrt(x * x + y * y + z * z)
+
+
+@njit(cache=True, nogil=True)
+def collision_cost(F, work) -> float:
+    """F[CW] * sum (overlap / COLLISION_SCALE)^2 over the pairs of the finger's link capsules (its points in
+    work (5, 3) [m], radii F[CR:]) and its neighbours' (F[NB:]) that overlap by `overlap` [m]; the thumb's
+    and a finger's distal links form no pair (pinch pads meet). Zero while no capsules overlap, and with
+    F[CW] = 0. A neighbour out of reach of the finger's bounding box costs no segment distance."""
+    weight = F[CW]
+    if weight == 0.0:
+        return 0.0
+    reach = 0.0
+    for a in range(4):
+        reach = max(reach, F[CR + a])
+    total = 0.0
+    for slot in range(2):
+        base = NB + NBS * slot
+        kind = F[base + 19]
+        if kind == NB_NONE:
+            continue
+        r_nb = 0.0
+        for b in range(4):
+            r_nb = max(r_nb, F[base + 15 + b])
+        apart = False
+        for c in range(3):  # bounding boxes of the points, grown by the largest radii
+            lo, hi, lo_nb, hi_nb = np.inf, -np.inf, np.inf, -np.inf
+            for i in range(5):
+                lo, hi = min(lo, work[i, c]), max(hi, work[i, c])
+                lo_nb, hi_nb = min(lo_nb, F[base + 3 * i + c]), max(hi_nb, F[base + 3 * i + c])
+            if lo_nb > hi + reach + r_nb or hi_nb < lo - reach - r_nb:
+                apart = True
+                break
+        if apart:
+            continue
+        for a in range(4):
+            for b in range(4):
+                if kind == NB_PINCH and a == 3 and b == 3:
+                    continue
+                c0, c1, r = base + 3 * b, base + 3 * b + 3, F[CR + a] + F[base + 15 + b]
+                half, mid = 0.0, 0.0  # the two segments' half lengths, and the distance of their midpoints
+                for c in range(3):
+                    half += (work[a + 1, c] - work[a, c]) ** 2 + (F[c1 + c] - F[c0 + c]) ** 2
+                    mid += (0.5 * (work[a + 1, c] + work[a, c] - F[c1 + c] - F[c0 + c])) ** 2
+                if mid > r * r and np.sqrt(mid) > r + np.sqrt(0.5 * half):  # sqrt(half/2) >= both half lengths
+                    continue
+                gap = r - _segment_gap(work[a], work[a + 1], F, c0, c1)
+                if gap > 0.0:
+                    total += gap * gap
+    return weight * total / (COLLISION_SCALE * COLLISION_SCALE)
 
 
 @njit(cache=True, nogil=True)
@@ -137,8 +237,8 @@ def _point_error(F, work, i: int) -> float:
 
 @njit(cache=True, nogil=True)
 def residuals(k, F, work, th, q, r) -> float:
-    """r (15,) = sqrt(w_i) (normalized robot point i - human point i) for coefficients k (n,)
-    (robot_points: work, th and q as there); returns sum(r**2), mapped_cost."""
+    """r (RES,) = sqrt(w_i) (normalized robot point i - human point i), then sqrt(collision_cost), for
+    coefficients k (n,) (robot_points: work, th and q as there); returns sum(r**2), mapped_cost."""
     robot_points(k, F, work, th, q)
     s = 0.0
     for i in range(5):
@@ -147,7 +247,9 @@ def residuals(k, F, work, th, q, r) -> float:
             d = sw * _point_delta(F, work, i, c)
             r[3 * i + c] = d
             s += d * d
-    return s
+    collision = collision_cost(F, work)
+    r[15] = np.sqrt(collision)
+    return s + collision
 
 
 @njit(cache=True, nogil=True)
@@ -389,14 +491,15 @@ def _blocked_side(k, kb, F, j: int) -> float:
 
 @njit(cache=True, nogil=True)
 def _descend(k, kb, max_evals: int, vec, mat, F, work, th, q) -> tuple[float, int, int]:
-    """Levenberg-Marquardt steps on one finger's 15 residuals from k (n,) inside kb (n, 2), each step
+    """Levenberg-Marquardt steps on one finger's RES residuals from k (n,) inside kb (n, 2), each step
     projected into the box and taken only if it lowers the cost; forward-difference Jacobians (n
     evaluations each, away from a bound or a clipping plateau; a coordinate whose descent points
-    into one is held), at most max_evals evaluations. k receives the lowest point. vec (30 + 3n,),
-    mat (15 + 2n, n) scratch. (its cost, iterations, evaluations)."""
+    into one is held), at most max_evals evaluations. k receives the lowest point. vec (2 RES + 3n,),
+    mat (RES + 2n, n) scratch. (its cost, iterations, evaluations)."""
     n = k.shape[0]
-    r, rt, g, step, trial = vec[:15], vec[15:30], vec[30 : 30 + n], vec[30 + n : 30 + 2 * n], vec[30 + 2 * n :]
-    J, A, L = mat[:15], mat[15 : 15 + n], mat[15 + n :]
+    r, rt, g = vec[:RES], vec[RES : 2 * RES], vec[2 * RES : 2 * RES + n]
+    step, trial = vec[2 * RES + n : 2 * RES + 2 * n], vec[2 * RES + 2 * n :]
+    J, A, L = mat[:RES], mat[RES : RES + n], mat[RES + n :]
     f = residuals(k, F, work, th, q, r)
     evals, iters, damping = 1, 0, LM_DAMPING
     while evals + n + 1 <= max_evals:
@@ -408,22 +511,22 @@ def _descend(k, kb, max_evals: int, vec, mat, F, work, th, q) -> tuple[float, in
             residuals(k, F, work, th, q, rt)
             k[j] = kj
             s = 0.0
-            for m in range(15):
-                J[m, j] = (rt[m] - r[m]) / h
+            for m in range(RES):
+                J[m, j] = (rt[m] - r[m]) / h if h != 0.0 else 0.0  # h = 0: a box of no width holds k_j
                 s += J[m, j] * r[m]
             if blocked * s < 0.0:  # the cost falls towards the blocked side: hold k_j
-                for m in range(15):
+                for m in range(RES):
                     J[m, j] = 0.0
         evals += n
         scale = 0.0
         for i in range(n):
             s = 0.0
-            for m in range(15):
+            for m in range(RES):
                 s += J[m, i] * r[m]
             g[i] = s
             for j in range(n):
                 s = 0.0
-                for m in range(15):
+                for m in range(RES):
                     s += J[m, i] * J[m, j]
                 A[i, j] = s
             scale += A[i, i] / n
@@ -461,7 +564,7 @@ def levenberg(k, kb, F, work, th, q) -> tuple[int, int]:
     probed at both its bounds; the lowest probe, if below, starts a second descent. k receives k*;
     at most LM_MAX_EVALS evaluations. (iterations, evaluations)."""
     n = k.shape[0]
-    vec, mat = np.empty(30 + 3 * n), np.empty((15 + 2 * n, n))
+    vec, mat = np.empty(2 * RES + 3 * n), np.empty((RES + 2 * n, n))
     _clip_box(k, kb)
     f, iters, evals = _descend(k, kb, LM_MAX_EVALS - 2 * n, vec, mat, F, work, th, q)
     best_j, best_x, best_f = -1, 0.0, f
@@ -469,7 +572,7 @@ def levenberg(k, kb, F, work, th, q) -> tuple[int, int]:
         kj = k[j]
         for side in range(2):
             k[j] = kb[j, side]
-            fp = residuals(k, F, work, th, q, vec[:15])  # the descent's own arithmetic: equal costs tie
+            fp = residuals(k, F, work, th, q, vec[:RES])  # the descent's own arithmetic: equal costs tie
             if fp < best_f:
                 best_j, best_x, best_f = j, k[j], fp
         k[j] = kj
@@ -569,6 +672,43 @@ def trust_region(F, n: int, th_prev, step: float, kf, kbf) -> None:
         kbf[i, 0], kbf[i, 1] = max(kbf[i, 0], kf[i] - d), min(kbf[i, 1], kf[i] + d)
 
 
+@njit(cache=True, nogil=True)
+def probe_bounds(k, kb, F, work, th, q) -> int:
+    """Move each coefficient of k (n,) in turn to whichever bound of kb (n, 2) lowers mapped_cost, if one
+    does: a way off a clipping plateau, on which golden section's first two points tie and it never
+    looks further (the collision pass starts here). Returns the evaluations (2n + 1)."""
+    best = mapped_cost(k, F, work, th, q)
+    for j in range(k.shape[0]):
+        kj = k[j]
+        for side in range(2):
+            k[j] = kb[j, side]
+            f = mapped_cost(k, F, work, th, q)
+            if f < best:
+                best, kj = f, k[j]
+        k[j] = kj
+    return 2 * k.shape[0] + 1
+
+
+@njit(cache=True, nogil=True)
+def _neighbours(P, f: int, points) -> None:
+    """Write finger f's neighbour slots (F[NB:]) in its row of P (5, ROW): the fingers f - 1 and f + 1
+    with their robot points from points (5, 5, 3) [m] and their capsule radii; NB_NONE where there is no
+    such finger (or the robot has none), NB_PINCH for the thumb's pair."""
+    F = P[f]
+    for slot in range(2):
+        g = f - 1 if slot == 0 else f + 1
+        base = NB + NBS * slot
+        if g < 0 or g > 4 or P[g, N] == 0.0 or F[N] == 0.0:
+            F[base + 19] = NB_NONE
+            continue
+        for i in range(5):
+            for c in range(3):
+                F[base + 3 * i + c] = points[g, i, c]
+        for b in range(4):
+            F[base + 15 + b] = P[g, CR + b]
+        F[base + 19] = NB_PINCH if f == 0 or g == 0 else NB_PLAIN
+
+
 def _kernel(method: int):
     """map_frames for one optimizer (a METHODS code; ValueError naming the known ones otherwise). `method`
     is a constant of this closure, so numba compiles that optimizer's code and no other: a first start
@@ -577,60 +717,103 @@ def _kernel(method: int):
         raise ValueError(f"optimizer code {method!r} is none of {METHODS}")
 
     @njit(cache=True, nogil=True)
-    def map_frames(th_h, hp, sh, oh, rom, P, palm, palm_w, eps, sweeps, step, warm, h0, k0, k, q, stats) -> int:
+    def map_frames(
+        th_h, hp, sh, oh, rom, P, palm, palm_w, eps, sweeps, step, collide, warm, h0, k0, k, q, stats
+    ) -> int:
         """Map the trajectory th_h (T, 20) of human angles [rad] in order (clipped to rom (20, 2) in
         place); one online cycle is T = 1. hp (5, 16) human parameters; sh, oh (26, 3) human
         normalization; P (5, ROW) finger problems (pack_finger), their per-cycle part is written here;
         palm: the constant squared distance of the palm origin, palm_w its weight. Frame 0 starts from k0 (n_command,);
         with warm, frame t starts from frame t-1's k*, else from k0; step > 0 [rad] narrows each k's
         bounds around that start (trust_region; h0 (20,): frame 0's previous human angles, NaN for none);
+        collide >= 0: the weight of collision_cost (0: off). Every finger is first mapped without it; a
+        second pass maps again, with it and from its first result (probe_bounds), each finger whose capsules
+        then overlap a neighbour's (as that neighbour stands: first or second pass), so that a cycle none of
+        whose fingers collide gives the same result with the term as without. In that pass a k may go
+        down to 0 (its joint to its offset, towards the robot's zero pose, where its fingers are apart)
+        below the robot's lower bound of k, inside the same trust region, and a k left below that bound
+        comes back up no faster than the trust region allows;
         k (T, n_command) receives k*;
         q (T, n_command) enters holding the held joints' values and receives the robot commands [rad];
         stats (T, 6) receives D, D_k1 (weighted by the rows' W and palm_w), iterations, evaluations,
-        and D, D_k1 unweighted. D runs over the palm origin and the points of the fingers with n > 0.
+        and D, D_k1 unweighted. D runs over the palm origin and the points of the fingers with n > 0;
+        the collision term is not part of it.
         Returns how many human angles were clipped.
         """
         work, ones, th = np.empty((5, 3)), np.ones(MAX_JOINTS), np.empty(MAX_JOINTS)
         kf, kbf = np.empty(MAX_JOINTS), np.empty((MAX_JOINTS, 2))
+        bounds = np.empty((5, MAX_JOINTS, 2))  # each finger's k bounds of this cycle
+        standing = np.empty((5, 5, 3))  # each finger's robot points as it was last mapped [m]
         clipped = 0
         for t in range(th_h.shape[0]):
             _copy(k[t], k[t - 1] if warm and t > 0 else k0)
             clipped += _clip_human(th_h[t], rom)
-            cost, cost_k1, iters, evals = palm_w * palm, palm_w * palm, 0, 0
-            plain, plain_k1, weight, points = palm, palm, palm_w, 1
+            iters, evals = 0, 0
+            for second in range(2 if collide > 0.0 else 1):
+                for f in range(5):
+                    F = P[f]
+                    if not second:
+                        n = _begin_finger(F, f, hp, th_h[t], sh, oh, k[t], kf, kbf, work)
+                        if n == 0:
+                            continue
+                        if collide > 0.0:  # the collision pass may take k down to 0
+                            for i in range(n):
+                                kbf[i, 0] = min(kbf[i, 0], 0.0)
+                        if step > 0.0:
+                            trust_region(F, n, th_h[t - 1] if t > 0 else h0, step, kf, kbf)
+                        F[CW] = 0.0
+                        for i in range(n):  # the collision pass's bounds; the first pass's: back above the
+                            # robot's lower bound of k, as fast as the trust region lets a k come back up
+                            bounds[f, i, 0], bounds[f, i, 1] = kbf[i, 0], kbf[i, 1]
+                            kbf[i, 0] = max(kbf[i, 0], min(F[KB + 2 * i], kbf[i, 1]))
+                    else:
+                        n = int(F[N])
+                        if n == 0:
+                            continue
+                        F[CW] = collide
+                        _neighbours(P, f, standing)
+                        if collision_cost(F, standing[f]) == 0.0:
+                            continue
+                        for i in range(n):
+                            kf[i] = k[t, int(F[IDX + i])]
+                            kbf[i, 0], kbf[i, 1] = bounds[f, i, 0], bounds[f, i, 1]
+                        evals += probe_bounds(kf[:n], kbf[:n], F, work, th[:n], q[t])
+                    x, xb, y = kf[:n], kbf[:n], th[:n]
+                    if method == FIXED:
+                        x[:] = 1.0
+                        it, ev = 0, 0
+                    elif method == GOLDEN:
+                        it, ev = golden_sweeps(x, xb, eps, sweeps, F, work, y, q[t])
+                    elif method == NELDER_MEAD:
+                        it, ev = nelder_mead_from(x, xb, F, work, y, q[t])
+                    elif method == REFINED:
+                        it, ev = refined(x, xb, eps, sweeps, F, work, y, q[t])
+                    elif method == LEVENBERG:
+                        it, ev = levenberg(x, xb, F, work, y, q[t])
+                    else:  # EXHAUSTIVE: _kernel takes no other code (test_kernels checks each other one has its branch)
+                        it, ev = exhaustive(x, xb, eps, sweeps, F, work, y, q[t])
+                    iters += it
+                    evals += ev
+                    robot_points(x, F, standing[f], y, q[t])
+                    for i in range(n):
+                        k[t, int(F[IDX + i])] = kf[i]
+                        q[t, int(F[IDX + i])] = th[i]
+            cost, cost_k1, plain, plain_k1 = palm_w * palm, palm_w * palm, palm, palm
+            weight, points = palm_w, 1
             for f in range(5):
                 F = P[f]
-                n = _begin_finger(F, f, hp, th_h[t], sh, oh, k[t], kf, kbf, work)
+                n = int(F[N])
                 if n == 0:
                     continue
-                if step > 0.0:
-                    trust_region(F, n, th_h[t - 1] if t > 0 else h0, step, kf, kbf)
                 points += 5
                 for i in range(5):
                     weight += F[W + i]
-                x, xb, y = kf[:n], kbf[:n], th[:n]
-                if method == FIXED:
-                    x[:] = 1.0
-                    it, ev = 0, 0
-                elif method == GOLDEN:
-                    it, ev = golden_sweeps(x, xb, eps, sweeps, F, work, y, q[t])
-                elif method == NELDER_MEAD:
-                    it, ev = nelder_mead_from(x, xb, F, work, y, q[t])
-                elif method == REFINED:
-                    it, ev = refined(x, xb, eps, sweeps, F, work, y, q[t])
-                elif method == LEVENBERG:
-                    it, ev = levenberg(x, xb, F, work, y, q[t])
-                else:  # EXHAUSTIVE: _kernel takes no other code (test_kernels checks each other one has its branch)
-                    it, ev = exhaustive(x, xb, eps, sweeps, F, work, y, q[t])
-                iters += it
-                evals += ev
-                cost_k1 += mapped_cost(ones[:n], F, work, y, q[t])
-                plain_k1 += plain_cost(F, work)
-                cost += mapped_cost(x, F, work, y, q[t])
-                plain += plain_cost(F, work)
                 for i in range(n):
-                    k[t, int(F[IDX + i])] = kf[i]
-                    q[t, int(F[IDX + i])] = th[i]
+                    kf[i] = k[t, int(F[IDX + i])]
+                cost_k1 += shape_cost(ones[:n], F, work, th[:n], q[t])
+                plain_k1 += plain_cost(F, work)
+                cost += shape_cost(kf[:n], F, work, th[:n], q[t])  # puts the command back into q
+                plain += plain_cost(F, work)
             stats[t, 0] = np.sqrt(cost / weight)
             stats[t, 1] = np.sqrt(cost_k1 / weight)
             stats[t, 2] = iters
@@ -646,7 +829,8 @@ MAP_FRAMES = tuple(_kernel(method) for method in range(len(METHODS)))  # the ker
 _V, _M = types.float64[::1], types.float64[:, ::1]  # a C-contiguous vector, matrix
 # the argument types of a kernel as the Mapper passes them (online and batch): its one compiled specialization
 MAP_FRAMES_SIGNATURE = types.int64(
-    _M, _M, _M, _M, _M, _M, types.float64, types.float64, types.float64, types.int64, types.float64, types.boolean,
+    _M, _M, _M, _M, _M, _M, types.float64, types.float64, types.float64, types.int64, types.float64, types.float64,
+    types.boolean,
     _V, _V, _M, _M, _M,
 )  # fmt: skip
 

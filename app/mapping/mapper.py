@@ -52,6 +52,7 @@ REALTIME_OPTIMIZERS = ("golden", "levenberg", "refined", "nelder_mead", "fixed")
 # 20 steps per joint against 10 at 0.01, and every sweep repeats them all.
 EPS_RANGE = (1e-4, 0.5)
 SWEEPS_RANGE = (1, 10)
+COLLISION_RANGE = (0.0, 1e4)  # collision_weight: 0 (off) to a penalty far above any D
 SMOOTHING_RANGE = (0.0, 30.0)  # smoothing_deg [deg]: 0 (off) to a limit no jerk needs
 
 
@@ -103,6 +104,8 @@ class MapperConfig:
     smoothing_deg: float = 0.9  # a new k moves a command by at most this [deg] per cycle plus half its input's own
     # move, in SMOOTHING_RANGE (0: off, each cycle's own optimum; needs warm_start; REFERENCE.md section 6)
     weights: str | tuple[float, ...] = "power"  # point weights of D: power, precision, pinch, auto, or 5 or 26 numbers
+    collision_weight: float = 10.0  # what neighbouring fingers' link capsules overlapping by 1 cm add to a finger's
+    # cost, in COLLISION_RANGE (0: off; nothing while no capsules overlap; REFERENCE.md section 6)
 
     def __post_init__(self) -> None:
         for name in PER_JOINT:
@@ -131,6 +134,10 @@ class MapperConfig:
             low, high = SMOOTHING_RANGE
             raise ConfigError(f"smoothing_deg: must be within {low:g}..{high:g} deg per cycle (0 turns it off), "
                               f"got {self.smoothing_deg!r}")  # fmt: skip
+        if not COLLISION_RANGE[0] <= self.collision_weight <= COLLISION_RANGE[1]:
+            low, high = COLLISION_RANGE
+            raise ConfigError(f"collision_weight: must be within {low:g}..{high:g} (0 turns it off), "
+                              f"got {self.collision_weight!r}")  # fmt: skip
         if self.optimizer not in OPTIMIZERS:
             raise ConfigError(f"optimizer: {self.optimizer!r} is not one of {', '.join(OPTIMIZERS)}")
         if self.grouping not in GROUPINGS:
@@ -306,7 +313,7 @@ class Mapper:
         step = math.radians(c.smoothing_deg) if c.warm_start else 0.0
         clipped = int(kernels.MAP_FRAMES[self._method](
             th_h, self._hp, n.scale_h, n.offset_h, self._rom, self._P, self._palm, self._palm_w,
-            c.eps, c.sweeps, step, warm, self._th_prev, k0, k, th_r, stats,
+            c.eps, c.sweeps, step, c.collision_weight, warm, self._th_prev, k0, k, th_r, stats,
         ))  # fmt: skip
         self._th_prev[:] = th_h[-1]
         return clipped

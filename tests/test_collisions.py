@@ -1,0 +1,173 @@
+"""Self-collision: the MuJoCo count of fingers driven into each other, and the mapper's collision term.
+
+The count (app/robot/collisions.py) is checked on hand-made postures of the D-H robot, whose links
+are capsules of known radii; the collision term (app/mapping/kernels.py, collision_cost) against a
+numpy model of the same capsules, and the mapping's result against MuJoCo's contacts on the robot's
+own collision geometry, independently of the term's capsules. The URDF robots are skipped (saying
+so) where their URDFs are not on this machine.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import random_postures
+
+from app.hands.capsules import finger_capsules
+from app.hands.kinematics import feature_points
+from app.hands.model import HandModel, load_hand
+from app.hands.profile import RobotProfile
+from app.joints import JOINT_NAMES
+from app.mapping import kernels
+from app.mapping.mapper import Mapper, MapperConfig
+from app.robot.collisions import PENETRATION_MM, SelfCollision, collision_fraction
+from tests.test_chain import _profile
+
+J = JOINT_NAMES.index
+OFF = MapperConfig(collision_weight=0.0)
+
+
+def _towards(hand: HandModel, fraction: float, flex: float) -> np.ndarray:
+    """(20,) the index and middle fingers abducted towards each other by `fraction` of their range and
+    flexed by `flex` of it (every other joint at 0) [rad]."""
+    lim, theta = hand.limits, np.zeros(20)
+    theta[J("index_abd")] = fraction * lim[J("index_abd"), 1]  # towards the middle finger
+    theta[J("middle_abd")] = fraction * lim[J("middle_abd"), 0]  # towards the index finger
+    for finger in ("index", "middle"):
+        for joint in ("mcp", "pip", "dip"):
+            theta[J(f"{finger}_{joint}")] = flex * lim[J(f"{finger}_{joint}"), 1]
+    return theta
+
+
+def test_the_count_sees_two_fingers_driven_into_each_other_and_nothing_at_rest(robot: HandModel) -> None:
+    counter = SelfCollision("fps_hand")
+    q = np.zeros((4, 20))
+    q[1, J("index_abd")], q[1, J("middle_abd")] = 0.2, -0.2  # towards each other
+    q[2, J("index_abd")], q[2, J("middle_abd")] = -0.2, 0.2  # apart: the middle finger into the ring finger
+    q[3, J("index_abd")], q[3, J("ring_abd")], q[3, J("little_abd")] = -0.2, 0.2, 0.3  # fanned out
+    depth = counter.depths(q)
+    # the capsules of the D-H robot (radius r, segments from its kinematics): their overlap is the depth
+    points, radii = feature_points(robot, q[1]), finger_capsules(robot)
+    medial = [points[1 + 5 * f + 2 : 1 + 5 * f + 4] for f in (1, 2)]
+    t = np.linspace(0.0, 1.0, 400)[:, None]
+    a, b = (m[0] + t * (m[1] - m[0]) for m in medial)
+    gap = np.linalg.norm(a[:, None] - b[None], axis=-1).min()
+    assert depth[0] == 0.0 and depth[3] == 0.0
+    assert depth[1] >= radii[1, 2] + radii[2, 2] - gap - 1e-4  # at least the medial links' own overlap
+    assert depth[2] > PENETRATION_MM * 1e-3
+    assert collision_fraction(depth) == 0.5
+
+
+def test_a_pinch_is_contact_not_penetration() -> None:
+    """The thumb's distal link pressed into the index finger's is left out; the same depth between the
+    index and the middle fingers' distal links counts."""
+    counter = SelfCollision("fps_hand")
+    m, d = counter.model, counter.data
+    bodies = {m.body(b).name: b for b in range(m.nbody)}
+    assert counter.body_finger[bodies["thumb_distal"]] == 0 and counter.body_finger[bodies["index_distal"]] == 1
+    assert counter._distal[bodies["thumb_distal"]] and not counter._distal[bodies["index_medial"]]
+    assert counter.depth(np.zeros(20)) == 0.0 and d.ncon == 0
+
+
+ROBOTS = ("fps_hand", "shadow_hand", "allegro_hand", "leap_hand")
+
+
+def _robot(name: str) -> HandModel | RobotProfile:
+    return load_hand(name) if name == "fps_hand" else _profile(name)
+
+
+def _standing(mapper: Mapper, q: np.ndarray) -> np.ndarray:
+    """(5, 5, 3) every finger's robot points for the command q (n_command,) [rad] by the kernels' own
+    kinematics (NaN for an absent finger); leaves each row's source values at q (k = 1 gives q)."""
+    P, out = mapper._P, np.full((5, 5, 3), np.nan)
+    for f in range(5):
+        n = int(P[f, kernels.N])
+        if n:
+            idx = P[f, kernels.IDX : kernels.IDX + n].astype(int)
+            P[f, kernels.SV : kernels.SV + n] = q[idx] - P[f, kernels.OFS : kernels.OFS + n]
+            kernels.robot_points(np.ones(n), P[f], out[f], np.empty(n), q.copy())
+    return out
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_collision_term_is_the_overlap_of_the_capsules(human: HandModel, name: str) -> None:
+    """collision_cost on random commands against numpy: the squared overlaps of every neighbouring pair
+    of capsules (the thumb-index distal pair left out); exactly zero in the zero pose."""
+    mapper = Mapper(human, _robot(name))
+    radii, P = finger_capsules(mapper.robot), mapper._P
+    lo, hi = mapper.target.limits.T
+    rng = np.random.default_rng(5)
+    seen = {"apart": 0, "overlapping": 0}
+    for trial in range(41):
+        q = np.zeros(len(lo)) if trial == 0 else rng.uniform(np.maximum(lo, -1.0), np.minimum(hi, 1.0))
+        q = np.clip(q, lo, hi)
+        standing = _standing(mapper, q)
+        for f in range(5):
+            if not P[f, kernels.N]:
+                continue
+            P[f, kernels.CW] = 1.0
+            kernels._neighbours(P, f, standing)
+            got = kernels.collision_cost(P[f], standing[f].copy()) * kernels.COLLISION_SCALE**2  # [m^2]
+            expected = _overlaps(standing, radii, f)
+            assert got == pytest.approx(expected, abs=3e-7), (trial, f)
+            if trial == 0:
+                assert got == 0.0
+            seen["apart" if expected == 0.0 else "overlapping"] += 1
+    assert all(seen.values()), seen
+
+
+def _overlaps(points: np.ndarray, radii: np.ndarray, f: int) -> float:
+    """The sum of squared overlaps [m^2] of finger f's link capsules with its neighbours': points
+    (5, 5, 3) [m] (NaN: absent), radii (5, 4) [m]; each segment sampled densely, its samples' distances
+    to the other segment exact."""
+    t = np.linspace(0.0, 1.0, 400)[:, None]
+    total = 0.0
+    for g in (f - 1, f + 1):
+        if not 0 <= g < 5 or np.isnan(points[g]).any():
+            continue
+        for a in range(4):
+            for b in range(4):
+                if 0 in (f, g) and a == 3 and b == 3:
+                    continue
+                pa = points[f, a] + t * (points[f, a + 1] - points[f, a])
+                p0, p1 = points[g, b], points[g, b + 1]
+                u = np.clip((pa - p0) @ (p1 - p0) / max(float((p1 - p0) @ (p1 - p0)), 1e-18), 0.0, 1.0)
+                gap = radii[f, a] + radii[g, b] - np.linalg.norm(pa - (p0 + u[:, None] * (p1 - p0)), axis=1).min()
+                total += max(gap, 0.0) ** 2
+    return total
+
+
+@pytest.mark.parametrize("name", ["shadow_hand", "leap_hand"])
+def test_a_posture_whose_plain_optimum_interpenetrates_is_mapped_apart(human: HandModel, name: str) -> None:
+    """The index and middle fingers adducted into each other and half flexed: without the term the
+    robot's fingers go more than PENETRATION_MM into each other, with it (the default) they do not, by
+    MuJoCo's contacts on the URDF's own collision geometry."""
+    robot, counter = _robot(name), SelfCollision(name)
+    theta = _towards(human, 0.5, 0.6)
+    plain = Mapper(human, robot, OFF).step(theta)
+    mapped = Mapper(human, robot).step(theta)
+    assert counter.depth(plain.theta_r) > PENETRATION_MM * 1e-3
+    assert counter.depth(mapped.theta_r) <= PENETRATION_MM * 1e-3
+    assert mapped.D > plain.D  # the price of staying apart
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_term_changes_nothing_where_no_fingers_collide(human: HandModel, name: str) -> None:
+    """Random postures, each mapped on its own: where the plain result's capsules are all apart, the
+    result with the term is the same to the last bit (theta_r and D); elsewhere it differs. (The check
+    of "apart" takes the capsules 0.2 mm wider: the numpy model samples its segments.)"""
+    robot = _robot(name)
+    theta = random_postures(human, 120, seed=11)
+    independent = {"warm_start": False, "smoothing_deg": 0.0}
+    plain = Mapper(human, robot, MapperConfig(collision_weight=0.0, **independent)).map_trajectory(theta)
+    mapper = Mapper(human, robot, MapperConfig(**independent))
+    mapped = mapper.map_trajectory(theta)
+    radii = finger_capsules(robot)
+    free = np.array([
+        all(_overlaps(_standing(mapper, q), radii + 2e-4, f) == 0.0 for f in range(5) if mapper._P[f, kernels.N])
+        for q in plain.theta_r
+    ])  # fmt: skip
+    same = np.all(plain.theta_r == mapped.theta_r, axis=1) & (plain.D == mapped.D)
+    assert free.sum() >= 10
+    assert same[free].all()
+    assert not same[~free].all()
