@@ -13,18 +13,19 @@ import numpy as np
 import pytest
 from conftest import random_postures
 
+from app.hands.body import body_plan
 from app.hands.capsules import finger_capsules
 from app.hands.kinematics import feature_points
 from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile
 from app.joints import JOINT_NAMES
 from app.mapping import kernels
-from app.mapping.mapper import Mapper, MapperConfig
+from app.mapping.mapper import COLLIDE_WEIGHT, Mapper, MapperConfig
 from app.robot.collisions import PENETRATION_MM, SelfCollision, collision_fraction
 from tests.test_chain import _profile
 
 J = JOINT_NAMES.index
-OFF = MapperConfig(collision_weight=0.0)
+ON = MapperConfig(collision_weight=COLLIDE_WEIGHT)
 
 
 def _towards(hand: HandModel, fraction: float, flex: float) -> np.ndarray:
@@ -46,26 +47,30 @@ def test_the_count_sees_two_fingers_driven_into_each_other_and_nothing_at_rest(r
     q[2, J("index_abd")], q[2, J("middle_abd")] = -0.2, 0.2  # apart: the middle finger into the ring finger
     q[3, J("index_abd")], q[3, J("ring_abd")], q[3, J("little_abd")] = -0.2, 0.2, 0.3  # fanned out
     depth = counter.depths(q)
-    # the capsules of the D-H robot (radius r, segments from its kinematics): their overlap is the depth
-    points, radii = feature_points(robot, q[1]), finger_capsules(robot)
+    # the D-H robot's medial links are capsules (app/hands/body.py) between its PIP and DIP feature points
+    points, plan = feature_points(robot, q[1]), body_plan(robot)
+    radii = [plan.link(f"{finger}_medial").capsule.radius for finger in ("index", "middle")]
     medial = [points[1 + 5 * f + 2 : 1 + 5 * f + 4] for f in (1, 2)]
     t = np.linspace(0.0, 1.0, 400)[:, None]
     a, b = (m[0] + t * (m[1] - m[0]) for m in medial)
     gap = np.linalg.norm(a[:, None] - b[None], axis=-1).min()
     assert depth[0] == 0.0 and depth[3] == 0.0
-    assert depth[1] >= radii[1, 2] + radii[2, 2] - gap - 1e-4  # at least the medial links' own overlap
+    assert depth[1] >= radii[0] + radii[1] - gap - 1e-4  # at least the medial links' own overlap
     assert depth[2] > PENETRATION_MM * 1e-3
     assert collision_fraction(depth) == 0.5
 
 
-def test_a_pinch_is_contact_not_penetration() -> None:
-    """The thumb's distal link pressed into the index finger's is left out; the same depth between the
-    index and the middle fingers' distal links counts."""
+def test_every_link_belongs_to_its_finger_and_the_pinch_links_are_marked() -> None:
+    """The bodies of each finger carry its index (the palm and the scene's objects none), and the distal
+    links, whose contact with the thumb's is a pinch and not counted, are marked; nothing touches at rest."""
     counter = SelfCollision("fps_hand")
     m, d = counter.model, counter.data
     bodies = {m.body(b).name: b for b in range(m.nbody)}
-    assert counter.body_finger[bodies["thumb_distal"]] == 0 and counter.body_finger[bodies["index_distal"]] == 1
-    assert counter._distal[bodies["thumb_distal"]] and not counter._distal[bodies["index_medial"]]
+    for f, finger in enumerate(("thumb", "index", "middle", "ring", "little")):
+        for part in ("knuckle", "proximal", "medial", "distal"):
+            assert counter.body_finger[bodies[f"{finger}_{part}"]] == f
+            assert counter._distal[bodies[f"{finger}_{part}"]] == (part == "distal")
+    assert [counter.body_finger[bodies[name]] for name in ("palm", "ball", "cylinder")] == [-1, -1, -1]
     assert counter.depth(np.zeros(20)) == 0.0 and d.ncon == 0
 
 
@@ -91,8 +96,9 @@ def _standing(mapper: Mapper, q: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_the_collision_term_is_the_overlap_of_the_capsules(human: HandModel, name: str) -> None:
-    """collision_cost on random commands against numpy: the squared overlaps of every neighbouring pair
-    of capsules (the thumb-index distal pair left out); exactly zero in the zero pose."""
+    """collision_cost on random commands against numpy: the squared overlaps of the finger's capsules with
+    every other finger's (the thumb's distal link with another distal link left out); exactly zero in the
+    zero pose."""
     mapper = Mapper(human, _robot(name))
     radii, P = finger_capsules(mapper.robot), mapper._P
     lo, hi = mapper.target.limits.T
@@ -117,13 +123,13 @@ def test_the_collision_term_is_the_overlap_of_the_capsules(human: HandModel, nam
 
 
 def _overlaps(points: np.ndarray, radii: np.ndarray, f: int) -> float:
-    """The sum of squared overlaps [m^2] of finger f's link capsules with its neighbours': points
+    """The sum of squared overlaps [m^2] of finger f's link capsules with the other fingers': points
     (5, 5, 3) [m] (NaN: absent), radii (5, 4) [m]; each segment sampled densely, its samples' distances
     to the other segment exact."""
     t = np.linspace(0.0, 1.0, 400)[:, None]
     total = 0.0
-    for g in (f - 1, f + 1):
-        if not 0 <= g < 5 or np.isnan(points[g]).any():
+    for g in range(5):
+        if g == f or np.isnan(points[g]).any():
             continue
         for a in range(4):
             for b in range(4):
@@ -140,12 +146,12 @@ def _overlaps(points: np.ndarray, radii: np.ndarray, f: int) -> float:
 @pytest.mark.parametrize("name", ["shadow_hand", "leap_hand"])
 def test_a_posture_whose_plain_optimum_interpenetrates_is_mapped_apart(human: HandModel, name: str) -> None:
     """The index and middle fingers adducted into each other and half flexed: without the term the
-    robot's fingers go more than PENETRATION_MM into each other, with it (the default) they do not, by
+    robot's fingers go more than PENETRATION_MM into each other, with it (COLLIDE_WEIGHT) they do not, by
     MuJoCo's contacts on the URDF's own collision geometry."""
     robot, counter = _robot(name), SelfCollision(name)
     theta = _towards(human, 0.5, 0.6)
-    plain = Mapper(human, robot, OFF).step(theta)
-    mapped = Mapper(human, robot).step(theta)
+    plain = Mapper(human, robot).step(theta)
+    mapped = Mapper(human, robot, ON).step(theta)
     assert counter.depth(plain.theta_r) > PENETRATION_MM * 1e-3
     assert counter.depth(mapped.theta_r) <= PENETRATION_MM * 1e-3
     assert mapped.D > plain.D  # the price of staying apart
@@ -159,8 +165,8 @@ def test_the_term_changes_nothing_where_no_fingers_collide(human: HandModel, nam
     robot = _robot(name)
     theta = random_postures(human, 120, seed=11)
     independent = {"warm_start": False, "smoothing_deg": 0.0}
-    plain = Mapper(human, robot, MapperConfig(collision_weight=0.0, **independent)).map_trajectory(theta)
-    mapper = Mapper(human, robot, MapperConfig(**independent))
+    plain = Mapper(human, robot, MapperConfig(**independent)).map_trajectory(theta)
+    mapper = Mapper(human, robot, MapperConfig(collision_weight=COLLIDE_WEIGHT, **independent))
     mapped = mapper.map_trajectory(theta)
     radii = finger_capsules(robot)
     free = np.array([
@@ -168,6 +174,6 @@ def test_the_term_changes_nothing_where_no_fingers_collide(human: HandModel, nam
         for q in plain.theta_r
     ])  # fmt: skip
     same = np.all(plain.theta_r == mapped.theta_r, axis=1) & (plain.D == mapped.D)
-    assert free.sum() >= 10
+    assert free.sum() >= 3  # (the seed hand's fingers are 1.3 mm apart at rest: few random postures keep apart)
     assert same[free].all()
     assert not same[~free].all()

@@ -50,6 +50,8 @@ BAD_FIELDS: list[tuple[type, str, Any, str]] = [
     (MapperConfig, "smoothing_deg", "0.9", "finite number"),
     (MapperConfig, "smoothing_deg", math.nan, "finite number"),
     (MapperConfig, "smoothing_deg", 31.0, "within 0..30 deg per cycle"),
+    (MapperConfig, "collision_weight", "10", "finite number"),
+    (MapperConfig, "collision_weight", -1.0, "within 0..10000 (0 turns it off)"),
     (MapperConfig, "weights", 2.0, "a non-empty string or a list of numbers"),
     (MapperConfig, "weights", [1, 1, 1, 1, -1], "must not be negative; got -1 at tip"),
     (MapperNodeConfig, "human", "", "non-empty string"),

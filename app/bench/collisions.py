@@ -20,7 +20,7 @@ from app.hands.kinematics import feature_points
 from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile, load_robot
 from app.joints import FINGERS
-from app.mapping.mapper import Mapper, MapperConfig
+from app.mapping.mapper import COLLIDE_WEIGHT, Mapper, MapperConfig
 from app.robot.collisions import PENETRATION_MM, SelfCollision, collision_fraction
 
 FILMED_KEYPOINTS = Path("..", "shared", "data", "mediapipe_right_hand", "keypoints.npy")  # from the current directory
@@ -32,7 +32,7 @@ def collision_benchmark(
     keypoints: Path | None = None, robots: Sequence[str] = ROBOTS, human: str = "human_default"
 ) -> dict:
     """Per motion (demo, filmed) and robot: the self-collision percentage and deepest penetration [mm]
-    with the collision term (the default MapperConfig) and without it (collision_weight 0), mean D of
+    with the collision term (collision_weight COLLIDE_WEIGHT) and without it (the default), mean D of
     both, and the mean and largest fingertip shift between the two [mm]. A missing filmed motion is
     skipped with the reason."""
     h = load_hand(human)
@@ -44,11 +44,12 @@ def collision_benchmark(
         if isinstance(theta, str):
             out["motions"][motion] = theta
             continue
-        rows = out["motions"][motion] = {"frames": len(theta)}
+        rows: dict = {"frames": len(theta)}
+        out["motions"][motion] = rows
         for name in robots:
             robot, counter = load_robot(name), SelfCollision(name)
-            on = Mapper(h, robot).map_trajectory(theta)
-            off = Mapper(h, robot, MapperConfig(collision_weight=0.0)).map_trajectory(theta)
+            on = Mapper(h, robot, MapperConfig(collision_weight=COLLIDE_WEIGHT)).map_trajectory(theta)
+            off = Mapper(h, robot).map_trajectory(theta)
             depth_on, depth_off = counter.depths(on.theta_r), counter.depths(off.theta_r)
             shift = np.linalg.norm(_tips(robot, on.theta_r) - _tips(robot, off.theta_r), axis=-1)
             rows[name] = {
@@ -78,7 +79,7 @@ def format_collisions(result: dict) -> str:
     """Table of collision_benchmark's result."""
     lines = [
         f"self-collision (two fingers' links more than {result['penetration_mm']:g} mm into each other, a pinch's "
-        "distal links excepted), golden with the collision term (and without)"
+        f"distal links excepted), golden with the collision term (collision_weight {COLLIDE_WEIGHT:g}; and without)"
     ]
     for motion, rows in result["motions"].items():
         if isinstance(rows, str):

@@ -22,7 +22,7 @@ from app.glove.motions import make_motion
 from app.hands.importer import import_urdf
 from app.hands.model import HandModel, load_hand
 from app.hands.profile import RobotProfile, load_robot
-from app.mapping.mapper import Mapper, MapperConfig
+from app.mapping.mapper import COLLIDE_WEIGHT, Mapper, MapperConfig
 from app.trajectory import read_trajectory
 
 DEMO_MOTIONS = ("pinch_power", "open_close", "wave", "rom_sweep")
@@ -31,7 +31,7 @@ VARIANTS: tuple[tuple[str, MapperConfig], ...] = (
     ("fixed", MapperConfig(optimizer="fixed")),
     ("golden", MapperConfig(optimizer="golden")),
     ("golden_unsmoothed", MapperConfig(optimizer="golden", smoothing_deg=0.0)),
-    ("golden_no_collision", MapperConfig(optimizer="golden", collision_weight=0.0)),  # the collision term's cost
+    ("golden_collision", MapperConfig(optimizer="golden", collision_weight=COLLIDE_WEIGHT)),  # the collision term
     ("golden_3_sweeps", MapperConfig(optimizer="golden", sweeps=3)),
     ("levenberg", MapperConfig(optimizer="levenberg")),
     ("refined", MapperConfig(optimizer="refined")),

@@ -15,7 +15,7 @@ from app.errors import ConfigError
 from app.hands.model import SIDES
 from app.hands.sides import DEFAULT_HUMAN, DEFAULT_ROBOT
 from app.mapping.limits import MotionLimits
-from app.mapping.mapper import OPTIMIZERS, MapperConfig
+from app.mapping.mapper import COLLIDE_WEIGHT, OPTIMIZERS, MapperConfig
 from app.mapping.node import MapperNodeConfig
 from app.mapping.normalization import GROUPINGS
 from app.mapping.weights import SHAPES, WEIGHT_NAMES
@@ -23,8 +23,8 @@ from app.transport.keys import Keys
 
 
 def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
-    """--human, --robot, --allow-mirror, --optimizer, --bounds, --eps, --sweeps, --smoothing, --grouping, --weights
-    (defaults: MapperConfig's)."""
+    """--human, --robot, --allow-mirror, --optimizer, --bounds, --eps, --sweeps, --smoothing, --collision-weight,
+    --grouping, --weights (defaults: MapperConfig's)."""
     d = MapperConfig()
     p.add_argument(
         "--human",
@@ -63,6 +63,14 @@ def add_mapper_arguments(p: argparse.ArgumentParser) -> None:
         metavar="DEG",
         help=f"the most a change of k moves a command per cycle beyond half its input's own move "
         f"(default {d.smoothing_deg}; 0: each cycle's own optimum, which may jump on plateaus of D)",
+    )
+    p.add_argument(
+        "--collision-weight",
+        type=float,
+        default=d.collision_weight,
+        metavar="W",
+        help=f"what two fingers' links overlapping by 1 cm add to a finger's cost, keeping the robot's fingers out "
+        f"of each other (e.g. {COLLIDE_WEIGHT:g}; default {d.collision_weight:g}: off)",
     )
     p.add_argument("--grouping", default=d.grouping, choices=GROUPINGS, help="normalization grouping")
     p.add_argument(
@@ -150,7 +158,7 @@ def mapper_config_from_args(args: argparse.Namespace) -> MapperConfig:
     lo, hi = args.bounds or ((), ())
     return MapperConfig(
         lo=lo, hi=hi, eps=args.eps, sweeps=args.sweeps, optimizer=args.optimizer, grouping=args.grouping,
-        weights=weights_from_text(args.weights), smoothing_deg=args.smoothing,
+        weights=weights_from_text(args.weights), smoothing_deg=args.smoothing, collision_weight=args.collision_weight,
     )  # fmt: skip
 
 

@@ -14,13 +14,17 @@ there, not its reach towards the palm's front or past a joint (a motor housing, 
 which would make neighbouring capsules overlap where the links do not. Where a robot's feature
 points sit off its links' centre lines (the LEAP Hand's joint origins zigzag by about 14 mm across
 its fingers), its capsules stand off its links by that much; as a robot's fingers are apart in its
-zero pose, two neighbours' radii are scaled down together where their capsules would come closer
-than REST_CLEARANCE there. A link without shapes gets radius 0 (its segment alone). The capsules are
+zero pose, two fingers' radii are scaled down together where their capsules would come closer
+than REST_CLEARANCE there. A link without shapes gets radius 0 (its segment alone). Every capsule is
+then GROWTH wider than the link it models, a margin for what a capsule misses of a link's shape, so
+that fingers kept apart as capsules are apart as links too (tests/test_collisions.py). The capsules are
 a model, not the geometry: tests/test_collisions.py checks the mapping's result against MuJoCo's
 contacts on the real shapes, not against them.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 import trimesh
@@ -28,14 +32,16 @@ import yourdfpy
 
 from app.hands.bodies import profile_bodies
 from app.hands.body import body_plan
+from app.hands.kinematics import feature_points
 from app.hands.model import HandModel
 from app.hands.profile import RobotProfile
 from app.hands.visuals import shape_mesh
-from app.joints import FINGERS
+from app.joints import FINGERS, N_JOINTS
 
 SEGMENTS = 4  # links per finger: between feature points 0-1, 1-2, 2-3, 3-4
 SAMPLES = 400  # surface samples per collision shape
 RADIUS_QUANTILE = 0.9  # of a segment's samples' offsets across the hand
+GROWTH = 0.001  # [m] every capsule is this much wider than its link: two neighbours keep 2 mm apart
 REST_CLEARANCE = 0.001  # [m] neighbouring capsules keep at least this apart in the zero pose
 
 
@@ -46,8 +52,8 @@ def finger_capsules(robot: HandModel | RobotProfile) -> np.ndarray:
         radii = np.zeros((len(FINGERS), SEGMENTS))
         for finger in robot.fingers:
             capsules = [plan.link(f"{finger.name}_{part}").capsule for part in ("proximal", "medial", "distal")]
-            radii[FINGERS.index(finger.name), 1:] = [c.radius if c is not None else 0.0 for c in capsules]
-        return radii
+            radii[FINGERS.index(finger.name), 1:] = [c.radius + GROWTH if c is not None else 0.0 for c in capsules]
+        return _apart_at_rest(radii, feature_points(robot, np.zeros(N_JOINTS)))
     return _profile_capsules(robot)
 
 
@@ -78,28 +84,28 @@ def _profile_capsules(profile: RobotProfile) -> np.ndarray:
         for s in range(SEGMENTS):
             across = offsets[nearest == s, s] @ _across(ends[s + 1] - ends[s])
             if len(across):
-                radii[f, s] = float(np.quantile(np.abs(across - np.median(across)), RADIUS_QUANTILE))
+                radii[f, s] = float(np.quantile(np.abs(across - np.median(across)), RADIUS_QUANTILE)) + GROWTH
     return _apart_at_rest(radii, points)
 
 
 def _apart_at_rest(radii: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """radii (5, SEGMENTS) [m], each pair of neighbouring fingers' scaled down together until their
-    capsules are REST_CLEARANCE apart in the zero pose, whose feature points are points (26, 3) [m]."""
+    """radii (5, SEGMENTS) [m], each pair of fingers' scaled down together until their capsules are
+    REST_CLEARANCE apart in the zero pose, whose feature points are points (26, 3) [m]."""
     out = radii.copy()
     t = np.linspace(0.0, 1.0, 50)[:, None]
-    for f in range(len(FINGERS) - 1):
-        a, b = points[1 + 5 * f : 6 + 5 * f], points[6 + 5 * f : 11 + 5 * f]
+    for f, g in itertools.combinations(range(len(FINGERS)), 2):
+        a, b = points[1 + 5 * f : 6 + 5 * f], points[1 + 5 * g : 6 + 5 * g]
         if np.isnan(a).any() or np.isnan(b).any():
             continue
         scale = 1.0
         for i in range(SEGMENTS):
             for j in range(SEGMENTS):
-                sum_r = out[f, i] + out[f + 1, j]
+                sum_r = out[f, i] + out[g, j]
                 if sum_r > 0.0:
                     pa, pb = a[i] + t * (a[i + 1] - a[i]), b[j] + t * (b[j + 1] - b[j])
                     gap = float(np.linalg.norm(pa[:, None] - pb[None], axis=-1).min())
                     scale = min(scale, max(gap - REST_CLEARANCE, 0.0) / sum_r)
-        out[f : f + 2] *= scale
+        out[[f, g]] *= scale
     return out
 
 

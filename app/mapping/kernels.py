@@ -16,7 +16,7 @@ kernels never know which robot it is, only which kinematics family its row holds
   F[W:W+5]         the weights w of the finger's 5 points in D_w (app/mapping/weights.py)  (rewritten by `auto`)
   F[CW]            the weight of the collision term (collision_cost) of this cycle (written per cycle)
   F[CR:CR+4]       capsule radii of the finger's 4 links [m] (app/hands/capsules.py)
-  F[NB:NB+2*NBS]   its two neighbours (the previous and the next finger), per cycle: their 5 robot points
+  F[NB:NB+4*NBS]   the other four fingers (its neighbours, in FINGERS order), per cycle: their 5 robot points
                    (15) [m], capsule radii (4) and the kind of pair (NB_NONE, NB_PLAIN, NB_PINCH)
   F[SM:SM+20n]     source rows S_i (20,) over the canonical human joints
   F[KIN:]          D-H finger parameters (16,) or the packed chain row (chain.py)
@@ -56,7 +56,7 @@ ROW_FIELDS = {
     "W": 5,  # point weights
     "CW": 1,  # collision weight, per cycle
     "CR": 4,  # capsule radii of the 4 links
-    "NB": 2 * 20,  # two neighbour slots of NBS = 20, per cycle
+    "NB": 4 * 20,  # four neighbour slots of NBS = 20, per cycle
     "SM": N_JOINTS * MAX_JOINTS,  # source rows
 }
 # the fields' starts:
@@ -183,7 +183,7 @@ def collision_cost(F, work) -> float:
     for a in range(4):
         reach = max(reach, F[CR + a])
     total = 0.0
-    for slot in range(2):
+    for slot in range(4):
         base = NB + NBS * slot
         kind = F[base + 19]
         if kind == NB_NONE:
@@ -691,14 +691,14 @@ def probe_bounds(k, kb, F, work, th, q) -> int:
 
 @njit(cache=True, nogil=True)
 def _neighbours(P, f: int, points) -> None:
-    """Write finger f's neighbour slots (F[NB:]) in its row of P (5, ROW): the fingers f - 1 and f + 1
-    with their robot points from points (5, 5, 3) [m] and their capsule radii; NB_NONE where there is no
-    such finger (or the robot has none), NB_PINCH for the thumb's pair."""
+    """Write finger f's neighbour slots (F[NB:]) in its row of P (5, ROW): the other four fingers with
+    their robot points from points (5, 5, 3) [m] and their capsule radii; NB_NONE for a finger the robot
+    does not have, NB_PINCH for a pair with the thumb."""
     F = P[f]
-    for slot in range(2):
-        g = f - 1 if slot == 0 else f + 1
+    for slot in range(4):
+        g = slot if slot < f else slot + 1
         base = NB + NBS * slot
-        if g < 0 or g > 4 or P[g, N] == 0.0 or F[N] == 0.0:
+        if P[g, N] == 0.0 or F[N] == 0.0:
             F[base + 19] = NB_NONE
             continue
         for i in range(5):

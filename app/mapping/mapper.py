@@ -53,6 +53,7 @@ REALTIME_OPTIMIZERS = ("golden", "levenberg", "refined", "nelder_mead", "fixed")
 EPS_RANGE = (1e-4, 0.5)
 SWEEPS_RANGE = (1, 10)
 COLLISION_RANGE = (0.0, 1e4)  # collision_weight: 0 (off) to a penalty far above any D
+COLLIDE_WEIGHT = 10.0  # the collision_weight measured in REFERENCE.md section 6: 1 mm of overlap costs 0.1
 SMOOTHING_RANGE = (0.0, 30.0)  # smoothing_deg [deg]: 0 (off) to a limit no jerk needs
 
 
@@ -104,8 +105,8 @@ class MapperConfig:
     smoothing_deg: float = 0.9  # a new k moves a command by at most this [deg] per cycle plus half its input's own
     # move, in SMOOTHING_RANGE (0: off, each cycle's own optimum; needs warm_start; REFERENCE.md section 6)
     weights: str | tuple[float, ...] = "power"  # point weights of D: power, precision, pinch, auto, or 5 or 26 numbers
-    collision_weight: float = 10.0  # what neighbouring fingers' link capsules overlapping by 1 cm add to a finger's
-    # cost, in COLLISION_RANGE (0: off; nothing while no capsules overlap; REFERENCE.md section 6)
+    collision_weight: float = 0.0  # what two fingers' link capsules overlapping by 1 cm add to a finger's cost, in
+    # COLLISION_RANGE (0: off; COLLIDE_WEIGHT keeps fingers apart; changes nothing while none overlap; REFERENCE.md 6)
 
     def __post_init__(self) -> None:
         for name in PER_JOINT:

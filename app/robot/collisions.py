@@ -103,10 +103,10 @@ def _finger_bodies(m: mujoco.MjModel, robot: HandModel | RobotProfile) -> tuple[
     names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(m.nbody)]
     chain: dict[str, int] = {}
     distal: set[str] = set()
-    for f, finger in enumerate(FINGERS):
+    for f, finger_name in enumerate(FINGERS):
         if isinstance(robot, HandModel):
-            links = [f"{finger}_{part}" for part in ("knuckle", "proximal", "medial", "distal")]
-            distal.add(f"{finger}_distal")
+            links = [f"{finger_name}_{part}" for part in ("knuckle", "proximal", "medial", "distal")]
+            distal.add(f"{finger_name}_distal")
         else:
             spec = robot.fingers[f]
             if spec is None:
