@@ -794,10 +794,10 @@ def _kernel(method: int):
                         it, ev = exhaustive(x, xb, eps, sweeps, F, work, y, q[t])
                     iters += it
                     evals += ev
-                    robot_points(x, F, standing[f], y, q[t])
+                    if collide > 0.0:  # where it stands, for the collision pass
+                        robot_points(x, F, standing[f], y, q[t])
                     for i in range(n):
                         k[t, int(F[IDX + i])] = kf[i]
-                        q[t, int(F[IDX + i])] = th[i]
             cost, cost_k1, plain, plain_k1 = palm_w * palm, palm_w * palm, palm, palm
             weight, points = palm_w, 1
             for f in range(5):
@@ -812,8 +812,10 @@ def _kernel(method: int):
                     kf[i] = k[t, int(F[IDX + i])]
                 cost_k1 += shape_cost(ones[:n], F, work, th[:n], q[t])
                 plain_k1 += plain_cost(F, work)
-                cost += shape_cost(kf[:n], F, work, th[:n], q[t])  # puts the command back into q
+                cost += shape_cost(kf[:n], F, work, th[:n], q[t])
                 plain += plain_cost(F, work)
+                for i in range(n):
+                    q[t, int(F[IDX + i])] = th[i]
             stats[t, 0] = np.sqrt(cost / weight)
             stats[t, 1] = np.sqrt(cost_k1 / weight)
             stats[t, 2] = iters
