@@ -34,6 +34,8 @@ What each mode measures (options: `handmap bench --help`; every figure: the docs
   step rate with and without its velocity limit (`--sim-seconds`).
 - `--robot NAME`, `--profiles`: golden on other robots next to fps_hand, and the import time.
 - `--weights`: the point-weight presets: D, weighted D and fingertip distances.
+- `--collisions`: how often the commands drive two robot fingers into each other (MuJoCo), on every
+  robot, with the mapper's collision term and without.
 - `--latency`: glove-to-command latency through real processes on loopback, next to a raw relay,
   by stage; `--soak S`: the mapper's memory over a long 1000 Hz run.
 - `--ros2`: CDR next to JSON, per message and through a mapper; `--flood`: a node's memory under
@@ -48,6 +50,7 @@ class PageError(HandmapError):
 
 def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
     """result key -> (section title, the bench's own formatter), in page order."""
+    from app.bench.collisions import format_collisions
     from app.bench.dashboard import format_dashboard, format_hands, format_memory
     from app.bench.flood import format_flood
     from app.bench.latency import format_latency
@@ -63,6 +66,7 @@ def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
         "simulation": ("MuJoCo simulation (`handmap bench --sim-seconds S`)", format_simulation),
         "robots": ("Robots side by side (`handmap bench --robot NAME`, `--profiles`)", format_comparison),
         "weights": ("Point weights of D (`handmap bench --weights`)", format_weights),
+        "collisions": ("Self-collision of the commands (`handmap bench --collisions`)", format_collisions),
         "latency": ("Glove-to-command latency (`handmap bench --latency`)", format_latency),
         "soak": ("Mapper memory over a long run (`handmap bench --soak S`)", format_soak),
         "ros2": ("ROS 2 next to JSON (`handmap bench --ros2`)", format_ros2),
