@@ -99,7 +99,7 @@ def test_the_collision_term_is_the_overlap_of_the_capsules(human: HandModel, nam
     """collision_cost on random commands against numpy: the squared overlaps of the finger's capsules with
     every other finger's (the thumb's distal link with another distal link left out); exactly zero in the
     zero pose."""
-    mapper = Mapper(human, _robot(name))
+    mapper = Mapper(human, _robot(name), ON)
     radii, P = finger_capsules(mapper.robot), mapper._P
     lo, hi = mapper.target.limits.T
     rng = np.random.default_rng(5)
@@ -155,6 +155,13 @@ def test_a_posture_whose_plain_optimum_interpenetrates_is_mapped_apart(human: Ha
     assert counter.depth(plain.theta_r) > PENETRATION_MM * 1e-3
     assert counter.depth(mapped.theta_r) <= PENETRATION_MM * 1e-3
     assert mapped.D > plain.D  # the price of staying apart
+
+
+def test_the_capsules_are_read_only_for_the_collision_term(human: HandModel, robot: HandModel) -> None:
+    mapper = Mapper(human, robot)
+    assert mapper._capsules is None and not mapper._P[:, kernels.CR : kernels.CR + 4].any()
+    mapper.set_config(ON)
+    np.testing.assert_array_equal(mapper._P[:, kernels.CR : kernels.CR + 4], finger_capsules(robot))
 
 
 @pytest.mark.parametrize("name", ROBOTS)

@@ -86,12 +86,10 @@ LM_DAMPING = 1e-3  # levenberg's first damping, relative to the mean curvature
 TRUST_FOLLOW = 0.5  # a change of k may move a command by this fraction of its source's own move (trust_region)
 
 
-def pack_finger(
-    kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, weights, capsules, width
-):
+def pack_finger(kind, kinematics, source, command_index, offsets, limits, k_bounds, scale_r, offset_r, weights, width):
     """One finger's problem row (width,): kinematics (16,) D-H parameters or a packed chain row;
     source (n, 20); command_index (n,); offsets (n,) [rad]; limits, k_bounds (n, 2); scale_r, offset_r (5, 3);
-    weights (5,) of its points; capsules (4,) its links' radii [m].
+    weights (5,) of its points. Its capsule radii F[CR:] stay 0 until the Mapper sets them (collision_weight > 0).
     """
     n = len(command_index)
     F = np.zeros(width)
@@ -100,7 +98,6 @@ def pack_finger(
     F[OFS : OFS + n], F[IDX : IDX + n] = offsets, command_index
     F[LIM : LIM + 2 * n], F[KB : KB + 2 * n] = np.ravel(limits), np.ravel(k_bounds)
     F[W : W + 5] = weights
-    F[CR : CR + 4] = capsules
     F[SM : SM + N_JOINTS * n] = np.ravel(source)
     F[KIN : KIN + len(kinematics)] = kinematics
     return F

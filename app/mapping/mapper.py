@@ -249,6 +249,7 @@ class Mapper:
         self._grasp: GraspSelector | None = None
         self._rom = np.ascontiguousarray(self.human.limits)
         self._hp = self.human.params()
+        self._capsules: np.ndarray | None = None  # (5, 4) the fingers' link capsule radii [m], read when first needed
         self.set_config(self.config)
 
     def fit(self, config: MapperConfig) -> MapperConfig:
@@ -272,6 +273,12 @@ class Mapper:
         w = point_weights(self._weights if self._grasp else config.weights)
         self._P, self._palm_w = self.target.rows(n.scale_r, n.offset_r, w), float(w[0])
         self._method = kernels.METHODS[config.optimizer]
+        if config.collision_weight > 0.0:  # the capsules come from the robot's collision shapes: read them once
+            if self._capsules is None:
+                from app.hands.capsules import finger_capsules  # trimesh and yourdfpy: for the collision term only
+
+                self._capsules = finger_capsules(self.robot)
+            self._P[:, kernels.CR : kernels.CR + 4] = self._capsules
         kb = self.target.k_bounds
         np.clip(self._k, kb[:, 0], kb[:, 1], out=self._k)
 

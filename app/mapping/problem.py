@@ -21,7 +21,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from app.errors import ModelError
-from app.hands.capsules import finger_capsules
 from app.hands.chain import PackedChains, pack_chains
 from app.hands.model import HandModel
 from app.hands.profile import DEFAULT_K_BOUNDS, RobotProfile
@@ -35,8 +34,7 @@ class FingerProblem:
 
     kinematics: (16,) D-H finger parameters (kind DH) or a packed chain row (kind CHAIN);
     source (n, 20); command_index (n,) positions in the command vector; offsets (n,) [rad];
-    limits (n, 2) [rad]; k_bounds (n, 2); capsules (4,) the radii of its links' capsules [m]
-    (app/hands/capsules.py), which keep it out of its neighbours.
+    limits (n, 2) [rad]; k_bounds (n, 2).
     """
 
     kind: float
@@ -46,7 +44,6 @@ class FingerProblem:
     offsets: np.ndarray
     limits: np.ndarray
     k_bounds: np.ndarray
-    capsules: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,7 +124,7 @@ class RobotTarget:
             pts = slice(1 + 5 * f, 6 + 5 * f)
             P[f] = kernels.pack_finger(
                 finger.kind, finger.kinematics, finger.source, finger.command_index, finger.offsets,
-                finger.limits, finger.k_bounds, scale_r[pts], offset_r[pts], weights[pts], finger.capsules, width,
+                finger.limits, finger.k_bounds, scale_r[pts], offset_r[pts], weights[pts], width,
             )  # fmt: skip
         return P
 
@@ -139,18 +136,18 @@ def robot_target(robot: HandModel | RobotProfile) -> RobotTarget:
 
 def dh_target(robot: HandModel) -> RobotTarget:
     """The D-H hand: finger f drives canonical joints 4f..4f+3, k in DEFAULT_K_BOUNDS, offsets 0."""
-    params, limits, eye, capsules = robot.params(), robot.limits, np.eye(N_JOINTS), finger_capsules(robot)
+    params, limits, eye = robot.params(), robot.limits, np.eye(N_JOINTS)
     fingers = []
     for f in range(len(FINGERS)):
         j = np.arange(4 * f, 4 * f + 4)
         bounds = np.tile(DEFAULT_K_BOUNDS, (4, 1))
-        fingers.append(FingerProblem(kernels.DH, params[f], eye[j], j, np.zeros(4), limits[j], bounds, capsules[f]))
+        fingers.append(FingerProblem(kernels.DH, params[f], eye[j], j, np.zeros(4), limits[j], bounds))
     return RobotTarget(JOINT_NAMES, np.zeros(N_JOINTS), tuple(fingers), None)
 
 
 def profile_target(profile: RobotProfile) -> RobotTarget:
     """A robot profile's chains, driven joints, holds and mimic-narrowed limits; raises ModelError."""
-    packed, capsules = pack_chains(profile), finger_capsules(profile)
+    packed = pack_chains(profile)
     hold = np.zeros(len(profile.command_order))
     for name, value in profile.hold.items():
         hold[profile.command_index(name)] = value
@@ -178,7 +175,6 @@ def profile_target(profile: RobotProfile) -> RobotTarget:
                 np.array([j.offset for j in joints]),
                 np.array([_limits_with_followers(profile, name) for name in driven]),
                 np.array([j.k_bounds for j in joints]),
-                capsules[f],
             )
         )
     return RobotTarget(profile.command_order, hold, tuple(fingers), packed)
