@@ -37,6 +37,8 @@ What each mode measures (options: `handmap bench --help`; every figure: the docs
 - `--weights`: the point-weight presets: D, weighted D and fingertip distances.
 - `--peer`: handmap next to dex-retargeting (the `peer` extra) on recorded keypoints, per robot and
   optimizer: fingertip error on dex-retargeting's metric, D, jerks, pinches kept, per-frame costs.
+- `--collisions`: how often the commands drive two robot fingers into each other (MuJoCo), on every
+  robot, with the mapper's collision term and without.
 - `--latency`: glove-to-command latency through real processes on loopback, next to a raw relay,
   by stage; `--soak S`: the mapper's memory over a long 1000 Hz run.
 - `--ros2`: CDR next to JSON, per message and through a mapper; `--flood`: a node's memory under
@@ -53,6 +55,7 @@ class PageError(HandmapError):
 
 def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
     """result key -> (section title, the bench's own formatter), in page order."""
+    from app.bench.collisions import format_collisions
     from app.bench.dashboard import format_dashboard, format_hands, format_memory
     from app.bench.dynamixel import format_bus
     from app.bench.flood import format_flood
@@ -71,6 +74,7 @@ def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
         "robots": ("Robots side by side (`handmap bench --robot NAME`, `--profiles`)", format_comparison),
         "weights": ("Point weights of D (`handmap bench --weights`)", format_weights),
         "peer": ("handmap next to dex-retargeting (`handmap bench --peer`)", format_peer),
+        "collisions": ("Self-collision of the commands (`handmap bench --collisions`)", format_collisions),
         "latency": ("Glove-to-command latency (`handmap bench --latency`)", format_latency),
         "soak": ("Mapper memory over a long run (`handmap bench --soak S`)", format_soak),
         "ros2": ("ROS 2 next to JSON (`handmap bench --ros2`)", format_ros2),
