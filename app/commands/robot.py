@@ -1,5 +1,6 @@
 """`handmap robot`: a robot hand on the network (commands in, state out): the MuJoCo simulated hand,
-or a real one (`--driver dynamixel --serial-port /dev/ttyUSB0 --robot leap_hand`)."""
+or a real one (`--driver dynamixel --serial-port /dev/ttyUSB0 --robot leap_hand`, or `--driver ros2`
+for a controller in ROS 2)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from app.commands.session_options import (
     add_session_arguments,
     keys_from_args,
     ros2_config_from_args,
+    ros_domain_from_args,
     session_config_from_args,
 )
 from app.errors import ConfigError
@@ -20,6 +22,8 @@ from app.hands.sides import DEFAULT_ROBOT
 from app.robot.driver import DRIVERS
 from app.robot.dynamixel import TORQUE_POLICIES
 from app.robot.node import ROBOT_MAX_VELOCITY, RobotNode, RobotNodeConfig
+from app.robot.ros2 import DRIVER_COMMAND_TOPIC, DRIVER_STATE_TOPIC, RosDriverConfig
+from app.ros2.participant import HAND
 from app.transport.session import DEFAULT_ENDPOINT
 
 log = logging.getLogger("app.commands.robot")
@@ -59,15 +63,18 @@ def add_robot_velocity_argument(p: argparse.ArgumentParser, flag: str = "--max-v
 
 
 def add_driver_arguments(p: argparse.ArgumentParser, default: str | None = "sim") -> None:
-    """--driver, --serial-port, --torque (the same on robot, demo and serve), read by driver_options.
+    """--driver, --serial-port, --torque, --driver-command-topic, --driver-state-topic (the same on robot,
+    demo and serve), read by driver_options.
     default: the driver without --driver (None: no robot node, as serve's robot is external)."""
     group = p.add_argument_group("robot driver")
     group.add_argument(
         "--driver",
         choices=DRIVERS,
         default=default,
-        help="what drives the robot hand: sim (MuJoCo) or dynamixel (a real Dynamixel bus, e.g. the LEAP Hand; "
-        f"needs --serial-port and a robot profile with a [driver] section) (default: {default or 'none, external'})",
+        help="what drives the robot hand: sim (MuJoCo), dynamixel (a real Dynamixel bus, e.g. the LEAP Hand; "
+        "needs --serial-port and a robot profile with a [driver] section) or ros2 (a controller in ROS 2: "
+        "JointState setpoints on --driver-command-topic, measured joints from --driver-state-topic; domain "
+        f"and namespace: --ros-domain-id, --ros-namespace) (default: {default or 'none, external'})",
     )
     group.add_argument(
         "--serial-port",
@@ -81,17 +88,38 @@ def add_driver_arguments(p: argparse.ArgumentParser, default: str | None = "sim"
         help="Dynamixel torque: on at the first command (default), at start, or off (move the hand by hand to check "
         "directions on the dashboard)",
     )
+    for flag, default, what in (
+        ("--driver-command-topic", DRIVER_COMMAND_TOPIC, "JointState setpoints to the controller"),
+        ("--driver-state-topic", DRIVER_STATE_TOPIC, "JointState of the measured joints"),
+    ):
+        group.add_argument(
+            flag, default=default, metavar="TOPIC", help=f"--driver ros2: {what} (default: {default}; {HAND}: --hand)"
+        )
 
 
 def driver_options(args: argparse.Namespace, hands: int = 1) -> dict[str, Any]:
-    """RobotNodeConfig's driver, serial_port and torque from add_driver_arguments' options, for `hands`
-    hands; raises ConfigError for one serial port given to two hands."""
+    """RobotNodeConfig's driver, serial_port, torque and ros_driver from add_driver_arguments' options, for
+    `hands` hands; raises ConfigError for one serial port or one ROS 2 topic given to two hands."""
     if args.driver == "dynamixel" and hands > 1:
         raise ConfigError(
             "--driver dynamixel drives one hand on one --serial-port; with --hands, run `handmap robot --driver "
             "dynamixel --hand SIDE --serial-port DEVICE` once per hand beside `handmap serve`"
         )
-    return {"driver": args.driver, "serial_port": args.serial_port, "torque": args.torque}
+    ros_driver = None
+    if args.driver == "ros2":
+        shared = [t for t in (args.driver_command_topic, args.driver_state_topic) if HAND not in t]
+        if hands > 1 and shared:
+            raise ConfigError(
+                f"--driver ros2 with --hands: every hand would share {', '.join(shared)}; put {HAND} in "
+                f"--driver-command-topic and --driver-state-topic, e.g. '/{HAND}/joint_states'"
+            )
+        ros_driver = RosDriverConfig(
+            domain_id=ros_domain_from_args(args),
+            namespace=getattr(args, "ros_namespace", "/"),
+            command_topic=args.driver_command_topic,
+            state_topic=args.driver_state_topic,
+        )
+    return {"driver": args.driver, "serial_port": args.serial_port, "torque": args.torque, "ros_driver": ros_driver}
 
 
 def robot_velocity(value: float) -> float | None:

@@ -153,18 +153,22 @@ def add_ros2_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--ros-glove-calibration", type=Path, metavar="FILE", help="that profile's calibration")
 
 
+def ros_domain_from_args(args: argparse.Namespace) -> int:
+    """--ros-domain-id, else $ROS_DOMAIN_ID, else 0; raises RosNameError for an environment value that is no number."""
+    if getattr(args, "ros_domain_id", None) is not None:
+        return int(args.ros_domain_id)
+    text = os.environ.get("ROS_DOMAIN_ID", "").strip() or "0"
+    if not text.isdigit():
+        raise RosNameError(f"ROS_DOMAIN_ID={text!r}: expected a domain id 0..232, or pass --ros-domain-id")
+    return int(text)
+
+
 def ros2_config_from_args(args: argparse.Namespace) -> RosConfig | None:
     """The RosConfig of the options, None without --ros2; raises RosNameError naming a bad value."""
     if not args.ros2:
         return None
-    domain = args.ros_domain_id
-    if domain is None:
-        text = os.environ.get("ROS_DOMAIN_ID", "").strip() or "0"
-        if not text.isdigit():
-            raise RosNameError(f"ROS_DOMAIN_ID={text!r}: expected a domain id 0..232, or pass --ros-domain-id")
-        domain = int(text)
     return RosConfig(
-        domain_id=domain,
+        domain_id=ros_domain_from_args(args),
         namespace=args.ros_namespace,
         glove_topic=args.ros_glove_topic,
         command_topic=args.ros_command_topic,

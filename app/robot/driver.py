@@ -1,8 +1,11 @@
 """The robot driver interface: what the robot node (app/robot/node.py) drives, whatever the hand is.
 
-A driver is one module: the simulated hand (`sim`: app/robot/sim.py, MuJoCo) and the Dynamixel bus
-(`dynamixel`: app/robot/dynamixel.py, the LEAP Hand) implement it; a driver for another hand (an RS485
-hand, a serial API, a CAN bus) is one more module and one more entry in DRIVERS. The node owns the
+A driver is one module: the simulated hand (`sim`: app/robot/sim.py, MuJoCo), the Dynamixel bus
+(`dynamixel`: app/robot/dynamixel.py, the LEAP Hand) and a controller in ROS 2 (`ros2`:
+app/robot/ros2.py, JointState setpoints out, /joint_states in) implement it; a driver for another
+hand (an RS485 hand, a serial API, a CAN bus) is one more module and one more entry in DRIVERS. A
+driver that talks over the network (`ros2`) also has `connect(session)`, which the node calls with
+its Zenoh session when it starts. The node owns the
 timing (it calls `advance` with the wall time that passed), the network and staleness of the
 stream; the driver owns its hardware: it clips targets into the joint limits, keeps the robot's own
 velocity limit on every setpoint it sends, and turns every hardware failure into a counted fault
@@ -14,14 +17,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from app.errors import ConfigError
 from app.robot.sim import HandState
 
-DRIVERS = ("sim", "dynamixel")
+if TYPE_CHECKING:
+    from app.robot.ros2 import RosDriverConfig
+
+DRIVERS = ("sim", "dynamixel", "ros2")
 
 
 class RobotDriver(Protocol):
@@ -60,9 +66,16 @@ class RobotDriver(Protocol):
 
 
 def open_driver(
-    driver: str, robot: str | Path, max_velocity: float | None, serial_port: str | None, torque: str
+    driver: str,
+    robot: str | Path,
+    max_velocity: float | None,
+    serial_port: str | None,
+    torque: str,
+    ros: RosDriverConfig | None = None,
+    hand: str = "right",
 ) -> RobotDriver:
-    """The driver named `driver` (DRIVERS) for robot; serial_port and torque are the Dynamixel driver's."""
+    """The driver named `driver` (DRIVERS) for robot; serial_port and torque are the Dynamixel driver's,
+    ros (None: its defaults) and hand (the side, for {hand} in its topics) the ROS 2 driver's."""
     if driver == "sim":
         from app.robot.sim import SimulatedHand
 
@@ -73,4 +86,8 @@ def open_driver(
         from app.robot.dynamixel import DynamixelHand
 
         return DynamixelHand(robot, serial_port, max_velocity, torque)
+    if driver == "ros2":
+        from app.robot.ros2 import RosDriverConfig, RosHand
+
+        return RosHand(robot, max_velocity, ros or RosDriverConfig(), hand)
     raise ConfigError(f"driver: expected one of {', '.join(DRIVERS)}, got {driver!r}")

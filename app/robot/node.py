@@ -35,6 +35,7 @@ from app.hands.profile import load_robot
 from app.hands.sides import check_robot
 from app.robot.driver import DRIVERS, RobotDriver, open_driver
 from app.robot.dynamixel import TORQUE_POLICIES
+from app.robot.ros2 import RosDriverConfig, RosHand
 from app.robot.sim import HandState, check_max_velocity
 from app.ros2.messages import JOINT_STATE, encode_joint_state
 from app.ros2.participant import ByName, RosConfig, RosParticipant, RosPublisher, joint_state_reader
@@ -62,9 +63,10 @@ class RobotNodeConfig:
     state_rate_hz: float = 200.0  # robot/state publication rate [Hz]
     ros2: RosConfig | None = None  # ROS 2 (app/ros2): commands from its topic instead of robot/command, state on it too
     max_velocity: float | None = ROBOT_MAX_VELOCITY  # [rad/s] the actuators' speed limit towards a target; None: none
-    driver: str = "sim"  # what drives the hand (app/robot/driver.py): "sim" (MuJoCo) or "dynamixel" (a real bus)
+    driver: str = "sim"  # what drives the hand (app/robot/driver.py): "sim" (MuJoCo), "dynamixel" (a real bus), "ros2"
     serial_port: str | None = None  # the Dynamixel bus's device, e.g. /dev/ttyUSB0 (driver "dynamixel")
     torque: str = "command"  # Dynamixel torque: on at the first "command", at "start", or "off" (robot/dynamixel.py)
+    ros_driver: RosDriverConfig | None = None  # the ROS 2 controller's domain, topics (driver "ros2"; None: defaults)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -77,6 +79,8 @@ class RobotNodeConfig:
             raise ConfigError(f"torque: expected one of {', '.join(TORQUE_POLICIES)}, got {self.torque!r}")
         if (self.driver == "dynamixel") != (self.serial_port is not None):
             raise ConfigError("serial_port: give it with driver 'dynamixel' (e.g. /dev/ttyUSB0) and only then")
+        if self.ros_driver is not None and self.driver != "ros2":
+            raise ConfigError(f"ros_driver: goes with driver 'ros2', not {self.driver!r}")
 
 
 class RobotNode(Node):
@@ -93,7 +97,9 @@ class RobotNode(Node):
         if Path(self.config.robot).suffix != ".xml":
             check_robot(self.config.keys.hand, load_robot(self.config.robot), self.config.allow_mirror)
         c = self.config
-        self.hand: RobotDriver = open_driver(c.driver, c.robot, c.max_velocity, c.serial_port, c.torque)
+        self.hand: RobotDriver = open_driver(
+            c.driver, c.robot, c.max_velocity, c.serial_port, c.torque, c.ros_driver, c.keys.hand
+        )
         self._joints = joint_set(self.hand.joint_names)
         ros, keys = self.config.ros2, self.config.keys
         source = keys.robot_command if ros is None else f"ROS 2 {ros.topic(ros.command_topic, keys.hand)}"
@@ -110,19 +116,23 @@ class RobotNode(Node):
         keys = self.config.keys
         self._state = declare_publisher(session, keys.robot_state, STATE)
         c = self.config
+        on = self.hand.command_topic if isinstance(self.hand, RosHand) else c.serial_port
         log.info(
             "robot: %s %s, commands on %s, state at %g Hz",
-            "simulating" if c.driver == "sim" else f"driving ({c.driver} on {c.serial_port})",
+            "simulating" if c.driver == "sim" else f"driving ({c.driver} on {on})",
             Path(c.robot).name, self.commands.name, c.state_rate_hz,
         )  # fmt: skip
+        handles: list[Any] = [self._state]
+        if isinstance(self.hand, RosHand):  # a driver on the network: it joins ROS 2 on this session
+            handles.append(self.hand.connect(session))
         ros = self.config.ros2
         if ros is None:
-            return [self._state, self.commands.subscribe(session, keys.robot_command)]
+            return [*handles, self.commands.subscribe(session, keys.robot_command)]
         participant = RosParticipant(session, ros.node_name("robot", keys.hand))
         read = joint_state_reader(ByName(self._joints))
         participant.subscribe(ros.topic(ros.command_topic, keys.hand), JOINT_STATE, self.commands, read)
         self._ros_state = participant.publisher(ros.topic(ros.state_topic, keys.hand), JOINT_STATE, STATE)
-        return [self._state, participant]
+        return [*handles, participant]
 
     def _wake(self) -> None:
         self.commands.close()

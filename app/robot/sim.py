@@ -116,7 +116,8 @@ def urdf_model(profile: RobotProfile) -> mujoco.MjModel:
         raise ModelError(f"{path}: MuJoCo cannot compile this URDF: {e}") from None
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
+def readonly(a: np.ndarray) -> np.ndarray:
+    """A read-only float64 copy of a (as HandState's arrays are)."""
     a = np.array(a, dtype=np.float64)
     a.flags.writeable = False
     return a
@@ -188,7 +189,7 @@ class SimulatedHand:
         self._qpos = np.array(qpos)
         self._dof = np.array(dof)
         self._act = np.array(act)
-        self.limits: np.ndarray = _readonly(m.actuator_ctrlrange[self._act])
+        self.limits: np.ndarray = readonly(m.actuator_ctrlrange[self._act])
         self.timestep: float = float(m.opt.timestep)
         self.clipped_targets = 0
         self.rejected_targets = 0
@@ -296,11 +297,11 @@ class SimulatedHand:
             position = self.data.qpos[self._qpos].copy()
             return HandState(
                 time=float(self.data.time),
-                position=_readonly(position),
-                velocity=_readonly(self.data.qvel[self._dof]),
-                target=_readonly(self._target),
-                tracking_error=_readonly(self._target - position),
-                setpoint=_readonly(self._setpoint),
+                position=readonly(position),
+                velocity=readonly(self.data.qvel[self._dof]),
+                target=readonly(self._target),
+                tracking_error=readonly(self._target - position),
+                setpoint=readonly(self._setpoint),
             )
 
     def render(self, width: int = 320, height: int = 240, camera: str | int = "closeup") -> np.ndarray:
