@@ -174,5 +174,8 @@ def test_the_driver_options_reach_the_robot_node_and_shared_topics_are_refused(m
     shared = build_parser().parse_args(["robot", "--driver", "ros2"])
     with pytest.raises(ConfigError, match=r"/joint_states.*\{hand\}"):
         driver_options(shared, hands=2)
+    both = build_parser().parse_args(["robot", "--driver", "ros2", "--ros2"])
+    with pytest.raises(ConfigError, match="--ros-glove-topic glove/joint_states"):
+        driver_options(both)
     with pytest.raises(ConfigError, match="goes with driver 'ros2'"):
         RobotNodeConfig(ros_driver=RosDriverConfig())

@@ -119,6 +119,15 @@ def driver_options(args: argparse.Namespace, hands: int = 1) -> dict[str, Any]:
             command_topic=args.driver_command_topic,
             state_topic=args.driver_state_topic,
         )
+        ros = ros_driver.ros()
+        if getattr(args, "ros2", False) and ros.topic(args.ros_glove_topic, "right") == ros.topic(
+            args.driver_state_topic, "right"
+        ):
+            raise ConfigError(
+                f"--ros2 with --driver ros2: the glove topic and --driver-state-topic are both "
+                f"{ros.topic(args.driver_state_topic, 'right')} (the robot's joints would be read as the glove); "
+                "give one of them another name, e.g. --ros-glove-topic glove/joint_states"
+            )
     return {"driver": args.driver, "serial_port": args.serial_port, "torque": args.torque, "ros_driver": ros_driver}
 
 
