@@ -108,7 +108,7 @@ def test_setpoints_go_out_as_joint_state_inside_the_limits_and_the_measured_join
             assert wait_until(reached, timeout=30, step=0.05), node.hand.report()
             stop.set()
             time.sleep(0.05)
-            report = node.hand.report()
+    report = node.hand.report()  # the node has stopped: no setpoint after it
     samples = participant.samples(command_key)
     messages = [decode_joint_state(payload) for _, payload, _ in samples]
     assert all(list(m.name) == list(names) for m in messages)
