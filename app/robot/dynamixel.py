@@ -52,7 +52,7 @@ from app.errors import ConfigError, HandmapError
 from app.hands.driver_section import DriverSection, require_driver
 from app.hands.profile import load_profile
 from app.robot.dynamixel_bus import DynamixelBus, GroupRead, PortLost
-from app.robot.sim import HandState, target_values
+from app.robot.sim import HandState, store_target
 
 log = logging.getLogger(__name__)
 
@@ -162,14 +162,9 @@ class DynamixelHand:
     def set_target(self, position: np.ndarray | Mapping[str, float]) -> bool:
         """Joint targets [rad] in command order (or {joint: rad}); clipped into the URDF limits (counted);
         one with NaN or infinity is rejected whole (counted, returns False). Raises UnknownJoint, InputError."""
-        indices, values = target_values(position, self.joint_names, self._index)
         with self._lock:
-            if not np.all(np.isfinite(values)):
-                self.rejected_targets += 1
+            if not store_target(self, position, self._index, self._target):
                 return False
-            clipped = np.clip(values, self.limits[indices, 0], self.limits[indices, 1])
-            self.clipped_targets += int(np.any(clipped != values))
-            self._target[indices] = clipped
             self._last_command, self._commanded, self._held = self._time, True, False
         return True
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from app.errors import ConfigError
 from app.hands.profile import load_profile
-from app.robot.sim import HandState, readonly, target_values
+from app.robot.sim import HandState, readonly, store_target
 from app.ros2.messages import JOINT_STATE, encode_joint_state
 from app.ros2.participant import ByName, RosConfig, RosParticipant, RosPublisher, joint_state_reader
 from app.transport.codec import JointMessage, decoder_for, joint_set
@@ -125,14 +125,9 @@ class RosHand:
     def set_target(self, position: np.ndarray | Mapping[str, float]) -> bool:
         """Joint targets [rad] in command order (or {joint: rad}); clipped into the URDF limits (counted);
         one with NaN or infinity is rejected whole (counted, returns False). Raises UnknownJoint, InputError."""
-        indices, values = target_values(position, self.joint_names, self._index)
         with self._lock:
-            if not np.all(np.isfinite(values)):
-                self.rejected_targets += 1
+            if not store_target(self, position, self._index, self._target):
                 return False
-            clipped = np.clip(values, self.limits[indices, 0], self.limits[indices, 1])
-            self.clipped_targets += int(np.any(clipped != values))
-            self._target[indices] = clipped
             self._last_command = self._time
         return True
 

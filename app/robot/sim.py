@@ -28,6 +28,7 @@ import time as _time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -148,6 +149,24 @@ def target_values(
     return indices, values
 
 
+def store_target(
+    hand: Any, position: np.ndarray | Mapping[str, float], index: Mapping[str, int], target: np.ndarray
+) -> bool:
+    """What every driver does with a new target (call it holding the driver's lock): write its values
+    [rad], clipped into hand.limits, into target (n,) and return True, counting `hand.clipped_targets`
+    when any value was outside; or, when any value is NaN or infinite, count `hand.rejected_targets`,
+    leave target (the last good one) alone and return False. Raises UnknownJoint, InputError (target_values)."""
+    indices, values = target_values(position, hand.joint_names, index)
+    if not np.all(np.isfinite(values)):
+        hand.rejected_targets += 1
+        log.debug("rejected a non-finite target; holding the last good one")
+        return False
+    clipped = np.clip(values, hand.limits[indices, 0], hand.limits[indices, 1])
+    hand.clipped_targets += int(np.any(clipped != values))
+    target[indices] = clipped
+    return True
+
+
 def check_max_velocity(value: float | None) -> None:
     """Raise ConfigError unless value is a positive finite number of rad/s or None (no limit)."""
     if value is not None and not (math.isfinite(value) and value > 0):
@@ -216,17 +235,9 @@ class SimulatedHand:
         target stays in force. Raises UnknownJoint for a name not in joint_names, InputError for
         an array that is not (n,).
         """
-        indices, values = target_values(position, self.joint_names, self._index)
         with self._lock:
-            if not np.all(np.isfinite(values)):
-                self.rejected_targets += 1
-                log.debug("rejected a non-finite target; holding the last good one")
+            if not store_target(self, position, self._index, self._target):
                 return False
-            lo, hi = self.limits[indices, 0], self.limits[indices, 1]
-            clipped = np.clip(values, lo, hi)
-            if np.any(clipped != values):
-                self.clipped_targets += 1
-            self._target[indices] = clipped
             if self._budget is None:
                 self._setpoint[:] = self._target
                 self.data.ctrl[self._act] = self._setpoint
