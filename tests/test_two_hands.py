@@ -27,6 +27,7 @@ from zenoh_util import endpoint, free_port, session, session_pair
 from app.cli import build_parser, main
 from app.commands.dashboard_options import stack_config_from_args
 from app.commands.demo import with_demo_nodes
+from app.commands.robot import driver_options
 from app.dashboard.app import DashboardConfig
 from app.dashboard.controls import global_bounds
 from app.dashboard.server import ServerConfig
@@ -212,7 +213,8 @@ def test_mirrored_gloves_play_the_same_angles_and_independent_ones_differ(motion
     def gloves(mode: str) -> dict[str, GloveConfig]:
         args = parsed("demo", "--hands", "left,right", "--motion", motion, "--seed", "3", "--hands-motion", mode)
         config = stack_config_from_args(args, False)
-        nodes = [with_demo_nodes(args, hand, None, mode == "independent") for hand in config.hands]
+        driver = driver_options(args, len(config.hands))
+        nodes = [with_demo_nodes(args, hand, None, mode == "independent", driver) for hand in config.hands]
         assert [(n.robot.robot, n.robot.keys.hand) for n in nodes if n.robot] == [
             ("fps_hand_left", "left"),
             ("fps_hand", "right"),
