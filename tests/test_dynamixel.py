@@ -26,8 +26,6 @@ from app.hands.profile import PROFILE_FILE, load_profile, model_folder
 from app.robot.dynamixel import MISSES_TO_FAULT, DynamixelHand
 from app.robot.dynamixel_bus import DynamixelBus, fast_sync_read_bytes, sync_read_bytes, sync_write_bytes
 
-pytest.importorskip("dynamixel_sdk")
-
 DT = 0.01  # [s] per driver cycle (virtual)
 VMAX = 2.0  # [rad/s]
 MARGIN_S = 0.1  # the driver's answer timeout beyond the protocol's time [s]: this machine may be loaded

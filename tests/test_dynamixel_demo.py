@@ -23,8 +23,6 @@ from app.robot.dynamixel import MAX_STEP_S
 from app.transport.keys import Keys
 from app.transport.session import SessionConfig, free_tcp_port, open_session
 
-pytest.importorskip("dynamixel_sdk")
-
 VMAX = 3.0  # --robot-max-velocity [rad/s]
 RUN_S = 20.0  # [s] how long the hand follows the demo glove before the port is pulled
 MIN_HZ = 2  # bus cycles a second the loop must reach (7 were seen over 3 minutes at a load of 16 on 2 cores)
