@@ -100,7 +100,7 @@ def test_packets_on_the_bus_are_the_protocols(tmp_path):
     """Ping, sync write of goal position and sync read of present position as the ROBOTIS e-manual's
     Protocol 2.0 examples write them (CRC bytes included), and a stuffed FF FF FD."""
     with ServoBus([1, 2], tmp_path / "ttyDXL") as servos:
-        port = DynamixelBus(str(servos.path), 4_000_000)
+        port = DynamixelBus(str(servos.path), 4_000_000, MARGIN_S)
         port.open()
         try:
             assert port.ping(1)

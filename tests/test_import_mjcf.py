@@ -78,7 +78,7 @@ def test_the_allegro_hand_as_mjcf_gives_the_shipped_profile_and_its_meshes(tmp_p
     imported = load_profile(tmp_path)
     assert assignment(imported, {}) == assignment(shipped, {})
     thumb = imported.joints["joint_12.0"]
-    assert thumb.offset == pytest.approx(thumb.limits[0], abs=1e-6)  # 15 deg, as shipped: see its README
+    assert thumb.offset == pytest.approx(thumb.limits[0], abs=1e-6)  # 15 deg: a range excluding 0 (shipped: fitted)
     meshes = body_meshes(imported, profile_bodies(imported))
     assert sum(m is not None and len(m.faces) > 0 for m in meshes) >= 16
 

@@ -19,6 +19,7 @@ from app.hands.model import MODELS_DIR, load_hand
 from app.hands.profile import PROFILE_FILE, RobotProfile, load_profile
 from app.joints import FINGERS, JOINT_NAMES
 from app.mapping.mapper import Mapper
+from app.mapping.offset_fit import with_offsets
 from app.mapping.profile_check import check_profile
 
 SHIPPED = ("shadow_hand", "allegro_hand", "leap_hand")
@@ -126,10 +127,13 @@ def test_the_fps_hand_urdf_imports_with_its_thumb_flexing_the_human_way(tmp_path
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_the_imported_profile_maps_the_demo_motions_as_the_shipped_one(name: str, tmp_path: Path) -> None:
-    """Mean D of golden over the demo motions within 2% of the shipped profile's (they differ in rounding)."""
+    """Mean D of golden over the demo motions within 2% of the shipped profile's (they differ in rounding),
+    the shipped profile taken with the importer's offsets: its own are fitted (`handmap robots fit`)."""
     shipped = _shipped(name)
     (tmp_path / PROFILE_FILE).write_text(import_urdf(shipped.tree.path, name="imported").toml(tmp_path))
+    imported = load_profile(tmp_path)
+    unfitted = with_offsets(shipped, {j: imported.joints[j].offset for j in shipped.joints})
     human = load_hand("human_default")
     theta = demo_motion(human)
-    D = [Mapper(human, p).map_trajectory(theta).D.mean() for p in (shipped, load_profile(tmp_path))]
+    D = [Mapper(human, p).map_trajectory(theta).D.mean() for p in (unfitted, imported)]
     assert abs(D[1] - D[0]) <= 0.02 * D[0], D

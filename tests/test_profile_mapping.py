@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ from app.hands.kinematics import feature_points
 from app.hands.model import load_hand
 from app.hands.profile import RobotProfile
 from app.joints import JOINT_NAMES
-from app.mapping.mapper import REALTIME_OPTIMIZERS, Mapper, MapperConfig
+from app.mapping.mapper import REALTIME_OPTIMIZERS, Mapper, MapperConfig, TrajectoryResult
 from app.mapping.weights import PRESETS
 from app.trajectory import joint_columns, write_trajectory
 from tests.conftest import random_postures
@@ -136,16 +137,25 @@ def test_golden_on_a_profile_against_a_dense_grid_per_joint(human, name):
 @pytest.mark.parametrize("name", URDF_ROBOTS)
 def test_refined_within_one_percent_of_exhaustive(human, name):
     """Each frame's own optimum (smoothing off in both: it searches near the previous k only); with the
-    default smoothing refined's mean D stays within 1% of that optimum's too."""
-    theta = _motion(1.0)[::10]
+    default smoothing refined's mean D stays within 1% of that optimum's too, at the motion's 50 Hz (the
+    lag grows as the input is sampled slower: at 25 Hz 1.3% on Shadow, at 5 Hz 6% on LEAP, their fitted
+    offsets in force; REFERENCE.md section 6)."""
     profile = _profile(name)
-    exhaustive = Mapper(human, profile, MapperConfig(optimizer="exhaustive", smoothing_deg=0.0)).map_trajectory(theta)
-    refined = Mapper(human, profile, MapperConfig(optimizer="refined", smoothing_deg=0.0)).map_trajectory(theta)
+
+    def mapped(theta: np.ndarray, **config: Any) -> TrajectoryResult:
+        return Mapper(human, profile, MapperConfig(**config)).map_trajectory(theta)
+
+    theta = _motion(1.0)[::10]
+    exhaustive = mapped(theta, optimizer="exhaustive", smoothing_deg=0.0)
+    refined = mapped(theta, optimizer="refined", smoothing_deg=0.0)
     assert np.all(exhaustive.D <= refined.D + 1e-12)
     assert refined.D.mean() <= 1.01 * exhaustive.D.mean()
     assert exhaustive.D.mean() < exhaustive.D_k1.mean()
-    smoothed = Mapper(human, profile, MapperConfig(optimizer="refined")).map_trajectory(theta)
-    assert smoothed.D.mean() <= 1.01 * exhaustive.D.mean()
+    theta = _motion(1.0)
+    assert (
+        mapped(theta, optimizer="refined").D.mean()
+        <= 1.01 * mapped(theta, optimizer="exhaustive", smoothing_deg=0.0).D.mean()
+    )
 
 
 def _inside_urdf_limits(profile: RobotProfile, q: np.ndarray) -> list[str]:

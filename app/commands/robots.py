@@ -1,5 +1,6 @@
-"""`handmap robots import FILE [-o DIR]` and `handmap robots check PROFILE`: write a robot profile for a
-hand URDF or MJCF from its geometry, print what was decided, and check a profile with one-finger flexion motions."""
+"""`handmap robots import FILE [-o DIR]`, `handmap robots check PROFILE` and `handmap robots fit PROFILE`: write a
+robot profile for a hand URDF or MJCF from its geometry, print what was decided, check a profile with one-finger
+flexion motions, and fit its offsets to the human hand's motions."""
 
 from __future__ import annotations
 
@@ -8,7 +9,11 @@ from pathlib import Path
 
 from app.errors import ModelError
 from app.hands.importer import import_urdf
+from app.hands.model import load_hand
 from app.hands.profile import PROFILE_FILE, UNDECIDED, load_profile
+from app.hands.profile_edit import with_offsets_text
+from app.mapping.mapper import OPTIMIZERS, MapperConfig
+from app.mapping.offset_fit import FIT_MOTIONS, FIT_SECONDS, fit_motion, fit_offsets
 from app.mapping.profile_check import check_profile
 from app.paths import output_dir
 
@@ -39,6 +44,24 @@ def register(robots: argparse.ArgumentParser) -> None:
     )
     c.add_argument("profile", metavar="PROFILE", help="a profile by name (allegro_hand), folder or profile.toml path")
     c.set_defaults(func=run_check)
+    f = actions.add_parser(
+        "fit",
+        help="fit a robot profile's offsets (the robot angle a human zero becomes) to the human hand's motions",
+        description="Choose each driven joint's offset_deg by coordinate search, minimizing the mean D of the "
+        f"mapping over the human model's synthetic motions ({', '.join(FIT_MOTIONS)}); print before and after, "
+        "and with --write put the fitted offsets into the profile.toml (every other line kept). Takes minutes.",
+    )
+    f.add_argument("profile", metavar="PROFILE", help="a profile by name (allegro_hand), folder or profile.toml path")
+    f.add_argument("--write", action="store_true", help="write the fitted offsets into the profile.toml")
+    f.add_argument("--joints", default=None, metavar="A,B", help="fit only these driven joints (default: all)")
+    f.add_argument("--optimizer", default="golden", choices=OPTIMIZERS, help="the mapping to fit for (default golden)")
+    f.add_argument(
+        "--seconds", type=float, default=FIT_SECONDS, metavar="S", help="of each motion (default %(default)g)"
+    )
+    f.add_argument(
+        "--human", default="human_default", metavar="NAME", help="the human hand model (default %(default)s)"
+    )
+    f.set_defaults(func=run_fit)
 
 
 def run_import(args: argparse.Namespace) -> int:
@@ -60,6 +83,41 @@ def run_import(args: argparse.Namespace) -> int:
 def run_check(args: argparse.Namespace) -> int:
     """Check a profile; 1 if a finger fails."""
     return _print_check(args.profile)
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    """Fit, print the table, write the profile if asked."""
+    profile = load_profile(args.profile)
+    joints = None
+    if args.joints is not None:
+        joints = tuple(j.strip() for j in args.joints.split(",") if j.strip())
+        unknown = [j for j in joints if j not in profile.joints]
+        if unknown or not joints:
+            driven = ", ".join(j for j in profile.command_order if j in profile.joints)
+            raise ModelError(f"--joints: {', '.join(unknown) or 'none given'} not driven joints of {profile.name}; "
+                             f"driven: {driven}")  # fmt: skip
+    if not args.seconds > 0:
+        raise ModelError(f"--seconds must be > 0, got {args.seconds:g}")
+    print(f"fitting the offsets of {profile.name} ({profile.path}) on {args.seconds:g} s of each of "
+          f"{', '.join(FIT_MOTIONS)} ({args.optimizer})", flush=True)  # fmt: skip
+    result = fit_offsets(
+        load_hand(args.human),
+        profile,
+        MapperConfig(optimizer=args.optimizer),
+        fit_motion(args.seconds),
+        joints=joints,
+        progress=lambda line: print(line, flush=True),
+    )
+    print(result.table())
+    changed = result.changed()
+    if not changed:
+        print("every offset kept: nothing to write")
+    elif args.write:
+        profile.path.write_text(with_offsets_text(profile.path.read_text(), profile.path, changed))
+        print(f"wrote the offsets of {', '.join(changed)} into {profile.path}")
+    else:
+        print(f"pass --write to put them into {profile.path}")
+    return 0
 
 
 def _print_check(profile: str | Path) -> int:

@@ -262,25 +262,30 @@ class Mapper:
         config = self.config = self.fit(config)
         lo, hi, offsets = (np.array(getattr(config, name)) for name in PER_JOINT)
         self.target: RobotTarget = self.own_target.with_settings(lo, hi, offsets)
-        self.norm: Normalization = normalization(self.human, self.own_target, config.grouping)
-        n = self.norm
-        self._palm = float(np.sum((n.offset_h[0] - n.offset_r[0]) ** 2))  # palm origin is (0, 0, 0)
         if config.weights != AUTO:
             self._grasp = None
         elif self._grasp is None:
             self._grasp = GraspSelector(self.human)
+        self._method = kernels.METHODS[config.optimizer]
+        self.use_normalization(normalization(self.human, self.own_target, config.grouping))
+        kb = self.target.k_bounds
+        np.clip(self._k, kb[:, 0], kb[:, 1], out=self._k)
+
+    def use_normalization(self, norm: Normalization) -> None:
+        """Map with `norm` (set_config's: the robot's own) until the next set_config; a search over the
+        robot's offsets gives each trial the normalization of its offsets (app/mapping/offset_fit.py)."""
+        config, n = self.config, norm
+        self.norm = n
+        self._palm = float(np.sum((n.offset_h[0] - n.offset_r[0]) ** 2))  # palm origin is (0, 0, 0)
         self._weights = weights_label(self._grasp.preset if self._grasp else config.weights)
         w = point_weights(self._weights if self._grasp else config.weights)
         self._P, self._palm_w = self.target.rows(n.scale_r, n.offset_r, w), float(w[0])
-        self._method = kernels.METHODS[config.optimizer]
         if config.collision_weight > 0.0:  # the capsules come from the robot's collision shapes: read them once
             if self._capsules is None:
                 from app.hands.capsules import finger_capsules  # trimesh and yourdfpy: for the collision term only
 
                 self._capsules = finger_capsules(self.robot)
             self._P[:, kernels.CR : kernels.CR + 4] = self._capsules
-        kb = self.target.k_bounds
-        np.clip(self._k, kb[:, 0], kb[:, 1], out=self._k)
 
     def reset(self) -> None:
         """Forget the warm start: the next cycle starts from k = 1."""

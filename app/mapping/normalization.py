@@ -31,7 +31,7 @@ from app.hands.chain import chain_feature_points, chain_points_into
 from app.hands.kinematics import feature_points, finger_points_into
 from app.hands.model import HandModel
 from app.joints import N_JOINTS, N_POINTS
-from app.mapping.problem import RobotTarget
+from app.mapping.problem import FingerProblem, RobotTarget
 from app.paths import cache_dir
 
 GROUPINGS = ("per_point", "per_finger", "per_hand")
@@ -156,8 +156,10 @@ Points = Callable[[np.ndarray], np.ndarray]  # human postures (..., 20) [rad] ->
 Finger = tuple[np.ndarray, Points, Points]  # the human joints that drive it, its points in batch, at one posture
 
 
-def _compute_bounds(params: np.ndarray, rom: np.ndarray) -> Bounds:
-    def finger(f: int) -> tuple[Points, Points]:
+def _human_fingers(params: np.ndarray) -> list[Finger | None]:
+    """The D-H hand's five fingers (params (5, 16)) as _sweep takes them."""
+
+    def finger(f: int) -> Finger:
         def batch(theta: np.ndarray) -> np.ndarray:
             return feature_points(params, theta)[:, 1 + 5 * f : 6 + 5 * f]
 
@@ -166,14 +168,19 @@ def _compute_bounds(params: np.ndarray, rom: np.ndarray) -> Bounds:
             finger_points_into(params[f], theta[4 * f : 4 * f + 4], out)
             return out
 
-        return batch, one
+        return np.arange(4 * f, 4 * f + 4), batch, one
 
-    return _sweep([(np.arange(4 * f, 4 * f + 4), *finger(f)) for f in range(5)], rom)
+    return [finger(f) for f in range(5)]
 
 
-def _compute_mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
+def _compute_bounds(params: np.ndarray, rom: np.ndarray) -> Bounds:
+    return _sweep(_human_fingers(params), rom)
+
+
+def _mapped_fingers(target: RobotTarget) -> list[Finger | None]:
+    """A profile robot's fingers, mapped at k = 1 with its offsets, as _sweep takes them (None: absent)."""
     assert target.chains is not None
-    packed, fingers = target.chains, list[Finger | None]()
+    packed = target.chains
 
     def commands(theta: np.ndarray, f: int) -> np.ndarray:
         problem = target.fingers[f]
@@ -182,7 +189,7 @@ def _compute_mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
         q[..., problem.command_index] = theta @ problem.source.T + problem.offsets
         return q
 
-    def finger(f: int) -> tuple[Points, Points]:
+    def finger(f: int, problem: FingerProblem) -> Finger:
         def batch(theta: np.ndarray) -> np.ndarray:
             return chain_feature_points(packed, commands(theta, f))[:, 1 + 5 * f : 6 + 5 * f]
 
@@ -191,14 +198,13 @@ def _compute_mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
             chain_points_into(packed.rows[f], commands(theta, f), out)
             return out
 
-        return batch, one
+        return np.flatnonzero(np.any(problem.source != 0, axis=0)), batch, one
 
-    for f, problem in enumerate(target.fingers):
-        if problem is not None:
-            fingers.append((np.flatnonzero(np.any(problem.source != 0, axis=0)), *finger(f)))
-        else:
-            fingers.append(None)
-    return _sweep(fingers, rom)
+    return [None if problem is None else finger(f, problem) for f, problem in enumerate(target.fingers)]
+
+
+def _compute_mapped_bounds(target: RobotTarget, rom: np.ndarray) -> Bounds:
+    return _sweep(_mapped_fingers(target), rom)
 
 
 def grid_per_joint(n_joints: int) -> int:
@@ -217,13 +223,9 @@ def _sweep(fingers: list[Finger | None], rom: np.ndarray) -> Bounds:
     for f, finger in enumerate(fingers):
         if finger is None:
             continue
-        joints, batch, one = finger
+        joints, _, one = finger
         box = rom[joints]
-        axes = [np.linspace(a, b, grid_per_joint(len(joints))) for a, b in box]
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(joints))
-        theta = np.zeros((len(grid), N_JOINTS))
-        theta[:, joints] = grid
-        pts = batch(theta)  # (G, 5, 3)
+        grid, pts = _grid_points(finger, rom, grid_per_joint(len(joints)))
         for i in range(5):
             j = 1 + 5 * f + i
             for c in range(3):
@@ -235,6 +237,17 @@ def _sweep(fingers: list[Finger | None], rom: np.ndarray) -> Bounds:
                     else:
                         hi[j, c], argmax[j, c] = value, arg
     return Bounds(lo, hi, argmin, argmax)
+
+
+def _grid_points(finger: Finger, rom: np.ndarray, per_joint: int) -> tuple[np.ndarray, np.ndarray]:
+    """A finger's grid over the box rom of its human joints, per_joint points each: (G, n) postures of
+    those joints [rad] and (G, 5, 3) the finger's points there [m]."""
+    joints, batch, _ = finger
+    axes = [np.linspace(a, b, per_joint) for a, b in rom[joints]]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(joints))
+    theta = np.zeros((len(grid), N_JOINTS))
+    theta[:, joints] = grid
+    return grid, batch(theta)
 
 
 def _refine(
@@ -282,28 +295,71 @@ def normalization(human: HandModel, robot: HandModel | RobotTarget, grouping: st
         br = _cached_bounds(params.tobytes(), np.ascontiguousarray(human.limits, dtype=float).tobytes())
     else:
         br = mapped_bounds(robot, human.limits)
-    lo_h, hi_h = _grouped(bh, grouping)
-    lo_r, hi_r = _grouped(br, grouping)
+    return _from_bounds((bh.lo, bh.hi), (br.lo, br.hi), grouping)
+
+
+def coarse_normalization(
+    human: HandModel, target: RobotTarget, grouping: str, per_joint: int, cache: dict[bytes, tuple] | None = None
+) -> Normalization:
+    """normalization() of a profile robot from grid extremes alone (per_joint points per human joint, no
+    refinement, no disk cache; the human's too, so that both boxes err alike): for a search that needs
+    a box per trial (app/mapping/offset_fit.py). cache: a dict kept between calls, keyed by each
+    finger's mapping, so that a trial changing one finger's offsets sweeps that finger alone."""
+    if grouping not in GROUPINGS:
+        raise ConfigError(f"grouping {grouping!r} is not one of {', '.join(GROUPINGS)}")
+    rom = np.ascontiguousarray(human.limits, dtype=float)
+    cache = {} if cache is None else cache
+    boxes = []
+    for fingers, keys in (
+        (_human_fingers(human.params()), [b"human" + human.params().tobytes()] * 5),
+        (_mapped_fingers(target), [_finger_key(target, f) for f in range(5)]),
+    ):
+        lo, hi = np.zeros((N_POINTS, 3)), np.zeros((N_POINTS, 3))
+        for f, (finger, key) in enumerate(zip(fingers, keys, strict=True)):
+            if finger is not None:
+                key = key + bytes([f, per_joint]) + rom.tobytes()
+                if key not in cache:
+                    pts = _grid_points(finger, rom, per_joint)[1]
+                    cache[key] = (pts.min(axis=0), pts.max(axis=0))
+                lo[1 + 5 * f : 6 + 5 * f], hi[1 + 5 * f : 6 + 5 * f] = cache[key]
+        boxes.append((lo, hi))
+    return _from_bounds(boxes[0], boxes[1], grouping)
+
+
+def _finger_key(target: RobotTarget, f: int) -> bytes:
+    problem = target.fingers[f]
+    if problem is None:
+        return b""
+    assert target.chains is not None
+    return b"".join(a.tobytes() for a in (target.chains.rows[f], target.hold, problem.source, problem.offsets))
+
+
+def _from_bounds(
+    human: tuple[np.ndarray, np.ndarray], robot: tuple[np.ndarray, np.ndarray], grouping: str
+) -> Normalization:
+    """The affine maps from both hands' per-point bounds (lo, hi), (26, 3) each, grouped as `grouping`."""
+    lo_h, hi_h = _grouped(*human, grouping)
+    lo_r, hi_r = _grouped(*robot, grouping)
     degenerate = (hi_h - lo_h < DEGENERATE_RANGE) | (hi_r - lo_r < DEGENERATE_RANGE)
     scale_h, offset_h = _affine(lo_h, hi_h, degenerate)
     scale_r, offset_r = _affine(lo_r, hi_r, degenerate)
     return Normalization(grouping, scale_h, offset_h, scale_r, offset_r)
 
 
-def _grouped(b: Bounds, grouping: str) -> tuple[np.ndarray, np.ndarray]:
-    """Per-point bounds -> the bounds of each point's group, (26, 3) each.
+def _grouped(lo: np.ndarray, hi: np.ndarray, grouping: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per-point bounds lo, hi (26, 3) -> the bounds of each point's group, (26, 3) each.
 
     per_finger: one min/max per finger and axis over its 5 points, the palm origin its own group;
     per_hand: one min/max per axis over all 26 points.
     """
     if grouping == "per_point":
-        return b.lo, b.hi
+        return lo, hi
     if grouping == "per_hand":
-        return np.broadcast_to(b.lo.min(0), b.lo.shape).copy(), np.broadcast_to(b.hi.max(0), b.hi.shape).copy()
-    lo, hi = b.lo.copy(), b.hi.copy()
+        return np.broadcast_to(lo.min(0), lo.shape).copy(), np.broadcast_to(hi.max(0), hi.shape).copy()
+    lo, hi = lo.copy(), hi.copy()
     for f in range(5):
         s = slice(1 + 5 * f, 6 + 5 * f)
-        lo[s], hi[s] = b.lo[s].min(0), b.hi[s].max(0)
+        lo[s], hi[s] = lo[s].min(0), hi[s].max(0)
     return lo, hi
 
 
