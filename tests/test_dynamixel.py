@@ -319,6 +319,20 @@ def test_the_bus_bench_times_four_ways_and_puts_the_return_delay_back(tmp_path):
     assert "fast sync read" in table and table.count(" ms") >= 12
 
 
+def test_the_reply_margin_comes_from_the_profile(bus, tmp_path):
+    """The answer timeout's margin is the [driver] section's reply_margin_ms unless the caller gives one."""
+    for robot, margin, expected in (
+        (_profile_with(tmp_path, reply_margin_ms="150"), None, 0.15),
+        ("leap_hand", MARGIN_S, MARGIN_S),
+    ):
+        hand = DynamixelHand(robot, str(bus.path), VMAX, margin_s=margin)
+        try:
+            assert hand.bus.margin_s == pytest.approx(expected)
+        finally:
+            hand.close()
+    assert load_profile("leap_hand").driver.reply_margin_ms == 20.0
+
+
 @pytest.mark.parametrize(
     ("line", "replacement", "error"),
     [
@@ -335,6 +349,16 @@ def test_the_bus_bench_times_four_ways_and_puts_the_return_delay_back(tmp_path):
             r"driver\.read: expected one of fast_sync, sync, got the string 'bulk'",
         ),
         ("cycle_hz = 200", "cycle_hz = 200\nbaudrate = 1", r"driver\.baudrate: unknown key; valid keys: baud, "),
+        (
+            "reply_margin_ms = 20",
+            "reply_margin_ms = 0",
+            r"driver\.reply_margin_ms: expected a time \[ms\] in \(0, 1000\]",
+        ),
+        (
+            "reply_margin_ms = 20",
+            "reply_margin_ms = 5000",
+            r"driver\.reply_margin_ms: expected a time \[ms\] in \(0, 1000\]",
+        ),
     ],
 )
 def test_a_driver_section_is_refused_naming_its_key(tmp_path, line, replacement, error):

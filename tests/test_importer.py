@@ -87,6 +87,7 @@ def test_cli_prints_the_decisions_and_writes_a_profile_that_loads(
     assert re.search(r"joint_12.0\s+thumb_mcp\s+-1\s+15..80\s+moves the tip across the palm", out)
     assert "check thumb: ok" in out and "check: passed" in out
     assert f"wrote {tmp_path / PROFILE_FILE}" in out
+    assert f"next: handmap robots fit {tmp_path} --write" in out
     assert load_profile(tmp_path).fingers[FINGERS.index("little")] is None
     assert main(["robots", "import", str(urdf), "-o", str(tmp_path)]) == 2  # refuses to overwrite
     assert "pass --force to overwrite it" in capsys.readouterr().err

@@ -115,7 +115,8 @@ def test_the_command_fits_and_writes_the_profile(tmp_path: Path, capsys: pytest.
     assert "index_pip" in out and f"pass --write to put them into {path}" in out
     assert np.degrees(load_profile(path).joints["index_pip"].offset) == pytest.approx(20.0)  # not written
     assert main([*args, "--write"]) == 0
-    assert f"wrote the offsets of index_pip into {path}" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"wrote the offsets of index_pip into {path}" in out and out.endswith("check: passed\n")
     assert np.degrees(load_profile(path).joints["index_pip"].offset) == pytest.approx(0.0, abs=1e-9)
     assert main(["robots", "fit", str(path.parent), "--joints", "wrist"]) == 2
     assert "--joints: wrist not driven joints of fps_hand; driven: thumb_abd, thumb_mcp" in capsys.readouterr().err

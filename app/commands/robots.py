@@ -49,7 +49,8 @@ def register(robots: argparse.ArgumentParser) -> None:
         help="fit a robot profile's offsets (the robot angle a human zero becomes) to the human hand's motions",
         description="Choose each driven joint's offset_deg by coordinate search, minimizing the mean D of the "
         f"mapping over the human model's synthetic motions ({', '.join(FIT_MOTIONS)}); print before and after, "
-        "and with --write put the fitted offsets into the profile.toml (every other line kept). Takes minutes.",
+        "and with --write put the fitted offsets into the profile.toml (every other line kept) and check it as "
+        "`robots check` does (exit status 1 if a finger fails). Takes minutes.",
     )
     f.add_argument("profile", metavar="PROFILE", help="a profile by name (allegro_hand), folder or profile.toml path")
     f.add_argument("--write", action="store_true", help="write the fitted offsets into the profile.toml")
@@ -77,7 +78,9 @@ def run_import(args: argparse.Namespace) -> int:
     for guess in result.guesses:
         print(f"{UNDECIDED} (best guess, marked in the profile): {guess}")
     print(f"wrote {path}; drive it with --robot {result.name if args.out is None else folder}")
-    return _print_check(path)
+    status = _print_check(path)
+    print(f"next: handmap robots fit {folder} --write  (fits its offsets to the human hand's motions: minutes)")
+    return status
 
 
 def run_check(args: argparse.Namespace) -> int:
@@ -112,12 +115,13 @@ def run_fit(args: argparse.Namespace) -> int:
     changed = result.changed()
     if not changed:
         print("every offset kept: nothing to write")
-    elif args.write:
-        profile.path.write_text(with_offsets_text(profile.path.read_text(), profile.path, changed))
-        print(f"wrote the offsets of {', '.join(changed)} into {profile.path}")
-    else:
+        return 0
+    if not args.write:
         print(f"pass --write to put them into {profile.path}")
-    return 0
+        return 0
+    profile.path.write_text(with_offsets_text(profile.path.read_text(), profile.path, changed))
+    print(f"wrote the offsets of {', '.join(changed)} into {profile.path}")
+    return _print_check(profile.path)
 
 
 def _print_check(profile: str | Path) -> int:

@@ -12,6 +12,9 @@ data, not in code (app/robot/dynamixel.py reads them). For the LEAP Hand (hand_m
     return_delay_us = 0           # each servo's wait before it answers (address 9) [us]; factory default 500
     cycle_hz = 200                # bus cycles per second: write every goal, read every position
     stale_after_s = 0.3           # no command for this long: hold where the hand is now [s]
+    reply_margin_ms = 20          # an answer's timeout beyond its time on the wire [ms]: the USB adapter's
+                                  # latency and the host's scheduling (an FTDI adapter left at its 16 ms
+                                  # latency timer needs more, or its timer set to 1 ms)
     on_fault = "motor"            # a faulty motor: "motor" (its torque off) or "all" (every motor's)
     on_exit = "limp"              # when the driver stops: "limp" (torque off) or "hold" (hold where it is)
     [driver.motors]               # command joint = { id, zero_deg, direction }: one entry per command joint
@@ -66,6 +69,7 @@ class _DriverTable(msgspec.Struct, forbid_unknown_fields=True):
     return_delay_us: Annotated[int, msgspec.Meta(ge=0, le=508, description="an even number of us in 0..508")] = 0
     cycle_hz: Annotated[float, _positive("a rate in (0, 2000] Hz", 2000.0)] = 200.0
     stale_after_s: Annotated[float, _positive("a time [s] above 0")] = 0.3
+    reply_margin_ms: Annotated[float, _positive("a time [ms] in (0, 1000]", 1000.0)] = 20.0
     on_fault: Literal["motor", "all"] = "motor"
     on_exit: Literal["limp", "hold"] = "limp"
 
@@ -95,6 +99,7 @@ class DriverSection:
     return_delay_us: int
     cycle_hz: float
     stale_after_s: float
+    reply_margin_ms: float
     on_fault: str
     on_exit: str
 
@@ -132,6 +137,7 @@ def parse_driver(table: object, command_order: tuple[str, ...], fail: Callable[[
         return_delay_us=section.return_delay_us,
         cycle_hz=section.cycle_hz,
         stale_after_s=section.stale_after_s,
+        reply_margin_ms=section.reply_margin_ms,
         on_fault=section.on_fault,
         on_exit=section.on_exit,
     )

@@ -86,7 +86,8 @@ class DynamixelHand:
     robot: a robot profile (name or path) with a `[driver]` section of kind "dynamixel"; serial_port:
     the bus's device; max_velocity: the robot's own joint speed limit [rad/s] (required);
     torque: "command", "start" or "off" (module docstring); margin_s: added to each answer's time on
-    the wire to give its timeout [s]. Raises HandmapError if the port cannot be opened or no motor answers.
+    the wire to give its timeout [s] (None: the section's reply_margin_ms). Raises HandmapError if the
+    port cannot be opened or no motor answers.
     """
 
     def __init__(
@@ -95,7 +96,7 @@ class DynamixelHand:
         serial_port: str,
         max_velocity: float | None,
         torque: str = "command",
-        margin_s: float = 0.02,
+        margin_s: float | None = None,
     ) -> None:
         if max_velocity is None:
             raise ConfigError("max_velocity: the Dynamixel driver needs the robot's velocity limit [rad/s], got none")
@@ -116,6 +117,7 @@ class DynamixelHand:
         self._zero = np.array([m.zero for m in motors])
         self._direction = np.array([m.direction for m in motors], dtype=np.float64)
         self._period = 1.0 / self.section.cycle_hz
+        margin_s = 1e-3 * self.section.reply_margin_ms if margin_s is None else margin_s
         self.bus = DynamixelBus(serial_port, self.section.baud, margin_s)
         n = len(self._ids)
         self._lock = threading.Lock()  # guards what state(), report() and set_target share with the loop
