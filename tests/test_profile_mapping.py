@@ -93,7 +93,8 @@ def test_operator_settings_override_a_profile_s_k_bounds_and_offsets_per_command
     names, n = profile.command_order, len(profile.command_order)
     mapper = Mapper(human, profile, MapperConfig(warm_start=False))
     own = [profile.joints[j].k_bounds if j in profile.joints else (0.5, 1.5) for j in names]
-    assert list(zip(mapper.config.lo, mapper.config.hi, strict=True)) == own and mapper.config.offsets == (0.0,) * n
+    own_offsets = tuple(profile.joints[j].offset if j in profile.joints else 0.0 for j in names)  # fitted: thumb
+    assert list(zip(mapper.config.lo, mapper.config.hi, strict=True)) == own and mapper.config.offsets == own_offsets
     ff, mf = names.index("FFJ3"), names.index("MFJ3")
     lo, hi, offsets = [0.6] * n, [1.4] * n, [0.0] * n
     lo[ff], hi[ff], offsets[mf] = 1.3, 1.4, np.radians(10.0)
