@@ -3,15 +3,16 @@ bytes the ROBOTIS SDK puts on the bus, the start (present position held before t
 the velocity limit), torque policies, staleness, exit, and every fault injected: a silent motor, a
 corrupt CRC, a hardware error bit, the port vanishing and coming back.
 
-The driver runs in this process on a virtual clock (advance(DT) per cycle, no waiting), so each
-written step is bounded by max_velocity * DT exactly (by less when a cycle took less wall time); the
-servos move on the wall clock.
+The driver runs in this process, its cycles paced at DT on the wall clock as the robot node paces
+them, so each written step is bounded by max_velocity * DT (by a little less when a cycle came early);
+the servos move on the wall clock too.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,10 +70,14 @@ def _profile_with(tmp_path: Path, **settings: str) -> Path:
 
 
 def _run(hand: DynamixelHand, cycles: int, target: np.ndarray | None = None) -> None:
+    """`cycles` driver cycles, one per DT of wall time (none skipped when the machine falls behind)."""
+    due = time.monotonic()
     for _ in range(cycles):
         if target is not None:
             hand.set_target(target)
         hand.advance(DT)
+        due += DT
+        time.sleep(max(0.0, due - time.monotonic()))
 
 
 def _torque(bus: ServoBus) -> list[int]:
@@ -171,7 +176,7 @@ def test_start_holds_the_present_position_then_ramps_at_the_velocity_limit(bus):
         goals = np.array([[g.ticks for g in bus.goals if g.id == i and g.torque] for i in IDS])
         steps = np.abs(np.diff(goals, axis=1)) * TICK
         assert steps.max() <= VMAX * DT + TICK  # never faster than the limit (1 tick of rounding)
-        assert steps.max() >= VMAX * DT / 2  # and near it while far from the target (less if a cycle took < DT)
+        assert steps.max() >= VMAX * DT / 2  # and near it while far from the target
         assert hand.limited_steps > 0
         angles = (goals - 2048) * TICK
         assert np.all(angles >= hand.limits[:, :1] - TICK) and np.all(angles <= hand.limits[:, 1:] + TICK)

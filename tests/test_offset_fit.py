@@ -4,7 +4,6 @@ its own objective, never raises D, and rewrites a profile.toml's offsets keeping
 from __future__ import annotations
 
 import shutil
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,7 @@ from app.hands.profile import PROFILE_FILE, load_profile
 from app.hands.profile_edit import NOTE, with_offsets_text
 from app.mapping.mapper import Mapper, MapperConfig
 from app.mapping.normalization import coarse_normalization, normalization
-from app.mapping.offset_fit import COARSE_GRID, fit_motion, fit_offsets, with_offsets
+from app.mapping.offset_fit import COARSE_GRID, TrialDistance, fit_motion, fit_offsets, with_offsets
 
 SECONDS = 4.0  # of each fit motion: 160 frames in all
 
@@ -54,18 +53,10 @@ def test_the_search_agrees_with_a_dense_grid_of_its_objective(human, theta) -> N
     best of a 1-deg grid over the joint's whole range, at most TOLERANCE above its D."""
     profile = load_profile("fps_hand")
     joint = "thumb_mcp"
-    mapper, boxes = Mapper(human, profile), {}
-    own = mapper.fit(MapperConfig())
-    i = mapper.joint_names.index(joint)
+    trial_distance = TrialDistance(human, profile, MapperConfig(), theta)
 
     def coarse_d(b_deg: float) -> float:
-        b = np.array(own.offsets)
-        b[i] = np.radians(b_deg)
-        mapper.set_config(replace(own, offsets=tuple(b)))
-        target = mapper.own_target.with_settings(np.array(own.lo), np.array(own.hi), b)
-        mapper.use_normalization(coarse_normalization(human, target, "per_point", COARSE_GRID, boxes))
-        mapper.reset()
-        return float(mapper.map_trajectory(theta).D_uniform.mean())
+        return trial_distance(trial_distance.offsets({joint: np.radians(b_deg)}))
 
     lo, hi = np.degrees(profile.joints[joint].limits)
     grid = np.arange(max(lo, -60.0), min(hi, 60.0) + 0.5, 1.0)

@@ -274,12 +274,12 @@ class Mapper:
     def use_normalization(self, norm: Normalization) -> None:
         """Map with `norm` (set_config's: the robot's own) until the next set_config; a search over the
         robot's offsets gives each trial the normalization of its offsets (app/mapping/offset_fit.py)."""
-        config, n = self.config, norm
-        self.norm = n
-        self._palm = float(np.sum((n.offset_h[0] - n.offset_r[0]) ** 2))  # palm origin is (0, 0, 0)
+        config = self.config
+        self.norm = norm
+        self._palm = float(np.sum((norm.offset_h[0] - norm.offset_r[0]) ** 2))  # palm origin is (0, 0, 0)
         self._weights = weights_label(self._grasp.preset if self._grasp else config.weights)
         w = point_weights(self._weights if self._grasp else config.weights)
-        self._P, self._palm_w = self.target.rows(n.scale_r, n.offset_r, w), float(w[0])
+        self._P, self._palm_w = self.target.rows(norm.scale_r, norm.offset_r, w), float(w[0])
         if config.collision_weight > 0.0:  # the capsules come from the robot's collision shapes: read them once
             if self._capsules is None:
                 from app.hands.capsules import finger_capsules  # trimesh and yourdfpy: for the collision term only

@@ -86,6 +86,34 @@ class OffsetFit:
         return "\n".join(lines)
 
 
+class TrialDistance:
+    """The search's objective: the mean D over theta (T, 20) [rad] of the mapping as configured, with
+    the robot's offsets b, measured on the coarse normalization box of those offsets."""
+
+    def __init__(self, human: HandModel, profile: RobotProfile, config: MapperConfig, theta: np.ndarray):
+        self.human, self.theta = human, theta
+        self.mapper = Mapper(human, profile, config)
+        self.own = self.mapper.fit(config)  # lo, hi and offsets: the profile's own
+        self._boxes: dict[bytes, tuple] = {}  # each finger's coarse box, per offsets it was swept with
+
+    def offsets(self, changed: dict[str, float]) -> np.ndarray:
+        """The profile's offsets (n,) [rad] with the joints named in `changed` set to theirs [rad]."""
+        b = np.array(self.own.offsets)
+        for j, v in changed.items():
+            b[self.mapper.joint_names.index(j)] = v
+        return b
+
+    def __call__(self, b: np.ndarray) -> float:
+        """Mean D with offsets b (n,) [rad], from a reset mapper."""
+        own, mapper = self.own, self.mapper
+        mapper.set_config(replace(own, offsets=tuple(b)))
+        target = mapper.own_target.with_settings(np.array(own.lo), np.array(own.hi), b)
+        box = coarse_normalization(self.human, target, own.grouping, COARSE_GRID, self._boxes)
+        mapper.use_normalization(box)
+        mapper.reset()
+        return float(mapper.map_trajectory(self.theta).D_uniform.mean())
+
+
 def fit_offsets(
     human: HandModel,
     profile: RobotProfile,
@@ -104,20 +132,10 @@ def fit_offsets(
     fitted = tuple(names if joints is None else joints)
     offsets = {j: profile.joints[j].offset for j in names}
     start = time.perf_counter()
-    mapper = Mapper(human, profile, config)
-    own = mapper.fit(config)
-    index = {j: mapper.joint_names.index(j) for j in names}
-    boxes: dict[bytes, tuple] = {}
+    trial_distance = TrialDistance(human, profile, config, theta)
 
     def mean_d(trial: dict[str, float]) -> float:
-        b = np.array(own.offsets)
-        for j, v in trial.items():
-            b[index[j]] = v
-        mapper.set_config(replace(own, offsets=tuple(b)))
-        target = mapper.own_target.with_settings(np.array(own.lo), np.array(own.hi), b)
-        mapper.use_normalization(coarse_normalization(human, target, config.grouping, COARSE_GRID, boxes))
-        mapper.reset()
-        return float(mapper.map_trajectory(theta).D_uniform.mean())
+        return trial_distance(trial_distance.offsets(trial))
 
     D_search = mean_d(offsets)
     evaluations = 1
