@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "app.commands.camera",
         "track the hand in a camera or video (MediaPipe) and publish its angles as a glove",
     ),
+    "xr": ("app.commands.xr", "serve the headset page (WebXR hand tracking) and publish both hands' angles as gloves"),
     "mapper": (
         "app.commands.mapper",
         "map glove samples to robot commands (Feature Points Set), serve mapper/config",

@@ -14,8 +14,10 @@ metrics and its config queryable), exactly as it would see a mapper on another m
 other nodes share this process's session. Every message travels through Zenoh, so an external
 glove or robot can join the same key expressions. When the listen endpoint is the default
 (tcp/127.0.0.1:7447) and that port is taken, the session listens on a free port instead and
-says so. The mapper process starts first: its first start takes longest (app/mapping/node.py). Stop
-order is the reverse of start: dashboard, glove, robot, mapper, session.
+says so. With `--xr` the headset page (app/xr/node.py) publishes both hands' angles, and the demo
+runs no synthetic gloves. The mapper process starts first: its first start takes longest
+(app/mapping/node.py). Stop order is the reverse of start: dashboard, headset page, glove, robot,
+mapper, session.
 """
 
 from __future__ import annotations
@@ -44,6 +46,8 @@ from app.transport.session import (
     free_tcp_port,
     open_session,
 )
+from app.xr.certificate import Certificate
+from app.xr.node import XrConfig, XrNode
 
 log = logging.getLogger("app.stack")
 
@@ -74,6 +78,8 @@ class StackConfig:
     dashboard: DashboardConfig | None = field(default_factory=DashboardConfig)  # None: no dashboard (benchmarks)
     # two hands (`--hands left,right`): each hand's nodes, instead of keys, mapper, glove and robot above
     hands: tuple[HandNodes, ...] = ()
+    xr: XrConfig | None = None  # the headset page, publishing both hands' angles (its gloves: no others)
+    xr_certificate: Certificate | None = None  # its TLS certificate (None: plain HTTP, on loopback)
 
     def __post_init__(self) -> None:
         sides = [h.keys.hand for h in self.hands]
@@ -120,6 +126,7 @@ class Stack:
         self.session_config: SessionConfig = config.session
         self.hands: list[RunningHand] = []  # in the order of config.hand_nodes()
         self.dashboard: Dashboard | None = None
+        self.xr: XrNode | None = None
 
     # the first hand's nodes: the only hand's, as most callers run one
     @property
@@ -155,6 +162,8 @@ class Stack:
                     hand.robot = RobotNode(replace(nodes.robot, keys=hand.keys), self.session).start()
                 if nodes.glove is not None:
                     hand.glove = GloveNode(replace(nodes.glove, keys=hand.keys), self.session).start()
+            if cfg.xr is not None:
+                self.xr = XrNode(cfg.xr, self.session, cfg.xr_certificate).start()
             if cfg.dashboard is not None:
                 dashboard = replace(cfg.dashboard, endpoint=cfg.dashboard.endpoint or self.endpoint)
                 sources = [
@@ -189,7 +198,7 @@ class Stack:
 
     def stop(self) -> None:
         """Stop everything that runs, in reverse order, then close the session. Idempotent."""
-        nodes: list[Any] = [self.dashboard]
+        nodes: list[Any] = [self.dashboard, self.xr]
         for hand in self.hands:
             nodes += [hand.glove, hand.robot]
         for hand in self.hands:
@@ -201,7 +210,7 @@ class Stack:
                 node.stop()
             except Exception:
                 log.exception("stack: stopping %s failed", type(node).__name__)
-        self.dashboard = None
+        self.dashboard = self.xr = None
         self.hands = []
         if self.session is not None:
             try:

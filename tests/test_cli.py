@@ -87,7 +87,7 @@ def test_help_lists_the_commands_in_the_order_a_user_meets_them(tmp_path):
     code, _, out = imported("--help", cwd=tmp_path)
     listed = re.findall(r"^    (\w+) ", out, flags=re.MULTILINE)
     assert code == 0 and listed == list(COMMANDS), out
-    assert listed == ["demo", "serve", "glove", "camera", "mapper", "robot", "router", "record", "recording",
+    assert listed == ["demo", "serve", "glove", "camera", "xr", "mapper", "robot", "router", "record", "recording",
                       "map", "calibrate", "robots", "models", "bench"]  # fmt: skip
 
 

@@ -47,11 +47,12 @@ LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of
     "robot": {*BASE, "transport", "ros2", "hands"},  # the drivers (MuJoCo, Dynamixel), the node
     "camera": {*BASE, "transport", "hands", "glove"},  # hand tracking in a camera, published as a glove
     "dashboard": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera"},
-    "stack": {*BASE, "transport", "hands", "glove", "mapping", "robot", "dashboard"},  # demo's and serve's nodes
+    "xr": {*BASE, "transport", "hands", "glove", "dashboard"},  # the headset page (the dashboard's passcode rules)
+    "stack": {*BASE, "transport", "hands", "glove", "mapping", "robot", "dashboard", "xr"},  # demo's, serve's nodes
     "bench": {*BASE, "transport", "ros2", "hands", "glove", "mapping", "robot", "dashboard", "stack", "child",
               "trajectory"},
     "commands": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera",
-                 "dashboard", "stack", "bench", "trajectory"},
+                 "dashboard", "xr", "stack", "bench", "trajectory"},
     "cli": {"errors"},  # the command table names the command modules; each is imported by name
 }
 # fmt: on
@@ -59,6 +60,8 @@ LIBRARIES = {  # a heavy third-party library -> the only places in app/ that imp
     "zenoh": ("transport", "bench/flood.py"),  # the flood bench is a foreign peer on Zenoh's defaults
     "mujoco": ("robot", "hands/mjcf_tree.py"),  # the simulator, and the reader of MJCF hand files
     "viser": ("dashboard",),
+    "websockets": ("xr",),  # the headset page's server (viser's own dependency)
+    "cryptography": ("xr/certificate.py",),
     "dynamixel_sdk": ("robot/dynamixel_bus.py",),  # the Dynamixel bus, behind the driver
 }
 

@@ -21,15 +21,18 @@ from app.commands.mapper_options import (
 )
 from app.commands.running import freeze_startup_objects
 from app.commands.session_options import add_ros2_arguments, add_session_arguments, session_config_from_args
+from app.commands.xr import headset_certificate
 from app.dashboard.app import DashboardConfig
 from app.dashboard.assets import DashboardError
 from app.dashboard.calibration import CalibrationConfig
 from app.dashboard.lock import is_loopback, random_passcode
 from app.dashboard.server import DEFAULT_HOST, DEFAULT_PORT, ServerConfig
+from app.hands.sides import DEFAULT_HUMAN
 from app.mapping.node import engagement_line
 from app.stack import HandNodes, Stack, StackConfig
 from app.transport.keys import Keys, check_key
 from app.transport.session import DEFAULT_ENDPOINT
+from app.xr.node import XR_PORT, XrConfig
 
 STATUS_EVERY_S = 10.0
 
@@ -43,6 +46,22 @@ def add_stack_arguments(p: argparse.ArgumentParser, engaged: bool = False) -> No
     add_session_arguments(p, listen=(DEFAULT_ENDPOINT,))
     add_hands_argument(p)
     add_ros2_arguments(p)
+    add_xr_arguments(p)
+
+
+def add_xr_arguments(p: argparse.ArgumentParser) -> None:
+    """--xr and its page's port and certificate (its host and passcode: the dashboard's)."""
+    group = p.add_argument_group("headset (WebXR hand tracking; `handmap xr` runs it alone)")
+    group.add_argument("--xr", action="store_true", help="serve the headset page: both hands' angles from a "
+                       "headset's hand tracking (the demo's synthetic gloves stay off)")  # fmt: skip
+    group.add_argument("--xr-port", type=int, default=XR_PORT, help=f"port of the headset page (default: {XR_PORT})")
+    group.add_argument(
+        "--xr-cert",
+        type=Path,
+        metavar="CERT.pem",
+        help="its TLS certificate (default beyond loopback: a self-signed one, kept in the cache)",
+    )
+    group.add_argument("--xr-key", type=Path, metavar="KEY.pem", help="the certificate's private key")
 
 
 def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> StackConfig:
@@ -57,6 +76,13 @@ def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> S
         )
     keys = Keys(args.prefix, sides[0])
     hands = tuple(HandNodes(k, mapper_node_config_from_args(args, k)) for k in (Keys(args.prefix, s) for s in sides))
+    dashboard = dashboard_config_from_args(args)
+    xr = xr_certificate = None
+    if args.xr:
+        humans = {**DEFAULT_HUMAN, **{h.keys.hand: h.mapper.human for h in hands}}
+        xr = XrConfig(host=args.host, port=args.xr_port, passcode=dashboard.server.passcode, prefix=args.prefix,
+                      humans=humans)  # fmt: skip
+        xr_certificate = headset_certificate(args.host, args.xr_cert, args.xr_key)
     return StackConfig(
         session=session_config_from_args(args),
         fallback_listen=fallback_listen,
@@ -65,8 +91,10 @@ def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> S
         mapper_config=mapper_config_from_args(args),
         glove=None,
         robot=None,
-        dashboard=dashboard_config_from_args(args),
+        dashboard=dashboard,
         hands=hands if getattr(args, "hands", None) else (),
+        xr=xr,
+        xr_certificate=xr_certificate,
     )
 
 
@@ -156,7 +184,9 @@ def run_stack(config: StackConfig, name: str, log: logging.Logger, duration: flo
         requested = config.dashboard.server.port if config.dashboard else DEFAULT_PORT
         moved = "" if dashboard.server.get_port() == requested else f" (port {requested} is taken)"
         print(
-            f"handmap {name}: dashboard at {dashboard.url}{moved}; Zenoh peer listening on {stack.endpoint}; "
+            f"handmap {name}: dashboard at {dashboard.url}{moved}; "
+            + ("" if stack.xr is None else f"headset page at {stack.xr.url}; ")
+            + f"Zenoh peer listening on {stack.endpoint}; "
             f"started in {time.monotonic() - t0:.1f} s. Ctrl-C stops.",
             flush=True,
         )

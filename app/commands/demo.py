@@ -74,7 +74,7 @@ def with_demo_nodes(
     if independent and keys.hand == "left":
         period = make_motion(args.motion).period
         seed, start_s = args.seed + 1, 0.0 if period is None else period / 2
-    glove = GloveConfig(
+    glove = None if args.xr else GloveConfig(  # --xr: the headset's hands instead
         motion=args.motion, rate_hz=args.rate, seed=seed, speed=args.speed, start_s=start_s, human=human, keys=keys,
         ros2=ros2,
     )  # fmt: skip

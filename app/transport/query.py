@@ -80,12 +80,13 @@ def ask_later(
     on_reply: Callable[[bool, bytes], None],
     on_done: Callable[[], None],
     timeout: float = 2.0,
+    payload: bytes | None = None,
 ) -> None:
-    """Query key_expr without waiting: on_reply(ok, body) for each reply, then on_done() once
-    (also after a timeout with no answer), both on a Zenoh thread."""
+    """Query key_expr (with an optional payload) without waiting: on_reply(ok, body) for each reply,
+    then on_done() once (also after a timeout with no answer), both on a Zenoh thread."""
 
     def reply(r: zenoh.Reply) -> None:
         if (got := _answer_of(r)) is not None:
             on_reply(*got)
 
-    session.get(key_expr, handler=zenoh.handlers.Callback(reply, on_done), timeout=timeout)
+    session.get(key_expr, payload=payload, handler=zenoh.handlers.Callback(reply, on_done), timeout=timeout)

@@ -1,0 +1,341 @@
+"""The headset node: a web page for a headset's browser that streams both hands' WebXR joints, turned
+into the 20 human joint angles of each hand on `<prefix>/<side>/glove/joints` (the glove's message).
+
+One HTTPS server (plain HTTP on loopback, where browsers count it as secure) serves the page
+(web_assets/xr/) and, on `/ws`, the websocket it streams on. Each XR frame the page sends the 25 joint
+positions and the wrist pose of each tracked hand; the node picks the 21 keypoints
+(app/xr/joints.py) and converts them with the keypoint adapter, as the camera does. Calibration: each
+hand's first `calibration_frames` tracked frames of a connection are the open hand with the fingers
+together (their median abductions are zero); nothing goes out for that hand until then. A hand that
+is not tracked publishes nothing: the mapper holds, then disengages after its stale timeout, as for
+a glove that stops. Each message has the extra fields `t_source` (the XR frame's time [s]), `frame`
+(the page's frame count) and `tracked` (true).
+
+One headset drives the hands at a time: a second connection is closed with the reason. The page's
+Engage and Disengage ask each hand's mapper (`<prefix>/<side>/mapper/engage`); off loopback,
+engaging needs the passcode (as the dashboard's controls), disengaging never does.
+The node answers every frame with its status (per hand: calibrating, published, engaged), at most
+STATUS_HZ times a second. Threading: the server's loop on the node's thread, one thread per
+connection; `status()` from any thread.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import mimetypes
+import ssl
+import threading
+import time
+from dataclasses import dataclass, field
+from http import HTTPStatus
+from typing import Any
+
+import numpy as np
+from websockets.datastructures import Headers
+from websockets.exceptions import ConnectionClosed
+from websockets.http11 import Request, Response
+from websockets.sync.server import Server, ServerConnection, serve
+
+from app.dashboard.lock import Passcode, is_loopback
+from app.errors import HandmapError, InputError
+from app.glove.keypoints import KeypointAdapter, raw_angles
+from app.hands.model import HandModel, load_hand
+from app.hands.sides import DEFAULT_HUMAN, check_human
+from app.paths import shipped
+from app.transport.codec import DecodeError, decode_json_object, encode_joints, encode_json
+from app.transport.keys import Keys
+from app.transport.node import Node
+from app.transport.query import ask_later
+from app.transport.ratelimit import RejectLog
+from app.transport.session import GLOVE, Publisher, Session, SessionConfig, declare_publisher
+from app.xr.certificate import WILDCARDS, Certificate, machine_names
+from app.xr.joints import keypoints_from_xr
+
+log = logging.getLogger(__name__)
+http_log = logging.getLogger("app.xr.http")  # the server's own lines: each page request is one at INFO
+http_log.setLevel(logging.WARNING)
+
+SIDES = ("left", "right")
+STATUS_HZ = 10.0  # status messages to the page per second, at most
+ENGAGE_TIMEOUT_S = 2.0  # an engage or a poll of the engagement not answered by then: nothing changes
+POLL_S = 0.5  # the mappers' engagement is asked for this often while a headset is connected [s]
+PAGE = "xr"  # the page's folder in web_assets/
+XR_PORT = 8443  # the page's default port
+
+
+class XrError(HandmapError):
+    """A headset node configuration that cannot run."""
+
+
+@dataclass(frozen=True)
+class XrConfig:
+    """Where the page is served and what the hands publish."""
+
+    host: str = "127.0.0.1"  # the page's address; a headset on the LAN needs 0.0.0.0 or the LAN address
+    port: int = XR_PORT
+    calibration_frames: int = 30  # each hand's first tracked frames: the open hand, fingers together
+    passcode: str | None = None  # engaging off loopback needs it; None: no lock (a loopback host only)
+    prefix: str = Keys().prefix
+    humans: dict[str, str] = field(default_factory=lambda: dict(DEFAULT_HUMAN))  # side -> human model
+    with_names: bool = False  # send the `name` list in every joint message
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.port <= 65535:
+            raise XrError(f"port {self.port}: expected 0..65535 (0: any free port)")
+        if not 1 <= self.calibration_frames <= 1000:
+            raise XrError(f"calibration_frames {self.calibration_frames}: expected 1..1000 frames")
+        if self.passcode is None and not is_loopback(self.host):
+            raise XrError(f"--xr-host {self.host} reaches other machines: give a passcode (or let one be made)")
+
+
+@dataclass(frozen=True)
+class HandStatus:
+    """One hand of the node, for logs, the page and tests."""
+
+    frames: int  # frames received with this hand tracked
+    calibrating: int  # open-hand frames its calibration still needs (0: calibrated)
+    published: int  # joint messages published
+    rejected: int  # frames whose joints gave no angles
+    engaged: bool | None  # the mapper's newest answer; None: not known
+    position: np.ndarray | None  # (20,) last published angles [rad]
+
+
+class _Hand:
+    """One side's adapter, counters and publisher (its lock: the node's)."""
+
+    def __init__(self, side: str, human: HandModel, keys: Keys) -> None:
+        self.side, self.human, self.keys = side, human, keys
+        self.calibration: list[np.ndarray] = []  # (21, 3) keypoints of the open hand's first frames
+        self.adapter: KeypointAdapter | None = None
+        self.frames = self.published = self.rejected = 0
+        self.engaged: bool | None = None
+        self.position: np.ndarray | None = None
+        self.publisher: Publisher | None = None
+
+
+class XrNode(Node):
+    """Serves the headset page and publishes each tracked hand's angles as a glove does."""
+
+    thread_name = "xr"
+
+    def __init__(
+        self, config: XrConfig, session: Session | SessionConfig | None = None, certificate: Certificate | None = None
+    ) -> None:
+        """certificate: the TLS certificate to serve with (None: plain HTTP, on a loopback host only)."""
+        super().__init__(session)
+        if certificate is None and not is_loopback(config.host):
+            raise XrError(f"--xr-host {config.host}: a headset needs HTTPS off loopback; give a certificate")
+        self.config, self.certificate = config, certificate
+        self._lock = threading.Lock()
+        self._hands = {}
+        for side in SIDES:
+            human = load_hand(config.humans[side])
+            check_human(side, human)
+            self._hands[side] = _Hand(side, human, Keys(config.prefix, hand=side))
+        self.passcode = Passcode(config.passcode)
+        self._driver: ServerConnection | None = None  # the connection that drives the hands
+        self._server: Server | None = None
+        self._rejects = RejectLog(log, "xr")
+        self.rejected_messages = 0  # messages from the page that were not understood (counted, logged rate-limited)
+        self.port = config.port  # the bound port once started (config.port 0: chosen by the system)
+
+    @property
+    def url(self) -> str:
+        scheme = "http" if self.certificate is None else "https"
+        host = self.config.host
+        if is_loopback(host) or host in WILDCARDS:  # a wildcard: the address the LAN reaches this machine by
+            host = "localhost" if is_loopback(host) else machine_names(host)[-1]
+        return f"{scheme}://{host}:{self.port}/"
+
+    def _declare(self, session: Session) -> list[Any]:
+        for hand in self._hands.values():
+            hand.publisher = declare_publisher(session, hand.keys.glove_joints, GLOVE)
+        context = None
+        if self.certificate is not None:
+            context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+            context.load_cert_chain(self.certificate.cert, self.certificate.key)
+        try:
+            self._server = serve(self._connection, self.config.host, self.config.port, ssl=context, logger=http_log,
+                                 process_request=self._http, max_size=2**16, compression=None)  # fmt: skip
+        except OSError as e:
+            raise XrError(f"cannot serve the headset page on {self.config.host}:{self.config.port}: {e} "
+                          f"(another --xr-port, or 0 for any free one)") from None  # fmt: skip
+        self.port = self._server.socket.getsockname()[1]
+        log.info("xr: the headset page is at %s (angles on %s and %s)", self.url,
+                 *(h.keys.glove_joints for h in self._hands.values()))  # fmt: skip
+        return [h.publisher for h in self._hands.values()]
+
+    def _loop(self) -> None:
+        assert self._server is not None
+        self._server.serve_forever()
+
+    def _wake(self) -> None:
+        if self._server is not None:
+            self._server.shutdown()
+
+    def status(self) -> dict[str, HandStatus]:
+        """Each side's snapshot (any thread)."""
+        with self._lock:
+            return {
+                side: HandStatus(
+                    frames=h.frames,
+                    calibrating=self.config.calibration_frames - len(h.calibration) if h.adapter is None else 0,
+                    published=h.published,
+                    rejected=h.rejected,
+                    engaged=h.engaged,
+                    position=None if h.position is None else h.position.copy(),
+                )
+                for side, h in self._hands.items()
+            }
+
+    # ----------------------------------------------------------------- HTTP: the page's files
+
+    def _http(self, connection: ServerConnection, request: Request) -> Response | None:
+        """The page's files; None for the websocket (`/ws`)."""
+        path = request.path.split("?", 1)[0]
+        if path == "/ws":
+            return None
+        if path == "/handmap.crt" and self.certificate is not None:  # to install on a headset that needs it
+            return _file_response(self.certificate.cert.read_bytes(), "application/x-x509-ca-cert")
+        name = "index.html" if path == "/" else path.lstrip("/")
+        folder = shipped("web_assets") / PAGE
+        file = (folder / name).resolve()
+        if file.parent != folder.resolve() or not file.is_file():
+            return connection.respond(HTTPStatus.NOT_FOUND, f"{path}: not found (the headset page is /)\n")
+        kind = mimetypes.guess_type(file.name)[0] or "application/octet-stream"
+        return _file_response(file.read_bytes(), kind)
+
+    # ----------------------------------------------------------------- the websocket (one thread each)
+
+    def _connection(self, connection: ServerConnection) -> None:
+        with self._lock:
+            if self._driver is not None:
+                busy = True
+            else:
+                busy, self._driver = False, connection
+                for hand in self._hands.values():  # a new operator: calibrate again
+                    hand.calibration, hand.adapter = [], None
+        if busy:
+            connection.close(1013, "another headset drives the hands; close it first")
+            return
+        address = str(connection.remote_address[0])
+        log.info("xr: a headset connected from %s", address)
+        client = id(connection)
+        next_status = next_poll = 0.0
+        try:
+            connection.send(self._status_message(client))
+            for message in connection:
+                self._take(connection, client, address, message)
+                now = time.monotonic()
+                if now >= next_poll:
+                    next_poll = now + POLL_S
+                    self._ask_mappers(None)
+                if now >= next_status:
+                    next_status = now + 1.0 / STATUS_HZ
+                    connection.send(self._status_message(client))
+        except ConnectionClosed:
+            pass
+        finally:
+            self.passcode.forget(client)
+            with self._lock:
+                self._driver = None
+            log.info("xr: the headset from %s disconnected", address)
+
+    def _take(self, connection: ServerConnection, client: int, address: str, message: str | bytes) -> None:
+        try:
+            body = decode_json_object(message if isinstance(message, bytes) else message.encode())
+            kind = body.get("type")
+            if kind == "frame":
+                self._frame(body)
+            elif kind == "engage" and type(body.get("engaged")) is bool:
+                self._engage(connection, client, body["engaged"])
+            elif kind == "passcode" and isinstance(body.get("code"), str):
+                reason = self.passcode.enter(client, body["code"], address)
+                connection.send(encode_json({"type": "notice", "text": reason or "unlocked"}).decode())
+            else:
+                raise InputError(f"unknown message type {kind!r} (frame, engage, passcode)")
+        except (InputError, DecodeError, ValueError, TypeError) as e:  # numpy's, for arrays of the wrong shape
+            with self._lock:
+                self.rejected_messages += 1
+            self._rejects.note("message", str(e))
+
+    def _frame(self, body: dict[str, Any]) -> None:
+        hands, t, frame = body.get("hands"), body.get("t"), body.get("frame")
+        if not isinstance(hands, dict) or not isinstance(t, (int, float)) or not isinstance(frame, int):
+            raise InputError("a frame has `hands` {side: {joints, wrist}}, a time `t` [s] and a `frame` number")
+        for side, pose in hands.items():
+            hand = self._hands.get(side)
+            if hand is None or not isinstance(pose, dict):
+                raise InputError(f"hand {side!r}: expected left or right, each {{joints, wrist}}")
+            wrist = np.asarray(pose.get("wrist"), dtype=np.float64).reshape(4, 4).T  # sent column-major
+            keypoints = keypoints_from_xr(np.asarray(pose.get("joints"), dtype=np.float64).reshape(25, 3), wrist)
+            self._publish(hand, keypoints, float(t), frame)
+
+    def _publish(self, hand: _Hand, keypoints: np.ndarray, t: float, frame: int) -> None:
+        with self._lock:
+            hand.frames += 1
+            adapter = hand.adapter
+            if adapter is None:
+                if not np.isfinite(raw_angles(hand.human, keypoints)).all():
+                    hand.rejected += 1
+                    return
+                hand.calibration.append(keypoints)
+                if len(hand.calibration) == self.config.calibration_frames:
+                    hand.adapter = KeypointAdapter(hand.human, np.stack(hand.calibration))
+                    log.info("xr: %s hand calibrated on the open hand of %d frames", hand.side, len(hand.calibration))
+                return
+            theta = adapter(keypoints)
+            if not np.isfinite(theta).all():
+                hand.rejected += 1
+                return
+            seq = hand.published
+            hand.published += 1
+            hand.position = theta
+        assert hand.publisher is not None
+        extra = {"t_source": t, "frame": frame, "tracked": True}
+        hand.publisher.put(encode_joints(theta, stamp=time.time(), seq=seq, extra=extra,
+                                         with_names=self.config.with_names))  # fmt: skip
+
+    def _engage(self, connection: ServerConnection, client: int, engaged: bool) -> None:
+        if engaged and not self.passcode.unlocked(client):
+            connection.send(encode_json({"type": "notice", "text": "locked: enter the passcode to engage"}).decode())
+            return
+        log.info("xr: the headset asks to %s", "engage" if engaged else "disengage")
+        self._ask_mappers(encode_json({"engaged": engaged}))
+
+    def _ask_mappers(self, payload: bytes | None) -> None:
+        """Each hand's mapper/engage without waiting: `payload` engages or disengages, None asks the state."""
+        session = self.session
+        assert session is not None
+        for hand in self._hands.values():
+            ask_later(session, hand.keys.mapper_engage, functools.partial(self._answer, hand), _nothing,
+                      ENGAGE_TIMEOUT_S, payload)  # fmt: skip
+
+    def _answer(self, hand: _Hand, ok: bool, body: bytes) -> None:
+        try:
+            answer = decode_json_object(body)
+        except DecodeError:
+            answer = {}
+        if ok and type(answer.get("engaged")) is bool:
+            with self._lock:
+                hand.engaged = answer["engaged"]
+        else:
+            self._rejects.note("engage", f"{hand.side} mapper: {answer.get('error', body[:200])!r}")
+
+    def _status_message(self, client: int) -> str:
+        hands = {
+            side: {"calibrating": s.calibrating, "published": s.published, "engaged": s.engaged}
+            for side, s in self.status().items()
+        }
+        return json.dumps({"type": "status", "hands": hands, "locked": not self.passcode.unlocked(client)})
+
+
+def _nothing() -> None:
+    """A query's end, when only its replies matter."""
+
+
+def _file_response(body: bytes, kind: str) -> Response:
+    headers = Headers([("Content-Type", kind), ("Content-Length", str(len(body))), ("Cache-Control", "no-store")])
+    return Response(HTTPStatus.OK.value, HTTPStatus.OK.phrase, headers, body)

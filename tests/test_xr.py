@@ -1,0 +1,344 @@
+"""The headset path (app/xr/): WebXR joints -> keypoints, the certificate, the node's protocol, and the page
+in headless Chromium with an emulated Quest 3 (Meta's WebXR emulation runtime, npm `iwer`, which the
+README's test command installs into the venv) driven by the filmed hand: what reaches Zenoh equals
+`handmap glove --keypoints` on the same frames, hand by hand; a hand that loses tracking stops; a
+second headset is turned away; Engage and Esc on the page engage and stop a real mapper.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import json
+import ssl
+import sys
+import time
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_util import running, script, stop_with_sigterm, wait_for_line
+from cryptography import x509
+from deadlines import COLD_START_S, deadline_s, wait_until
+from node_util import recording
+from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
+from zenoh_util import endpoint, free_port, session
+
+from app.glove.keypoints import keypoints_of
+from app.glove.node import keypoint_source
+from app.hands.model import load_hand
+from app.hands.sides import DEFAULT_HUMAN
+from app.joints import JOINT_NAMES
+from app.mapping.node import MapperNode, MapperNodeConfig
+from app.transport.codec import decoder_for
+from app.transport.keys import Keys
+from app.transport.session import SessionConfig
+from app.xr.certificate import CertificateError, make_certificate, server_certificate
+from app.xr.joints import KEYPOINT_JOINTS, XR_JOINTS, keypoints_from_xr
+from app.xr.node import XrConfig, XrError, XrNode
+
+IWER = Path(sys.prefix) / "npm" / "node_modules" / "iwer" / "build" / "iwer.min.js"
+CALIBRATION = 5  # frames
+MIRROR = np.array([-1.0, 1.0, 1.0])  # a right hand's keypoints -> a left hand's (and iwer's right-hand poses)
+TOLERANCE = 1e-4  # [rad]: the page's poses are float32
+
+
+def _rotation_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _xr_joints(keypoints: np.ndarray) -> np.ndarray:
+    """25 WebXR joint positions (25, 3) carrying the 21 keypoints, each finger metacarpal joint a third
+    of the way from the wrist to its MCP (handmap does not use them)."""
+    joints = np.empty((25, 3))
+    joints[KEYPOINT_JOINTS] = keypoints
+    for f in range(1, 5):
+        joints[5 * f] = keypoints[0] + (joints[5 * f + 1] - keypoints[0]) / 3.0
+    return joints
+
+
+def test_the_21_keypoints_are_picked_and_expressed_in_the_wrist_frame() -> None:
+    """Against a closed form: keypoints placed in a wrist frame turned 90 deg about z and moved come back."""
+    human = load_hand("human_default")
+    local = keypoints_of(human, np.zeros(20))  # (21, 3) in the wrist frame
+    local = local - local[0]
+    rotation, origin = _rotation_z(np.pi / 2), np.array([0.3, -1.2, 0.5])
+    wrist = np.eye(4)
+    wrist[:3, :3], wrist[:3, 3] = rotation, origin
+    world = local @ rotation.T + origin
+    np.testing.assert_allclose(keypoints_from_xr(_xr_joints(world), wrist), local, atol=1e-12)
+    assert XR_JOINTS[KEYPOINT_JOINTS[5]] == "index-finger-phalanx-proximal" and XR_JOINTS[KEYPOINT_JOINTS[1]] == (
+        "thumb-metacarpal"
+    )
+    assert len(XR_JOINTS) == 25 and len(set(KEYPOINT_JOINTS.tolist())) == 21
+
+
+def test_the_certificate_is_made_once_kept_and_made_again_for_a_new_address(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("HANDMAP_CACHE_DIR", str(tmp_path))
+    first = server_certificate("0.0.0.0")
+    assert first.made and {"localhost", "127.0.0.1"} <= set(first.names)
+    assert (first.key.stat().st_mode & 0o777) == 0o600
+    assert server_certificate("0.0.0.0").fingerprint == first.fingerprint  # kept
+    again = server_certificate("10.11.12.13")  # an address it does not name
+    assert again.fingerprint != first.fingerprint and "10.11.12.13" in again.names
+    cert = x509.load_pem_x509_certificate(again.cert.read_bytes())
+    assert cert.not_valid_after_utc - datetime.datetime.now(datetime.UTC) > datetime.timedelta(days=300)
+    with pytest.raises(CertificateError, match="both --xr-cert and --xr-key"):
+        server_certificate("0.0.0.0", cert=again.cert)
+    (tmp_path / "junk.pem").write_text("not a certificate")
+    with pytest.raises(CertificateError, match="expected PEM files"):
+        server_certificate("0.0.0.0", cert=tmp_path / "junk.pem", key=again.key)
+    given = server_certificate("0.0.0.0", cert=again.cert, key=again.key)
+    assert not given.made and given.fingerprint == again.fingerprint
+
+
+def test_off_loopback_the_page_is_https_with_a_passcode(tmp_path) -> None:
+    with pytest.raises(XrError, match="give a passcode"):
+        XrConfig(host="0.0.0.0")
+    with pytest.raises(XrError, match="HTTPS"):
+        XrNode(XrConfig(host="0.0.0.0", passcode="correct-horse"), SessionConfig())
+    certificate = make_certificate(tmp_path, ("localhost", "127.0.0.1"))
+    with _node(XrConfig(host="127.0.0.1", port=0), certificate) as (node, _):
+        assert node.url.startswith("https://localhost:")
+        context = ssl.create_default_context(cafile=str(certificate.cert))  # verifies the chain and the name
+        for path, kind in (("", "text/html"), ("xr.js", "javascript"), ("handmap.crt", "x509")):
+            with urllib.request.urlopen(node.url + path, context=context, timeout=10) as answer:
+                assert kind in answer.headers["Content-Type"]
+        with pytest.raises(urllib.error.HTTPError, match="404"):
+            urllib.request.urlopen(node.url + "../pyproject.toml", context=context, timeout=10)
+
+
+@contextlib.contextmanager
+def _node(config: XrConfig, certificate=None) -> Iterator[tuple[XrNode, int]]:
+    """A started node on a listening session (port returned: others connect to it); stopped on exit."""
+    port = free_port()
+    with session(SessionConfig(listen=(endpoint(port),))) as node_session:
+        node = XrNode(config, node_session, certificate).start()
+        try:
+            yield node, port
+        finally:
+            node.stop()
+
+
+def _frame(side: str, keypoints: np.ndarray, n: int) -> str:
+    wrist = np.eye(4)
+    wrist[:3, 3] = keypoints[0]
+    joints = _xr_joints(keypoints)
+    hand = {"joints": joints.ravel().tolist(), "wrist": wrist.T.ravel().tolist()}  # column-major, as WebXR's
+    return json.dumps({"type": "frame", "t": n / 90, "frame": n, "hands": {side: hand}})
+
+
+def test_bad_messages_are_counted_and_a_second_headset_is_turned_away() -> None:
+    """Over a plain websocket client: junk, wrong shapes and NaN are dropped (the node keeps publishing);
+    a second connection is closed with the reason while the first drives."""
+    human = load_hand("human_default")
+    pose = keypoints_of(human, np.zeros(20))
+    with (
+        _node(XrConfig(port=0, calibration_frames=2)) as (node, port),
+        session(SessionConfig(connect=(endpoint(port),))) as observer,
+        recording(observer, Keys().glove_joints) as rec,
+        connect(node.url.replace("http", "ws") + "ws") as headset,
+    ):
+        status = json.loads(headset.recv(timeout=10))
+        assert status["type"] == "status" and status["hands"]["right"]["calibrating"] == 2
+        bad = [b"\xff\x00", "[1, 2]", json.dumps({"type": "fly"}),
+               json.dumps({"type": "frame", "t": 0, "frame": 0, "hands": {"right": {"joints": [0.0] * 7}}}),
+               _frame("right", pose * np.nan, 0), _frame("middle", pose, 0)]  # fmt: skip
+        for message in bad:
+            headset.send(message)
+        for n in range(4):
+            headset.send(_frame("right", pose, n))
+        assert wait_until(lambda: rec.count(Keys().glove_joints) == 2, timeout=10)
+        with connect(node.url.replace("http", "ws") + "ws") as second, pytest.raises(ConnectionClosed) as closed:
+            second.recv(timeout=10)
+        assert "another headset" in closed.value.rcvd.reason
+        assert node.rejected_messages == len(bad)
+        np.testing.assert_allclose(rec.joints(Keys().glove_joints)[-1].position, 0.0, atol=1e-9)
+
+
+# ------------------------------------------------------------------------------ the page, in Chromium
+
+SETUP = """
+const device = new IWER.XRDevice(IWER.metaQuest3);
+device.installRuntime({ forceInstall: true });
+device.primaryInputMode = "hand";
+window.handmapTest = {
+  device,
+  // one hand's 25 joint poses (column-major 4x4 each, in iwer's left-hand form: it mirrors a right hand)
+  setHand(side, matrices) {
+    const hand = device.hands[side];
+    const transforms = {};
+    JOINTS.forEach((name, i) => { transforms[name] = { offsetMatrix: new Float32Array(matrices[i]), radius: 0.008 }; });
+    hand[IWER.P_HAND_INPUT].poses[`film-${side}`] = { jointTransforms: transforms };
+    hand.poseId = `film-${side}`;
+  },
+};
+"""
+
+
+def _matrices(keypoints: np.ndarray) -> list[list[float]]:
+    """iwer's joint offsets (25 column-major 4x4) for right-hand keypoints (21, 3) [m]: the left-hand
+    form, x mirrored (iwer mirrors it back for the right hand; the left hand shows the mirror image)."""
+    joints = _xr_joints(keypoints * MIRROR)
+    out = []
+    for p in joints:
+        m = np.eye(4)
+        m[:3, 3] = p
+        out.append(m.T.ravel().tolist())
+    return out
+
+
+@pytest.fixture
+def headset_page(browser):
+    """A function: (url, keypoints) -> a page with the emulated Quest 3 whose hands both show the
+    keypoints (21, 3) from the start, connected, in the XR session (a click on Enter XR)."""
+    if not IWER.is_file():
+        pytest.fail(f"no WebXR emulator at {IWER}: npm install --prefix {Path(sys.prefix) / 'npm'} iwer@2.5.0 "
+                    f"(the README's test command)")  # fmt: skip
+    pages = []
+
+    def open_page(url: str, keypoints: np.ndarray):
+        page = browser.new_page()
+        pages.append(page)
+        page.add_init_script(path=str(IWER))
+        page.add_init_script(script=f"const JOINTS = {json.dumps(list(XR_JOINTS))};\n{SETUP}")
+        page.goto(url)
+        _set_hands(page, keypoints)
+        page.locator("#enter:not([disabled])").click(timeout=30_000)
+        return page
+
+    yield open_page
+    for page in pages:
+        page.close()
+
+
+def _set_hands(page, keypoints: np.ndarray) -> None:
+    page.evaluate("([m]) => { handmapTest.setHand('left', m); handmapTest.setHand('right', m); }",
+                  [_matrices(keypoints)])  # fmt: skip
+
+
+def _show(page, node: XrNode, keypoints: np.ndarray, sides=("left", "right")) -> None:
+    """Both emulated hands in this pose until each side of `sides` has received 3 more frames (the
+    frames in flight when the pose changed are older)."""
+    _set_hands(page, keypoints)
+    before = {side: s.frames for side, s in node.status().items()}
+    assert wait_until(lambda: all(node.status()[s].frames >= before[s] + 3 for s in sides), timeout=60), node.status()
+
+
+@pytest.mark.browser
+@needs_recorded_hand
+def test_the_filmed_hand_through_the_headset_equals_glove_keypoints(headset_page, tmp_path) -> None:
+    """Filmed frames shown to both emulated hands (the left one mirrored): every angle message on each
+    hand's glove key equals `handmap glove --keypoints`'s conversion of one of those frames (its
+    calibration frame shown first), and every frame is seen; then the left hand stops being tracked and
+    only the right one goes on."""
+    film = np.load(RECORDED_KEYPOINTS)[::20]  # 32 frames over the whole clip
+    expected = {}
+    for side, mirror in (("right", np.ones(3)), ("left", MIRROR)):
+        path = tmp_path / f"{side}.npy"
+        np.save(path, film * mirror)
+        expected[side] = keypoint_source(path, human=DEFAULT_HUMAN[side]).theta  # as `handmap glove --keypoints`
+    calibration = int(np.argmin(np.abs(expected["right"][:, 0::4]).sum(axis=1)))  # its abductions: all 0
+    keys = {side: Keys(hand=side).glove_joints for side in ("left", "right")}
+    with (
+        _node(XrConfig(port=0, calibration_frames=CALIBRATION)) as (node, port),
+        session(SessionConfig(connect=(endpoint(port),))) as observer,
+        recording(observer, *keys.values()) as rec,
+    ):
+        page = headset_page(node.url, film[calibration])
+        assert wait_until(lambda: all(s.calibrating == 0 for s in node.status().values()), timeout=60)
+        for frame in film:
+            _show(page, node, frame)
+        published = {side: s.published for side, s in node.status().items()}
+        assert wait_until(lambda: all(rec.count(keys[s]) == published[s] for s in keys), timeout=10)
+        decode = decoder_for(JOINT_NAMES)
+        for side, key in keys.items():
+            got = np.array([decode(p).position for _, p in rec.raw(key)])
+            error = np.abs(got[:, None, :] - expected[side][None, :, :]).max(axis=2)  # (messages, frames)
+            assert error.min(axis=1).max() < TOLERANCE, side  # each message is one of the frames
+            assert error.min(axis=0).max() < TOLERANCE, side  # and each frame was sent
+        left = rec.count(keys["left"])
+        page.evaluate("handmapTest.device.hands.left.connected = false")
+        right = rec.count(keys["right"])
+        assert wait_until(lambda: rec.count(keys["right"]) >= right + 5, timeout=60)
+        time.sleep(0.2)  # what the page sent before the left hand went: received by now
+        stopped = rec.count(keys["left"])
+        assert wait_until(lambda: rec.count(keys["right"]) >= right + 10, timeout=60)
+        assert rec.count(keys["left"]) == stopped and stopped - left <= 2
+        assert "NO MAPPER" in page.inner_text("#state")
+
+
+def _poke(page, button: str) -> None:
+    """Move the emulated right hand so that its index fingertip is on the page's `button` (engage or
+    stop) in the XR scene, for a few frames, and back."""
+    where = page.evaluate("[handmapXr.buttons, handmapXr.tips.right]")
+    delta = np.array(where[0][button]) - np.array(where[1])
+    move = "([x, y, z]) => { const p = handmapTest.device.hands.right.position; p.set(p.x + x, p.y + y, p.z + z); }"
+    frames = page.evaluate("handmapXr.frames")
+    page.evaluate(move, delta.tolist())
+    assert wait_until(lambda: page.evaluate("handmapXr.frames") >= frames + 5, timeout=30)
+    page.evaluate(move, (-delta).tolist())
+
+
+@pytest.mark.browser
+def test_poking_engage_and_stop_in_the_session_drives_a_real_mapper(headset_page) -> None:
+    """The right hand's mapper (in this process, on the node's network). In the XR session the page's
+    buttons are out of reach (the session covers the page, as a headset's does): the operator pokes the
+    scene's ENGAGE with a fingertip, the mapper engages and commands flow; STOP disengages it and they
+    stop; the page says which."""
+    human = load_hand("human_default")
+    pose = keypoints_of(human, np.radians(np.tile([0.0, 20.0, 20.0, 10.0], 5)))
+    keys = Keys(hand="right")
+    config = MapperNodeConfig(keys=keys, disengage_after_s=None)
+    with (
+        _node(XrConfig(port=0, calibration_frames=CALIBRATION)) as (node, port),
+        MapperNode(config, session=SessionConfig(connect=(endpoint(port),))) as mapper,
+        session(SessionConfig(connect=(endpoint(port),))) as observer,
+        recording(observer, keys.robot_command) as rec,
+    ):
+        page = headset_page(node.url, pose)
+        state = lambda: page.inner_text("#state")  # noqa: E731
+        assert wait_until(lambda: state() == "DISENGAGED", timeout=60), state()
+        assert rec.count(keys.robot_command) == 0
+        _poke(page, "engage")
+        assert wait_until(lambda: mapper.engagement.engaged, timeout=30)
+        assert wait_until(lambda: rec.count(keys.robot_command) >= 5, timeout=60)
+        assert wait_until(lambda: state() == "ENGAGED", timeout=30), state()
+        _poke(page, "stop")
+        assert wait_until(lambda: not mapper.engagement.engaged, timeout=30)
+        time.sleep(0.3)  # commands sent before the disengage: received by now
+        stopped = rec.count(keys.robot_command)
+        _show(page, node, pose, sides=("right",))
+        assert rec.count(keys.robot_command) == stopped
+        assert wait_until(lambda: state() == "DISENGAGED", timeout=30), state()
+
+
+@pytest.mark.browser
+@pytest.mark.process
+def test_handmap_demo_xr_maps_the_headset_hands_instead_of_its_gloves(headset_page, tmp_path) -> None:
+    """`handmap demo --xr` as a user runs it: no synthetic glove publishes; once the emulated headset shows
+    a hand, its angles (with the headset's frame numbers) reach the mapper process, whose commands
+    move the demo's robot."""
+    zenoh_port, keys = free_port(), Keys()
+    demo = [script("handmap"), "demo", "--xr", "--xr-port", "0", "--port", str(free_port()),
+            "--listen", endpoint(zenoh_port)]  # fmt: skip
+    pose = keypoints_of(load_hand("human_default"), np.radians(np.tile([5.0, 30.0, 40.0, 20.0], 5)))
+    with (
+        running(demo, tmp_path) as (proc, lines),
+        session(SessionConfig(connect=(endpoint(zenoh_port),))) as observer,
+        recording(observer, keys.glove_joints, keys.robot_command) as rec,
+    ):
+        line = wait_for_line(proc, lines, "headset page at http://", deadline_s(COLD_START_S))
+        url = next(word for word in line.split() if word.startswith("http://localhost")).rstrip(";,")
+        time.sleep(1.0)
+        assert rec.count(keys.glove_joints) == 0, "a synthetic glove publishes beside the headset"
+        headset_page(url, pose)
+        assert wait_until(lambda: rec.count(keys.glove_joints) >= 10, timeout=60), lines[-20:]
+        assert all(m.extra["tracked"] and m.extra["frame"] >= 0 for m in rec.joints(keys.glove_joints))
+        assert wait_until(lambda: rec.count(keys.robot_command) >= 10, timeout=deadline_s(COLD_START_S)), lines[-20:]
+        stop_with_sigterm(proc, lines)
