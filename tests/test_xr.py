@@ -30,7 +30,9 @@ from zenoh_util import endpoint, free_port, session
 
 from app.glove.keypoints import keypoints_of
 from app.glove.node import keypoint_source
+from app.hands.chain import robot_feature_points
 from app.hands.model import load_hand
+from app.hands.profile import load_robot
 from app.hands.sides import DEFAULT_HUMAN
 from app.joints import JOINT_NAMES
 from app.mapping.node import MapperNode, MapperNodeConfig
@@ -39,7 +41,7 @@ from app.transport.keys import Keys
 from app.transport.session import SessionConfig
 from app.xr.certificate import CertificateError, make_certificate, server_certificate
 from app.xr.joints import KEYPOINT_JOINTS, XR_JOINTS, keypoints_from_xr
-from app.xr.node import XrConfig, XrError, XrNode
+from app.xr.node import PALM_TO_WRIST, ROBOT_LIFT_M, XrConfig, XrError, XrNode
 
 IWER = Path(sys.prefix) / "npm" / "node_modules" / "iwer" / "build" / "iwer.min.js"
 CALIBRATION = 5  # frames
@@ -289,14 +291,14 @@ def _poke(page, button: str) -> None:
 def test_poking_engage_and_stop_in_the_session_drives_a_real_mapper(headset_page) -> None:
     """The right hand's mapper (in this process, on the node's network). In the XR session the page's
     buttons are out of reach (the session covers the page, as a headset's does): the operator pokes the
-    scene's ENGAGE with a fingertip, the mapper engages and commands flow; STOP disengages it and they
-    stop; the page says which."""
+    scene's ENGAGE with a fingertip, the mapper engages and commands flow, and the page gets the newest
+    command's robot pose to draw; STOP disengages it and the commands stop; the page says which."""
     human = load_hand("human_default")
     pose = keypoints_of(human, np.radians(np.tile([0.0, 20.0, 20.0, 10.0], 5)))
     keys = Keys(hand="right")
     config = MapperNodeConfig(keys=keys, disengage_after_s=None)
     with (
-        _node(XrConfig(port=0, calibration_frames=CALIBRATION)) as (node, port),
+        _node(XrConfig(port=0, calibration_frames=CALIBRATION, robots={"right": "fps_hand"})) as (node, port),
         MapperNode(config, session=SessionConfig(connect=(endpoint(port),))) as mapper,
         session(SessionConfig(connect=(endpoint(port),))) as observer,
         recording(observer, keys.robot_command) as rec,
@@ -309,6 +311,15 @@ def test_poking_engage_and_stop_in_the_session_drives_a_real_mapper(headset_page
         assert wait_until(lambda: mapper.engagement.engaged, timeout=30)
         assert wait_until(lambda: rec.count(keys.robot_command) >= 5, timeout=60)
         assert wait_until(lambda: state() == "ENGAGED", timeout=30), state()
+        # the robot above the hand: the newest command's feature points, in the wrist frame, lifted
+        points = robot_feature_points(load_robot("fps_hand"))
+
+        def drawn_is_commanded() -> bool:
+            drawn = page.evaluate("handmapXr.robot.right && handmapXr.robot.right.commanded")
+            newest = points(rec.joints(keys.robot_command)[-1].position) @ PALM_TO_WRIST.T + (0.0, ROBOT_LIFT_M, 0.0)
+            return drawn is not None and np.allclose(np.reshape(drawn, (-1, 3)), newest, atol=1e-9)
+
+        assert wait_until(drawn_is_commanded, timeout=30)
         _poke(page, "stop")
         assert wait_until(lambda: not mapper.engagement.engaged, timeout=30)
         time.sleep(0.3)  # commands sent before the disengage: received by now

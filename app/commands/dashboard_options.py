@@ -80,8 +80,9 @@ def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> S
     xr = xr_certificate = None
     if args.xr:
         humans = {**DEFAULT_HUMAN, **{h.keys.hand: h.mapper.human for h in hands}}
+        robots = {h.keys.hand: h.mapper.robot for h in hands}  # drawn in the session, as each mapper maps
         xr = XrConfig(host=args.host, port=args.xr_port, passcode=dashboard.server.passcode, prefix=args.prefix,
-                      humans=humans)  # fmt: skip
+                      humans=humans, robots=robots, allow_mirror=any(h.mapper.allow_mirror for h in hands))  # fmt: skip
         xr_certificate = headset_certificate(args.host, args.xr_cert, args.xr_key)
     return StackConfig(
         session=session_config_from_args(args),

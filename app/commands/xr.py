@@ -49,6 +49,11 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     page.add_argument("--human-left", default=DEFAULT_HUMAN["left"], help="left human hand model")
     page.add_argument("--human-right", default=DEFAULT_HUMAN["right"], help="right human hand model")
+    page.add_argument(
+        "--robot-left", metavar="ROBOT", help="the left hand's robot, drawn in the session (default: none)"
+    )
+    page.add_argument("--robot-right", metavar="ROBOT", help="the right hand's robot, drawn in the session")
+    page.add_argument("--allow-mirror", action="store_true", help="a robot of the other side (as the mapper's)")
     page.add_argument("--with-names", action="store_true", help="send the joint names in every message")
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
     p.set_defaults(func=run)  # fmt: skip
@@ -73,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
     certificate = headset_certificate(args.host, args.cert, args.key)
     config = XrConfig(host=args.host, port=args.port, calibration_frames=args.calibration_frames, passcode=passcode,
                       prefix=args.prefix, humans={"left": args.human_left, "right": args.human_right},
-                      with_names=args.with_names)  # fmt: skip
+                      robots={side: robot for side, robot in (("left", args.robot_left), ("right", args.robot_right))
+                              if robot is not None},
+                      allow_mirror=args.allow_mirror, with_names=args.with_names)  # fmt: skip
     session = session_config_from_args(args)
     log.info("xr: Zenoh %s", session.describe())
     node = XrNode(config, session, certificate)

@@ -57,7 +57,7 @@ from scipy.spatial.transform import Rotation
 from app.dashboard.assets import RGB, DashboardError, Theme
 from app.hands.bodies import ProfileBodies, profile_bodies
 from app.hands.body import body_plan
-from app.hands.chain import chain_feature_points, pack_chains
+from app.hands.chain import robot_feature_points
 from app.hands.kinematics import feature_points, link_transforms
 from app.hands.model import HandModel
 from app.hands.profile import RobotProfile
@@ -414,6 +414,7 @@ class HandScene:
         offset: (3,) where the pair sits [m] (pair_offsets); title: a label above the pair ("": none).
         The stage (grid, lights, camera) is `stage`'s."""
         self.server, self.human, self.robot, self.theme = server, human, robot, theme
+        self._robot_points = robot_feature_points(robot)
         scene = server.scene
         at = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
         self._positions = {
@@ -437,7 +438,6 @@ class HandScene:
                 server, f"{root}/robot_measured", bodies, meshes, p_r, theme.ghost, theme.ghost_opacity
             )
             self.present = bodies.present
-            self._chains = pack_chains(robot)
         m = self.present
         zeros = np.zeros((N_POINTS, 3), dtype=np.float32)
         self.human_points = scene.add_point_cloud(
@@ -540,9 +540,7 @@ class HandScene:
 
     def robot_feature_points(self, theta_r: np.ndarray) -> np.ndarray:
         """The robot's feature points (26, 3) [m] for its joints theta_r (n_command,) [rad]; NaN for absent fingers."""
-        if isinstance(self.robot, HandModel):
-            return feature_points(self.robot, theta_r)
-        return chain_feature_points(self._chains, theta_r)
+        return self._robot_points(theta_r)
 
     def normalized_points(self, frame: SceneFrame) -> tuple[np.ndarray, np.ndarray]:
         """Both hands' normalized feature points (26, 3) as the mapper compares them: the human angles

@@ -15,12 +15,15 @@ the first segment's origin already holds the turn from the palm link into handma
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from app.errors import InputError
+from app.hands.kinematics import feature_points
+from app.hands.model import HandModel
 from app.hands.profile import RobotProfile
 from app.joints import FINGERS, N_POINTS
 
@@ -151,3 +154,12 @@ def chain_feature_points(chains: PackedChains | RobotProfile, q: np.ndarray) -> 
     for f in np.flatnonzero(~packed.present):
         out[:, 1 + 5 * f : 6 + 5 * f] = np.nan
     return out.reshape((*q.shape[:-1], N_POINTS, 3))
+
+
+def robot_feature_points(robot: HandModel | RobotProfile) -> Callable[[np.ndarray], np.ndarray]:
+    """The Feature Points Set of any robot hand as a function q (..., n_command) [rad] -> (..., 26, 3) [m]
+    in its palm frame (NaN for absent fingers): a D-H hand model's, or a profile's with its chains packed once."""
+    if isinstance(robot, HandModel):
+        return lambda q: feature_points(robot, q)
+    packed = pack_chains(robot)
+    return lambda q: chain_feature_points(packed, q)

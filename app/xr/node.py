@@ -15,7 +15,9 @@ One headset drives the hands at a time: a second connection is closed with the r
 Engage and Disengage ask each hand's mapper (`<prefix>/<side>/mapper/engage`); off loopback,
 engaging needs the passcode (as the dashboard's controls), disengaging never does.
 The node answers every frame with its status (per hand: calibrating, published, engaged), at most
-STATUS_HZ times a second. Threading: the server's loop on the node's thread, one thread per
+STATUS_HZ times a second, and, for a hand given a robot, that robot's newest commanded
+(`robot/command`) and measured (`robot/state`) feature points at most ROBOT_HZ times a second, which
+the page draws above the operator's hand. Threading: the server's loop on the node's thread, one thread per
 connection; `status()` from any thread.
 """
 
@@ -41,11 +43,14 @@ from websockets.sync.server import Server, ServerConnection, serve
 from app.dashboard.lock import Passcode, is_loopback
 from app.errors import HandmapError, InputError
 from app.glove.keypoints import KeypointAdapter, raw_angles
+from app.hands.chain import robot_feature_points
 from app.hands.model import HandModel, load_hand
-from app.hands.sides import DEFAULT_HUMAN, check_human
+from app.hands.profile import RobotProfile, robot_joint_names
+from app.hands.sides import DEFAULT_HUMAN, check_human, mapping_pair
 from app.paths import shipped
-from app.transport.codec import DecodeError, decode_json_object, encode_joints, encode_json
+from app.transport.codec import DecodeError, JointMessage, decode_json_object, decoder_for, encode_joints, encode_json
 from app.transport.keys import Keys
+from app.transport.mailbox import Mailbox
 from app.transport.node import Node
 from app.transport.query import ask_later
 from app.transport.ratelimit import RejectLog
@@ -61,6 +66,11 @@ SIDES = ("left", "right")
 STATUS_HZ = 10.0  # status messages to the page per second, at most
 ENGAGE_TIMEOUT_S = 2.0  # an engage or a poll of the engagement not answered by then: nothing changes
 POLL_S = 0.5  # the mappers' engagement is asked for this often while a headset is connected [s]
+ROBOT_HZ = 30.0  # the robots' poses to the page per second, at most
+ROBOT_LIFT_M = 0.12  # the robot is drawn this far above the back of the operator's hand [m]
+# handmap's palm frame (x to the fingers, y across the palm, z palmar) -> the WebXR wrist joint's
+# (-z along the fingers, +y out of the back of the hand): p_wrist = PALM_TO_WRIST @ p_palm
+PALM_TO_WRIST = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
 PAGE = "xr"  # the page's folder in web_assets/
 XR_PORT = 8443  # the page's default port
 
@@ -79,6 +89,8 @@ class XrConfig:
     passcode: str | None = None  # engaging off loopback needs it; None: no lock (a loopback host only)
     prefix: str = Keys().prefix
     humans: dict[str, str] = field(default_factory=lambda: dict(DEFAULT_HUMAN))  # side -> human model
+    robots: dict[str, str] = field(default_factory=dict)  # side -> its robot, drawn in the session (else not)
+    allow_mirror: bool = False  # a robot of the other side, as the mapper's --allow-mirror
     with_names: bool = False  # send the `name` list in every joint message
 
     def __post_init__(self) -> None:
@@ -103,10 +115,14 @@ class HandStatus:
 
 
 class _Hand:
-    """One side's adapter, counters and publisher (its lock: the node's)."""
+    """One side's adapter, counters, publisher and robot (its lock: the node's)."""
 
-    def __init__(self, side: str, human: HandModel, keys: Keys) -> None:
+    def __init__(self, side: str, human: HandModel, keys: Keys, robot: HandModel | RobotProfile | None) -> None:
         self.side, self.human, self.keys = side, human, keys
+        self.robot_points = None if robot is None else robot_feature_points(robot)
+        self.joint_names = () if robot is None else robot_joint_names(robot)
+        self.commanded: Mailbox[JointMessage] | None = None  # robot/command, newest (with a robot only)
+        self.measured: Mailbox[JointMessage] | None = None  # robot/state, newest
         self.calibration: list[np.ndarray] = []  # (21, 3) keypoints of the open hand's first frames
         self.adapter: KeypointAdapter | None = None
         self.frames = self.published = self.rejected = 0
@@ -131,9 +147,13 @@ class XrNode(Node):
         self._lock = threading.Lock()
         self._hands = {}
         for side in SIDES:
-            human = load_hand(config.humans[side])
-            check_human(side, human)
-            self._hands[side] = _Hand(side, human, Keys(config.prefix, hand=side))
+            robot = None
+            if side in config.robots:  # the robot as its mapper loads it (ModelError names what would match)
+                human, robot = mapping_pair(side, config.humans[side], config.robots[side], config.allow_mirror)
+            else:
+                human = load_hand(config.humans[side])
+                check_human(side, human)
+            self._hands[side] = _Hand(side, human, Keys(config.prefix, hand=side), robot)
         self.passcode = Passcode(config.passcode)
         self._driver: ServerConnection | None = None  # the connection that drives the hands
         self._server: Server | None = None
@@ -150,8 +170,15 @@ class XrNode(Node):
         return f"{scheme}://{host}:{self.port}/"
 
     def _declare(self, session: Session) -> list[Any]:
+        handles: list[Any] = []
         for hand in self._hands.values():
             hand.publisher = declare_publisher(session, hand.keys.glove_joints, GLOVE)
+            handles.append(hand.publisher)
+            if hand.robot_points is not None:
+                hand.commanded = Mailbox(decoder_for(hand.joint_names), name=hand.keys.robot_command)
+                hand.measured = Mailbox(decoder_for(hand.joint_names, robot_state=True), name=hand.keys.robot_state)
+                handles += [hand.commanded.subscribe(session, hand.keys.robot_command),
+                            hand.measured.subscribe(session, hand.keys.robot_state)]  # fmt: skip
         context = None
         if self.certificate is not None:
             context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
@@ -165,7 +192,7 @@ class XrNode(Node):
         self.port = self._server.socket.getsockname()[1]
         log.info("xr: the headset page is at %s (angles on %s and %s)", self.url,
                  *(h.keys.glove_joints for h in self._hands.values()))  # fmt: skip
-        return [h.publisher for h in self._hands.values()]
+        return handles
 
     def _loop(self) -> None:
         assert self._server is not None
@@ -223,7 +250,7 @@ class XrNode(Node):
         address = str(connection.remote_address[0])
         log.info("xr: a headset connected from %s", address)
         client = id(connection)
-        next_status = next_poll = 0.0
+        next_status = next_poll = next_robot = 0.0
         try:
             connection.send(self._status_message(client))
             for message in connection:
@@ -235,6 +262,10 @@ class XrNode(Node):
                 if now >= next_status:
                     next_status = now + 1.0 / STATUS_HZ
                     connection.send(self._status_message(client))
+                if now >= next_robot:
+                    next_robot = now + 1.0 / ROBOT_HZ
+                    if (robots := self._robot_message()) is not None:
+                        connection.send(robots)
         except ConnectionClosed:
             pass
         finally:
@@ -323,6 +354,18 @@ class XrNode(Node):
                 hand.engaged = answer["engaged"]
         else:
             self._rejects.note("engage", f"{hand.side} mapper: {answer.get('error', body[:200])!r}")
+
+    def _robot_message(self) -> str | None:
+        """Each drawn robot's newest commanded and measured feature points in the operator's wrist frame,
+        lifted ROBOT_LIFT_M above the back of the hand; None when there is nothing to draw."""
+        hands: dict[str, dict[str, list[float]]] = {}
+        for side, hand in self._hands.items():
+            for kind, box in (("commanded", hand.commanded), ("measured", hand.measured)):
+                letter = None if box is None else box.latest
+                if letter is not None and hand.robot_points is not None:
+                    points = hand.robot_points(letter.value.position) @ PALM_TO_WRIST.T + (0.0, ROBOT_LIFT_M, 0.0)
+                    hands.setdefault(side, {})[kind] = points[np.isfinite(points).all(axis=1)].ravel().tolist()
+        return None if not hands else json.dumps({"type": "robot", "hands": hands})
 
     def _status_message(self, client: int) -> str:
         hands = {

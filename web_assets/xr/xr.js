@@ -4,7 +4,8 @@
 // joint as a dot (amber while calibrating, green engaged, white disengaged) and two buttons in front
 // of the operator, placed where the session starts, that an index fingertip pokes: ENGAGE (green) and
 // STOP (red; it always works). A poke counts when a fingertip comes within POKE_M of a button's centre,
-// once, until every fingertip is RELEASE_M away again.
+// once, until every fingertip is RELEASE_M away again. Above each tracked hand the robot's commanded
+// feature points (cyan) and measured ones (grey), as the server sends them in the wrist's frame.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
@@ -15,7 +16,8 @@ const POKE_M = 0.03, RELEASE_M = 0.06, BUTTON_M = 0.06; // poke and release dist
 // where the session puts the buttons, from the viewer: ahead, below the eyes, either side [m]
 const AHEAD_M = 0.4, BELOW_M = 0.25, APART_M = 0.1;
 // the page's XR state, for a look from the console (and the tests): button centres, fingertips
-window.handmapXr = { buttons: null, tips: {}, frames: 0 }; // frames: XR frames sent
+window.handmapXr = { buttons: null, tips: {}, frames: 0, robot: {} }; // frames: XR frames sent; robot: the
+// newest {side: {commanded, measured}} feature points [x, y, z, ...] in that hand's wrist frame
 let socket = null;
 let status = null; // the server's newest {hands: {side: {calibrating, published, engaged}}, locked}
 const joints = new Float32Array(25 * 16); // one hand's joint poses, column-major 4x4 each
@@ -39,6 +41,7 @@ function connect() {
   socket.onmessage = (event) => {
     const message = JSON.parse(event.data);
     if (message.type === "status") { status = message; show(); }
+    else if (message.type === "robot") window.handmapXr.robot = message.hands;
     else if (message.type === "notice") $("notice").textContent = message.text;
   };
 }
@@ -136,6 +139,7 @@ async function enter() {
   const buffer = gl.createBuffer();
   const points = new Float32Array(2 * 25 * 3);
   const quads = new Float32Array(2 * 6 * 3);
+  const robot = new Float32Array(26 * 3);
   let armed = true; // a poke counts once, until every fingertip has left the buttons
   $("enter").disabled = true;
   session.addEventListener("end", () => {
@@ -146,6 +150,7 @@ async function enter() {
   function onFrame(time, frame) {
     session.requestAnimationFrame(onFrame);
     const hands = {};
+    const wrists = {}; // side -> its wrist pose this frame (column-major 4x4)
     const tips = [];
     let count = 0;
     for (const source of session.inputSources) {
@@ -157,6 +162,7 @@ async function enter() {
         points.set(joints.subarray(16 * j + 12, 16 * j + 15), 3 * count++);
       }
       hands[source.handedness] = { joints: positions, wrist: Array.from(joints.subarray(0, 16)) };
+      wrists[source.handedness] = joints.slice(0, 16);
       tips.push(positions.slice(3 * INDEX_TIP, 3 * INDEX_TIP + 3));
       window.handmapXr.tips[source.handedness] = tips[tips.length - 1];
     }
@@ -165,7 +171,7 @@ async function enter() {
     if (!pose) return;
     const buttons = window.handmapXr.buttons || (window.handmapXr.buttons = place(pose));
     poke(buttons, tips);
-    draw(pose, buttons, count);
+    draw(pose, buttons, count, wrists);
   }
 
   function poke(buttons, tips) {
@@ -175,7 +181,16 @@ async function enter() {
     else if (!near(buttons.stop, RELEASE_M) && !near(buttons.engage, RELEASE_M)) armed = true;
   }
 
-  function draw(pose, buttons, count) {
+  function place_robot(points, wrist) { // wrist-frame points -> robot (Float32Array), in the reference space
+    const n = Math.min(points.length / 3, 26);
+    for (let i = 0; i < n; i++) {
+      const [x, y, z] = points.slice(3 * i, 3 * i + 3);
+      for (let r = 0; r < 3; r++) robot[3 * i + r] = wrist[r] * x + wrist[4 + r] * y + wrist[8 + r] * z + wrist[12 + r];
+    }
+    return n;
+  }
+
+  function draw(pose, buttons, count, wrists) {
     const layer = session.renderState.baseLayer;
     gl.bindFramebuffer(gl.FRAMEBUFFER, layer.framebuffer);
     gl.clearColor(0, 0, 0, mode === "immersive-ar" ? 0 : 1);
@@ -203,6 +218,14 @@ async function enter() {
       paint(quads.subarray(0, 18), engaged() ? [0.2, 0.4, 0.2, 1] : [0.2, 0.8, 0.3, 1], gl.TRIANGLES, 6);
       paint(quads.subarray(18), [0.85, 0.15, 0.15, 1], gl.TRIANGLES, 6);
       if (count > 0) paint(points.subarray(0, 3 * count), color, gl.POINTS, count);
+      for (const side of Object.keys(wrists)) {
+        const drawn = window.handmapXr.robot[side] || {};
+        for (const [kind, colour] of [["measured", [0.6, 0.6, 0.6, 1]], ["commanded", [0.2, 0.85, 0.95, 1]]]) {
+          if (!drawn[kind]) continue;
+          const n = place_robot(drawn[kind], wrists[side]);
+          paint(robot.subarray(0, 3 * n), colour, gl.POINTS, n);
+        }
+      }
     }
   }
   session.requestAnimationFrame(onFrame);
