@@ -11,11 +11,9 @@ import contextlib
 import datetime
 import json
 import ssl
-import sys
 import time
 import urllib.request
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,8 +24,10 @@ from node_util import recording
 from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
+from xr_headset import MIRROR, open_headset, set_hands, xr_joints
 from zenoh_util import endpoint, free_port, session
 
+from app.errors import HandmapError
 from app.glove.keypoints import keypoints_of
 from app.glove.node import keypoint_source
 from app.hands.chain import robot_feature_points
@@ -43,25 +43,13 @@ from app.xr.certificate import CertificateError, make_certificate, server_certif
 from app.xr.joints import KEYPOINT_JOINTS, XR_JOINTS, keypoints_from_xr
 from app.xr.node import PALM_TO_WRIST, ROBOT_LIFT_M, XrConfig, XrError, XrNode
 
-IWER = Path(sys.prefix) / "npm" / "node_modules" / "iwer" / "build" / "iwer.min.js"
 CALIBRATION = 5  # frames
-MIRROR = np.array([-1.0, 1.0, 1.0])  # a right hand's keypoints -> a left hand's (and iwer's right-hand poses)
 TOLERANCE = 1e-4  # [rad]: the page's poses are float32
 
 
 def _rotation_z(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _xr_joints(keypoints: np.ndarray) -> np.ndarray:
-    """25 WebXR joint positions (25, 3) carrying the 21 keypoints, each finger metacarpal joint a third
-    of the way from the wrist to its MCP (handmap does not use them)."""
-    joints = np.empty((25, 3))
-    joints[KEYPOINT_JOINTS] = keypoints
-    for f in range(1, 5):
-        joints[5 * f] = keypoints[0] + (joints[5 * f + 1] - keypoints[0]) / 3.0
-    return joints
 
 
 def test_the_21_keypoints_are_picked_and_expressed_in_the_wrist_frame() -> None:
@@ -73,7 +61,7 @@ def test_the_21_keypoints_are_picked_and_expressed_in_the_wrist_frame() -> None:
     wrist = np.eye(4)
     wrist[:3, :3], wrist[:3, 3] = rotation, origin
     world = local @ rotation.T + origin
-    np.testing.assert_allclose(keypoints_from_xr(_xr_joints(world), wrist), local, atol=1e-12)
+    np.testing.assert_allclose(keypoints_from_xr(xr_joints(world), wrist), local, atol=1e-12)
     assert XR_JOINTS[KEYPOINT_JOINTS[5]] == "index-finger-phalanx-proximal" and XR_JOINTS[KEYPOINT_JOINTS[1]] == (
         "thumb-metacarpal"
     )
@@ -130,7 +118,7 @@ def _node(config: XrConfig, certificate=None) -> Iterator[tuple[XrNode, int]]:
 def _frame(side: str, keypoints: np.ndarray, n: int) -> str:
     wrist = np.eye(4)
     wrist[:3, 3] = keypoints[0]
-    joints = _xr_joints(keypoints)
+    joints = xr_joints(keypoints)
     hand = {"joints": joints.ravel().tolist(), "wrist": wrist.T.ravel().tolist()}  # column-major, as WebXR's
     return json.dumps({"type": "frame", "t": n / 90, "frame": n, "hands": {side: hand}})
 
@@ -165,69 +153,29 @@ def test_bad_messages_are_counted_and_a_second_headset_is_turned_away() -> None:
 
 # ------------------------------------------------------------------------------ the page, in Chromium
 
-SETUP = """
-const device = new IWER.XRDevice(IWER.metaQuest3);
-device.installRuntime({ forceInstall: true });
-device.primaryInputMode = "hand";
-window.handmapTest = {
-  device,
-  // one hand's 25 joint poses (column-major 4x4 each, in iwer's left-hand form: it mirrors a right hand)
-  setHand(side, matrices) {
-    const hand = device.hands[side];
-    const transforms = {};
-    JOINTS.forEach((name, i) => { transforms[name] = { offsetMatrix: new Float32Array(matrices[i]), radius: 0.008 }; });
-    hand[IWER.P_HAND_INPUT].poses[`film-${side}`] = { jointTransforms: transforms };
-    hand.poseId = `film-${side}`;
-  },
-};
-"""
-
-
-def _matrices(keypoints: np.ndarray) -> list[list[float]]:
-    """iwer's joint offsets (25 column-major 4x4) for right-hand keypoints (21, 3) [m]: the left-hand
-    form, x mirrored (iwer mirrors it back for the right hand; the left hand shows the mirror image)."""
-    joints = _xr_joints(keypoints * MIRROR)
-    out = []
-    for p in joints:
-        m = np.eye(4)
-        m[:3, 3] = p
-        out.append(m.T.ravel().tolist())
-    return out
-
 
 @pytest.fixture
 def headset_page(browser):
-    """A function: (url, keypoints) -> a page with the emulated Quest 3 whose hands both show the
-    keypoints (21, 3) from the start, connected, in the XR session (a click on Enter XR)."""
-    if not IWER.is_file():
-        pytest.fail(f"no WebXR emulator at {IWER}: npm install --prefix {Path(sys.prefix) / 'npm'} iwer@2.5.0 "
-                    f"(the README's test command)")  # fmt: skip
+    """A function: (url, keypoints) -> a page with the emulated Quest 3 (tests/xr_headset.py) whose hands
+    both show the keypoints (21, 3) from the start, connected, in the XR session."""
     pages = []
 
     def open_page(url: str, keypoints: np.ndarray):
-        page = browser.new_page()
-        pages.append(page)
-        page.add_init_script(path=str(IWER))
-        page.add_init_script(script=f"const JOINTS = {json.dumps(list(XR_JOINTS))};\n{SETUP}")
-        page.goto(url)
-        _set_hands(page, keypoints)
-        page.locator("#enter:not([disabled])").click(timeout=30_000)
-        return page
+        try:
+            pages.append(open_headset(browser, url, keypoints))
+        except HandmapError as e:
+            pytest.fail(str(e))
+        return pages[-1]
 
     yield open_page
     for page in pages:
         page.close()
 
 
-def _set_hands(page, keypoints: np.ndarray) -> None:
-    page.evaluate("([m]) => { handmapTest.setHand('left', m); handmapTest.setHand('right', m); }",
-                  [_matrices(keypoints)])  # fmt: skip
-
-
 def _show(page, node: XrNode, keypoints: np.ndarray, sides=("left", "right")) -> None:
     """Both emulated hands in this pose until each side of `sides` has received 3 more frames (the
     frames in flight when the pose changed are older)."""
-    _set_hands(page, keypoints)
+    set_hands(page, keypoints)
     before = {side: s.frames for side, s in node.status().items()}
     assert wait_until(lambda: all(node.status()[s].frames >= before[s] + 3 for s in sides), timeout=60), node.status()
 
