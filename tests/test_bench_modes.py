@@ -128,3 +128,17 @@ def test_flood_measures_the_flooded_mapper_s_memory_and_it_survives(tmp_path: Pa
     assert len(result["rss_mb"]) == 3 and all(x > 10 for x in result["rss_mb"]), result
     assert result["growth_mb"] == pytest.approx(result["rss_mb"][-1] - result["rss_mb"][0], abs=0.11)
     assert result["alive"] is True and result["seconds"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_xr_times_the_headset_path_by_stage_next_to_a_glove(tmp_path: Path) -> None:
+    result = bench(tmp_path, "--xr", "--xr-seconds", "2", timeout=2 * COLD_START_S)["xr"]
+    xr, glove = result["xr"], result["glove"]
+    assert xr["frame_rate_hz"] > 0 and glove["rate_hz"] == pytest.approx(max(xr["frame_rate_hz"], 1.0))
+    stages = [xr[k] for k in ("page_to_glove", "glove_to_command", "page_to_command")]
+    assert all(s["n"] == stages[0]["n"] > 0 and s["median_us"] > 0 for s in stages), stages
+    assert xr["page_to_command"]["mean_us"] == pytest.approx(
+        xr["page_to_glove"]["mean_us"] + xr["glove_to_command"]["mean_us"], rel=1e-6
+    )  # the stages add up, command by command
+    assert glove["glove_to_command"]["n"] > 0 and glove["glove_to_command"]["median_us"] > 0

@@ -49,7 +49,7 @@ LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of
     "dashboard": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera"},
     "xr": {*BASE, "transport", "hands", "glove", "dashboard"},  # the headset page (the dashboard's passcode rules)
     "stack": {*BASE, "transport", "hands", "glove", "mapping", "robot", "dashboard", "xr"},  # demo's, serve's nodes
-    "bench": {*BASE, "transport", "ros2", "hands", "glove", "mapping", "robot", "dashboard", "stack", "child",
+    "bench": {*BASE, "transport", "ros2", "hands", "glove", "mapping", "robot", "dashboard", "xr", "stack", "child",
               "trajectory"},
     "commands": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera",
                  "dashboard", "xr", "stack", "bench", "trajectory"},

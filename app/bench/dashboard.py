@@ -53,7 +53,6 @@ log = logging.getLogger("app.bench.dashboard")
 MAX_CYCLE_HZ = 200  # room for the mapper's cycles per second (the demo glove sends 100 Hz)
 READY = "BENCH_URL "
 RESULT = "BENCH_RESULT "
-_HARNESS = "handmap_tests_browser"  # the module name tests/browser.py is loaded under
 
 
 def rss_mb(pid: int | None = None) -> float:
@@ -213,19 +212,24 @@ def browser_harness() -> ModuleType:
     lives with the tests, outside the package: the browser benchmarks run from a checkout with the
     dev extra, and an installed package says so instead.
     """
-    path = PACKAGE.parent / "tests" / "browser.py"
+    return test_tool("browser.py", "handmap bench --dashboard and --two-hands drive headless Chromium")
+
+
+def test_tool(file_name: str, who: str) -> ModuleType:
+    """The checkout's tests/<file_name>, loaded once as a module; `who` needs it (for the error without it)."""
+    path = PACKAGE.parent / "tests" / file_name
     if INSTALLED or not path.is_file():
         raise HandmapError(
-            f"handmap bench --dashboard and --two-hands drive headless Chromium through the test harness "
-            f"tests/browser.py, which is not here ({path}): run them in a checkout of handmap after "
-            "`pip install -e '.[dev]'`"
+            f"{who} through the test harness tests/{file_name}, which is not here ({path}): run it in a "
+            "checkout of handmap after the README's test command"
         )
-    if _HARNESS not in sys.modules:
-        spec = importlib.util.spec_from_file_location(_HARNESS, path)
+    name = f"handmap_tests_{path.stem}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, path)
         assert spec is not None and spec.loader is not None
-        module = sys.modules[_HARNESS] = importlib.util.module_from_spec(spec)
+        module = sys.modules[name] = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-    return sys.modules[_HARNESS]
+    return sys.modules[name]
 
 
 def with_phase(

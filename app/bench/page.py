@@ -46,6 +46,8 @@ What each mode measures (options: `handmap bench --help`; every figure: the docs
 - `--dynamixel DEVICE`: the Dynamixel bus cycle (16 goals written, 16 positions read), sync read and
   fast sync read, return delay 500 us and 0, next to the protocol's time from the packet sizes.
 - `--dashboard`, `--two-hands`: the dashboard with headless browsers (a checkout with the dev extra).
+- `--xr`: the headset path's latency, pose in the page to robot command, with an emulated Quest 3 in
+  headless Chromium (a checkout after the README's test command), next to a glove's.
 """
 
 
@@ -67,6 +69,7 @@ def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
     from app.bench.soak import format_soak
     from app.bench.startup import format_startup
     from app.bench.weights import format_weights
+    from app.bench.xr import format_xr
 
     return {
         "mapping": ("Mapping engine, per optimizer (`handmap bench`)", format_mapping),
@@ -85,6 +88,7 @@ def _formatters() -> dict[str, tuple[str, Callable[[dict], str]]]:
         "remote_like": ("Dashboard, browsers at nice 19 on one CPU (`handmap bench --dashboard`)", format_dashboard),
         "memory": ("Dashboard memory (`handmap bench --dashboard --memory-minutes M`)", format_memory),
         "two_hands": ("Dashboard tick, one hand and two (`handmap bench --two-hands`)", format_hands),
+        "xr": ("Headset path latency (`handmap bench --xr`)", format_xr),
     }
 
 

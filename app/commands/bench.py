@@ -93,6 +93,13 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--flood-size", type=int, default=100_000, metavar="BYTES", help="message size (default 100000)")
     p.add_argument("--dashboard", action="store_true", help="instead: the dashboard with headless browsers")
     p.add_argument(
+        "--xr",
+        action="store_true",
+        help="instead: the headset path's latency (an emulated Quest 3 in headless Chromium, from a checkout after "
+        "the README's test command), pose in the page -> robot command, next to a glove's",
+    )
+    p.add_argument("--xr-seconds", type=float, default=20.0, metavar="S", help="seconds per path (default 20)")
+    p.add_argument(
         "--two-hands",
         action="store_true",
         help="instead: the dashboard thread's tick time with one hand and with two (--dashboard-seconds, "
@@ -149,6 +156,13 @@ def run(args: argparse.Namespace) -> int:
         return dashboard_bench.run_hands_from_args(args, info)
     if args.startup:
         return _startup(args, info)
+    if args.xr:
+        from app.bench.xr import format_xr, xr_benchmark  # the browser harness: for this mode only
+
+        result = {"machine": info, "xr": xr_benchmark(args.xr_seconds)}
+        print(format_xr(result["xr"]))
+        write_json(args.json, result)
+        return 0
     if args.dynamixel:
         return _dynamixel(args, info)
     if args.ros2:

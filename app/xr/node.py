@@ -9,7 +9,8 @@ hand's first `calibration_frames` tracked frames of a connection are the open ha
 together (their median abductions are zero); nothing goes out for that hand until then. A hand that
 is not tracked publishes nothing: the mapper holds, then disengages after its stale timeout, as for
 a glove that stops. Each message has the extra fields `t_source` (the XR frame's time [s]), `frame`
-(the page's frame count) and `tracked` (true).
+(the page's frame count), `tracked` (true) and `t_sent` (the page's wall clock when it sent the frame
+[s], Date.now(): a latency where the clocks agree).
 
 One headset drives the hands at a time: a second connection is closed with the reason. The page's
 Engage and Disengage ask each hand's mapper (`<prefix>/<side>/mapper/engage`); off loopback,
@@ -296,15 +297,16 @@ class XrNode(Node):
         hands, t, frame = body.get("hands"), body.get("t"), body.get("frame")
         if not isinstance(hands, dict) or not isinstance(t, (int, float)) or not isinstance(frame, int):
             raise InputError("a frame has `hands` {side: {joints, wrist}}, a time `t` [s] and a `frame` number")
+        sent = {"t_sent": float(body["sent"])} if isinstance(body.get("sent"), (int, float)) else {}
         for side, pose in hands.items():
             hand = self._hands.get(side)
             if hand is None or not isinstance(pose, dict):
                 raise InputError(f"hand {side!r}: expected left or right, each {{joints, wrist}}")
             wrist = np.asarray(pose.get("wrist"), dtype=np.float64).reshape(4, 4).T  # sent column-major
             keypoints = keypoints_from_xr(np.asarray(pose.get("joints"), dtype=np.float64).reshape(25, 3), wrist)
-            self._publish(hand, keypoints, float(t), frame)
+            self._publish(hand, keypoints, {"t_source": float(t), "frame": frame, "tracked": True, **sent})
 
-    def _publish(self, hand: _Hand, keypoints: np.ndarray, t: float, frame: int) -> None:
+    def _publish(self, hand: _Hand, keypoints: np.ndarray, extra: dict[str, Any]) -> None:
         with self._lock:
             hand.frames += 1
             adapter = hand.adapter
@@ -325,7 +327,6 @@ class XrNode(Node):
             hand.published += 1
             hand.position = theta
         assert hand.publisher is not None
-        extra = {"t_source": t, "frame": frame, "tracked": True}
         hand.publisher.put(encode_joints(theta, stamp=time.time(), seq=seq, extra=extra,
                                          with_names=self.config.with_names))  # fmt: skip
 

@@ -166,7 +166,7 @@ async function enter() {
       tips.push(positions.slice(3 * INDEX_TIP, 3 * INDEX_TIP + 3));
       window.handmapXr.tips[source.handedness] = tips[tips.length - 1];
     }
-    send({ type: "frame", t: time / 1000, frame: window.handmapXr.frames++, hands });
+    send({ type: "frame", t: time / 1000, sent: Date.now() / 1000, frame: window.handmapXr.frames++, hands });
     const pose = frame.getViewerPose(space);
     if (!pose) return;
     const buttons = window.handmapXr.buttons || (window.handmapXr.buttons = place(pose));
