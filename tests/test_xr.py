@@ -301,3 +301,59 @@ def test_handmap_demo_xr_maps_the_headset_hands_instead_of_its_gloves(headset_pa
         assert all(m.extra["tracked"] and m.extra["frame"] >= 0 for m in rec.joints(keys.glove_joints))
         assert wait_until(lambda: rec.count(keys.robot_command) >= 10, timeout=deadline_s(COLD_START_S)), lines[-20:]
         stop_with_sigterm(proc, lines)
+
+
+def _notice(headset) -> str:
+    """The text of the next notice the node sends (status messages skipped)."""
+    while (message := json.loads(headset.recv(timeout=10)))["type"] != "notice":
+        pass
+    return message["text"]
+
+
+def test_a_locked_headset_cannot_engage_but_can_always_stop() -> None:
+    """With a passcode (a page served beyond loopback has one), over the page's websocket as any client
+    could speak it: engaging is refused until the passcode is entered (a wrong one is refused and
+    counted), stopping works locked; a real mapper's engagement follows."""
+    keys = Keys(hand="right")
+    with (
+        _node(XrConfig(port=0, passcode="correct-horse")) as (node, port),
+        MapperNode(
+            MapperNodeConfig(keys=keys, engaged=True), session=SessionConfig(connect=(endpoint(port),))
+        ) as mapper,
+        connect(node.url.replace("http", "ws") + "ws") as headset,
+    ):
+        assert json.loads(headset.recv(timeout=10))["locked"] is True
+        headset.send(json.dumps({"type": "engage", "engaged": False}))  # stop: allowed while locked
+        assert wait_until(lambda: not mapper.engagement.engaged, timeout=30)
+        headset.send(json.dumps({"type": "engage", "engaged": True}))
+        assert "locked" in _notice(headset)
+        time.sleep(0.5)
+        assert not mapper.engagement.engaged
+        headset.send(json.dumps({"type": "passcode", "code": "wrong-horse"}))
+        assert "wrong passcode" in _notice(headset) and node.passcode.failures == 1
+        headset.send(json.dumps({"type": "passcode", "code": "correct-horse"}))
+        assert _notice(headset) == "unlocked"
+        headset.send(json.dumps({"type": "engage", "engaged": True}))
+        assert wait_until(lambda: mapper.engagement.engaged, timeout=30)
+
+
+@pytest.mark.browser
+def test_losing_tracking_disengages_the_mapper_as_a_stopped_glove_does(headset_page) -> None:
+    """Engaged, the right hand tracked: commands flow. The headset loses that hand: nothing more is
+    published for it, and its mapper disengages after its disengage_after_s, saying why."""
+    human = load_hand("human_default")
+    pose = keypoints_of(human, np.radians(np.tile([0.0, 20.0, 20.0, 10.0], 5)))
+    keys = Keys(hand="right")
+    config = MapperNodeConfig(keys=keys, engaged=True, disengage_after_s=0.5)
+    with (
+        _node(XrConfig(port=0, calibration_frames=CALIBRATION)) as (node, port),
+        MapperNode(config, session=SessionConfig(connect=(endpoint(port),))) as mapper,
+        session(SessionConfig(connect=(endpoint(port),))) as observer,
+        recording(observer, keys.robot_command) as rec,
+    ):
+        page = headset_page(node.url, pose)
+        assert wait_until(lambda: rec.count(keys.robot_command) >= 5, timeout=60)
+        page.evaluate("handmapTest.device.hands.right.connected = false")
+        assert wait_until(lambda: not mapper.engagement.engaged, timeout=30)
+        assert "stale" in mapper.engagement.reason, mapper.engagement
+        assert wait_until(lambda: "DISENGAGED" in page.inner_text("#state"), timeout=30)

@@ -36,8 +36,11 @@ GRASP_DEG = [5.0, 35.0, 45.0, 25.0]  # abduction, MCP, PIP, DIP of every finger
 def shoot(output: Path) -> None:
     robots = {"left": "fps_hand_left", "right": "fps_hand"}
     hands = tuple(
-        HandNodes(Keys(hand=side), MapperNodeConfig(human=human, robot=robots[side], engaged=True),
-                  robot=RobotNodeConfig(robot=robots[side]))  # fmt: skip
+        HandNodes(
+            Keys(hand=side),
+            MapperNodeConfig(human=human, robot=robots[side], engaged=True),
+            robot=RobotNodeConfig(robot=robots[side]),
+        )
         for side, human in (("left", "human_default_left"), ("right", "human_default"))
     )
     config = StackConfig(session=SessionConfig(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",)), dashboard=None,
