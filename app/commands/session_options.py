@@ -41,8 +41,10 @@ def add_session_arguments(
     *,
     listen: Sequence[str] = (),
     connect: Sequence[str] = (),
+    hand: bool = True,
 ) -> None:
-    """Add the session and key options to parser; listen/connect: this node's default endpoints."""
+    """Add the session and key options to parser; listen/connect: this node's default endpoints;
+    hand: whether the node serves one hand (--hand; `handmap xr` serves both)."""
     group = parser.add_argument_group("Zenoh session")
     group.add_argument(
         "--mode",
@@ -80,12 +82,13 @@ def add_session_arguments(
         default="handmap",
         help="first chunk(s) of every key expression (default: handmap)",
     )
-    group.add_argument(
-        "--hand",
-        choices=SIDES,
-        default="right",
-        help="the glove's side, the hand id in the key expressions: <prefix>/<hand>/... (default: right)",
-    )
+    if hand:
+        group.add_argument(
+            "--hand",
+            choices=SIDES,
+            default="right",
+            help="the glove's side, the hand id in the key expressions: <prefix>/<hand>/... (default: right)",
+        )
     parser.set_defaults(**{_DEFAULTS: (tuple(listen), tuple(connect))})
 
 

@@ -55,7 +55,7 @@ def register(p: argparse.ArgumentParser) -> None:
     page.add_argument("--robot-right", metavar="ROBOT", help="the right hand's robot, drawn in the session")
     page.add_argument("--allow-mirror", action="store_true", help="a robot of the other side (as the mapper's)")
     page.add_argument("--with-names", action="store_true", help="send the joint names in every message")
-    add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
+    add_session_arguments(p, connect=(DEFAULT_ENDPOINT,), hand=False)
     p.set_defaults(func=run)  # fmt: skip
 
 
