@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from app.dashboard.app import Dashboard, DashboardConfig
 from app.dashboard.hand import HandSource
@@ -46,8 +46,10 @@ from app.transport.session import (
     free_tcp_port,
     open_session,
 )
-from app.xr.certificate import Certificate
-from app.xr.node import XrConfig, XrNode
+
+if TYPE_CHECKING:  # the headset page loads only with --xr (its server: websockets, cryptography)
+    from app.xr.certificate import Certificate
+    from app.xr.node import XrConfig, XrNode
 
 log = logging.getLogger("app.stack")
 
@@ -163,6 +165,8 @@ class Stack:
                 if nodes.glove is not None:
                     hand.glove = GloveNode(replace(nodes.glove, keys=hand.keys), self.session).start()
             if cfg.xr is not None:
+                from app.xr.node import XrNode
+
                 self.xr = XrNode(cfg.xr, self.session, cfg.xr_certificate).start()
             if cfg.dashboard is not None:
                 dashboard = replace(cfg.dashboard, endpoint=cfg.dashboard.endpoint or self.endpoint)

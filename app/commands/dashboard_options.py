@@ -21,7 +21,6 @@ from app.commands.mapper_options import (
 )
 from app.commands.running import freeze_startup_objects
 from app.commands.session_options import add_ros2_arguments, add_session_arguments, session_config_from_args
-from app.commands.xr import headset_certificate
 from app.dashboard.app import DashboardConfig
 from app.dashboard.assets import DashboardError
 from app.dashboard.calibration import CalibrationConfig
@@ -32,7 +31,7 @@ from app.mapping.node import engagement_line
 from app.stack import HandNodes, Stack, StackConfig
 from app.transport.keys import Keys, check_key
 from app.transport.session import DEFAULT_ENDPOINT
-from app.xr.node import XR_PORT, XrConfig
+from app.xr import XR_PORT
 
 STATUS_EVERY_S = 10.0
 
@@ -78,7 +77,10 @@ def stack_config_from_args(args: argparse.Namespace, fallback_listen: bool) -> S
     hands = tuple(HandNodes(k, mapper_node_config_from_args(args, k)) for k in (Keys(args.prefix, s) for s in sides))
     dashboard = dashboard_config_from_args(args)
     xr = xr_certificate = None
-    if args.xr:
+    if args.xr:  # the headset page's server and certificate load only when asked for
+        from app.commands.xr import headset_certificate
+        from app.xr.node import XrConfig
+
         humans = {**DEFAULT_HUMAN, **{h.keys.hand: h.mapper.human for h in hands}}
         robots = {h.keys.hand: h.mapper.robot for h in hands}  # drawn in the session, as each mapper maps
         xr = XrConfig(host=args.host, port=args.xr_port, passcode=dashboard.server.passcode, prefix=args.prefix,

@@ -12,8 +12,9 @@ from app.commands.session_options import add_session_arguments, session_config_f
 from app.dashboard.lock import is_loopback, random_passcode
 from app.hands.sides import DEFAULT_HUMAN
 from app.transport.session import DEFAULT_ENDPOINT
+from app.xr import XR_PORT
 from app.xr.certificate import Certificate, server_certificate
-from app.xr.node import XR_PORT, XrConfig, XrNode
+from app.xr.node import XrConfig, XrNode
 
 log = logging.getLogger("app.commands.xr")
 

@@ -56,6 +56,7 @@ from app.transport.node import Node
 from app.transport.query import ask_later
 from app.transport.ratelimit import RejectLog
 from app.transport.session import GLOVE, Publisher, Session, SessionConfig, declare_publisher
+from app.xr import XR_PORT
 from app.xr.certificate import WILDCARDS, Certificate, machine_names
 from app.xr.joints import keypoints_from_xr
 
@@ -73,7 +74,6 @@ ROBOT_LIFT_M = 0.12  # the robot is drawn this far above the back of the operato
 # (-z along the fingers, +y out of the back of the hand): p_wrist = PALM_TO_WRIST @ p_palm
 PALM_TO_WRIST = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
 PAGE = "xr"  # the page's folder in web_assets/
-XR_PORT = 8443  # the page's default port
 
 
 class XrError(HandmapError):
