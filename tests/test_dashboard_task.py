@@ -6,6 +6,7 @@ Zenoh, as any other node would).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -21,10 +22,11 @@ from node_util import Recorder, recording
 
 from app.dashboard.app import DashboardConfig
 from app.dashboard.server import ServerConfig
-from app.dashboard.task import NUDGE_M
+from app.dashboard.task import NUDGE_M, OTHERS_AFTER_S
 from app.robot.node import RobotNodeConfig
 from app.stack import Stack
-from app.transport.session import free_tcp_port
+from app.transport.session import COMMAND, declare_publisher, free_tcp_port
+from app.transport.wrist_pose import encode_wrist_pose
 
 pytest.importorskip("playwright.sync_api")
 
@@ -89,3 +91,23 @@ def test_the_episode_buttons_reset_start_mark_and_show_the_robots_refusal(client
         page.get_by_role("button", name="success", exact=True).click()
         assert pump(page, lambda: newest().get("episode_outcome") == "success" and newest()["episode_marked"])
         assert pump(page, lambda: "running · success (marked by the operator)" in body_text(page))
+
+
+@pytest.mark.process
+def test_the_gizmo_follows_a_base_moved_from_elsewhere_and_nudges_go_on_from_there(client, stack: Stack) -> None:
+    """Another source (as the headset's clutch) moves the base: once the dashboard itself has sent nothing
+    for OTHERS_AFTER_S the gizmo goes where the base is headed, and a nudge moves on from there, not
+    from the dashboard's own last pose."""
+    page, key = client.page, stack.config.keys.robot_state
+    view = stack.dashboard.hands[0].task  # type: ignore[union-attr]
+    with observer_of(stack) as observer, recording(observer, key) as rec:
+        elsewhere = declare_publisher(observer, stack.config.keys.robot_wrist, COMMAND)
+        assert pump(page, lambda: rec.count(key) > 0)
+        newest = rec.objects(key)[-1]
+        moved = np.array(newest["wrist_pose"][:3]) + np.array([0.04, -0.03, 0.02])
+        time.sleep(OTHERS_AFTER_S)  # the nudges of the tests before are that long ago
+        elsewhere.put(encode_wrist_pose(moved, newest["wrist_pose"][3:], seq=0, episode=newest["episode"]))
+        assert pump(page, lambda: np.allclose(view.gizmo.position, moved, atol=1e-6)), view.gizmo.position
+        page.get_by_role("button", name="up", exact=True).click()
+        above = moved + np.array([0.0, 0.0, NUDGE_M])
+        assert pump(page, lambda: np.allclose(rec.objects(key)[-1]["wrist_pose"][:3], above, atol=1e-9))

@@ -171,6 +171,14 @@ def test_the_robot_node_runs_the_task_from_wrist_poses_and_commands_over_zenoh()
         (b'{"stamp": 1.0, "seq": -1, "position": [0, 0, 0], "orientation": [1, 0, 0, 0]}', Reject.BAD_TYPE),
         (b'{"stamp": 1.0, "seq": 0, "position": [0, 0, 1e999], "orientation": [1, 0, 0, 0]}', Reject.NOT_FINITE),
         (b'{"stamp": 1.0, "seq": 0, "position": [0, 0, 0], "orientation": [0, 0, 0, 1e-9]}', Reject.BAD_TYPE),
+        (
+            b'{"stamp": 1.0, "seq": 0, "position": [0, 0, 0], "orientation": [1, 0, 0, 0], "episode": -1}',
+            Reject.BAD_TYPE,
+        ),
+        (
+            b'{"stamp": 1.0, "seq": 0, "position": [0, 0, 0], "orientation": [1, 0, 0, 0], "episode": 1.5}',
+            Reject.BAD_TYPE,
+        ),
         (b"[1, 2, 3]", Reject.NOT_OBJECT),
     ],
 )
@@ -184,7 +192,26 @@ def test_a_wrist_pose_message_round_trips_with_its_quaternion_normalized() -> No
     pose = decode_wrist_pose(encode_wrist_pose([0.1, -0.2, 0.3], [0.0, 2.0, 0.0, 0.0], seq=7, stamp=12.5))
     np.testing.assert_array_equal(pose.position, [0.1, -0.2, 0.3])
     np.testing.assert_array_equal(pose.orientation, [0.0, 1.0, 0.0, 0.0])
-    assert (pose.seq, pose.stamp) == (7, 12.5)
+    assert (pose.seq, pose.stamp, pose.episode) == (7, 12.5, None)
+    assert decode_wrist_pose(encode_wrist_pose([0.0, 0.0, 0.2], [1.0, 0.0, 0.0, 0.0], seq=0, episode=4)).episode == 4
+
+
+def test_a_wrist_pose_made_for_another_episode_is_dropped_and_counted() -> None:
+    """A pose in flight when the episode was reset (made for episode 0, arriving in episode 1) never moves
+    the base away from its reset pose; one for the running episode, and one for any episode, do."""
+    with robot_setup(task="cube") as (node, sender, _):
+        wrists = declare_publisher(sender.session, KEYS.robot_wrist, COMMAND)
+        assert ask(sender.session, KEYS.robot_episode, b'{"reset": true}', timeout=5.0)[0]
+        scene = node.episodes.scene
+        start = scene.default_wrist
+        wrists.put(encode_wrist_pose(start[0] + (0.05, 0.0, 0.0), start[1], seq=0, episode=0))
+        assert wait_until(lambda: node.counters()["wrist_poses_of_other_episodes"] == 1, 10)
+        np.testing.assert_array_equal(scene.wrist()[0], start[0])
+        wrists.put(encode_wrist_pose(start[0] + (0.0, 0.05, 0.0), start[1], seq=1, episode=1))
+        assert wait_until(lambda: np.allclose(scene.wrist()[0], start[0] + (0.0, 0.05, 0.0)), 10)
+        wrists.put(encode_wrist_pose(start[0] + (0.0, 0.0, 0.05), start[1], seq=2))
+        assert wait_until(lambda: np.allclose(scene.wrist()[0], start[0] + (0.0, 0.0, 0.05)), 10)
+        assert node.counters()["wrist_poses_of_other_episodes"] == 1
 
 
 def test_the_palm_pose_places_the_dh_kinematics_on_the_simulated_links() -> None:

@@ -21,13 +21,14 @@ from cli_util import running, script, stop_with_sigterm, wait_for_line
 from cryptography import x509
 from deadlines import COLD_START_S, deadline_s, wait_until
 from node_util import recording
+from scipy.spatial.transform import Rotation
 from shared_data import RECORDED_KEYPOINTS, needs_recorded_hand
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 from xr_headset import MIRROR, open_headset, set_hands, xr_joints
 from zenoh_util import endpoint, free_port, session
 
-from app.errors import HandmapError
+from app.errors import HandmapError, InputError
 from app.glove.keypoints import keypoints_of
 from app.glove.node import keypoint_source
 from app.hands.chain import robot_feature_points
@@ -36,9 +37,12 @@ from app.hands.profile import load_robot
 from app.hands.sides import DEFAULT_HUMAN
 from app.joints import JOINT_NAMES
 from app.mapping.node import MapperNode, MapperNodeConfig
+from app.robot.node import RobotNode, RobotNodeConfig
 from app.transport.codec import decoder_for
 from app.transport.keys import Keys
+from app.transport.query import ask
 from app.transport.session import SessionConfig
+from app.xr.base_clutch import XR_TO_WORLD, BaseClutch
 from app.xr.certificate import CertificateError, make_certificate, server_certificate
 from app.xr.joints import KEYPOINT_JOINTS, XR_JOINTS, keypoints_from_xr
 from app.xr.node import PALM_TO_WRIST, ROBOT_LIFT_M, XrConfig, XrError, XrNode
@@ -121,6 +125,116 @@ def _frame(side: str, keypoints: np.ndarray, n: int) -> str:
     joints = xr_joints(keypoints)
     hand = {"joints": joints.ravel().tolist(), "wrist": wrist.T.ravel().tolist()}  # column-major, as WebXR's
     return json.dumps({"type": "frame", "t": n / 90, "frame": n, "hands": {side: hand}})
+
+
+def _pose(position, yaw_deg: float = 0.0) -> np.ndarray:
+    """A wrist pose (4, 4) in the headset's space: at position [m], turned yaw_deg about its vertical (y)."""
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("y", yaw_deg, degrees=True).as_matrix()
+    T[:3, 3] = position
+    return T
+
+
+def _posed_frame(side: str, keypoints: np.ndarray, n: int, wrist: np.ndarray) -> str:
+    """A frame whose hand shows keypoints (21, 3) in the wrist frame, the wrist at the pose (4, 4)."""
+    joints = xr_joints(keypoints) @ wrist[:3, :3].T + wrist[:3, 3]
+    hand = {"joints": joints.ravel().tolist(), "wrist": wrist.T.ravel().tolist()}
+    return json.dumps({"type": "frame", "t": n / 90, "frame": n, "hands": {side: hand}})
+
+
+def test_the_clutch_moves_the_base_as_the_wrist_moves_since_engagement() -> None:
+    """Cross-check against composing the poses by hand: the base's motion in the world is the wrist's
+    motion since engagement, with the headset's axes turned into the world's (forward -z -> +x, up y -> +z)."""
+    rng = np.random.default_rng(3)
+    clutch = BaseClutch()
+    start = _pose([0.3, 1.1, -0.4], yaw_deg=70.0)  # the operator stands anywhere, facing anywhere
+    base_p, base_q = np.array([0.0, 0.0, 0.2]), Rotation.from_euler("x", 180, degrees=True).as_quat(scalar_first=True)
+    clutch.engage(start, base_p, base_q)
+    p, q = clutch.follow(start)
+    np.testing.assert_allclose(p, base_p, atol=1e-12)
+    assert abs(abs(q @ base_q) - 1.0) < 1e-12
+    forward = start.copy()
+    forward[:3, 3] += (0.0, 0.05, -0.10)  # 10 cm ahead along the headset's -z, 5 cm up
+    np.testing.assert_allclose(clutch.follow(forward)[0], base_p + np.array([0.10, 0.0, 0.05]), atol=1e-12)
+    for _ in range(20):  # any motion: T_base = W T_wrist T_wrist0^-1 W^-1 T_base0, W the axes' turn
+        moved = np.eye(4)
+        moved[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+        moved[:3, 3] = rng.uniform(-1.0, 1.0, 3)
+        W, T_b0 = np.eye(4), np.eye(4)
+        W[:3, :3] = XR_TO_WORLD
+        T_b0[:3, :3], T_b0[:3, 3] = Rotation.from_quat(base_q, scalar_first=True).as_matrix(), base_p
+        expected = W @ moved @ np.linalg.inv(start) @ W.T @ T_b0
+        expected[:3, 3] = base_p + XR_TO_WORLD @ (moved[:3, 3] - start[:3, 3])  # not turned about the wrist
+        p, q = clutch.follow(moved)
+        np.testing.assert_allclose(p, expected[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(Rotation.from_quat(q, scalar_first=True).as_matrix(), expected[:3, :3], atol=1e-12)
+    with pytest.raises(InputError, match="not a rotation"):
+        clutch.follow(np.diag([2.0, 1.0, 1.0, 1.0]))
+    clutch.release()
+    with pytest.raises(RuntimeError, match="not engaged"):
+        clutch.follow(start)
+
+
+def test_the_headset_moves_a_task_scenes_base_while_engaged_and_lets_go_when_not() -> None:
+    """A headset (the page's websocket, as the page speaks it), a real mapper and the robot node in the
+    cube task, over Zenoh: engaged, the commanded base moves as the wrist moves (10 cm ahead and 5 cm up,
+    turned 30 deg about the vertical); disengaged, the wrist moves and the base stays; after an episode
+    reset (the base back at its default pose) the clutch is tied again there."""
+    pose = keypoints_of(load_hand("human_default"), np.radians(np.tile([0.0, 20.0, 20.0, 10.0], 5)))
+    keys = Keys(hand="right")
+    frames = iter(range(10**6))
+    with (
+        _node(XrConfig(port=0, calibration_frames=CALIBRATION, robots={"right": "fps_hand"})) as (node, port),
+        RobotNode(RobotNodeConfig(task="cube"), session=SessionConfig(connect=(endpoint(port),))) as robot,
+        MapperNode(MapperNodeConfig(keys=keys, engaged=True), session=SessionConfig(connect=(endpoint(port),))),
+        session(SessionConfig(connect=(endpoint(port),))) as observer,
+        connect(node.url.replace("http", "ws") + "ws") as headset,
+    ):
+        scene = robot.episodes.scene
+        default_p, default_q = (np.array(v) for v in scene.default_wrist)
+
+        def hold(wrist: np.ndarray, until) -> bool:
+            """Send frames at the wrist pose (90 Hz, the page's replies drained) until until() or 30 s."""
+            end = time.monotonic() + 30.0
+            while time.monotonic() < end:
+                headset.send(_posed_frame("right", pose, next(frames), wrist))
+                with contextlib.suppress(TimeoutError):
+                    while True:
+                        headset.recv(timeout=0)
+                if until():
+                    return True
+                time.sleep(1 / 90)
+            return False
+
+        def commanded_is(p: np.ndarray, R: np.ndarray) -> bool:
+            position, quaternion = scene.wrist()
+            turned = Rotation.from_quat(quaternion, scalar_first=True).as_matrix()
+            return bool(np.allclose(position, p, atol=1e-9) and np.allclose(turned, R, atol=1e-9))
+
+        start = _pose([0.2, 1.2, -0.3], yaw_deg=-40.0)
+        assert hold(start, lambda: node.status()["right"].base_poses >= 5), node.status()
+        R0 = Rotation.from_quat(default_q, scalar_first=True).as_matrix()
+        assert commanded_is(default_p, R0)
+        moved = start.copy()
+        moved[:3, :3] = Rotation.from_euler("y", 30, degrees=True).as_matrix() @ start[:3, :3]
+        moved[:3, 3] += (0.0, 0.05, -0.10)
+        turned = Rotation.from_euler("z", 30, degrees=True).as_matrix() @ R0
+        assert hold(moved, lambda: commanded_is(default_p + np.array([0.10, 0.0, 0.05]), turned)), scene.wrist()
+
+        headset.send(json.dumps({"type": "engage", "engaged": False}))
+        assert hold(moved, lambda: node.status()["right"].engaged is False)
+        sent = node.status()["right"].base_poses
+        for _ in range(45):  # half a second of frames with the wrist back at the start: the base stays
+            hold(start, lambda: True)
+        assert node.status()["right"].base_poses == sent
+        assert commanded_is(default_p + np.array([0.10, 0.0, 0.05]), turned)
+
+        headset.send(json.dumps({"type": "engage", "engaged": True}))
+        assert ask(observer, keys.robot_episode, b'{"reset": true}', timeout=5.0)[0]
+        nudged = start.copy()
+        nudged[:3, 3] += (0.02, 0.0, 0.0)  # 2 cm to the operator's right: -y in the world
+        assert hold(start, lambda: node.status()["right"].base_poses > sent + 10 and commanded_is(default_p, R0))
+        assert hold(nudged, lambda: commanded_is(default_p + np.array([0.0, -0.02, 0.0]), R0)), scene.wrist()
 
 
 def test_bad_messages_are_counted_and_a_second_headset_is_turned_away() -> None:

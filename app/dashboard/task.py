@@ -17,7 +17,9 @@ task's own world frame (z up, the table's top 5 cm above its floor):
   episode (number, seed, running, outcome and whether it is the operator's mark) and its buttons:
   new episode (the next seed), start, stop, mark success, mark failure, each one request on
   `robot/episode` (app/robot/episodes.py); the robot's error reply (a start of a running episode)
-  is shown under them. A new episode puts the gizmo back where the reset put the base.
+  is shown under them. A new episode puts the gizmo back where the reset put the base, and so does
+  another source moving the base (the headset's clutch, app/xr/base_clutch.py) once this dashboard has
+  sent nothing for OTHERS_AFTER_S: the gizmo shows where the base is headed.
 
 Threading: `update` runs on the dashboard thread and is the only one that changes the page; the gizmo's
 and the buttons' callbacks (viser's threads) and the episode replies (Zenoh's) only publish, ask and
@@ -27,7 +29,9 @@ leave what the page should show under a lock, for the next `update`.
 from __future__ import annotations
 
 import json
+import math
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -64,6 +68,7 @@ EPISODE_REQUESTS = {  # the episode buttons and what each asks robot/episode
     "failure": b'{"outcome": "failure"}',
 }
 ANSWER_S = 2.0  # an episode request without an answer for this long is reported as unanswered [s]
+OTHERS_AFTER_S = 1.0  # this long after its own last pose, the gizmo follows the base's pose from elsewhere [s]
 
 
 class TaskView:
@@ -116,11 +121,12 @@ class TaskView:
             self.reply_md = gui.add_markdown("")
         self._session, self._keys = session, keys
         self._publisher = declare_publisher(session, keys.robot_wrist, COMMAND)
-        self._episode = -1  # the episode the gizmo was placed for
+        self._episode: int | None = None  # the episode the gizmo was placed for
         self._place_gizmo = False  # the gizmo is to be put at _wrist on the next update
         self._reply = ""  # what the robot answered the last episode button ("" : fine)
         self._lock = threading.Lock()
         self._wrist: tuple[np.ndarray, np.ndarray] | None = None  # the base pose last sent or first seen
+        self._sent_at = -math.inf  # when this dashboard last sent a pose [s, time.monotonic()]
         self._seq = 0
         self.sent = 0  # wrist poses published
 
@@ -141,10 +147,11 @@ class TaskView:
                 sphere.position = palm_pose[:3] + R @ tip
                 sphere.scale = min(FORCE_MIN_MM + FORCE_MM_PER_N * forces[f], FORCE_MAX_MM)
                 sphere.color = PRESSING_RGB if forces[f] > PRESSING_N else IDLE_RGB
-        episode = int(extra.get("episode", 0))
+        episode, wrist = int(extra.get("episode", 0)), np.asarray(extra["wrist_pose"], dtype=float)
         with self._lock:
-            if self._wrist is None or episode != self._episode:  # at first and after a reset: where the base is
-                wrist = np.asarray(extra["wrist_pose"])
+            moved_elsewhere = self._wrist is not None and not np.allclose(np.concatenate(self._wrist), wrist)
+            if (self._wrist is None or episode != self._episode  # at first and after a reset: where the base is
+                    or (moved_elsewhere and time.monotonic() - self._sent_at > OTHERS_AFTER_S)):  # fmt: skip
                 self._wrist, self._episode, self._place_gizmo = (wrist[:3], wrist[3:]), episode, True
             place, self._place_gizmo = self._place_gizmo, False
             gizmo, reply = self._wrist, self._reply
@@ -204,11 +211,11 @@ class TaskView:
     def _send(self, position: np.ndarray, orientation: np.ndarray, move_gizmo: bool) -> None:
         """Publish the base's pose; move_gizmo: put the gizmo there too (a nudge; a drag put it there)."""
         with self._lock:
-            self._wrist = position, orientation
+            self._wrist, self._sent_at = (position, orientation), time.monotonic()
             self._place_gizmo |= move_gizmo
             seq = self._seq
             self._seq += 1
-            self._publisher.put(encode_wrist_pose(position, orientation, seq))
+            self._publisher.put(encode_wrist_pose(position, orientation, seq, episode=self._episode))
             self.sent += 1
 
 

@@ -19,9 +19,10 @@ logged at a limited rate, and the next good state goes out as usual.
 With `task` (`--task cube`, app/robot/task.py) the simulated hand stands in a grasping task scene: a
 table, an object and a base the operator moves, from the newest pose on `<prefix>/<hand>/robot/wrist`
 (app/transport/wrist_pose.py; newest stamp wins, a malformed one is counted and the base stays where
-it was); the state then adds the task's status, the fingertip forces and the object's and the base's
-poses (`TaskScene.report`), and the episode's (`Episodes.report`), which `robot/episode` resets,
-starts, stops and marks (app/robot/episodes.py).
+it was, and so is one made for another episode than the running one: after a reset the base starts from
+its reset pose, whatever was in flight); the state then adds the task's status, the fingertip forces
+and the object's and the base's poses (`TaskScene.report`), and the episode's (`Episodes.report`),
+which `robot/episode` resets, starts, stops and marks (app/robot/episodes.py).
 
 With `ros2` (app/ros2) the node is also a ROS 2 node: it takes its commands from the ROS command
 topic (JointState of its joints by name) instead of `robot/command`, and puts every state on the ROS
@@ -127,6 +128,7 @@ class RobotNode(Node):
         self._command_seq = -1
         self._published = 0
         self._unsent = 0  # states not published: they held NaN or infinity
+        self._other_episode_wrists = 0  # wrist poses dropped: made for another episode than the running one
         self._unsent_log = RejectLog(log, f"{self.config.keys.robot_state} (not sent)")
         self._last_state: HandState | None = None
         self._ros_state: RosPublisher | None = None
@@ -175,9 +177,11 @@ class RobotNode(Node):
         held back by the velocity limit, states sent and states not sent because they held NaN or infinity."""
         with self._lock:
             seq, published, unsent = self._command_seq, self._published, self._unsent
+            other_episode_wrists = self._other_episode_wrists
         return {
             "commands": self.commands.stats().as_dict(),
             "wrist_poses": self.wrists.stats().as_dict(),
+            "wrist_poses_of_other_episodes": other_episode_wrists,
             "clipped_targets": self.hand.clipped_targets,
             "rejected_targets": self.hand.rejected_targets,
             "limited_steps": self.hand.limited_steps,
@@ -198,7 +202,11 @@ class RobotNode(Node):
                 with self._lock:
                     self._command_seq = letter.value.seq
             if self.episodes is not None and (wrist := self.wrists.take()) is not None:
-                self.episodes.scene.set_wrist(wrist.value.position, wrist.value.orientation)
+                if wrist.value.episode in (None, self.episodes.number):
+                    self.episodes.scene.set_wrist(wrist.value.position, wrist.value.orientation)
+                else:
+                    with self._lock:
+                        self._other_episode_wrists += 1
             now = time.perf_counter()
             behind = (now - start) - (hand.time - sim_start)
             if behind > MAX_CATCH_UP_S:  # the machine stalled: skip the lost wall time, do not burst

@@ -4,12 +4,16 @@ other source, to the robot node.
 
 Wire shape (UTF-8 JSON object, Zenoh encoding `application/json`):
 
-    {"stamp": <float s>, "seq": <int >= 0>, "position": [x, y, z], "orientation": [w, x, y, z]}
+    {"stamp": <float s>, "seq": <int >= 0>, "position": [x, y, z], "orientation": [w, x, y, z],
+     "episode": <int >= 0>?}
 
 `position` [m] is the hand's root frame's origin in the scene's world frame (z up, the table's top at
 0.05 m); `orientation` its unit quaternion in MuJoCo's and viser's order, w first (normalized on
-receipt; one of length below 1e-6 is refused). `decode_wrist_pose` raises only `DecodeError`, like the
-joint codec: a malformed pose never moves the hand, and the last good one stays in force.
+receipt; one of length below 1e-6 is refused). `episode`, optional, is the robot's episode the pose
+was made for (robot/state's `episode`): the robot drops a pose for another episode, so poses in flight
+when an episode is reset never pull the base away from its reset pose. `decode_wrist_pose` raises only
+`DecodeError`, like the joint codec: a malformed pose never moves the hand, and the last good one stays
+in force.
 """
 
 from __future__ import annotations
@@ -34,12 +38,17 @@ class WristPose:
     orientation: np.ndarray
     stamp: float
     seq: int
+    episode: int | None = None  # the episode it was made for; None: any
 
 
-def encode_wrist_pose(position: np.ndarray, orientation: np.ndarray, seq: int, stamp: float | None = None) -> bytes:
-    """The message for one pose (stamp: now when None); raises EncodeError for NaN or infinity."""
+def encode_wrist_pose(
+    position: np.ndarray, orientation: np.ndarray, seq: int, stamp: float | None = None, episode: int | None = None
+) -> bytes:
+    """The message for one pose (stamp: now when None; episode: None for any); raises EncodeError for NaN
+    or infinity."""
     p, q = np.asarray(position, dtype=float).tolist(), np.asarray(orientation, dtype=float).tolist()
-    return encode_json({"stamp": time.time() if stamp is None else stamp, "seq": seq, "position": p, "orientation": q})
+    message = {"stamp": time.time() if stamp is None else stamp, "seq": seq, "position": p, "orientation": q}
+    return encode_json(message if episode is None else {**message, "episode": episode})
 
 
 def decode_wrist_pose(payload: bytes | bytearray | memoryview) -> WristPose:
@@ -53,12 +62,15 @@ def decode_wrist_pose(payload: bytes | bytearray | memoryview) -> WristPose:
         raise DecodeError(Reject.BAD_TYPE, "stamp: expected a number [s]")
     if type(seq) is not int or seq < 0:
         raise DecodeError(Reject.BAD_TYPE, "seq: expected an integer >= 0")
+    episode = obj.get("episode")
+    if episode is not None and (type(episode) is not int or episode < 0):
+        raise DecodeError(Reject.BAD_TYPE, "episode: expected an integer >= 0 (robot/state's episode), or leave it out")
     position = _vector(obj, "position", 3, "[x, y, z] in metres")
     orientation = _vector(obj, "orientation", 4, "a quaternion [w, x, y, z]")
     norm = float(np.linalg.norm(orientation))
     if norm < MIN_QUATERNION_NORM:
         raise DecodeError(Reject.BAD_TYPE, f"orientation: a quaternion of length {norm:.3g} has no direction")
-    return WristPose(position, orientation / norm, float(stamp), seq)
+    return WristPose(position, orientation / norm, float(stamp), seq, episode)
 
 
 def _vector(obj: dict[str, Any], name: str, n: int, what: str) -> np.ndarray:

@@ -18,8 +18,15 @@ engaging needs the passcode (as the dashboard's controls), disengaging never doe
 The node answers every frame with its status (per hand: calibrating, published, engaged), at most
 STATUS_HZ times a second, and, for a hand given a robot, that robot's newest commanded
 (`robot/command`) and measured (`robot/state`) feature points at most ROBOT_HZ times a second, which
-the page draws above the operator's hand. Threading: the server's loop on the node's thread, one thread per
-connection; `status()` from any thread.
+the page draws above the operator's hand.
+
+In a task scene (the hand's robot/state carries a `wrist_pose`, app/robot/task.py), the headset also
+moves the robot's base: while the hand's mapper is engaged, every frame's wrist pose goes through the
+hand's clutch (app/xr/base_clutch.py: the base moves as the wrist moves relative to where both were
+at engagement, tied again after an episode reset) to `<prefix>/<side>/robot/wrist`; disengaged, the
+base stays where it was last sent (and the dashboard's gizmo can move it).
+
+Threading: the server's loop on the node's thread, one thread per connection; `status()` from any thread.
 """
 
 from __future__ import annotations
@@ -56,7 +63,9 @@ from app.transport.node import Node
 from app.transport.query import ask_later
 from app.transport.ratelimit import RejectLog
 from app.transport.session import GLOVE, Publisher, Session, SessionConfig, declare_publisher
+from app.transport.wrist_pose import encode_wrist_pose
 from app.xr import XR_PORT
+from app.xr.base_clutch import BaseClutch
 from app.xr.certificate import WILDCARDS, Certificate, machine_names
 from app.xr.joints import keypoints_from_xr
 
@@ -113,6 +122,7 @@ class HandStatus:
     rejected: int  # frames whose joints gave no angles
     engaged: bool | None  # the mapper's newest answer; None: not known
     position: np.ndarray | None  # (20,) last published angles [rad]
+    base_poses: int  # poses of the task scene's base published (robot/wrist)
 
 
 class _Hand:
@@ -130,6 +140,10 @@ class _Hand:
         self.engaged: bool | None = None
         self.position: np.ndarray | None = None
         self.publisher: Publisher | None = None
+        self.clutch = BaseClutch()  # the wrist -> the task scene's base, while engaged
+        self.clutch_episode: int | None = None  # the robot's episode the clutch was tied in
+        self.base_poses = 0  # base poses published on robot/wrist
+        self.base_publisher: Publisher | None = None
 
 
 class XrNode(Node):
@@ -178,8 +192,9 @@ class XrNode(Node):
             if hand.robot_points is not None:
                 hand.commanded = Mailbox(decoder_for(hand.joint_names), name=hand.keys.robot_command)
                 hand.measured = Mailbox(decoder_for(hand.joint_names, robot_state=True), name=hand.keys.robot_state)
+                hand.base_publisher = declare_publisher(session, hand.keys.robot_wrist, GLOVE)  # newest wins
                 handles += [hand.commanded.subscribe(session, hand.keys.robot_command),
-                            hand.measured.subscribe(session, hand.keys.robot_state)]  # fmt: skip
+                            hand.measured.subscribe(session, hand.keys.robot_state), hand.base_publisher]  # fmt: skip
         context = None
         if self.certificate is not None:
             context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
@@ -214,6 +229,7 @@ class XrNode(Node):
                     rejected=h.rejected,
                     engaged=h.engaged,
                     position=None if h.position is None else h.position.copy(),
+                    base_poses=h.base_poses,
                 )
                 for side, h in self._hands.items()
             }
@@ -305,6 +321,7 @@ class XrNode(Node):
             wrist = np.asarray(pose.get("wrist"), dtype=np.float64).reshape(4, 4).T  # sent column-major
             keypoints = keypoints_from_xr(np.asarray(pose.get("joints"), dtype=np.float64).reshape(25, 3), wrist)
             self._publish(hand, keypoints, {"t_source": float(t), "frame": frame, "tracked": True, **sent})
+            self._move_base(hand, wrist)
 
     def _publish(self, hand: _Hand, keypoints: np.ndarray, extra: dict[str, Any]) -> None:
         with self._lock:
@@ -329,6 +346,26 @@ class XrNode(Node):
         assert hand.publisher is not None
         hand.publisher.put(encode_joints(theta, stamp=time.time(), seq=seq, extra=extra,
                                          with_names=self.config.with_names))  # fmt: skip
+
+    def _move_base(self, hand: _Hand, wrist: np.ndarray) -> None:
+        """In a task scene, while the hand's mapper is engaged: the base's pose for this wrist pose (4, 4) on
+        robot/wrist (module docstring). InputError if the wrist is no pose."""
+        letter = None if hand.measured is None else hand.measured.latest
+        task = {} if letter is None else letter.value.extra
+        with self._lock:
+            if hand.engaged is not True or "wrist_pose" not in task:
+                hand.clutch.release()
+                return
+            episode = task.get("episode")
+            if not hand.clutch.engaged or episode != hand.clutch_episode:
+                base = np.asarray(task["wrist_pose"], dtype=np.float64)
+                hand.clutch.engage(wrist, base[:3], base[3:])
+                hand.clutch_episode = episode if type(episode) is int and episode >= 0 else None
+            position, orientation = hand.clutch.follow(wrist)
+            seq, episode = hand.base_poses, hand.clutch_episode
+            hand.base_poses += 1
+        assert hand.base_publisher is not None
+        hand.base_publisher.put(encode_wrist_pose(position, orientation, seq, episode=episode))
 
     def _engage(self, connection: ServerConnection, client: int, engaged: bool) -> None:
         if engaged and not self.passcode.unlocked(client):
