@@ -50,7 +50,8 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
 class Child:
     """One child process; stdout and stderr go to `log_path`, or to this process's when None; `env`:
     variables set for it over this process's environment; `stdin`: what it reads on standard input (then
-    end of file), None: this process's standard input."""
+    end of file), None: this process's standard input; `python`: the interpreter (another venv's, with
+    this `app` first on its path)."""
 
     def __init__(
         self,
@@ -59,6 +60,7 @@ class Child:
         log_path: Path | None = None,
         env: Mapping[str, str] | None = None,
         stdin: bytes | None = None,
+        python: str | Path = sys.executable,
     ) -> None:
         self.args = [module, *args]
         self.name = module if log_path is None else log_path.stem
@@ -69,7 +71,7 @@ class Child:
             p for p in (str(PACKAGE.parent), child_env.get("PYTHONPATH", "")) if p
         )
         self.popen = subprocess.Popen(
-            [sys.executable, "-P", "-m", module, *args],
+            [str(python), "-P", "-m", module, *args],
             env=child_env,
             stdin=None if stdin is None else subprocess.PIPE,
             stdout=self._log,

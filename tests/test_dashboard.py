@@ -822,6 +822,7 @@ def test_the_help_says_what_record_saves_and_what_replay_offers():
     text = help_markdown()
     record = text.split("- **Record**", 1)[1].split("\n- **", 1)[0]
     assert f"`handmap-<time>.{RECORD_FORMATS[0].lower()}`" in record  # the default file format first
-    assert all(f"`handmap-<time>.{f.lower()}`" in record for f in RECORD_FORMATS)
+    files = {f: "`handmap-<time>/`" if f == "LeRobot" else f"`handmap-<time>.{f.lower()}`" for f in RECORD_FORMATS}
+    assert all(name in record for name in files.values()), files  # a LeRobot dataset is a folder
     demo = text.split("- **Demo**", 1)[1].split("\n- **", 1)[0]
     assert all(suffix.lstrip(".").upper() in demo for suffix in SUFFIXES)

@@ -6,6 +6,7 @@ Zenoh, as any other node would).
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Iterator
 
@@ -111,3 +112,27 @@ def test_the_gizmo_follows_a_base_moved_from_elsewhere_and_nudges_go_on_from_the
         page.get_by_role("button", name="up", exact=True).click()
         above = moved + np.array([0.0, 0.0, NUDGE_M])
         assert pump(page, lambda: np.allclose(rec.objects(key)[-1]["wrist_pose"][:3], above, atol=1e-9))
+
+
+def test_a_lerobot_recording_names_what_it_needs_and_leaves_nothing_behind(tmp_path, monkeypatch) -> None:
+    """Record with the file format LeRobot: for a robot that runs no task it says how to start one; without
+    the lerobot venv it says how to make it; neither starts a recording or writes a file."""
+    from app.dashboard.assets import DashboardError
+    from app.dashboard.recorder import Recorder
+    from app.hands.profile import load_robot
+    from app.joints import JOINT_NAMES
+    from app.paths import LEROBOT_ENV, LEROBOT_VENV_SETUP
+    from app.transport.keys import Keys
+
+    def recorder(runs_task: bool) -> Recorder:
+        dataset = (load_robot("fps_hand"), "tcp/127.0.0.1:7447", lambda: runs_task)
+        return Recorder(tmp_path / "recordings", JOINT_NAMES, object(), Keys(), dataset=dataset)
+
+    no_task = recorder(False)
+    with pytest.raises(DashboardError, match="runs no task: start it with --task cube"):
+        no_task.start("lerobot")
+    monkeypatch.setenv(LEROBOT_ENV, str(tmp_path / "no-such-python"))
+    no_venv = recorder(True)
+    with pytest.raises(DashboardError, match=re.escape(LEROBOT_VENV_SETUP)):
+        no_venv.start("lerobot")
+    assert no_task.status() is None and no_venv.status() is None and not (tmp_path / "recordings").exists()

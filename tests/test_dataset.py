@@ -17,7 +17,6 @@ were sent, the episodes' task text and outcome, and pictures of the scene that d
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import time
@@ -26,28 +25,31 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_util import REPO, running, wait_for_line
+from cli_util import running, wait_for_line
+from dashboard_util import body_text, dashboard_page, demo_stack, pick, pump
 from deadlines import deadline_s, wait_until
 from node_util import JointSender, Recorder, recording
 from zenoh_util import endpoint, free_port, session
 
 from app.bench.grasp_script import CONTROL_S
 from app.bench.grasp_script import script as operator
+from app.dashboard.app import DashboardConfig
+from app.dashboard.server import ServerConfig
 from app.glove.motions import OPEN
 from app.hands.model import load_hand
 from app.joints import JOINT_NAMES
+from app.paths import LEROBOT_VENV_SETUP, lerobot_python
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.robot.task import TASKS
 from app.transport.keys import Keys
 from app.transport.query import ask
-from app.transport.session import COMMAND, SessionConfig, declare_publisher
+from app.transport.session import COMMAND, SessionConfig, declare_publisher, free_tcp_port
 from app.transport.wrist_pose import encode_wrist_pose
 
-LEROBOT_PYTHON = Path(os.environ.get("HANDMAP_LEROBOT_PYTHON") or REPO / ".venv" / "lerobot" / "bin" / "python")
+LEROBOT_PYTHON = lerobot_python() or Path(".venv/lerobot/bin/python")
 pytestmark = pytest.mark.skipif(
     not LEROBOT_PYTHON.is_file(),
-    reason=f"no lerobot venv at {LEROBOT_PYTHON}: python3 -m venv .venv/lerobot && "
-    ".venv/lerobot/bin/pip install -e '.[lerobot]' (the README's test command does)",
+    reason=f"no lerobot venv at {LEROBOT_PYTHON}: {LEROBOT_VENV_SETUP} (the README's test command does)",
 )
 # The reader, run by the lerobot venv's Python: argv root, out.npz; it loads the dataset with LeRobotDataset
 # and saves every frame's non-image features, three decoded pictures and the metadata.
@@ -193,3 +195,39 @@ def test_the_scene_pictures_decode_and_show_the_object(read) -> None:
         red = (image[0] > 0.55) & (image[1] < 0.45) & (image[2] < 0.4)
         assert red.sum() > 300, int(red.sum())  # the cube, in view
     assert np.abs(last - firsts[-1]).mean() > 0.005  # the hand came down: another picture
+
+
+@pytest.mark.process
+@pytest.mark.browser
+def test_the_dashboards_record_button_writes_the_episodes_its_task_folder_starts_and_stops(browser, tmp_path) -> None:
+    """As an operator does it in `handmap demo --task cube`: Record tab, file format LeRobot, Record; once
+    the status panel says the recorder is recording, the Task folder's start and stop; Stop and save.
+    The folder in the recordings directory is a LeRobot dataset of that one episode (LeRobotDataset
+    reads it back), and an episode started before the recording was ready is not in it."""
+    recordings = tmp_path / "recordings"
+    config = DashboardConfig(server=ServerConfig(port=free_tcp_port()), recordings=recordings)
+    with demo_stack(config, robot=RobotNodeConfig(task="cube")) as stack, dashboard_page(stack, browser) as client:
+        page, hand = client.page, stack.dashboard.hands[0]
+        stack.glove.resume()
+        assert pump(page, lambda: hand.task is not None and "episode 0 (seed 0): not running" in body_text(page))
+        page.get_by_role("tab", name="Record").click()
+        pick(page, "file format", "LeRobot")
+        page.get_by_role("button", name="Record", exact=True).click()
+        assert pump(page, lambda: "the recorder is starting" in body_text(page)), body_text(page)[-800:]
+        assert pump(page, lambda: "(0 episodes, recording, 0 frames)" in body_text(page), timeout=deadline_s(120)), (
+            hand.recorder.status()
+        )
+        page.get_by_role("button", name="start", exact=True).click()
+        assert pump(page, lambda: "episode 0 (seed 0): running" in body_text(page)), body_text(page)[-800:]
+        pump(page, lambda: False, timeout=2.0)  # two seconds of the episode
+        page.get_by_role("button", name="stop", exact=True).click()
+        assert pump(page, lambda: hand.recorder.status().rows == 1, timeout=deadline_s(60)), hand.recorder.status()
+        page.get_by_role("button", name="Stop and save").click()
+        assert pump(page, lambda: "saved 1 episode (finished" in body_text(page), timeout=deadline_s(60)), body_text(
+            page
+        )[-800:]
+    (root,) = (p for p in recordings.iterdir() if p.is_dir())
+    read = _read(root, tmp_path)
+    assert read["meta"]["episodes"] == 1 and read["meta"]["tasks"] == [TASKS["cube"].text]
+    assert 30 <= len(read["episode_index"]) <= 30 * 4  # about two seconds at 30 frames a second
+    assert read["next.done"].ravel()[-1] and read["images"].shape[1:] == (3, 240, 320)

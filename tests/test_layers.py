@@ -34,7 +34,7 @@ LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of
     "schema": set(),  # file schemas (msgspec) decoded with our wording
     "realtime": set(),  # SCHED_FIFO for a loop thread
     "trajectory": {"errors", "joints"},  # trajectory CSV files
-    "child": {"errors", "paths"},  # a child process of this interpreter
+    "child": {"errors", "paths"},  # a child process of this interpreter (or of another venv's)
     "kernel_cache": {"paths"},  # numba's cache folder, keyed on the kernels' sources
     "__init__": {"kernel_cache"},  # app/__init__.py: sets the numba cache before any kernel loads
     "transport": BASE,  # Zenoh keys, wire messages (codec, metrics), sessions, mailboxes
@@ -48,7 +48,7 @@ LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of
     "robot": {*BASE, "transport", "ros2", "hands"},  # the drivers (MuJoCo, Dynamixel), the node
     "dataset": {*BASE, "transport", "hands", "robot"},  # a task scene's episodes as a LeRobot dataset
     "camera": {*BASE, "transport", "hands", "glove"},  # hand tracking in a camera, published as a glove
-    "dashboard": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera"},
+    "dashboard": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera", "child"},
     "xr": {*BASE, "transport", "hands", "glove", "dashboard"},  # the headset page (the dashboard's passcode rules)
     "stack": {*BASE, "transport", "hands", "glove", "mapping", "robot", "dashboard", "xr"},  # demo's, serve's nodes
     "bench": {*BASE, "transport", "ros2", "hands", "glove", "mapping", "robot", "dataset", "dashboard", "xr", "stack",

@@ -5,6 +5,7 @@ An installed package (data inside it, caches in the user's cache) is tested end 
 test_wheel.py; here, a checkout.
 """
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from deadlines import deadline_s
 
 from app.child import Child
 from app.hands.model import load_hand
-from app.paths import CACHE_ENV, INSTALLED, cache_dir, output_dir, shipped
+from app.paths import CACHE_ENV, INSTALLED, LEROBOT_ENV, cache_dir, lerobot_python, output_dir, shipped
 from app.trajectory import joint_columns, write_trajectory
 
 
@@ -50,3 +51,14 @@ def test_a_child_runs_this_app_in_the_working_directory_of_its_parent(tmp_path: 
         child.stop()
     assert code == 0, child.log()
     assert len((tmp_path / "robot.csv").read_text().splitlines()) == 6  # relative paths: the parent's directory
+
+
+def test_the_lerobot_python_is_the_named_one_else_the_venv_inside_this_one(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv(LEROBOT_ENV, str(tmp_path / "python"))
+    assert lerobot_python() == tmp_path / "python"
+    monkeypatch.delenv(LEROBOT_ENV)
+    monkeypatch.setattr(sys, "prefix", str(tmp_path))  # this Python has no lerobot (the base install)
+    assert lerobot_python() is None
+    (tmp_path / "lerobot" / "bin").mkdir(parents=True)
+    (tmp_path / "lerobot" / "bin" / "python").touch()
+    assert lerobot_python() == tmp_path / "lerobot" / "bin" / "python"

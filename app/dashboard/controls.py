@@ -17,7 +17,8 @@ applied: the same path as the Zenoh config queryable), `RemoteMapper.set_engaged
 `Notices`, which the dashboard thread renders (`Controls.render`). They never touch scene handles.
 
 Files: no path crosses the websocket. Record writes <recordings>/handmap-<time>.mcap, or .csv as the
-format dropdown beside it says (the browser that stops it gets the file as a download); replay takes
+format dropdown beside it says (the browser that stops it gets the file as a download), or a LeRobot
+dataset folder <recordings>/handmap-<time>/ (not downloaded: a folder to train from); replay takes
 a name from the list of recordings (CSV and MCAP) in the recordings directory, re-checked on the
 server (files.py), or an upload.
 
@@ -90,7 +91,7 @@ log = logging.getLogger("app.dashboard")
 LO_RANGE = (0.05, 2.0)  # global lower-bound slider [k]
 HI_RANGE = (0.1, 3.0)  # global upper-bound slider [k]
 BOUND_STEP = 0.05
-RECORD_FORMATS = ("MCAP", "CSV")  # the Record tab's format dropdown, the default first
+RECORD_FORMATS = ("MCAP", "CSV", "LeRobot")  # the Record tab's format dropdown, the default first
 # The engagement blocks come first in the panel: viser orders what is not given an order by a counter from 1.
 ENGAGE_ORDER = -100.0
 AFTER_CONTROLS_ORDER = 1e9  # what changes its height as data comes (status, camera) goes after the controls
@@ -383,11 +384,14 @@ class Controls:
                 gui.add_markdown(
                     f"Saves to `{shared.files.directory}/handmap-<time>.mcap`: glove, commands and robot state as "
                     "ROS 2 JointState and the mapper's metrics (Foxglove, `ros2 bag`), or `.csv`: one row per "
-                    "cycle. Stop also downloads the file to this browser."
+                    "cycle. Stop also downloads the file to this browser. LeRobot (a robot in a task scene): a "
+                    "dataset folder `handmap-<time>/` of the episodes started and stopped while it records "
+                    "(the Task folder's buttons), for training as it is."
                 )
                 self.record_format = gui.add_dropdown(
-                    "file format", RECORD_FORMATS, initial_value=RECORD_FORMATS[0], hint="MCAP (default) or CSV"
-                )
+                    "file format", RECORD_FORMATS, initial_value=RECORD_FORMATS[0],
+                    hint="MCAP (default), CSV, or LeRobot: a dataset of the task's episodes",
+                )  # fmt: skip
                 self.record = gui.add_button("Record", color="red")
                 self.stop_record = gui.add_button("Stop and save")
             # ------------------------------------------------------------- calibrate (a raw data glove)
@@ -613,13 +617,22 @@ class Controls:
             except HandmapError as e:
                 self.notices.note("record", str(e), error=True)
                 return
-            self.notices.note("record", f"recording to {path.name}")
+            if path.suffix:
+                self.notices.note("record", f"recording to {path.name}")
+            else:
+                self.notices.note("record", f"recording a LeRobot dataset into {path.name}/: the recorder is starting; "
+                                            "episodes started once the status says recording are kept")  # fmt: skip
 
         def stop(event: Any) -> None:
             try:
                 rec = self.recorder.stop()
             except HandmapError as e:
                 self.notices.note("record", str(e), error=True)
+                return
+            if rec.unit == "episodes":  # a dataset folder: trained from where it is, not downloaded
+                episodes = f"{rec.rows} episode" + ("" if rec.rows == 1 else "s")
+                self.notices.note("record", f"saved {episodes} ({rec.note}) to the LeRobot dataset "
+                                            f"{rec.path}: LeRobotDataset(repo_id, root=it) loads it")  # fmt: skip
                 return
             text = f"saved {rec.rows} {rec.unit} ({rec.seconds:.1f} s) to {rec.path.name}; it is in the replay list"
             try:

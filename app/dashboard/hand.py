@@ -33,7 +33,7 @@ from app.dashboard.feed import Feed, joint_gaps
 from app.dashboard.files import RecordingFiles, UploadDir
 from app.dashboard.lock import Passcode
 from app.dashboard.plots import CYCLE_MS, PlotHistory, Plots, Row
-from app.dashboard.recorder import Recorder
+from app.dashboard.recorder import Recorder, recording_text
 from app.dashboard.scene import HandScene, SceneFrame, ViewOptions
 from app.dashboard.status import HELD_BACK_DEG, RecentCounts, StatusInputs, Thresholds, driver_fields, render_status
 from app.dashboard.task import TaskView
@@ -92,8 +92,9 @@ class HandView:
         self.common, self.label, self.slot = common, label, slot
         self.robot = self.mapper.robot  # a D-H hand or a robot profile
         self.recorder = Recorder(
-            common.files.directory, self.mapper.robot_joints, common.session, self.keys, source.ros2
-        )
+            common.files.directory, self.mapper.robot_joints, common.session, self.keys, source.ros2,
+            dataset=(self.robot, common.endpoint, lambda: self.task is not None),
+        )  # fmt: skip
         self.calibration = None if common.calibration is None else CalibrationWizard(
             common.calibration, self.keys, self.mapper.human, common.files.directory / "calibrations", common.session
         )  # fmt: skip
@@ -345,7 +346,7 @@ class HandView:
             D_k1_weighted=None if r is None else r.D_k1,
             reduction=self.plots.last_reduction,
             clients=clients,
-            recording=None if recording is None else f"{recording.path.name} ({recording.rows} rows)",
+            recording=None if recording is None else recording_text(recording),
             extra=([fault] if fault else []) + camera_warnings + ([] if mapper.connected or not mapper.heard else [
                 f"no metrics from the mapper on {self.keys.mapper_metrics}: is its process (`handmap mapper`) "
                 "running?"]),
