@@ -39,6 +39,8 @@ from app.glove.motions import OPEN
 from app.hands.model import load_hand
 from app.joints import JOINT_NAMES
 from app.paths import LEROBOT_VENV_SETUP, lerobot_python
+from app.recording.mcap_file import McapRecordingWriter, Topics
+from app.recording.streams import StreamRecorder
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.robot.task import TASKS
 from app.transport.keys import Keys
@@ -106,10 +108,10 @@ def _operate(hub, rec: Recorder, seconds: float, open_at: float | None, sent: di
 
 
 @pytest.fixture(scope="module")
-def dataset(tmp_path_factory) -> Iterator[tuple[Path, dict]]:
-    """(the dataset's root, what was sent) after the session above."""
+def dataset(tmp_path_factory) -> Iterator[tuple[Path, dict, Path]]:
+    """(the dataset's root, what was sent, an MCAP recording of the whole session) after the session above."""
     tmp = tmp_path_factory.mktemp("dataset")
-    root = tmp / "grasps"
+    root, mcap = tmp / "grasps", tmp / "session.mcap"
     port = free_port()
     sent: dict = {"seq": 0, "posture": [OPEN.astype(np.float32)]}
     with (
@@ -117,6 +119,7 @@ def dataset(tmp_path_factory) -> Iterator[tuple[Path, dict]]:
         recording(hub, KEYS.robot_state) as rec,
         RobotNode(RobotNodeConfig(task="cube"), session=SessionConfig(connect=(endpoint(port),))),
     ):
+        streams = StreamRecorder(hub, KEYS, JOINT_NAMES, mcap.open("xb")).start()
         assert wait_until(lambda: rec.count(KEYS.robot_state) > 5, timeout=deadline_s(20))
         handmap = str(LEROBOT_PYTHON.parent / "handmap")
         argv = [handmap, "record", "--format", "lerobot", "-o", str(root), "--connect", endpoint(port)]
@@ -134,7 +137,9 @@ def dataset(tmp_path_factory) -> Iterator[tuple[Path, dict]]:
             _operate(hub, rec, 1.0, None, sent)
             proc.send_signal(signal.SIGKILL)  # in the middle of the third episode
             proc.wait(deadline_s(10))
-    yield root, sent
+        _operate(hub, rec, 1.0, None, sent)
+        streams.stop()  # the third episode still running
+    yield root, sent, mcap
 
 
 def _read(root: Path, tmp: Path) -> dict:
@@ -167,8 +172,17 @@ def test_the_recorded_dataset_loads_with_lerobot_and_holds_the_finished_episodes
         done, success = read["next.done"][mine].ravel(), read["next.success"][mine].ravel()
         assert done[-1] and not done[:-1].any()  # the last frame ends the episode
         assert bool(success[-1]) == (n == 0)  # the grasp succeeded, the hand that never closed did not
+    _assert_frames_are_postures_sent(read, sent)
+    held = read["observation.fingertip_forces"][np.flatnonzero(episode == 0)[-30:]]  # the grasp's last second
+    assert held[:, 1:].min() > 0.05  # the four fingertips on the cube
+    lifted = read["observation.environment_state"][np.flatnonzero(episode == 0)[-1], 2]
+    assert lifted > 0.075 + TASKS["cube"].lift_m  # the object's height [m]: up in the hand
+
+
+def _assert_frames_are_postures_sent(read: dict, sent: dict) -> None:
+    """Every frame's action and human angles are a posture the operator sent (or the initial pose a reset
+    puts the target on until the next command arrives)."""
     n_joints = len(JOINT_NAMES)
-    # every posture sent, and the initial pose a reset puts the target on until the next command arrives
     postures = np.stack([*sent["posture"], np.zeros(n_joints, dtype=np.float32)])  # (m, 20)
     lo, hi = load_hand("fps_hand").limits.T.astype(np.float32)
     sampled = {  # the targets are the commands sent, clipped into the robot's joint limits (robot/state's `target`)
@@ -178,10 +192,29 @@ def test_the_recorded_dataset_loads_with_lerobot_and_holds_the_finished_episodes
     for name, (values, sent_values) in sampled.items():
         gap = np.abs(values[:, None, :] - sent_values[None, :, :]).max(axis=2).min(axis=1)  # (frames,)
         assert gap.max() < 1e-6, f"{name}: a frame that is no posture sent ({gap.max():.2g} rad off)"
-    held = read["observation.fingertip_forces"][np.flatnonzero(episode == 0)[-30:]]  # the grasp's last second
-    assert held[:, 1:].min() > 0.05  # the four fingertips on the cube
-    lifted = read["observation.environment_state"][np.flatnonzero(episode == 0)[-1], 2]
-    assert lifted > 0.075 + TASKS["cube"].lift_m  # the object's height [m]: up in the hand
+
+
+@pytest.mark.process
+def test_an_mcap_recording_of_the_session_converts_to_the_same_episodes(dataset, read, tmp_path) -> None:
+    """`handmap recording lerobot` on the MCAP file recorded beside the live recorder: the same two
+    episodes (the third, running when the recording ended, is not kept either), the same task texts and
+    outcomes, about as many frames, each frame a posture sent, pictures that decode."""
+    _, sent, mcap = dataset
+    out = tmp_path / "from-mcap"
+    handmap = str(LEROBOT_PYTHON.parent / "handmap")
+    run = subprocess.run([handmap, "recording", "lerobot", str(mcap), "-o", str(out)], capture_output=True,
+                         text=True, timeout=deadline_s(300), cwd=tmp_path)  # fmt: skip
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert f"the dataset {out} holds 2 episodes" in run.stdout, run.stdout
+    converted = _read(out, tmp_path)
+    assert converted["meta"] == {**read["meta"], "robot_type": "fps_hand"}
+    for n in range(len(EPISODES)):
+        live, offline = (np.flatnonzero(r["episode_index"] == n) for r in (read, converted))
+        assert abs(len(offline) - len(live)) <= 0.1 * len(live), (n, len(live), len(offline))
+        assert bool(converted["next.success"][offline[-1]]) == bool(read["next.success"][live[-1]]) == (n == 0)
+        assert converted["next.done"][offline[-1]] and not converted["next.done"][offline[:-1]].any()
+    _assert_frames_are_postures_sent(converted, sent)
+    assert converted["images"].shape == read["images"].shape and converted["images"].std() > 0.05
 
 
 @pytest.mark.process
@@ -231,3 +264,16 @@ def test_the_dashboards_record_button_writes_the_episodes_its_task_folder_starts
     assert read["meta"]["episodes"] == 1 and read["meta"]["tasks"] == [TASKS["cube"].text]
     assert 30 <= len(read["episode_index"]) <= 30 * 4  # about two seconds at 30 frames a second
     assert read["next.done"].ravel()[-1] and read["images"].shape[1:] == (3, 240, 320)
+
+
+@pytest.mark.process
+def test_converting_a_recording_without_a_task_says_what_to_record(tmp_path) -> None:
+    path = tmp_path / "plain.mcap"
+    writer = McapRecordingWriter(path.open("xb"), KEYS, JOINT_NAMES, Topics.of(KEYS))
+    writer.joint_state(Topics.of(KEYS).glove, JOINT_NAMES, np.zeros(len(JOINT_NAMES)), time.time(), 0, time.time_ns())
+    writer.close()
+    handmap = str(LEROBOT_PYTHON.parent / "handmap")
+    run = subprocess.run([handmap, "recording", "lerobot", str(path)], capture_output=True, text=True,
+                         timeout=deadline_s(120), cwd=tmp_path)  # fmt: skip
+    assert run.returncode != 0 and "no task states" in run.stderr and "--task cube" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr and not (tmp_path / "plain-lerobot").exists()

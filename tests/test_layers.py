@@ -46,7 +46,7 @@ LAYERS: dict[str, set[str]] = {  # unit -> the units it may import; every one of
     # its node (a ROS 2 glove's JointState reaches it through the glove's profile: app/glove/ros_input.py), and
     # the offline path that writes a mapped trajectory's CSV (app/mapping/offline.py)
     "robot": {*BASE, "transport", "ros2", "hands"},  # the drivers (MuJoCo, Dynamixel), the node
-    "dataset": {*BASE, "transport", "hands", "robot"},  # a task scene's episodes as a LeRobot dataset
+    "dataset": {*BASE, "transport", "hands", "recording", "robot"},  # a task scene's episodes as a LeRobot dataset
     "camera": {*BASE, "transport", "hands", "glove"},  # hand tracking in a camera, published as a glove
     "dashboard": {*BASE, "transport", "ros2", "hands", "recording", "glove", "mapping", "robot", "camera", "child"},
     "xr": {*BASE, "transport", "hands", "glove", "dashboard"},  # the headset page (the dashboard's passcode rules)

@@ -553,3 +553,29 @@ def test_bad_recordings_get_one_clear_line(tmp_path, name, expected, command):
 
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__, "-q"]))
+
+
+@pytest.mark.process
+def test_a_task_scenes_robot_states_are_recorded_whole_and_read_back(tmp_path):
+    """A robot in the cube task: each robot/state also goes on robot/task, every field of it (the task's,
+    the episode's, the poses and forces that a JointState cannot carry); handmap's reader gives the
+    states as they were sent, and rosbags' rosbag2 reader decodes the same fields from the file."""
+    from node_util import robot_setup
+
+    from app.recording.mcap_file import TASK, read_recording
+
+    path = tmp_path / "task.mcap"
+    with robot_setup(task="cube") as (_, sender, rec):
+        recorder = StreamRecorder(sender.session, KEYS, JOINT_NAMES, path.open("xb")).start()
+        first = rec.count(KEYS.robot_state)
+        assert wait_until(lambda: rec.count(KEYS.robot_state) > first + 50, timeout=30)
+        summary = recorder.stop()
+        sent = {obj["seq"]: obj for obj in rec.objects(KEYS.robot_state)}
+    task_topic = topic_of(f"{KEYS.base}/{TASK}")
+    assert summary.counts[task_topic] == summary.counts[topic_of(KEYS.robot_state)] > 50
+    states = read_recording(path).task_states
+    assert len(states) == summary.counts[task_topic]
+    assert all(obj == sent[obj["seq"]] for _, obj in states)  # every field, as sent
+    assert {"task", "episode", "object_pose", "palm_pose", "fingertip_forces", "target"} <= states[0][1].keys()
+    (status,) = _rosbags_read(path)[task_topic][0].status
+    assert {kv.key: json.loads(kv.value) for kv in status.values} == states[0][1]

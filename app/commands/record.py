@@ -64,16 +64,17 @@ def register(p: argparse.ArgumentParser) -> None:
         "--task) as a LeRobot dataset, with the scene's camera as video (needs the lerobot extra: "
         f"{LEROBOT_SETUP})",
     )  # fmt: skip
-    p.add_argument("--fps", type=int, default=30, help="--format lerobot: frames per second (default: 30)")
-    p.add_argument(
-        "--image-size",
-        default="320x240",
-        metavar="WxH",
-        help="--format lerobot: the camera's picture (default: 320x240)",
-    )
+    add_dataset_arguments(p, "--format lerobot: ")
     add_session_arguments(p, connect=(DEFAULT_ENDPOINT,))
     add_ros2_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_dataset_arguments(p: argparse.ArgumentParser, when: str = "") -> None:
+    """A LeRobot dataset's --fps and --image-size; when: the help's prefix saying when they apply."""
+    p.add_argument("--fps", type=int, default=30, help=f"{when}frames per second (default: 30)")
+    p.add_argument("--image-size", default="320x240", metavar="WxH",
+                   help=f"{when}the camera's picture (default: 320x240)")  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -111,7 +112,7 @@ def _record_dataset(args: argparse.Namespace) -> int:
 
     if args.ros2:
         raise ConfigError("--format lerobot reads handmap's own keys (robot/state carries the task); drop --ros2")
-    width, height = _image_size(args.image_size)
+    width, height = image_size(args.image_size)
     keys = keys_from_args(args)
     robot = args.robot or DEFAULT_ROBOT[args.hand]
     root = args.output or Path("recordings") / time.strftime("handmap-%Y%m%d-%H%M%S")
@@ -133,7 +134,7 @@ def _record_dataset(args: argparse.Namespace) -> int:
     return 0
 
 
-def _image_size(text: str) -> tuple[int, int]:
+def image_size(text: str) -> tuple[int, int]:
     try:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:

@@ -1,2 +1,3 @@
-"""LeRobot datasets of task episodes: the dataset writer (lerobot_dataset.py) and the recorder that
-samples a task scene's streams into it (task_recorder.py)."""
+"""LeRobot datasets of task episodes: the dataset writer (lerobot_dataset.py), the recorder that
+samples a task scene's streams into it (task_recorder.py), and the same from an MCAP recording
+(from_recording.py)."""

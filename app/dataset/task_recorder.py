@@ -8,6 +8,8 @@ replica of the robot's task scene (`TaskScene.show`: the state's joints, object 
 its camera renders it offscreen), so no image travels over the network and the robot's loop never
 renders.
 
+The rules of what becomes a frame live in `EpisodeSampler`, which `handmap recording lerobot` uses too
+on a recording's messages (app/dataset/from_recording.py): the same dataset from the same streams.
 Episodes follow the robot's (app/robot/episodes.py): frames are kept while the state says its episode
 runs; when the state says that episode has stopped, one last frame (`next.done`, with the fixed
 outcome) ends it and the episode is saved (and the dataset finalized); when the state shows a new
@@ -54,41 +56,22 @@ class TaskRecordingStatus:
     render_ms: list[float] = field(default_factory=list)  # the newest RENDERS_KEPT frames' render times [ms]
 
 
-class TaskRecorder:
-    """Samples one hand's task streams at fps into a DatasetWriter, on its own thread (module docstring)."""
+class EpisodeSampler:
+    """What one sampling time makes of the newest robot state and glove sample: a frame, an episode's
+    end, or nothing (module docstring). Sampling times come from one thread; `snapshot` from any."""
 
-    def __init__(self, session: Session, keys: Keys, robot: str, writer: DatasetWriter) -> None:
-        self.session, self.keys, self.robot, self.writer = session, keys, robot, writer
-        self.states = Mailbox(decoder_for(writer.robot_joints, robot_state=True), name=keys.robot_state)
-        self.gloves = Mailbox(decode_joints, name=keys.glove_joints)
+    def __init__(self, robot: str, writer: DatasetWriter, source: str) -> None:
+        """robot: the robot's name or path (its replica renders the pictures); source: what the states come
+        from, for the log."""
+        self.robot, self.writer = robot, writer
         self.status = TaskRecordingStatus(episodes_saved=writer.episodes)
         self._render_ms: deque[float] = deque(maxlen=RENDERS_KEPT)
         self._scene: TaskScene | None = None
         self._episode: int | None = None  # the robot's episode being kept
         self._first: tuple[int, bool] | None = None  # the first state's (episode, running)
-        self._stop = threading.Event()
         self._lock = threading.Lock()
-        self._thread: threading.Thread | None = None
-        self._subscribers: list[Any] = []
-        self._log = RejectLog(log, f"{keys.robot_state} (task recording)")
+        self._log = RejectLog(log, f"{source} (task recording)")
         load_robot(robot)  # names what would work before anything runs
-
-    def start(self) -> TaskRecorder:
-        self._subscribers = [self.states.subscribe(self.session, self.keys.robot_state),
-                             self.gloves.subscribe(self.session, self.keys.glove_joints)]  # fmt: skip
-        self._thread = threading.Thread(target=self._run, name="task-recorder", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> TaskRecordingStatus:
-        """Stop sampling; an episode in the middle is dropped (only stopped episodes are kept)."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-        for s in self._subscribers:
-            s.undeclare()
-        self.writer.close()
-        return self.snapshot()
 
     def snapshot(self) -> TaskRecordingStatus:
         with self._lock:
@@ -97,35 +80,23 @@ class TaskRecorder:
                 s.episodes_saved, s.episodes_dropped, s.frames, s.stale_frames, list(self._render_ms)
             )
 
-    def _run(self) -> None:
-        period = 1.0 / self.writer.fps
-        next_t = time.monotonic()
-        while not self._stop.is_set():
-            next_t += period
-            self._sample()
-            delay = next_t - time.monotonic()
-            if delay < -period:  # fell behind (a slow render): sample from now on, do not burst
-                next_t = time.monotonic()
-            elif delay > 0:
-                self._stop.wait(delay)
-
-    def _sample(self) -> None:
-        """One sampling time: a frame, an episode's end, or nothing; a state whose task fields do not make
-        sense is counted and logged at a limited rate, never raised."""
+    def sample(self, state: JointMessage | None, age_s: float, glove: np.ndarray | None) -> None:
+        """One sampling time: the newest robot state (None: none yet) received age_s [s] ago and the newest
+        glove angles (20,) [rad] (None: none yet). A state whose task fields do not make sense is
+        counted and logged at a limited rate, never raised."""
         try:
-            self._sample_newest()
+            self._sample(state, age_s, glove)
         except (KeyError, TypeError, ValueError, HandmapError) as e:
             self._log.note("bad_task_fields", f"{type(e).__name__}: {e}")
 
-    def _sample_newest(self) -> None:
-        state = self.states.latest
+    def _sample(self, state: JointMessage | None, age_s: float, glove: np.ndarray | None) -> None:
         if state is None:
             return
-        if time.time() - state.t_received > STALE_S:
+        if age_s > STALE_S:
             with self._lock:
                 self.status.stale_frames += 1
             return
-        extra = state.value.extra
+        extra = state.extra
         if "episode" not in extra:
             self._log.note("no_task", "the robot runs no task scene (start it with --task)")
             return
@@ -141,12 +112,11 @@ class TaskRecorder:
         if self._episode is None:  # between episodes: the replica, its renderer and the dataset made ready
             self._replica(extra["task"])
             self.writer.prepare()
-        glove = self.gloves.latest
         if self._episode is not None and glove is None and not running:
             self._drop("it stopped before a glove sample came")
         if self._episode is None or glove is None:
             return
-        self._write(state.value, glove.value.position, done=not running)
+        self._write(state, glove, done=not running)
         if not running:
             saved = self.writer.save()
             self._episode = None
@@ -191,3 +161,52 @@ class TaskRecorder:
         with self._lock:
             self.status.frames += 1
             self._render_ms.append(render_ms)
+
+
+class TaskRecorder:
+    """Samples one hand's task streams at fps into a DatasetWriter, on its own thread (module docstring)."""
+
+    def __init__(self, session: Session, keys: Keys, robot: str, writer: DatasetWriter) -> None:
+        self.session, self.keys, self.writer = session, keys, writer
+        self.sampler = EpisodeSampler(robot, writer, keys.robot_state)
+        self.states = Mailbox(decoder_for(writer.robot_joints, robot_state=True), name=keys.robot_state)
+        self.gloves = Mailbox(decode_joints, name=keys.glove_joints)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._subscribers: list[Any] = []
+
+    def start(self) -> TaskRecorder:
+        self._subscribers = [self.states.subscribe(self.session, self.keys.robot_state),
+                             self.gloves.subscribe(self.session, self.keys.glove_joints)]  # fmt: skip
+        self._thread = threading.Thread(target=self._run, name="task-recorder", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> TaskRecordingStatus:
+        """Stop sampling; an episode in the middle is dropped (only stopped episodes are kept)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        for s in self._subscribers:
+            s.undeclare()
+        self.writer.close()
+        return self.snapshot()
+
+    def snapshot(self) -> TaskRecordingStatus:
+        return self.sampler.snapshot()
+
+    def _run(self) -> None:
+        period = 1.0 / self.writer.fps
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            next_t += period
+            state, glove = self.states.latest, self.gloves.latest
+            age = 0.0 if state is None else time.time() - state.t_received
+            self.sampler.sample(
+                None if state is None else state.value, age, None if glove is None else glove.value.position
+            )
+            delay = next_t - time.monotonic()
+            if delay < -period:  # fell behind (a slow render): sample from now on, do not burst
+                next_t = time.monotonic()
+            elif delay > 0:
+                self._stop.wait(delay)

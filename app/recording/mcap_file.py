@@ -11,6 +11,7 @@ Zenoh keys with a leading `/` (with `--ros2`: the ROS topics they travel on, e.g
 | `mapper/metrics` | `diagnostic_msgs/msg/DiagnosticArray` | every metrics message, each field a KeyValue (JSON text) |
 | `mapper/k` | `sensor_msgs/msg/JointState` | per cycle: k by robot joint name, header stamp = the glove stamp |
 | `mapper/D`, `mapper/D_k1`, `mapper/cycle_us`, `mapper/latency_us` | `std_msgs/msg/Float64` | per cycle, to plot |
+| `robot/task` | `diagnostic_msgs/msg/DiagnosticArray` | a task scene's robot/state whole, each field a KeyValue |
 
 Every schema is `ros2msg`, the definition text as rosbag2 writes it, and every channel the metadata
 rosbag2's MCAP storage writes (`offered_qos_profiles` as its YAML, `topic_type_hash` as RIHS01), so
@@ -21,6 +22,11 @@ received it, publish time = the sender's stamp (both [ns] since the epoch; a ROS
 attachment's), sequence = the message's seq modulo 2**32 (a ROS sample's: its attachment's sequence
 number); a JointState the recorder encodes has the sender's stamp as header stamp; a ROS sample is
 stored as it was sent.
+
+The `robot/task` channel exists only in a recording of a robot in a task scene (`--task`): its
+robot/state messages carry the task's and the episode's fields, which a JointState cannot, so each
+such state is also written whole there (stamp, seq, name, position and every extra field), what
+`handmap recording lerobot` makes a LeRobot dataset from (app/dataset/from_recording.py).
 
 Reading: `glove_trajectory` gives every glove sample (what `handmap glove --replay` sends again);
 `mapped_trajectory` gives the glove samples the mapper mapped, found through the seq and glove stamp
@@ -58,6 +64,7 @@ from app.transport.metrics import MetricsCycle
 ROS_DISTRO = "jazzy"  # the type store app/ros2/messages.py takes its definitions and hashes from
 METRICS_SCHEMA = "handmap/MapperMetrics"  # the metrics' JSON channel of recordings before the DiagnosticArray
 GLOVE, COMMAND, STATE, METRICS = "glove/joints", "robot/command", "robot/state", "mapper/metrics"
+TASK = "robot/task"  # a task scene's robot/state, whole
 JOINT_STREAMS = (GLOVE, COMMAND, STATE)  # the streams recorded as JointState, below `<prefix>/<hand>/` (no ROS 2)
 log = logging.getLogger("app.recording")
 _SEQUENCE_MOD = 2**32
@@ -216,6 +223,17 @@ class McapRecordingWriter:
         for name in METRIC_SCALARS:
             self._add(f"{base}/{name}", FLOAT64, messages.encode_float64(getattr(cycle, name)), log_ns, stamp_ns, seq)
 
+    def task_state(self, obj: dict[str, Any], stamp_s: float, seq: int, log_ns: int) -> None:
+        """A robot/state of a task scene (its JSON object as sent, stamp [s] and seq checked by the codec):
+        a DiagnosticArray on `robot/task` with every field. Raises RosPayloadError for a stamp outside ROS 2's time."""
+        stamp_ns = _ros_time(stamp_s)
+        status = messages.Diagnostic(
+            messages.OK, f"handmap_{self.keys.hand}_task", str(obj.get("task", "")), self.keys.base,
+            {key: orjson.dumps(value).decode() for key, value in obj.items()},
+        )  # fmt: skip
+        topic = topic_of(f"{self.keys.base}/{TASK}")
+        self._add(topic, DIAGNOSTIC_ARRAY, messages.encode_diagnostics((status,), stamp_ns), log_ns, stamp_ns, seq)
+
     def _add(self, topic: str, typename: str, payload: bytes, log_ns: int, publish_ns: int, seq: int) -> None:
         self._writer.add_message(self._channel(topic, typename), log_ns, payload, publish_ns, seq % _SEQUENCE_MOD)
         self.counts[topic] += 1
@@ -245,23 +263,26 @@ def _ros_time(stamp_s: float) -> int:
 @dataclass(frozen=True)
 class JointSeries:
     """The messages of one JointState topic: the senders' stamps (T,) [ns] (MCAP publish times), seq (T,)
-    (modulo 2**32), position (T, n) [rad]."""
+    (modulo 2**32), position (T, n) [rad], when the recorder received them (T,) [ns] (MCAP log times)."""
 
     names: tuple[str, ...]
     stamp_ns: np.ndarray
     seq: np.ndarray
     position: np.ndarray
+    log_ns: np.ndarray
 
 
 @dataclass(frozen=True)
 class McapRecording:
     """What a recording holds: its JointState topics by name, the metrics messages in file order (each the
-    mapper's JSON object), the glove topic its `handmap` metadata names (None: a file without it)."""
+    mapper's JSON object), the glove topic its `handmap` metadata names (None: a file without it), a task
+    scene's robot states (robot/task: (log time [ns], the state's JSON object)) in file order."""
 
     path: Path
     joint_states: dict[str, JointSeries]
     metrics: list[dict[str, Any]]
     glove_topic: str | None = None
+    task_states: tuple[tuple[int, dict[str, Any]], ...] = ()
 
     def glove(self) -> JointSeries:
         """The glove topic (the metadata's, else `.../glove/joints`), in canonical joint order;
@@ -286,18 +307,19 @@ class McapRecording:
                 f"each once ({', '.join(JOINT_NAMES[:2])}, ..., REFERENCE.md section 1)"
             )
         order = [series.names.index(n) for n in JOINT_NAMES]
-        return JointSeries(JOINT_NAMES, series.stamp_ns, series.seq, series.position[:, order])
+        return JointSeries(JOINT_NAMES, series.stamp_ns, series.seq, series.position[:, order], series.log_ns)
 
 
-def _metrics_object(kind: tuple[str, str], data: bytes) -> dict[str, Any]:
-    """A metrics message as the mapper's JSON object: from the DiagnosticArray's values (each a JSON text)
-    or, in a file of the older layout, the JSON channel's bytes; ValueError or RosPayloadError if it is not one."""
+def _fields_object(kind: tuple[str, str], data: bytes) -> dict[str, Any]:
+    """A metrics message (or a task state) as the JSON object sent: from the DiagnosticArray's values (each
+    a JSON text) or, in a file of the older layout, the JSON channel's bytes; ValueError or RosPayloadError
+    if it is not one."""
     if kind == (METRICS_SCHEMA, "json"):
         obj = json.loads(data)
     else:
         statuses = messages.decode_diagnostics(data)
         if len(statuses) != 1:
-            raise ValueError(f"{len(statuses)} statuses, a handmap metrics message has one")
+            raise ValueError(f"{len(statuses)} statuses, a handmap metrics message or task state has one")
         obj = {key: json.loads(text) for key, text in statuses[0].values.items()}
     if not isinstance(obj, dict):
         raise ValueError(f"a JSON object is needed, got {type(obj).__name__}")
@@ -305,14 +327,15 @@ def _metrics_object(kind: tuple[str, str], data: bytes) -> dict[str, Any]:
 
 
 def read_recording(path: str | Path) -> McapRecording:
-    """Every JointState and metrics message of an MCAP file, also of one cut short (its recorder was killed:
+    """Every JointState, metrics and task state message of an MCAP file, also of one cut short (its recorder was killed:
     no summary; the messages of its complete chunks are read, the loss logged once); raises
     TrajectoryFileError naming the file and what is wrong (not MCAP, damaged, a message that does not
     decode, joint names that change). Files of the older layout (metrics as JSON) read too."""
     from mcap.records import Channel, Message, Metadata, Schema
 
     path = Path(path)
-    states: dict[str, list[tuple[int, int, np.ndarray]]] = {}
+    states: dict[str, list[tuple[int, int, np.ndarray, int]]] = {}
+    tasks: list[tuple[int, dict[str, Any]]] = []
     names: dict[str, tuple[str, ...]] = {}
     metrics: list[dict[str, Any]] = []
     seen: dict[str, int] = {}  # messages read per topic
@@ -333,13 +356,17 @@ def read_recording(path: str | Path) -> McapRecording:
             is_metrics = kind == (METRICS_SCHEMA, "json") or (
                 kind == (DIAGNOSTIC_ARRAY, "cdr") and topic.endswith(f"/{METRICS}")
             )
-            if not is_metrics and kind != (JOINT_STATE, "cdr"):
+            is_task = kind == (DIAGNOSTIC_ARRAY, "cdr") and topic.endswith(f"/{TASK}")
+            if not is_metrics and not is_task and kind != (JOINT_STATE, "cdr"):
                 continue  # another program's channel, or one derived from the metrics (k, D, ...)
             seen[topic] = seen.get(topic, 0) + 1
             where = f"{path}: {topic}: message {seen[topic]}"
             try:
                 if is_metrics:
-                    metrics.append(_metrics_object(kind, record.data))
+                    metrics.append(_fields_object(kind, record.data))
+                    continue
+                if is_task:
+                    tasks.append((record.log_time, _fields_object(kind, record.data)))
                     continue
                 sample = messages.decode_joint_state(record.data)
             except (RosPayloadError, ValueError) as e:
@@ -349,7 +376,9 @@ def read_recording(path: str | Path) -> McapRecording:
                     f"{where} names other joints ({', '.join(sample.names[:3])}, ...) than the first "
                     f"({', '.join(names[topic][:3])}, ...); one joint list per topic"
                 )
-            states.setdefault(topic, []).append((record.publish_time, record.sequence, sample.positions))
+            states.setdefault(topic, []).append(
+                (record.publish_time, record.sequence, sample.positions, record.log_time)
+            )
     if not scan.complete:
         log.warning(
             "%s: %s: read the %d messages before it; `handmap recording repair %s` writes a complete copy",
@@ -358,13 +387,14 @@ def read_recording(path: str | Path) -> McapRecording:
     series = {
         topic: JointSeries(
             names[topic],
-            np.array([s for s, _, _ in rows], dtype=np.int64),
-            np.array([q for _, q, _ in rows], dtype=np.int64),
-            np.array([p for _, _, p in rows], dtype=np.float64).reshape(len(rows), len(names[topic])),
+            np.array([s for s, _, _, _ in rows], dtype=np.int64),
+            np.array([q for _, q, _, _ in rows], dtype=np.int64),
+            np.array([p for _, _, p, _ in rows], dtype=np.float64).reshape(len(rows), len(names[topic])),
+            np.array([t for _, _, _, t in rows], dtype=np.int64),
         )
         for topic, rows in states.items()
     }
-    return McapRecording(path, series, metrics, glove_topic)
+    return McapRecording(path, series, metrics, glove_topic, tuple(tasks))
 
 
 def _increasing(stamp_ns: np.ndarray) -> np.ndarray:

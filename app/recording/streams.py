@@ -5,7 +5,8 @@
     summary = recorder.stop()     # writes the rest and the file's summary
 
 It subscribes to `<prefix>/<hand>/**` (Keys.everything) and records glove/joints, robot/command,
-robot/state and mapper/metrics; other keys (puts on the config and engage queryables) are not
+robot/state and mapper/metrics, and a task scene's robot/state also whole on robot/task; other keys
+(puts on the config and engage queryables) are not
 recorded. With a RosConfig (a `--ros2` stack, whose glove publishes on its ROS topic only) it records
 the glove samples, commands and states from their ROS 2 keys instead, each sample's CDR bytes as sent
 (a sample without rmw_zenoh's attachment, or not CDR of a JointState, is rejected and counted), and
@@ -131,7 +132,7 @@ class StreamRecorder:
 
     def _on_sample(self, sample: Any) -> None:  # Zenoh thread: queue only
         key = str(sample.key_expr)
-        if key in self._json or key in self._ros or key == self._metrics_key:
+        if key in self._json or key in self._ros or key in (self._metrics_key, self.keys.robot_state):
             if len(self._pending) == MAX_PENDING:
                 self._dropped += 1
             attachment = None if sample.attachment is None else sample.attachment.to_bytes()
@@ -149,7 +150,9 @@ class StreamRecorder:
     def _write_pending(self) -> None:
         while self._pending:
             key, payload, attachment, log_ns = self._pending.popleft()
-            topic = self._ros.get(key) or (self._json[key][0] if key in self._json else self._writer.topics.metrics)
+            t = self._writer.topics
+            topic = self._ros.get(key) or (self._json[key][0] if key in self._json else
+                                           t.state if key == self.keys.robot_state else t.metrics)  # fmt: skip
             try:
                 self._write(key, payload, attachment, log_ns)
             except (DecodeError, RosPayloadError, AttachmentError) as e:
@@ -163,6 +166,8 @@ class StreamRecorder:
     def _write(self, key: str, payload: bytes, attachment: bytes | None, log_ns: int) -> None:
         if key == self._metrics_key:
             self._writer.metrics(decode_json_object(payload), log_ns)
+        elif key == self.keys.robot_state and not self._json:  # with ROS 2: only a task scene's whole state
+            self._task_state(payload, decoder_for(self.robot_joints, robot_state=True)(payload), log_ns)
         elif key in self._ros:
             sent = Attachment.decode(attachment)
             decode_joint_state(payload)  # CDR of a JointState, or rejected
@@ -172,6 +177,12 @@ class StreamRecorder:
             topic, decode, names = self._json[key]
             message = decode(payload)
             self._writer.joint_state(topic, names, message.position, message.stamp, message.seq, log_ns)
+            if key == self.keys.robot_state:
+                self._task_state(payload, message, log_ns)
+
+    def _task_state(self, payload: bytes, message: JointMessage, log_ns: int) -> None:
+        if "task" in message.extra:
+            self._writer.task_state(decode_json_object(payload), message.stamp, message.seq, log_ns)
 
     def status(self) -> RecordingSummary:
         """What has been written so far."""
