@@ -416,6 +416,33 @@ def test_handmap_demo_xr_maps_the_headset_hands_instead_of_its_gloves(headset_pa
         stop_with_sigterm(proc, lines)
 
 
+@pytest.mark.browser
+@pytest.mark.process
+def test_in_handmap_demo_xr_task_cube_moving_the_hand_moves_the_robots_base(headset_page, tmp_path) -> None:
+    """`handmap demo --xr --task cube` as a user runs it: the emulated headset's right hand moves 10 cm
+    forward and 5 cm up in the headset's space; the robot's commanded base (robot/state's wrist_pose)
+    moves 10 cm along +x and 5 cm up in the scene, through the page, the node's clutch and the robot."""
+    zenoh_port, keys = free_port(), Keys()
+    demo = [script("handmap"), "demo", "--xr", "--task", "cube", "--xr-port", "0", "--port", str(free_port()),
+            "--listen", endpoint(zenoh_port)]  # fmt: skip
+    pose = keypoints_of(load_hand("human_default"), np.radians(np.tile([5.0, 30.0, 40.0, 20.0], 5)))
+    with (
+        running(demo, tmp_path) as (proc, lines),
+        session(SessionConfig(connect=(endpoint(zenoh_port),))) as observer,
+        recording(observer, keys.robot_wrist, keys.robot_state) as rec,
+    ):
+        line = wait_for_line(proc, lines, "headset page at http://", deadline_s(COLD_START_S))
+        url = next(word for word in line.split() if word.startswith("http://localhost")).rstrip(";,")
+        page = headset_page(url, pose)
+        assert wait_until(lambda: rec.count(keys.robot_wrist) >= 10, timeout=deadline_s(COLD_START_S)), lines[-20:]
+        wrist = lambda: np.array(rec.objects(keys.robot_state)[-1]["wrist_pose"][:3])  # noqa: E731
+        start = wrist()
+        page.evaluate("{ const p = handmapTest.device.hands.right.position; p.z -= 0.10; p.y += 0.05; }")
+        moved = start + np.array([0.10, 0.0, 0.05])
+        assert wait_until(lambda: np.allclose(wrist(), moved, atol=1e-4), timeout=30), (wrist(), moved)
+        stop_with_sigterm(proc, lines)
+
+
 def _notice(headset) -> str:
     """The text of the next notice the node sends (status messages skipped)."""
     while (message := json.loads(headset.recv(timeout=10)))["type"] != "notice":
