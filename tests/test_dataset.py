@@ -17,6 +17,8 @@ were sent, the episodes' task text and outcome, and pictures of the scene that d
 from __future__ import annotations
 
 import json
+import os
+import re
 import signal
 import subprocess
 import time
@@ -277,3 +279,23 @@ def test_converting_a_recording_without_a_task_says_what_to_record(tmp_path) -> 
                          timeout=deadline_s(120), cwd=tmp_path)  # fmt: skip
     assert run.returncode != 0 and "no task states" in run.stderr and "--task cube" in run.stderr, run.stderr
     assert "Traceback" not in run.stderr and not (tmp_path / "plain-lerobot").exists()
+
+
+@pytest.mark.process
+def test_lerobots_own_trainer_trains_a_policy_on_the_dataset_unchanged(dataset, tmp_path) -> None:
+    """`lerobot-train` (LeRobot's training script, the lerobot venv's) takes the recorded dataset as it is:
+    ACT on the scene's camera, the state and the action, three steps on the CPU, offline (no hub, no
+    pretrained backbone to download), a finite loss each step and the trained policy saved."""
+    out = tmp_path / "train"
+    argv = [str(LEROBOT_PYTHON.parent / "lerobot-train"), "--dataset.repo_id=handmap/task",
+            f"--dataset.root={dataset[0]}", "--policy.type=act", "--policy.device=cpu", "--policy.push_to_hub=false",
+            "--policy.pretrained_backbone_weights=null", "--steps=3", "--batch_size=2", "--save_freq=3",
+            "--log_freq=1", "--num_workers=0", "--wandb.enable=false", f"--output_dir={out}"]  # fmt: skip
+    run = subprocess.run(argv, capture_output=True, text=True, timeout=deadline_s(600), cwd=tmp_path,
+                         env={**os.environ, "HF_HUB_OFFLINE": "1"})  # fmt: skip
+    log = run.stdout + run.stderr
+    assert run.returncode == 0, log[-3000:]
+    assert f"dataset.num_episodes={len(EPISODES)}" in log, log[-3000:]
+    losses = [float(m) for m in re.findall(r"step:\d+ .*?loss:([0-9.eE+-]+)", log)]
+    assert len(losses) == 3 and all(np.isfinite(losses)), losses
+    assert list(out.glob("checkpoints/*/pretrained_model/model.safetensors")), sorted(p.name for p in out.rglob("*"))
