@@ -59,7 +59,12 @@ def test_the_task_folder_shows_the_status_and_the_nudges_move_the_base(client, s
     assert "cube" in text and "not yet" in text and "on the table" in text and "fingertip forces [N]" in text
     view = stack.dashboard.hands[0].task  # type: ignore[union-attr]
     assert view is not None and view.gizmo.visible
-    np.testing.assert_allclose(view.object.position[:2], stack.robot.hand.object_pose()[0][:2], atol=1e-3)  # type: ignore[union-attr]
+    simulated = stack.robot.hand.object_pose  # type: ignore[union-attr]
+
+    def shown_where_simulated() -> bool:  # a state or two behind the simulation: the demo's fingers may push it
+        return bool(np.allclose(view.object.position[:2], simulated()[0][:2], atol=1e-3))
+
+    assert pump(page, shown_where_simulated), (view.object.position, simulated()[0])
     with observer_of(stack) as observer, recording(observer, stack.config.keys.robot_state) as rec:
         assert pump(page, lambda: rec.count(stack.config.keys.robot_state) > 0)
         start = _wrist_z(rec, stack)
