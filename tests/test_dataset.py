@@ -41,7 +41,7 @@ from app.glove.motions import OPEN
 from app.hands.model import load_hand
 from app.joints import JOINT_NAMES
 from app.paths import LEROBOT_VENV_SETUP, lerobot_python
-from app.recording.mcap_file import McapRecordingWriter, Topics
+from app.recording.mcap_file import McapRecordingWriter, Topics, read_recording
 from app.recording.streams import StreamRecorder
 from app.robot.node import RobotNode, RobotNodeConfig
 from app.robot.task import TASKS
@@ -200,7 +200,7 @@ def _assert_frames_are_postures_sent(read: dict, sent: dict) -> None:
 def test_an_mcap_recording_of_the_session_converts_to_the_same_episodes(dataset, read, tmp_path) -> None:
     """`handmap recording lerobot` on the MCAP file recorded beside the live recorder: the same two
     episodes (the third, running when the recording ended, is not kept either), the same task texts and
-    outcomes, about as many frames, each frame a posture sent, pictures that decode."""
+    outcomes, 30 frames a second (no fewer than live), each frame a posture sent, pictures that decode."""
     _, sent, mcap = dataset
     out = tmp_path / "from-mcap"
     handmap = str(LEROBOT_PYTHON.parent / "handmap")
@@ -210,9 +210,12 @@ def test_an_mcap_recording_of_the_session_converts_to_the_same_episodes(dataset,
     assert f"the dataset {out} holds 2 episodes" in run.stdout, run.stdout
     converted = _read(out, tmp_path)
     assert converted["meta"] == {**read["meta"], "robot_type": "fps_hand"}
-    for n in range(len(EPISODES)):
+    states = read_recording(mcap).task_states
+    for n in range(len(EPISODES)):  # offline no frame is dropped (a loaded live recorder drops some): 30 a second
+        running = [t for t, obj in states if obj["episode"] == n + 1 and obj["episode_running"]]
         live, offline = (np.flatnonzero(r["episode_index"] == n) for r in (read, converted))
-        assert abs(len(offline) - len(live)) <= 0.1 * len(live), (n, len(live), len(offline))
+        expected = 30 * (running[-1] - running[0]) / 1e9 + 1  # from its first running state to its last, and the stop
+        assert len(live) <= len(offline) and abs(len(offline) - expected) <= 2, (n, len(live), len(offline), expected)
         assert bool(converted["next.success"][offline[-1]]) == bool(read["next.success"][live[-1]]) == (n == 0)
         assert converted["next.done"][offline[-1]] and not converted["next.done"][offline[:-1]].any()
     _assert_frames_are_postures_sent(converted, sent)

@@ -23,6 +23,7 @@ from node_util import KEYS, robot_setup, states
 
 from app.bench.grasp_script import CONTROL_S, script
 from app.errors import ConfigError, InputError
+from app.glove.motions import make_motion
 from app.hands.kinematics import feature_points
 from app.hands.model import load_hand
 from app.joints import FINGERS
@@ -121,6 +122,45 @@ def test_every_task_object_rests_on_the_table_below_a_hand_that_clears_it(robot:
     report = scene.report()
     assert report["task"] == task and report["task_succeeded"] is False and len(report["fingertip_forces"]) == 5
     assert len(report["object_pose"]) == len(report["wrist_pose"]) == len(report["palm_pose"]) == 7
+
+
+def test_the_demos_motion_at_the_start_pose_leaves_the_cube_where_it_rests() -> None:
+    """Before the operator brings the hand down, its fingers may do anything: the demo's own pinch and
+    power grasps (fps_hand, k = 1, 8 s in the simulation) never touch the cube (they pushed it 21 mm,
+    pressing 8.7 N, while the start pose cleared only the open hand)."""
+    human = load_hand("human_default")
+    motion = make_motion("pinch_power", seed=0, limits=human.limits)
+    scene = TaskScene("fps_hand", "cube", seed=0)
+    rest = scene.object_pose()[0].copy()
+    for t in np.arange(0.0, 8.0, 0.01):
+        assert scene.set_target(motion(np.array([t]))[0])
+        scene.advance(0.01)
+        assert not np.any(scene.fingertip_forces()), t
+    np.testing.assert_allclose(scene.object_pose()[0][:2], rest[:2], atol=1e-5)  # not pushed (it settles 0.1 mm)
+
+
+@pytest.mark.parametrize("robot", ["fps_hand", "shadow_hand", "allegro_hand", "leap_hand"])
+def test_no_posture_of_the_fingers_reaches_the_object_from_the_start_pose(robot: str) -> None:
+    """Postures drawn across every finger joint's range (another seed than the scene's own placement),
+    posed kinematically at the start pose: no hand geom is in contact with the object."""
+    if robot != "fps_hand":
+        _profile(robot)  # skips when the URDF is not on this machine
+    scene = TaskScene(robot, "cube", seed=0)
+    m, d = scene.model, scene.data
+    obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "task_object")
+    hinges = [j for j in range(m.njnt) if m.jnt_limited[j] and m.jnt_type[j] == int(mujoco.mjtJoint.mjJNT_HINGE)]
+    lo, hi = m.jnt_range[hinges].T
+    for posture in np.random.default_rng(7).uniform(lo, hi, (300, len(hinges))):
+        d.qpos[:] = m.qpos0
+        d.qpos[m.jnt_qposadr[hinges]] = posture
+        mujoco.mj_forward(m, d)
+        touching = [i for i in range(d.ncon) if obj in (d.contact[i].geom1, d.contact[i].geom2)
+                    and {d.contact[i].geom1, d.contact[i].geom2} - {obj, *_world_geoms(m)}]  # fmt: skip
+        assert not touching, posture
+
+
+def _world_geoms(m) -> set[int]:
+    return {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in ("task_table", "task_floor")}
 
 
 def test_bad_wrist_poses_and_unknown_tasks_are_refused_with_what_would_work() -> None:

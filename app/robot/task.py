@@ -15,9 +15,9 @@ compiled (`SimulatedHand(edit=...)`):
   is zero). Every hand body has gravity compensation (the arm carries the base, the servos hold the
   fingers), so the weld only transmits contact forces. The default wrist pose is the root's pose in
   the model file (the D-H hands: palm down, 0.2 m above the floor, fingers along +x), raised where
-  needed so that the hand is CLEARANCE_M above the object's top (a URDF hand's root is at the origin,
-  inside the table). A reset puts the simulated hand, its base and the object back at once (a
-  simulation's reset, not a motion: a task scene runs no real robot).
+  needed so that the hand, open or closed into a fist, is CLEARANCE_M above the object's top (a URDF
+  hand's root is at the origin, inside the table). A reset puts the simulated hand, its base and the
+  object back at once (a simulation's reset, not a motion: a task scene runs no real robot).
 - **The table.** A box on the floor, top at TABLE_TOP_M = 0.05 m, 0.4 m x 0.4 m, centred under the
   default hand.
 - **The object** (`TASKS`): a free body of the task's shape, size, mass and friction, resting on the
@@ -69,7 +69,8 @@ TABLE_CENTRE_M = (0.07, 0.0)  # the table's centre in x, y [m]: under the defaul
 OBJECT_SPOT = (0.07, 0.0)  # where an object rests, before the jitter (x, y) [m]: under the default hand
 SPOT_JITTER_M = 0.02  # reset shifts the object by up to this in x and in y [m]
 YAW_JITTER_RAD = 0.35  # reset turns the object by up to this about z [rad] (20 deg)
-CLEARANCE_M = 0.03  # the default wrist pose keeps the hand at least this far above the object's top [m]
+CLEARANCE_M = 0.03  # the default wrist pose keeps the hand, open or closed, this far above the object's top [m]
+LIFT_POSTURES = 200  # postures drawn across the finger joints' ranges when placing the default wrist pose
 BASE_MAX_SPEED = 0.5  # the base moves towards its commanded pose no faster than this [m/s] ...
 BASE_MAX_TURN = math.pi  # ... and turns no faster than this [rad/s]
 TICK_S = 0.01  # the success rule is checked every TICK_S of simulated time [s]
@@ -188,16 +189,32 @@ class TaskScene:
 
     def _lift_clear(self) -> float:
         """How far [m] to raise the hand from its pose in the file so that its lowest collision geom is
-        CLEARANCE_M above the object's top (0 when it is already)."""
+        CLEARANCE_M above the object's top in any posture of its fingers (0 when it is already): the open
+        hand (the file's pose), every finger joint at its lower and at its upper limit (a fist, whichever
+        way the hand flexes) and LIFT_POSTURES postures drawn across the joints' ranges (seeded). So a hand
+        that closes before the operator brings it down does not touch the object."""
         m, d = self.model, self.data
-        mujoco.mj_forward(m, d)
         solid = np.flatnonzero(self._hand_body[m.geom_bodyid] & ((m.geom_contype != 0) | (m.geom_conaffinity != 0)))
-        R = d.geom_xmat[solid].reshape(-1, 3, 3)
+        if not len(solid):
+            return 0.0
+        kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+        fingers = [j for j in range(m.njnt) if self._hand_body[m.jnt_bodyid[j]] and m.jnt_limited[j]
+                   and m.jnt_type[j] in kinds]  # fmt: skip
+        lo, hi = m.jnt_range[fingers].T
+        drawn = np.random.default_rng(0).uniform(lo, hi, (LIFT_POSTURES, len(fingers)))
         centre, half = m.geom_aabb[solid, :3], m.geom_aabb[solid, 3:]
-        up = R[:, 2]  # (g, 3) the world's z in each geom's frame
-        bottom = d.geom_xpos[solid, 2] + np.einsum("gk,gk->g", up, centre) - np.einsum("gk,gk->g", np.abs(up), half)
-        top = TABLE_TOP_M + 2 * self.task.rest_height
-        return max(0.0, top + CLEARANCE_M - float(bottom.min())) if len(solid) else 0.0
+        address = m.jnt_qposadr[fingers]
+        lowest = math.inf
+        for posture in (m.qpos0[address], lo, hi, *drawn):
+            d.qpos[:] = m.qpos0
+            d.qpos[address] = posture
+            mujoco.mj_kinematics(m, d)
+            up = d.geom_xmat[solid].reshape(-1, 3, 3)[:, 2]  # (g, 3) the world's z in each geom's frame
+            bottom = d.geom_xpos[solid, 2] + np.einsum("gk,gk->g", up, centre) - np.einsum("gk,gk->g", np.abs(up), half)
+            lowest = min(lowest, float(bottom.min()))
+        d.qpos[:] = m.qpos0
+        mujoco.mj_forward(m, d)
+        return max(0.0, TABLE_TOP_M + 2 * self.task.rest_height + CLEARANCE_M - lowest)
 
     def _compose(self, spec: mujoco.MjSpec) -> None:
         """Turn the hand's spec into the task scene (module docstring); raises ModelError."""
