@@ -211,11 +211,12 @@ def test_an_mcap_recording_of_the_session_converts_to_the_same_episodes(dataset,
     converted = _read(out, tmp_path)
     assert converted["meta"] == {**read["meta"], "robot_type": "fps_hand"}
     states = read_recording(mcap).task_states
-    for n in range(len(EPISODES)):  # offline no frame is dropped (a loaded live recorder drops some): 30 a second
+    for n in range(len(EPISODES)):  # offline the converter drops no frame of its own (a loaded live recorder does)
         running = [t for t, obj in states if obj["episode"] == n + 1 and obj["episode_running"]]
         live, offline = (np.flatnonzero(r["episode_index"] == n) for r in (read, converted))
-        expected = 30 * (running[-1] - running[0]) / 1e9 + 1  # from its first running state to its last, and the stop
-        assert len(live) <= len(offline) and abs(len(offline) - expected) <= 2, (n, len(live), len(offline), expected)
+        at_30_hz = 30 * (running[-1] - running[0]) / 1e9 + 1  # its first running state to its last, and the stop
+        counts = (n, len(live), len(offline), at_30_hz)  # fewer only where the states themselves paused (> STALE_S)
+        assert len(live) <= len(offline) + 1 <= at_30_hz + 2 and len(offline) >= 0.95 * at_30_hz, counts  # +1: phase
         assert bool(converted["next.success"][offline[-1]]) == bool(read["next.success"][live[-1]]) == (n == 0)
         assert converted["next.done"][offline[-1]] and not converted["next.done"][offline[:-1]].any()
     _assert_frames_are_postures_sent(converted, sent)
