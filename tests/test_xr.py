@@ -390,26 +390,36 @@ def test_poking_engage_and_stop_in_the_session_drives_a_real_mapper(headset_page
         assert wait_until(lambda: state() == "DISENGAGED", timeout=30), state()
 
 
+DEMO_POSE = keypoints_of(load_hand("human_default"), np.radians(np.tile([5.0, 30.0, 40.0, 20.0], 5)))  # (21, 3) [m]
+
+
+@contextlib.contextmanager
+def _demo_xr(tmp_path, options: tuple[str, ...], keys: tuple[str, ...]) -> Iterator[tuple]:
+    """`handmap demo --xr *options` running, a recording of keys on its network: (proc, lines, rec, the
+    headset page's URL), once the demo says where the page is."""
+    zenoh_port = free_port()
+    demo = [script("handmap"), "demo", "--xr", *options, "--xr-port", "0", "--port", str(free_port()),
+            "--listen", endpoint(zenoh_port)]  # fmt: skip
+    with (
+        running(demo, tmp_path) as (proc, lines),
+        session(SessionConfig(connect=(endpoint(zenoh_port),))) as observer,
+        recording(observer, *keys) as rec,
+    ):
+        line = wait_for_line(proc, lines, "headset page at http://", deadline_s(COLD_START_S))
+        yield proc, lines, rec, next(word for word in line.split() if word.startswith("http://localhost")).rstrip(";,")
+
+
 @pytest.mark.browser
 @pytest.mark.process
 def test_handmap_demo_xr_maps_the_headset_hands_instead_of_its_gloves(headset_page, tmp_path) -> None:
     """`handmap demo --xr` as a user runs it: no synthetic glove publishes; once the emulated headset shows
     a hand, its angles (with the headset's frame numbers) reach the mapper process, whose commands
     move the demo's robot."""
-    zenoh_port, keys = free_port(), Keys()
-    demo = [script("handmap"), "demo", "--xr", "--xr-port", "0", "--port", str(free_port()),
-            "--listen", endpoint(zenoh_port)]  # fmt: skip
-    pose = keypoints_of(load_hand("human_default"), np.radians(np.tile([5.0, 30.0, 40.0, 20.0], 5)))
-    with (
-        running(demo, tmp_path) as (proc, lines),
-        session(SessionConfig(connect=(endpoint(zenoh_port),))) as observer,
-        recording(observer, keys.glove_joints, keys.robot_command) as rec,
-    ):
-        line = wait_for_line(proc, lines, "headset page at http://", deadline_s(COLD_START_S))
-        url = next(word for word in line.split() if word.startswith("http://localhost")).rstrip(";,")
+    keys = Keys()
+    with _demo_xr(tmp_path, (), (keys.glove_joints, keys.robot_command)) as (proc, lines, rec, url):
         time.sleep(1.0)
         assert rec.count(keys.glove_joints) == 0, "a synthetic glove publishes beside the headset"
-        headset_page(url, pose)
+        headset_page(url, DEMO_POSE)
         assert wait_until(lambda: rec.count(keys.glove_joints) >= 10, timeout=60), lines[-20:]
         assert all(m.extra["tracked"] and m.extra["frame"] >= 0 for m in rec.joints(keys.glove_joints))
         assert wait_until(lambda: rec.count(keys.robot_command) >= 10, timeout=deadline_s(COLD_START_S)), lines[-20:]
@@ -422,18 +432,9 @@ def test_in_handmap_demo_xr_task_cube_moving_the_hand_moves_the_robots_base(head
     """`handmap demo --xr --task cube` as a user runs it: the emulated headset's right hand moves 10 cm
     forward and 5 cm up in the headset's space; the robot's commanded base (robot/state's wrist_pose)
     moves 10 cm along +x and 5 cm up in the scene, through the page, the node's clutch and the robot."""
-    zenoh_port, keys = free_port(), Keys()
-    demo = [script("handmap"), "demo", "--xr", "--task", "cube", "--xr-port", "0", "--port", str(free_port()),
-            "--listen", endpoint(zenoh_port)]  # fmt: skip
-    pose = keypoints_of(load_hand("human_default"), np.radians(np.tile([5.0, 30.0, 40.0, 20.0], 5)))
-    with (
-        running(demo, tmp_path) as (proc, lines),
-        session(SessionConfig(connect=(endpoint(zenoh_port),))) as observer,
-        recording(observer, keys.robot_wrist, keys.robot_state) as rec,
-    ):
-        line = wait_for_line(proc, lines, "headset page at http://", deadline_s(COLD_START_S))
-        url = next(word for word in line.split() if word.startswith("http://localhost")).rstrip(";,")
-        page = headset_page(url, pose)
+    keys = Keys()
+    with _demo_xr(tmp_path, ("--task", "cube"), (keys.robot_wrist, keys.robot_state)) as (proc, lines, rec, url):
+        page = headset_page(url, DEMO_POSE)
         assert wait_until(lambda: rec.count(keys.robot_wrist) >= 10, timeout=deadline_s(COLD_START_S)), lines[-20:]
         wrist = lambda: np.array(rec.objects(keys.robot_state)[-1]["wrist_pose"][:3])  # noqa: E731
         start = wrist()

@@ -203,15 +203,9 @@ class McapRecordingWriter:
         seq = seq if type(seq) is int and seq >= 0 else 0
         engaged, stale = obj.get("engaged") is True, obj.get("stale") is True
         reason = obj.get("engage_reason")
-        status = messages.Diagnostic(
-            messages.OK if engaged and not stale else messages.WARN,
-            f"handmap_{self.keys.hand}_mapper",
-            reason if isinstance(reason, str) else "",
-            self.keys.base,
-            {key: orjson.dumps(value).decode() for key, value in obj.items()},
-        )
-        self._add(self.topics.metrics, DIAGNOSTIC_ARRAY, messages.encode_diagnostics((status,), stamp_ns), log_ns,
-                  stamp_ns, seq)  # fmt: skip
+        level = messages.OK if engaged and not stale else messages.WARN
+        diagnostics = self._fields(level, "mapper", reason if isinstance(reason, str) else "", obj, stamp_ns)
+        self._add(self.topics.metrics, DIAGNOSTIC_ARRAY, diagnostics, log_ns, stamp_ns, seq)
         try:
             cycle = msgspec.convert(obj, MetricsCycle)
             k_stamp_ns = _ros_time(cycle.glove_stamp)
@@ -227,12 +221,15 @@ class McapRecordingWriter:
         """A robot/state of a task scene (its JSON object as sent, stamp [s] and seq checked by the codec):
         a DiagnosticArray on `robot/task` with every field. Raises RosPayloadError for a stamp outside ROS 2's time."""
         stamp_ns = _ros_time(stamp_s)
-        status = messages.Diagnostic(
-            messages.OK, f"handmap_{self.keys.hand}_task", str(obj.get("task", "")), self.keys.base,
-            {key: orjson.dumps(value).decode() for key, value in obj.items()},
-        )  # fmt: skip
-        topic = topic_of(f"{self.keys.base}/{TASK}")
-        self._add(topic, DIAGNOSTIC_ARRAY, messages.encode_diagnostics((status,), stamp_ns), log_ns, stamp_ns, seq)
+        diagnostics = self._fields(messages.OK, "task", str(obj.get("task", "")), obj, stamp_ns)
+        self._add(topic_of(f"{self.keys.base}/{TASK}"), DIAGNOSTIC_ARRAY, diagnostics, log_ns, stamp_ns, seq)
+
+    def _fields(self, level: int, what: str, message: str, obj: dict[str, Any], stamp_ns: int) -> bytes:
+        """A DiagnosticArray (CDR) of one status `handmap_<hand>_<what>` whose values are obj's fields, each
+        its JSON text, hardware_id the hand's key base."""
+        values = {key: orjson.dumps(value).decode() for key, value in obj.items()}
+        status = messages.Diagnostic(level, f"handmap_{self.keys.hand}_{what}", message, self.keys.base, values)
+        return messages.encode_diagnostics((status,), stamp_ns)
 
     def _add(self, topic: str, typename: str, payload: bytes, log_ns: int, publish_ns: int, seq: int) -> None:
         self._writer.add_message(self._channel(topic, typename), log_ns, payload, publish_ns, seq % _SEQUENCE_MOD)

@@ -89,11 +89,12 @@ class StreamRecorder:
         topics = Topics.of(keys, ros)
         self._json: dict[str, tuple[str, Callable[[bytes], JointMessage], tuple[str, ...]]] = {}
         self._ros: dict[str, str] = {}  # ROS data key -> its topic
+        self._decode_state = decoder_for(self.robot_joints, robot_state=True)
         if ros is None:
             self._json = {
                 keys.glove_joints: (topics.glove, decode_joints, JOINT_NAMES),
                 keys.robot_command: (topics.command, decoder_for(self.robot_joints), self.robot_joints),
-                keys.robot_state: (topics.state, decoder_for(self.robot_joints, robot_state=True), self.robot_joints),
+                keys.robot_state: (topics.state, self._decode_state, self.robot_joints),
             }
         else:
             self._ros = {
@@ -167,7 +168,7 @@ class StreamRecorder:
         if key == self._metrics_key:
             self._writer.metrics(decode_json_object(payload), log_ns)
         elif key == self.keys.robot_state and not self._json:  # with ROS 2: only a task scene's whole state
-            self._task_state(payload, decoder_for(self.robot_joints, robot_state=True)(payload), log_ns)
+            self._task_state(payload, self._decode_state(payload), log_ns)
         elif key in self._ros:
             sent = Attachment.decode(attachment)
             decode_joint_state(payload)  # CDR of a JointState, or rejected
